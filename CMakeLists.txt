@@ -1,0 +1,110 @@
+cmake_minimum_required(VERSION 3.18)
+project(circlemetry VERSION 0.1.0 LANGUAGES CXX)
+
+# Options ---------------------------------------------------------------------------------------
+option(CIRCLEMETRY_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
+option(CIRCLEMETRY_BUILD_TESTS "Build the GoogleTest suite" ON)
+option(CIRCLEMETRY_BUILD_BENCH "Build the benchmarks under bench/" ON)
+option(CIRCLEMETRY_BUILD_PYTHON "Build the Python module (pybind11)" ON)
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)  # the static libraries also go into the Python module
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+set(CMAKE_GLOBAL_DEPENDS_NO_CYCLES ON)
+
+# Dependencies (all Debian 12 packages; scripts/setup.sh installs them) -----------------------------
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs calib3d features2d)
+find_package(Ceres 2 REQUIRED)
+find_package(yaml-cpp REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(Threads REQUIRED)
+list(APPEND CMAKE_MODULE_PATH ${CMAKE_SOURCE_DIR}/cmake)
+find_package(Mrcal REQUIRED)  # cmake/FindMrcal.cmake: mrcal ships no pkg-config or CMake config
+
+# Compiler flags ----------------------------------------------------------------------------------
+add_library(circlemetry_flags INTERFACE)
+target_compile_options(circlemetry_flags INTERFACE -Wall -Wextra -Werror=return-type)
+if(CIRCLEMETRY_SANITIZE)
+  target_compile_options(circlemetry_flags INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer
+                         -fno-sanitize-recover=undefined)
+  target_link_options(circlemetry_flags INTERFACE -fsanitize=address,undefined)
+endif()
+
+# One static library per subsystem.
+#   circlemetry_add_library(NAME DIR PUBLIC_LINK ... PRIVATE_LINK ...)
+# Sources are every .cc under DIR/src; public headers live in DIR/include/circlemetry/<subsystem>/.
+function(circlemetry_add_library name dir)
+  cmake_parse_arguments(ARG "" "" "PUBLIC_LINK;PRIVATE_LINK" ${ARGN})
+  file(GLOB srcs CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/${dir}/src/*.cc)
+  add_library(${name} STATIC ${srcs})
+  add_library(circlemetry::${dir} ALIAS ${name})
+  target_include_directories(${name} PUBLIC
+    $<BUILD_INTERFACE:${CMAKE_SOURCE_DIR}/${dir}/include> $<INSTALL_INTERFACE:include>)
+  target_compile_features(${name} PUBLIC cxx_std_17)
+  target_link_libraries(${name} PUBLIC ${ARG_PUBLIC_LINK} PRIVATE circlemetry_flags ${ARG_PRIVATE_LINK})
+endfunction()
+
+circlemetry_add_library(circlemetry_calib calib
+  PUBLIC_LINK Eigen3::Eigen ${OpenCV_LIBS} Ceres::ceres
+  PRIVATE_LINK mrcal::mrcal yaml-cpp nlohmann_json::nlohmann_json Threads::Threads)
+circlemetry_add_library(circlemetry_metrology metrology
+  PUBLIC_LINK circlemetry_calib
+  PRIVATE_LINK yaml-cpp nlohmann_json::nlohmann_json Threads::Threads)
+circlemetry_add_library(circlemetry_synth synth
+  PUBLIC_LINK circlemetry_calib circlemetry_metrology
+  PRIVATE_LINK yaml-cpp nlohmann_json::nlohmann_json Threads::Threads)
+
+target_compile_definitions(circlemetry_calib PUBLIC CIRCLEMETRY_VERSION="${PROJECT_VERSION}")
+
+# Executables -----------------------------------------------------------------------------------
+file(GLOB tool_srcs CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/tools/*.cc)
+list(FILTER tool_srcs EXCLUDE REGEX ".*/cli_common\\.cc$")
+add_library(circlemetry_cli STATIC ${CMAKE_SOURCE_DIR}/tools/cli_common.cc)
+target_include_directories(circlemetry_cli PUBLIC ${CMAKE_SOURCE_DIR}/tools)
+target_link_libraries(circlemetry_cli PUBLIC circlemetry_synth PRIVATE circlemetry_flags nlohmann_json::nlohmann_json)
+foreach(src ${tool_srcs})
+  get_filename_component(exe ${src} NAME_WE)
+  add_executable(${exe} ${src})
+  target_link_libraries(${exe} PRIVATE circlemetry_cli circlemetry_synth circlemetry_flags
+                        nlohmann_json::nlohmann_json yaml-cpp)
+endforeach()
+
+if(CIRCLEMETRY_BUILD_BENCH)
+  file(GLOB bench_srcs CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/bench/*.cc)
+  foreach(src ${bench_srcs})
+    get_filename_component(name ${src} NAME_WE)
+    add_executable(bench_${name} ${src})
+    target_link_libraries(bench_${name} PRIVATE circlemetry_synth circlemetry_flags mrcal::mrcal
+                          nlohmann_json::nlohmann_json Threads::Threads)
+  endforeach()
+endif()
+
+if(CIRCLEMETRY_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  include(GoogleTest)
+  # One test binary per subsystem keeps link time low: tests/cpp/<subsystem>_*_test.cc
+  foreach(sub calib metrology synth)
+    file(GLOB test_srcs CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/tests/cpp/${sub}_*_test.cc)
+    if(test_srcs)
+      add_executable(${sub}_tests ${test_srcs} ${CMAKE_SOURCE_DIR}/tests/cpp/test_support.cc)
+      target_include_directories(${sub}_tests PRIVATE ${CMAKE_SOURCE_DIR}/tests/cpp)
+      target_link_libraries(${sub}_tests PRIVATE circlemetry_synth circlemetry_flags mrcal::mrcal
+                            nlohmann_json::nlohmann_json yaml-cpp GTest::gtest GTest::gtest_main)
+      target_compile_definitions(${sub}_tests PRIVATE
+        CIRCLEMETRY_SOURCE_DIR="${CMAKE_SOURCE_DIR}" CIRCLEMETRY_BINARY_DIR="${CMAKE_BINARY_DIR}")
+      gtest_discover_tests(${sub}_tests TEST_PREFIX "${sub}/" DISCOVERY_TIMEOUT 60)
+    endif()
+  endforeach()
+endif()
+
+if(CIRCLEMETRY_BUILD_PYTHON AND EXISTS ${CMAKE_SOURCE_DIR}/pybind/CMakeLists.txt)
+  add_subdirectory(pybind)
+endif()

@@ -1,0 +1,59 @@
+// Conics: the exact geometry of circles and their images (DESIGN.md "physics", algorithms.md B1).
+//
+// A conic is a symmetric 3×3 matrix Q with xᵀ Q x = 0 for homogeneous pixels x = (u, v, 1), pixels in
+// OpenCV's convention. Q is defined up to scale; functions here never assume a particular sign or
+// normalisation unless they say so.
+#pragma once
+
+#include <Eigen/Core>
+#include <optional>
+#include <string>
+
+namespace circlemetry {
+
+using Conic = Eigen::Matrix3d;
+
+// Geometric parameters of an ellipse. angle_rad is the direction of the semi-major axis a, measured
+// from +x towards +y (image y down), in (−π/2, π/2]. a ≥ b > 0.
+struct EllipseParams {
+  double cx = 0.0, cy = 0.0;
+  double a = 0.0, b = 0.0;
+  double angle_rad = 0.0;
+  Eigen::Vector2d center() const { return {cx, cy}; }
+};
+
+// The conic of an ellipse (normalised to ‖Q‖_F = 1 with Q(2,2) ≤ 0... see implementation).
+Conic ConicFromEllipse(const EllipseParams& e);
+// Ellipse parameters of a conic; nullopt (with reason) when Q is not a real, non-degenerate ellipse.
+struct EllipseFromConicResult {
+  std::optional<EllipseParams> ellipse;
+  std::string reason;  // why not, when ellipse is empty
+};
+EllipseFromConicResult EllipseFromConic(const Conic& Q);
+// True when Q is a real non-degenerate ellipse.
+bool IsEllipse(const Conic& Q);
+
+// Centre of the conic: the pole of the line at infinity, Q⁻¹ (0,0,1)ᵀ, dehomogenised.
+Eigen::Vector2d ConicCenter(const Conic& Q);
+// Pole of a line l (homogeneous 3-vector) with respect to Q: Q⁻¹ l (homogeneous).
+Eigen::Vector3d Pole(const Conic& Q, const Eigen::Vector3d& line);
+// Polar line of a point x (homogeneous) with respect to Q: Q x.
+Eigen::Vector3d Polar(const Conic& Q, const Eigen::Vector3d& point);
+// Algebraic value xᵀ Q x at a pixel.
+double ConicValue(const Conic& Q, const Eigen::Vector2d& p);
+// Transform of a conic under a point homography x' = H x: Q' = H⁻ᵀ Q H⁻¹.
+Conic TransformConic(const Conic& Q, const Eigen::Matrix3d& H);
+// Scale-free comparison: the angle (rad) between Q1 and Q2 as unit 9-vectors, sign-insensitive.
+double ConicAngle(const Conic& Q1, const Conic& Q2);
+
+// Image of a circle of radius r centred at the origin of a plane, under the plane→image homography
+// H (plane points (X, Y, 1) → pixels): Q = H⁻ᵀ diag(1, 1, −r²) H⁻¹.
+Conic ImageOfCircle(const Eigen::Matrix3d& H, double radius);
+// Image of that circle's centre: H (0,0,1)ᵀ dehomogenised — not the ellipse centre.
+Eigen::Vector2d ImageOfCircleCenter(const Eigen::Matrix3d& H);
+// Plane→image homography K [r1 r2 t] of the plane z = 0 of a frame with pose camera_from_plane
+// (rotation R, translation t in mm).
+Eigen::Matrix3d PlaneHomography(const Eigen::Matrix3d& K, const Eigen::Matrix3d& R_camera_from_plane,
+                                const Eigen::Vector3d& t_camera_from_plane);
+
+}  // namespace circlemetry

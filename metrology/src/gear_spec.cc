@@ -1,0 +1,105 @@
+#include "circlemetry/metrology/gear_spec.h"
+
+#include <yaml-cpp/yaml.h>
+
+#include <cmath>
+#include <sstream>
+
+#include "circlemetry/calib/errors.h"
+#include "circlemetry/calib/file_util.h"
+
+namespace circlemetry {
+
+double GearSpec::EffectiveModule() const {
+  return module_mm > 0.0 ? module_mm : addendum_diameter_mm / (teeth + 2.0);
+}
+
+double GearSpec::EffectiveRootDiameter() const {
+  return root_diameter_mm > 0.0 ? root_diameter_mm : EffectiveModule() * (teeth - 2.5);
+}
+
+void GearSpec::Validate(const std::string& source) const {
+  auto fail = [&](const std::string& what) { throw InputError(source + ": " + what); };
+  if (!(addendum_diameter_mm > 0.0) || !std::isfinite(addendum_diameter_mm))
+    fail("addendum_diameter_mm must be positive");
+  if (teeth < 6) fail("teeth must be >= 6, got " + std::to_string(teeth));
+  if (module_mm < 0.0 || !std::isfinite(module_mm)) fail("module_mm must be >= 0");
+  const double root = EffectiveRootDiameter();
+  if (!(root > 0.0) || root >= addendum_diameter_mm)
+    fail("root_diameter_mm " + std::to_string(root) + " must be in (0, addendum_diameter_mm)");
+  if (!(pressure_angle_deg > 5.0 && pressure_angle_deg < 35.0))
+    fail("pressure_angle_deg must be in (5, 35)");
+  if (!(face_width_mm >= 0.0)) fail("face_width_mm must be >= 0");
+  if (tip_chamfer_mm < 0.0 || tip_chamfer_mm > EffectiveModule())
+    fail("tip_chamfer_mm must be in [0, module]");
+  if (boss_diameter_mm < 0.0 || boss_diameter_mm >= root)
+    fail("boss_diameter_mm must be in [0, root diameter)");
+  if (boss_height_mm < 0.0) fail("boss_height_mm must be >= 0");
+  for (const auto& t : targets) {
+    if (!(t.radius_mm > 0.0)) fail("target '" + t.name + "': radius_mm must be positive");
+  }
+}
+
+GearSpec ParseGearYaml(const std::string& text, const std::string& source) {
+  YAML::Node root;
+  try {
+    root = YAML::Load(text);
+  } catch (const YAML::Exception& e) {
+    throw InputError(source + ": malformed YAML: " + e.what());
+  }
+  if (!root.IsMap()) throw InputError(source + ": expected a YAML mapping of gear fields");
+  GearSpec g;
+  try {
+    if (!root["addendum_diameter_mm"]) throw InputError("missing field 'addendum_diameter_mm'");
+    if (!root["teeth"]) throw InputError("missing field 'teeth'");
+    g.addendum_diameter_mm = root["addendum_diameter_mm"].as<double>();
+    g.teeth = root["teeth"].as<int>();
+    auto opt = [&](const char* key, double* v) {
+      if (root[key]) *v = root[key].as<double>();
+    };
+    opt("module_mm", &g.module_mm);
+    opt("root_diameter_mm", &g.root_diameter_mm);
+    opt("pressure_angle_deg", &g.pressure_angle_deg);
+    opt("face_width_mm", &g.face_width_mm);
+    opt("tip_chamfer_mm", &g.tip_chamfer_mm);
+    opt("boss_diameter_mm", &g.boss_diameter_mm);
+    opt("boss_height_mm", &g.boss_height_mm);
+    if (const YAML::Node t = root["targets"]) {
+      if (!t.IsSequence()) throw InputError("'targets' must be a list");
+      for (const auto& e : t) {
+        SphereTargetSpec s;
+        s.name = e["name"] ? e["name"].as<std::string>() : "T" + std::to_string(g.targets.size());
+        if (!e["radius_mm"]) throw InputError("target '" + s.name + "': missing radius_mm");
+        s.radius_mm = e["radius_mm"].as<double>();
+        g.targets.push_back(s);
+      }
+    }
+  } catch (const YAML::Exception& e) {
+    throw InputError(source + ": bad field value: " + e.what());
+  } catch (const InputError& e) {
+    throw InputError(source + ": " + e.what());
+  }
+  g.Validate(source);
+  return g;
+}
+
+GearSpec ReadGearYaml(const std::string& path) { return ParseGearYaml(ReadTextFile(path), path); }
+
+std::string GearToYaml(const GearSpec& g) {
+  std::ostringstream s;
+  s.precision(17);
+  s << "addendum_diameter_mm: " << g.addendum_diameter_mm << "\nteeth: " << g.teeth
+    << "\nmodule_mm: " << g.EffectiveModule() << "\nroot_diameter_mm: " << g.EffectiveRootDiameter()
+    << "\npressure_angle_deg: " << g.pressure_angle_deg << "\nface_width_mm: " << g.face_width_mm
+    << "\ntip_chamfer_mm: " << g.tip_chamfer_mm << "\nboss_diameter_mm: " << g.boss_diameter_mm
+    << "\nboss_height_mm: " << g.boss_height_mm << "\n";
+  if (!g.targets.empty()) {
+    s << "targets:\n";
+    for (const auto& t : g.targets) s << "  - {name: " << t.name << ", radius_mm: " << t.radius_mm << "}\n";
+  }
+  return s.str();
+}
+
+void WriteGearYaml(const std::string& path, const GearSpec& g) { WriteFileAtomic(path, GearToYaml(g)); }
+
+}  // namespace circlemetry

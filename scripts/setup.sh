@@ -1,0 +1,36 @@
+#!/usr/bin/env bash
+# Installs everything circlemetry needs (Debian 12 packages) and builds it into build/.
+# Idempotent: when every package is present it skips apt entirely, and the build is incremental.
+#   scripts/setup.sh            # install + build (Release)
+#   BUILD_DIR=build-asan CMAKE_ARGS=-DCIRCLEMETRY_SANITIZE=ON scripts/setup.sh
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+PACKAGES=(
+  build-essential cmake ninja-build pkg-config
+  libeigen3-dev libopencv-dev libceres-dev libyaml-cpp-dev nlohmann-json3-dev
+  libmrcal-dev mrcal python3-mrcal
+  libgtest-dev googletest pybind11-dev python3-dev
+  python3-numpy python3-opencv python3-pytest python3-yaml python3-venv python3-pip mypy
+)
+
+missing=()
+for p in "${PACKAGES[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if ((${#missing[@]})); then
+  echo "setup: installing ${missing[*]}" >&2
+  SUDO=""
+  [ "$(id -u)" -eq 0 ] || SUDO="sudo"
+  export DEBIAN_FRONTEND=noninteractive
+  $SUDO apt-get update -qq
+  $SUDO apt-get install -y -qq -o DPkg::Lock::Timeout=600 "${missing[@]}" >/dev/null
+fi
+
+BUILD_DIR=${BUILD_DIR:-build}
+JOBS=${JOBS:-$(nproc)}
+# The Python module is built for Debian's interpreter: it is the one where python3-mrcal and
+# numpy 1.x live (the python3 first on PATH may be a different build without them).
+cmake -S . -B "$BUILD_DIR" -G Ninja -DCMAKE_BUILD_TYPE=Release \
+  -DPython_EXECUTABLE=/usr/bin/python3 ${CMAKE_ARGS:-} >/dev/null
+cmake --build "$BUILD_DIR" -j "$JOBS"

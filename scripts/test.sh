@@ -1,0 +1,12 @@
+#!/usr/bin/env bash
+# Sets up (scripts/setup.sh), then runs the whole test suite: GoogleTest through ctest, then pytest
+# with Debian's python3 against the module in build/python.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+scripts/setup.sh
+BUILD_DIR=${BUILD_DIR:-build}
+ctest --test-dir "$BUILD_DIR" --output-on-failure -j "${JOBS:-$(nproc)}"
+if [ -d tests/python ] && ls tests/python/test_*.py >/dev/null 2>&1; then
+  PYTHONPATH="$PWD/$BUILD_DIR/python${PYTHONPATH:+:$PYTHONPATH}" CIRCLEMETRY_BUILD_DIR="$PWD/$BUILD_DIR" \
+    /usr/bin/python3 -m pytest -q tests/python
+fi
