@@ -22,8 +22,13 @@ struct EllipseParams {
   Eigen::Vector2d center() const { return {cx, cy}; }
 };
 
-// The conic of an ellipse (normalised to ‖Q‖_F = 1 with Q(2,2) ≤ 0... see implementation).
+// The conic of an ellipse, normalised to ‖Q‖_F = 1 with the sign that makes the upper-left 2×2
+// block positive definite, so xᵀQx < 0 inside, > 0 outside (a sign that, unlike Q(2,2)'s, does not
+// depend on where the origin is). Throws std::invalid_argument unless a ≥ b > 0 and all finite.
 Conic ConicFromEllipse(const EllipseParams& e);
+// The same normalisation applied to any conic: ‖Q‖_F = 1 and Q(0,0) + Q(1,1) ≥ 0. Returns Q
+// unchanged when it is zero or not finite.
+Conic NormalizeConic(const Conic& Q);
 // Ellipse parameters of a conic; nullopt (with reason) when Q is not a real, non-degenerate ellipse.
 struct EllipseFromConicResult {
   std::optional<EllipseParams> ellipse;
@@ -41,14 +46,19 @@ Eigen::Vector3d Pole(const Conic& Q, const Eigen::Vector3d& line);
 Eigen::Vector3d Polar(const Conic& Q, const Eigen::Vector3d& point);
 // Algebraic value xᵀ Q x at a pixel.
 double ConicValue(const Conic& Q, const Eigen::Vector2d& p);
-// Transform of a conic under a point homography x' = H x: Q' = H⁻ᵀ Q H⁻¹.
+// Transform of a conic under a point homography x' = H x: Q' = H⁻ᵀ Q H⁻¹, symmetrised and scaled to
+// ‖Q'‖_F = 1 by a positive factor (so the sign of xᵀQx at corresponding points is preserved).
 Conic TransformConic(const Conic& Q, const Eigen::Matrix3d& H);
 // Scale-free comparison: the angle (rad) between Q1 and Q2 as unit 9-vectors, sign-insensitive.
 double ConicAngle(const Conic& Q1, const Conic& Q2);
 
 // Image of a circle of radius r centred at the origin of a plane, under the plane→image homography
-// H (plane points (X, Y, 1) → pixels): Q = H⁻ᵀ diag(1, 1, −r²) H⁻¹.
+// H (plane points (X, Y, 1) → pixels): Q = H⁻ᵀ diag(1, 1, −r²) H⁻¹, scaled to ‖Q‖_F = 1 by a positive
+// factor (inside the image of the disc xᵀQx < 0).
 Conic ImageOfCircle(const Eigen::Matrix3d& H, double radius);
+// The ellipse centre of that image in closed form (algorithms.md B1): with H = [h1 h2 h3] and h3j the
+// third component of hj, c ≅ r²(h31 h1 + h32 h2) − h33 h3. Equals ConicCenter(ImageOfCircle(H, r)).
+Eigen::Vector2d ImageOfCircleEllipseCenter(const Eigen::Matrix3d& H, double radius);
 // Image of that circle's centre: H (0,0,1)ᵀ dehomogenised — not the ellipse centre.
 Eigen::Vector2d ImageOfCircleCenter(const Eigen::Matrix3d& H);
 // Plane→image homography K [r1 r2 t] of the plane z = 0 of a frame with pose camera_from_plane
