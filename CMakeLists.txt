@@ -101,7 +101,8 @@ if(CIRCLEMETRY_BUILD_TESTS)
     if(test_srcs)
       add_executable(${sub}_tests ${test_srcs} ${CMAKE_SOURCE_DIR}/tests/cpp/test_support.cc)
       target_include_directories(${sub}_tests PRIVATE ${CMAKE_SOURCE_DIR}/tests/cpp)
-      target_link_libraries(${sub}_tests PRIVATE circlemetry_synth circlemetry_flags mrcal::mrcal
+      # circlemetry_cli: tools/cli_common is tested in calib_cli_common_test.cc
+      target_link_libraries(${sub}_tests PRIVATE circlemetry_cli circlemetry_synth circlemetry_flags mrcal::mrcal
                             nlohmann_json::nlohmann_json yaml-cpp GTest::gtest GTest::gtest_main)
       target_compile_definitions(${sub}_tests PRIVATE
         CIRCLEMETRY_SOURCE_DIR="${CMAKE_SOURCE_DIR}" CIRCLEMETRY_BINARY_DIR="${CMAKE_BINARY_DIR}")

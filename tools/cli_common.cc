@@ -21,6 +21,8 @@ namespace fs = std::filesystem;
 
 std::atomic<bool> g_quiet{false};
 
+constexpr size_t kNumStandardOptions = 3;  // --help, --version, --quiet, declared first
+
 std::string Dashed(const OptionSpec& spec) { return "--" + spec.name; }
 
 std::string TypeName(ValueType t) {
@@ -214,6 +216,7 @@ ArgParser::ArgParser(std::string tool, std::string summary)
   AddFlag("help", "show this help and exit").Short('h');
   AddFlag("version", "print the circlemetry version and exit");
   AddFlag("quiet", "no progress messages on stderr").Short('q');
+  static_assert(kNumStandardOptions == 3, "keep in sync with the flags above");
 }
 
 OptionSpec& ArgParser::AddOption(const std::string& name, const std::string& metavar,
@@ -299,7 +302,16 @@ Args ArgParser::Parse(int argc, const char* const* argv) const {
 Args ArgParser::Parse(const std::vector<std::string>& arguments) const {
   Args args;
   args.tool_ = tool_;
-  for (const auto& o : options_) args.specs_[o->name] = *o;
+  for (const auto& o : options_) {
+    args.specs_[o->name] = *o;
+    if (o->default_value) {
+      try {
+        CheckValue(*o, *o->default_value);
+      } catch (const UsageError& e) {
+        throw std::logic_error(std::string("bad default: ") + e.what());
+      }
+    }
+  }
 
   auto store = [&](const OptionSpec& spec, const std::string& value) {
     CheckValue(spec, value);
@@ -309,6 +321,12 @@ Args ArgParser::Parse(const std::vector<std::string>& arguments) const {
     }
     v.push_back(value);
   };
+
+  // A user asking for help gets it, whatever else is wrong with the line.
+  for (const auto& a : arguments) {
+    if (a == "--") break;
+    if (a == "--help" || a == "-h") throw EarlyExit{Help()};
+  }
 
   std::vector<std::string> positional;
   bool only_positional = false;
@@ -357,8 +375,9 @@ Args ArgParser::Parse(const std::vector<std::string>& arguments) const {
     store(*spec, arguments[++i]);
   }
 
-  if (args.flags_.count("help")) throw EarlyExit{Help()};
-  if (args.flags_.count("version")) throw EarlyExit{tool_ + " (circlemetry) " CIRCLEMETRY_VERSION "\n"};
+  if (args.flags_.count("version")) {
+    throw EarlyExit{tool_ + " (circlemetry) " CIRCLEMETRY_VERSION "\n"};
+  }
 
   for (const auto& o : options_) {
     if (o->required && !args.values_.count(o->name)) {
@@ -445,7 +464,13 @@ std::string ArgParser::Help() const {
     for (const auto& p : positionals_) emit(s, p.name, p.help);
   }
   s << "\nOPTIONS\n";
-  for (const auto& o : options_) {
+  // The tool's own options first, then the standard ones every tool has.
+  std::vector<const OptionSpec*> ordered;
+  for (size_t i = kNumStandardOptions; i < options_.size(); ++i) {
+    ordered.push_back(options_[i].get());
+  }
+  for (size_t i = 0; i < kNumStandardOptions; ++i) ordered.push_back(options_[i].get());
+  for (const OptionSpec* o : ordered) {
     std::string help = o->help;
     if (!o->choices.empty()) help += " (one of: " + Join(o->choices, ", ") + ")";
     if (o->required) help += " [required]";
