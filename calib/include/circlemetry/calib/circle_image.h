@@ -33,9 +33,12 @@ std::vector<Eigen::Vector2d> SampleCircleImage(const Camera& camera, const Circl
 // ellipse centre (pole of the line at infinity) to machine precision.
 Eigen::Vector2d DistortedImageCenter(const Camera& camera, const Circle3d& circle, int n = 256);
 
-// Area centroid of the region bounded by the distorted image (Green's theorem on `n` samples, with
-// second-order correction for the polygon) — the blob-moment estimator's answer.
-Eigen::Vector2d DistortedImageAreaCentroid(const Camera& camera, const Circle3d& circle, int n = 4096);
+// Area centroid of the region bounded by the distorted image — the blob-moment estimator's answer.
+// Green's theorem, ∬x dA = ∮ x²/2 dy and ∬y dA = −∮ y²/2 dx, integrated over the circle's own angle
+// with the trapezoidal rule on `n` samples and the exact tangent (autodiff through the lens model).
+// For a smooth closed curve that rule converges exponentially (unlike the polygon's O(1/n²) error),
+// so n = 256 is exact to ≪ 1e-6 px even for the gear's 3300 px ellipses.
+Eigen::Vector2d DistortedImageAreaCentroid(const Camera& camera, const Circle3d& circle, int n = 256);
 
 // Distorted projection of the true circle centre (what calibration should actually use).
 Eigen::Vector2d ProjectedCircleCenter(const Camera& camera, const Circle3d& circle);
