@@ -1,0 +1,57 @@
+// Sub-pixel contour of one circle's image and its HyperLS ellipse.
+//
+// Starting from a rough ellipse (a blob's moment ellipse), the refiner samples the image along the
+// ellipse normals, locates the edge on every profile by the area (integral) rule — the step that has
+// the same integral as the normalised profile between its two plateaus — and fits the edge points
+// with HyperLS (ellipse_fit.h), dropping outliers by Sampson distance. It repeats this with windows
+// re-centred on the current ellipse. Why this is unbiased: docs/detection.md.
+#pragma once
+
+#include <Eigen/Core>
+#include <opencv2/core.hpp>
+#include <string>
+#include <vector>
+
+#include "circlemetry/calib/conic.h"
+#include "circlemetry/calib/ellipse_fit.h"
+
+namespace circlemetry {
+
+struct CircleEdgeOptions {
+  int passes = 3;                  // sampling + fit rounds; later rounds re-centre the windows
+  double rays_per_px = 1.0;        // normals per pixel of perimeter
+  int min_rays = 48;
+  int max_rays = 400;  
+  double step_px = 0.25;           // sample spacing along a normal
+  // Window half-width along the normal for the first pass, in px. 0: from the ellipse size.
+  double initial_half_window_px = 0.0;
+  double min_half_window_px = 2.5;
+  // Later passes use max(min_half_window_px, window_per_edge_width · measured edge spread).
+  double window_per_edge_width = 4.0;
+  // Room outside the circle that is known to be free (e.g. half the gap to the nearest
+  // neighbour); limits the outer end of the windows. ≤ 0: unlimited.
+  double outer_clearance_px = 0.0;
+  double min_contrast = 8.0;       // DN of the 8-bit scale (scaled ×257 for 16-bit images)
+  double outlier_factor = 3.0;     // drop points with Sampson distance > factor · RMS …
+  double outlier_floor_px = 0.02;  // … but never below this
+  double max_fit_rms_px = 0.6;     // after outlier removal; larger means "not an ellipse"
+  double max_fit_rms_rel = 0.02;   //   … or above this fraction of the semi-minor axis
+  double min_inlier_fraction = 0.6;
+};
+
+struct CircleEdgeResult {
+  bool ok = false;
+  std::string reason;              // why not, when !ok
+  EllipseFitResult fit;            // final HyperLS fit on the inlier points
+  std::vector<Eigen::Vector2d> edge_points;  // inliers, full-resolution px
+  int num_rays = 0;
+  double contrast = 0.0;           // |object − background| level, image DN
+  double edge_spread_px = 0.0;     // median RMS width of the edge profiles (≈ blur σ)
+};
+
+// `image` is CV_8UC1 or CV_16UC1 at full resolution; `initial` must be within a few pixels of the
+// edge (the first window covers max(initial_half_window_px, ~20% of the semi-minor axis)).
+CircleEdgeResult RefineCircleEdge(const cv::Mat& image, const EllipseParams& initial,
+                                  const CircleEdgeOptions& options = {});
+
+}  // namespace circlemetry

@@ -1,0 +1,76 @@
+// Circle-grid detection: every circle of a symmetric or asymmetric board in a full-resolution view,
+// measured as the centre of a HyperLS ellipse fitted to sub-pixel edge points, and labelled with its
+// board index.
+//
+// Pipeline (docs/detection.md):
+//   1. coarse candidates: elliptic blobs on a reduced image at several thresholds (blob_candidates.h);
+//   2. per candidate, in parallel: edge points along the ellipse normals by the area rule, HyperLS
+//      fit, outlier rejection (circle_edge_refiner.h);
+//   3. board indices by lattice growing and placement on the board (grid_ordering.h).
+// If the view is not found at the first coarse scale, it is retried once at half the reduction.
+//
+//   BoardSpec board = ReadBoardYaml("board.yaml");
+//   DetectionResult r = DetectCircleGrid(image, board, {}, "view03.png");
+//   if (!r.ok()) std::cerr << r.message << "\n";   // names the view and says why
+//   else use(r.observations);                       // sorted by board index
+#pragma once
+
+#include <opencv2/core.hpp>
+#include <string>
+
+#include "circlemetry/calib/blob_candidates.h"
+#include "circlemetry/calib/board.h"
+#include "circlemetry/calib/circle_edge_refiner.h"
+#include "circlemetry/calib/grid_ordering.h"
+#include "circlemetry/calib/observations.h"
+
+namespace circlemetry {
+
+enum class DetectionStatus {
+  kOk,                 // all board circles found and labelled
+  kNotFound,           // no grid: too few circles or no lattice among them
+  kPartial,            // some circles, labels certain (observations lists only those)
+  kAmbiguousOrdering,  // a partial lattice that could sit in several places on the board
+  kBoardMismatch,      // a grid, but not the one board.yaml describes
+};
+std::string ToString(DetectionStatus s);
+
+struct DetectorOptions {
+  BlobCandidateOptions blobs;
+  CircleEdgeOptions edges;
+  GridOrderingOptions ordering;
+  bool retry_at_finer_scale = true;  // when the first coarse scale finds no complete grid
+  bool parallel = true;              // refine circles with cv::parallel_for_
+};
+
+struct DetectionStats {
+  int downscale = 1;          // coarse reduction factor of the final attempt
+  int candidates = 0;         // coarse blobs
+  int circles_fitted = 0;     // candidates whose contour fit was accepted
+  int circles_rejected = 0;   // … and rejected (not elliptic, low contrast, …)
+  int lattice_size = 0;
+  int attempts = 1;
+  double time_candidates_ms = 0, time_refine_ms = 0, time_ordering_ms = 0, time_total_ms = 0;
+};
+
+struct DetectionResult {
+  DetectionStatus status = DetectionStatus::kNotFound;
+  std::string message;              // empty when kOk; otherwise names the view and the reason
+  ViewObservations observations;    // labelled circles (kOk, kPartial)
+  bool orientation_by_rule = false; // grid_ordering.h's orientation rule chose among symmetries
+  DetectionStats stats;
+  bool ok() const { return status == DetectionStatus::kOk; }
+};
+
+// `image`: CV_8UC1 or CV_16UC1 (CV_8UC3/CV_16UC3 are converted to gray). Throws InputError naming
+// `source` for an empty image, an unsupported type or an invalid board.
+DetectionResult DetectCircleGrid(const cv::Mat& image, const BoardSpec& board,
+                                 const DetectorOptions& options = {},
+                                 const std::string& source = "image");
+
+// Reads `path` (8 or 16 bit, kept at its depth) and detects; throws InputError naming the file when
+// it cannot be read.
+DetectionResult DetectCircleGridInFile(const std::string& path, const BoardSpec& board,
+                                       const DetectorOptions& options = {});
+
+}  // namespace circlemetry

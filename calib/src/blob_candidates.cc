@@ -1,0 +1,188 @@
+#include "circlemetry/calib/blob_candidates.h"
+
+#include <Eigen/Eigenvalues>
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <opencv2/imgproc.hpp>
+
+namespace circlemetry {
+namespace {
+
+struct LevelBlob {
+  Eigen::Vector2d center;  // reduced-image pixels
+  Eigen::Matrix2d cov;     // reduced-image px²
+  double area;
+  double radius() const { return std::sqrt(area / M_PI); }
+};
+
+struct BlobGroup {
+  std::vector<LevelBlob> members;  // one per level, in increasing threshold order
+  int last_level = -1;
+};
+
+cv::Mat ReducedEightBit(const cv::Mat& gray, int factor) {
+  cv::Mat reduced;
+  if (factor > 1) {
+    // Crop to a multiple of the factor so that every reduced pixel is exactly factor×factor source
+    // pixels and u_full = (u_s + 0.5)·f − 0.5 holds everywhere.
+    const cv::Rect crop(0, 0, (gray.cols / factor) * factor, (gray.rows / factor) * factor);
+    cv::resize(gray(crop), reduced, cv::Size(crop.width / factor, crop.height / factor), 0, 0,
+               cv::INTER_AREA);
+  } else {
+    reduced = gray;
+  }
+  if (reduced.depth() == CV_8U) return reduced;
+  cv::Mat eight;
+  cv::normalize(reduced, eight, 0, 255, cv::NORM_MINMAX, CV_8U);
+  return eight;
+}
+
+// Intensity below which a fraction `p` of the pixels lie.
+int Percentile(const std::array<int, 256>& hist, long long total, double p) {
+  long long acc = 0;
+  for (int v = 0; v < 256; ++v) {
+    acc += hist[v];
+    if (acc >= p * total) return v;
+  }
+  return 255;
+}
+
+void BlobsAtLevel(const cv::Mat& bright, int level, const BlobCandidateOptions& opt,
+                  std::vector<LevelBlob>* out) {
+  cv::Mat binary, labels, stats, centroids;
+  cv::threshold(bright, binary, level, 255, cv::THRESH_BINARY);
+  const int n = cv::connectedComponentsWithStats(binary, labels, stats, centroids, 8, CV_32S);
+  const double max_area = opt.max_area_fraction * bright.total();
+  for (int l = 1; l < n; ++l) {
+    const int x0 = stats.at<int>(l, cv::CC_STAT_LEFT), y0 = stats.at<int>(l, cv::CC_STAT_TOP);
+    const int w = stats.at<int>(l, cv::CC_STAT_WIDTH), h = stats.at<int>(l, cv::CC_STAT_HEIGHT);
+    const int area = stats.at<int>(l, cv::CC_STAT_AREA);
+    if (area < opt.min_area_coarse_px || area > max_area) continue;
+    if (x0 == 0 || y0 == 0 || x0 + w == bright.cols || y0 + h == bright.rows) continue;  // cut off
+    if (area < 0.3 * w * h) continue;  // far from a filled ellipse: skip the moment pass
+    double sx = 0, sy = 0, sxx = 0, sxy = 0, syy = 0;
+    for (int y = 0; y < h; ++y) {
+      const int* row = labels.ptr<int>(y0 + y) + x0;
+      for (int x = 0; x < w; ++x) {
+        if (row[x] != l) continue;
+        sx += x; sy += y; sxx += double(x) * x; sxy += double(x) * y; syy += double(y) * y;
+      }
+    }
+    const double mx = sx / area, my = sy / area;
+    Eigen::Matrix2d cov;
+    // + 1/12: each pixel is a unit square, not a point.
+    cov << sxx / area - mx * mx + 1.0 / 12, sxy / area - mx * my,
+           sxy / area - mx * my, syy / area - my * my + 1.0 / 12;
+    const double det = cov.determinant();
+    if (!(det > 0)) continue;
+    const double ratio = area / (4 * M_PI * std::sqrt(det));
+    if (ratio < opt.min_ellipse_area_ratio || ratio > opt.max_ellipse_area_ratio) continue;
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig(cov);
+    if (eig.eigenvalues()(1) > opt.max_axis_ratio * opt.max_axis_ratio * eig.eigenvalues()(0)) {
+      continue;
+    }
+    out->push_back({Eigen::Vector2d(x0 + mx, y0 + my), cov, double(area)});
+  }
+}
+
+}  // namespace
+
+double BlobCandidate::semi_major() const {
+  return 2.0 * std::sqrt(Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d>(covariance).eigenvalues()(1));
+}
+double BlobCandidate::semi_minor() const {
+  return 2.0 * std::sqrt(std::max(
+      0.0, Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d>(covariance).eigenvalues()(0)));
+}
+double BlobCandidate::angle_rad() const {
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig(covariance);
+  const Eigen::Vector2d v = eig.eigenvectors().col(1);
+  double a = std::atan2(v.y(), v.x());
+  if (a <= -M_PI / 2) a += M_PI;
+  if (a > M_PI / 2) a -= M_PI;
+  return a;
+}
+
+std::vector<BlobCandidate> FindBlobCandidates(const cv::Mat& gray, Polarity polarity,
+                                              const BlobCandidateOptions& opt,
+                                              BlobCandidateStats* stats) {
+  CV_Assert(gray.type() == CV_8UC1 || gray.type() == CV_16UC1);
+  const int long_side = std::max(gray.cols, gray.rows);
+  const int factor =
+      opt.downscale > 0 ? opt.downscale : std::max(1, long_side / std::max(1, opt.coarse_target_size));
+  cv::Mat bright = ReducedEightBit(gray, factor);
+  if (polarity == Polarity::kDarkOnLight) {  // objects bright from here on
+    cv::Mat inverted;  // a new buffer: `bright` may share the caller's pixels
+    cv::bitwise_not(bright, inverted);
+    bright = inverted;
+  }
+
+  std::array<int, 256> hist{};
+  for (int y = 0; y < bright.rows; ++y) {
+    const uint8_t* row = bright.ptr<uint8_t>(y);
+    for (int x = 0; x < bright.cols; ++x) ++hist[row[x]];
+  }
+  const int lo = Percentile(hist, bright.total(), 0.02);
+  const int hi = Percentile(hist, bright.total(), 0.98);
+
+  const int num_levels = std::max(1, opt.num_threshold_levels);
+  std::vector<BlobGroup> groups;
+  int max_per_level = 0;
+  for (int k = 0; k < num_levels; ++k) {
+    const int level = lo + int(std::lround((hi - lo) * (k + 0.5) / num_levels));
+    std::vector<LevelBlob> blobs;
+    BlobsAtLevel(bright, level, opt, &blobs);
+    max_per_level = std::max<int>(max_per_level, blobs.size());
+    // Groups stay sorted by x so that matching is a short window scan.
+    std::sort(groups.begin(), groups.end(), [](const BlobGroup& a, const BlobGroup& b) {
+      return a.members.back().center.x() < b.members.back().center.x();
+    });
+    std::vector<BlobGroup> fresh;
+    for (const LevelBlob& blob : blobs) {
+      const double r = blob.radius();
+      auto it = std::lower_bound(groups.begin(), groups.end(), blob.center.x() - 2 * r,
+                                 [](const BlobGroup& g, double x) {
+                                   return g.members.back().center.x() < x;
+                                 });
+      BlobGroup* match = nullptr;
+      for (; it != groups.end() && it->members.back().center.x() < blob.center.x() + 2 * r; ++it) {
+        const LevelBlob& last = it->members.back();
+        const double tol = 0.5 * std::min(r, last.radius());
+        if (it->last_level == k || (last.center - blob.center).norm() > tol) continue;
+        if (blob.area > 4 * last.area || last.area > 4 * blob.area) continue;
+        match = &*it;
+        break;
+      }
+      if (match) {
+        match->members.push_back(blob);
+        match->last_level = k;
+      } else {
+        fresh.push_back({{blob}, k});
+      }
+    }
+    groups.insert(groups.end(), fresh.begin(), fresh.end());
+  }
+
+  std::vector<BlobCandidate> out;
+  const int min_rep = std::min(std::max(1, opt.min_repeatability), num_levels);
+  for (const BlobGroup& g : groups) {
+    if (int(g.members.size()) < min_rep) continue;
+    // The middle member: its boundary is nearest the half-contrast level.
+    const LevelBlob& m = g.members[g.members.size() / 2];
+    BlobCandidate c;
+    c.center = (m.center.array() + 0.5) * factor - 0.5;
+    c.covariance = m.cov * double(factor) * factor;
+    c.area_px = m.area * factor * factor;
+    c.num_levels = g.members.size();
+    out.push_back(c);
+  }
+  if (stats) {
+    stats->downscale = factor;
+    stats->blobs_per_level_max = max_per_level;
+    stats->groups = groups.size();
+  }
+  return out;
+}
+
+}  // namespace circlemetry

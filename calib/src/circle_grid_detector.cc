@@ -1,0 +1,224 @@
+#include "circlemetry/calib/circle_grid_detector.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <sstream>
+
+#include "circlemetry/calib/errors.h"
+
+namespace circlemetry {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double MsSince(Clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+}
+
+EllipseParams MomentEllipse(const BlobCandidate& c) {
+  EllipseParams e;
+  e.cx = c.center.x();
+  e.cy = c.center.y();
+  e.a = c.semi_major();
+  e.b = std::max(0.5, c.semi_minor());
+  e.angle_rad = c.angle_rad();
+  return e;
+}
+
+struct Attempt {
+  DetectionResult result;
+  GridOrderingStatus ordering = GridOrderingStatus::kNoLattice;
+};
+
+Attempt DetectOnce(const cv::Mat& gray, const BoardSpec& board, const DetectorOptions& opt,
+                   const std::string& source, int downscale) {
+  Attempt at;
+  DetectionResult& res = at.result;
+  DetectionStats& st = res.stats;
+  auto t0 = Clock::now();
+
+  BlobCandidateOptions bopt = opt.blobs;
+  bopt.downscale = downscale;
+  BlobCandidateStats bst;
+  const std::vector<BlobCandidate> cands = FindBlobCandidates(gray, board.polarity, bopt, &bst);
+  st.downscale = bst.downscale;
+  st.candidates = cands.size();
+  st.time_candidates_ms = MsSince(t0);
+
+  // Free room around each candidate: half the gap to its nearest neighbour, so that no edge
+  // profile reaches into the next circle.
+  auto t1 = Clock::now();
+  const int n = cands.size();
+  std::vector<double> radius(n), clearance(n, 0.0);
+  for (int i = 0; i < n; ++i) radius[i] = std::sqrt(cands[i].area_px / M_PI);
+  for (int i = 0; i < n; ++i) {
+    double gap = std::numeric_limits<double>::infinity();
+    for (int j = 0; j < n; ++j) {
+      if (j == i) continue;
+      gap = std::min(gap, (cands[i].center - cands[j].center).norm() - radius[i] - radius[j]);
+    }
+    clearance[i] = std::isfinite(gap) ? std::max(1.5, 0.5 * gap) : 0.0;
+  }
+  std::vector<CircleEdgeResult> fits(n);
+  auto refine = [&](const cv::Range& range) {
+    for (int i = range.start; i < range.end; ++i) {
+      CircleEdgeOptions eo = opt.edges;
+      eo.outer_clearance_px = clearance[i];
+      // The coarse boundary is off by up to about one reduced pixel.
+      if (eo.initial_half_window_px <= 0) {
+        eo.initial_half_window_px = std::max(eo.min_half_window_px, 1.5 * st.downscale + 2.0);
+      }
+      fits[i] = RefineCircleEdge(gray, MomentEllipse(cands[i]), eo);
+    }
+  };
+  if (opt.parallel) cv::parallel_for_(cv::Range(0, n), refine);
+  else refine(cv::Range(0, n));
+
+  // Accepted fits; candidates that converged onto the same circle are merged.
+  std::vector<int> kept;
+  for (int i = 0; i < n; ++i) {
+    if (!fits[i].ok) {
+      ++st.circles_rejected;
+      continue;
+    }
+    bool duplicate = false;
+    for (int& k : kept) {
+      const double d = (fits[i].fit.ellipse.center() - fits[k].fit.ellipse.center()).norm();
+      if (d < 0.5 * std::min(fits[i].fit.ellipse.b, fits[k].fit.ellipse.b)) {
+        if (fits[i].edge_points.size() > fits[k].edge_points.size()) k = i;
+        duplicate = true;
+        break;
+      }
+    }
+    if (!duplicate) kept.push_back(i);
+  }
+  st.circles_fitted = kept.size();
+  st.time_refine_ms = MsSince(t1);
+
+  auto t2 = Clock::now();
+  std::vector<Eigen::Vector2d> centers;
+  std::vector<double> radii;
+  for (int i : kept) {
+    centers.push_back(fits[i].fit.ellipse.center());
+    radii.push_back(std::sqrt(fits[i].fit.ellipse.a * fits[i].fit.ellipse.b));
+  }
+  const GridOrderingResult ord = OrderCircleGrid(centers, radii, board, opt.ordering);
+  st.time_ordering_ms = MsSince(t2);
+  st.lattice_size = ord.lattice_size;
+  at.ordering = ord.status;
+  res.orientation_by_rule = ord.orientation_by_rule;
+
+  ViewObservations& obs = res.observations;
+  obs.source = source;
+  obs.image_width = gray.cols;
+  obs.image_height = gray.rows;
+  if (ord.status == GridOrderingStatus::kOk || ord.status == GridOrderingStatus::kPartial) {
+    for (size_t k = 0; k < kept.size(); ++k) {
+      if (ord.board_index[k] < 0) continue;
+      const CircleEdgeResult& f = fits[kept[k]];
+      CircleObservation c;
+      c.index = ord.board_index[k];
+      c.center_px = f.fit.ellipse.center();
+      c.ellipse = f.fit.ellipse;
+      c.fit_rms_px = f.fit.rms_residual_px;
+      c.num_edge_points = f.edge_points.size();
+      obs.circles.push_back(c);
+    }
+    std::sort(obs.circles.begin(), obs.circles.end(),
+              [](const CircleObservation& a, const CircleObservation& b) { return a.index < b.index; });
+  }
+  std::ostringstream why;
+  why << source << ": ";
+  switch (ord.status) {
+    case GridOrderingStatus::kOk:
+      res.status = DetectionStatus::kOk;
+      break;
+    case GridOrderingStatus::kPartial:
+      res.status = DetectionStatus::kPartial;
+      why << ord.message;
+      break;
+    case GridOrderingStatus::kPartialAmbiguous:
+      res.status = DetectionStatus::kAmbiguousOrdering;
+      why << ord.message;
+      break;
+    case GridOrderingStatus::kBoardMismatch:
+      res.status = DetectionStatus::kBoardMismatch;
+      why << ord.message;
+      break;
+    case GridOrderingStatus::kNoLattice:
+      res.status = DetectionStatus::kNotFound;
+      if (int(kept.size()) < std::min(5, board.NumCircles())) {
+        why << "board not found: only " << kept.size() << " circle(s) of the expected polarity ("
+            << ToString(board.polarity) << ") among " << n << " blob candidates";
+      } else {
+        why << "board not found: " << ord.message;
+      }
+      break;
+  }
+  if (res.status != DetectionStatus::kOk) {
+    why << " [" << st.circles_fitted << " circles fitted, " << st.circles_rejected
+        << " candidates rejected, coarse scale 1/" << st.downscale << "]";
+    res.message = why.str();
+  }
+  return at;
+}
+
+}  // namespace
+
+std::string ToString(DetectionStatus s) {
+  switch (s) {
+    case DetectionStatus::kOk: return "ok";
+    case DetectionStatus::kNotFound: return "not_found";
+    case DetectionStatus::kPartial: return "partial";
+    case DetectionStatus::kAmbiguousOrdering: return "ambiguous_ordering";
+    case DetectionStatus::kBoardMismatch: return "board_mismatch";
+  }
+  return "?";
+}
+
+DetectionResult DetectCircleGrid(const cv::Mat& image, const BoardSpec& board,
+                                 const DetectorOptions& opt, const std::string& source) {
+  const auto t0 = Clock::now();
+  if (image.empty()) throw InputError(source + ": empty image");
+  board.Validate(source + " (board)");
+  cv::Mat gray;
+  if (image.type() == CV_8UC1 || image.type() == CV_16UC1) {
+    gray = image;
+  } else if (image.type() == CV_8UC3 || image.type() == CV_16UC3) {
+    cv::cvtColor(image, gray, cv::COLOR_BGR2GRAY);
+  } else {
+    throw InputError(source + ": unsupported image type " + cv::typeToString(image.type()) +
+                     " (need 8- or 16-bit gray)");
+  }
+  if (gray.cols < 16 || gray.rows < 16) throw InputError(source + ": image too small");
+
+  Attempt at = DetectOnce(gray, board, opt, source, opt.blobs.downscale);
+  const int first_scale = at.result.stats.downscale;
+  if (!at.result.ok() && opt.retry_at_finer_scale && first_scale > 1) {
+    Attempt finer = DetectOnce(gray, board, opt, source, first_scale / 2);
+    const auto rank = [](const Attempt& a) {
+      return a.result.ok() ? 3 : a.result.status == DetectionStatus::kPartial ? 2 : 0;
+    };
+    const double first_time = at.result.stats.time_total_ms;
+    if (rank(finer) > rank(at) ||
+        (rank(finer) == rank(at) && finer.result.observations.circles.size() >
+                                        at.result.observations.circles.size())) {
+      at = std::move(finer);
+    }
+    at.result.stats.attempts = 2;
+    (void)first_time;
+  }
+  at.result.stats.time_total_ms = MsSince(t0);
+  return at.result;
+}
+
+DetectionResult DetectCircleGridInFile(const std::string& path, const BoardSpec& board,
+                                       const DetectorOptions& options) {
+  const cv::Mat img = cv::imread(path, cv::IMREAD_ANYDEPTH | cv::IMREAD_GRAYSCALE);
+  if (img.empty()) throw InputError(path + ": cannot read image (missing or not an image file)");
+  return DetectCircleGrid(img, board, options, path);
+}
+
+}  // namespace circlemetry

@@ -1,0 +1,237 @@
+// Circle-grid detection: accuracy against exact renders, labelling, failure reports, and the real
+// datasets compared with cv::findCirclesGrid.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <opencv2/calib3d.hpp>
+#include <opencv2/features2d.hpp>
+#include <opencv2/imgcodecs.hpp>
+
+#include "circlemetry/calib/circle_grid_detector.h"
+#include "circlemetry/calib/errors.h"
+#include "disc_board_renderer.h"
+#include "real_circle_sets.h"
+#include "test_support.h"
+
+namespace circlemetry {
+namespace {
+
+using testing::BoardPose;
+using testing::CenteredPose;
+using testing::DiscRenderSettings;
+using testing::RenderDiscBoard;
+using testing::TrueEllipseCenters;
+
+Camera SmallPinhole() { return Camera(LensModelId::kPinhole, 1024, 768, {1400, 1400, 515.3, 380.7}); }
+
+BoardSpec Symmetric(int rows, int cols, double spacing, double diameter) {
+  BoardSpec b;
+  b.pattern = BoardPattern::kSymmetricCircles;
+  b.rows = rows;
+  b.cols = cols;
+  b.spacing_mm = spacing;
+  b.diameter_mm = diameter;
+  return b;
+}
+
+struct ErrorStats {
+  Eigen::Vector2d mean{0, 0};
+  double rms = 0, max = 0;
+  int n = 0;
+};
+
+// Measured vs true centres by board index; also proves the labelling (an error < 1 px each).
+ErrorStats Compare(const DetectionResult& r, const std::vector<Eigen::Vector2d>& truth) {
+  ErrorStats s;
+  for (const CircleObservation& c : r.observations.circles) {
+    const Eigen::Vector2d e = c.center_px - truth.at(c.index);
+    s.mean += e;
+    s.rms += e.squaredNorm();
+    s.max = std::max(s.max, e.norm());
+    ++s.n;
+  }
+  if (s.n) {
+    s.mean /= s.n;
+    s.rms = std::sqrt(s.rms / s.n);
+  }
+  return s;
+}
+
+TEST(CircleGridDetection, SymmetricPinholeIsUnbiasedToAThousandthPixel) {
+  const Camera cam = SmallPinhole();
+  const BoardSpec board = Symmetric(7, 9, 10.0, 5.0);
+  // Frontal, tilted about both axes and rotated in-plane; circles ≈ 20–30 px across.
+  const std::vector<BoardPose> poses = {CenteredPose(board, 0, 0, 0, 300),
+                                        CenteredPose(board, 35, 0, 5, 320),
+                                        CenteredPose(board, -20, 30, -8, 300, {6, -4}),
+                                        CenteredPose(board, 10, -40, 12, 330)};
+  Eigen::Vector2d sum(0, 0);
+  int n = 0;
+  double worst_rms = 0;
+  for (size_t v = 0; v < poses.size(); ++v) {
+    DiscRenderSettings rs;
+    rs.depth = CV_16U;  // keep quantisation out of the bias measurement
+    const cv::Mat img = RenderDiscBoard(cam, board, poses[v], rs);
+    const DetectionResult r = DetectCircleGrid(img, board, {}, "pose" + std::to_string(v));
+    ASSERT_TRUE(r.ok()) << r.message;
+    ASSERT_EQ(r.observations.circles.size(), 63u);
+    const ErrorStats e = Compare(r, TrueEllipseCenters(cam, board, poses[v]));
+    std::printf("pose %zu: mean (%.5f, %.5f) rms %.5f max %.5f px\n", v, e.mean.x(), e.mean.y(),
+                e.rms, e.max);
+    EXPECT_LT(e.max, 0.01);
+    worst_rms = std::max(worst_rms, e.rms);
+    sum += e.mean * e.n;
+    n += e.n;
+  }
+  EXPECT_LT((sum / n).norm(), 0.001);
+  EXPECT_LT(worst_rms, 0.004);
+}
+
+TEST(CircleGridDetection, SmallLightCirclesIn8BitWithNoise) {
+  const Camera cam = SmallPinhole();
+  BoardSpec board = Symmetric(6, 8, 8.0, 3.2);
+  board.polarity = Polarity::kLightOnDark;
+  const BoardPose pose = CenteredPose(board, 25, -15, 3, 300);  // circles ≈ 15 px across
+  DiscRenderSettings rs;
+  rs.background = 30;
+  rs.foreground = 220;
+  rs.blur_sigma_px = 1.0;
+  rs.noise_sigma = 1.5;
+  const cv::Mat img = RenderDiscBoard(cam, board, pose, rs);
+  const DetectionResult r = DetectCircleGrid(img, board);
+  ASSERT_TRUE(r.ok()) << r.message;
+  const ErrorStats e = Compare(r, TrueEllipseCenters(cam, board, pose));
+  std::printf("15 px light circles, noise 1.5 DN: mean (%.4f, %.4f) rms %.4f px\n", e.mean.x(),
+              e.mean.y(), e.rms);
+  EXPECT_LT(e.rms, 0.03);
+  EXPECT_LT(e.mean.norm(), 0.01);
+  // The same board with the wrong polarity in the spec is not a board.
+  board.polarity = Polarity::kDarkOnLight;
+  EXPECT_FALSE(DetectCircleGrid(img, board).ok());
+}
+
+TEST(CircleGridDetection, AsymmetricGridIsLabelledLikeOpenCv) {
+  const Camera cam = SmallPinhole();
+  BoardSpec board;
+  board.pattern = BoardPattern::kAsymmetricCircles;
+  board.rows = 11;  // OpenCV's 4x11 pattern: odd rows, no 180° symmetry
+  board.cols = 4;
+  board.spacing_mm = 8.0;
+  board.diameter_mm = 6.0;
+  for (double rz : {0.0, 100.0, -170.0}) {  // any in-plane rotation: the labelling is unique
+    const BoardPose pose = CenteredPose(board, 30, 20, rz, 330);
+    const cv::Mat img = RenderDiscBoard(cam, board, pose);
+    const DetectionResult r = DetectCircleGrid(img, board);
+    ASSERT_TRUE(r.ok()) << r.message;
+    EXPECT_FALSE(r.orientation_by_rule);
+    const ErrorStats e = Compare(r, TrueEllipseCenters(cam, board, pose));
+    EXPECT_LT(e.max, 0.02) << "rz " << rz;
+    // Same labels as OpenCV's own grid finder fed with our centres.
+    std::vector<cv::Point2f> ours, theirs;
+    for (const auto& c : r.observations.circles) ours.emplace_back(c.center_px.x(), c.center_px.y());
+    ASSERT_TRUE(cv::findCirclesGrid(ours, cv::Size(board.cols, board.rows), theirs,
+                                    cv::CALIB_CB_ASYMMETRIC_GRID, cv::Ptr<cv::FeatureDetector>()));
+    for (size_t i = 0; i < ours.size(); ++i) EXPECT_LT(cv::norm(ours[i] - theirs[i]), 1e-3) << i;
+  }
+}
+
+TEST(CircleGridDetection, StrongDistortionAndTiltKeepLabels) {
+  // Barrel distortion that bends rows by several pixels across the board.
+  const Camera cam(LensModelId::kOpenCV5, 800, 600, {700, 700, 401.2, 298.9, -0.35, 0.12, 0.001, -0.0005, 0});
+  const BoardSpec board = Symmetric(8, 11, 10.0, 5.0);
+  const BoardPose pose = CenteredPose(board, -35, 25, 8, 190);
+  const cv::Mat img = RenderDiscBoard(cam, board, pose);
+  const DetectionResult r = DetectCircleGrid(img, board);
+  ASSERT_TRUE(r.ok()) << r.message;
+  const ErrorStats e = Compare(r, TrueEllipseCenters(cam, board, pose));
+  std::printf("distorted: mean (%.5f, %.5f) rms %.5f max %.5f px\n", e.mean.x(), e.mean.y(), e.rms,
+              e.max);
+  EXPECT_LT(e.max, 0.02);
+}
+
+TEST(CircleGridDetection, PartialViewsAreLabelledOnlyWhenCertain) {
+  const Camera cam = SmallPinhole();
+  const BoardSpec board = Symmetric(7, 9, 10.0, 5.0);
+  const BoardPose pose = CenteredPose(board, 15, 10, 2, 300);
+  const cv::Mat img = RenderDiscBoard(cam, board, pose);
+  const std::vector<Eigen::Vector2d> truth = TrueEllipseCenters(cam, board, pose);
+  {  // one inner circle hidden: the rest keeps certain labels
+    cv::Mat occluded = img.clone();
+    cv::circle(occluded, cv::Point(truth[30].x(), truth[30].y()), 16, cv::Scalar(200), -1);
+    const DetectionResult r = DetectCircleGrid(occluded, board, {}, "occluded");
+    EXPECT_EQ(r.status, DetectionStatus::kPartial) << r.message;
+    EXPECT_EQ(r.observations.circles.size(), 62u);
+    EXPECT_LT(Compare(r, truth).max, 0.05);
+    for (const auto& c : r.observations.circles) EXPECT_NE(c.index, 30);
+  }
+  {  // the left column cut off: the rest could be columns 0–7 or 1–8
+    const int cut = int((truth[0].x() + truth[1].x()) / 2);
+    const cv::Mat cropped = img(cv::Rect(cut, 0, img.cols - cut, img.rows)).clone();
+    const DetectionResult r = DetectCircleGrid(cropped, board, {}, "cropped.png");
+    EXPECT_EQ(r.status, DetectionStatus::kAmbiguousOrdering) << r.message;
+    EXPECT_TRUE(r.observations.circles.empty());
+    EXPECT_NE(r.message.find("cropped.png"), std::string::npos);
+  }
+}
+
+TEST(CircleGridDetection, BadInputNamesTheInput) {
+  const BoardSpec board = Symmetric(7, 9, 10.0, 5.0);
+  try {
+    DetectCircleGridInFile("/nonexistent/view7.png", board);
+    FAIL() << "no exception";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("view7.png"), std::string::npos);
+  }
+  EXPECT_THROW(DetectCircleGrid(cv::Mat(), board, {}, "empty"), InputError);
+  EXPECT_THROW(DetectCircleGrid(cv::Mat(100, 100, CV_32F), board, {}, "float"), InputError);
+  BoardSpec bad = board;
+  bad.diameter_mm = 20;  // circles overlap
+  EXPECT_THROW(DetectCircleGrid(cv::Mat(100, 100, CV_8U), bad, {}, "x"), InputError);
+
+  const Camera cam = SmallPinhole();
+  const BoardPose pose = CenteredPose(board, 10, 10, 0, 300);
+  const cv::Mat img = RenderDiscBoard(cam, board, pose);
+  // A board spec that does not match the image.
+  const DetectionResult wrong = DetectCircleGrid(img, Symmetric(6, 8, 10.0, 5.0), {}, "v1.png");
+  EXPECT_EQ(wrong.status, DetectionStatus::kBoardMismatch);
+  EXPECT_NE(wrong.message.find("v1.png"), std::string::npos);
+  // No board at all.
+  const DetectionResult blank =
+      DetectCircleGrid(cv::Mat(480, 640, CV_8U, cv::Scalar(128)), board, {}, "blank.png");
+  EXPECT_EQ(blank.status, DetectionStatus::kNotFound);
+  EXPECT_NE(blank.message.find("blank.png"), std::string::npos);
+  std::printf("%s\n%s\n", wrong.message.c_str(), blank.message.c_str());
+}
+
+}  // namespace
+}  // namespace circlemetry
+
+namespace circlemetry {
+namespace {
+
+TEST(CircleGridDetectionReal, FindsEveryViewOpenCvFindsAndAgreesWithIt) {
+  CIRCLEMETRY_REQUIRE_DATASETS(dir);
+  for (const testing::RealCircleSet& set : testing::RealCircleSets()) {
+    const testing::SetComparison sc = testing::CompareOnSet(dir, set);
+    std::printf("%-22s views %2zu  ours %2d  opencv %2d  both %2d  mean |ours-opencv| %.3f px\n",
+                set.name.c_str(), set.files.size(), sc.ours_found, sc.opencv_found, sc.both,
+                sc.mean_distance_px);
+    for (const auto& v : sc.views) {
+      if (v.ours != DetectionStatus::kOk) std::printf("    %s\n", v.message.c_str());
+    }
+    // Every view OpenCV labels we label too, fully or (one faded circle in circles14.png) as a
+    // partial view with certain labels.
+    int ours_usable = 0;
+    for (const auto& v : sc.views) {
+      const bool usable = v.ours == DetectionStatus::kOk || v.ours == DetectionStatus::kPartial;
+      ours_usable += usable;
+      if (v.opencv) EXPECT_TRUE(usable) << v.message;
+    }
+    EXPECT_GE(ours_usable, sc.opencv_found) << set.name;
+    EXPECT_GE(sc.ours_found, sc.opencv_found - 1) << set.name;
+    if (sc.both) EXPECT_LT(sc.mean_distance_px, 0.5) << set.name;
+  }
+}
+
+}  // namespace
+}  // namespace circlemetry

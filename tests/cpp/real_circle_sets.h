@@ -1,0 +1,146 @@
+// The real circle-grid image sets in ../shared/datasets and a side-by-side run of our detector and
+// a tuned cv::findCirclesGrid on them (header-only: shared by calib_detection_test and
+// bench/detect_real).
+#pragma once
+
+#include <algorithm>
+#include <chrono>
+#include <filesystem>
+#include <opencv2/calib3d.hpp>
+#include <opencv2/features2d.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <string>
+#include <vector>
+
+#include "circlemetry/calib/circle_grid_detector.h"
+
+namespace circlemetry::testing {
+
+struct RealCircleSet {
+  std::string name;
+  std::string folder;              // relative to the datasets directory
+  std::vector<std::string> files;  // image names in `folder`
+  BoardSpec board;
+};
+
+inline BoardSpec MakeBoard(BoardPattern p, int rows, int cols, double spacing, double diameter) {
+  BoardSpec b;
+  b.pattern = p;
+  b.rows = rows;
+  b.cols = cols;
+  b.spacing_mm = spacing;
+  b.diameter_mm = diameter;
+  b.polarity = Polarity::kDarkOnLight;
+  return b;
+}
+
+inline std::vector<std::string> Numbered(const std::string& prefix, int first, int last,
+                                         const std::string& suffix) {
+  std::vector<std::string> v;
+  for (int i = first; i <= last; ++i) v.push_back(prefix + std::to_string(i) + suffix);
+  return v;
+}
+
+// Board specs from each folder's README.txt. The OpenCV sets give no spacing; only the pattern
+// matters for detection.
+inline std::vector<RealCircleSet> RealCircleSets() {
+  const auto S = BoardPattern::kSymmetricCircles, A = BoardPattern::kAsymmetricCircles;
+  const std::string ocv = "opencv_extra_cameracalibration_2013/";
+  std::vector<RealCircleSet> sets = {
+      {"opencv circles 7x7", ocv + "circles", Numbered("circles", 1, 14, ".png"),
+       MakeBoard(S, 7, 7, 10, 5)},
+      {"opencv acircles 7x13", ocv + "asymmetric_circles", Numbered("acircles", 1, 3, ".png"),
+       MakeBoard(A, 13, 7, 10, 6)},
+      {"opencv acircles 5x5", ocv + "asymmetric_circles", Numbered("acircles", 4, 6, ".png"),
+       MakeBoard(A, 5, 5, 10, 6)},
+      {"opencv acircles 3x9", ocv + "asymmetric_circles", Numbered("acircles", 7, 9, ".png"),
+       MakeBoard(A, 9, 3, 10, 6)},
+      {"boofcv regular 8x10", "boofcv_data_calibration/mono/Sony_DSC-HX5V_CircleRegular",
+       Numbered("image0000", 0, 5, ".jpg"), MakeBoard(S, 8, 10, 25, 15)},
+      {"industrial 10x10", "industrial_calibration_modified_circle_grid_10x10/test_set_10x10/images",
+       Numbered("", 0, 14, ".png"), MakeBoard(S, 10, 10, 25.4, 12)},
+  };
+  return sets;
+}
+
+// cv::findCirclesGrid at its best: default blob detector, then with the area cap lifted to 2% of
+// the image (the "tuned" baseline), each plain and then with CALIB_CB_CLUSTERING.
+inline bool OpenCvFindGrid(const cv::Mat& gray, const BoardSpec& board, std::vector<cv::Point2f>* out) {
+  cv::SimpleBlobDetector::Params tuned;
+  tuned.maxArea = float(0.02 * gray.total());
+  tuned.blobColor = board.polarity == Polarity::kDarkOnLight ? 0 : 255;
+  cv::SimpleBlobDetector::Params plain;
+  plain.blobColor = tuned.blobColor;
+  const int base = board.pattern == BoardPattern::kSymmetricCircles ? cv::CALIB_CB_SYMMETRIC_GRID
+                                                                    : cv::CALIB_CB_ASYMMETRIC_GRID;
+  const cv::Size size(board.cols, board.rows);
+  for (const auto& params : {plain, tuned}) {
+    const cv::Ptr<cv::FeatureDetector> det = cv::SimpleBlobDetector::create(params);
+    if (cv::findCirclesGrid(gray, size, *out, base, det)) return true;
+    if (cv::findCirclesGrid(gray, size, *out, base | cv::CALIB_CB_CLUSTERING, det)) return true;
+  }
+  return false;
+}
+
+struct ViewComparison {
+  std::string file;
+  DetectionStatus ours = DetectionStatus::kNotFound;
+  std::string message;
+  bool opencv = false;
+  double mean_distance_px = -1;  // ours vs OpenCV (nearest), when both found
+  double ours_ms = 0, opencv_ms = 0;
+};
+
+struct SetComparison {
+  RealCircleSet set;
+  std::vector<ViewComparison> views;
+  int ours_found = 0, opencv_found = 0, both = 0, opencv_only = 0;
+  double mean_distance_px = 0;  // over views found by both
+  double ours_ms = 0, opencv_ms = 0;
+};
+
+inline SetComparison CompareOnSet(const std::string& datasets_dir, const RealCircleSet& set) {
+  using Clock = std::chrono::steady_clock;
+  SetComparison sc{set, {}};
+  for (const std::string& f : set.files) {
+    ViewComparison v;
+    v.file = f;
+    const std::string path = datasets_dir + "/" + set.folder + "/" + f;
+    const cv::Mat gray = cv::imread(path, cv::IMREAD_GRAYSCALE);
+    if (gray.empty()) throw std::runtime_error(path + ": cannot read");
+    auto t0 = Clock::now();
+    const DetectionResult r = DetectCircleGrid(gray, set.board, {}, path);
+    auto t1 = Clock::now();
+    std::vector<cv::Point2f> cv_pts;
+    v.opencv = OpenCvFindGrid(gray, set.board, &cv_pts);
+    auto t2 = Clock::now();
+    v.ours_ms = std::chrono::duration<double, std::milli>(t1 - t0).count();
+    v.opencv_ms = std::chrono::duration<double, std::milli>(t2 - t1).count();
+    v.ours = r.status;
+    v.message = r.message;
+    const bool ours = r.ok();
+    sc.ours_found += ours;
+    sc.opencv_found += v.opencv;
+    sc.opencv_only += v.opencv && !ours;
+    if (ours && v.opencv) {
+      double sum = 0;
+      for (const cv::Point2f& q : cv_pts) {
+        double best = 1e9;
+        for (const CircleObservation& c : r.observations.circles) {
+          best = std::min(best, std::hypot(c.center_px.x() - q.x, c.center_px.y() - q.y));
+        }
+        sum += best;
+      }
+      v.mean_distance_px = sum / cv_pts.size();
+      sc.mean_distance_px += v.mean_distance_px;
+      ++sc.both;
+    }
+    sc.ours_ms += v.ours_ms;
+    sc.opencv_ms += v.opencv_ms;
+    sc.views.push_back(v);
+  }
+  if (sc.both) sc.mean_distance_px /= sc.both;
+  return sc;
+}
+
+}  // namespace circlemetry::testing
