@@ -1,0 +1,156 @@
+// Camera calibration from circle-grid observations, by four methods (docs/calibration.md):
+//
+//   kZhang    cv::calibrateCamera on the measured centres. The baseline: it treats the centre of a
+//             circle's image as the image of the circle's centre, so the perspective eccentricity
+//             and the distortion-induced quasi-eccentricity are absorbed into K, distortion, poses.
+//   kIterate  The paper's compensation (Shen 2018): calibrate, predict for every circle the offset
+//             δ = (estimator's centre of its distorted image) − (projection of its true centre),
+//             fit the projection model to the corrected centres (measured − δ), repeat until δ
+//             changes by less than `tolerance_px`.
+//   kExact    One bundle adjustment (Ceres) whose predicted measurement *is* the estimator's centre
+//             of each circle's distorted image (DistortedImageCenter), so no outer loop is needed.
+//             Initialised from kZhang. At convergence it agrees with kIterate.
+//   kMrcal    libmrcal's mrcal_optimize on the same observations and lens model (regularisation,
+//             board warp and outlier rejection off by default, so the objective equals OpenCV's).
+//
+// Usage:
+//   CalibrationOptions options;
+//   options.method = CalibrationMethod::kExact;
+//   CalibrationResult result = Calibrate(options, board, views, {9216, 7000});
+//   if (!result.ok()) std::cerr << result.message;
+//
+// Bad input (too few usable views, observations that do not fit the board, images of different
+// sizes, views that are all parallel so the focal length is undetermined) throws InputError naming
+// the view. Numerical failure (no convergence, singular problem) is reported in result.status.
+#pragma once
+
+#include <Eigen/Core>
+#include <functional>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "circlemetry/calib/board.h"
+#include "circlemetry/calib/camera.h"
+#include "circlemetry/calib/camera_models.h"
+#include "circlemetry/calib/observations.h"
+#include "circlemetry/calib/uncertainty.h"
+
+namespace circlemetry {
+
+enum class CalibrationMethod { kZhang, kIterate, kExact, kMrcal };
+std::string ToString(CalibrationMethod m);                       // "zhang", "iterate", "exact", "mrcal"
+CalibrationMethod CalibrationMethodFromString(const std::string& s);  // throws InputError
+
+struct CalibrationOptions {
+  CalibrationMethod method = CalibrationMethod::kIterate;
+  LensModelId lens_model = LensModelId::kOpenCV5;
+
+  // Parameter groups held at their initial value. The value comes from `initial_params` when given,
+  // else: distortion 0, principal point at the image centre ((w−1)/2, (h−1)/2); a fixed focal length
+  // needs `initial_params`.
+  std::vector<ParamGroup> fixed_groups;
+  std::optional<std::vector<double>> initial_params;  // in the lens model's params order
+
+  // kIterate: outer-loop limit and convergence tolerance on max |δ_k − δ_{k−1}| over all circles.
+  int max_iterations = 20;
+  double tolerance_px = 1e-4;
+
+  // Boundary samples per circle for the predicted centre (DistortedImageCenter). The fit's sums
+  // are trapezoidal rules of smooth periodic functions, so they converge exponentially in n: 16
+  // agrees with 1024 to ~1e-10 px for board circles even with the severe distortion
+  // (tests/cpp/calib_calibrate_test.cc).
+  int samples_per_circle = 16;
+
+  // kIterate / kExact: also differentiate the eccentricity δ (central differences, 30 predicted
+  // centres per circle) for the Newton steps and the covariance. ∂δ/∂θ is ~1e-3 of the
+  // projection's Jacobian: without it the residuals are still the exact model (noise-free data
+  // are fitted exactly) and the noisy-data solution moves by ~1e-3 σ, at a tenth of the cost.
+  bool offset_jacobian = false;
+
+  // Views with fewer detected circles are rejected (with a reason); fewer usable views than
+  // `min_views` is an InputError.
+  int min_circles_per_view = 8;
+  int min_views = 3;
+
+  // Degeneracy guard: Zhang's linear constraints on the image of the absolute conic (from each
+  // view's homography, plus zero skew) must leave a one-dimensional null space. The measure is the
+  // second-smallest over the largest singular value: views tilted 15-50° give 0.01-0.17, parallel
+  // boards 1e-4-2e-3 (distortion keeps it off zero), so below this the views are rejected.
+  double min_pose_diversity = 2e-3;
+
+  bool compute_uncertainty = true;  // not for kMrcal (its C API has no covariance)
+  int num_threads = 2;              // Ceres residual evaluation
+
+  // kMrcal only.
+  bool mrcal_outlier_rejection = false;
+
+  // Called with one line of progress per stage/iteration (e.g. to print on stderr); may be empty.
+  std::function<void(const std::string&)> progress;
+};
+
+enum class CalibrationStatus { kOk, kNotConverged, kFailed };
+std::string ToString(CalibrationStatus s);
+
+// One circle's fit. residual = observed − predicted, where predicted is the model's measurement:
+// the projected centre for kZhang / kMrcal, the centre of the distorted image for kIterate / kExact.
+struct CircleResidual {
+  int index = -1;
+  Eigen::Vector2d observed_px{0, 0};
+  Eigen::Vector2d predicted_px{0, 0};
+  Eigen::Vector2d residual_px{0, 0};
+  // kIterate / kExact: δ = centre of distorted image − projection of the true centre (the
+  // eccentricity the method accounts for); zero for the others.
+  Eigen::Vector2d eccentricity_px{0, 0};
+};
+
+struct ViewResult {
+  std::string source;
+  bool used = false;
+  std::string rejection_reason;  // non-empty when !used
+  Eigen::Vector3d rvec{0, 0, 0};  // camera_from_board, Rodrigues
+  Eigen::Vector3d tvec{0, 0, 0};  // mm
+  double rms_px = 0.0;            // OpenCV's per-point RMS of this view
+  std::vector<CircleResidual> circles;
+};
+
+// kIterate: one record per outer iteration (0 = the initial Zhang calibration).
+struct IterationRecord {
+  int iteration = 0;
+  std::vector<double> params;       // camera params after this iteration
+  double rms_px = 0.0;              // of observed − predicted measurement
+  double max_offset_change_px = 0;  // max |δ_k − δ_{k−1}| (iteration 0: 0)
+  double mean_offset_px = 0.0;      // mean |δ_k|
+};
+
+struct CalibrationResult {
+  CalibrationMethod method = CalibrationMethod::kZhang;
+  CalibrationStatus status = CalibrationStatus::kFailed;
+  std::string message;  // empty when ok
+
+  Camera camera;
+  std::vector<ViewResult> views;  // one per input view, in input order
+  double rms_px = 0.0;            // OpenCV's definition: √(mean over points of |residual|²)
+  int num_observations = 0;       // circles used
+  int solver_iterations = 0;      // Ceres / OpenCV / mrcal inner iterations where known
+  std::vector<IterationRecord> history;
+  CalibrationUncertainty uncertainty;
+  double solve_time_s = 0.0;
+
+  bool ok() const { return status == CalibrationStatus::kOk; }
+  int views_used() const;
+  double mean_board_distance_mm() const;  // mean |tvec| z of the used views
+};
+
+// Runs options.method. `image_size` = (width, height); every view must match it.
+CalibrationResult Calibrate(const CalibrationOptions& options, const BoardSpec& board,
+                            const std::vector<ViewObservations>& views,
+                            const Eigen::Vector2i& image_size);
+
+// The eccentricity δ of every used circle (centre of distorted image − projected centre) under
+// `camera` and the poses of `result` — what kIterate subtracts. Exposed for diagnostics and benches.
+Eigen::Vector2d CircleEccentricity(const Camera& camera, const BoardSpec& board, int circle_index,
+                                   const Eigen::Vector3d& rvec, const Eigen::Vector3d& tvec,
+                                   int samples_per_circle);
+
+}  // namespace circlemetry

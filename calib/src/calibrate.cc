@@ -1,0 +1,593 @@
+#include "circlemetry/calib/calibrate.h"
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <opencv2/calib3d.hpp>
+#include <set>
+#include <sstream>
+#include <thread>
+
+#include "calibrate_bundle.h"
+#include "calibrate_internal.h"
+#include "circlemetry/calib/circle_image.h"
+#include "circlemetry/calib/errors.h"
+
+namespace circlemetry {
+
+using internal::BundleOptions;
+using internal::BundleView;
+using internal::MeasurementModel;
+using internal::PreparedViews;
+
+std::string ToString(CalibrationMethod m) {
+  switch (m) {
+    case CalibrationMethod::kZhang: return "zhang";
+    case CalibrationMethod::kIterate: return "iterate";
+    case CalibrationMethod::kExact: return "exact";
+    case CalibrationMethod::kMrcal: return "mrcal";
+  }
+  return "unknown";
+}
+
+CalibrationMethod CalibrationMethodFromString(const std::string& s) {
+  for (auto m : {CalibrationMethod::kZhang, CalibrationMethod::kIterate, CalibrationMethod::kExact,
+                 CalibrationMethod::kMrcal}) {
+    if (s == ToString(m)) return m;
+  }
+  throw InputError("calibration method '" + s + "': known methods are zhang, iterate, exact, mrcal");
+}
+
+std::string ToString(CalibrationStatus s) {
+  switch (s) {
+    case CalibrationStatus::kOk: return "ok";
+    case CalibrationStatus::kNotConverged: return "not_converged";
+    case CalibrationStatus::kFailed: return "failed";
+  }
+  return "unknown";
+}
+
+int CalibrationResult::views_used() const {
+  return static_cast<int>(std::count_if(views.begin(), views.end(),
+                                        [](const ViewResult& v) { return v.used; }));
+}
+
+double CalibrationResult::mean_board_distance_mm() const {
+  double sum = 0.0;
+  int n = 0;
+  for (const auto& v : views) {
+    if (!v.used) continue;
+    sum += v.tvec.z();
+    ++n;
+  }
+  return n > 0 ? sum / n : 0.0;
+}
+
+Eigen::Vector2d CircleEccentricity(const Camera& camera, const BoardSpec& board, int circle_index,
+                                   const Eigen::Vector3d& rvec, const Eigen::Vector3d& tvec,
+                                   int samples_per_circle) {
+  const double pose[6] = {rvec.x(), rvec.y(), rvec.z(), tvec.x(), tvec.y(), tvec.z()};
+  Eigen::Vector2d image_center, projected;
+  if (!internal::PredictMeasurement(MeasurementModel::kDistortedImageCenter, camera, board,
+                                    circle_index, pose, samples_per_circle, &image_center) ||
+      !internal::PredictMeasurement(MeasurementModel::kProjectedCenter, camera, board,
+                                    circle_index, pose, samples_per_circle, &projected)) {
+    throw std::invalid_argument("CircleEccentricity: circle " + std::to_string(circle_index) +
+                                " is (partly) behind the camera");
+  }
+  return image_center - projected;
+}
+
+namespace {
+
+std::string SizeString(int w, int h) { return std::to_string(w) + "x" + std::to_string(h); }
+
+// Validates every view against the board and the image size and keeps those with enough circles.
+PreparedViews PrepareViews(const CalibrationOptions& options, const BoardSpec& board,
+                           const std::vector<ViewObservations>& views,
+                           const Eigen::Vector2i& image_size) {
+  board.Validate("board");
+  if (image_size.x() <= 0 || image_size.y() <= 0) {
+    throw InputError("calibration image size " + SizeString(image_size.x(), image_size.y()) +
+                     " is not positive");
+  }
+  PreparedViews prepared;
+  prepared.rejection.resize(views.size());
+  for (size_t v = 0; v < views.size(); ++v) {
+    const ViewObservations& view = views[v];
+    const std::string name = "view '" + (view.source.empty() ? std::to_string(v) : view.source) + "'";
+    if (view.image_width != image_size.x() || view.image_height != image_size.y()) {
+      throw InputError(name + ": image is " + SizeString(view.image_width, view.image_height) +
+                       " but the calibration is for " + SizeString(image_size.x(), image_size.y()) +
+                       " (all images must have the same size)");
+    }
+    std::set<int> seen;
+    BundleView bundle;
+    for (const CircleObservation& c : view.circles) {
+      if (c.index < 0 || c.index >= board.NumCircles()) {
+        throw InputError(name + ": circle index " + std::to_string(c.index) + " is not on the " +
+                         std::to_string(board.rows) + "x" + std::to_string(board.cols) +
+                         " board (does the board spec match?)");
+      }
+      if (!seen.insert(c.index).second) {
+        throw InputError(name + ": circle " + std::to_string(c.index) + " observed twice");
+      }
+      if (!c.center_px.allFinite()) {
+        throw InputError(name + ": circle " + std::to_string(c.index) + " has a non-finite centre");
+      }
+      bundle.indices.push_back(c.index);
+      bundle.observed.push_back(c.center_px);
+    }
+    if (static_cast<int>(bundle.indices.size()) < options.min_circles_per_view) {
+      prepared.rejection[v] = "only " + std::to_string(bundle.indices.size()) +
+                              " circles (need " + std::to_string(options.min_circles_per_view) + ")";
+      continue;
+    }
+    prepared.input_index.push_back(static_cast<int>(v));
+    prepared.bundle.push_back(std::move(bundle));
+  }
+  if (static_cast<int>(prepared.bundle.size()) < options.min_views) {
+    std::ostringstream msg;
+    msg << "too few usable views: " << prepared.bundle.size() << " of " << views.size()
+        << " (need at least " << options.min_views << ")";
+    for (size_t v = 0; v < views.size(); ++v) {
+      if (!prepared.rejection[v].empty()) {
+        msg << "; '" << views[v].source << "': " << prepared.rejection[v];
+      }
+    }
+    throw InputError(msg.str());
+  }
+  return prepared;
+}
+
+// Zhang's linear constraints on ω = K⁻ᵀK⁻¹ (plus zero skew) have a one-dimensional null space only
+// if the board orientations vary; with parallel boards (or a single tilt axis in special cases) the
+// second-smallest singular value collapses and K is not determined by the data.
+double PoseDiversity(const BoardSpec& board, const PreparedViews& prepared,
+                     const Eigen::Vector2i& image_size) {
+  const double s = std::max(image_size.x(), image_size.y());
+  const Eigen::Vector2d c(0.5 * image_size.x(), 0.5 * image_size.y());
+  const Eigen::Vector2d extent = board.Extent();
+  const double board_scale = std::max({extent.x(), extent.y(), 1e-9});
+  std::vector<Eigen::Matrix<double, 1, 6>> rows;
+  auto v_ij = [](const Eigen::Matrix3d& H, int i, int j) {
+    Eigen::Matrix<double, 1, 6> v;
+    v << H(0, i) * H(0, j), H(0, i) * H(1, j) + H(1, i) * H(0, j), H(1, i) * H(1, j),
+        H(2, i) * H(0, j) + H(0, i) * H(2, j), H(2, i) * H(1, j) + H(1, i) * H(2, j),
+        H(2, i) * H(2, j);
+    return v;
+  };
+  for (const BundleView& view : prepared.bundle) {
+    std::vector<cv::Point2d> src, dst;
+    for (size_t k = 0; k < view.indices.size(); ++k) {
+      const int idx = view.indices[k];
+      const Eigen::Vector3d X = board.CircleCenter(idx / board.cols, idx % board.cols);
+      src.emplace_back(X.x() / board_scale, X.y() / board_scale);
+      const Eigen::Vector2d u = (view.observed[k] - c) / s;
+      dst.emplace_back(u.x(), u.y());
+    }
+    const cv::Mat Hcv = cv::findHomography(src, dst, 0);
+    if (Hcv.empty()) continue;
+    Eigen::Matrix3d H;
+    for (int r = 0; r < 3; ++r)
+      for (int q = 0; q < 3; ++q) H(r, q) = Hcv.at<double>(r, q);
+    H /= H.norm();
+    Eigen::Matrix<double, 1, 6> a = v_ij(H, 0, 1), b = v_ij(H, 0, 0) - v_ij(H, 1, 1);
+    rows.push_back(a / std::max(a.norm(), 1e-300));
+    rows.push_back(b / std::max(b.norm(), 1e-300));
+  }
+  Eigen::Matrix<double, 1, 6> skew = Eigen::Matrix<double, 1, 6>::Zero();
+  skew(1) = 1.0;
+  rows.push_back(skew);
+  Eigen::MatrixXd V(rows.size(), 6);
+  for (size_t r = 0; r < rows.size(); ++r) V.row(r) = rows[r];
+  const Eigen::VectorXd sv = Eigen::JacobiSVD<Eigen::MatrixXd>(V).singularValues();
+  if (sv.size() < 6 || !(sv(0) > 0)) return 0.0;
+  return sv(4) / sv(0);
+}
+
+std::vector<int> FixedParamIndices(const CalibrationOptions& options) {
+  std::vector<int> fixed;
+  for (ParamGroup g : options.fixed_groups) {
+    for (int k : ParamGroupIndices(options.lens_model, g)) fixed.push_back(k);
+  }
+  std::sort(fixed.begin(), fixed.end());
+  fixed.erase(std::unique(fixed.begin(), fixed.end()), fixed.end());
+  return fixed;
+}
+
+bool IsFixed(const CalibrationOptions& options, ParamGroup g) {
+  return std::find(options.fixed_groups.begin(), options.fixed_groups.end(), g) !=
+         options.fixed_groups.end();
+}
+
+struct ZhangOutput {
+  std::vector<double> params;
+  double opencv_rms = 0.0;
+};
+
+// cv::calibrateCamera on the measured centres; poses go into prepared->bundle.
+ZhangOutput RunZhang(const CalibrationOptions& options, const BoardSpec& board,
+                     const Eigen::Vector2i& image_size, PreparedViews* prepared) {
+  const LensModelInfo& info = GetLensModelInfo(options.lens_model);
+  std::vector<std::vector<cv::Point3f>> object_points;
+  std::vector<std::vector<cv::Point2f>> image_points;
+  for (const BundleView& view : prepared->bundle) {
+    std::vector<cv::Point3f> obj;
+    std::vector<cv::Point2f> img;
+    for (size_t k = 0; k < view.indices.size(); ++k) {
+      const int idx = view.indices[k];
+      const Eigen::Vector3d X = board.CircleCenter(idx / board.cols, idx % board.cols);
+      obj.emplace_back(static_cast<float>(X.x()), static_cast<float>(X.y()), 0.0f);
+      img.emplace_back(static_cast<float>(view.observed[k].x()),
+                       static_cast<float>(view.observed[k].y()));
+    }
+    object_points.push_back(std::move(obj));
+    image_points.push_back(std::move(img));
+  }
+  const cv::Size size(image_size.x(), image_size.y());
+  int flags = 0;
+  if (options.lens_model == LensModelId::kOpenCV8) flags |= cv::CALIB_RATIONAL_MODEL;
+  const bool no_distortion = info.num_distortion == 0 || IsFixed(options, ParamGroup::kDistortion);
+  if (no_distortion) {
+    flags |= cv::CALIB_FIX_K1 | cv::CALIB_FIX_K2 | cv::CALIB_FIX_K3 | cv::CALIB_FIX_K4 |
+             cv::CALIB_FIX_K5 | cv::CALIB_FIX_K6 | cv::CALIB_FIX_TANGENT_DIST;
+  }
+  if (IsFixed(options, ParamGroup::kFocal)) flags |= cv::CALIB_FIX_FOCAL_LENGTH;
+  if (IsFixed(options, ParamGroup::kPrincipalPoint)) flags |= cv::CALIB_FIX_PRINCIPAL_POINT;
+
+  cv::Mat K = cv::Mat::eye(3, 3, CV_64F);
+  cv::Mat dist = cv::Mat::zeros(1, std::max(5, info.num_distortion), CV_64F);
+  if (!options.fixed_groups.empty() || options.initial_params) {
+    flags |= cv::CALIB_USE_INTRINSIC_GUESS;
+    std::vector<double> p;
+    if (options.initial_params) {
+      p = *options.initial_params;
+    } else {
+      if (IsFixed(options, ParamGroup::kFocal)) {
+        throw InputError("calibration options: a fixed focal length needs initial_params");
+      }
+      const cv::Mat K0 = cv::initCameraMatrix2D(object_points, image_points, size, 1.0);
+      p.assign(info.num_params, 0.0);
+      p[0] = K0.at<double>(0, 0);
+      p[1] = K0.at<double>(1, 1);
+      p[2] = 0.5 * (image_size.x() - 1);
+      p[3] = 0.5 * (image_size.y() - 1);
+    }
+    if (static_cast<int>(p.size()) != info.num_params) {
+      throw InputError("calibration options: initial_params has " + std::to_string(p.size()) +
+                       " values, lens model " + info.name + " needs " +
+                       std::to_string(info.num_params));
+    }
+    K.at<double>(0, 0) = p[0];
+    K.at<double>(1, 1) = p[1];
+    K.at<double>(0, 2) = p[2];
+    K.at<double>(1, 2) = p[3];
+    for (int k = 0; k < info.num_distortion; ++k) dist.at<double>(0, k) = p[4 + k];
+  }
+  std::vector<cv::Mat> rvecs, tvecs;
+  ZhangOutput out;
+  out.opencv_rms = cv::calibrateCamera(
+      object_points, image_points, size, K, dist, rvecs, tvecs, flags,
+      cv::TermCriteria(cv::TermCriteria::COUNT + cv::TermCriteria::EPS, 100, DBL_EPSILON));
+  out.params = {K.at<double>(0, 0), K.at<double>(1, 1), K.at<double>(0, 2), K.at<double>(1, 2)};
+  for (int k = 0; k < info.num_distortion; ++k) out.params.push_back(dist.at<double>(0, k));
+  for (size_t v = 0; v < prepared->bundle.size(); ++v) {
+    for (int k = 0; k < 3; ++k) {
+      prepared->bundle[v].pose[k] = rvecs[v].at<double>(k);
+      prepared->bundle[v].pose[3 + k] = tvecs[v].at<double>(k);
+    }
+  }
+  return out;
+}
+
+template <typename F>
+void ParallelForEachTerm(const std::vector<BundleView>& views, int num_threads, F&& f) {
+  std::vector<std::pair<int, int>> terms;
+  for (int v = 0; v < static_cast<int>(views.size()); ++v) {
+    for (int k = 0; k < static_cast<int>(views[v].indices.size()); ++k) terms.emplace_back(v, k);
+  }
+  const int n = static_cast<int>(terms.size());
+  num_threads = std::max(1, std::min(num_threads, n));
+  std::vector<std::thread> threads;
+  for (int t = 0; t < num_threads; ++t) {
+    threads.emplace_back([&, t] {
+      for (int i = t; i < n; i += num_threads) f(terms[i].first, terms[i].second);
+    });
+  }
+  for (auto& th : threads) th.join();
+}
+
+// δ per circle at the current camera and poses; false when a circle cannot be evaluated.
+bool ComputeEccentricities(const Camera& camera, const BoardSpec& board,
+                           const std::vector<BundleView>& views, int samples, int num_threads,
+                           std::vector<std::vector<Eigen::Vector2d>>* delta) {
+  delta->assign(views.size(), {});
+  for (size_t v = 0; v < views.size(); ++v) (*delta)[v].resize(views[v].indices.size());
+  std::vector<char> failed(views.size(), 0);
+  ParallelForEachTerm(views, num_threads, [&](int v, int k) {
+    Eigen::Vector2d center, projected;
+    const int idx = views[v].indices[k];
+    if (!internal::PredictMeasurement(MeasurementModel::kDistortedImageCenter, camera, board, idx,
+                                      views[v].pose, samples, &center) ||
+        !internal::PredictMeasurement(MeasurementModel::kProjectedCenter, camera, board, idx,
+                                      views[v].pose, samples, &projected)) {
+      failed[v] = 1;
+      return;
+    }
+    (*delta)[v][k] = center - projected;
+  });
+  return std::none_of(failed.begin(), failed.end(), [](char c) { return c != 0; });
+}
+
+// Fills views, rms and residuals of `result` from the solution in `prepared`.
+void FillResiduals(const CalibrationOptions& options, const BoardSpec& board,
+                   const std::vector<ViewObservations>& input, const PreparedViews& prepared,
+                   MeasurementModel model, CalibrationResult* result) {
+  result->views.assign(input.size(), {});
+  for (size_t v = 0; v < input.size(); ++v) {
+    result->views[v].source = input[v].source;
+    result->views[v].rejection_reason = prepared.rejection[v];
+  }
+  double sum_sq = 0.0;
+  int count = 0;
+  for (size_t b = 0; b < prepared.bundle.size(); ++b) {
+    const BundleView& view = prepared.bundle[b];
+    ViewResult& out = result->views[prepared.input_index[b]];
+    out.used = true;
+    out.rvec = Eigen::Vector3d(view.pose[0], view.pose[1], view.pose[2]);
+    out.tvec = Eigen::Vector3d(view.pose[3], view.pose[4], view.pose[5]);
+    out.circles.resize(view.indices.size());
+    double view_sq = 0.0;
+    for (size_t k = 0; k < view.indices.size(); ++k) {
+      CircleResidual& c = out.circles[k];
+      c.index = view.indices[k];
+      c.observed_px = view.observed[k];
+      Eigen::Vector2d projected, predicted;
+      const bool ok = internal::PredictMeasurement(MeasurementModel::kProjectedCenter,
+                                                   result->camera, board, c.index, view.pose,
+                                                   options.samples_per_circle, &projected) &&
+                      internal::PredictMeasurement(model, result->camera, board, c.index,
+                                                   view.pose, options.samples_per_circle,
+                                                   &predicted);
+      if (!ok) {
+        result->status = CalibrationStatus::kFailed;
+        result->message = "circle " + std::to_string(c.index) + " of '" + out.source +
+                          "' projects behind the camera at the solution";
+        return;
+      }
+      c.predicted_px = predicted;
+      c.residual_px = c.observed_px - predicted;
+      c.eccentricity_px = predicted - projected;
+      view_sq += c.residual_px.squaredNorm();
+    }
+    out.rms_px = std::sqrt(view_sq / std::max<size_t>(1, view.indices.size()));
+    sum_sq += view_sq;
+    count += static_cast<int>(view.indices.size());
+  }
+  result->num_observations = count;
+  result->rms_px = std::sqrt(sum_sq / std::max(1, count));
+}
+
+void Progress(const CalibrationOptions& options, const std::string& line) {
+  if (options.progress) options.progress(line);
+}
+
+std::string ParamsString(const std::vector<double>& p) {
+  std::ostringstream s;
+  s.precision(10);
+  s << "fx " << p[0] << " fy " << p[1] << " cx " << p[2] << " cy " << p[3];
+  if (p.size() > 4) s << " k1 " << p[4];
+  return s.str();
+}
+
+}  // namespace
+
+CalibrationResult Calibrate(const CalibrationOptions& options, const BoardSpec& board,
+                            const std::vector<ViewObservations>& views,
+                            const Eigen::Vector2i& image_size) {
+  const auto t0 = std::chrono::steady_clock::now();
+  if (options.samples_per_circle < 8) {
+    throw InputError("calibration options: samples_per_circle must be at least 8");
+  }
+  PreparedViews prepared = PrepareViews(options, board, views, image_size);
+  const double diversity = PoseDiversity(board, prepared, image_size);
+  Progress(options, "pose diversity " + std::to_string(diversity) + " (minimum " +
+                        std::to_string(options.min_pose_diversity) + ")");
+  if (!(diversity >= options.min_pose_diversity)) {
+    std::ostringstream msg;
+    msg << "degenerate views: the " << prepared.bundle.size()
+        << " board orientations do not determine the camera matrix (pose diversity " << diversity
+        << " < " << options.min_pose_diversity
+        << "; boards all parallel?). Tilt the board by 20-50 degrees about different axes.";
+    throw InputError(msg.str());
+  }
+
+  CalibrationResult result;
+  result.method = options.method;
+  const LensModelId model = options.lens_model;
+  const int width = image_size.x(), height = image_size.y();
+
+  BundleOptions bundle_options;
+  bundle_options.fixed_param_indices = FixedParamIndices(options);
+  bundle_options.samples_per_circle = options.samples_per_circle;
+  bundle_options.offset_jacobian = options.offset_jacobian;
+  bundle_options.num_threads = options.num_threads;
+
+  std::vector<double> params;
+  MeasurementModel final_model = MeasurementModel::kProjectedCenter;
+
+  Progress(options, "calibrating " + std::to_string(prepared.bundle.size()) + " views (" +
+                        ToString(options.method) + ")");
+  const ZhangOutput zhang = [&] {
+    if (options.method == CalibrationMethod::kMrcal) return ZhangOutput{};
+    ZhangOutput z = RunZhang(options, board, image_size, &prepared);
+    Progress(options, "zhang: " + ParamsString(z.params) + " rms " + std::to_string(z.opencv_rms));
+    return z;
+  }();
+  params = zhang.params;
+  result.camera = options.method == CalibrationMethod::kMrcal
+                      ? Camera()
+                      : Camera(model, width, height, params);
+  result.status = CalibrationStatus::kOk;
+
+  switch (options.method) {
+    case CalibrationMethod::kZhang:
+      break;
+    case CalibrationMethod::kIterate: {
+      // Observations stay the measured centres; the bundle fits the projected centre to the
+      // corrected centres (measured − δ), δ predicted at the previous solution.
+      const std::vector<BundleView> measured = prepared.bundle;
+      std::vector<std::vector<Eigen::Vector2d>> previous_delta, delta;
+      for (const auto& v : measured) previous_delta.emplace_back(v.indices.size(), Eigen::Vector2d::Zero());
+      IterationRecord first;
+      first.iteration = 0;
+      first.params = params;
+      first.rms_px = zhang.opencv_rms;
+      result.history.push_back(first);
+      bool converged = false;
+      for (int it = 1; it <= options.max_iterations; ++it) {
+        const Camera current(model, width, height, params);
+        if (!ComputeEccentricities(current, board, prepared.bundle, options.samples_per_circle,
+                                   options.num_threads, &delta)) {
+          result.status = CalibrationStatus::kFailed;
+          result.message = "iterate: a circle's distorted image cannot be evaluated";
+          break;
+        }
+        double max_change = 0.0, sum_offset = 0.0;
+        int n = 0;
+        for (size_t v = 0; v < delta.size(); ++v) {
+          for (size_t k = 0; k < delta[v].size(); ++k) {
+            max_change = std::max(max_change, (delta[v][k] - previous_delta[v][k]).norm());
+            sum_offset += delta[v][k].norm();
+            ++n;
+            prepared.bundle[v].observed[k] = measured[v].observed[k] - delta[v][k];
+          }
+        }
+        const internal::BundleSummary s = internal::SolveBundle(
+            bundle_options, board, model, width, height, &params, &prepared.bundle);
+        result.solver_iterations += s.iterations;
+        IterationRecord rec;
+        rec.iteration = it;
+        rec.params = params;
+        rec.rms_px = std::sqrt(2.0 * s.final_cost / std::max(1, n));
+        rec.max_offset_change_px = max_change;
+        rec.mean_offset_px = sum_offset / std::max(1, n);
+        result.history.push_back(rec);
+        Progress(options, "iterate " + std::to_string(it) + ": " + ParamsString(params) +
+                              " max offset change " + std::to_string(max_change) + " px");
+        if (!s.converged) {
+          result.status = CalibrationStatus::kFailed;
+          result.message = "iterate: " + s.message;
+          break;
+        }
+        previous_delta = delta;
+        if (max_change < options.tolerance_px) {
+          converged = true;
+          break;
+        }
+      }
+      for (size_t v = 0; v < measured.size(); ++v) prepared.bundle[v].observed = measured[v].observed;
+      if (result.ok() && !converged) {
+        result.status = CalibrationStatus::kNotConverged;
+        result.message = "iterate: offsets still changed by more than " +
+                         std::to_string(options.tolerance_px) + " px after " +
+                         std::to_string(options.max_iterations) + " iterations";
+      }
+      final_model = MeasurementModel::kDistortedImageCenter;
+      break;
+    }
+    case CalibrationMethod::kExact: {
+      // Start: Zhang, moved by one eccentricity correction (δ at Zhang's solution subtracted and
+      // the cheap projected-centre bundle re-solved). That removes most of the bias for the cost
+      // of one evaluation of the exact model, so the exact solve needs only a few iterations.
+      std::vector<std::vector<Eigen::Vector2d>> delta;
+      if (ComputeEccentricities(Camera(model, width, height, params), board, prepared.bundle,
+                                options.samples_per_circle, options.num_threads, &delta)) {
+        std::vector<double> start = params;
+        std::vector<BundleView> corrected = prepared.bundle;
+        for (size_t v = 0; v < corrected.size(); ++v) {
+          for (size_t k = 0; k < delta[v].size(); ++k) corrected[v].observed[k] -= delta[v][k];
+        }
+        if (internal::SolveBundle(bundle_options, board, model, width, height, &start, &corrected)
+                .converged) {
+          params = start;
+          for (size_t v = 0; v < corrected.size(); ++v) {
+            std::copy(corrected[v].pose, corrected[v].pose + 6, prepared.bundle[v].pose);
+          }
+        }
+      }
+      BundleOptions exact = bundle_options;
+      exact.model = MeasurementModel::kDistortedImageCenter;
+      const internal::BundleSummary s =
+          internal::SolveBundle(exact, board, model, width, height, &params, &prepared.bundle);
+      result.solver_iterations = s.iterations;
+      if (!s.converged) {
+        result.status = CalibrationStatus::kFailed;
+        result.message = "exact: " + s.message;
+      }
+      Progress(options, "exact: " + ParamsString(params) + " (" + std::to_string(s.iterations) +
+                            " Ceres iterations)");
+      final_model = MeasurementModel::kDistortedImageCenter;
+      break;
+    }
+    case CalibrationMethod::kMrcal: {
+      // Seed like mrcal-calibrate-cameras' --focal, from Zhang's closed-form initialisation.
+      std::vector<std::vector<cv::Point3f>> obj;
+      std::vector<std::vector<cv::Point2f>> img;
+      for (const auto& v : prepared.bundle) {
+        obj.emplace_back();
+        img.emplace_back();
+        for (size_t k = 0; k < v.indices.size(); ++k) {
+          const Eigen::Vector3d X = board.CircleCenter(v.indices[k] / board.cols, v.indices[k] % board.cols);
+          obj.back().emplace_back(X.x(), X.y(), 0.0f);
+          img.back().emplace_back(v.observed[k].x(), v.observed[k].y());
+        }
+      }
+      const cv::Mat K0 = cv::initCameraMatrix2D(obj, img, cv::Size(width, height), 1.0);
+      const double focal = 0.5 * (K0.at<double>(0, 0) + K0.at<double>(1, 1));
+      params.clear();
+      const internal::MrcalRunSummary s =
+          internal::RunMrcal(options, board, image_size, focal, &params, &prepared);
+      if (!s.ok) {
+        result.status = CalibrationStatus::kFailed;
+        result.message = "mrcal: " + s.message;
+        result.views.assign(views.size(), {});
+        for (size_t v = 0; v < views.size(); ++v) result.views[v].source = views[v].source;
+        return result;
+      }
+      Progress(options, "mrcal: " + ParamsString(params) + " mrcal rms " +
+                            std::to_string(s.mrcal_rms_per_coordinate_px) + " px/coordinate");
+      break;
+    }
+  }
+  if (params.empty() || !std::all_of(params.begin(), params.end(),
+                                     [](double p) { return std::isfinite(p); })) {
+    result.status = CalibrationStatus::kFailed;
+    result.message = "the solution is not finite";
+    return result;
+  }
+  try {
+    result.camera = Camera(model, width, height, params);
+  } catch (const std::invalid_argument& e) {
+    result.status = CalibrationStatus::kFailed;
+    result.message = std::string("the solution is not a valid camera: ") + e.what();
+    return result;
+  }
+  const CalibrationStatus status_before = result.status;
+  const std::string message_before = result.message;
+  FillResiduals(options, board, views, prepared, final_model, &result);
+  if (result.status == status_before) result.message = message_before;
+
+  if (options.compute_uncertainty && result.status != CalibrationStatus::kFailed) {
+    BundleOptions u = bundle_options;
+    u.model = final_model;
+    result.uncertainty = internal::EstimateUncertainty(u, board, result.camera, prepared.bundle);
+  }
+  result.solve_time_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return result;
+}
+
+}  // namespace circlemetry

@@ -1,0 +1,447 @@
+#include "calibrate_bundle.h"
+
+#include <ceres/ceres.h>
+#include <ceres/rotation.h>
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <cmath>
+#include <memory>
+#include <stdexcept>
+#include <thread>
+
+#include "circlemetry/calib/circle_image.h"
+
+namespace circlemetry::internal {
+namespace {
+
+constexpr int kPoseSize = 6;
+
+// Distorted projection of a board point: the measurement model of kZhang-style fits.
+template <typename Model>
+struct PointCost {
+  PointCost(const Eigen::Vector3d& board_point, const Eigen::Vector2d& observed)
+      : X(board_point), obs(observed) {}
+
+  template <typename T>
+  bool operator()(const T* intrinsics, const T* pose, T* residual) const {
+    const T point[3] = {T(X.x()), T(X.y()), T(X.z())};
+    T p_cam[3];
+    ceres::AngleAxisRotatePoint(pose, point, p_cam);
+    p_cam[0] += pose[3];
+    p_cam[1] += pose[4];
+    p_cam[2] += pose[5];
+    T px[2];
+    if (!Model::Project(intrinsics, p_cam, px)) return false;
+    residual[0] = px[0] - T(obs.x());
+    residual[1] = px[1] - T(obs.y());
+    return true;
+  }
+
+  Eigen::Vector3d X;
+  Eigen::Vector2d obs;
+};
+
+Circle3d BoardCircleInCamera(const BoardSpec& board, int index, const double* pose) {
+  Eigen::Matrix3d R;
+  ceres::AngleAxisToRotationMatrix(pose, R.data());  // column-major, as Eigen stores it
+  const Eigen::Vector3d t(pose[3], pose[4], pose[5]);
+  const Eigen::Vector3d center = board.CircleCenter(index / board.cols, index % board.cols);
+  return CircleOnPlane(R, t, center, board.radius_mm());
+}
+
+// δ = centre of the distorted image − projection of the true centre, at (params, pose).
+bool Eccentricity(LensModelId model, int width, int height, const double* params, int num_params,
+                  const BoardSpec& board, int index, const double* pose, int samples,
+                  Eigen::Vector2d* delta) {
+  try {
+    const Camera camera(model, width, height, std::vector<double>(params, params + num_params));
+    const Circle3d circle = BoardCircleInCamera(board, index, pose);
+    *delta = DistortedImageCenter(camera, circle, samples) - ProjectedCircleCenter(camera, circle);
+    return delta->allFinite();
+  } catch (const std::exception&) {
+    return false;  // e.g. the circle is partly behind the camera at a trial step
+  }
+}
+
+// ∂δ/∂(intrinsics, pose) by central differences. δ is a smooth function of the parameters with
+// magnitude ≤ ~1 px, so these steps keep truncation and round-off far below what matters.
+using OffsetJacobian = Eigen::Matrix<double, 2, Eigen::Dynamic, Eigen::RowMajor>;
+
+bool EccentricityJacobian(LensModelId model, int width, int height, const double* params,
+                          int num_params, const BoardSpec& board, int index, const double* pose,
+                          int samples, OffsetJacobian* jacobian) {
+  jacobian->setZero(2, num_params + kPoseSize);
+  std::vector<double> p(params, params + num_params);
+  double rt[kPoseSize];
+  std::copy(pose, pose + kPoseSize, rt);
+  for (int k = 0; k < num_params + kPoseSize; ++k) {
+    double* value = k < num_params ? &p[k] : &rt[k - num_params];
+    double h;
+    if (k < 2) {
+      h = 1e-4 * std::abs(*value);  // focal lengths
+    } else if (k < 4) {
+      h = 1.0;  // principal point, px
+    } else if (k < num_params) {
+      h = 1e-4;  // distortion coefficients
+    } else if (k < num_params + 3) {
+      h = 1e-4;  // rotation, rad
+    } else {
+      h = 1e-2;  // translation, mm
+    }
+    const double saved = *value;
+    Eigen::Vector2d plus, minus;
+    *value = saved + h;
+    const bool ok_plus =
+        Eccentricity(model, width, height, p.data(), num_params, board, index, rt, samples, &plus);
+    *value = saved - h;
+    const bool ok_minus =
+        Eccentricity(model, width, height, p.data(), num_params, board, index, rt, samples, &minus);
+    *value = saved;
+    if (!ok_plus || !ok_minus) return false;
+    jacobian->col(k) = (plus - minus) / (2.0 * h);
+  }
+  return true;
+}
+
+// The exact measurement: the estimator's centre of the circle's distorted image. The residual is
+// evaluated exactly at every step, so the solution explains the measurements with the estimator's
+// own model. The Jacobian is the autodiff Jacobian of the projected centre, optionally plus ∂δ/∂θ
+// (central differences, cached at the start of each refresh round). δ's Jacobian is ~1e-3 of the
+// projection's; leaving it out changes only the Newton direction, so the solution still makes
+// the exact residuals vanish on noise-free data, and on noisy data moves by ~1e-3 σ (tested).
+template <typename Model>
+class ExactCost : public ceres::SizedCostFunction<2, Model::kNumParams, kPoseSize> {
+ public:
+  ExactCost(const BoardSpec* board, int index, const Eigen::Vector2d& observed, int width,
+            int height, int samples, const OffsetJacobian* offset_jacobian)
+      : board_(board),
+        index_(index),
+        obs_(observed),
+        width_(width),
+        height_(height),
+        samples_(samples),
+        offset_jacobian_(offset_jacobian),
+        point_cost_(new PointCost<Model>(
+            board->CircleCenter(index / board->cols, index % board->cols), observed)) {}
+
+  bool Evaluate(double const* const* parameters, double* residuals,
+                double** jacobians) const override {
+    Eigen::Vector2d center;
+    try {
+      const Camera camera(Model::kId, width_, height_,
+                          std::vector<double>(parameters[0], parameters[0] + Model::kNumParams));
+      center = DistortedImageCenter(camera, BoardCircleInCamera(*board_, index_, parameters[1]),
+                                    samples_);
+    } catch (const std::exception&) {
+      return false;
+    }
+    if (!center.allFinite()) return false;
+    residuals[0] = center.x() - obs_.x();
+    residuals[1] = center.y() - obs_.y();
+    if (jacobians == nullptr) return true;
+    double projected[2];
+    if (!point_cost_.Evaluate(parameters, projected, jacobians)) return false;
+    if (offset_jacobian_ == nullptr) return true;
+    const OffsetJacobian& J = *offset_jacobian_;
+    for (int r = 0; r < 2; ++r) {
+      if (jacobians[0] != nullptr) {
+        for (int c = 0; c < Model::kNumParams; ++c) {
+          jacobians[0][r * Model::kNumParams + c] += J(r, c);
+        }
+      }
+      if (jacobians[1] != nullptr) {
+        for (int c = 0; c < kPoseSize; ++c) {
+          jacobians[1][r * kPoseSize + c] += J(r, Model::kNumParams + c);
+        }
+      }
+    }
+    return true;
+  }
+
+ private:
+  const BoardSpec* board_;
+  int index_;
+  Eigen::Vector2d obs_;
+  int width_, height_, samples_;
+  const OffsetJacobian* offset_jacobian_;
+  ceres::AutoDiffCostFunction<PointCost<Model>, 2, Model::kNumParams, kPoseSize> point_cost_;
+};
+
+struct TermRef {
+  int view;
+  int k;  // position within the view
+};
+
+std::vector<TermRef> AllTerms(const std::vector<BundleView>& views) {
+  std::vector<TermRef> terms;
+  for (int v = 0; v < static_cast<int>(views.size()); ++v) {
+    for (int k = 0; k < static_cast<int>(views[v].indices.size()); ++k) terms.push_back({v, k});
+  }
+  return terms;
+}
+
+// Runs f(i) for i in [0, n) on `num_threads` threads.
+template <typename F>
+void ParallelFor(int n, int num_threads, F&& f) {
+  num_threads = std::max(1, std::min(num_threads, n));
+  if (num_threads == 1) {
+    for (int i = 0; i < n; ++i) f(i);
+    return;
+  }
+  std::vector<std::thread> threads;
+  for (int t = 0; t < num_threads; ++t) {
+    threads.emplace_back([&, t] {
+      for (int i = t; i < n; i += num_threads) f(i);
+    });
+  }
+  for (auto& th : threads) th.join();
+}
+
+// ∂δ/∂θ for every term at the current parameters; false if any circle cannot be evaluated.
+bool ComputeOffsetJacobians(const BundleOptions& options, const BoardSpec& board,
+                            LensModelId model, int width, int height,
+                            const std::vector<double>& params,
+                            const std::vector<BundleView>& views,
+                            const std::vector<TermRef>& terms,
+                            std::vector<OffsetJacobian>* jacobians) {
+  jacobians->assign(terms.size(), OffsetJacobian());
+  std::vector<char> ok(terms.size(), 0);
+  ParallelFor(static_cast<int>(terms.size()), options.num_threads, [&](int i) {
+    const BundleView& view = views[terms[i].view];
+    ok[i] = EccentricityJacobian(model, width, height, params.data(),
+                                 static_cast<int>(params.size()), board,
+                                 view.indices[terms[i].k], view.pose, options.samples_per_circle,
+                                 &(*jacobians)[i]);
+  });
+  return std::all_of(ok.begin(), ok.end(), [](char c) { return c != 0; });
+}
+
+// Builds the residual blocks; for the exact model the cost functions point into `offset_jacobians`.
+template <typename Model>
+void AddResiduals(const BundleOptions& options, const BoardSpec& board, int width, int height,
+                  std::vector<BundleView>* views, const std::vector<TermRef>& terms,
+                  const std::vector<OffsetJacobian>& offset_jacobians, double* intrinsics,
+                  ceres::Problem* problem) {
+  for (size_t i = 0; i < terms.size(); ++i) {
+    BundleView& view = (*views)[terms[i].view];
+    const int index = view.indices[terms[i].k];
+    const Eigen::Vector2d& obs = view.observed[terms[i].k];
+    ceres::CostFunction* cost;
+    if (options.model == MeasurementModel::kProjectedCenter) {
+      cost = new ceres::AutoDiffCostFunction<PointCost<Model>, 2, Model::kNumParams, kPoseSize>(
+          new PointCost<Model>(board.CircleCenter(index / board.cols, index % board.cols), obs));
+    } else {
+      cost = new ExactCost<Model>(&board, index, obs, width, height, options.samples_per_circle,
+                                  options.offset_jacobian ? &offset_jacobians[i] : nullptr);
+    }
+    problem->AddResidualBlock(cost, nullptr, intrinsics, view.pose);
+  }
+}
+
+double MaxRelativeChange(const std::vector<double>& a, const std::vector<double>& b) {
+  double worst = 0.0;
+  for (size_t k = 0; k < a.size(); ++k) {
+    const double scale = k < 4 ? std::max(1.0, std::abs(a[k])) : 1.0;
+    worst = std::max(worst, std::abs(a[k] - b[k]) / scale);
+  }
+  return worst;
+}
+
+}  // namespace
+
+bool PredictMeasurement(MeasurementModel model, const Camera& camera, const BoardSpec& board,
+                        int index, const double* pose, int samples_per_circle,
+                        Eigen::Vector2d* predicted) {
+  try {
+    const Circle3d circle = BoardCircleInCamera(board, index, pose);
+    *predicted = model == MeasurementModel::kProjectedCenter
+                     ? ProjectedCircleCenter(camera, circle)
+                     : DistortedImageCenter(camera, circle, samples_per_circle);
+    return predicted->allFinite();
+  } catch (const std::exception&) {
+    return false;
+  }
+}
+
+BundleSummary SolveBundle(const BundleOptions& options, const BoardSpec& board, LensModelId model,
+                          int width, int height, std::vector<double>* params,
+                          std::vector<BundleView>* views) {
+  BundleSummary summary;
+  const std::vector<TermRef> terms = AllTerms(*views);
+  const int num_params = GetLensModelInfo(model).num_params;
+  if (static_cast<int>(params->size()) != num_params) {
+    throw std::invalid_argument("SolveBundle: params size does not match the lens model");
+  }
+  // The exact model refreshes ∂δ/∂θ at each new solution until the solution stops moving; one
+  // refresh is typical because δ's Jacobian barely changes between the Zhang start and the optimum.
+  const bool with_offset_jacobian =
+      options.model == MeasurementModel::kDistortedImageCenter && options.offset_jacobian;
+  const int max_rounds = with_offset_jacobian ? 3 : 1;
+  for (int round = 0; round < max_rounds; ++round) {
+    std::vector<OffsetJacobian> offset_jacobians;
+    if (with_offset_jacobian &&
+        !ComputeOffsetJacobians(options, board, model, width, height, *params, *views, terms,
+                                &offset_jacobians)) {
+      summary.message = "a circle's distorted image cannot be evaluated at the start point "
+                        "(part of it behind the camera?)";
+      return summary;
+    }
+    const std::vector<double> start = *params;
+    ceres::Problem problem;
+    DispatchLensModel(model, [&](auto m) {
+      using Model = decltype(m);
+      AddResiduals<Model>(options, board, width, height, views, terms, offset_jacobians,
+                          params->data(), &problem);
+    });
+    if (!options.fixed_param_indices.empty()) {
+      if (static_cast<int>(options.fixed_param_indices.size()) >= num_params) {
+        problem.SetParameterBlockConstant(params->data());
+      } else {
+        problem.SetManifold(params->data(),
+                            new ceres::SubsetManifold(num_params, options.fixed_param_indices));
+      }
+    }
+    ceres::Solver::Options solver_options;
+    solver_options.linear_solver_type = ceres::DENSE_SCHUR;
+    solver_options.num_threads = options.num_threads;
+    solver_options.max_num_iterations = options.max_iterations;
+    solver_options.function_tolerance = 1e-12;
+    solver_options.gradient_tolerance = 1e-12;
+    solver_options.parameter_tolerance = 1e-10;
+    solver_options.logging_type = ceres::SILENT;
+    ceres::Solver::Summary ceres_summary;
+    ceres::Solve(solver_options, &problem, &ceres_summary);
+    summary.iterations += static_cast<int>(ceres_summary.iterations.size());
+    summary.final_cost = ceres_summary.final_cost;
+    summary.converged = ceres_summary.termination_type == ceres::CONVERGENCE;
+    if (!summary.converged) {
+      summary.message = "Ceres did not converge: " + ceres_summary.message;
+      return summary;
+    }
+    if (MaxRelativeChange(start, *params) < 1e-6) break;
+  }
+  return summary;
+}
+
+CalibrationUncertainty EstimateUncertainty(const BundleOptions& options, const BoardSpec& board,
+                                           const Camera& camera,
+                                           const std::vector<BundleView>& views) {
+  CalibrationUncertainty out;
+  const std::vector<TermRef> terms = AllTerms(views);
+  const int num_params = camera.info().num_params;
+  const int num_views = static_cast<int>(views.size());
+  std::vector<char> fixed(num_params, 0);
+  for (int k : options.fixed_param_indices) fixed.at(k) = 1;
+  std::vector<int> columns;  // free columns of the full Jacobian
+  for (int k = 0; k < num_params; ++k) {
+    if (!fixed[k]) columns.push_back(k);
+  }
+  for (int k = 0; k < kPoseSize * num_views; ++k) columns.push_back(num_params + k);
+  const int m = 2 * static_cast<int>(terms.size());
+  const int n = static_cast<int>(columns.size());
+  out.num_residuals = m;
+  out.num_free_parameters = n;
+  if (m <= n) {
+    out.reason = "no redundancy: " + std::to_string(m) + " residuals for " + std::to_string(n) +
+                 " parameters";
+    return out;
+  }
+
+  Eigen::MatrixXd J = Eigen::MatrixXd::Zero(m, num_params + kPoseSize * num_views);
+  Eigen::VectorXd r(m);
+  std::vector<char> ok(terms.size(), 0);
+  const std::vector<double>& params = camera.params();
+  DispatchLensModel(camera.model(), [&](auto model_tag) {
+    using Model = decltype(model_tag);
+    ParallelFor(static_cast<int>(terms.size()), options.num_threads, [&](int i) {
+      const BundleView& view = views[terms[i].view];
+      const int index = view.indices[terms[i].k];
+      const Eigen::Vector2d& obs = view.observed[terms[i].k];
+      ceres::AutoDiffCostFunction<PointCost<Model>, 2, Model::kNumParams, kPoseSize> point(
+          new PointCost<Model>(board.CircleCenter(index / board.cols, index % board.cols), obs));
+      double residual[2];
+      Eigen::Matrix<double, 2, Model::kNumParams, Eigen::RowMajor> J_intr;
+      Eigen::Matrix<double, 2, kPoseSize, Eigen::RowMajor> J_pose;
+      const double* parameters[2] = {params.data(), view.pose};
+      double* jacobians[2] = {J_intr.data(), J_pose.data()};
+      if (!point.Evaluate(parameters, residual, jacobians)) return;
+      Eigen::Vector2d res(residual[0], residual[1]);
+      if (options.model == MeasurementModel::kDistortedImageCenter) {
+        Eigen::Vector2d predicted;
+        if (!PredictMeasurement(options.model, camera, board, index, view.pose,
+                                options.samples_per_circle, &predicted)) {
+          return;
+        }
+        res = predicted - obs;
+        if (options.offset_jacobian) {
+          OffsetJacobian J_offset;
+          if (!EccentricityJacobian(camera.model(), camera.width(), camera.height(),
+                                    params.data(), num_params, board, index, view.pose,
+                                    options.samples_per_circle, &J_offset)) {
+            return;
+          }
+          J_intr += J_offset.leftCols(Model::kNumParams);
+          J_pose += J_offset.rightCols(kPoseSize);
+        }
+      }
+      J.block(2 * i, 0, 2, Model::kNumParams) = J_intr;
+      J.block(2 * i, num_params + kPoseSize * terms[i].view, 2, kPoseSize) = J_pose;
+      r.segment<2>(2 * i) = res;
+      ok[i] = 1;
+    });
+  });
+  if (!std::all_of(ok.begin(), ok.end(), [](char c) { return c != 0; })) {
+    out.reason = "the Jacobian could not be evaluated at the solution";
+    return out;
+  }
+
+  Eigen::MatrixXd Jf(m, n);
+  for (int c = 0; c < n; ++c) Jf.col(c) = J.col(columns[c]);
+  // Jacobi scaling: fx (~1e4) and k3 (~1e-1) differ by many orders of magnitude.
+  Eigen::VectorXd scale(n);
+  for (int c = 0; c < n; ++c) {
+    const double norm = Jf.col(c).norm();
+    if (!(norm > 0.0)) {
+      out.reason = "parameter " + std::to_string(columns[c]) + " does not affect any residual";
+      return out;
+    }
+    scale(c) = 1.0 / norm;
+  }
+  const Eigen::MatrixXd Js = Jf * scale.asDiagonal();
+  const Eigen::MatrixXd JtJ = Js.transpose() * Js;
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(JtJ);
+  const Eigen::VectorXd& ev = eig.eigenvalues();
+  if (!(ev(0) > 1e-14 * ev(n - 1))) {
+    out.reason = "JᵀJ is singular (condition " + std::to_string(ev(n - 1) / std::max(ev(0), 1e-300)) +
+                 "): the views do not determine all parameters";
+    return out;
+  }
+  const Eigen::MatrixXd inv_scaled =
+      eig.eigenvectors() * ev.cwiseInverse().asDiagonal() * eig.eigenvectors().transpose();
+  out.sigma_px = std::sqrt(r.squaredNorm() / (m - n));
+  const Eigen::MatrixXd cov =
+      out.sigma_px * out.sigma_px * scale.asDiagonal() * inv_scaled * scale.asDiagonal();
+
+  out.intrinsics_covariance = Eigen::MatrixXd::Zero(num_params, num_params);
+  for (int a = 0; a < n; ++a) {
+    if (columns[a] >= num_params) continue;
+    for (int b = 0; b < n; ++b) {
+      if (columns[b] >= num_params) continue;
+      out.intrinsics_covariance(columns[a], columns[b]) = cov(a, b);
+    }
+  }
+  out.intrinsics_stddev.resize(num_params);
+  for (int k = 0; k < num_params; ++k) {
+    out.intrinsics_stddev[k] = std::sqrt(std::max(0.0, out.intrinsics_covariance(k, k)));
+  }
+  double depth = 0.0;
+  for (const auto& v : views) depth += v.pose[5];
+  depth /= std::max(1, num_views);
+  out.projection =
+      ProjectionUncertaintyAtImageCentreAndCorners(camera, out.intrinsics_covariance, depth);
+  out.ok = true;
+  return out;
+}
+
+}  // namespace circlemetry::internal

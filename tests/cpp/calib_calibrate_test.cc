@@ -1,0 +1,271 @@
+// Calibration methods on exact synthetic observations (1/4-scale paper camera, 20 views up to 50°).
+#include <gtest/gtest.h>
+
+#include <Eigen/Geometry>
+#include <cmath>
+#include <iostream>
+#include <random>
+
+#include "circlemetry/calib/calibrate.h"
+#include "circlemetry/calib/circle_image.h"
+#include "circlemetry/calib/errors.h"
+#include "circlemetry/synth/board_scene.h"
+#include "circlemetry/synth/presets.h"
+
+namespace circlemetry {
+namespace {
+
+BoardSpec TestBoard() {
+  BoardSpec b;
+  b.rows = 9;
+  b.cols = 12;
+  b.spacing_mm = 12.0;
+  b.diameter_mm = 6.0;
+  return b;
+}
+
+enum class Measure { kImageCenter, kProjectedCenter };
+
+struct Scene {
+  Camera camera;
+  BoardSpec board;
+  std::vector<synth::RigidPose> poses;
+};
+
+Scene MakeScene(synth::CameraPreset preset, int views, uint64_t seed, double max_tilt = 50.0) {
+  Scene s;
+  s.camera = synth::PresetCamera(preset);
+  s.board = TestBoard();
+  synth::BoardPoseSamplingOptions o;
+  o.min_tilt_deg = 10.0;
+  o.max_tilt_deg = max_tilt;
+  s.poses = synth::SampleBoardPoses(s.camera, s.board, views, seed, o);
+  return s;
+}
+
+std::vector<ViewObservations> Observe(const Scene& s, Measure what, double noise_px = 0.0,
+                                      uint64_t seed = 1) {
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> noise(0.0, 1.0);
+  std::vector<ViewObservations> views;
+  for (size_t v = 0; v < s.poses.size(); ++v) {
+    ViewObservations obs;
+    obs.source = "view" + std::to_string(v);
+    obs.image_width = s.camera.width();
+    obs.image_height = s.camera.height();
+    const auto centers = s.board.CircleCenters();
+    for (int i = 0; i < s.board.NumCircles(); ++i) {
+      const Circle3d c = CircleOnPlane(s.poses[v].R, s.poses[v].t, centers[i], s.board.radius_mm());
+      CircleObservation co;
+      co.index = i;
+      co.center_px = what == Measure::kImageCenter ? DistortedImageCenter(s.camera, c, 256)
+                                                   : ProjectedCircleCenter(s.camera, c);
+      co.center_px += noise_px * Eigen::Vector2d(noise(rng), noise(rng));
+      obs.circles.push_back(co);
+    }
+    views.push_back(obs);
+  }
+  return views;
+}
+
+CalibrationResult RunMethod(CalibrationMethod m, const Scene& s, const std::vector<ViewObservations>& v,
+                      bool uncertainty = false) {
+  CalibrationOptions o;
+  o.method = m;
+  o.compute_uncertainty = uncertainty;
+  return Calibrate(o, s.board, v, {s.camera.width(), s.camera.height()});
+}
+
+double MaxCoreError(const Camera& a, const Camera& truth) {
+  double e = 0.0;
+  for (int k = 0; k < 4; ++k) e = std::max(e, std::abs(a.params()[k] - truth.params()[k]));
+  return e;
+}
+
+// The 1/4-scale camera: 0.005 px at full scale is 0.00125 px here.
+constexpr double kCoreTolerance = 0.005 / 4;
+
+TEST(CalibrateTest, BoundarySamplesConverge) {
+  const Scene s = MakeScene(synth::CameraPreset::kPaperSevereQuarter, 3, 7);
+  double worst = 0.0;
+  for (const auto& pose : s.poses) {
+    for (const auto& X : s.board.CircleCenters()) {
+      const Circle3d c = CircleOnPlane(pose.R, pose.t, X, s.board.radius_mm());
+      worst = std::max(worst, (DistortedImageCenter(s.camera, c, 16) -
+                               DistortedImageCenter(s.camera, c, 1024)).norm());
+    }
+  }
+  EXPECT_LT(worst, 1e-8);  // justifies CalibrationOptions::samples_per_circle = 16
+}
+
+TEST(CalibrateTest, IterateAndExactRemoveTheBiasZhangKeeps) {
+  const Scene s = MakeScene(synth::CameraPreset::kPaperMildQuarter, 20, 11);
+  const auto views = Observe(s, Measure::kImageCenter);
+  const CalibrationResult zhang = RunMethod(CalibrationMethod::kZhang, s, views);
+  const CalibrationResult iterate = RunMethod(CalibrationMethod::kIterate, s, views);
+  const CalibrationResult exact = RunMethod(CalibrationMethod::kExact, s, views);
+  ASSERT_TRUE(zhang.ok()) << zhang.message;
+  ASSERT_TRUE(iterate.ok()) << iterate.message;
+  ASSERT_TRUE(exact.ok()) << exact.message;
+
+  const double e_zhang = MaxCoreError(zhang.camera, s.camera);
+  const double e_iterate = MaxCoreError(iterate.camera, s.camera);
+  const double e_exact = MaxCoreError(exact.camera, s.camera);
+  EXPECT_LT(e_iterate, kCoreTolerance);
+  EXPECT_LT(e_exact, kCoreTolerance);
+  EXPECT_NEAR(iterate.camera.params()[4], s.camera.params()[4], 1e-5);  // k1
+  EXPECT_NEAR(exact.camera.params()[4], s.camera.params()[4], 1e-5);
+  EXPECT_GT(e_zhang, 10 * std::max({e_iterate, e_exact, 1e-4}));  // Zhang's bias is real
+  EXPECT_GT(std::abs(zhang.camera.fx() - s.camera.fx()), 0.02);
+  for (int k = 0; k < 4; ++k) {
+    EXPECT_NEAR(iterate.camera.params()[k], exact.camera.params()[k], 5e-4) << k;
+  }
+  // Noise-free, correctly modelled: the residuals vanish; Zhang's do not.
+  EXPECT_LT(exact.rms_px, 1e-4);
+  EXPECT_LT(iterate.rms_px, 1e-4);
+  EXPECT_GT(zhang.rms_px, 10 * exact.rms_px);
+  // The loop converged in a few iterations, with a history that says so.
+  ASSERT_GE(iterate.history.size(), 3u);
+  EXPECT_LT(iterate.history.size(), 8u);
+  EXPECT_LT(iterate.history.back().max_offset_change_px, 1e-4);
+  EXPECT_GT(iterate.history[1].mean_offset_px, 0.01);  // the eccentricity it removed
+  EXPECT_EQ(exact.views_used(), 20);
+  EXPECT_EQ(exact.num_observations, 20 * 108);
+}
+
+TEST(CalibrateTest, SeverePresetToo) {
+  const Scene s = MakeScene(synth::CameraPreset::kPaperSevereQuarter, 20, 5);
+  const auto views = Observe(s, Measure::kImageCenter);
+  const CalibrationResult exact = RunMethod(CalibrationMethod::kExact, s, views);
+  ASSERT_TRUE(exact.ok()) << exact.message;
+  EXPECT_LT(MaxCoreError(exact.camera, s.camera), kCoreTolerance);
+  EXPECT_NEAR(exact.camera.params()[4], s.camera.params()[4], 1e-4);
+}
+
+TEST(CalibrateTest, MrcalAndZhangRecoverTruthFromProjectedCentres) {
+  const Scene s = MakeScene(synth::CameraPreset::kPaperMildQuarter, 20, 3);
+  const auto views = Observe(s, Measure::kProjectedCenter);
+  const CalibrationResult mrcal = RunMethod(CalibrationMethod::kMrcal, s, views);
+  ASSERT_TRUE(mrcal.ok()) << mrcal.message;
+  EXPECT_LT(MaxCoreError(mrcal.camera, s.camera), kCoreTolerance);
+  EXPECT_NEAR(mrcal.camera.params()[4], s.camera.params()[4], 1e-5);
+  EXPECT_LT(mrcal.rms_px, 1e-5);
+  // On the true centres even Zhang is right (up to OpenCV's float32 inputs).
+  const CalibrationResult zhang = RunMethod(CalibrationMethod::kZhang, s, views);
+  EXPECT_LT(MaxCoreError(zhang.camera, s.camera), 4 * kCoreTolerance);
+}
+
+TEST(CalibrateTest, CovarianceMatchesMonteCarloSpread) {
+  const Scene s = MakeScene(synth::CameraPreset::kPaperMildQuarter, 20, 21);
+  const double noise = 0.05;
+  const int trials = 8;
+  std::vector<double> z2(4, 0.0);
+  std::vector<double> sigma_ratio;
+  for (int t = 0; t < trials; ++t) {
+    const auto views = Observe(s, Measure::kImageCenter, noise, 100 + t);
+    const CalibrationResult r = RunMethod(CalibrationMethod::kExact, s, views, true);
+    ASSERT_TRUE(r.ok()) << r.message;
+    ASSERT_TRUE(r.uncertainty.ok) << r.uncertainty.reason;
+    sigma_ratio.push_back(r.uncertainty.sigma_px / noise);
+    for (int k = 0; k < 4; ++k) {
+      const double z = (r.camera.params()[k] - s.camera.params()[k]) / r.uncertainty.intrinsics_stddev[k];
+      z2[k] += z * z;
+    }
+    ASSERT_EQ(r.uncertainty.projection.size(), 5u);
+    EXPECT_GT(r.uncertainty.projection[0].worst_direction_stddev_px, 0.0);
+  }
+  for (double ratio : sigma_ratio) EXPECT_NEAR(ratio, 1.0, 0.1);
+  // Normalised errors (err / reported σ) pooled over fx, fy, cx, cy: their RMS should be 1.
+  double pooled = 0.0;
+  for (double v : z2) pooled += v;
+  const double rms_z = std::sqrt(pooled / (4 * trials));
+  EXPECT_GT(rms_z, 1.0 / 1.5);
+  EXPECT_LT(rms_z, 1.5);
+}
+
+TEST(CalibrateTest, OffsetJacobianMovesTheNoisySolutionNegligibly) {
+  const Scene s = MakeScene(synth::CameraPreset::kPaperMildQuarter, 20, 17);
+  const auto views = Observe(s, Measure::kImageCenter, 0.05, 9);
+  CalibrationOptions o;
+  o.method = CalibrationMethod::kExact;
+  const Eigen::Vector2i size(s.camera.width(), s.camera.height());
+  const CalibrationResult plain = Calibrate(o, s.board, views, size);
+  o.offset_jacobian = true;
+  const CalibrationResult full = Calibrate(o, s.board, views, size);
+  ASSERT_TRUE(plain.ok() && full.ok()) << plain.message << full.message;
+  for (int k = 0; k < 4; ++k) {
+    const double sigma = full.uncertainty.intrinsics_stddev[k];
+    EXPECT_LT(std::abs(plain.camera.params()[k] - full.camera.params()[k]), 0.02 * sigma) << k;
+    EXPECT_NEAR(plain.uncertainty.intrinsics_stddev[k], sigma, 0.02 * sigma) << k;
+  }
+}
+
+TEST(CalibrateTest, FixedGroupsStayFixed) {
+  const Scene s = MakeScene(synth::CameraPreset::kPaperMildQuarter, 12, 4);
+  const auto views = Observe(s, Measure::kImageCenter);
+  CalibrationOptions o;
+  o.method = CalibrationMethod::kExact;
+  o.fixed_groups = {ParamGroup::kPrincipalPoint};
+  o.initial_params = s.camera.params();
+  o.initial_params->at(2) += 0.5;  // a deliberately wrong, held principal point
+  const CalibrationResult r = Calibrate(o, s.board, views, {s.camera.width(), s.camera.height()});
+  ASSERT_TRUE(r.ok()) << r.message;
+  EXPECT_DOUBLE_EQ(r.camera.cx(), s.camera.cx() + 0.5);
+  EXPECT_DOUBLE_EQ(r.camera.cy(), s.camera.cy());
+  EXPECT_EQ(r.uncertainty.intrinsics_stddev[2], 0.0);
+  EXPECT_GT(r.uncertainty.intrinsics_stddev[0], 0.0);
+}
+
+void ExpectInputError(const std::function<void()>& f, const std::string& needle) {
+  try {
+    f();
+    ADD_FAILURE() << "expected InputError containing '" << needle << "'";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
+  }
+}
+
+TEST(CalibrateTest, BadInputIsRejectedWithAReason) {
+  const Scene s = MakeScene(synth::CameraPreset::kPaperMildQuarter, 6, 9);
+  const auto views = Observe(s, Measure::kProjectedCenter);
+  const Eigen::Vector2i size(s.camera.width(), s.camera.height());
+  CalibrationOptions o;
+  o.method = CalibrationMethod::kZhang;
+
+  ExpectInputError([&] { Calibrate(o, s.board, {views[0], views[1]}, size); }, "too few usable views");
+
+  auto sparse = views;
+  for (size_t v = 2; v < sparse.size(); ++v) sparse[v].circles.resize(5);
+  ExpectInputError([&] { Calibrate(o, s.board, sparse, size); }, "'view2': only 5 circles");
+
+  auto resized = views;
+  resized[3].image_width += 2;
+  ExpectInputError([&] { Calibrate(o, s.board, resized, size); }, "view 'view3': image is");
+
+  BoardSpec smaller = s.board;
+  smaller.rows = 6;
+  ExpectInputError([&] { Calibrate(o, smaller, views, size); }, "does the board spec match");
+
+  // All boards parallel (same rotation, shifted): K is not determined.
+  Scene parallel = s;
+  for (auto& p : parallel.poses) p.R = s.poses[0].R;
+  for (size_t v = 0; v < parallel.poses.size(); ++v) {
+    parallel.poses[v].t += Eigen::Vector3d(3.0 * v - 8.0, 2.0 * v - 5.0, 20.0 * v);
+  }
+  ExpectInputError([&] { Calibrate(o, s.board, Observe(parallel, Measure::kProjectedCenter), size); },
+                   "degenerate views");
+
+  EXPECT_THROW(CalibrationMethodFromString("bogus"), InputError);
+}
+
+TEST(CalibrateTest, NonParallelViewsPassTheDegeneracyGuardWithNoise) {
+  const Scene s = MakeScene(synth::CameraPreset::kPaperMildQuarter, 4, 13, 30.0);
+  const auto views = Observe(s, Measure::kProjectedCenter, 0.2, 3);
+  CalibrationOptions o;
+  o.method = CalibrationMethod::kZhang;
+  o.compute_uncertainty = false;
+  EXPECT_NO_THROW(Calibrate(o, s.board, views, {s.camera.width(), s.camera.height()}));
+}
+
+}  // namespace
+}  // namespace circlemetry

@@ -1,0 +1,194 @@
+// calib_circles: calibrate a camera from circle-grid board images (DESIGN.md "CLIs").
+// Detection, calibration, reporting and drawing are library code; this file only wires them.
+#include <algorithm>
+#include <filesystem>
+#include <iostream>
+#include <sstream>
+
+#include "circlemetry/calib/board.h"
+#include "circlemetry/calib/calibrate.h"
+#include "circlemetry/calib/calibration_report.h"
+#include "circlemetry/calib/camera_io.h"
+#include "circlemetry/calib/circle_grid_detector.h"
+#include "cli_common.h"
+
+namespace fs = std::filesystem;
+using namespace circlemetry;
+
+namespace {
+
+constexpr const char* kTool = "calib_circles";
+
+std::string Stem(const std::string& path) { return fs::path(path).stem().string(); }
+
+std::string Beside(const std::string& out, const std::string& extension) {
+  fs::path p(out);
+  p.replace_extension(extension);
+  return p.string();
+}
+
+int Main(int argc, char** argv) {
+  cli::ArgParser parser(kTool, "Calibrates a camera from circle-grid board images, bias-free.");
+  parser.SetDescription(
+      "Detects the board in every image (HyperLS ellipse centres of sub-pixel contours), then "
+      "calibrates with --method: zhang (cv::calibrateCamera on the centres; biased by the circles' "
+      "eccentricity), iterate (the paper's compensation loop), exact (one bundle adjustment whose "
+      "measurement is the centre of each circle's distorted image) or mrcal (libmrcal). Prints a "
+      "side-by-side table with every --compare method, writes camera.json atomically (never a "
+      "partial file), and beside it OPENCV YAML (<out>.yml) and mrcal (<out>.cameramodel) exports "
+      "unless --no-export. See docs/calibration.md.");
+  parser.AddOption("board", "FILE", "board.yaml describing the circle grid").Required();
+  parser.AddFlag("iterate", "same as --method iterate");
+  parser.AddOption("method", "NAME", "calibration method").Default("iterate").Choices(
+      {"zhang", "iterate", "exact", "mrcal"});
+  parser.AddOption("compare", "LIST", "further methods for the table, e.g. zhang,mrcal")
+      .StringList()
+      .Choices({"zhang", "iterate", "exact", "mrcal"});
+  parser.AddOption("lens", "MODEL", "lens model").Default("opencv5").Choices(
+      {"pinhole", "opencv5", "opencv8"});
+  parser.AddOption("out", "FILE", "camera.json to write").Required();
+  parser.AddOption("report", "FILE", "report.json with per-view, per-circle residuals");
+  parser.AddOption("overlay", "DIR", "write <image>_overlay.png per view into DIR");
+  parser.AddOption("overlay-scale", "K",
+                   "residual vector magnification in overlays (0: auto, rms drawn as 20 px)")
+      .Double()
+      .Default("0");
+  parser.AddOption("max-iterations", "N", "iterate: maximum outer iterations").Int().Default("20");
+  parser.AddOption("tolerance", "PX", "iterate: stop when offsets change less").Double().Default(
+      "1e-4");
+  parser.AddFlag("no-export", "do not write <out>.yml and <out>.cameramodel");
+  parser.AddPositional("IMAGE|DIR", "board images or folders of them", 1, cli::kUnlimited);
+  parser.AddExample("calib_circles --board board.yaml --iterate --compare zhang,mrcal "
+                    "--out camera.json --report report.json shots/",
+                    "the paper's method, compared with Zhang and mrcal");
+  parser.AddExample("calib_circles --board board.yaml --method exact --out cam.json img*.png");
+  const cli::Args args = parser.Parse(argc, argv);
+
+  const BoardSpec board = ReadBoardYaml(args.String("board"));
+  const std::vector<std::string> images = cli::ExpandInputs(args.Positional("IMAGE|DIR"));
+  CalibrationOptions options;
+  options.method = args.Flag("iterate") ? CalibrationMethod::kIterate
+                                        : CalibrationMethodFromString(args.String("method"));
+  options.lens_model = LensModelFromName(args.String("lens"));
+  options.max_iterations = args.Int("max-iterations");
+  options.tolerance_px = args.Double("tolerance");
+  options.progress = [](const std::string& line) { cli::Status(kTool, line); };
+  if (options.max_iterations < 1 || !(options.tolerance_px > 0)) {
+    throw cli::UsageError(std::string(kTool) + ": --max-iterations must be >= 1 and --tolerance > 0");
+  }
+
+  // Detection.
+  std::vector<ViewObservations> views;
+  std::vector<ViewDetectionRecord> detection;
+  Eigen::Vector2i image_size(0, 0);
+  std::string first_image;
+  for (size_t i = 0; i < images.size(); ++i) {
+    cli::Progress(kTool, static_cast<int>(i) + 1, static_cast<int>(images.size()),
+                  "detecting " + images[i]);
+    const cv::Mat image = cli::LoadImageGray(images[i]);
+    if (first_image.empty()) {
+      image_size = {image.cols, image.rows};
+      first_image = images[i];
+    } else if (image.cols != image_size.x() || image.rows != image_size.y()) {
+      throw InputError(images[i] + ": image is " + std::to_string(image.cols) + "x" +
+                       std::to_string(image.rows) + " but " + first_image + " is " +
+                       std::to_string(image_size.x()) + "x" + std::to_string(image_size.y()) +
+                       " (all images must have the same size)");
+    }
+    const DetectionResult d = DetectCircleGrid(image, board, {}, images[i]);
+    ViewDetectionRecord rec;
+    rec.source = images[i];
+    rec.status = ToString(d.status);
+    rec.message = d.message;
+    rec.time_ms = d.stats.time_total_ms;
+    ViewObservations obs = d.observations;
+    obs.source = images[i];
+    obs.image_width = image.cols;
+    obs.image_height = image.rows;
+    if (d.status != DetectionStatus::kOk && d.status != DetectionStatus::kPartial) {
+      obs.circles.clear();
+      cli::Status(kTool, "no board in " + images[i] + ": " + d.message);
+    }
+    rec.circles = static_cast<int>(obs.circles.size());
+    for (const auto& c : obs.circles) rec.mean_fit_rms_px += c.fit_rms_px / rec.circles;
+    detection.push_back(rec);
+    views.push_back(std::move(obs));
+  }
+  auto detection_summary = [&] {
+    std::ostringstream s;
+    for (const auto& d : detection) {
+      if (!d.message.empty()) s << "\n  " << d.source << ": " << d.message;
+    }
+    return s.str();
+  };
+
+  // Calibration: ours first, then the comparisons.
+  std::vector<CalibrationMethod> methods = {options.method};
+  if (args.Has("compare")) {
+    for (const auto& name : args.List("compare")) {
+      const CalibrationMethod m = CalibrationMethodFromString(name);
+      if (std::find(methods.begin(), methods.end(), m) == methods.end()) methods.push_back(m);
+    }
+  }
+  std::vector<CalibrationResult> results;
+  for (CalibrationMethod m : methods) {
+    CalibrationOptions o = options;
+    o.method = m;
+    try {
+      results.push_back(Calibrate(o, board, views, image_size));
+    } catch (const InputError& e) {
+      throw InputError(std::string(e.what()) + detection_summary());
+    }
+    const CalibrationResult& r = results.back();
+    for (size_t v = 0; v < r.views.size(); ++v) {
+      if (!r.views[v].used && !detection[v].message.empty()) {
+        results.back().views[v].rejection_reason = detection[v].message;
+      }
+    }
+    if (!r.ok()) {
+      if (m == options.method) {
+        throw std::runtime_error(ToString(m) + " calibration failed: " + r.message);
+      }
+      cli::Status(kTool, ToString(m) + " (comparison) failed: " + r.message);
+    }
+  }
+  std::cout << FormatCalibrationComparison(results);
+
+  // Outputs: everything else first, camera.json last, each atomically.
+  const std::string out = args.String("out");
+  if (args.Has("report")) {
+    WriteFileAtomic(args.String("report"), CalibrationReportJson(results, detection));
+  }
+  if (args.Has("overlay")) {
+    const std::string dir = args.String("overlay");
+    cli::EnsureDirectory(dir);
+    for (size_t v = 0; v < views.size(); ++v) {
+      if (!results[0].views[v].used) continue;
+      cli::Progress(kTool, static_cast<int>(v) + 1, static_cast<int>(views.size()),
+                    "overlay " + images[v]);
+      const double scale = args.Double("overlay-scale") > 0
+                               ? args.Double("overlay-scale")
+                               : 20.0 / std::max(results[0].views[v].rms_px, 1e-6);
+      const cv::Mat overlay = DrawCalibrationOverlay(cli::LoadImageGray(images[v]), views[v],
+                                                     results[0].views[v], scale);
+      cli::WritePngAtomic((fs::path(dir) / (Stem(images[v]) + "_overlay.png")).string(), overlay);
+    }
+  }
+  CameraFile camera_file = CameraFileFromCalibration(results[0]);
+  std::string command_line;
+  for (int i = 0; i < argc; ++i) command_line += (i ? " " : "") + std::string(argv[i]);
+  camera_file.provenance = MakeProvenance(kTool, command_line);
+  if (!args.Flag("no-export")) {
+    WriteOpenCVCamera(Beside(out, ".yml"), camera_file);
+    WriteMrcalCameraModel(Beside(out, ".cameramodel"), camera_file);
+  }
+  WriteCameraJson(out, camera_file);
+  cli::Status(kTool, "wrote " + out);
+  return cli::kExitOk;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  return cli::RunCli(argc, argv, [&] { return Main(argc, argv); });
+}
