@@ -1,0 +1,411 @@
+#include "circlemetry/synth/gear_scene.h"
+
+#include <nlohmann/json.hpp>
+
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+#include "circlemetry/calib/errors.h"
+
+namespace circlemetry::synth {
+namespace {
+
+constexpr double kDeg = M_PI / 180.0;
+
+double Involute(double alpha) { return std::tan(alpha) - alpha; }
+
+Eigen::Vector2d Polar(double r, double angle) { return {r * std::cos(angle), r * std::sin(angle)}; }
+
+// Wraps an angle to (−π, π].
+double Wrap(double a) { return std::remainder(a, 2.0 * M_PI); }
+
+nlohmann::json Vec3(const Eigen::Vector3d& v) { return {v.x(), v.y(), v.z()}; }
+
+// Annular sector [a0, a1] × [r_in, r_out] as a CCW profile.
+Profile2d SectorProfile(double a0, double a1, double r_in, double r_out) {
+  Profile2d p;
+  p.pieces.push_back([=](double s) { return Polar(r_out, a0 + s * (a1 - a0)); });
+  p.pieces.push_back([=](double s) { return Polar(r_out + s * (r_in - r_out), a1); });
+  p.pieces.push_back([=](double s) { return Polar(r_in, a1 + s * (a0 - a1)); });
+  p.pieces.push_back([=](double s) { return Polar(r_in + s * (r_out - r_in), a0); });
+  return p;
+}
+
+Profile2d DiscProfile(double r) {
+  Profile2d p;
+  constexpr int kArcs = 16;  // arcs short enough for the adaptive sampler's initial grid
+  for (int k = 0; k < kArcs; ++k) {
+    const double a0 = 2.0 * M_PI * k / kArcs, a1 = 2.0 * M_PI * (k + 1) / kArcs;
+    p.pieces.push_back([=](double s) { return Polar(r, a0 + s * (a1 - a0)); });
+  }
+  return p;
+}
+
+bool InsideSector(const GearOccluder& o, const GearGeometry& g, const Eigen::Vector2d& p,
+                  double margin) {
+  if (o.fraction <= 0.0) return false;
+  const double r = p.norm();
+  const double r_in = o.inner_radius_factor * g.root_radius;
+  const double r_out = g.addendum_radius + o.outer_margin_mm;
+  if (r < r_in + margin || r > r_out - margin) return false;
+  const double span = 2.0 * M_PI * std::min(1.0, o.fraction);
+  double rel = std::fmod(std::atan2(p.y(), p.x()) - o.start_deg * kDeg, 2.0 * M_PI);
+  if (rel < 0) rel += 2.0 * M_PI;
+  const double m = margin / std::max(r, 1e-9);
+  return rel > m && rel < span - m;
+}
+
+double OccluderZ(const GearGeometry& g, const GearOccluder& o) { return -g.boss_height - o.gap_mm; }
+
+}  // namespace
+
+double GearGeometry::PitchAngle() const { return 2.0 * M_PI / teeth; }
+
+double GearGeometry::ToothHalfAngle(double r) const {
+  const double rr = std::max(r, base_radius);
+  const double alpha_r = std::acos(std::min(1.0, base_radius / rr));
+  return M_PI / (2.0 * teeth) + Involute(pressure_angle) - Involute(alpha_r);
+}
+
+GearGeometry MakeGearGeometry(const GearSpec& spec) {
+  spec.Validate("gear");
+  GearGeometry g;
+  g.teeth = spec.teeth;
+  g.module_mm = spec.EffectiveModule();
+  g.pressure_angle = spec.pressure_angle_deg * kDeg;
+  g.pitch_radius = 0.5 * g.module_mm * g.teeth;
+  g.base_radius = g.pitch_radius * std::cos(g.pressure_angle);
+  g.addendum_radius = spec.addendum_radius_mm();
+  g.root_radius = 0.5 * spec.EffectiveRootDiameter();
+  g.tip_chamfer = spec.tip_chamfer_mm;
+  g.face_width = spec.face_width_mm;
+  g.boss_radius = 0.5 * spec.boss_diameter_mm;
+  g.boss_height = spec.boss_diameter_mm > 0.0 ? spec.boss_height_mm : 0.0;
+  if (!(g.pressure_angle > 0.0 && g.pressure_angle < 45.0 * kDeg)) {
+    throw InputError("gear: pressure_angle_deg must be in (0, 45)");
+  }
+  if (!(g.addendum_radius > g.pitch_radius && g.root_radius < g.pitch_radius)) {
+    throw InputError("gear: the pitch circle (module·teeth/2) must lie between root and addendum "
+                     "circles; check module_mm, addendum_diameter_mm and root_diameter_mm");
+  }
+  g.tip_half_angle = g.ToothHalfAngle(g.addendum_radius) - g.tip_chamfer / g.addendum_radius;
+  if (!(g.tip_half_angle > 0.0)) {
+    throw InputError("gear: the teeth come to a point before the addendum circle (no tip land); "
+                     "reduce addendum_diameter_mm or tip_chamfer_mm");
+  }
+  if (!(g.ToothHalfAngle(g.root_radius) < 0.5 * g.PitchAngle())) {
+    throw InputError("gear: neighbouring teeth overlap at the root circle");
+  }
+  if (!(g.face_width > 0.0)) throw InputError("gear: face_width_mm must be positive");
+  return g;
+}
+
+Profile2d GearProfile(const GearGeometry& g) {
+  Profile2d p;
+  const double r_flank_end = g.addendum_radius - g.tip_chamfer;
+  const double r_root = g.root_radius;
+  const double r_inv_start = std::max(r_root, g.base_radius);
+  const double psi_root = g.ToothHalfAngle(r_root);
+  for (int k = 0; k < g.teeth; ++k) {
+    const double c = k * g.PitchAngle();
+    const double c_next = (k + 1) * g.PitchAngle();
+    // Flank at the lower angle, outwards: radial below the base circle, involute above.
+    if (r_root < g.base_radius) {
+      p.pieces.push_back([=](double s) {
+        const double r = r_root + s * (g.base_radius - r_root);
+        return Polar(r, c - g.ToothHalfAngle(r));
+      });
+    }
+    p.pieces.push_back([=](double s) {
+      const double r = r_inv_start + s * (r_flank_end - r_inv_start);
+      return Polar(r, c - g.ToothHalfAngle(r));
+    });
+    if (g.tip_chamfer > 0.0) {
+      const Eigen::Vector2d a = Polar(r_flank_end, c - g.ToothHalfAngle(r_flank_end));
+      const Eigen::Vector2d b = Polar(g.addendum_radius, c - g.tip_half_angle);
+      p.pieces.push_back([=](double s) { return Eigen::Vector2d(a + s * (b - a)); });
+    }
+    p.pieces.push_back([=](double s) {
+      return Polar(g.addendum_radius, c - g.tip_half_angle + s * 2.0 * g.tip_half_angle);
+    });
+    if (g.tip_chamfer > 0.0) {
+      const Eigen::Vector2d a = Polar(g.addendum_radius, c + g.tip_half_angle);
+      const Eigen::Vector2d b = Polar(r_flank_end, c + g.ToothHalfAngle(r_flank_end));
+      p.pieces.push_back([=](double s) { return Eigen::Vector2d(a + s * (b - a)); });
+    }
+    p.pieces.push_back([=](double s) {
+      const double r = r_flank_end + s * (r_inv_start - r_flank_end);
+      return Polar(r, c + g.ToothHalfAngle(r));
+    });
+    if (r_root < g.base_radius) {
+      p.pieces.push_back([=](double s) {
+        const double r = g.base_radius + s * (r_root - g.base_radius);
+        return Polar(r, c + g.ToothHalfAngle(r));
+      });
+    }
+    p.pieces.push_back([=](double s) {
+      const double a0 = c + psi_root, a1 = c_next - psi_root;
+      return Polar(r_root, a0 + s * (a1 - a0));
+    });
+  }
+  return p;
+}
+
+std::vector<Eigen::Vector2d> TipCornersLocal(const GearGeometry& g) {
+  std::vector<Eigen::Vector2d> corners;
+  for (int k = 0; k < g.teeth; ++k) {
+    const double c = k * g.PitchAngle();
+    corners.push_back(Polar(g.addendum_radius, c - g.tip_half_angle));
+    corners.push_back(Polar(g.addendum_radius, c + g.tip_half_angle));
+  }
+  return corners;
+}
+
+bool InsideGearProfile(const GearGeometry& g, const Eigen::Vector2d& p, double margin) {
+  const double r = p.norm();
+  if (r >= g.addendum_radius - margin) return false;
+  if (r <= g.root_radius - margin) return true;
+  const double phi = std::atan2(p.y(), p.x());
+  const double rel = Wrap(phi - std::round(phi / g.PitchAngle()) * g.PitchAngle());
+  // The chamfer only removes material, so ignoring it errs towards "inside" near the tip.
+  return std::abs(rel) < g.ToothHalfAngle(r) - margin / r;
+}
+
+int GearFrameTruth::visible_corners() const {
+  return static_cast<int>(std::count(tip_corner_visible.begin(), tip_corner_visible.end(), true));
+}
+
+RigidPose GearPose(double tilt_deg, double azimuth_deg, double phase_deg,
+                   const Eigen::Vector3d& center_mm) {
+  const double az = azimuth_deg * kDeg;
+  // Rotating about (−sin az, cos az, 0) tips the axis from +z towards (cos az, sin az, 0).
+  const Eigen::Vector3d axis(-std::sin(az), std::cos(az), 0.0);
+  RigidPose pose;
+  pose.R = (Eigen::AngleAxisd(tilt_deg * kDeg, axis) *
+            Eigen::AngleAxisd(phase_deg * kDeg, Eigen::Vector3d::UnitZ()))
+               .toRotationMatrix();
+  pose.t = center_mm;
+  return pose;
+}
+
+GearFrameTruth ComputeGearTruth(const Camera& camera, const GearSpec& spec, const RigidPose& pose,
+                                const GearOccluder& occluder, double visibility_margin_px) {
+  const GearGeometry g = MakeGearGeometry(spec);
+  GearFrameTruth truth;
+  truth.camera_from_gear = pose;
+  truth.center_mm = pose.t;
+  truth.normal = pose.R.col(2);
+  truth.tilt_deg = std::acos(std::clamp(truth.normal.z(), -1.0, 1.0)) / kDeg;
+  truth.center_px = ProjectPoint(camera, pose.t, "gear centre");
+  const Eigen::Matrix3d H = PlaneHomography(camera.K(), pose.R, pose.t);
+  truth.addendum_conic_ideal = ImageOfCircle(H, g.addendum_radius);
+  truth.addendum_conic_ideal /= truth.addendum_conic_ideal.norm();
+  const EllipseFromConicResult e = EllipseFromConic(truth.addendum_conic_ideal);
+  if (e.ellipse) truth.addendum_ellipse_ideal = *e.ellipse;
+
+  const Eigen::Vector3d camera_local = pose.Inverse().t;
+  const double margin_mm = visibility_margin_px * pose.t.z() / camera.fx();
+  const double z_occ = OccluderZ(g, occluder);
+  constexpr int kSteps = 128;
+  // True when the viewing ray through local point q (z = 0) meets no material: neither the body
+  // behind it, nor the boss or the occluder in front of it.
+  auto ray_is_clear = [&](const Eigen::Vector2d& q) {
+    const Eigen::Vector3d q3(q.x(), q.y(), 0.0);
+    const Eigen::Vector3d d = q3 - camera_local;
+    auto on_ray = [&](double z) -> Eigen::Vector2d { return (q3 + d * (z / d.z())).head<2>(); };
+    for (int k = 1; k <= kSteps; ++k) {
+      if (InsideGearProfile(g, on_ray(g.face_width * k / kSteps), margin_mm)) return false;
+    }
+    for (int k = 0; k < kSteps && g.boss_radius > 0.0; ++k) {
+      if (on_ray(-g.boss_height * (kSteps - k) / kSteps).norm() < g.boss_radius - margin_mm) {
+        return false;
+      }
+    }
+    return !InsideSector(occluder, g, on_ray(z_occ), margin_mm);
+  };
+  const std::vector<Eigen::Vector2d> corners = TipCornersLocal(g);
+  // Probe distance along the two edges that meet at a corner: 3 px, at most half the tip land.
+  const double probe_mm = std::min(3.0 * pose.t.z() / camera.fx(),
+                                   0.5 * g.tip_half_angle * g.addendum_radius);
+  for (size_t i = 0; i < corners.size(); ++i) {
+    const Eigen::Vector2d& c = corners[i];
+    const Eigen::Vector2d px = ProjectPoint(camera, pose * Eigen::Vector3d(c.x(), c.y(), 0.0),
+                                            "tip corner");
+    truth.tip_corners_px.push_back(px);
+    const double m = visibility_margin_px + 1.0;
+    bool visible = px.x() >= m && px.y() >= m && px.x() <= camera.width() - 1 - m &&
+                   px.y() <= camera.height() - 1 - m;
+    // A tip corner shows as such only if it and both edges meeting there (tip land, and flank or
+    // chamfer) are on the silhouette; where a tilt sweeps the far face past it, the corner may
+    // still touch the outline but no longer looks like a tooth-tip corner.
+    const double side = (i % 2 == 0) ? 1.0 : -1.0;  // towards the tooth centre along the land
+    const double a = std::atan2(c.y(), c.x());
+    const Eigen::Vector2d on_land = Polar(g.addendum_radius, a + side * probe_mm / g.addendum_radius);
+    Eigen::Vector2d on_flank;
+    if (g.tip_chamfer > 0.0) {
+      const double tooth = std::round(a / g.PitchAngle()) * g.PitchAngle();
+      const double r_end = g.addendum_radius - g.tip_chamfer;
+      const Eigen::Vector2d end = Polar(r_end, tooth - side * g.ToothHalfAngle(r_end));
+      on_flank = c + (end - c).normalized() * probe_mm;
+    } else {
+      const double tooth = std::round(a / g.PitchAngle()) * g.PitchAngle();
+      const double r = g.addendum_radius - probe_mm;
+      on_flank = Polar(r, tooth - side * g.ToothHalfAngle(r));
+    }
+    visible = visible && ray_is_clear(c) && ray_is_clear(on_land) && ray_is_clear(on_flank);
+    truth.tip_corner_visible.push_back(visible);
+  }
+  return truth;
+}
+
+std::vector<Polygon> GearSilhouettePolygons(const Camera& camera, const GearSpec& spec,
+                                            const RigidPose& pose, const GearOccluder& occluder,
+                                            const CurveSamplingOptions& sampling) {
+  const GearGeometry g = MakeGearGeometry(spec);
+  std::vector<Polygon> polygons = ProjectPrism(camera, pose, GearProfile(g), 0.0, g.face_width, sampling);
+  if (g.boss_radius > 0.0 && g.boss_height > 0.0) {
+    auto boss = ProjectPrism(camera, pose, DiscProfile(g.boss_radius), -g.boss_height, 0.0, sampling);
+    polygons.insert(polygons.end(), boss.begin(), boss.end());
+  }
+  if (occluder.fraction > 0.0) {
+    const double a0 = occluder.start_deg * kDeg;
+    const double a1 = a0 + 2.0 * M_PI * std::min(occluder.fraction, 0.999);
+    const Profile2d sector =
+        SectorProfile(a0, a1, occluder.inner_radius_factor * g.root_radius,
+                      g.addendum_radius + occluder.outer_margin_mm);
+    const double z = OccluderZ(g, occluder);
+    auto plate = ProjectPrism(camera, pose, sector, z, z, sampling);
+    polygons.insert(polygons.end(), plate.begin(), plate.end());
+  }
+  return polygons;
+}
+
+cv::Mat RenderGearIdeal(const Camera& camera, const GearSpec& spec, const RigidPose& pose,
+                        const GearOccluder& occluder, const GearRenderOptions& options) {
+  const double fs = FullScaleDn(options.imaging.bit_depth);
+  CoverageLayer part{GearSilhouettePolygons(camera, spec, pose, occluder, options.sampling),
+                     (options.part_level - options.background_level) * fs};
+  return RasterizeLayers(camera.width(), camera.height(), options.background_level * fs, {part},
+                         options.raster);
+}
+
+GearFrame RenderGearFrame(const Camera& camera, const GearSpec& spec, const RigidPose& pose,
+                          const GearOccluder& occluder, const GearRenderOptions& options,
+                          int frame_index) {
+  GearFrame frame;
+  frame.truth = ComputeGearTruth(camera, spec, pose, occluder, options.visibility_margin_px);
+  frame.image = FormImage(RenderGearIdeal(camera, spec, pose, occluder, options), options.imaging,
+                          static_cast<uint64_t>(frame_index));
+  return frame;
+}
+
+std::vector<RigidPose> SampleGearPoses(const Camera& camera, const GearSpec& spec, int n,
+                                       uint64_t seed, const GearPoseSamplingOptions& o) {
+  if (n < 1) throw std::invalid_argument("number of frames must be >= 1, got " + std::to_string(n));
+  if (!(o.tilt_deg >= 0.0 && o.tilt_deg + o.tilt_jitter_deg < 60.0)) {
+    throw std::invalid_argument("gear tilt must be in [0, 60) deg");
+  }
+  const GearGeometry g = MakeGearGeometry(spec);
+  NormalStream rng(MixKeys(seed, 0x6EA2F2A3Eull));
+  // Outermost circles of the solid: tips at both end faces and the boss top.
+  std::vector<std::pair<double, double>> rims = {{g.addendum_radius, 0.0},
+                                                 {g.addendum_radius, g.face_width}};
+  if (g.boss_radius > 0.0) rims.emplace_back(g.boss_radius, -g.boss_height);
+  std::vector<RigidPose> poses;
+  for (int i = 0; i < n; ++i) {
+    bool found = false;
+    for (int attempt = 0; attempt < 200 && !found; ++attempt) {
+      const double shrink = 1.0 - attempt / 200.0;
+      const double tilt = o.tilt_deg + o.tilt_jitter_deg * rng.Uniform();
+      const double azimuth = 360.0 * rng.Uniform();
+      const double phase = 360.0 * rng.Uniform();
+      const Eigen::Vector3d c((2.0 * rng.Uniform() - 1.0) * o.lateral_jitter_mm * shrink,
+                              (2.0 * rng.Uniform() - 1.0) * o.lateral_jitter_mm * shrink,
+                              o.distance_mm + o.depth_jitter_mm * rng.Uniform());
+      const RigidPose pose = GearPose(tilt, azimuth, phase, c);
+      bool inside = true;
+      for (const auto& [radius, z] : rims) {
+        for (int k = 0; k < 180 && inside; ++k) {
+          const Eigen::Vector3d p(radius * std::cos(k * 2 * kDeg), radius * std::sin(k * 2 * kDeg), z);
+          const auto px = camera.Project(pose * p);
+          inside = px && px->x() >= o.margin_px && px->y() >= o.margin_px &&
+                   px->x() <= camera.width() - 1 - o.margin_px &&
+                   px->y() <= camera.height() - 1 - o.margin_px;
+        }
+      }
+      if (inside) {
+        poses.push_back(pose);
+        found = true;
+      }
+    }
+    if (!found) {
+      throw std::invalid_argument("gear pose sampling: the part does not fit the image at " +
+                                  std::to_string(o.distance_mm) + " mm; increase the distance");
+    }
+  }
+  return poses;
+}
+
+std::string GearTruthJson(const std::string& camera_json, const GearSpec& spec,
+                          const GearRenderOptions& options, const std::vector<GearTruthFrame>& frames) {
+  nlohmann::json j;
+  j["format"] = "circlemetry.synth_gear_truth/1";
+  j["camera"] = nlohmann::json::parse(camera_json);
+  j["gear"] = {{"addendum_diameter_mm", spec.addendum_diameter_mm},
+               {"teeth", spec.teeth},
+               {"module_mm", spec.EffectiveModule()},
+               {"root_diameter_mm", spec.EffectiveRootDiameter()},
+               {"pressure_angle_deg", spec.pressure_angle_deg},
+               {"face_width_mm", spec.face_width_mm},
+               {"tip_chamfer_mm", spec.tip_chamfer_mm},
+               {"boss_diameter_mm", spec.boss_diameter_mm},
+               {"boss_height_mm", spec.boss_height_mm}};
+  j["render"] = {{"blur_sigma_px", options.imaging.blur_sigma_px},
+                 {"read_noise_dn", options.imaging.read_noise_dn},
+                 {"electrons_per_dn", options.imaging.electrons_per_dn},
+                 {"bit_depth", options.imaging.bit_depth},
+                 {"seed", options.imaging.seed},
+                 {"background_level", options.background_level},
+                 {"part_level", options.part_level},
+                 {"visibility_margin_px", options.visibility_margin_px},
+                 {"max_chord_error_px", options.sampling.max_chord_error_px},
+                 {"subrows_per_pixel", options.raster.subrows_per_pixel}};
+  j["frames"] = nlohmann::json::array();
+  for (const GearTruthFrame& f : frames) {
+    const GearFrameTruth& t = f.truth;
+    nlohmann::json corners = nlohmann::json::array(), visible = nlohmann::json::array();
+    for (size_t i = 0; i < t.tip_corners_px.size(); ++i) {
+      corners.push_back({t.tip_corners_px[i].x(), t.tip_corners_px[i].y()});
+      visible.push_back(static_cast<bool>(t.tip_corner_visible[i]));
+    }
+    nlohmann::json conic = nlohmann::json::array();
+    for (int r = 0; r < 3; ++r) {
+      conic.push_back({t.addendum_conic_ideal(r, 0), t.addendum_conic_ideal(r, 1),
+                       t.addendum_conic_ideal(r, 2)});
+    }
+    const EllipseParams& e = t.addendum_ellipse_ideal;
+    nlohmann::json frame = {
+        {"file", f.file},
+        {"center_mm", Vec3(t.center_mm)},
+        {"normal", Vec3(t.normal)},
+        {"center_px", {t.center_px.x(), t.center_px.y()}},
+        {"tip_corners_px", corners},
+        {"tip_corner_visible", visible},
+        {"visible_corners", t.visible_corners()},
+        {"rvec", Vec3(t.camera_from_gear.Rvec())},
+        {"tvec", Vec3(t.camera_from_gear.t)},
+        {"tilt_deg", t.tilt_deg},
+        {"addendum_ellipse_ideal",
+         {{"cx", e.cx}, {"cy", e.cy}, {"a", e.a}, {"b", e.b}, {"angle_deg", e.angle_rad / kDeg}}},
+        {"addendum_conic_ideal", conic},
+        {"occluder", {{"fraction", f.occluder.fraction}, {"start_deg", f.occluder.start_deg}}}};
+    if (!f.extra_json.empty()) frame.update(nlohmann::json::parse(f.extra_json));
+    j["frames"].push_back(frame);
+  }
+  return j.dump(1) + "\n";
+}
+
+}  // namespace circlemetry::synth

@@ -1,0 +1,246 @@
+// Acceptance tests of the synthetic image model: the rendered images carry the exact geometry.
+#include <gtest/gtest.h>
+
+#include <Eigen/Geometry>
+#include <cmath>
+#include <opencv2/imgproc.hpp>
+
+#include "circlemetry/calib/circle_image.h"
+#include "circlemetry/calib/ellipse_fit.h"
+#include "circlemetry/synth/board_scene.h"
+#include "circlemetry/synth/imaging.h"
+#include "circlemetry/synth/presets.h"
+#include "circlemetry/synth/projection.h"
+#include "circlemetry/synth/raster.h"
+
+namespace circlemetry::synth {
+namespace {
+
+// Intensity-weighted centroid of (background − I), i.e. of the dark region's coverage.
+Eigen::Vector2d DarkCentroid(const cv::Mat& img, double background) {
+  cv::Mat f;
+  img.convertTo(f, CV_64F);
+  double s = 0, sx = 0, sy = 0;
+  for (int y = 0; y < f.rows; ++y) {
+    for (int x = 0; x < f.cols; ++x) {
+      const double w = background - f.at<double>(y, x);
+      s += w;
+      sx += w * x;
+      sy += w * y;
+    }
+  }
+  return {sx / s, sy / s};
+}
+
+// Keys' cubic convolution (a = −0.5): far less grid-dependent bias on a blurred edge than bilinear.
+double CubicWeight(double t) {
+  t = std::abs(t);
+  if (t < 1) return (1.5 * t - 2.5) * t * t + 1;
+  if (t < 2) return ((-0.5 * t + 2.5) * t - 4) * t + 2;
+  return 0;
+}
+double Bicubic(const cv::Mat& f, double x, double y) {
+  const int x0 = static_cast<int>(std::floor(x)), y0 = static_cast<int>(std::floor(y));
+  double v = 0;
+  for (int j = -1; j <= 2; ++j) {
+    const double wy = CubicWeight(y - (y0 + j));
+    for (int i = -1; i <= 2; ++i) v += wy * CubicWeight(x - (x0 + i)) * f.at<double>(y0 + j, x0 + i);
+  }
+  return v;
+}
+
+// Sub-pixel edge points: the mid-level crossing along rays from `center`, then HyperLS.
+EllipseFitResult FitEdge(const cv::Mat& img, const Eigen::Vector2d& center, double radius_guess,
+                         double level) {
+  cv::Mat f;
+  img.convertTo(f, CV_64F);
+  std::vector<Eigen::Vector2d> pts;
+  for (int k = 0; k < 720; ++k) {
+    const double a = 2 * M_PI * k / 720;
+    const Eigen::Vector2d dir(std::cos(a), std::sin(a));
+    double prev_t = 0.6 * radius_guess;
+    double prev = Bicubic(f, center.x() + prev_t * dir.x(), center.y() + prev_t * dir.y()) - level;
+    for (double t = prev_t + 0.02; t < 1.4 * radius_guess; t += 0.02) {
+      const Eigen::Vector2d p = center + t * dir;
+      const double v = Bicubic(f, p.x(), p.y()) - level;
+      if ((prev < 0) != (v < 0)) {
+        const double tt = prev_t + (t - prev_t) * prev / (prev - v);
+        pts.push_back(center + tt * dir);
+        break;
+      }
+      prev = v;
+      prev_t = t;
+    }
+  }
+  return FitEllipse(pts);
+}
+
+Camera SmallPinhole(int w, int h, double cx, double cy) {
+  return Camera(LensModelId::kPinhole, w, h, {6972.5, 6972.5, cx, cy});
+}
+
+BoardRenderOptions ExactOptions() {
+  BoardRenderOptions o;
+  o.imaging.bit_depth = 16;
+  o.imaging.blur_sigma_px = 0.7;
+  return o;
+}
+
+// A single dark disc on a light plate covering the whole image (the plate outline is outside).
+cv::Mat RenderDisc(const Camera& cam, const Circle3d& c, const BoardRenderOptions& o, bool ideal) {
+  const double fs = FullScaleDn(o.imaging.bit_depth);
+  CoverageLayer disc{{ProjectCircle3d(cam, c.center, c.normal, c.radius, o.sampling)},
+                     (o.levels.dark - o.levels.light) * fs};
+  cv::Mat img = RasterizeLayers(cam.width(), cam.height(), o.levels.light * fs, {disc}, o.raster);
+  if (ideal) return img;
+  return FormImage(img, o.imaging);
+}
+
+TEST(SynthRender, FrontoParallelDiscCentroidAndEllipseCentreWithin2mpx) {
+  const Camera cam = SmallPinhole(200, 200, 97.37, 104.81);
+  Circle3d c;
+  c.center = {0.0113, -0.0071, 400.0};  // off-axis, sub-pixel offset from the pixel grid
+  c.normal = {0, 0, 1};
+  c.radius = 4.0;  // ≈ 70 px image radius
+  const Eigen::Vector2d truth = ProjectedCircleCenter(cam, c);
+  const BoardRenderOptions o = ExactOptions();
+  const double fs = FullScaleDn(16);
+  const cv::Mat img = RenderDisc(cam, c, o, false);
+  const Eigen::Vector2d centroid = DarkCentroid(img, std::round(o.levels.light * fs));
+  EXPECT_LT((centroid - truth).norm(), 0.002) << centroid.transpose() << " vs " << truth.transpose();
+  // The edge-point fit needs an edge detector; interpolating a σ = 0.7 px image (5 % aliased at
+  // Nyquist) biases it by ~3 mpx with the grid phase, so that part uses σ = 1 px, where the
+  // detector, not the renderer, would be the limit.
+  BoardRenderOptions soft = o;
+  soft.imaging.blur_sigma_px = 1.0;
+  const cv::Mat soft_img = RenderDisc(cam, c, soft, false);
+  const EllipseFitResult fit =
+      FitEdge(soft_img, truth, 6972.5 * 4.0 / 400.0, 0.5 * (o.levels.light + o.levels.dark) * fs);
+  ASSERT_TRUE(fit.ok()) << fit.message;
+  EXPECT_LT((fit.ellipse.center() - truth).norm(), 0.002)
+      << fit.ellipse.center().transpose() << " vs " << truth.transpose();
+  // The area is right too: π r² to the rasteriser's accuracy (not just a symmetric blob).
+  const double r_px = 6972.5 * 4.0 / 400.0;
+  const double area = cv::sum(o.levels.light * fs - [&] {
+                        cv::Mat f;
+                        img.convertTo(f, CV_64F);
+                        return f;
+                      }())[0] /
+                      ((o.levels.light - o.levels.dark) * fs);
+  EXPECT_NEAR(area, M_PI * r_px * r_px, 1e-4 * M_PI * r_px * r_px);
+}
+
+TEST(SynthRender, TiltedCircleEccentricityMatchesClosedForm) {
+  const Camera cam = SmallPinhole(240, 240, 60.2, 180.9);
+  const Eigen::Matrix3d R = Eigen::AngleAxisd(40.0 * M_PI / 180, Eigen::Vector3d(0.6, 0.8, 0).normalized())
+                                .toRotationMatrix();
+  const Eigen::Vector3d t(2.3, -3.1, 300.0);
+  const double r = 5.0;
+  Circle3d c = CircleOnPlane(R, t, Eigen::Vector3d::Zero(), r);
+  // algorithms.md B1: c_e ≅ r²(h31 h1 + h32 h2) − h33 h3, c_p = h3.
+  Eigen::Matrix3d H;
+  H << cam.K() * R.col(0), cam.K() * R.col(1), cam.K() * t;
+  const Eigen::Vector3d ce_h = r * r * (H(2, 0) * H.col(0) + H(2, 1) * H.col(1)) - H(2, 2) * H.col(2);
+  const Eigen::Vector2d ce = ce_h.hnormalized(), cp = H.col(2).hnormalized();
+  const Eigen::Vector2d ecc = ce - cp;
+  ASSERT_GT(ecc.norm(), 0.3);  // a real eccentricity to measure
+  const BoardRenderOptions o = ExactOptions();
+  const cv::Mat img = RenderDisc(cam, c, o, false);
+  const Eigen::Vector2d rendered = DarkCentroid(img, std::round(o.levels.light * FullScaleDn(16))) - cp;
+  EXPECT_LT((rendered - ecc).norm(), 0.002)
+      << "rendered " << rendered.transpose() << " closed form " << ecc.transpose();
+}
+
+TEST(SynthRender, DistortedCircleTruthAgreesWithIndependentDenseComputation) {
+  const Camera cam = PresetCamera(CameraPreset::kPaperSevereQuarter);
+  BoardSpec board;
+  const RigidPose pose = SampleBoardPoses(cam, board, 3, 11)[2];
+  const BoardViewTruth truth = ComputeBoardTruth(cam, board, pose);
+  const auto centers = board.CircleCenters();
+  for (int idx : {0, 11, 53, 96, 107}) {
+    const Circle3d c = CircleOnPlane(pose.R, pose.t, centers[idx], board.radius_mm());
+    // Independent: dense adaptive polygon (a different sampler) and OpenCV's polygon moments.
+    const Polygon poly = ProjectCircle3d(cam, c.center, c.normal, c.radius);
+    std::vector<cv::Point2f> contour;
+    const Eigen::Vector2d ref = poly.front();
+    for (const auto& p : poly) contour.emplace_back(p.x() - ref.x(), p.y() - ref.y());
+    const cv::Moments m = cv::moments(contour);
+    const Eigen::Vector2d centroid = ref + Eigen::Vector2d(m.m10 / m.m00, m.m01 / m.m00);
+    EXPECT_LT((centroid - truth.area_centroids_px[idx]).norm(), 1e-4) << "circle " << idx;
+    // The conic-fit centre: OpenCV's direct fit on the dense polygon.
+    std::vector<cv::Point2f> pts;
+    for (const auto& p : poly) pts.emplace_back(p.x() - ref.x(), p.y() - ref.y());
+    const cv::RotatedRect e = cv::fitEllipseDirect(pts);
+    const Eigen::Vector2d ecv = ref + Eigen::Vector2d(e.center.x, e.center.y);
+    EXPECT_LT((ecv - truth.ellipse_centers_px[idx]).norm(), 1e-3) << "circle " << idx;
+    // The quasi-eccentricity is real at this distortion, and the truth keeps it.
+    EXPECT_EQ(truth.centers_px[idx], ProjectedCircleCenter(cam, c));
+  }
+  // End to end: the rendered distorted circle's centroid is the truth's area centroid.
+  BoardRenderOptions o = ExactOptions();
+  const Circle3d c = CircleOnPlane(pose.R, pose.t, centers[0], board.radius_mm());
+  const Eigen::Vector2d ac = truth.area_centroids_px[0];
+  // A crop camera around circle 0: same intrinsics, principal point shifted.
+  const int x0 = static_cast<int>(ac.x()) - 40, y0 = static_cast<int>(ac.y()) - 40;
+  std::vector<double> p = cam.params();
+  p[2] -= x0;
+  p[3] -= y0;
+  const Camera crop(cam.model(), 80, 80, p);
+  const cv::Mat img = RenderDisc(crop, c, o, false);
+  const Eigen::Vector2d rendered =
+      DarkCentroid(img, std::round(o.levels.light * FullScaleDn(16))) + Eigen::Vector2d(x0, y0);
+  EXPECT_LT((rendered - ac).norm(), 0.002) << rendered.transpose() << " vs " << ac.transpose();
+  EXPECT_GT((ac - truth.centers_px[0]).norm(), 0.01);
+}
+
+TEST(SynthRender, AdaptiveSamplingBoundsPolygonErrorBelow1e4px) {
+  const Camera cam = PresetCamera(CameraPreset::kPaperSevere);
+  const Eigen::Vector3d center(90, -60, 500), normal = Eigen::Vector3d(0.3, 0.5, -1).normalized();
+  const Eigen::Vector3d e1 = normal.unitOrthogonal(), e2 = normal.cross(e1);
+  const double r = 30.0;
+  const ImageCurve curve = [&](double s) {
+    const double a = 2 * M_PI * s;
+    return *cam.Project(center + r * (std::cos(a) * e1 + std::sin(a) * e2));
+  };
+  CurveSamplingOptions o;
+  o.min_segments = 64;
+  const std::vector<double> s = AdaptiveParameters({curve}, o);
+  double worst = 0.0;
+  for (size_t i = 0; i + 1 < s.size(); ++i) {
+    const Eigen::Vector2d a = curve(s[i]), b = curve(s[i + 1]);
+    const Eigen::Vector2d d = (b - a).normalized();
+    for (int k = 1; k < 16; ++k) {
+      const Eigen::Vector2d q = curve(s[i] + (s[i + 1] - s[i]) * k / 16.0) - a;
+      worst = std::max(worst, std::abs(q.x() * d.y() - q.y() * d.x()));
+    }
+  }
+  EXPECT_LT(worst, 1e-4);
+  EXPECT_GT(s.size(), 1000u);  // a ~1700 px radius ellipse needs thousands of chords
+}
+
+TEST(SynthRender, RasterizerCoverageIsExactForAnAxisAlignedSquare) {
+  // x is exact and a square's y-edges at sub-row boundaries are exact too: coverage sums to area.
+  const Polygon square = {{2.3, 3.125}, {7.9, 3.125}, {7.9, 6.875}, {2.3, 6.875}};
+  const cv::Mat cov = RasterizeCoverage(12, 10, {square});
+  EXPECT_NEAR(cv::sum(cov)[0], 5.6 * 3.75, 1e-5);
+  EXPECT_NEAR(cov.at<float>(4, 2), 0.2, 1e-6);   // pixel 2 covers [1.5, 2.5]: 0.2 of it
+  EXPECT_NEAR(cov.at<float>(3, 4), 0.375, 1e-6);  // row 3 covers [2.5, 3.5]: 0.375
+  EXPECT_EQ(cov.at<float>(5, 5), 1.0f);
+  EXPECT_EQ(cov.at<float>(0, 0), 0.0f);
+  // The union of overlapping polygons is counted once.
+  const cv::Mat twice = RasterizeCoverage(12, 10, {square, square});
+  EXPECT_EQ(cv::norm(cov, twice, cv::NORM_INF), 0.0);
+}
+
+TEST(SynthRender, BlurKeepsFlatRegionsFlatAndEqualsFullBlurNearEdges) {
+  const Polygon tri = {{10.2, 5.5}, {50.7, 12.3}, {22.1, 40.9}};
+  const cv::Mat ideal = RasterizeLayers(64, 48, 200.0, {CoverageLayer{{tri}, -150.0}});
+  const cv::Mat ours = BlurNearEdges(ideal, 0.7, 5.0, 8);
+  cv::Mat full;
+  cv::GaussianBlur(ideal, full, cv::Size(9, 9), 0.7, 0.7, cv::BORDER_REPLICATE);
+  EXPECT_LT(cv::norm(ours, full, cv::NORM_INF), 1e-3);
+  EXPECT_EQ(ours.at<float>(47, 63), 200.0f);  // far from the triangle: untouched
+}
+
+}  // namespace
+}  // namespace circlemetry::synth

@@ -1,0 +1,109 @@
+// synth_board: renders circle-grid board views with exact ground truth (truth.json).
+#include <cstdio>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "circlemetry/calib/board.h"
+#include "circlemetry/calib/camera_io.h"
+#include "circlemetry/calib/errors.h"
+#include "circlemetry/synth/board_scene.h"
+#include "circlemetry/synth/presets.h"
+#include "cli_common.h"
+
+namespace cli = circlemetry::cli;
+using namespace circlemetry;
+using namespace circlemetry::synth;
+
+int main(int argc, char** argv) {
+  return cli::RunCli(argc, argv, [&] {
+    cli::ArgParser parser("synth_board", "Renders circle-grid board views with exact ground truth.");
+    std::string presets;
+    for (const auto& n : CameraPresetNames()) presets += (presets.empty() ? "" : ", ") + n;
+    parser.SetDescription(
+        "Each view is rendered by exact projection of the circles and the plate outline through\n"
+        "pose and camera model (distortion included), area coverage, Gaussian blur, noise and\n"
+        "quantisation. DIR receives view_NNNN.png, truth.json (pose, images of the true centres,\n"
+        "centres and area centroids of the distorted circle images), camera.json, board.yaml and\n"
+        "poses.json. Poses are sampled to cover the frame with tilts up to --max-tilt-deg, or read\n"
+        "from --poses (a JSON list of {\"rvec\", \"tvec\"}, camera_from_board, mm).\n"
+        "Presets: " + presets + ".");
+    parser.AddOption("camera", "FILE", "camera (camera.json, OpenCV .yml or mrcal .cameramodel)");
+    parser.AddOption("preset", "NAME", "named camera instead of --camera").Choices(CameraPresetNames());
+    parser.AddOption("board", "FILE", "board.yaml").Required();
+    parser.AddOption("views", "N", "number of views (ignored with --poses)").Int().Default("20");
+    parser.AddOption("seed", "S", "random seed (poses and noise)").Int().Default("1");
+    parser.AddOption("poses", "FILE", "poses.json to render instead of sampled poses");
+    parser.AddOption("max-tilt-deg", "DEG", "largest board tilt of sampled poses").Double().Default("45");
+    parser.AddOption("noise-dn", "SIGMA", "Gaussian read noise (DN)").Double().Default("0");
+    parser.AddOption("shot-electrons-per-dn", "G", "add shot noise with this gain (0: off)").Double().Default("0");
+    parser.AddOption("blur-px", "SIGMA", "Gaussian PSF sigma (px)").Double().Default("0.7");
+    parser.AddOption("bit-depth", "B", "8 or 16").Int().Default("8").Choices({"8", "16"});
+    parser.AddOption("out", "DIR", "output directory").Required();
+    parser.AddExample("synth_board --preset paper_mild_quarter --board datasets/default/board.yaml "
+                      "--views 20 --seed 1 --noise-dn 2 --out data/board");
+    const cli::Args args = parser.Parse(argc, argv);
+
+    if (args.Given("camera") == args.Given("preset")) {
+      throw cli::UsageError("synth_board: give exactly one of --camera and --preset");
+    }
+    const Camera camera = args.Given("camera") ? ReadCamera(args.String("camera"))
+                                               : PresetCamera(CameraPresetFromName(args.String("preset")));
+    const BoardSpec board = ReadBoardYaml(args.String("board"));
+    const int seed = args.Int("seed");
+    if (seed < 0) throw cli::UsageError("synth_board: --seed must be >= 0");
+    BoardRenderOptions options;
+    options.imaging.read_noise_dn = args.Double("noise-dn");
+    options.imaging.electrons_per_dn = args.Double("shot-electrons-per-dn");
+    options.imaging.blur_sigma_px = args.Double("blur-px");
+    options.imaging.bit_depth = args.Int("bit-depth");
+    options.imaging.seed = static_cast<uint64_t>(seed);
+    if (options.imaging.read_noise_dn < 0 || options.imaging.blur_sigma_px < 0 ||
+        options.imaging.electrons_per_dn < 0) {
+      throw cli::UsageError("synth_board: --noise-dn, --blur-px and --shot-electrons-per-dn must be >= 0");
+    }
+
+    std::vector<RigidPose> poses;
+    if (args.Given("poses")) {
+      poses = ReadPosesJson(args.String("poses"));
+    } else {
+      const int views = args.Int("views");
+      if (views < 1) throw cli::UsageError("synth_board: --views must be >= 1");
+      BoardPoseSamplingOptions po;
+      po.max_tilt_deg = args.Double("max-tilt-deg");
+      try {
+        poses = SampleBoardPoses(camera, board, views, static_cast<uint64_t>(seed), po);
+      } catch (const std::invalid_argument& e) {
+        throw InputError(std::string("synth_board: ") + e.what());
+      }
+    }
+
+    const std::string out = args.String("out");
+    cli::EnsureDirectory(out);
+    CameraFile camera_file;
+    camera_file.camera = camera;
+    camera_file.method = "synthetic";
+    camera_file.provenance = MakeProvenance("synth_board");
+    std::vector<BoardTruthView> truth;
+    for (size_t i = 0; i < poses.size(); ++i) {
+      char name[32];
+      std::snprintf(name, sizeof(name), "view_%04zu.png", i);
+      cli::Progress("synth_board", static_cast<int>(i + 1), static_cast<int>(poses.size()), name);
+      BoardView view;
+      try {
+        view = RenderBoardView(camera, board, poses[i], options, static_cast<int>(i));
+      } catch (const std::invalid_argument& e) {
+        throw InputError(std::string("synth_board: view ") + std::to_string(i) + ": " + e.what());
+      }
+      cli::WritePngAtomic((std::filesystem::path(out) / name).string(), view.image);
+      truth.push_back({name, view.truth});
+    }
+    WriteCameraJson((std::filesystem::path(out) / "camera.json").string(), camera_file);
+    WriteBoardYaml((std::filesystem::path(out) / "board.yaml").string(), board);
+    WriteFileAtomic((std::filesystem::path(out) / "poses.json").string(), PosesToJson(poses));
+    WriteFileAtomic((std::filesystem::path(out) / "truth.json").string(),
+                    BoardTruthJson(CameraJsonString(camera_file), board, options, truth));
+    cli::Status("synth_board", "wrote " + std::to_string(poses.size()) + " views and truth.json to " + out);
+    return 0;
+  });
+}
