@@ -10,8 +10,8 @@ D=datasets/default
 OUT=out/default
 rm -rf "$OUT" && mkdir -p "$OUT"
 
-echo "== 1. render board views (truth camera: $D/camera_truth.json)"
-"$BIN"/synth_board --camera "$D/camera_truth.json" --board "$D/board.yaml" --views 20 --seed 1 \
+echo "== 1. render board views (truth camera: $D/camera.json)"
+"$BIN"/synth_board --camera "$D/camera.json" --board "$D/board.yaml" --views 20 --seed 1 \
   --noise-dn 1 --out "$OUT/boards"
 
 echo "== 2. calibrate: iterate (ours) vs zhang vs mrcal"
@@ -19,12 +19,12 @@ echo "== 2. calibrate: iterate (ours) vs zhang vs mrcal"
   --out "$OUT/camera.json" --report "$OUT/calib_report.json" "$OUT/boards"
 
 echo "== 3. render gear frames and tracker targets"
-"$BIN"/synth_gear --camera "$D/camera_truth.json" --gear "$D/gear.yaml" --frames 3 --seed 1 \
-  --tilt-deg 5 --noise-dn 1 --targets --out "$OUT/gears"
+"$BIN"/synth_gear --camera "$D/camera.json" --gear "$D/gear.yaml" --frames 3 --seed 1 \
+  --tilt-deg 4 --noise-dn 1 --targets --out "$OUT/gears"
 
 echo "== 4. link the laser tracker"
 "$BIN"/link_tracker --camera "$OUT/camera.json" --targets "$OUT/gears/targets.json" \
-  --out "$OUT/link.json" "$OUT/gears/targets.png"
+  --out "$OUT/link.json" "$OUT/gears/targets_0000.png"
 
 echo "== 5. measure the gear"
 "$BIN"/measure_gear --camera "$OUT/camera.json" --gear "$D/gear.yaml" --link "$OUT/link.json" \
