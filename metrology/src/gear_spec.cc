@@ -32,6 +32,10 @@ void GearSpec::Validate(const std::string& source) const {
   if (!(face_width_mm >= 0.0)) fail("face_width_mm must be >= 0");
   if (tip_chamfer_mm < 0.0 || tip_chamfer_mm > EffectiveModule())
     fail("tip_chamfer_mm must be in [0, module]");
+  if (!(tip_round_mm >= 0.0 && tip_round_mm <= EffectiveModule()))
+    fail("tip_round_mm must be in [0, module], got " + std::to_string(tip_round_mm));
+  if (tip_chamfer_mm > 0.0 && tip_round_mm > 0.0)
+    fail("tip_chamfer_mm and tip_round_mm are both set; a tooth tip has one or the other");
   if (boss_diameter_mm < 0.0 || boss_diameter_mm >= root)
     fail("boss_diameter_mm must be in [0, root diameter)");
   if (boss_height_mm < 0.0) fail("boss_height_mm must be >= 0");
@@ -62,6 +66,7 @@ GearSpec ParseGearYaml(const std::string& text, const std::string& source) {
     opt("pressure_angle_deg", &g.pressure_angle_deg);
     opt("face_width_mm", &g.face_width_mm);
     opt("tip_chamfer_mm", &g.tip_chamfer_mm);
+    opt("tip_round_mm", &g.tip_round_mm);
     opt("boss_diameter_mm", &g.boss_diameter_mm);
     opt("boss_height_mm", &g.boss_height_mm);
     if (const YAML::Node t = root["targets"]) {
@@ -91,7 +96,8 @@ std::string GearToYaml(const GearSpec& g) {
   s << "addendum_diameter_mm: " << g.addendum_diameter_mm << "\nteeth: " << g.teeth
     << "\nmodule_mm: " << g.EffectiveModule() << "\nroot_diameter_mm: " << g.EffectiveRootDiameter()
     << "\npressure_angle_deg: " << g.pressure_angle_deg << "\nface_width_mm: " << g.face_width_mm
-    << "\ntip_chamfer_mm: " << g.tip_chamfer_mm << "\nboss_diameter_mm: " << g.boss_diameter_mm
+    << "\ntip_chamfer_mm: " << g.tip_chamfer_mm << "\ntip_round_mm: " << g.tip_round_mm
+    << "\nboss_diameter_mm: " << g.boss_diameter_mm
     << "\nboss_height_mm: " << g.boss_height_mm << "\n";
   if (!g.targets.empty()) {
     s << "targets:\n";

@@ -25,6 +25,9 @@ struct GearSpec {
   double pressure_angle_deg = 20.0;
   double face_width_mm = 20.0;
   double tip_chamfer_mm = 0.0;  // 0 = sharp tip corners
+  // Radius of the round joining tip land and flank (tangent to both); 0 = sharp. A tooth tip has
+  // either a chamfer or a round, not both.
+  double tip_round_mm = 0.0;
   // The upper end face disc (boss) above the teeth; it hides teeth when the axis is tilted.
   double boss_diameter_mm = 0.0;  // 0 = no boss
   double boss_height_mm = 0.0;

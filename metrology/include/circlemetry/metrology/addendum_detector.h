@@ -1,0 +1,122 @@
+// Tooth-tip corners of a gear in one frame (Kong et al. 2021 §1.1–1.2), found without touching the
+// full-resolution frame outside a thin annulus:
+//
+//   1. coarse localisation on a decimated copy (mean of the 2×2 pixels at the centre of each D×D
+//      block, so u_full = (u_small + 0.5)·D − 0.5; Otsu; the polarity owning the frame border is
+//      the background, the largest blob of the other one the gear): an ellipse fitted to its
+//      outline (robustly, when an occluder or fixture merges with the blob) and the 95th / 5th
+//      percentiles of the outline's elliptical radius give rough tip and root ellipses;
+//   2. an annular ROI from part of the tooth depth below the tip (`ring_inner_depth`; 1 = the
+//      root, as in the paper) to just outside the tip, cut into overlapping angular sectors
+//      processed in parallel;
+//   3. per sector: 3×3 Sobel, Canny with thresholds from the gradient histogram of the whole ring
+//      (edge_contours.h), chain tracing with gap filling, improved CSS corners (css_corners.h);
+//   4. the tooth-tip corners are the convex CSS corners near the tip ellipse where a roughly
+//      tangential arm (the tip land) meets an inward arm (the flank) — two per visible tooth;
+//   5. sub-pixel refinement (subpixel_corner.h): the paper's 3×3 quadratic on a corner response, or
+//      (default) the intersection of edge-model fits of the tip land and the flank.
+//
+// Corners are in the distorted pixels of the frame; undistortion and the ellipse fit are the job
+// of gear_measurement.h.
+#pragma once
+
+#include <Eigen/Core>
+#include <opencv2/core.hpp>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "circlemetry/calib/conic.h"
+#include "circlemetry/metrology/css_corners.h"
+#include "circlemetry/metrology/edge_contours.h"
+#include "circlemetry/metrology/gear_spec.h"
+#include "circlemetry/metrology/subpixel_corner.h"
+
+namespace circlemetry {
+
+enum class SubpixelMethod {
+  kNone,              // CSS pixel positions
+  kQuadratic,         // the paper's 3×3 quadratic fit of the Shi–Tomasi response (eq. 4–5)
+  kEdgeIntersection,  // intersect edge-model fits of tip land and flank (default)
+};
+std::string ToString(SubpixelMethod m);                    // "none", "quadratic", "edge"
+SubpixelMethod SubpixelMethodFromString(const std::string& s);  // throws InputError
+
+struct AddendumDetectorOptions {
+  // Coarse localisation factor; 0 = automatic, about 1/450 of the shorter image side (16 for the
+  // paper's 9216×7000 frames), so the decimated gear has a similar size in any frame.
+  int decimation = 0;
+  // Inner ring edge as a fraction of the rough tooth depth below the tip (1 = the root circle,
+  // as in the paper); the tip corners only need the upper part of the flanks.
+  double ring_inner_depth = 0.4;
+  double ring_margin_px = 12.0;  // added outside the tip and inside the inner edge
+  double sector_length_px = 200.0;  // arc length of one sector at the tip
+  double sector_overlap_px = 32.0;  // each side; corners are kept by their own sector only
+  double canny_low_ratio = 0.5;
+  CssOptions css;
+  EdgeTraceOptions trace;
+  // Tip corners: elliptical radius within [tip − below·depth, tip + above·depth].
+  double tip_window_below = 0.4;
+  double tip_window_above = 0.3;
+  double max_tip_land_dot = 0.55;  // |cos| between tip-land arm and radial direction
+  double min_flank_dot = 0.35;     // the flank arm points inwards: −cos ≥ this
+  SubpixelMethod subpixel = SubpixelMethod::kEdgeIntersection;
+  QuadraticRefineOptions quadratic;
+  EdgeIntersectionOptions edge;
+  double max_arm_px = 30.0;      // longest arm used by the edge-intersection fit
+  int threads = 0;               // 0 = all hardware threads
+  // A known tip ellipse (distorted pixels, e.g. from a first measurement): skips the coarse
+  // localisation and centres the ring on it.
+  std::optional<EllipseParams> tip_ellipse_hint;
+};
+
+// The rough gear found on the decimated frame (full-resolution distorted pixels).
+struct CoarseGearLocation {
+  bool ok = false;
+  std::string reason;
+  EllipseParams outline;        // cv::fitEllipse of the outer contour
+  EllipseParams tip;            // rough tip ellipse (outline scaled)
+  double root_ratio = 0.0;      // measured rough root / tip radius
+  bool dark_gear = true;        // gear darker than the background
+  int blob_area_px = 0;         // on the decimated image
+  bool touches_border = false;  // the tip ellipse leaves the frame
+};
+
+struct TipCorner {
+  Eigen::Vector2d position = Eigen::Vector2d::Zero();  // refined, distorted pixels
+  Eigen::Vector2d pixel = Eigen::Vector2d::Zero();     // CSS position
+  double theta = 0.0;      // angle around the rough centre in the tip-ellipse frame (rad)
+  double angle_deg = 0.0;  // CSS corner angle
+  bool refined = false;    // false when the sub-pixel step failed (position = pixel then)
+};
+
+struct AddendumTimings {
+  double coarse_ms = 0, gradient_ms = 0, corners_ms = 0, total_ms = 0;
+};
+
+struct AddendumDetection {
+  bool ok = false;
+  std::string reason;
+  CoarseGearLocation coarse;
+  std::vector<TipCorner> corners;
+  std::vector<Eigen::Vector2d> other_css_corners;  // CSS corners that are not tip corners
+  int refine_failures = 0;
+  CannyThresholds canny;
+  int sectors = 0;
+  long long ring_pixels = 0;
+  AddendumTimings timings;
+};
+
+// Throws InputError for an empty image or one that is not CV_8UC1 / CV_16UC1. Expected failures
+// (no gear, gear cut by the frame, spec that does not fit) return ok = false with a reason.
+CoarseGearLocation LocateGearCoarse(const cv::Mat& image, const GearSpec& gear,
+                                    const AddendumDetectorOptions& options = {});
+AddendumDetection DetectAddendumCorners(const cv::Mat& image, const GearSpec& gear,
+                                        const AddendumDetectorOptions& options = {});
+
+// Elliptical radius and angle of p in the frame of ellipse e (ρ = 1 on the ellipse).
+void EllipticalCoordinates(const EllipseParams& e, const Eigen::Vector2d& p, double* rho,
+                           double* theta);
+Eigen::Vector2d EllipsePoint(const EllipseParams& e, double rho, double theta);
+
+}  // namespace circlemetry

@@ -1,0 +1,98 @@
+// The addendum circle of a gear from one frame: centre (mm) and axis in the camera frame
+// (Kong et al. 2021 §1.1–1.4, done exactly; docs/measure_gear.md).
+//
+//   tip corners (addendum_detector.h, distorted pixels)
+//   → undistorted with the camera model: the points then lie exactly on a conic, so there is no
+//     quasi-eccentricity to compensate (algorithms.md B2)
+//   → robust HyperLS ellipse: least-median-of-squares over 5-point subsets spread around the
+//     circle, then HyperLS refits that drop points beyond k·1.4826·MAD of the Sampson distances
+//     (corners of the far face, occluder edges, boss edges)
+//   → circle pose from the conic and the addendum radius (circle_pose.h), both candidates, the
+//     choice by a prior axis or the boss-occlusion cue, and first-order covariance
+//   → consistency checks against the spec: range implied by the diameter, tooth count from the
+//     periodicity of the corners around the fitted circle.
+//
+// The image of the true centre is the pole of the vanishing line, not the ellipse centre; the
+// ellipse centre is reported too (the "naive" method) because its offset is what the paper's
+// compensation is about.
+#pragma once
+
+#include <Eigen/Core>
+#include <array>
+#include <optional>
+#include <opencv2/core.hpp>
+#include <string>
+#include <vector>
+
+#include "circlemetry/calib/camera.h"
+#include "circlemetry/calib/conic.h"
+#include "circlemetry/metrology/addendum_detector.h"
+#include "circlemetry/metrology/circle_pose.h"
+#include "circlemetry/metrology/gear_spec.h"
+#include "circlemetry/metrology/robust_ellipse.h"
+
+namespace circlemetry {
+
+struct GearMeasurementOptions {
+  AddendumDetectorOptions detector;
+  RobustEllipseOptions robust;
+  int min_corners = 12;
+  // Of the detected corners; well below 1/2 because a tilted 3-D gear shows tip corners of both
+  // end faces (and the swept flanks) in its silhouette.
+  double min_inlier_fraction = 0.3;
+  // Plausible working range: a diameter that does not match the image puts the gear outside it.
+  double min_distance_mm = 100.0;
+  double max_distance_mm = 5000.0;
+  // Tooth-count check: corner periodicity at the spec's count must reach this fraction of the
+  // strongest periodicity found (and this absolute coherence).
+  double min_teeth_coherence_ratio = 0.7;
+  double min_teeth_coherence = 0.3;
+  bool compute_covariance = true;     // first-order σ (about 4N extra HyperLS fits)
+  std::optional<Eigen::Vector3d> prior_normal;  // e.g. the fixture's nominal axis
+};
+
+struct GearMeasurementTimings {
+  double detect_ms = 0, fit_ms = 0, pose_ms = 0, total_ms = 0;
+};
+
+struct GearMeasurement {
+  bool ok = false;
+  std::string error;  // why not, when !ok
+  // The chosen solution (camera frame, mm; n_z > 0) and the image of the true centre in the
+  // distorted pixels of the frame.
+  Eigen::Vector3d center_mm = Eigen::Vector3d::Zero();
+  Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();
+  Eigen::Vector2d center_px = Eigen::Vector2d::Zero();
+  CirclePoseCovariance covariance;  // of the chosen solution
+  double sigma_px = 0.0;            // corner noise used for the covariance (from the residuals)
+  CirclePoseResult pose;            // both candidates
+  int chosen = 0;
+  bool ambiguous = false;           // no cue separated the two normals (both are reported)
+  std::string disambiguation;       // cue used and its reason
+  // The fitted addendum ellipse, in ideal (undistorted) pixels, and its centre mapped back to the
+  // distorted frame: the naive "ellipse centre" estimate of center_px.
+  Conic conic_ideal = Conic::Zero();
+  EllipseParams ellipse_ideal;
+  Eigen::Vector2d ellipse_center_px = Eigen::Vector2d::Zero();
+  double fit_rms_px = 0.0;
+  int corners_detected = 0;
+  int corners_used = 0;
+  std::vector<Eigen::Vector2d> used_corners_px;      // distorted pixels
+  std::vector<Eigen::Vector2d> rejected_corners_px;  // tip corners rejected by the robust fit
+  double teeth_coherence = 0.0;     // at the spec's tooth count
+  int strongest_teeth = 0;          // tooth count with the strongest corner periodicity
+  AddendumDetection detection;
+  GearMeasurementTimings timings;
+};
+
+// Throws InputError when the image does not match the camera (size) or the gear spec is invalid;
+// every other failure (no gear, spec mismatch, too few corners, fit failure) is ok = false with
+// `error` set.
+GearMeasurement MeasureGear(const cv::Mat& image, const Camera& camera, const GearSpec& gear,
+                            const GearMeasurementOptions& options = {});
+
+// The naive estimate of the 3-D centre: the ray through the ellipse centre intersected with the
+// measured plane — what measuring from the ellipse centre gives.
+Eigen::Vector3d NaiveEllipseCenterMm(const GearMeasurement& m, const Camera& camera);
+
+}  // namespace circlemetry

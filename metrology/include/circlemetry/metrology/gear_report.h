@@ -1,0 +1,37 @@
+// Presenting a gear measurement: the per-frame JSON line of measure_gear (DESIGN.md "File formats")
+// and an overlay image for checking it by eye.
+//
+// JSON (one object per frame, one line):
+//   {"frame", "ok", "error" (null or message),
+//    "center_mm" [x,y,z], "normal" [nx,ny,nz] (n_z > 0), "center_px" (image of the true centre,
+//    distorted pixels of the frame), "ellipse" {cx, cy, a, b, angle_deg} (the fitted addendum
+//    ellipse in ideal = undistorted pixels), "ellipse_center_px" (its centre in the frame: the
+//    naive estimate, shown for comparison), "corners_detected", "corners_used",
+//    "sigma" {"center_mm" [σx,σy,σz], "normal_deg", "corner_px"}, "center_cov_mm2" (3×3),
+//    "ambiguous", "disambiguation", "normal_candidates" [[..],[..]] and "center_candidates_mm"
+//    (both, always), "fit_rms_px", "teeth_coherence", "timing_ms",
+//    and with a link "tracker" {"center_mm", "normal", "center_sigma_mm"}}.
+#pragma once
+
+#include <opencv2/core.hpp>
+#include <string>
+
+#include "circlemetry/calib/camera.h"
+#include "circlemetry/metrology/gear_measurement.h"
+#include "circlemetry/metrology/tracker_link.h"
+
+namespace circlemetry {
+
+// `link` may be null. Failed measurements give ok = false with the error and null values.
+std::string GearMeasurementJsonLine(const std::string& frame, const GearMeasurement& m,
+                                    const TrackerLink* link = nullptr);
+// A frame that could not be measured at all (unreadable file, size mismatch, ...).
+std::string GearFailureJsonLine(const std::string& frame, const std::string& error);
+
+// BGR overlay, downscaled so its longer side is at most max_side: used corners (green), rejected
+// tip corners (red), other CSS corners (grey dots), the fitted ellipse mapped into the frame
+// (yellow), the image of the true centre (green cross) and the ellipse centre (magenta cross).
+cv::Mat RenderGearOverlay(const cv::Mat& image, const Camera& camera, const GearMeasurement& m,
+                          int max_side = 4096);
+
+}  // namespace circlemetry

@@ -1,0 +1,45 @@
+// HyperLS ellipse fitting that survives outliers (tooth-tip corners of the far end face, edges of
+// an occluder or of the boss; in the coarse stage, an occluder merged with the gear's blob).
+//
+// Least quantile of squares over 5-point HyperLS fits whose points come from five angular groups
+// around the centroid (so every subset spans the visible arc), then HyperLS refits that drop points
+// farther than k·1.4826·MAD of the Sampson distances until the inlier set is stable; the result
+// is the plain HyperLS fit of the final inliers, so it keeps HyperLS's accuracy.
+#pragma once
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "circlemetry/calib/conic.h"
+
+namespace circlemetry {
+
+struct RobustEllipseOptions {
+  int lmeds_trials = 300;        // 5-point subsets for the initial robust conic
+  // The subsets are ranked by this quantile of the Sampson distances (0.5 = least median of
+  // squares; lower tolerates more outliers: a tilted 3-D gear can show more corners of its far
+  // face and swept flanks than of the near face).
+  double rank_quantile = 0.5;
+  double outlier_k = 3.5;        // × 1.4826·MAD of the Sampson distances
+  double outlier_floor_px = 0.03;  // never reject points closer than this
+  int max_rounds = 10;
+  uint64_t seed = 1;             // subsets are drawn deterministically
+};
+
+struct RobustEllipseResult {
+  bool ok = false;
+  std::string reason;
+  Conic conic = Conic::Zero();
+  EllipseParams ellipse;
+  std::vector<bool> inlier;  // per input point
+  int num_inliers = 0;
+  double rms_px = 0.0;       // Sampson RMS of the inliers
+  double robust_sigma_px = 0.0;
+};
+// HyperLS with robust outlier rejection (see the file comment). Needs ≥ 6 points.
+RobustEllipseResult FitEllipseRobust(const std::vector<Eigen::Vector2d>& points,
+                                     const RobustEllipseOptions& options = {});
+
+}  // namespace circlemetry

@@ -1,0 +1,84 @@
+// Sub-pixel localisation of a corner found at pixel precision (Kong et al. 2021 §1.2, and better).
+//
+// Two methods:
+//  * RefineCornerQuadratic — the paper's step: fit R(x,y) = a + bx + cy + dx² + exy + fy² (eq. 4)
+//    to a corner response on the 3×3 neighbourhood of its peak and take the stationary point
+//    (eq. 5; closed form in algorithms.md D4). The response here is Shi–Tomasi's minimum
+//    eigenvalue. It is biased: the response of a blurred obtuse corner peaks inside the corner, a
+//    fraction of the integration window away from the vertex, and a tip chamfer moves it further.
+//  * RefineCornerByEdgeIntersection — fit a blurred-step edge model directly to the pixels of each
+//    of the two arms (a band along each arm, starting a few pixels away from the vertex where the
+//    blur of the other arm is gone), then intersect the two fitted edges. The edge model is
+//      I(p) = lo + (hi − lo) · Φ(dist(p, edge) / w),  edge: u = c0 + c1 s + c2 s²
+//    in the arm's frame (s along the arm, u across), fitted by Gauss–Newton. It uses every pixel,
+//    so it has no interpolation bias, and it returns the vertex of the sharp corner even when
+//    the real tip is chamfered or rounded (set arm_start_px beyond the chamfer).
+#pragma once
+
+#include <Eigen/Core>
+#include <limits>
+#include <opencv2/core.hpp>
+#include <string>
+
+namespace circlemetry {
+
+// The stationary point of the quadratic fitted to a 3×3 patch r[row][col] (offsets −1, 0, 1).
+struct QuadraticPeak {
+  bool ok = false;  // false unless it is a maximum within max_offset of the centre
+  Eigen::Vector2d offset = Eigen::Vector2d::Zero();  // (x, y) relative to the centre pixel
+};
+QuadraticPeak FitQuadraticPeak3x3(const double r[3][3], double max_offset = 1.0);
+
+struct QuadraticRefineOptions {
+  int block_size = 5;     // Shi–Tomasi integration window
+  int search_radius = 2;  // the response peak is searched this far from the pixel corner
+};
+struct QuadraticRefineResult {
+  bool ok = false;
+  Eigen::Vector2d position = Eigen::Vector2d::Zero();
+  std::string reason;
+};
+// `image`: CV_8UC1 or CV_16UC1. `corner_px` is rounded to the nearest pixel first.
+QuadraticRefineResult RefineCornerQuadratic(const cv::Mat& image, const Eigen::Vector2d& corner_px,
+                                            const QuadraticRefineOptions& options = {});
+
+// One arm of a corner: the edge leaving the vertex.
+struct CornerArm {
+  Eigen::Vector2d direction = Eigen::Vector2d::UnitX();  // unit, from the vertex along the arm
+  double length_px = 20.0;  // usable length (e.g. up to half the way to the next corner)
+  // Known curvature of the arm's edge (1/px, positive when it bends towards +normal, normal =
+  // direction rotated by +90°), e.g. the addendum ellipse for the tip land; NaN = fit it.
+  double curvature = std::numeric_limits<double>::quiet_NaN();
+};
+
+struct EdgeIntersectionOptions {
+  double arm_start_px = 4.0;   // first arm pixels used, from the vertex
+  double band_half_width_px = 2.5;  // pixels within this distance of the edge are fitted
+  int max_iterations = 8;
+  int refits = 0;              // re-select the band around the fitted edge and fit again
+  double min_contrast = 10.0;  // |hi − lo| in grey levels
+  int min_pixels = 30;         // per arm
+  double max_shift_px = 4.0;   // a vertex that moves farther from the start is rejected
+};
+
+struct EdgeFit {
+  bool ok = false;
+  double c0 = 0, c1 = 0, c2 = 0;  // u(s) in the arm frame
+  double lo = 0, hi = 0, width = 0;
+  double rms = 0;                 // grey-level residual
+  int pixels = 0;
+};
+
+struct EdgeIntersectionResult {
+  bool ok = false;
+  Eigen::Vector2d position = Eigen::Vector2d::Zero();
+  EdgeFit arm_a, arm_b;
+  std::string reason;
+};
+EdgeIntersectionResult RefineCornerByEdgeIntersection(const cv::Mat& image,
+                                                      const Eigen::Vector2d& corner_px,
+                                                      const CornerArm& arm_a,
+                                                      const CornerArm& arm_b,
+                                                      const EdgeIntersectionOptions& options = {});
+
+}  // namespace circlemetry

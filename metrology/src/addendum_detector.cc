@@ -1,0 +1,677 @@
+#include "circlemetry/metrology/addendum_detector.h"
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <opencv2/imgproc.hpp>
+#include <thread>
+#include <cstring>
+
+#include "circlemetry/calib/errors.h"
+#include "circlemetry/metrology/robust_ellipse.h"
+
+namespace circlemetry {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+double MsSince(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+// Runs f(i) for i in [0, n) on `threads` threads pulling work from a shared counter.
+template <typename F>
+void ParallelFor(int n, int threads, F&& f) {
+  if (threads <= 0) threads = std::max(1u, std::thread::hardware_concurrency());
+  threads = std::max(1, std::min(threads, n));
+  std::atomic<int> next{0};
+  auto worker = [&] {
+    for (int i = next++; i < n; i = next++) f(i);
+  };
+  std::vector<std::thread> pool;
+  for (int t = 1; t < threads; ++t) pool.emplace_back(worker);
+  worker();
+  for (auto& th : pool) th.join();
+}
+
+// The decimated frame: each output pixel is the mean of the 2×2 pixels at the centre of its D×D
+// block (the single centre pixel for odd D), so it sits exactly where a box average would,
+// u_full = (u_small + 0.5)·D − 0.5, while reading a quarter of the rows. Blob finding needs no
+// more: the silhouette has a contrast of hundreds of grey levels against a few of noise.
+cv::Mat Decimate(const cv::Mat& image, int D, int threads) {
+  const int w = image.cols / D, h = image.rows / D;
+  cv::Mat small(h, w, CV_8UC1);
+  const int c0 = D % 2 ? D / 2 : D / 2 - 1, c1 = D / 2;
+  const bool wide = image.depth() == CV_16U;
+  ParallelFor(std::max(1, h / 64 + 1), threads, [&](int chunk) {
+    for (int y = chunk * 64; y < std::min(h, (chunk + 1) * 64); ++y) {
+      uchar* out = small.ptr<uchar>(y);
+      if (wide) {
+        const uint16_t* r0 = image.ptr<uint16_t>(y * D + c0);
+        const uint16_t* r1 = image.ptr<uint16_t>(y * D + c1);
+        for (int x = 0; x < w; ++x) {
+          const int xa = x * D + c0, xb = x * D + c1;
+          out[x] = static_cast<uchar>((r0[xa] + r0[xb] + r1[xa] + r1[xb]) / (4 * 257));
+        }
+      } else {
+        const uchar* r0 = image.ptr<uchar>(y * D + c0);
+        const uchar* r1 = image.ptr<uchar>(y * D + c1);
+        for (int x = 0; x < w; ++x) {
+          const int xa = x * D + c0, xb = x * D + c1;
+          out[x] = static_cast<uchar>((r0[xa] + r0[xb] + r1[xa] + r1[xb] + 2) / 4);
+        }
+      }
+    }
+  });
+  return small;
+}
+
+int DecimationFactor(const cv::Mat& image, const AddendumDetectorOptions& options) {
+  if (options.decimation > 0) return options.decimation;
+  return std::clamp(static_cast<int>(std::lround(std::min(image.cols, image.rows) / 450.0)), 1, 16);
+}
+
+EllipseParams FromRotatedRect(const cv::RotatedRect& r) {
+  EllipseParams e;
+  e.cx = r.center.x;
+  e.cy = r.center.y;
+  double w = 0.5 * r.size.width, h = 0.5 * r.size.height;
+  double angle = r.angle * kPi / 180.0;
+  if (w < h) {
+    std::swap(w, h);
+    angle += 0.5 * kPi;
+  }
+  while (angle > 0.5 * kPi) angle -= kPi;
+  while (angle <= -0.5 * kPi) angle += kPi;
+  e.a = w;
+  e.b = h;
+  e.angle_rad = angle;
+  return e;
+}
+
+EllipseParams Scaled(const EllipseParams& e, double s) {
+  EllipseParams out = e;
+  out.a *= s;
+  out.b *= s;
+  return out;
+}
+
+double Percentile(std::vector<double> v, double q) {
+  if (v.empty()) return 0.0;
+  const size_t k = std::min(v.size() - 1, static_cast<size_t>(q * (v.size() - 1) + 0.5));
+  std::nth_element(v.begin(), v.begin() + k, v.end());
+  return v[k];
+}
+
+// Direction from chain sample i along the chain (dir = ±1), mean of unit vectors to samples
+// 2..len away; zero if the chain ends first.
+Eigen::Vector2d ChainArm(const EdgeChain& c, int i, int dir, int len) {
+  const int n = static_cast<int>(c.points.size());
+  Eigen::Vector2d sum = Eigen::Vector2d::Zero();
+  for (int s = 2; s <= len; ++s) {
+    int j = i + dir * s;
+    if (c.closed) j = ((j % n) + n) % n;
+    else if (j < 0 || j >= n) break;
+    const Eigen::Vector2d d = c.points[j] - c.points[i];
+    if (d.norm() > 1e-9) sum += d.normalized();
+  }
+  return sum.norm() > 1e-12 ? Eigen::Vector2d(sum.normalized()) : Eigen::Vector2d::Zero();
+}
+
+// Direction of the chain leaving sample i (dir = ±1): principal axis of the samples from
+// `skip` to `len` steps away (past the blur-rounded vertex), oriented away from i.
+struct ArmLine {
+  Eigen::Vector2d direction = Eigen::Vector2d::Zero();  // zero when too few samples
+  Eigen::Vector2d point = Eigen::Vector2d::Zero();      // a point on the line (sample mean)
+};
+ArmLine ChainArmLine(const EdgeChain& c, int i, int dir, int skip, int len) {
+  const int n = static_cast<int>(c.points.size());
+  std::vector<Eigen::Vector2d> pts;
+  for (int s = skip; s <= len; ++s) {
+    int j = i + dir * s;
+    if (c.closed) j = ((j % n) + n) % n;
+    else if (j < 0 || j >= n) break;
+    pts.push_back(c.points[j] - c.points[i]);
+  }
+  if (pts.size() < 3) return {};
+  Eigen::Vector2d mean = Eigen::Vector2d::Zero();
+  for (const auto& p : pts) mean += p;
+  mean /= pts.size();
+  Eigen::Matrix2d cov = Eigen::Matrix2d::Zero();
+  for (const auto& p : pts) cov += (p - mean) * (p - mean).transpose();
+  const double tr = cov.trace(), det = cov.determinant();
+  const double l1 = 0.5 * tr + std::sqrt(std::max(0.0, 0.25 * tr * tr - det));
+  Eigen::Vector2d axis = std::abs(cov(0, 1)) > 1e-12 ? Eigen::Vector2d(cov(0, 1), l1 - cov(0, 0))
+                         : (cov(0, 0) >= cov(1, 1) ? Eigen::Vector2d(1, 0) : Eigen::Vector2d(0, 1));
+  axis.normalize();
+  if (axis.dot(mean) < 0) axis = -axis;
+  return {axis, mean + c.points[i]};
+}
+
+// Intersection of two lines (point + direction); false when nearly parallel.
+bool IntersectLines(const ArmLine& a, const ArmLine& b, Eigen::Vector2d* x) {
+  Eigen::Matrix2d A;
+  A.col(0) = a.direction;
+  A.col(1) = -b.direction;
+  if (std::abs(A.determinant()) < 0.2) return false;
+  const Eigen::Vector2d st = A.inverse() * (b.point - a.point);
+  *x = a.point + st(0) * a.direction;
+  return true;
+}
+
+// Half the angular width of a standard involute tooth at its tip circle (zero backlash), between
+// the sharp corners (a chamfer cuts them, but the edge fits extrapolate to them):
+// ψ(r_a) = π/(2z) + inv(α) − inv(α_a).
+double TipHalfAngle(const GearSpec& gear) {
+  const double m = gear.EffectiveModule();
+  const double alpha = gear.pressure_angle_deg * kPi / 180.0;
+  const double r_pitch = 0.5 * m * gear.teeth;
+  const double r_base = r_pitch * std::cos(alpha);
+  const double r_tip = gear.addendum_radius_mm();
+  if (r_base >= r_tip) return kPi / (2.0 * gear.teeth);
+  const double alpha_tip = std::acos(r_base / r_tip);
+  auto inv = [](double a) { return std::tan(a) - a; };
+  return std::max(0.0, kPi / (2.0 * gear.teeth) + inv(alpha) - inv(alpha_tip));
+}
+
+// Sample of the chain `steps` away (clamped for open chains).
+const Eigen::Vector2d& ChainAt(const EdgeChain& c, int i) {
+  const int n = static_cast<int>(c.points.size());
+  if (c.closed) return c.points[((i % n) + n) % n];
+  return c.points[std::clamp(i, 0, n - 1)];
+}
+
+// Unit radial direction (gradient of the elliptical radius) at p.
+Eigen::Vector2d RadialDirection(const EllipseParams& e, const Eigen::Vector2d& p) {
+  const double ca = std::cos(e.angle_rad), sa = std::sin(e.angle_rad);
+  const Eigen::Vector2d d = p - e.center();
+  const double x = ca * d.x() + sa * d.y(), y = -sa * d.x() + ca * d.y();
+  const Eigen::Vector2d g_local(x / (e.a * e.a), y / (e.b * e.b));
+  const Eigen::Vector2d g(ca * g_local.x() - sa * g_local.y(), sa * g_local.x() + ca * g_local.y());
+  return g.normalized();
+}
+
+// Curvature (1/px) of the ellipse scaled through p, at p.
+double EllipseCurvatureAt(const EllipseParams& e, const Eigen::Vector2d& p) {
+  double rho, theta;
+  EllipticalCoordinates(e, p, &rho, &theta);
+  const double a = e.a * rho, b = e.b * rho;
+  const double s = std::sin(theta), c = std::cos(theta);
+  return a * b / std::pow(a * a * s * s + b * b * c * c, 1.5);
+}
+
+bool AngleInRange(double theta, double begin, double end) {
+  // [begin, end) on the circle, end − begin ≤ 2π.
+  double d = std::fmod(theta - begin, 2 * kPi);
+  if (d < 0) d += 2 * kPi;
+  return d < end - begin;
+}
+
+struct Sector {
+  double theta_begin = 0, theta_end = 0;  // own range
+  cv::Rect rect;
+  cv::Mat gray8, dx, dy, mask;
+  GradientHistogram histogram;
+  std::vector<TipCorner> corners;
+  std::vector<Eigen::Vector2d> others;
+  int refine_failures = 0;
+  long long ring_pixels = 0;
+};
+
+}  // namespace
+
+std::string ToString(SubpixelMethod m) {
+  switch (m) {
+    case SubpixelMethod::kNone: return "none";
+    case SubpixelMethod::kQuadratic: return "quadratic";
+    case SubpixelMethod::kEdgeIntersection: return "edge";
+  }
+  return "?";
+}
+
+SubpixelMethod SubpixelMethodFromString(const std::string& s) {
+  if (s == "none") return SubpixelMethod::kNone;
+  if (s == "quadratic") return SubpixelMethod::kQuadratic;
+  if (s == "edge") return SubpixelMethod::kEdgeIntersection;
+  throw InputError("sub-pixel method '" + s + "': expected none, quadratic or edge");
+}
+
+void EllipticalCoordinates(const EllipseParams& e, const Eigen::Vector2d& p, double* rho,
+                           double* theta) {
+  const double ca = std::cos(e.angle_rad), sa = std::sin(e.angle_rad);
+  const Eigen::Vector2d d = p - e.center();
+  const double x = (ca * d.x() + sa * d.y()) / e.a, y = (-sa * d.x() + ca * d.y()) / e.b;
+  *rho = std::hypot(x, y);
+  *theta = std::atan2(y, x);
+}
+
+Eigen::Vector2d EllipsePoint(const EllipseParams& e, double rho, double theta) {
+  const double ca = std::cos(e.angle_rad), sa = std::sin(e.angle_rad);
+  const double x = e.a * rho * std::cos(theta), y = e.b * rho * std::sin(theta);
+  return {e.cx + ca * x - sa * y, e.cy + sa * x + ca * y};
+}
+
+CoarseGearLocation LocateGearCoarse(const cv::Mat& image, const GearSpec& gear,
+                                    const AddendumDetectorOptions& options) {
+  if (image.empty()) throw InputError("gear frame: empty image");
+  if (image.type() != CV_8UC1 && image.type() != CV_16UC1)
+    throw InputError("gear frame: expected an 8- or 16-bit single-channel image");
+  CoarseGearLocation loc;
+  const int D = DecimationFactor(image, options);
+  cv::Mat small = Decimate(image, D, options.threads);
+  if (small.cols < 16 || small.rows < 16) {
+    loc.reason = "frame too small for the coarse search";
+    return loc;
+  }
+  double minv, maxv;
+  cv::minMaxLoc(small, &minv, &maxv);
+  if (maxv - minv < 20) {
+    loc.reason = "no gear found: the frame has no contrast (grey-level range " +
+                 std::to_string(static_cast<int>(maxv - minv)) + ")";
+    return loc;
+  }
+  cv::Mat dark;
+  cv::threshold(small, dark, 0, 255, cv::THRESH_BINARY_INV | cv::THRESH_OTSU);
+  // The background is the polarity that owns most of the frame border; the gear is the largest
+  // blob of the other polarity (it may touch the border through an occluder or fixture).
+  auto border_count = [](const cv::Mat& bin) {
+    return cv::countNonZero(bin.row(0)) + cv::countNonZero(bin.row(bin.rows - 1)) +
+           cv::countNonZero(bin.col(0)) + cv::countNonZero(bin.col(bin.cols - 1));
+  };
+  const cv::Mat bright = 255 - dark;
+  loc.dark_gear = border_count(dark) <= border_count(bright);
+  const cv::Mat fg = loc.dark_gear ? dark : bright;
+  cv::Mat best_mask;
+  int best_area = 0;
+  {
+    cv::Mat labels, stats, centroids;
+    const int n = cv::connectedComponentsWithStats(fg, labels, stats, centroids, 8, CV_32S);
+    int best_label = -1;
+    for (int k = 1; k < n; ++k) {
+      const int area = stats.at<int>(k, cv::CC_STAT_AREA);
+      if (area > best_area) {
+        best_area = area;
+        best_label = k;
+      }
+    }
+    if (best_label > 0) best_mask = labels == best_label;
+  }
+  if (best_area < 200) {
+    loc.reason = "no gear found: no blob in the frame (largest " + std::to_string(best_area) +
+                 " px at 1/" + std::to_string(D) + " scale)";
+    return loc;
+  }
+  loc.blob_area_px = best_area;
+  std::vector<std::vector<cv::Point>> contours;
+  cv::findContours(best_mask, contours, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_NONE);
+  size_t longest = 0;
+  for (size_t k = 1; k < contours.size(); ++k)
+    if (contours[k].size() > contours[longest].size()) longest = k;
+  if (contours.empty() || contours[longest].size() < 20) {
+    loc.reason = "no gear found: blob outline too short";
+    return loc;
+  }
+  std::vector<cv::Point2f> full;
+  full.reserve(contours[longest].size());
+  for (const auto& p : contours[longest]) {
+    // Outline pixels on the frame border are the frame's, not the gear's.
+    if (p.x == 0 || p.y == 0 || p.x == small.cols - 1 || p.y == small.rows - 1) continue;
+    full.emplace_back((p.x + 0.5f) * D - 0.5f, (p.y + 0.5f) * D - 0.5f);
+  }
+  if (full.size() < 20) {
+    loc.reason = "no gear found: blob outline too short";
+    return loc;
+  }
+  // Robust outline ellipse: refit on the outline points whose elliptical radius is within the
+  // tooth band around the median, so an occluder or fixture merged with the blob drops out.
+  const double spec_root_ratio = gear.EffectiveRootDiameter() / gear.addendum_diameter_mm;
+  // Outline points farther than `band` (in ρ) from the median are not the gear's: the whole
+  // tooth depth plus some slack around the median normally; half of it (the teeth are centred on
+  // the median) once an occluder is suspected.
+  double band = (1.0 - spec_root_ratio) + 0.015;
+  std::vector<double> rhos;
+  auto band_refit = [&](std::vector<cv::Point2f> kept) {
+    for (int round = 0; round < 5; ++round) {
+      if (kept.size() < 20) break;
+      loc.outline = FromRotatedRect(cv::fitEllipse(kept));
+      if (!(loc.outline.b > 0) || loc.outline.b / loc.outline.a < 0.2) break;
+      rhos.clear();
+      for (const auto& p : full) {
+        double rho, theta;
+        EllipticalCoordinates(loc.outline, Eigen::Vector2d(p.x, p.y), &rho, &theta);
+        rhos.push_back(rho);
+      }
+      const double med = Percentile(rhos, 0.5);
+      std::vector<cv::Point2f> next;
+      for (size_t i = 0; i < full.size(); ++i)
+        if (std::abs(rhos[i] - med) <= band) next.push_back(full[i]);
+      if (next.size() == kept.size()) break;
+      kept.swap(next);
+    }
+    return kept;
+  };
+  std::vector<cv::Point2f> kept = band_refit(full);
+  if (kept.size() < 0.85 * full.size()) {
+    band = 0.5 * (1.0 - spec_root_ratio) + 0.01;
+    // Much of the outline is not the gear's (an occluder or fixture merged with the blob): start
+    // again from a least-median ellipse of a subsample of the outline.
+    std::vector<Eigen::Vector2d> sub;
+    const size_t step = std::max<size_t>(1, full.size() / 400);
+    for (size_t i = 0; i < full.size(); i += step) sub.emplace_back(full[i].x, full[i].y);
+    RobustEllipseOptions ro;
+    ro.outlier_k = 3.0;
+    const RobustEllipseResult r = FitEllipseRobust(sub, ro);
+    if (r.ok) {
+      std::vector<cv::Point2f> seed;
+      for (size_t i = 0; i < sub.size(); ++i)
+        if (r.inlier[i])
+          seed.emplace_back(static_cast<float>(sub[i].x()), static_cast<float>(sub[i].y()));
+      // Seed the band refit with the full-resolution outline points near the robust ellipse.
+      EllipseParams e = r.ellipse;
+      std::vector<cv::Point2f> near;
+      for (const auto& p : full) {
+        double rho, theta;
+        EllipticalCoordinates(e, Eigen::Vector2d(p.x, p.y), &rho, &theta);
+        if (std::abs(rho - 1.0) <= band) near.push_back(p);
+      }
+      std::vector<cv::Point2f> kept2 = band_refit(near.size() >= 20 ? near : seed);
+      if (kept2.size() > kept.size()) kept.swap(kept2);
+      else loc.outline = FromRotatedRect(cv::fitEllipse(kept));
+    }
+  }
+  // Boundary pixel centres sit half a (small) pixel inside the blob edge.
+  loc.outline.a += 0.5 * D;
+  loc.outline.b += 0.5 * D;
+  if (!(loc.outline.b > 0) || loc.outline.b / loc.outline.a < 0.2 || kept.size() < 20) {
+    loc.reason = "no gear found: the blob is not elliptical";
+    return loc;
+  }
+  rhos.clear();
+  for (const auto& p : kept) {
+    double rho, theta;
+    EllipticalCoordinates(loc.outline, Eigen::Vector2d(p.x, p.y), &rho, &theta);
+    rhos.push_back(rho);
+  }
+  const double rho_tip = Percentile(rhos, 0.95) + 0.5 * D / loc.outline.a;
+  const double rho_root = Percentile(rhos, 0.05) + 0.5 * D / loc.outline.a;
+  loc.tip = Scaled(loc.outline, rho_tip);
+  loc.root_ratio = rho_root / rho_tip;
+  // Kept outline coverage: a gear's outline runs all around (minus occlusions); a blob of
+  // another shape leaves few points in the band.
+  if (kept.size() < 0.4 * full.size()) {
+    loc.reason = "no gear found: the largest blob is not gear-shaped";
+    return loc;
+  }
+  for (double t = 0; t < 2 * kPi; t += kPi / 90) {
+    const Eigen::Vector2d p = EllipsePoint(loc.tip, 1.0, t);
+    if (p.x() < 2 || p.y() < 2 || p.x() > image.cols - 3 || p.y() > image.rows - 3)
+      loc.touches_border = true;
+  }
+  loc.ok = true;
+  return loc;
+}
+
+AddendumDetection DetectAddendumCorners(const cv::Mat& image, const GearSpec& gear,
+                                        const AddendumDetectorOptions& options) {
+  const auto t_start = std::chrono::steady_clock::now();
+  AddendumDetection det;
+  if (options.tip_ellipse_hint) {
+    if (image.empty() || (image.type() != CV_8UC1 && image.type() != CV_16UC1))
+      throw InputError("gear frame: expected a non-empty 8- or 16-bit single-channel image");
+    det.coarse.ok = true;
+    det.coarse.tip = det.coarse.outline = *options.tip_ellipse_hint;
+    det.coarse.root_ratio = gear.EffectiveRootDiameter() / gear.addendum_diameter_mm;
+  } else {
+    det.coarse = LocateGearCoarse(image, gear, options);
+  }
+  det.timings.coarse_ms = MsSince(t_start);
+  if (!det.coarse.ok) {
+    det.reason = det.coarse.reason;
+    return det;
+  }
+  const CoarseGearLocation& coarse = det.coarse;
+  const EllipseParams& tip = coarse.tip;
+  const double spec_root_ratio = gear.EffectiveRootDiameter() / gear.addendum_diameter_mm;
+  // The tooth depth from the spec (scale-free) rather than the coarse measurement, which is
+  // limited by the decimation; a gross mismatch between the two means the spec is wrong.
+  const double depth_rho = 1.0 - spec_root_ratio;
+  const double measured_depth = 1.0 - coarse.root_ratio;
+  const double depth_px_measured = measured_depth * tip.a;
+  if (depth_px_measured > 3.0 * DecimationFactor(image, options) &&
+      (measured_depth > 2.5 * depth_rho || measured_depth < 0.4 * depth_rho)) {
+    det.reason = "gear spec does not match the image: tooth depth is " +
+                 std::to_string(100 * measured_depth) + " % of the tip radius, the spec implies " +
+                 std::to_string(100 * depth_rho) + " % (check teeth, root and addendum diameters)";
+    return det;
+  }
+  const double depth_px = depth_rho * tip.a;
+  const double margin_rho = options.ring_margin_px / tip.b;
+  const double rho_in = 1.0 - options.ring_inner_depth * depth_rho - margin_rho;
+  const double rho_out = 1.0 + margin_rho + 0.5 * DecimationFactor(image, options) / tip.b;
+
+  // Sectors of the ring with overlap, each with the bounding box of its extended arc.
+  const double circumference = 2 * kPi * std::sqrt(0.5 * (tip.a * tip.a + tip.b * tip.b));
+  const int n_sectors = std::clamp(
+      static_cast<int>(std::ceil(circumference / options.sector_length_px)), 4, 1024);
+  const double overlap = options.sector_overlap_px / tip.b;
+  std::vector<Sector> sectors(n_sectors);
+  const cv::Rect frame(0, 0, image.cols, image.rows);
+  for (int k = 0; k < n_sectors; ++k) {
+    Sector& s = sectors[k];
+    s.theta_begin = -kPi + 2 * kPi * k / n_sectors;
+    s.theta_end = -kPi + 2 * kPi * (k + 1) / n_sectors;
+    double x0 = 1e30, y0 = 1e30, x1 = -1e30, y1 = -1e30;
+    const int steps = 24;
+    for (int i = 0; i <= steps; ++i) {
+      const double t =
+          s.theta_begin - overlap + (s.theta_end - s.theta_begin + 2 * overlap) * i / steps;
+      for (double rho : {rho_in, rho_out}) {
+        const Eigen::Vector2d p = EllipsePoint(tip, rho, t);
+        x0 = std::min(x0, p.x());
+        y0 = std::min(y0, p.y());
+        x1 = std::max(x1, p.x());
+        y1 = std::max(y1, p.y());
+      }
+    }
+    const cv::Rect r(static_cast<int>(std::floor(x0)) - 3, static_cast<int>(std::floor(y0)) - 3,
+                     static_cast<int>(std::ceil(x1 - x0)) + 7,
+                     static_cast<int>(std::ceil(y1 - y0)) + 7);
+    s.rect = r & frame;
+  }
+  det.sectors = n_sectors;
+
+  // Pass 1: gradients and the ring's gradient histogram.
+  const auto t_grad = std::chrono::steady_clock::now();
+  const double ca = std::cos(tip.angle_rad), sa = std::sin(tip.angle_rad);
+  // Quadratic form of ρ²: (x', y') = rotation(p − c); ρ² = x'²/a² + y'²/b².
+  const double qa = ca * ca / (tip.a * tip.a) + sa * sa / (tip.b * tip.b);
+  const double qb = ca * sa * (1 / (tip.a * tip.a) - 1 / (tip.b * tip.b));
+  const double qc = sa * sa / (tip.a * tip.a) + ca * ca / (tip.b * tip.b);
+  const double rin2 = rho_in * rho_in, rout2 = rho_out * rho_out;
+  ParallelFor(n_sectors, options.threads, [&](int k) {
+    Sector& s = sectors[k];
+    if (s.rect.width < 8 || s.rect.height < 8) return;
+    const cv::Mat roi = image(s.rect);
+    if (roi.depth() == CV_16U) roi.convertTo(s.gray8, CV_8U, 1.0 / 257.0);
+    else s.gray8 = roi;
+    // Both 3×3 Sobel derivatives in one pass (what cv::Canny would compute itself).
+    cv::spatialGradient(s.gray8, s.dx, s.dy, 3, cv::BORDER_REPLICATE);
+    // Ring mask row by row: ρ²(x) is a quadratic in x, so each row is at most two spans.
+    s.mask = cv::Mat::zeros(s.rect.size(), CV_8UC1);
+    for (int y = 0; y < s.rect.height; ++y) {
+      uchar* m = s.mask.ptr<uchar>(y);
+      const double dy = s.rect.y + y - tip.cy;
+      // qa·dx² + 2·qb·dy·dx + qc·dy² = r²  →  dx = (−qb·dy ± √((qb·dy)² − qa(qc·dy² − r²)))/qa
+      auto span = [&](double r2, double* lo, double* hi) {
+        const double disc = (qb * dy) * (qb * dy) - qa * (qc * dy * dy - r2);
+        if (disc < 0) return false;
+        const double sq = std::sqrt(disc);
+        *lo = (-qb * dy - sq) / qa + tip.cx - s.rect.x;
+        *hi = (-qb * dy + sq) / qa + tip.cx - s.rect.x;
+        return true;
+      };
+      double olo, ohi, ilo, ihi;
+      if (!span(rout2, &olo, &ohi)) continue;
+      auto fill = [&](double a, double b) {
+        const int x0 = std::max(0, static_cast<int>(std::ceil(a)));
+        const int x1 = std::min(s.rect.width - 1, static_cast<int>(std::floor(b)));
+        if (x1 >= x0) std::memset(m + x0, 255, x1 - x0 + 1);
+      };
+      if (span(rin2, &ilo, &ihi)) {
+        fill(olo, ilo);
+        fill(ihi, ohi);
+      } else {
+        fill(olo, ohi);
+      }
+    }
+    s.ring_pixels = cv::countNonZero(s.mask);
+    s.histogram.Add(s.dx, s.dy, s.mask);
+  });
+  GradientHistogram histogram;
+  for (auto& s : sectors) {
+    histogram.Merge(s.histogram);
+    det.ring_pixels += s.ring_pixels;
+  }
+  det.canny = histogram.OtsuThresholds(options.canny_low_ratio);
+  det.timings.gradient_ms = MsSince(t_grad);
+  if (histogram.count() == 0) {
+    det.reason = "the ring around the gear lies outside the frame";
+    return det;
+  }
+
+  // Pass 2: edges, chains, CSS corners, tip-corner selection and sub-pixel refinement.
+  const auto t_corners = std::chrono::steady_clock::now();
+  // Arm lengths for the edge fits: half the tip land (it is shared by the tooth's two corners)
+  // and the upper part of the flank, above the root fillet.
+  const double tip_land_px = 2.0 * TipHalfAngle(gear) * tip.a;
+  const double tip_arm_px = std::min(options.max_arm_px, 0.5 * tip_land_px - 1.0);
+  const double flank_arm_px = std::min(options.max_arm_px, 0.45 * depth_px);
+  const double rho_lo = 1.0 - options.tip_window_below * depth_rho;
+  const double rho_hi = 1.0 + options.tip_window_above * depth_rho +
+                        0.5 * DecimationFactor(image, options) / tip.b;
+  ParallelFor(n_sectors, options.threads, [&](int k) {
+    Sector& s = sectors[k];
+    if (s.mask.empty()) return;
+    cv::Mat edges;
+    cv::Canny(s.dx, s.dy, edges, det.canny.low, det.canny.high, false);
+    edges &= s.mask;
+    const EdgeChains chains =
+        TraceEdgeChains(edges, options.trace, Eigen::Vector2d(s.rect.x, s.rect.y));
+    for (const EdgeChain& chain : chains.chains) {
+      const std::vector<CssCorner> css =
+          DetectCssCorners(chain.points, chain.closed, options.css, chains.connection_points);
+      for (size_t ci = 0; ci < css.size(); ++ci) {
+        const CssCorner& c = css[ci];
+        double rho, theta;
+        EllipticalCoordinates(tip, c.position, &rho, &theta);
+        if (!AngleInRange(theta, s.theta_begin, s.theta_end)) continue;
+        auto reject = [&] { s.others.push_back(c.position); };
+        if (rho < rho_lo || rho > rho_hi) { reject(); continue; }
+        // Convex (outward) corner: the vertex lies outside the chord of its neighbours.
+        const int kk = 4;
+        const Eigen::Vector2d mid =
+            0.5 * (ChainAt(chain, c.index - kk) + ChainAt(chain, c.index + kk));
+        double rho_mid, theta_mid;
+        EllipticalCoordinates(tip, mid, &rho_mid, &theta_mid);
+        if (!(rho > rho_mid)) { reject(); continue; }
+        const Eigen::Vector2d er = RadialDirection(tip, c.position);
+        const Eigen::Vector2d arm_m = ChainArm(chain, c.index, -1, 8);
+        const Eigen::Vector2d arm_p = ChainArm(chain, c.index, +1, 8);
+        if (arm_m.isZero() || arm_p.isZero()) { reject(); continue; }
+        const double dm = arm_m.dot(er), dp = arm_p.dot(er);
+        const bool tip_is_m = std::abs(dm) < std::abs(dp);
+        // Better arm directions from lines through the chain past the rounded vertex.
+        const int tip_dir = tip_is_m ? -1 : +1;
+        const ArmLine tip_line = ChainArmLine(chain, c.index, tip_dir, 4,
+                                              static_cast<int>(tip_arm_px));
+        const ArmLine flank_line = ChainArmLine(chain, c.index, -tip_dir, 4,
+                                                static_cast<int>(flank_arm_px));
+        Eigen::Vector2d tip_arm = tip_line.direction, flank_arm = flank_line.direction;
+        if (tip_arm.isZero()) tip_arm = tip_is_m ? arm_m : arm_p;
+        if (flank_arm.isZero()) flank_arm = tip_is_m ? arm_p : arm_m;
+        // The CSS sample sits on the blur-rounded vertex, a pixel or more inside the corner;
+        // the two chain lines meet much closer to it.
+        Eigen::Vector2d start = c.position;
+        Eigen::Vector2d meet;
+        if (!tip_line.direction.isZero() && !flank_line.direction.isZero() &&
+            IntersectLines(tip_line, flank_line, &meet) && (meet - c.position).norm() < 6.0)
+          start = meet;
+        if (std::abs(tip_arm.dot(er)) > options.max_tip_land_dot ||
+            -flank_arm.dot(er) < options.min_flank_dot) {
+          reject();
+          continue;
+        }
+        TipCorner corner;
+        corner.pixel = c.position;
+        corner.position = c.position;
+        corner.theta = theta;
+        corner.angle_deg = c.angle_deg;
+        if (options.subpixel == SubpixelMethod::kQuadratic) {
+          const QuadraticRefineResult q =
+              RefineCornerQuadratic(image, c.position, options.quadratic);
+          corner.refined = q.ok;
+          if (q.ok) corner.position = q.position;
+        } else if (options.subpixel == SubpixelMethod::kEdgeIntersection) {
+          CornerArm a, b;
+          a.direction = tip_arm;
+          a.length_px = tip_arm_px;
+          const Eigen::Vector2d n(-tip_arm.y(), tip_arm.x());
+          const double kappa = EllipseCurvatureAt(tip, c.position);
+          a.curvature = (tip.center() - c.position).dot(n) > 0 ? kappa : -kappa;
+          b.direction = flank_arm;
+          b.length_px = flank_arm_px;
+          const EdgeIntersectionResult r =
+              RefineCornerByEdgeIntersection(image, start, a, b, options.edge);
+          corner.refined = r.ok;
+          if (r.ok) corner.position = r.position;
+
+        }
+        if (options.subpixel != SubpixelMethod::kNone && !corner.refined) {
+          // The edge fit fails where the two arms are not a tip land and a flank (a CSS corner
+          // on a flank, the boss or an occluder edge): such a corner is not used.
+          ++s.refine_failures;
+          if (options.subpixel == SubpixelMethod::kEdgeIntersection) {
+            s.others.push_back(c.position);
+            continue;
+          }
+        }
+        s.corners.push_back(corner);
+      }
+    }
+    s.gray8.release();
+    s.dx.release();
+    s.dy.release();
+    s.mask.release();
+  });
+  for (auto& s : sectors) {
+    det.corners.insert(det.corners.end(), s.corners.begin(), s.corners.end());
+    det.other_css_corners.insert(det.other_css_corners.end(), s.others.begin(), s.others.end());
+    det.refine_failures += s.refine_failures;
+  }
+  std::sort(det.corners.begin(), det.corners.end(),
+            [](const TipCorner& a, const TipCorner& b) { return a.theta < b.theta; });
+  // Two CSS maxima on one blurred vertex refine to the same corner: keep one.
+  std::vector<TipCorner> unique;
+  for (const TipCorner& c : det.corners) {
+    bool dup = false;
+    const int last = static_cast<int>(unique.size()) - 1;
+    for (int k = last; k >= 0 && k >= last - 2; --k)
+      if ((unique[k].position - c.position).norm() < 1.0) dup = true;
+    if (!dup) unique.push_back(c);
+  }
+  det.corners.swap(unique);
+  det.timings.corners_ms = MsSince(t_corners);
+
+  det.timings.total_ms = MsSince(t_start);
+  if (det.corners.size() < 6) {
+    det.reason = "only " + std::to_string(det.corners.size()) +
+                 " tooth-tip corners found (need at least 6)";
+    return det;
+  }
+  det.ok = true;
+  return det;
+}
+
+}  // namespace circlemetry

@@ -1,0 +1,362 @@
+#include "circlemetry/metrology/gear_measurement.h"
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <complex>
+
+#include "circlemetry/calib/ellipse_fit.h"
+#include "circlemetry/calib/errors.h"
+
+namespace circlemetry {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+double MsSince(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+double Median(std::vector<double> v) {
+  if (v.empty()) return 0.0;
+  const size_t k = v.size() / 2;
+  std::nth_element(v.begin(), v.begin() + k, v.end());
+  return v[k];
+}
+
+std::string Fmt(double v, int digits = 1) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.*f", digits, v);
+  return buf;
+}
+
+// Point of the plane through `pose` hit by the ray of ideal pixel p.
+Eigen::Vector3d OnPlane(const CirclePose& pose, const Eigen::Matrix3d& K_inv,
+                        const Eigen::Vector2d& p) {
+  const Eigen::Vector3d d = K_inv * Eigen::Vector3d(p.x(), p.y(), 1.0);
+  return d * (pose.normal.dot(pose.center_mm) / pose.normal.dot(d));
+}
+
+}  // namespace
+
+GearMeasurement MeasureGear(const cv::Mat& image, const Camera& camera, const GearSpec& gear,
+                            const GearMeasurementOptions& options) {
+  const auto t_start = std::chrono::steady_clock::now();
+  gear.Validate("gear spec");
+  if (image.empty()) throw InputError("gear frame: empty image");
+  if (image.cols != camera.width() || image.rows != camera.height()) {
+    throw InputError("gear frame is " + std::to_string(image.cols) + "x" +
+                     std::to_string(image.rows) + " but the camera is calibrated for " +
+                     std::to_string(camera.width()) + "x" + std::to_string(camera.height()));
+  }
+  GearMeasurement m;
+  AddendumDetectorOptions det_options = options.detector;
+  m.detection = DetectAddendumCorners(image, gear, det_options);
+  // A tip chamfer cuts the corner: fit the arms beyond it, so the intersection is the sharp
+  // corner of tip land and flank, which lies on the addendum circle.
+  if (m.detection.ok && gear.tip_chamfer_mm > 0 &&
+      det_options.subpixel == SubpixelMethod::kEdgeIntersection) {
+    const double px_per_mm = m.detection.coarse.tip.a / gear.addendum_radius_mm();
+    const double start = gear.tip_chamfer_mm * px_per_mm + 3.0;
+    if (start > det_options.edge.arm_start_px) {
+      det_options.edge.arm_start_px = start;
+      m.detection = DetectAddendumCorners(image, gear, det_options);
+    }
+  }
+  m.timings.detect_ms = MsSince(t_start);
+  if (!m.detection.ok) {
+    m.error = m.detection.reason;
+    return m;
+  }
+  const AddendumDetection& det = m.detection;
+  m.corners_detected = static_cast<int>(det.corners.size());
+  if (m.corners_detected > 2.3 * gear.teeth) {
+    m.error = "gear spec does not match the image: " + std::to_string(m.corners_detected) +
+              " tooth-tip corners found, but " + std::to_string(gear.teeth) +
+              " teeth have at most " + std::to_string(2 * gear.teeth);
+    return m;
+  }
+
+  // Undistort the corners (exact pointwise), then the robust conic.
+  const auto t_fit = std::chrono::steady_clock::now();
+  std::vector<Eigen::Vector2d> ideal, distorted;
+  for (const TipCorner& c : det.corners) {
+    const UnprojectResult u = camera.Unproject(c.position);
+    if (!u.ok) continue;  // outside the invertible region of the distortion: not usable
+    const Eigen::Vector3d p = camera.K() * Eigen::Vector3d(u.normalized.x(), u.normalized.y(), 1.0);
+    ideal.push_back(p.head<2>() / p.z());
+    distorted.push_back(c.position);
+  }
+  if (static_cast<int>(ideal.size()) < options.min_corners) {
+    m.error = "only " + std::to_string(ideal.size()) + " usable tooth-tip corners (need " +
+              std::to_string(options.min_corners) + ")";
+    return m;
+  }
+  RobustEllipseResult fit = FitEllipseRobust(ideal, options.robust);
+  if (fit.ok) {
+    // Near or far face? When the near face is largely hidden (tilt plus occluder), the tip
+    // corners of the far end face can outnumber it. Both sets lie on ellipses; the near face is
+    // nearer, so its ellipse is the larger one (by the factor (Z + face width)/Z).
+    std::vector<Eigen::Vector2d> rest;
+    std::vector<size_t> rest_index;
+    for (size_t i = 0; i < ideal.size(); ++i)
+      if (!fit.inlier[i]) {
+        rest.push_back(ideal[i]);
+        rest_index.push_back(i);
+      }
+    if (rest.size() >= 12 && rest.size() >= 0.25 * fit.num_inliers) {
+      const RobustEllipseResult other = FitEllipseRobust(rest, options.robust);
+      const double area_ratio =
+          other.ok ? other.ellipse.a * other.ellipse.b / (fit.ellipse.a * fit.ellipse.b) : 0.0;
+      if (other.ok && other.num_inliers >= std::max(12.0, 0.3 * fit.num_inliers) &&
+          area_ratio > 1.002 && area_ratio < 1.3 &&
+          (other.ellipse.center() - fit.ellipse.center()).norm() < 0.1 * fit.ellipse.a) {
+        RobustEllipseResult swapped = other;
+        swapped.inlier.assign(ideal.size(), false);
+        for (size_t k = 0; k < rest.size(); ++k) swapped.inlier[rest_index[k]] = other.inlier[k];
+        fit = swapped;
+      }
+    }
+  }
+  m.timings.fit_ms = MsSince(t_fit);
+  if (!fit.ok) {
+    m.error = "addendum ellipse fit failed: " + fit.reason;
+    return m;
+  }
+  // A ring placed far from the teeth (the coarse ellipse misled by an occluder merged with the
+  // blob) misses corners: measure again with the ring on the fitted ellipse.
+  if (!options.detector.tip_ellipse_hint) {
+    EllipseParams fitted = fit.ellipse;
+    const Eigen::Vector2d c = camera.DistortPixel(fitted.center());
+    fitted.cx = c.x();
+    fitted.cy = c.y();
+    const EllipseParams& coarse = m.detection.coarse.tip;
+    const double depth_px =
+        (1.0 - gear.EffectiveRootDiameter() / gear.addendum_diameter_mm) * fitted.a;
+    if ((coarse.center() - fitted.center()).norm() > 0.25 * depth_px ||
+        std::abs(coarse.a - fitted.a) > 0.25 * depth_px ||
+        std::abs(coarse.b - fitted.b) > 0.25 * depth_px) {
+      GearMeasurementOptions again = options;
+      again.detector = det_options;
+      again.detector.tip_ellipse_hint = fitted;
+      GearMeasurement m2 = MeasureGear(image, camera, gear, again);
+      m2.timings.total_ms = MsSince(t_start);
+      if (m2.ok || !m2.error.empty()) return m2;
+    }
+  }
+  std::vector<Eigen::Vector2d> inliers;
+  for (size_t i = 0; i < ideal.size(); ++i) {
+    if (fit.inlier[i]) {
+      inliers.push_back(ideal[i]);
+      m.used_corners_px.push_back(distorted[i]);
+    } else {
+      m.rejected_corners_px.push_back(distorted[i]);
+    }
+  }
+  m.corners_used = static_cast<int>(inliers.size());
+  if (m.corners_used < options.min_inlier_fraction * m.corners_detected) {
+    // The coarse ring can sit tens of pixels off when the silhouette mixes the near face, the
+    // far face and an occluder: look once more in a ring four times as wide.
+    if (!options.detector.tip_ellipse_hint &&
+        det_options.ring_margin_px == options.detector.ring_margin_px) {
+      GearMeasurementOptions wider = options;
+      wider.detector = det_options;
+      wider.detector.ring_margin_px *= 4;
+      wider.detector.tip_window_above *= 1.5;
+      wider.detector.tip_window_below *= 1.5;
+      GearMeasurement m2 = MeasureGear(image, camera, gear, wider);
+      m2.timings.total_ms = MsSince(t_start);
+      if (m2.ok) return m2;
+    }
+    m.error = "only " + std::to_string(m.corners_used) + " of " +
+              std::to_string(m.corners_detected) +
+              " tooth-tip corners agree on one ellipse (not a single gear face?)";
+    return m;
+  }
+  m.conic_ideal = fit.conic;
+  m.ellipse_ideal = fit.ellipse;
+  m.fit_rms_px = fit.rms_px;
+  m.ellipse_center_px = camera.DistortPixel(fit.ellipse.center());
+
+  // Pose, both candidates, covariance.
+  const auto t_pose = std::chrono::steady_clock::now();
+  const Eigen::Matrix3d K = camera.K();
+  const double radius = gear.addendum_radius_mm();
+  std::array<CirclePoseCovariance, 2> cov;
+  // The pose is computed in pixel units scaled by 1/kUnit (an exact change of coordinates,
+  // x' = x / kUnit with K' = diag(1/kUnit, 1/kUnit, 1)·K) so the conic's entries are of similar
+  // magnitude: in raw pixels its quadratic part is ~1e-8 of its norm for a 3000 px ellipse.
+  constexpr double kUnit = 1000.0;
+  Eigen::Matrix3d K_scaled = K;
+  K_scaled.topRows<2>() /= kUnit;
+  const Eigen::Matrix3d S = Eigen::Vector3d(kUnit, kUnit, 1.0).asDiagonal();
+  if (options.compute_covariance) {
+    std::vector<Eigen::Vector2d> scaled;
+    for (const auto& p : inliers) scaled.push_back(p / kUnit);
+    const CirclePoseEstimate est = EstimateCirclePose(scaled, K_scaled, radius);
+    m.pose = est.pose;
+    cov = est.covariance;
+    m.sigma_px = est.sigma_px * kUnit;
+  } else {
+    m.pose = CirclePoseFromConic(S.transpose() * fit.conic * S, K_scaled, radius);
+    m.sigma_px = fit.rms_px;
+  }
+  for (int k = 0; k < 2; ++k) {
+    m.pose.candidates[k].center_px *= kUnit;
+    cov[k].center_px_cov *= kUnit * kUnit;
+  }
+  if (!m.pose.ok()) {
+    m.error = "circle pose failed: " + m.pose.message;
+    return m;
+  }
+  const double distance = m.pose.candidates[0].center_mm.norm();
+  if (distance < options.min_distance_mm || distance > options.max_distance_mm) {
+    m.error = "gear spec does not match the image: an addendum of " +
+              Fmt(gear.addendum_diameter_mm) + " mm puts the gear " + Fmt(distance) +
+              " mm from the camera, outside the plausible range [" +
+              Fmt(options.min_distance_mm, 0) + ", " + Fmt(options.max_distance_mm, 0) +
+              "] mm (wrong addendum_diameter_mm?)";
+    return m;
+  }
+
+  // Which normal: a prior axis, else the boss-occlusion cue, else both are reported.
+  m.chosen = 0;
+  m.ambiguous = !m.pose.fronto_parallel;
+  m.disambiguation = m.pose.fronto_parallel ? "merged: fronto-parallel view" : "none";
+  if (!m.pose.fronto_parallel && options.prior_normal) {
+    const CandidateChoice c = ChooseByPriorNormal(m.pose, *options.prior_normal);
+    if (!c.ambiguous) {
+      m.chosen = c.index;
+      m.ambiguous = false;
+    }
+    m.disambiguation = c.cue + ": " + c.reason;
+  }
+  const double px_per_tooth = 2 * kPi / gear.teeth;
+  if (m.ambiguous && gear.boss_diameter_mm > 0 && gear.boss_height_mm > 0) {
+    // Where the teeth are and whether a corner was found there, sampled around the ellipse.
+    BossOcclusionCue cue;
+    cue.rim_radius_mm = radius;
+    cue.boss_radius_mm = 0.5 * gear.boss_diameter_mm;
+    cue.boss_height_mm = gear.boss_height_mm;
+    const Eigen::Matrix3d K_inv = K.inverse();
+    const CirclePose& p0 = m.pose.candidates[0];
+    Eigen::Vector3d e1 = p0.normal.unitOrthogonal(), e2 = p0.normal.cross(e1);
+    std::vector<double> phis;
+    for (const auto& q : inliers) {
+      const Eigen::Vector3d X = OnPlane(p0, K_inv, q) - p0.center_mm;
+      phis.push_back(std::atan2(X.dot(e2), X.dot(e1)));
+    }
+    for (int k = 0; k < gear.teeth; ++k) {
+      const double phi = -kPi + (k + 0.5) * px_per_tooth;
+      const Eigen::Vector3d X = p0.center_mm + radius * (std::cos(phi) * e1 + std::sin(phi) * e2);
+      const Eigen::Vector3d x = K * X;
+      cue.rim_points_ideal_px.push_back(x.head<2>() / x.z());
+      bool seen = false;
+      for (double f : phis) {
+        double d = std::remainder(f - phi, 2 * kPi);
+        if (std::abs(d) < 0.75 * px_per_tooth) { seen = true; break; }
+      }
+      cue.visible.push_back(seen);
+    }
+    const CandidateChoice c = ChooseByBossOcclusion(m.pose, K, cue);
+    if (!c.ambiguous) {
+      m.chosen = c.index;
+      m.ambiguous = false;
+    }
+    m.disambiguation = c.cue + ": " + c.reason;
+  }
+  if (m.ambiguous && gear.face_width_mm > 0) {
+    // Far-face cue: beyond ~atan(r/Z) of tilt the far end face sticks out of the silhouette on
+    // the side the axis leans to, and its tip corners are among the rejected ones. They lie on
+    // the image of the addendum circle moved by the face width along the true normal only.
+    std::vector<Eigen::Vector2d> rejected_ideal;
+    for (size_t i = 0; i < ideal.size(); ++i)
+      if (!fit.inlier[i]) rejected_ideal.push_back(ideal[i]);
+    if (rejected_ideal.size() >= 6) {
+      std::array<double, 2> cost;
+      std::array<int, 2> explained;
+      for (int k = 0; k < 2; ++k) {
+        const CirclePose& c = m.pose.candidates[k];
+        const Conic far = ImageOfCircle3d(K, c.center_mm + gear.face_width_mm * c.normal,
+                                          c.normal, radius);
+        std::vector<double> d;
+        explained[k] = 0;
+        for (const auto& q : rejected_ideal) {
+          d.push_back(SampsonDistance(far, q));
+          explained[k] += d.back() < 0.5;
+        }
+        cost[k] = Median(d);
+      }
+      const int best = explained[0] >= explained[1] ? 0 : 1;
+      if (explained[best] >= 6 && explained[best] >= 3 * explained[1 - best] + 3) {
+        m.chosen = best;
+        m.ambiguous = false;
+        m.disambiguation = "far_face: " + std::to_string(explained[best]) +
+                           " rejected corners lie on the far end face of candidate " +
+                           std::to_string(best) + " vs " + std::to_string(explained[1 - best]) +
+                           " of the other";
+      }
+    }
+  }
+  const CirclePose& chosen = m.pose.candidates[m.chosen];
+  m.center_mm = chosen.center_mm;
+  m.normal = chosen.normal;
+  m.covariance = cov[m.chosen];
+  m.center_px = camera.DistortPixel(chosen.center_px);
+
+  // Tooth count: the corners' angles on the measured plane must repeat with the spec's pitch.
+  // The angles are only uniform on the right plane, so with an unresolved ambiguity the better of
+  // the two candidates is used.
+  {
+    const Eigen::Matrix3d K_inv = K.inverse();
+    double best_at_spec = -1, best_any = 0;
+    int best_z = 0;
+    for (int k = 0; k < 2; ++k) {
+      if (!m.ambiguous && k != m.chosen) continue;
+      const CirclePose& cand = m.pose.candidates[k];
+      const Eigen::Vector3d e1 = cand.normal.unitOrthogonal(), e2 = cand.normal.cross(e1);
+      std::vector<double> phis;
+      for (const auto& q : inliers) {
+        const Eigen::Vector3d X = OnPlane(cand, K_inv, q) - cand.center_mm;
+        phis.push_back(std::atan2(X.dot(e2), X.dot(e1)));
+      }
+      auto coherence = [&](int z) {
+        std::complex<double> sum = 0;
+        for (double f : phis) sum += std::polar(1.0, z * f);
+        return std::abs(sum) / phis.size();
+      };
+      const double at_spec = coherence(gear.teeth);
+      if (at_spec <= best_at_spec) continue;
+      best_at_spec = at_spec;
+      best_any = 0;
+      for (int z = 6; z <= 2 * gear.teeth + 20; ++z) {
+        const double c = coherence(z);
+        if (c > best_any) {
+          best_any = c;
+          best_z = z;
+        }
+      }
+    }
+    m.teeth_coherence = best_at_spec;
+    m.strongest_teeth = best_z;
+    if (best_at_spec < options.min_teeth_coherence ||
+        best_at_spec < options.min_teeth_coherence_ratio * best_any) {
+      m.error = "gear spec does not match the image: the tip corners repeat like " +
+                std::to_string(best_z) + " teeth, not the spec's " + std::to_string(gear.teeth) +
+                " (coherence " + Fmt(best_at_spec, 2) + " vs " + Fmt(best_any, 2) + ")";
+      return m;
+    }
+  }
+  m.timings.pose_ms = MsSince(t_pose);
+  m.timings.total_ms = MsSince(t_start);
+  m.ok = true;
+  return m;
+}
+
+Eigen::Vector3d NaiveEllipseCenterMm(const GearMeasurement& m, const Camera& camera) {
+  const CirclePose& p = m.pose.candidates[m.chosen];
+  return OnPlane(p, camera.K().inverse(), m.ellipse_ideal.center());
+}
+
+}  // namespace circlemetry
