@@ -28,7 +28,7 @@ echo "== 4. link the laser tracker"
 
 echo "== 5. measure the gear"
 "$BIN"/measure_gear --camera "$OUT/camera.json" --gear "$D/gear.yaml" --link "$OUT/link.json" \
-  --out "$OUT/results.jsonl" --overlay "$OUT/overlay" "$OUT/gears"
+  --out "$OUT/results.jsonl" --overlay "$OUT/overlay" "$OUT"/gears/frame_*.png
 
 echo "== 6. measured vs truth"
 /usr/bin/python3 scripts/compare_truth.py "$OUT/results.jsonl" "$OUT/gears/truth.json"
