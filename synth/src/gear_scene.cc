@@ -60,6 +60,54 @@ bool InsideSector(const GearOccluder& o, const GearGeometry& g, const Eigen::Vec
 
 double OccluderZ(const GearGeometry& g, const GearOccluder& o) { return -g.boss_height - o.gap_mm; }
 
+double Cross(const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
+  return a.x() * b.y() - a.y() * b.x();
+}
+
+// Upper flank of tooth 0 (angle +ψ(r)) at r ≥ base radius, and its unit normal pointing out of
+// the material. The involute's tangent leans back from the radial direction by the local
+// pressure angle α_r (dψ/dr = −tan α_r / r), so the outward normal is
+// sin α_r e_r + cos α_r e_θ.
+Eigen::Vector2d UpperFlank(const GearGeometry& g, double r) {
+  return Polar(r, g.ToothHalfAngle(r));
+}
+Eigen::Vector2d UpperFlankOutwardNormal(const GearGeometry& g, double r) {
+  const double alpha = std::acos(std::min(1.0, g.base_radius / r));
+  const double theta = g.ToothHalfAngle(r);
+  const Eigen::Vector2d e_r(std::cos(theta), std::sin(theta));
+  const Eigen::Vector2d e_t(-std::sin(theta), std::cos(theta));
+  return std::sin(alpha) * e_r + std::cos(alpha) * e_t;
+}
+
+// Radius of the tangent point on the upper flank of a round of radius rho that is also tangent
+// (internally) to the tip circle: its centre F − ρ·n lies at addendum − ρ from the gear
+// centre.
+// g(r) = |F(r) − ρ n(r)| − (r_a − ρ) grows with r (> 0 at the tip, since sin α_a < 1), so
+// bisection on [r_lo, r_a] converges to the unique root; throws when it is below r_lo.
+double SolveRoundTangentRadius(const GearGeometry& g, double rho, double r_lo) {
+  const double r_centre = g.addendum_radius - rho;
+  auto gap = [&](double r) {
+    return (UpperFlank(g, r) - rho * UpperFlankOutwardNormal(g, r)).norm() - r_centre;
+  };
+  double lo = r_lo, hi = g.addendum_radius;
+  if (!(gap(lo) < 0.0)) {
+    throw InputError("gear: tip_round_mm " + std::to_string(rho) +
+                     " is too large: its tangent point would lie below the involute flank");
+  }
+  for (int i = 0; i < 200 && hi - lo > 1e-14 * hi; ++i) {
+    const double mid = 0.5 * (lo + hi);
+    (gap(mid) < 0.0 ? lo : hi) = mid;
+  }
+  return 0.5 * (lo + hi);
+}
+
+// p rotated into tooth 0 and mirrored onto its upper (+angle) side.
+Eigen::Vector2d ToUpperCornerFrame(const GearGeometry& g, const Eigen::Vector2d& p) {
+  const double phi = std::atan2(p.y(), p.x());
+  const double rel = Wrap(phi - std::round(phi / g.PitchAngle()) * g.PitchAngle());
+  return Polar(p.norm(), std::abs(rel));
+}
+
 }  // namespace
 
 double GearGeometry::PitchAngle() const { return 2.0 * M_PI / teeth; }
@@ -81,6 +129,7 @@ GearGeometry MakeGearGeometry(const GearSpec& spec) {
   g.addendum_radius = spec.addendum_radius_mm();
   g.root_radius = 0.5 * spec.EffectiveRootDiameter();
   g.tip_chamfer = spec.tip_chamfer_mm;
+  g.tip_round = spec.tip_round_mm;
   g.face_width = spec.face_width_mm;
   g.boss_radius = 0.5 * spec.boss_diameter_mm;
   g.boss_height = spec.boss_diameter_mm > 0.0 ? spec.boss_height_mm : 0.0;
@@ -91,7 +140,22 @@ GearGeometry MakeGearGeometry(const GearSpec& spec) {
     throw InputError("gear: the pitch circle (module·teeth/2) must lie between root and addendum "
                      "circles; check module_mm, addendum_diameter_mm and root_diameter_mm");
   }
-  g.tip_half_angle = g.ToothHalfAngle(g.addendum_radius) - g.tip_chamfer / g.addendum_radius;
+  g.sharp_tip_half_angle = g.ToothHalfAngle(g.addendum_radius);
+  if (g.tip_round > 0.0) {
+    const double r_lo =
+        std::max({g.base_radius, g.root_radius, g.addendum_radius - 2.0 * g.tip_round});
+    g.flank_end_radius = SolveRoundTangentRadius(g, g.tip_round, r_lo);
+    const Eigen::Vector2d centre = UpperFlank(g, g.flank_end_radius) -
+                                   g.tip_round * UpperFlankOutwardNormal(g, g.flank_end_radius);
+    g.tip_half_angle = std::atan2(centre.y(), centre.x());  // the land's tangent point is radial
+    if (!(g.tip_half_angle > 0.0)) {
+      throw InputError("gear: tip_round_mm " + std::to_string(g.tip_round) +
+                       " leaves no tip land (the rounds of a tooth meet); reduce tip_round_mm");
+    }
+  } else {
+    g.flank_end_radius = g.addendum_radius - g.tip_chamfer;
+    g.tip_half_angle = g.sharp_tip_half_angle - g.tip_chamfer / g.addendum_radius;
+  }
   if (!(g.tip_half_angle > 0.0)) {
     throw InputError("gear: the teeth come to a point before the addendum circle (no tip land); "
                      "reduce addendum_diameter_mm or tip_chamfer_mm");
@@ -105,10 +169,21 @@ GearGeometry MakeGearGeometry(const GearSpec& spec) {
 
 Profile2d GearProfile(const GearGeometry& g) {
   Profile2d p;
-  const double r_flank_end = g.addendum_radius - g.tip_chamfer;
+  const double r_flank_end = g.flank_end_radius;
   const double r_root = g.root_radius;
   const double r_inv_start = std::max(r_root, g.base_radius);
   const double psi_root = g.ToothHalfAngle(r_root);
+  const std::vector<TipCornerEnds> ends = TipCornerEndsLocal(g);
+  // A round as a circular-arc piece from `from` to `to` about `centre`, turning CCW (the corner is
+  // convex and the profile CCW) by less than π.
+  auto round_piece = [&](const Eigen::Vector2d& centre, const Eigen::Vector2d& from,
+                         const Eigen::Vector2d& to) {
+    const Eigen::Vector2d u = from - centre, v = to - centre;
+    const double a0 = std::atan2(u.y(), u.x());
+    const double sweep = std::atan2(Cross(u, v), u.dot(v));
+    const double rho = g.tip_round;
+    return [=](double s) { return Eigen::Vector2d(centre + Polar(rho, a0 + s * sweep)); };
+  };
   for (int k = 0; k < g.teeth; ++k) {
     const double c = k * g.PitchAngle();
     const double c_next = (k + 1) * g.PitchAngle();
@@ -128,9 +203,17 @@ Profile2d GearProfile(const GearGeometry& g) {
       const Eigen::Vector2d b = Polar(g.addendum_radius, c - g.tip_half_angle);
       p.pieces.push_back([=](double s) { return Eigen::Vector2d(a + s * (b - a)); });
     }
+    if (g.tip_round > 0.0) {
+      const TipCornerEnds& e = ends[2 * k];
+      p.pieces.push_back(round_piece(e.round_center, e.flank, e.land));
+    }
     p.pieces.push_back([=](double s) {
       return Polar(g.addendum_radius, c - g.tip_half_angle + s * 2.0 * g.tip_half_angle);
     });
+    if (g.tip_round > 0.0) {
+      const TipCornerEnds& e = ends[2 * k + 1];
+      p.pieces.push_back(round_piece(e.round_center, e.land, e.flank));
+    }
     if (g.tip_chamfer > 0.0) {
       const Eigen::Vector2d a = Polar(g.addendum_radius, c + g.tip_half_angle);
       const Eigen::Vector2d b = Polar(r_flank_end, c + g.ToothHalfAngle(r_flank_end));
@@ -158,10 +241,26 @@ std::vector<Eigen::Vector2d> TipCornersLocal(const GearGeometry& g) {
   std::vector<Eigen::Vector2d> corners;
   for (int k = 0; k < g.teeth; ++k) {
     const double c = k * g.PitchAngle();
-    corners.push_back(Polar(g.addendum_radius, c - g.tip_half_angle));
-    corners.push_back(Polar(g.addendum_radius, c + g.tip_half_angle));
+    corners.push_back(Polar(g.addendum_radius, c - g.sharp_tip_half_angle));
+    corners.push_back(Polar(g.addendum_radius, c + g.sharp_tip_half_angle));
   }
   return corners;
+}
+
+std::vector<TipCornerEnds> TipCornerEndsLocal(const GearGeometry& g) {
+  std::vector<TipCornerEnds> ends;
+  const double r_f = g.flank_end_radius;
+  for (int k = 0; k < g.teeth; ++k) {
+    const double c = k * g.PitchAngle();
+    for (double side : {-1.0, 1.0}) {
+      TipCornerEnds e;
+      e.land = Polar(g.addendum_radius, c + side * g.tip_half_angle);
+      e.flank = Polar(r_f, c + side * g.ToothHalfAngle(r_f));
+      e.round_center = Polar(g.addendum_radius - g.tip_round, c + side * g.tip_half_angle);
+      ends.push_back(e);
+    }
+  }
+  return ends;
 }
 
 bool InsideGearProfile(const GearGeometry& g, const Eigen::Vector2d& p, double margin) {
@@ -170,8 +269,22 @@ bool InsideGearProfile(const GearGeometry& g, const Eigen::Vector2d& p, double m
   if (r <= g.root_radius - margin) return true;
   const double phi = std::atan2(p.y(), p.x());
   const double rel = Wrap(phi - std::round(phi / g.PitchAngle()) * g.PitchAngle());
-  // The chamfer only removes material, so ignoring it errs towards "inside" near the tip.
-  return std::abs(rel) < g.ToothHalfAngle(r) - margin / r;
+  if (!(std::abs(rel) < g.ToothHalfAngle(r) - margin / r)) return false;
+  if (g.tip_chamfer <= 0.0 && g.tip_round <= 0.0) return true;
+  // Inside the sharp tooth: take out the cut-away corner, seen in tooth 0's upper corner.
+  const Eigen::Vector2d q = ToUpperCornerFrame(g, p);
+  const Eigen::Vector2d land = Polar(g.addendum_radius, g.tip_half_angle);
+  const Eigen::Vector2d flank = UpperFlank(g, g.flank_end_radius);
+  if (g.tip_chamfer > 0.0) {
+    // The profile runs land → flank here, CCW: material lies left of the chamfer.
+    return Cross(flank - land, q - land) / (flank - land).norm() > margin;
+  }
+  // The cut-away corner is the part of the sharp tooth in the round's sector (between the rays
+  // from its centre to the two tangent points, towards the virtual corner) outside the round.
+  const Eigen::Vector2d centre = Polar(g.addendum_radius - g.tip_round, g.tip_half_angle);
+  const bool in_sector =
+      Cross(land - centre, q - centre) >= 0.0 && Cross(q - centre, flank - centre) >= 0.0;
+  return !(in_sector && (q - centre).norm() > g.tip_round - margin);
 }
 
 int GearFrameTruth::visible_corners() const {
@@ -227,35 +340,36 @@ GearFrameTruth ComputeGearTruth(const Camera& camera, const GearSpec& spec, cons
     return !InsideSector(occluder, g, on_ray(z_occ), margin_mm);
   };
   const std::vector<Eigen::Vector2d> corners = TipCornersLocal(g);
+  const std::vector<TipCornerEnds> ends = TipCornerEndsLocal(g);
+  const bool cut = g.tip_chamfer > 0.0 || g.tip_round > 0.0;
+  auto project_local = [&](const Eigen::Vector2d& q, const char* what) {
+    return ProjectPoint(camera, pose * Eigen::Vector3d(q.x(), q.y(), 0.0), what);
+  };
   // Probe distance along the two edges that meet at a corner: 3 px, at most half the tip land.
   const double probe_mm = std::min(3.0 * pose.t.z() / camera.fx(),
                                    0.5 * g.tip_half_angle * g.addendum_radius);
   for (size_t i = 0; i < corners.size(); ++i) {
     const Eigen::Vector2d& c = corners[i];
-    const Eigen::Vector2d px = ProjectPoint(camera, pose * Eigen::Vector3d(c.x(), c.y(), 0.0),
-                                            "tip corner");
+    const Eigen::Vector2d px = project_local(c, "tip corner");
     truth.tip_corners_px.push_back(px);
+    truth.tip_land_ends_px.push_back(cut ? project_local(ends[i].land, "tip land end") : px);
+    truth.tip_flank_ends_px.push_back(cut ? project_local(ends[i].flank, "tip flank end") : px);
     const double m = visibility_margin_px + 1.0;
     bool visible = px.x() >= m && px.y() >= m && px.x() <= camera.width() - 1 - m &&
                    px.y() <= camera.height() - 1 - m;
-    // A tip corner shows as such only if it and both edges meeting there (tip land, and flank or
-    // chamfer) are on the silhouette; where a tilt sweeps the far face past it, the corner may
-    // still touch the outline but no longer looks like a tooth-tip corner.
+    // A tip corner shows as such only if it and both edges meeting there (tip land and flank,
+    // probed beyond a chamfer or round) are on the silhouette; where a tilt sweeps the far face
+    // past it, the corner may still touch the outline but no longer looks like a tooth-tip corner.
     const double side = (i % 2 == 0) ? 1.0 : -1.0;  // towards the tooth centre along the land
     const double a = std::atan2(c.y(), c.x());
-    const Eigen::Vector2d on_land = Polar(g.addendum_radius, a + side * probe_mm / g.addendum_radius);
-    Eigen::Vector2d on_flank;
-    if (g.tip_chamfer > 0.0) {
-      const double tooth = std::round(a / g.PitchAngle()) * g.PitchAngle();
-      const double r_end = g.addendum_radius - g.tip_chamfer;
-      const Eigen::Vector2d end = Polar(r_end, tooth - side * g.ToothHalfAngle(r_end));
-      on_flank = c + (end - c).normalized() * probe_mm;
-    } else {
-      const double tooth = std::round(a / g.PitchAngle()) * g.PitchAngle();
-      const double r = g.addendum_radius - probe_mm;
-      on_flank = Polar(r, tooth - side * g.ToothHalfAngle(r));
-    }
+    const double tooth = std::round(a / g.PitchAngle()) * g.PitchAngle();
+    const double a_land = std::atan2(ends[i].land.y(), ends[i].land.x());
+    const Eigen::Vector2d on_land =
+        Polar(g.addendum_radius, a_land + side * probe_mm / g.addendum_radius);
+    const double r_flank = g.flank_end_radius - probe_mm;
+    const Eigen::Vector2d on_flank = Polar(r_flank, tooth - side * g.ToothHalfAngle(r_flank));
     visible = visible && ray_is_clear(c) && ray_is_clear(on_land) && ray_is_clear(on_flank);
+    if (cut) visible = visible && ray_is_clear(ends[i].land) && ray_is_clear(ends[i].flank);
     truth.tip_corner_visible.push_back(visible);
   }
   return truth;
@@ -361,6 +475,7 @@ std::string GearTruthJson(const std::string& camera_json, const GearSpec& spec,
                {"pressure_angle_deg", spec.pressure_angle_deg},
                {"face_width_mm", spec.face_width_mm},
                {"tip_chamfer_mm", spec.tip_chamfer_mm},
+               {"tip_round_mm", spec.tip_round_mm},
                {"boss_diameter_mm", spec.boss_diameter_mm},
                {"boss_height_mm", spec.boss_height_mm}};
   j["render"] = {{"blur_sigma_px", options.imaging.blur_sigma_px},
@@ -377,9 +492,14 @@ std::string GearTruthJson(const std::string& camera_json, const GearSpec& spec,
   for (const GearTruthFrame& f : frames) {
     const GearFrameTruth& t = f.truth;
     nlohmann::json corners = nlohmann::json::array(), visible = nlohmann::json::array();
+    nlohmann::json land_ends = nlohmann::json::array(), flank_ends = nlohmann::json::array();
     for (size_t i = 0; i < t.tip_corners_px.size(); ++i) {
       corners.push_back({t.tip_corners_px[i].x(), t.tip_corners_px[i].y()});
       visible.push_back(static_cast<bool>(t.tip_corner_visible[i]));
+    }
+    for (size_t i = 0; i < t.tip_land_ends_px.size() && i < t.tip_flank_ends_px.size(); ++i) {
+      land_ends.push_back({t.tip_land_ends_px[i].x(), t.tip_land_ends_px[i].y()});
+      flank_ends.push_back({t.tip_flank_ends_px[i].x(), t.tip_flank_ends_px[i].y()});
     }
     nlohmann::json conic = nlohmann::json::array();
     for (int r = 0; r < 3; ++r) {
@@ -394,6 +514,8 @@ std::string GearTruthJson(const std::string& camera_json, const GearSpec& spec,
         {"center_px", {t.center_px.x(), t.center_px.y()}},
         {"tip_corners_px", corners},
         {"tip_corner_visible", visible},
+        {"tip_land_ends_px", land_ends},
+        {"tip_flank_ends_px", flank_ends},
         {"visible_corners", t.visible_corners()},
         {"rvec", Vec3(t.camera_from_gear.Rvec())},
         {"tvec", Vec3(t.camera_from_gear.t)},

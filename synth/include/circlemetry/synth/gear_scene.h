@@ -1,7 +1,7 @@
 // Synthetic backlit gear frames with exact ground truth (synth_gear), after the paper's Fig. 3.
 //
 // The part is a real 3-D spur gear: involute teeth (module, tooth count, pressure angle, addendum
-// and root circles, optional tip chamfer) extruded over the face width, with the upper end-face
+// and root circles, optional tip chamfer or tip round) extruded over the face width, with the upper end-face
 // disc (boss) on the side facing the camera. Gear frame ("local"): origin at the centre of the
 // addendum circle on the end face nearest the camera, z along the axis pointing away from the
 // camera (so the measured normal has n_z > 0), tooth 0 centred on +x. Teeth occupy
@@ -14,11 +14,17 @@
 // approximation): on the side where a tilt makes the far end face stick out, the swept flanks are
 // in the image too.
 //
-// Truth corners are the tooth-tip corners of the near end face, i.e. the ends of each tip land on
-// the addendum circle (with a chamfer, the corner where the chamfer meets the tip circle). A
-// corner is visible when the viewing ray through it passes through no material — neither the
-// boss or occluder in front of it nor the gear body behind it — by more than
-// `visibility_margin_px`; only then is it a corner of the silhouette.
+// Truth corners are the tooth-tip corners of the near end face: where the tip circle meets the
+// involute flank. With a tip chamfer or round the material there is cut away, and the truth
+// corner is the *virtual sharp corner* — the intersection of the tip circle with the extended
+// flank. It lies exactly on the addendum circle, at the same place for a sharp, chamfered or
+// rounded tip of the same gear, and it is what an edge-line fit of tip land and flank beyond the
+// cut converges to. The real outline leaves the tip circle at the "land end" and the flank at the
+// "flank end" (the tangent points of a round, the ends of a chamfer; both equal the corner when
+// sharp): TipCornerEndsLocal. A corner is visible when the viewing rays through it and through
+// both edges meeting there pass through no material — neither the boss or occluder in front nor
+// the gear body behind — by more than `visibility_margin_px`; only then does the silhouette show
+// that tooth-tip corner.
 #pragma once
 
 #include <Eigen/Core>
@@ -42,10 +48,15 @@ struct GearGeometry {
   double module_mm = 0.0;
   double pressure_angle = 0.0;
   double pitch_radius = 0.0, base_radius = 0.0, addendum_radius = 0.0, root_radius = 0.0;
-  double tip_chamfer = 0.0;
+  double tip_chamfer = 0.0;  // radial depth of the chamfer on the flank
+  double tip_round = 0.0;    // radius of the round tangent to tip circle and flank
   double face_width = 0.0;
   double boss_radius = 0.0, boss_height = 0.0;
-  double tip_half_angle = 0.0;  // half the angular width of the tip land (after a chamfer)
+  double tip_half_angle = 0.0;        // half the angular width of the tip land (after a cut)
+  double sharp_tip_half_angle = 0.0;  // ψ(addendum radius): half angle between virtual corners
+  // Radius where the involute flank ends: the addendum radius when sharp, addendum − chamfer, or
+  // the radius of the round's tangent point on the flank.
+  double flank_end_radius = 0.0;
 
   // Half angular thickness ψ(r) of a tooth at radius r (zero backlash; radial below the base
   // circle).
@@ -57,9 +68,19 @@ GearGeometry MakeGearGeometry(const GearSpec& spec);
 
 // Closed CCW outline of the tooth profile in the local z = 0 plane, pieces split at corners.
 Profile2d GearProfile(const GearGeometry& g);
-// Tip corners in the local plane, two per tooth (k·2: lower angle, k·2+1: higher), on the
-// addendum circle.
+// Tip corners (the virtual sharp corners, see the top of this file) in the local plane, two per
+// tooth (k·2: lower angle, k·2+1: higher), on the addendum circle.
 std::vector<Eigen::Vector2d> TipCornersLocal(const GearGeometry& g);
+// Where the real outline leaves the tip circle (`land`, on the addendum circle) and the flank
+// (`flank`) at each tip corner, same order as TipCornersLocal; with a round, its tangent points
+// and `round_center` its centre (at addendum radius − tip_round); both ends equal the corner when
+// the tip is sharp.
+struct TipCornerEnds {
+  Eigen::Vector2d land = Eigen::Vector2d::Zero();
+  Eigen::Vector2d flank = Eigen::Vector2d::Zero();
+  Eigen::Vector2d round_center = Eigen::Vector2d::Zero();  // only meaningful with a round
+};
+std::vector<TipCornerEnds> TipCornerEndsLocal(const GearGeometry& g);
 // True when p lies inside the profile by more than margin_mm.
 bool InsideGearProfile(const GearGeometry& g, const Eigen::Vector2d& p, double margin_mm);
 
@@ -89,6 +110,8 @@ struct GearFrameTruth {
   Eigen::Vector2d center_px = Eigen::Vector2d::Zero();  // distorted image of the true centre
   std::vector<Eigen::Vector2d> tip_corners_px;           // distorted images, see TipCornersLocal
   std::vector<bool> tip_corner_visible;
+  // Distorted images of TipCornerEndsLocal (land / flank ends; = tip_corners_px when sharp).
+  std::vector<Eigen::Vector2d> tip_land_ends_px, tip_flank_ends_px;
   Conic addendum_conic_ideal = Conic::Zero();  // image conic in ideal (undistorted) pixels
   EllipseParams addendum_ellipse_ideal;        // its ellipse; centre ≠ image of the centre
   double tilt_deg = 0.0;
@@ -132,8 +155,8 @@ RigidPose GearPose(double tilt_deg, double azimuth_deg, double phase_deg,
                    const Eigen::Vector3d& center_mm);
 
 // Truth file of synth_gear (DESIGN.md): {"format", "camera", "gear", "frames": [{file, center_mm,
-// normal, center_px, tip_corners_px, tip_corner_visible, rvec, tvec, tilt_deg, addendum_ellipse
-// (ideal pixels), addendum_conic_ideal, occluder}], ...}. `extra_frame_json[i]` (may be empty
+// normal, center_px, tip_corners_px, tip_corner_visible, tip_land_ends_px, tip_flank_ends_px,
+// rvec, tvec, tilt_deg, addendum_ellipse (ideal pixels), addendum_conic_ideal, occluder}], ...}. `extra_frame_json[i]` (may be empty
 // strings) are JSON objects merged into frame i (e.g. target truth).
 struct GearTruthFrame {
   std::string file;
