@@ -32,6 +32,7 @@ rest lets the synthetic generator render the part. module_mm and root_diameter_m
       .def_readwrite("pressure_angle_deg", &GearSpec::pressure_angle_deg)
       .def_readwrite("face_width_mm", &GearSpec::face_width_mm)
       .def_readwrite("tip_chamfer_mm", &GearSpec::tip_chamfer_mm)
+      .def_readwrite("tip_round_mm", &GearSpec::tip_round_mm)
       .def_readwrite("boss_diameter_mm", &GearSpec::boss_diameter_mm)
       .def_readwrite("boss_height_mm", &GearSpec::boss_height_mm)
       .def_readwrite("targets", &GearSpec::targets,
@@ -54,7 +55,8 @@ rest lets the synthetic generator render the part. module_mm and root_diameter_m
   gear.def("save", [](const GearSpec& g, const std::string& path) { WriteGearYaml(path, g); },
            py::arg("path"), "Write gear.yaml atomically.\n\n>>> GearSpec().save('gear.yaml')  # doctest: +SKIP");
   SetFields(gear, {"addendum_diameter_mm", "teeth", "module_mm", "root_diameter_mm",
-                   "pressure_angle_deg", "face_width_mm", "tip_chamfer_mm", "boss_diameter_mm",
+                   "pressure_angle_deg", "face_width_mm", "tip_chamfer_mm", "tip_round_mm",
+                   "boss_diameter_mm",
                    "boss_height_mm", "targets"});
 }
 

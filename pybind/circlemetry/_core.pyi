@@ -309,6 +309,7 @@ class GearSpec:
     pressure_angle_deg: float
     face_width_mm: float
     tip_chamfer_mm: float
+    tip_round_mm: float
     boss_diameter_mm: float
     boss_height_mm: float
     targets: list[SphereTargetSpec]
@@ -322,6 +323,7 @@ class GearSpec:
         pressure_angle_deg: float = ...,
         face_width_mm: float = ...,
         tip_chamfer_mm: float = ...,
+        tip_round_mm: float = ...,
         boss_diameter_mm: float = ...,
         boss_height_mm: float = ...,
         targets: Sequence[SphereTargetSpec] = ...,

@@ -78,3 +78,11 @@ def test_preset_cameras() -> None:
     assert full.image_size == (9216, 7000) and full.fx == 27890.0
     with pytest.raises(ValueError, match="preset 'nope'"):
         cm.preset_camera("nope")
+
+
+def test_gear_tip_round_is_a_validated_field() -> None:
+    gear = cm.GearSpec(tip_round_mm=0.4)
+    assert gear.tip_round_mm == 0.4
+    assert "tip_round_mm: 0.4" in gear.to_yaml()
+    with pytest.raises(ValueError, match="tip_round_mm"):
+        cm.GearSpec(tip_round_mm=0.3, tip_chamfer_mm=0.2)
