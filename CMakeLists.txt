@@ -88,6 +88,7 @@ if(CIRCLEMETRY_BUILD_BENCH)
     add_executable(bench_${name} ${src})
     target_link_libraries(bench_${name} PRIVATE circlemetry_synth circlemetry_flags mrcal::mrcal
                           nlohmann_json::nlohmann_json Threads::Threads)
+    target_compile_definitions(bench_${name} PRIVATE CIRCLEMETRY_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
   endforeach()
 endif()
 

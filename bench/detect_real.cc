@@ -10,9 +10,6 @@
 
 #include "../tests/cpp/real_circle_sets.h"
 
-// Beside the checkout, as DESIGN.md says; the bench is run from anywhere.
-#define CIRCLEMETRY_SOURCE_DIR_FALLBACK "/work/shared/datasets"
-
 using namespace circlemetry;
 
 int main(int argc, char** argv) {
@@ -22,10 +19,10 @@ int main(int argc, char** argv) {
     if (!std::strcmp(argv[i], "--verbose")) verbose = true;
     else dir = argv[i];
   }
-  if (dir.empty() && std::getenv("CIRCLEMETRY_DATA")) dir = std::getenv("CIRCLEMETRY_DATA");
-  if (dir.empty()) dir = CIRCLEMETRY_SOURCE_DIR_FALLBACK;
-  if (!std::filesystem::is_directory(dir)) {
-    std::fprintf(stderr, "error: datasets directory %s not found\n", dir.c_str());
+  if (dir.empty()) dir = testing::BenchDatasetsDir();  // $CIRCLEMETRY_DATA or ../shared/datasets
+  if (dir.empty() || !std::filesystem::is_directory(dir)) {
+    std::fprintf(stderr, "error: datasets directory not found (give DATASETS_DIR, set "
+                 "CIRCLEMETRY_DATA or place shared/datasets beside the checkout)\n");
     return 2;
   }
   std::printf("%-22s %5s %6s %7s %6s %14s %10s %10s %7s\n", "set", "views", "ours", "opencv", "both",

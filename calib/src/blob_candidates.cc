@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <opencv2/core/utility.hpp>
 #include <opencv2/imgproc.hpp>
 
 namespace circlemetry {
@@ -129,10 +130,17 @@ std::vector<BlobCandidate> FindBlobCandidates(const cv::Mat& gray, Polarity pola
   const int num_levels = std::max(1, opt.num_threshold_levels);
   std::vector<BlobGroup> groups;
   int max_per_level = 0;
+  // The levels are independent (most of the cost: one labelling each), so they run in parallel;
+  // grouping across levels below is sequential.
+  std::vector<std::vector<LevelBlob>> level_blobs(num_levels);
+  cv::parallel_for_(cv::Range(0, num_levels), [&](const cv::Range& range) {
+    for (int k = range.start; k < range.end; ++k) {
+      const int level = lo + int(std::lround((hi - lo) * (k + 0.5) / num_levels));
+      BlobsAtLevel(bright, level, opt, &level_blobs[k]);
+    }
+  });
   for (int k = 0; k < num_levels; ++k) {
-    const int level = lo + int(std::lround((hi - lo) * (k + 0.5) / num_levels));
-    std::vector<LevelBlob> blobs;
-    BlobsAtLevel(bright, level, opt, &blobs);
+    const std::vector<LevelBlob>& blobs = level_blobs[k];
     max_per_level = std::max<int>(max_per_level, blobs.size());
     // Groups stay sorted by x so that matching is a short window scan.
     std::sort(groups.begin(), groups.end(), [](const BlobGroup& a, const BlobGroup& b) {

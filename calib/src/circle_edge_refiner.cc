@@ -117,7 +117,11 @@ CircleEdgeResult Refine(const cv::Mat& img, const EllipseParams& initial,
       return res;
     }
     int rays = int(std::lround(Perimeter(e.a, e.b) * opt.rays_per_px));
-    if (pass == 0 && passes > 1) rays /= 4;  // the first pass only needs to find the edge
+    // The first pass only needs to find the edge for the narrow windows of the later ones.
+    const bool coarse_pass = pass == 0 && passes > 1;
+    if (coarse_pass) rays = int(std::lround(rays * opt.initial_ray_fraction));
+    // Passes between the first and the last only re-centre the windows.
+    if (pass > 0 && pass + 1 < passes) rays = int(std::lround(rays * opt.recentre_ray_fraction));
     rays = std::clamp(rays, opt.min_rays, opt.max_rays);
     rays += rays % 2;  // pairs of opposite normals keep the sampling centrally symmetric
     const bool first = pass == 0;
@@ -128,6 +132,11 @@ CircleEdgeResult Refine(const cv::Mat& img, const EllipseParams& initial,
     // are a little short of the true ones shift nothing (docs/detection.md).
     const double w_in = first ? inner : std::min(inner, outer);
     const double w_out = first ? outer : std::min(inner, outer);
+    // A coarse step only where the window is wide (≥ 64 samples across it remain); the short
+    // windows of small circles keep the fine step, which their plateau estimates need.
+    const double step = coarse_pass ? std::max(opt.step_px, std::min(opt.initial_step_px,
+                                                                     (w_in + w_out) / 64.0))
+                                    : opt.step_px;
     const double ca = std::cos(e.angle_rad), sa = std::sin(e.angle_rad);
     std::vector<EdgeSample> samples;
     samples.reserve(rays);
@@ -141,7 +150,7 @@ CircleEdgeResult Refine(const cv::Mat& img, const EllipseParams& initial,
       Eigen::Vector2d n(ca * nl.x() - sa * nl.y(), sa * nl.x() + ca * nl.y());
       n.normalize();
       EdgeSample s;
-      if (MeasureProfile<Pixel>(img, p, n, w_in, w_out, opt.step_px, &buf, &s)) samples.push_back(s);
+      if (MeasureProfile<Pixel>(img, p, n, w_in, w_out, step, &buf, &s)) samples.push_back(s);
     }
     res.num_rays = rays;
     if (samples.size() < 8) {

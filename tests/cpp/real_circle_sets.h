@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cstdlib>
 #include <filesystem>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/features2d.hpp>
@@ -15,6 +16,19 @@
 #include "circlemetry/calib/circle_grid_detector.h"
 
 namespace circlemetry::testing {
+
+#ifdef CIRCLEMETRY_SOURCE_DIR
+// For benches (tests use test_support.h's DatasetsDir()): $CIRCLEMETRY_DATA, else
+// ../shared/datasets beside the checkout; empty when neither is a directory.
+inline std::string BenchDatasetsDir() {
+  if (const char* env = std::getenv("CIRCLEMETRY_DATA"); env && std::filesystem::is_directory(env)) {
+    return env;
+  }
+  const std::filesystem::path beside =
+      std::filesystem::path(CIRCLEMETRY_SOURCE_DIR) / ".." / "shared" / "datasets";
+  return std::filesystem::is_directory(beside) ? std::filesystem::canonical(beside).string() : "";
+}
+#endif
 
 struct RealCircleSet {
   std::string name;

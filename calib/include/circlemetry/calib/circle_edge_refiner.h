@@ -25,6 +25,12 @@ struct CircleEdgeOptions {
   double step_px = 0.25;           // sample spacing along a normal
   // Window half-width along the normal for the first pass, in px. 0: from the ellipse size.
   double initial_half_window_px = 0.0;
+  // The first of several passes only has to bring the edge into the later, narrow windows: it uses
+  // this share of the rays and, where its window is wide (≥ 32 px, large coarse reductions), up to
+  // this sample spacing. On full-size views that window is most of the cost.
+  double initial_ray_fraction = 0.125;
+  double initial_step_px = 0.5;
+  double recentre_ray_fraction = 0.5;  // share of the rays in passes between the first and the last
   double min_half_window_px = 2.5;
   // Later passes use max(min_half_window_px, window_per_edge_width · measured edge spread).
   double window_per_edge_width = 4.0;

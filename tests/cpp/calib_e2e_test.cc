@@ -1,0 +1,206 @@
+// End to end: the synthetic generator's renders through the detector into the calibration methods,
+// against the generator's exact truth; and every method on the real circle-grid sets.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <vector>
+
+#include "circlemetry/calib/calibrate.h"
+#include "circlemetry/calib/circle_edge_refiner.h"
+#include "circlemetry/calib/circle_grid_detector.h"
+#include "circlemetry/synth/board_scene.h"
+#include "circlemetry/synth/imaging.h"
+#include "circlemetry/synth/raster.h"
+#include "circlemetry/synth/presets.h"
+#include "real_set_calibration.h"
+#include "test_support.h"
+
+namespace circlemetry {
+namespace {
+
+// bench/table2's board at ¼ scale: 7 × 9 circles of 10 mm at 20 mm, filling ~¾ of the frame, so the
+// eccentricity (up to ~0.2 px here) gives Zhang a clear fx bias.
+BoardSpec Table2Board() {
+  BoardSpec b;
+  b.rows = 7;
+  b.cols = 9;
+  b.spacing_mm = 20.0;
+  b.diameter_mm = 10.0;
+  return b;
+}
+
+// Ten noise-free views of the ¼-scale paper camera (mild distortion) at 10-50° tilt, rendered with
+// synth_board's defaults (σ = 0.7 px blur, 8 bit) and detected once for all tests of the suite.
+class EndToEndQuarterScale : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    camera_ = new Camera(synth::PresetCamera(synth::CameraPreset::kPaperMildQuarter));
+    synth::BoardPoseSamplingOptions po;
+    po.min_tilt_deg = 10.0;
+    po.max_tilt_deg = 50.0;
+    po.fill = 0.75;
+    const auto poses = synth::SampleBoardPoses(*camera_, Table2Board(), 10, 1, po);
+    views_ = new std::vector<ViewObservations>;
+    truths_ = new std::vector<synth::BoardViewTruth>;
+    for (size_t v = 0; v < poses.size(); ++v) {
+      const synth::BoardView view =
+          synth::RenderBoardView(*camera_, Table2Board(), poses[v], {}, static_cast<int>(v));
+      const DetectionResult r =
+          DetectCircleGrid(view.image, Table2Board(), {}, "view" + std::to_string(v));
+      ASSERT_TRUE(r.ok()) << r.message;
+      views_->push_back(r.observations);
+      truths_->push_back(view.truth);
+    }
+  }
+  static void TearDownTestSuite() {
+    delete camera_;
+    delete views_;
+    delete truths_;
+  }
+  static Camera* camera_;
+  static std::vector<ViewObservations>* views_;
+  static std::vector<synth::BoardViewTruth>* truths_;
+};
+Camera* EndToEndQuarterScale::camera_ = nullptr;
+std::vector<ViewObservations>* EndToEndQuarterScale::views_ = nullptr;
+std::vector<synth::BoardViewTruth>* EndToEndQuarterScale::truths_ = nullptr;
+
+// The detector's centre vs the generator's (HyperLS of the distorted image's dense boundary), per
+// circle: no mean offset in any view and no share of the eccentricity δ = ellipse centre − image of
+// the true centre (which would bias every calibration exactly like Zhang's), no radial pattern.
+TEST_F(EndToEndQuarterScale, DetectorCentresHaveNoSystematicErrorAgainstTruth) {
+  ASSERT_EQ(views_->size(), 10u);
+  double sum_sq = 0, err_dot_delta = 0, delta_sq = 0, radial = 0;
+  int n = 0;
+  for (size_t v = 0; v < views_->size(); ++v) {
+    const auto& truth = (*truths_)[v];
+    Eigen::Vector2d mean(0, 0), middle(0, 0);
+    for (const auto& c : (*views_)[v].circles) middle += truth.ellipse_centers_px[c.index];
+    middle /= (*views_)[v].circles.size();
+    for (const auto& c : (*views_)[v].circles) {
+      const Eigen::Vector2d e = c.center_px - truth.ellipse_centers_px[c.index];
+      const Eigen::Vector2d delta = truth.ellipse_centers_px[c.index] - truth.centers_px[c.index];
+      const Eigen::Vector2d out = truth.ellipse_centers_px[c.index] - middle;
+      mean += e;
+      sum_sq += e.squaredNorm();
+      err_dot_delta += e.dot(delta);
+      delta_sq += delta.squaredNorm();
+      if (out.norm() > 1.0) radial += e.dot(out.normalized());
+      ++n;
+    }
+    mean /= (*views_)[v].circles.size();
+    EXPECT_LT(mean.norm(), 0.002) << "view " << v;
+  }
+  const double rms = std::sqrt(sum_sq / n);
+  EXPECT_LT(rms, 0.0015);  // measured 0.0007 px: 8-bit quantisation of the noise-free render
+  EXPECT_GT(std::sqrt(delta_sq / n), 0.05);  // the eccentricity the test is sensitive to
+  EXPECT_LT(std::abs(err_dot_delta / delta_sq), 0.01);  // measured -0.0002 (δ RMS 0.09 px)
+  EXPECT_LT(std::abs(radial / n), 0.0003);              // mean outward component, measured 7e-6
+}
+
+// The bias-aware methods remove Zhang's eccentricity bias end to end: fx and fy within ¼ of
+// Zhang's fx error on the same detections, and within 3 σ of their own reported uncertainty.
+TEST_F(EndToEndQuarterScale, IterateAndExactFocalLengthErrorIsAQuarterOfZhangs) {
+  const Eigen::Vector2i size(camera_->width(), camera_->height());
+  CalibrationOptions zo;
+  zo.method = CalibrationMethod::kZhang;
+  zo.compute_uncertainty = false;
+  const CalibrationResult zhang = Calibrate(zo, Table2Board(), *views_, size);
+  ASSERT_TRUE(zhang.ok()) << zhang.message;
+  const double zhang_fx = zhang.camera.fx() - camera_->fx();
+  EXPECT_LT(zhang_fx, -0.1);  // measured -0.22 px (ours +0.004): eccentricity absorbed into f
+  for (CalibrationMethod m : {CalibrationMethod::kIterate, CalibrationMethod::kExact}) {
+    CalibrationOptions o;
+    o.method = m;
+    const CalibrationResult r = Calibrate(o, Table2Board(), *views_, size);
+    ASSERT_TRUE(r.ok()) << ToString(m) << ": " << r.message;
+    ASSERT_TRUE(r.uncertainty.ok) << r.uncertainty.reason;
+    for (int k = 0; k < 4; ++k) {
+      const double err = r.camera.params()[k] - camera_->params()[k];
+      if (k < 2) {
+        EXPECT_LT(std::abs(err), 0.25 * std::abs(zhang_fx)) << ToString(m) << " param " << k;
+      }
+      EXPECT_LT(std::abs(err), 3.0 * r.uncertainty.intrinsics_stddev[k] + 1e-3)
+          << ToString(m) << " param " << k << " sigma " << r.uncertainty.intrinsics_stddev[k];
+    }
+  }
+}
+
+// The cheap first pass (⅛ of the rays, 0.5 px samples in its wide window) and the half-ray middle
+// pass only place the windows of the last pass: the centre equals that of the exhaustive schedule.
+TEST(CircleEdgeRefinerSchedule, CheapEarlyPassesLeaveTheCentreUnchanged) {
+  // A dark ellipse ≈ 230 × 170 px (a full-size board circle) on a light plate, exact coverage,
+  // σ = 0.7 px blur, 8 bit, 2 DN noise.
+  const EllipseParams truth{400.37, 300.81, 115.2, 84.6, 0.43};
+  synth::Polygon poly;
+  const double c = std::cos(truth.angle_rad), s = std::sin(truth.angle_rad);
+  for (int k = 0; k < 4096; ++k) {
+    const double t = 2 * M_PI * k / 4096;
+    const double x = truth.a * std::cos(t), y = truth.b * std::sin(t);
+    poly.emplace_back(truth.cx + c * x - s * y, truth.cy + s * x + c * y);
+  }
+  const cv::Mat ideal = synth::RasterizeLayers(800, 600, 0.85 * 255, {{{poly}, -0.73 * 255}});
+  synth::ImagingOptions imaging;
+  imaging.read_noise_dn = 2.0;
+  imaging.seed = 5;
+  const cv::Mat image = synth::FormImage(ideal, imaging);
+  // A coarse seed as from a 1/9 reduction: off by a few pixels, window ±15.5 px.
+  EllipseParams seed = truth;
+  seed.cx += 3.1;
+  seed.cy -= 2.4;
+  seed.a *= 0.97;
+  seed.b *= 1.03;
+  seed.angle_rad += 0.05;
+  CircleEdgeOptions cheap;
+  cheap.initial_half_window_px = 15.5;
+  CircleEdgeOptions exhaustive = cheap;
+  exhaustive.initial_ray_fraction = 1.0;
+  exhaustive.initial_step_px = exhaustive.step_px;
+  exhaustive.recentre_ray_fraction = 1.0;
+  const CircleEdgeResult a = RefineCircleEdge(image, seed, cheap);
+  const CircleEdgeResult b = RefineCircleEdge(image, seed, exhaustive);
+  ASSERT_TRUE(a.ok) << a.reason;
+  ASSERT_TRUE(b.ok) << b.reason;
+  EXPECT_LT((a.fit.ellipse.center() - b.fit.ellipse.center()).norm(), 2e-4);
+  EXPECT_LT((a.fit.ellipse.center() - truth.center()).norm(), 0.01);  // noise: σ ≈ 0.003 px
+}
+
+// Real sets (issue 6): every method on our detections; ours must fit at least as well as Zhang on
+// the same observations, with sane intrinsics.
+TEST(RealSetsCalibration, OurRmsIsNotAboveZhangsOnTheSameDetections) {
+  CIRCLEMETRY_REQUIRE_DATASETS(dir);
+  const std::vector<CalibrationMethod> methods = {CalibrationMethod::kZhang,
+                                                  CalibrationMethod::kIterate,
+                                                  CalibrationMethod::kExact,
+                                                  CalibrationMethod::kMrcal};
+  for (const auto& set : testing::RealCircleSets()) {
+    SCOPED_TRACE(set.name);
+    const testing::SetCalibration sc = testing::CalibrateRealSet(dir, set, methods, false);
+    ASSERT_GE(sc.observations.size(), 3u);
+    const CalibrationResult& zhang = sc.results[0];
+    ASSERT_TRUE(zhang.ok()) << zhang.message;
+    const Eigen::Vector2d size = sc.image_size.cast<double>();
+    for (size_t i = 0; i < methods.size(); ++i) {
+      const CalibrationResult& r = sc.results[i];
+      SCOPED_TRACE(ToString(methods[i]));
+      ASSERT_TRUE(r.ok()) << r.message;
+      // Where the eccentricity is negligible the two models fit alike and either may be lower by
+      // ~1e-4 of the RMS (OpenCV's acircles: 0.27309 vs 0.27305 px).
+      EXPECT_LE(r.rms_px, zhang.rms_px * (1 + 1e-3) + 1e-5);
+      // OpenCV's 7x7 circles set fits to 1.8 px with every method (views 0.4-4 px), and so do
+      // OpenCV's own reference centres (circles_cornersN.dat): its views do not share one rigid
+      // camera and flat board.
+      EXPECT_LT(r.rms_px, 2.5);
+      EXPECT_GT(r.camera.fx(), 0.3 * size.x());
+      EXPECT_NEAR(r.camera.fy() / r.camera.fx(), 1.0, 0.05);
+      EXPECT_NEAR(r.camera.fx() / zhang.camera.fx(), 1.0, 0.05);
+      EXPECT_GT(r.camera.cx(), 0.2 * size.x());
+      EXPECT_LT(r.camera.cx(), 0.8 * size.x());
+      EXPECT_GT(r.camera.cy(), 0.2 * size.y());
+      EXPECT_LT(r.camera.cy(), 0.8 * size.y());
+    }
+  }
+}
+
+}  // namespace
+}  // namespace circlemetry
