@@ -2,6 +2,7 @@
 #include "circlemetry/calib/calibrate.h"
 
 #include "bindings.h"
+#include "circlemetry/calib/calibration_report.h"
 #include "circlemetry/calib/camera_io.h"
 #include "circlemetry/calib/uncertainty.h"
 #include "helpers.h"
@@ -26,23 +27,7 @@ py::array_t<double> Column2(const ViewResult& v, Get get) {
 
 // camera.json contents for a calibration, as calib_circles writes them.
 CameraFile ToCameraFile(const CalibrationResult& r) {
-  CameraFile file;
-  file.camera = r.camera;
-  file.rms_px = r.rms_px;
-  file.method = ToString(r.method);
-  file.views_used = r.views_used();
-  file.uncertainty = r.uncertainty;
-  for (const ViewResult& v : r.views) {
-    if (!v.used) file.views_rejected.push_back({v.source, v.rejection_reason});
-    ViewRecord rec;
-    rec.source = v.source;
-    rec.used = v.used;
-    rec.rejection_reason = v.rejection_reason;
-    rec.rms_px = v.rms_px;
-    rec.rvec = v.rvec;
-    rec.tvec = v.tvec;
-    file.views.push_back(rec);
-  }
+  CameraFile file = CameraFileFromCalibration(r);
   file.provenance = MakeProvenance("circlemetry-python");
   return file;
 }
