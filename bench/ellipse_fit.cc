@@ -2,7 +2,9 @@
 // OpenCV's fitEllipse / fitEllipseAMS / fitEllipseDirect as baselines on the same noisy points, and
 // the throughput of HyperLS on a dense contour (the 64 Mpx frame use case).
 //
-//   bench_ellipse_fit [--trials 1000] [--seed 1]
+//   bench_ellipse_fit [--trials 10000] [--seed 1]
+// 10000 trials by default: at σ = 0.5 the HyperLS bias is below the Monte Carlo floor of 1000
+// trials (≈ RMS/√trials), so a 1000-trial bias ratio is mostly noise and flips with the seed.
 //
 // Error measure (A5): θ in the f0 = 600 convention of the bench's coordinates (origin at the true
 // centre), Δ⊥θ = (I − θ̄θ̄ᵀ)θ̂, RMS = √mean‖Δ⊥θ‖², bias = ‖mean Δ⊥θ‖; centre RMS in px.
@@ -205,7 +207,7 @@ void Throughput(unsigned seed) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  int trials = 1000;
+  int trials = 10000;
   unsigned seed = 1;
   for (int i = 1; i < argc; ++i) {
     if (!std::strcmp(argv[i], "--trials") && i + 1 < argc) {
