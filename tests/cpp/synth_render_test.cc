@@ -5,6 +5,7 @@
 #include <cmath>
 #include <opencv2/imgproc.hpp>
 
+#include "circlemetry/calib/circle_edge_refiner.h"
 #include "circlemetry/calib/circle_image.h"
 #include "circlemetry/calib/ellipse_fit.h"
 #include "circlemetry/synth/board_scene.h"
@@ -30,49 +31,6 @@ Eigen::Vector2d DarkCentroid(const cv::Mat& img, double background) {
     }
   }
   return {sx / s, sy / s};
-}
-
-// Keys' cubic convolution (a = −0.5): far less grid-dependent bias on a blurred edge than bilinear.
-double CubicWeight(double t) {
-  t = std::abs(t);
-  if (t < 1) return (1.5 * t - 2.5) * t * t + 1;
-  if (t < 2) return ((-0.5 * t + 2.5) * t - 4) * t + 2;
-  return 0;
-}
-double Bicubic(const cv::Mat& f, double x, double y) {
-  const int x0 = static_cast<int>(std::floor(x)), y0 = static_cast<int>(std::floor(y));
-  double v = 0;
-  for (int j = -1; j <= 2; ++j) {
-    const double wy = CubicWeight(y - (y0 + j));
-    for (int i = -1; i <= 2; ++i) v += wy * CubicWeight(x - (x0 + i)) * f.at<double>(y0 + j, x0 + i);
-  }
-  return v;
-}
-
-// Sub-pixel edge points: the mid-level crossing along rays from `center`, then HyperLS.
-EllipseFitResult FitEdge(const cv::Mat& img, const Eigen::Vector2d& center, double radius_guess,
-                         double level) {
-  cv::Mat f;
-  img.convertTo(f, CV_64F);
-  std::vector<Eigen::Vector2d> pts;
-  for (int k = 0; k < 720; ++k) {
-    const double a = 2 * M_PI * k / 720;
-    const Eigen::Vector2d dir(std::cos(a), std::sin(a));
-    double prev_t = 0.6 * radius_guess;
-    double prev = Bicubic(f, center.x() + prev_t * dir.x(), center.y() + prev_t * dir.y()) - level;
-    for (double t = prev_t + 0.02; t < 1.4 * radius_guess; t += 0.02) {
-      const Eigen::Vector2d p = center + t * dir;
-      const double v = Bicubic(f, p.x(), p.y()) - level;
-      if ((prev < 0) != (v < 0)) {
-        const double tt = prev_t + (t - prev_t) * prev / (prev - v);
-        pts.push_back(center + tt * dir);
-        break;
-      }
-      prev = v;
-      prev_t = t;
-    }
-  }
-  return FitEllipse(pts);
 }
 
 Camera SmallPinhole(int w, int h, double cx, double cy) {
@@ -108,17 +66,16 @@ TEST(SynthRender, FrontoParallelDiscCentroidAndEllipseCentreWithin2mpx) {
   const cv::Mat img = RenderDisc(cam, c, o, false);
   const Eigen::Vector2d centroid = DarkCentroid(img, std::round(o.levels.light * fs));
   EXPECT_LT((centroid - truth).norm(), 0.002) << centroid.transpose() << " vs " << truth.transpose();
-  // The edge-point fit needs an edge detector; interpolating a σ = 0.7 px image (5 % aliased at
-  // Nyquist) biases it by ~3 mpx with the grid phase, so that part uses σ = 1 px, where the
-  // detector, not the renderer, would be the limit.
-  BoardRenderOptions soft = o;
-  soft.imaging.blur_sigma_px = 1.0;
-  const cv::Mat soft_img = RenderDisc(cam, c, soft, false);
-  const EllipseFitResult fit =
-      FitEdge(soft_img, truth, 6972.5 * 4.0 / 400.0, 0.5 * (o.levels.light + o.levels.dark) * fs);
-  ASSERT_TRUE(fit.ok()) << fit.message;
-  EXPECT_LT((fit.ellipse.center() - truth).norm(), 0.002)
-      << fit.ellipse.center().transpose() << " vs " << truth.transpose();
+  // The fitted-ellipse centre, with the project's own sub-pixel contour estimator at the default
+  // blur: the renderer must be right to the accuracy the detector can see.
+  EllipseParams guess;
+  guess.cx = truth.x() + 0.8;
+  guess.cy = truth.y() - 0.6;
+  guess.a = guess.b = 6972.5 * 4.0 / 400.0 + 0.5;
+  const CircleEdgeResult edge = RefineCircleEdge(img, guess);
+  ASSERT_TRUE(edge.ok) << edge.reason;
+  EXPECT_LT((edge.fit.ellipse.center() - truth).norm(), 0.002)
+      << edge.fit.ellipse.center().transpose() << " vs " << truth.transpose();
   // The area is right too: π r² to the rasteriser's accuracy (not just a symmetric blob).
   const double r_px = 6972.5 * 4.0 / 400.0;
   const double area = cv::sum(o.levels.light * fs - [&] {
