@@ -7,6 +7,7 @@
 #include <cmath>
 #include <opencv2/imgproc.hpp>
 #include <thread>
+#include <cstdio>
 #include <cstring>
 
 #include "circlemetry/calib/errors.h"
@@ -222,6 +223,14 @@ struct Sector {
 
 }  // namespace
 
+ToothScalePx ToothScaleAt(const GearSpec& gear, double tip_semi_major_px) {
+  ToothScalePx s;
+  s.pitch = 2 * kPi * tip_semi_major_px / gear.teeth;
+  s.tip_land = 2.0 * TipHalfAngle(gear) * tip_semi_major_px;
+  s.depth = (1.0 - gear.EffectiveRootDiameter() / gear.addendum_diameter_mm) * tip_semi_major_px;
+  return s;
+}
+
 std::string ToString(SubpixelMethod m) {
   switch (m) {
     case SubpixelMethod::kNone: return "none";
@@ -353,6 +362,40 @@ CoarseGearLocation LocateGearCoarse(const cv::Mat& image, const GearSpec& gear,
     return kept;
   };
   std::vector<cv::Point2f> kept = band_refit(full);
+  const size_t outline_size = full.size();
+  {
+    // Teeth, not smooth edges: along the toothed part of the outline the elliptical radius swings
+    // by about the tooth depth within every tooth pitch; along an occluder's or fixture's edge
+    // merged with the blob it does not. Such a smooth arc just outside the tips can sit inside
+    // the band around a compromise ellipse and pull it tens of pixels off, so it is dropped
+    // before fitting. The swing is local, so the rough ellipse is good enough to measure it.
+    const int n = static_cast<int>(full.size());
+    const double depth_rho = 1.0 - spec_root_ratio;
+    const int half_window = std::max(
+        2, static_cast<int>(std::ceil(2 * kPi * loc.outline.a / gear.teeth / D)));
+    std::vector<double> rho(n);
+    for (int i = 0; i < n; ++i) {
+      double theta;
+      EllipticalCoordinates(loc.outline, Eigen::Vector2d(full[i].x, full[i].y), &rho[i], &theta);
+    }
+    std::vector<cv::Point2f> toothed;
+    for (int i = 0; i < n; ++i) {
+      double lo = rho[i], hi = rho[i];
+      for (int k = -half_window; k <= half_window; ++k) {
+        const double r = rho[((i + k) % n + n) % n];
+        lo = std::min(lo, r);
+        hi = std::max(hi, r);
+      }
+      if (hi - lo >= 0.5 * depth_rho) toothed.push_back(full[i]);
+    }
+    // Only when a real part of the outline is smooth (a clean gear's outline is toothed all
+    // around) and enough teeth remain.
+    if (toothed.size() < 0.9 * full.size() && toothed.size() >= 0.3 * full.size() &&
+        toothed.size() >= 20) {
+      full.swap(toothed);
+      kept = band_refit(full);
+    }
+  }
   if (kept.size() < 0.85 * full.size()) {
     band = 0.5 * (1.0 - spec_root_ratio) + 0.01;
     // Much of the outline is not the gear's (an occluder or fixture merged with the blob): start
@@ -400,7 +443,7 @@ CoarseGearLocation LocateGearCoarse(const cv::Mat& image, const GearSpec& gear,
   loc.root_ratio = rho_root / rho_tip;
   // Kept outline coverage: a gear's outline runs all around (minus occlusions); a blob of
   // another shape leaves few points in the band.
-  if (kept.size() < 0.4 * full.size()) {
+  if (kept.size() < 0.4 * outline_size) {
     loc.reason = "no gear found: the largest blob is not gear-shaped";
     return loc;
   }
@@ -446,8 +489,12 @@ AddendumDetection DetectAddendumCorners(const cv::Mat& image, const GearSpec& ge
                  std::to_string(100 * depth_rho) + " % (check teeth, root and addendum diameters)";
     return det;
   }
-  const double depth_px = depth_rho * tip.a;
-  const double margin_rho = options.ring_margin_px / tip.b;
+  det.scale = ToothScaleAt(gear, tip.a);
+  const ToothScalePx& scale = det.scale;
+  const double depth_px = scale.depth;
+  const double margin_px =
+      std::max(options.ring_margin_pitch * scale.pitch, 0.5 * DecimationFactor(image, options) + 1);
+  const double margin_rho = margin_px / tip.b;
   const double rho_in = 1.0 - options.ring_inner_depth * depth_rho - margin_rho;
   const double rho_out = 1.0 + margin_rho + 0.5 * DecimationFactor(image, options) / tip.b;
 
@@ -543,11 +590,26 @@ AddendumDetection DetectAddendumCorners(const cv::Mat& image, const GearSpec& ge
 
   // Pass 2: edges, chains, CSS corners, tip-corner selection and sub-pixel refinement.
   const auto t_corners = std::chrono::steady_clock::now();
-  // Arm lengths for the edge fits: half the tip land (it is shared by the tooth's two corners)
-  // and the upper part of the flank, above the root fillet.
-  const double tip_land_px = 2.0 * TipHalfAngle(gear) * tip.a;
-  const double tip_arm_px = std::min(options.max_arm_px, 0.5 * tip_land_px - 1.0);
+  // Arm lengths for the edge fits: the tip land up to where the band would reach the other
+  // corner's flank (both corners of a tooth fit it, each from its own end; the far start is
+  // computed per corner from the arm angle), and the upper part of the flank, above the root
+  // fillet.
+  const double tip_land_px = scale.tip_land;
+  // The chain line that gives the tip land's direction stays on this corner's half of the land
+  // (the chain is blur-rounded near the other corner), but spans at least 3 samples past the 4
+  // skipped at the vertex.
+  const double chain_tip_arm_px =
+      std::min(options.max_arm_px, std::max(0.5 * tip_land_px - 1.0, 7.0));
   const double flank_arm_px = std::min(options.max_arm_px, 0.45 * depth_px);
+  // Chain-based sizes: the smoothing and the chord / arm probes must stay within one tip land
+  // so that its two corners are not merged; ceilings from the options (reached at large scales).
+  CssOptions css_options = options.css;
+  css_options.sigma_high = std::min(css_options.sigma_high, std::max(1.0, tip_land_px / 3.5));
+  css_options.sigma_low = std::min(css_options.sigma_low, std::max(0.5, tip_land_px / 10.0));
+  EdgeTraceOptions trace = options.trace;
+  trace.min_length = std::min(trace.min_length, std::max(8, static_cast<int>(0.5 * scale.pitch)));
+  const int chord_samples = std::clamp(static_cast<int>(tip_land_px / 2.5), 2, 4);
+  const int probe_samples = std::clamp(static_cast<int>(0.7 * tip_land_px), 4, 8);
   const double rho_lo = 1.0 - options.tip_window_below * depth_rho;
   const double rho_hi = 1.0 + options.tip_window_above * depth_rho +
                         0.5 * DecimationFactor(image, options) / tip.b;
@@ -558,10 +620,10 @@ AddendumDetection DetectAddendumCorners(const cv::Mat& image, const GearSpec& ge
     cv::Canny(s.dx, s.dy, edges, det.canny.low, det.canny.high, false);
     edges &= s.mask;
     const EdgeChains chains =
-        TraceEdgeChains(edges, options.trace, Eigen::Vector2d(s.rect.x, s.rect.y));
+        TraceEdgeChains(edges, trace, Eigen::Vector2d(s.rect.x, s.rect.y));
     for (const EdgeChain& chain : chains.chains) {
       const std::vector<CssCorner> css =
-          DetectCssCorners(chain.points, chain.closed, options.css, chains.connection_points);
+          DetectCssCorners(chain.points, chain.closed, css_options, chains.connection_points);
       for (size_t ci = 0; ci < css.size(); ++ci) {
         const CssCorner& c = css[ci];
         double rho, theta;
@@ -570,22 +632,22 @@ AddendumDetection DetectAddendumCorners(const cv::Mat& image, const GearSpec& ge
         auto reject = [&] { s.others.push_back(c.position); };
         if (rho < rho_lo || rho > rho_hi) { reject(); continue; }
         // Convex (outward) corner: the vertex lies outside the chord of its neighbours.
-        const int kk = 4;
+        const int kk = chord_samples;
         const Eigen::Vector2d mid =
             0.5 * (ChainAt(chain, c.index - kk) + ChainAt(chain, c.index + kk));
         double rho_mid, theta_mid;
         EllipticalCoordinates(tip, mid, &rho_mid, &theta_mid);
         if (!(rho > rho_mid)) { reject(); continue; }
         const Eigen::Vector2d er = RadialDirection(tip, c.position);
-        const Eigen::Vector2d arm_m = ChainArm(chain, c.index, -1, 8);
-        const Eigen::Vector2d arm_p = ChainArm(chain, c.index, +1, 8);
+        const Eigen::Vector2d arm_m = ChainArm(chain, c.index, -1, probe_samples);
+        const Eigen::Vector2d arm_p = ChainArm(chain, c.index, +1, probe_samples);
         if (arm_m.isZero() || arm_p.isZero()) { reject(); continue; }
         const double dm = arm_m.dot(er), dp = arm_p.dot(er);
         const bool tip_is_m = std::abs(dm) < std::abs(dp);
         // Better arm directions from lines through the chain past the rounded vertex.
         const int tip_dir = tip_is_m ? -1 : +1;
         const ArmLine tip_line = ChainArmLine(chain, c.index, tip_dir, 4,
-                                              static_cast<int>(tip_arm_px));
+                                              static_cast<int>(chain_tip_arm_px));
         const ArmLine flank_line = ChainArmLine(chain, c.index, -tip_dir, 4,
                                                 static_cast<int>(flank_arm_px));
         Eigen::Vector2d tip_arm = tip_line.direction, flank_arm = flank_line.direction;
@@ -616,7 +678,8 @@ AddendumDetection DetectAddendumCorners(const cv::Mat& image, const GearSpec& ge
         } else if (options.subpixel == SubpixelMethod::kEdgeIntersection) {
           CornerArm a, b;
           a.direction = tip_arm;
-          a.length_px = tip_arm_px;
+          a.length_px = std::min(options.max_arm_px,
+                                 tip_land_px - EdgeFitArmStart(options.edge, tip_arm, flank_arm));
           const Eigen::Vector2d n(-tip_arm.y(), tip_arm.x());
           const double kappa = EllipseCurvatureAt(tip, c.position);
           a.curvature = (tip.center() - c.position).dot(n) > 0 ? kappa : -kappa;
@@ -668,6 +731,18 @@ AddendumDetection DetectAddendumCorners(const cv::Mat& image, const GearSpec& ge
   if (det.corners.size() < 6) {
     det.reason = "only " + std::to_string(det.corners.size()) +
                  " tooth-tip corners found (need at least 6)";
+    // A blob without teeth (a disc, a sphere target, a round fixture): its outline's radial
+    // spread is at the decimation's resolution, far below the spec's tooth depth.
+    const int D = DecimationFactor(image, options);
+    if (!options.tip_ellipse_hint &&
+        depth_px_measured < std::max(0.5 * depth_px, 1.5 * D)) {
+      char buf[256];
+      std::snprintf(buf, sizeof buf,
+                    "no gear found: the largest blob (%.0f×%.0f px) has a smooth outline, no "
+                    "teeth (radial spread %.1f px; the spec's teeth would be %.1f px deep)",
+                    2 * tip.a, 2 * tip.b, depth_px_measured, depth_px);
+      det.reason = buf;
+    }
     return det;
   }
   det.ok = true;

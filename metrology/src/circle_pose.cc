@@ -55,12 +55,21 @@ CirclePoseResult CirclePoseFromConic(const Conic& Q_ideal_px, const Eigen::Matri
   const Conic Qs = 0.5 * (Q_ideal_px + Q_ideal_px.transpose());
   const double scale = Qs.norm();
   if (!(scale > 0.0)) return Failure(CirclePoseStatus::kNotAnEllipse, "conic is zero");
-  // Ellipse test on the pixel conic: definite quadratic part, real points.
   const Conic Qp = Qs / scale;
-  const double det2 = Qp(0, 0) * Qp(1, 1) - Qp(0, 1) * Qp(0, 1);
-  if (!(det2 > 1e-14)) {
-    return Failure(CirclePoseStatus::kNotAnEllipse,
-                   "conic is not an ellipse (quadratic part not definite: hyperbola or parabola)");
+  // Ellipse test: the quadratic part must be definite. Its eigenvalues are compared with each
+  // other, not with the whole conic: for a pixel conic the quadratic part is ~1/a² of the
+  // constant term (1e-7 for a 3300 px gear ellipse), so any absolute threshold on the normalised
+  // conic depends on the ellipse's size in pixels. The ratio is (b/a)², free of units and size.
+  {
+    const double p = Qp(0, 0), q = Qp(1, 1), r = Qp(0, 1);
+    const double mean = 0.5 * (p + q), radius = std::hypot(0.5 * (p - q), r);
+    const double mu_small = mean - std::copysign(radius, mean);  // eigenvalue nearer to zero
+    const double mu_large = mean + std::copysign(radius, mean);
+    // mu_small / mu_large ≤ 0: not definite; below (1e-6)²: a parabola within rounding.
+    if (!(mu_large != 0.0) || !(mu_small / mu_large > 1e-12)) {
+      return Failure(CirclePoseStatus::kNotAnEllipse,
+                     "conic is not an ellipse (quadratic part not definite: hyperbola or parabola)");
+    }
   }
 
   // Cone in normalised camera coordinates, scaled to det = −1 (C1 step 1).
@@ -300,11 +309,82 @@ CandidateChoice ChooseByBossOcclusion(const CirclePoseResult& pose, const Eigen:
 
 namespace {
 
+using Vector6d = Eigen::Matrix<double, 6, 1>;
+using Matrix6d = Eigen::Matrix<double, 6, 6>;
+
 // Pose vector of one candidate: centre (3), normal (3), centre pixel (2).
 Eigen::Matrix<double, 8, 1> PoseVector(const CirclePose& p) {
   Eigen::Matrix<double, 8, 1> v;
   v << p.center_mm, p.normal, p.center_px;
   return v;
+}
+
+// The conic in a frame where the points are centred with unit RMS radius, x = T x', as the unit
+// vector θ = (Q00, Q01, Q11, Q02, Q12, Q22) with Q'(x') = ξ(x')·θ, ξ = (x², 2xy, y², 2x, 2y, 1).
+struct NormalisedConic {
+  Eigen::Matrix3d T = Eigen::Matrix3d::Identity();  // pixel = T · normalised
+  Vector6d theta = Vector6d::Zero();
+  Matrix6d covariance = Matrix6d::Zero();  // first-order V[θ], orthogonal to θ
+};
+
+Vector6d Xi(const Eigen::Vector2d& x) {
+  Vector6d xi;
+  xi << x.x() * x.x(), 2 * x.x() * x.y(), x.y() * x.y(), 2 * x.x(), 2 * x.y(), 1.0;
+  return xi;
+}
+
+Conic ConicFromTheta(const Vector6d& t, const Eigen::Matrix3d& T) {
+  Conic Qn;
+  Qn << t(0), t(1), t(3), t(1), t(2), t(4), t(3), t(4), t(5);
+  const Eigen::Matrix3d Ti = T.inverse();
+  return Ti.transpose() * Qn * Ti;
+}
+
+// First-order covariance of the algebraic conic estimate (LS, Taubin and HyperLS share it; they
+// differ at second order, algorithms.md A2/A6). With M = (1/N) Σ ξξᵀ and the measured conic θ
+// (ξ·θ = 0 at the truth), a point error Δp moves M by ΔM and θ by Δθ = −M₅⁻ ΔM θ, and
+// ΔM θ = (1/N) Σ ξ (∇Q·Δp). Isotropic σ per coordinate gives
+//   V[θ] = σ² / N² · M₅⁻ (Σ ‖∇Q(p)‖² ξξᵀ) M₅⁻,
+// M₅⁻ the pseudo-inverse of M on the complement of θ — one pass over the points.
+bool FirstOrderConicCovariance(const std::vector<Eigen::Vector2d>& points, const Conic& Q_px,
+                               double sigma_px, NormalisedConic* out) {
+  const int n = static_cast<int>(points.size());
+  Eigen::Vector2d centroid = Eigen::Vector2d::Zero();
+  for (const auto& p : points) centroid += p;
+  centroid /= n;
+  double ss = 0.0;
+  for (const auto& p : points) ss += (p - centroid).squaredNorm();
+  const double s = std::sqrt(ss / n);
+  if (!(s > 0.0)) return false;
+  out->T << s, 0, centroid.x(), 0, s, centroid.y(), 0, 0, 1;
+  const Conic Qn = out->T.transpose() * Q_px * out->T;
+  Vector6d theta;
+  theta << Qn(0, 0), Qn(0, 1), Qn(1, 1), Qn(0, 2), Qn(1, 2), Qn(2, 2);
+  theta.normalize();
+  if (!theta.allFinite()) return false;
+  out->theta = theta;
+  Matrix6d M = Matrix6d::Zero(), W = Matrix6d::Zero();
+  for (const auto& p : points) {
+    const Eigen::Vector2d x = (p - centroid) / s;
+    const Vector6d xi = Xi(x);
+    const Eigen::Vector2d grad(2 * (theta(0) * x.x() + theta(1) * x.y() + theta(3)),
+                               2 * (theta(1) * x.x() + theta(2) * x.y() + theta(4)));
+    M.noalias() += xi * xi.transpose();
+    W.noalias() += grad.squaredNorm() * xi * xi.transpose();
+  }
+  M /= n;
+  const Matrix6d P = Matrix6d::Identity() - theta * theta.transpose();
+  const Eigen::SelfAdjointEigenSolver<Matrix6d> eig(P * M * P);
+  // θ spans the null space of P M P; the other five eigenvalues are M's on the complement.
+  const Vector6d lambda = eig.eigenvalues();
+  if (!(lambda(1) > 1e-12 * lambda(5))) return false;  // points do not determine the conic
+  Matrix6d M5_inv = Matrix6d::Zero();
+  for (int i = 1; i < 6; ++i)
+    M5_inv.noalias() +=
+        eig.eigenvectors().col(i) * eig.eigenvectors().col(i).transpose() / lambda(i);
+  const double sigma_n = sigma_px / s;
+  out->covariance = sigma_n * sigma_n / (static_cast<double>(n) * n) * M5_inv * W * M5_inv;
+  return out->covariance.allFinite();
 }
 
 }  // namespace
@@ -337,36 +417,45 @@ CirclePoseEstimate EstimateCirclePose(const std::vector<Eigen::Vector2d>& points
     est.sigma_estimated = true;
   }
 
-  // Jacobian of both candidates' pose vectors with respect to the points. Perturbed solutions are
-  // matched to the nominal candidates by normal, since the eigen-solver's candidate order may flip.
+  // Points → conic: the analytic first-order covariance (one pass). Conic → pose: central
+  // differences of the closed-form pose in the six conic parameters (12 evaluations of a 3×3
+  // eigenproblem), matched to the nominal candidates by normal since the eigen-solver's candidate
+  // order may flip.
+  NormalisedConic nc;
+  if (!FirstOrderConicCovariance(points_ideal_px, fit.conic, est.sigma_px, &nc)) {
+    est.pose.status = CirclePoseStatus::kNotAnEllipse;
+    est.pose.message = "covariance: the points do not determine the conic (degenerate layout)";
+    return est;
+  }
   const std::array<CirclePose, 2> nominal = est.pose.candidates;
-  auto chain = [&](const std::vector<Eigen::Vector2d>& pts, Eigen::VectorXd* out) {
-    const EllipseFitResult f = FitEllipse(pts);
-    if (!f.ok()) return false;
-    const CirclePoseResult r = CirclePoseFromConic(f.conic, K, radius_mm, options);
+  auto pose_of = [&](const Vector6d& theta, Eigen::Matrix<double, 16, 1>* out) {
+    const CirclePoseResult r = CirclePoseFromConic(ConicFromTheta(theta, nc.T), K, radius_mm,
+                                                   options);
     if (!r.ok()) return false;
     const bool swap = std::abs(r.candidates[0].normal.dot(nominal[1].normal)) +
                           std::abs(r.candidates[1].normal.dot(nominal[0].normal)) >
                       std::abs(r.candidates[0].normal.dot(nominal[0].normal)) +
                           std::abs(r.candidates[1].normal.dot(nominal[1].normal));
-    out->resize(16);
     out->head<8>() = PoseVector(r.candidates[swap ? 1 : 0]);
     out->tail<8>() = PoseVector(r.candidates[swap ? 0 : 1]);
     return true;
   };
-  // Step: small against the ellipse size so the truncation error is negligible, large against
-  // rounding in the fit.
-  double extent = 0.0;
-  for (const auto& p : points_ideal_px) extent = std::max(extent, (p - points_ideal_px[0]).norm());
-  const double step = std::max(1e-6, 1e-6 * extent);
-  Eigen::MatrixXd J;
-  if (!internal::PointJacobian(points_ideal_px, 16, step, chain, &J)) {
-    est.pose.status = CirclePoseStatus::kNotAnEllipse;
-    est.pose.message = "covariance: the fit failed under a tiny perturbation of the points "
-                       "(conic on the edge of degeneracy)";
-    return est;
+  // θ has unit norm: a step of 1e-7 is far below its noise and far above rounding.
+  constexpr double kStep = 1e-7;
+  Eigen::Matrix<double, 16, 6> J;
+  for (int i = 0; i < 6; ++i) {
+    Eigen::Matrix<double, 16, 1> plus, minus;
+    Vector6d d = Vector6d::Zero();
+    d(i) = kStep;
+    if (!pose_of(nc.theta + d, &plus) || !pose_of(nc.theta - d, &minus)) {
+      est.pose.status = CirclePoseStatus::kNotAnEllipse;
+      est.pose.message = "covariance: the pose fails under a tiny change of the conic "
+                         "(conic on the edge of degeneracy)";
+      return est;
+    }
+    J.col(i) = (plus - minus) / (2 * kStep);
   }
-  const Eigen::MatrixXd S = est.sigma_px * est.sigma_px * (J * J.transpose());
+  const Eigen::Matrix<double, 16, 16> S = J * nc.covariance * J.transpose();
   for (int k = 0; k < 2; ++k) {
     CirclePoseCovariance& c = est.covariance[k];
     c.center_cov_mm2 = S.block<3, 3>(8 * k, 8 * k);

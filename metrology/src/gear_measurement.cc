@@ -159,10 +159,10 @@ GearMeasurement MeasureGear(const cv::Mat& image, const Camera& camera, const Ge
     // The coarse ring can sit tens of pixels off when the silhouette mixes the near face, the
     // far face and an occluder: look once more in a ring four times as wide.
     if (!options.detector.tip_ellipse_hint &&
-        det_options.ring_margin_px == options.detector.ring_margin_px) {
+        det_options.ring_margin_pitch == options.detector.ring_margin_pitch) {
       GearMeasurementOptions wider = options;
       wider.detector = det_options;
-      wider.detector.ring_margin_px *= 4;
+      wider.detector.ring_margin_pitch *= 4;
       wider.detector.tip_window_above *= 1.5;
       wider.detector.tip_window_below *= 1.5;
       GearMeasurement m2 = MeasureGear(image, camera, gear, wider);
@@ -184,27 +184,14 @@ GearMeasurement MeasureGear(const cv::Mat& image, const Camera& camera, const Ge
   const Eigen::Matrix3d K = camera.K();
   const double radius = gear.addendum_radius_mm();
   std::array<CirclePoseCovariance, 2> cov;
-  // The pose is computed in pixel units scaled by 1/kUnit (an exact change of coordinates,
-  // x' = x / kUnit with K' = diag(1/kUnit, 1/kUnit, 1)·K) so the conic's entries are of similar
-  // magnitude: in raw pixels its quadratic part is ~1e-8 of its norm for a 3000 px ellipse.
-  constexpr double kUnit = 1000.0;
-  Eigen::Matrix3d K_scaled = K;
-  K_scaled.topRows<2>() /= kUnit;
-  const Eigen::Matrix3d S = Eigen::Vector3d(kUnit, kUnit, 1.0).asDiagonal();
   if (options.compute_covariance) {
-    std::vector<Eigen::Vector2d> scaled;
-    for (const auto& p : inliers) scaled.push_back(p / kUnit);
-    const CirclePoseEstimate est = EstimateCirclePose(scaled, K_scaled, radius);
+    const CirclePoseEstimate est = EstimateCirclePose(inliers, K, radius);
     m.pose = est.pose;
     cov = est.covariance;
-    m.sigma_px = est.sigma_px * kUnit;
+    m.sigma_px = est.sigma_px;
   } else {
-    m.pose = CirclePoseFromConic(S.transpose() * fit.conic * S, K_scaled, radius);
+    m.pose = CirclePoseFromConic(fit.conic, K, radius);
     m.sigma_px = fit.rms_px;
-  }
-  for (int k = 0; k < 2; ++k) {
-    m.pose.candidates[k].center_px *= kUnit;
-    cov[k].center_px_cov *= kUnit * kUnit;
   }
   if (!m.pose.ok()) {
     m.error = "circle pose failed: " + m.pose.message;

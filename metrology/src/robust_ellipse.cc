@@ -56,12 +56,20 @@ RobustEllipseResult FitEllipseRobust(const std::vector<Eigen::Vector2d>& points,
   std::vector<double> residual(n);
   double best_median = std::numeric_limits<double>::infinity();
   Conic best_conic = Conic::Zero();
+  // Every other subset instead spans only a contiguous window of the angular order (half of
+  // the points): when two ellipses own different arcs (a tilted gear shows its far end face's
+  // corners on the side the axis leans to and its near face's elsewhere), subsets spread all
+  // around always mix them, and the best mixed conic can outrank both.
+  const int window = std::max(5, n / 2);
   for (int trial = 0; trial < options.lmeds_trials; ++trial) {
     std::vector<Eigen::Vector2d> subset;
+    const bool windowed = trial % 2 == 1;
+    const int start = windowed ? static_cast<int>(rng() % static_cast<uint64_t>(n)) : 0;
+    const int span = windowed ? window : n;
     for (int g = 0; g < 5; ++g) {
-      const int lo = g * n / 5, hi = (g + 1) * n / 5;
+      const int lo = g * span / 5, hi = std::max(lo + 1, (g + 1) * span / 5);
       const int pick = lo + static_cast<int>(rng() % static_cast<uint64_t>(hi - lo));
-      subset.push_back(points[order[pick]]);
+      subset.push_back(points[order[(start + pick) % n]]);
     }
     const EllipseFitResult fit = FitEllipse(subset, fit_options);
     if (!fit.ok()) continue;

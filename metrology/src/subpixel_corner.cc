@@ -285,6 +285,16 @@ QuadraticRefineResult RefineCornerQuadratic(const cv::Mat& image, const Eigen::V
   return result;
 }
 
+double EdgeFitArmStart(const EdgeIntersectionOptions& options, const Eigen::Vector2d& dir_a,
+                       const Eigen::Vector2d& dir_b) {
+  const Eigen::Vector2d a = dir_a.normalized(), b = dir_b.normalized();
+  const double cos_phi = a.dot(b);
+  const double sin_phi = std::max(std::abs(a.x() * b.y() - a.y() * b.x()), 1e-3);
+  return std::max(options.arm_start_px,
+                  (options.blur_support_px + options.band_half_width_px * std::max(0.0, cos_phi)) /
+                      sin_phi);
+}
+
 EdgeIntersectionResult RefineCornerByEdgeIntersection(const cv::Mat& image,
                                                       const Eigen::Vector2d& corner_px,
                                                       const CornerArm& arm_a,
@@ -311,12 +321,11 @@ EdgeIntersectionResult RefineCornerByEdgeIntersection(const cv::Mat& image,
     result.reason = "arms nearly parallel: no well-defined vertex";
     return result;
   }
-  const double s0 = std::max(options.arm_start_px,
-                             (options.band_half_width_px + 1.0) / sin_angle);
+  const double s0 = EdgeFitArmStart(options, arms[0].t, arms[1].t);
   for (int k = 0; k < 2; ++k) {
     arms[k].s0 = s0;
     arms[k].s1 = specs[k]->length_px;
-    if (arms[k].s1 - arms[k].s0 < 4.0) {
+    if (arms[k].s1 - arms[k].s0 < options.min_arm_length_px) {
       result.reason = "arm too short for an edge fit";
       return result;
     }

@@ -84,6 +84,51 @@ TEST(CirclePose, ConicScaleAndSignDoNotMatter) {
 
 // The image of the centre is not the ellipse centre: for a gear addendum circle at the paper's
 // scale the difference is several pixels, and the pose reports the true one.
+// A gear-sized ellipse at the paper's full scale (a ≈ 3300 px at fx 27890): its pixel conic's
+// quadratic part is ~1e-7 of the constant term, which an absolute determinant threshold on the
+// normalised conic took for a parabola. The ellipse test must not depend on the size in pixels.
+TEST(CirclePose, GearSizedEllipseAtFullScale) {
+  Eigen::Matrix3d K;
+  K << 27890.0, 0.0, 4607.5, 0.0, 27890.0, 3499.5, 0.0, 0.0, 1.0;
+  const double r = 94.4;
+  for (double tilt_deg : {0.5, 4.0, 20.0}) {
+    const Eigen::Vector3d C(3.0, -2.0, 800.0), n = TiltedNormal(tilt_deg * kDeg, 0.4);
+    const Conic Q = ImageOfCircle3d(K, C, n, r);
+    const EllipseFromConicResult e = EllipseFromConic(Q);
+    ASSERT_TRUE(e.ellipse.has_value()) << e.reason;
+    EXPECT_GT(e.ellipse->a, 3200.0);
+    // The size of the problem: relative to the Frobenius-normalised conic, the 2×2 determinant.
+    const Conic Qp = Q / Q.norm();
+    EXPECT_LT(Qp(0, 0) * Qp(1, 1) - Qp(0, 1) * Qp(0, 1), 1e-14);
+    for (double s : {1.0, -1.0, 1e12}) {
+      const CirclePoseResult res = CirclePoseFromConic(s * Q, K, r);
+      ASSERT_TRUE(res.ok()) << "tilt " << tilt_deg << ": " << res.message;
+      const CirclePose& p = res.candidates[TrueCandidate(res, n)];
+      EXPECT_LT((p.center_mm - C).norm(), 1e-7) << "tilt " << tilt_deg;
+      EXPECT_LT(AngleDeg(p.normal, n), 1e-7) << "tilt " << tilt_deg;
+      EXPECT_LT((p.center_px - Project(K, C)).norm(), 1e-6);
+    }
+    // And from noisy points directly in raw pixels, with a covariance.
+    std::mt19937 rng(3);
+    std::normal_distribution<double> g(0.0, 0.05);
+    std::vector<Eigen::Vector2d> pts = SampleCircle3dImage(K, C, n, r, 232);
+    for (auto& p : pts) p += Eigen::Vector2d(g(rng), g(rng));
+    const CirclePoseEstimate est = EstimateCirclePose(pts, K, r);
+    ASSERT_TRUE(est.ok()) << est.pose.message;
+    const int k = TrueCandidate(est.pose, n);
+    const double sd = std::sqrt(est.covariance[k].center_cov_mm2.trace());
+    EXPECT_GT(sd, 0.0);
+    EXPECT_LT((est.pose.candidates[k].center_mm - C).norm(), 5 * sd + 1e-9) << "sd " << sd;
+  }
+  // Genuinely non-elliptic conics of gear size are still rejected: a parabola and a hyperbola.
+  Conic parabola = Conic::Zero();  // y = x²/6600 − 3000 in pixels
+  parabola << 1.0 / 6600, 0, 0, 0, 0, -0.5, 0, -0.5, -3000;
+  EXPECT_EQ(CirclePoseFromConic(parabola, K, r).status, CirclePoseStatus::kNotAnEllipse);
+  Conic hyperbola = Conic::Zero();
+  hyperbola.diagonal() << 1.0 / (3300.0 * 3300.0), -1.0 / (3200.0 * 3200.0), -1.0;
+  EXPECT_EQ(CirclePoseFromConic(hyperbola, K, r).status, CirclePoseStatus::kNotAnEllipse);
+}
+
 TEST(CirclePose, CentrePixelIsNotTheEllipseCentre) {
   const Eigen::Matrix3d K = QuarterPaperK();
   const Eigen::Vector3d C(40, 30, 600), n = TiltedNormal(30 * kDeg, 0.3);

@@ -4,7 +4,8 @@
 //   1. coarse localisation on a decimated copy (mean of the 2×2 pixels at the centre of each D×D
 //      block, so u_full = (u_small + 0.5)·D − 0.5; Otsu; the polarity owning the frame border is
 //      the background, the largest blob of the other one the gear): an ellipse fitted to its
-//      outline (robustly, when an occluder or fixture merges with the blob) and the 95th / 5th
+//      outline (only its toothed part when a smooth occluder or fixture edge merges with the blob,
+//      and robustly when much of it is foreign) and the 95th / 5th
 //      percentiles of the outline's elliptical radius give rough tip and root ellipses;
 //   2. an annular ROI from part of the tooth depth below the tip (`ring_inner_depth`; 1 = the
 //      root, as in the paper) to just outside the tip, cut into overlapping angular sectors
@@ -42,6 +43,15 @@ enum class SubpixelMethod {
 std::string ToString(SubpixelMethod m);                    // "none", "quadratic", "edge"
 SubpixelMethod SubpixelMethodFromString(const std::string& s);  // throws InputError
 
+// Sizes in these options come in two kinds, because a frame can show the gear at any scale (the
+// paper's 9216×7000 frames have a tooth pitch of ~180 px, their 1/4-scale copies ~44 px):
+//  * sizes of the gear's geometry (ring widths, arm lengths, smoothing scales that must not merge
+//    the two corners of a tip land) are fractions of the tooth pitch, tip land or tooth depth in
+//    pixels, which are derived per frame from the spec and the coarse tip ellipse
+//    (ToothScalePx below); where a pixel value is given it is a ceiling reached only at large
+//    scales;
+//  * sizes of the image formation (blur, the 3×3 Sobel support, pixel staircase, noise) and of
+//    the work split stay in pixels.
 struct AddendumDetectorOptions {
   // Coarse localisation factor; 0 = automatic, about 1/450 of the shorter image side (16 for the
   // paper's 9216×7000 frames), so the decimated gear has a similar size in any frame.
@@ -49,11 +59,18 @@ struct AddendumDetectorOptions {
   // Inner ring edge as a fraction of the rough tooth depth below the tip (1 = the root circle,
   // as in the paper); the tip corners only need the upper part of the flanks.
   double ring_inner_depth = 0.4;
-  double ring_margin_px = 12.0;  // added outside the tip and inside the inner edge
-  double sector_length_px = 200.0;  // arc length of one sector at the tip
-  double sector_overlap_px = 32.0;  // each side; corners are kept by their own sector only
+  // Added outside the tip and inside the inner edge, in tooth pitches (12 px at a 180 px pitch);
+  // at least half the decimation factor + 1 px, the resolution of the coarse tip ellipse.
+  double ring_margin_pitch = 0.07;
+  double sector_length_px = 200.0;  // arc length of one sector at the tip (work split)
+  // Each side; corners are kept by their own sector only. It holds the chain context of a corner
+  // near the sector end (CSS smoothing and angle arms, both in samples).
+  double sector_overlap_px = 32.0;
   double canny_low_ratio = 0.5;
+  // CSS options; sigma_high / sigma_low are ceilings: they are lowered to tip land / 3.5 and
+  // tip land / 10 (not below 1 and 0.5 samples) so the two corners of one tip land stay apart.
   CssOptions css;
+  // Chain tracing; min_length is a ceiling, lowered to half the tooth pitch.
   EdgeTraceOptions trace;
   // Tip corners: elliptical radius within [tip − below·depth, tip + above·depth].
   double tip_window_below = 0.4;
@@ -63,12 +80,24 @@ struct AddendumDetectorOptions {
   SubpixelMethod subpixel = SubpixelMethod::kEdgeIntersection;
   QuadraticRefineOptions quadratic;
   EdgeIntersectionOptions edge;
-  double max_arm_px = 30.0;      // longest arm used by the edge-intersection fit
+  // Longest arm used by the edge-intersection fit (cost ceiling; the arms are otherwise the tip
+  // land less the fit's start at both ends, and 0.45 of the tooth depth for the flank).
+  double max_arm_px = 30.0;
   int threads = 0;               // 0 = all hardware threads
   // A known tip ellipse (distorted pixels, e.g. from a first measurement): skips the coarse
   // localisation and centres the ring on it.
   std::optional<EllipseParams> tip_ellipse_hint;
 };
+
+// The gear's sizes in pixels at the tip circle of this frame, from the spec's proportions and
+// the semi-major axis of the (coarse) tip ellipse; every geometric size of the detector derives
+// from these.
+struct ToothScalePx {
+  double pitch = 0.0;     // arc length of one tooth pitch at the tip circle: 2π·a / z
+  double tip_land = 0.0;  // arc length of the tip land between the sharp corners
+  double depth = 0.0;     // tooth depth (tip minus root radius)
+};
+ToothScalePx ToothScaleAt(const GearSpec& gear, double tip_semi_major_px);
 
 // The rough gear found on the decimated frame (full-resolution distorted pixels).
 struct CoarseGearLocation {
@@ -102,6 +131,7 @@ struct AddendumDetection {
   std::vector<Eigen::Vector2d> other_css_corners;  // CSS corners that are not tip corners
   int refine_failures = 0;
   CannyThresholds canny;
+  ToothScalePx scale;  // of this frame
   int sectors = 0;
   long long ring_pixels = 0;
   AddendumTimings timings;

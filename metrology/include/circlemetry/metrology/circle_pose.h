@@ -126,8 +126,10 @@ bool BossHidesPoint(const CirclePose& pose, double boss_radius_mm, double boss_h
 
 // ---------------------------------------------------------------------------------------------
 // Uncertainty: first-order propagation of isotropic pixel noise σ on the points through the whole
-// chain points → HyperLS conic → pose (central-difference Jacobian with respect to every point
-// coordinate), Σ = σ² J Jᵀ.
+// chain points → HyperLS conic → pose. Points → conic analytically in one pass (the first-order
+// covariance shared by LS, Taubin and HyperLS, V[θ] = σ²/N² · M₅⁻ (Σ ‖∇Q‖² ξξᵀ) M₅⁻, in a
+// centred unit-RMS frame); conic → pose by central differences of the closed-form pose in the six
+// conic parameters. Cost: O(N) plus 12 pose evaluations (tens of µs for a gear's ~230 corners).
 
 struct CirclePoseCovariance {
   Eigen::Matrix3d center_cov_mm2 = Eigen::Matrix3d::Zero();

@@ -47,7 +47,7 @@ struct GearMeasurementOptions {
   // strongest periodicity found (and this absolute coherence).
   double min_teeth_coherence_ratio = 0.7;
   double min_teeth_coherence = 0.3;
-  bool compute_covariance = true;     // first-order σ (about 4N extra HyperLS fits)
+  bool compute_covariance = true;     // first-order σ (one pass over the corners + 12 poses)
   std::optional<Eigen::Vector3d> prior_normal;  // e.g. the fixture's nominal axis
 };
 

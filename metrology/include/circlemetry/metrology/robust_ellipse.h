@@ -2,7 +2,10 @@
 // an occluder or of the boss; in the coarse stage, an occluder merged with the gear's blob).
 //
 // Least quantile of squares over 5-point HyperLS fits whose points come from five angular groups
-// around the centroid (so every subset spans the visible arc), then HyperLS refits that drop points
+// around the centroid — half of the subsets over all points (so they span the visible arc), half
+// over a random contiguous half of the angular order (so that when two ellipses own different
+// arcs, as the near and far end faces of a tilted gear do, unmixed subsets exist and a conic
+// mixing both cannot win by default) — then HyperLS refits that drop points
 // farther than k·1.4826·MAD of the Sampson distances until the inlier set is stable; the result
 // is the plain HyperLS fit of the final inliers, so it keeps HyperLS's accuracy.
 #pragma once

@@ -52,12 +52,19 @@ struct CornerArm {
 };
 
 struct EdgeIntersectionOptions {
-  double arm_start_px = 4.0;   // first arm pixels used, from the vertex
+  // The band of each arm starts where the other arm's blurred edge no longer reaches it: every
+  // band pixel at least blur_support_px from the other arm (≈ 3σ of a 0.7 px PSF plus half a
+  // pixel), and at least arm_start_px from the vertex (raise it beyond a tip chamfer). A fixed
+  // start of 4 px would leave almost nothing of a 1/4-scale tip land (~11 px).
+  double blur_support_px = 2.5;
+  double arm_start_px = 2.5;
   double band_half_width_px = 2.5;  // pixels within this distance of the edge are fitted
   int max_iterations = 8;
   int refits = 0;              // re-select the band around the fitted edge and fit again
   double min_contrast = 10.0;  // |hi − lo| in grey levels
-  int min_pixels = 30;         // per arm
+  // Per arm. Five or six parameters are fitted; a 1/4-scale tip land (~11 px) leaves ~20 pixels.
+  int min_pixels = 12;
+  double min_arm_length_px = 3.0;  // usable arm (length_px − start) shorter than this: no fit
   double max_shift_px = 4.0;   // a vertex that moves farther from the start is rejected
 };
 
@@ -75,6 +82,13 @@ struct EdgeIntersectionResult {
   EdgeFit arm_a, arm_b;
   std::string reason;
 };
+// Where along each arm the fitted band starts for arms leaving the vertex in the unit directions
+// dir_a and dir_b (the corner's interior angle φ between them): band pixels on the interior side
+// are (s·sin φ − h·cos φ) from the other arm, so s0 = (blur_support + h·max(0, cos φ)) / sin φ,
+// h = band_half_width_px, and at least arm_start_px.
+double EdgeFitArmStart(const EdgeIntersectionOptions& options, const Eigen::Vector2d& dir_a,
+                       const Eigen::Vector2d& dir_b);
+
 EdgeIntersectionResult RefineCornerByEdgeIntersection(const cv::Mat& image,
                                                       const Eigen::Vector2d& corner_px,
                                                       const CornerArm& arm_a,
