@@ -19,7 +19,7 @@ def angle_deg(a, b):
 def main(results_path, truth_path):
     with open(truth_path) as f:
         truth = {os.path.basename(fr["file"]): fr for fr in json.load(f)["frames"]}
-    print(f"{'frame':<24}{'ok':>4}{'centre err mm':>15}{'normal err deg':>16}{'corners':>9}")
+    print(f"{'frame':<24}{'ok':>4}{'centre err mm':>15}{'normal err deg':>16}{'corners':>9}  note")
     failed = 0
     with open(results_path) as f:
         for line in f:
@@ -32,7 +32,13 @@ def main(results_path, truth_path):
                 continue
             de = math.dist(r["center_mm"], t["center_mm"])
             dn = angle_deg(r["normal"], t["normal"])
-            print(f"{name:<24}{'yes':>4}{de:>15.4f}{dn:>16.4f}{r['corners_used']:>9}")
+            note = ""
+            if r.get("ambiguous"):
+                # Both normal candidates fit the ellipse equally well (algorithms.md C2/C3); say how
+                # far the other one is rather than hide it.
+                others = [angle_deg(n, t["normal"]) for n in r.get("normal_candidates", [])]
+                note = "ambiguous normal; candidates off by " + ", ".join(f"{o:.3f}" for o in others) + " deg"
+            print(f"{name:<24}{'yes':>4}{de:>15.4f}{dn:>16.4f}{r['corners_used']:>9}  {note}")
     return 1 if failed else 0
 
 

@@ -20,7 +20,7 @@ echo "== 2. calibrate: iterate (ours) vs zhang vs mrcal"
 
 echo "== 3. render gear frames and tracker targets"
 "$BIN"/synth_gear --camera "$D/camera.json" --gear "$D/gear.yaml" --frames 3 --seed 1 \
-  --tilt-deg 4 --noise-dn 1 --targets --out "$OUT/gears"
+  --tilt-deg 10 --noise-dn 1 --targets --out "$OUT/gears"
 
 echo "== 4. link the laser tracker"
 "$BIN"/link_tracker --camera "$OUT/camera.json" --targets "$OUT/gears/targets.json" \
