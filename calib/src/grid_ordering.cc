@@ -3,6 +3,7 @@
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <deque>
 #include <map>
 #include <numeric>
@@ -56,7 +57,11 @@ class PointIndex {
 
  private:
   long Cell(double v) const { return long(std::floor(v / cell_)); }
-  static long long Key(long x, long y) { return (static_cast<long long>(x) << 32) ^ (y & 0xffffffff); }
+  // Packs two signed cell indices; done on unsigned values because shifting a negative is UB.
+  static long long Key(long x, long y) {
+    const uint64_t ux = static_cast<uint32_t>(x), uy = static_cast<uint32_t>(y);
+    return static_cast<long long>((ux << 32) | uy);
+  }
   const std::vector<Eigen::Vector2d>& pts_;
   double cell_;
   std::unordered_map<long long, std::vector<int>> buckets_;

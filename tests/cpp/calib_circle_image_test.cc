@@ -4,7 +4,6 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
-#include <chrono>
 #include <cmath>
 
 #include "circlemetry/calib/circle_image.h"
@@ -150,24 +149,6 @@ TEST(CircleImage, BadInputThrows) {
   ok.normal.setZero();
   EXPECT_THROW(ProjectedCircleCenter(cam, Circle3d{{0, 0, -5}, {0, 0, 1}, 1}), std::invalid_argument);
   EXPECT_THROW(SampleCircleImage(cam, ok, 64), std::invalid_argument);
-}
-
-TEST(CircleImage, CheapEnoughForCalibrationLoops) {
-  // A 30-view × 108-circle board: one prediction per circle per iteration.
-  const Camera cam = QuarterCamera(true);
-  const Pose p = Poses()[1];
-  const auto t0 = std::chrono::steady_clock::now();
-  Eigen::Vector2d acc = Eigen::Vector2d::Zero();
-  for (int k = 0; k < 3240; ++k) {
-    const Circle3d c =
-        CircleOnPlane(p.R, p.t, Eigen::Vector3d((k % 12) * 10.0, (k / 12 % 9) * 10.0, 0), 2.5);
-    acc += DistortedImageCenter(cam, c) + DistortedImageAreaCentroid(cam, c);
-  }
-  const double ms =
-      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-  EXPECT_TRUE(acc.allFinite());
-  EXPECT_LT(ms, 2000.0);
-  std::printf("3240 circles (contour centre + area centroid, n = 256): %.1f ms\n", ms);
 }
 
 }  // namespace

@@ -4,7 +4,6 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Dense>
-#include <chrono>
 #include <cmath>
 #include <opencv2/imgproc.hpp>
 #include <random>
@@ -339,20 +338,17 @@ TEST(EllipseFit, HyperRenormalizationConvergesAndReportsIfNot) {
   EXPECT_NE(r.message.find("did not converge"), std::string::npos);
 }
 
-TEST(EllipseFit, HyperLSIsFastOnDenseContours) {
-  // One streaming pass: a million edge points (a 64 Mpx addendum contour) well under a second.
+TEST(EllipseFit, HyperLSStaysAccurateOnAMillionPoints) {
+  // A 64 Mpx addendum contour: the one-pass moment sums must not lose precision at this size
+  // (bench_ellipse_fit times it).
   std::mt19937_64 rng(1);
   std::normal_distribution<double> g(0.0, 0.3);
   const EllipseParams e{4608, 3500, 3300, 3100, 0.1};
   auto pts = Arc(e, 1000000, 0, 2 * kPi * 0.999999);
   for (auto& p : pts) p += Eigen::Vector2d(g(rng), g(rng));
-  const auto t0 = std::chrono::steady_clock::now();
   const auto r = FitEllipse(pts);
-  const double ms =
-      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   ASSERT_TRUE(r.ok());
   EXPECT_LT((r.ellipse.center() - e.center()).norm(), 2e-3);
-  EXPECT_LT(ms, 1000.0);
 }
 
 }  // namespace
