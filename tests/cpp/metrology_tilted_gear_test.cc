@@ -55,3 +55,36 @@ TEST(TiltedGear, TenDegreesWithFortyPercentHiddenAtQuarterScale) {
 
 }  // namespace
 }  // namespace circlemetry
+
+namespace circlemetry {
+namespace {
+
+// A rounded tooth tip (ρ = 0.4 mm ≈ 3.5 px here): the pose needs the virtual sharp corners (tip
+// circle meets the extended flank). The edge-fit arms start at their default distance; starting
+// them beyond the round leaves no tip land at this scale (a 10 px land), so the round's small
+// pull on the corner is what this guards: measured 0.009–0.019 mm.
+TEST(TiltedGear, RoundedTipsMeasureTheVirtualSharpCorners) {
+  const Camera camera = synth::PresetCamera(synth::CameraPreset::kPaperMildQuarter);
+  GearSpec gear;
+  gear.tip_round_mm = 0.4;
+  synth::GearPoseSamplingOptions ps;
+  ps.tilt_deg = 10.0;
+  const auto poses = synth::SampleGearPoses(camera, gear, 2, 31, ps);
+  synth::GearRenderOptions ro;
+  ro.imaging.read_noise_dn = 1.0;
+  for (int f = 0; f < 2; ++f) {
+    ro.imaging.seed = 3 + f;
+    const synth::GearFrame fr = synth::RenderGearFrame(camera, gear, poses[f], {}, ro, f);
+    GearMeasurementOptions o;
+    o.prior_normal =
+        Eigen::AngleAxisd(3.0 * kDeg, fr.truth.normal.unitOrthogonal()) * fr.truth.normal;
+    const GearMeasurement m = MeasureGear(fr.image, camera, gear, o);
+    ASSERT_TRUE(m.ok) << "frame " << f << ": " << m.error;
+    const double err = (m.center_mm - fr.truth.center_mm).norm();
+    EXPECT_LT(err, 0.04) << "frame " << f;
+    EXPECT_LT(std::acos(std::min(1.0, m.normal.dot(fr.truth.normal))) / kDeg, 0.05);
+  }
+}
+
+}  // namespace
+}  // namespace circlemetry
