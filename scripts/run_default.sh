@@ -15,6 +15,7 @@ echo "== 1. render board views (truth camera: $D/camera.json)"
   --noise-dn 1 --out "$OUT/boards"
 
 echo "== 2. calibrate: iterate (ours) vs zhang vs mrcal"
+/usr/bin/python3 -c 'import json,sys; K=json.load(open(sys.argv[1]))["K"]; print(f"truth: fx {K[0][0]} fy {K[1][1]} cx {K[0][2]} cy {K[1][2]}")' "$D/camera.json"
 "$BIN"/calib_circles --board "$D/board.yaml" --iterate --compare zhang,mrcal \
   --out "$OUT/camera.json" --report "$OUT/calib_report.json" "$OUT/boards"
 
