@@ -10,6 +10,7 @@
 #include "circlemetry/synth/board_scene.h"
 #include "circlemetry/synth/presets.h"
 #include "cli_common.h"
+#include "synth_cli.h"
 
 namespace cli = circlemetry::cli;
 using namespace circlemetry;
@@ -28,40 +29,24 @@ int main(int argc, char** argv) {
         "poses.json. Poses are sampled to cover the frame with tilts up to --max-tilt-deg, or read\n"
         "from --poses (a JSON list of {\"rvec\", \"tvec\"}, camera_from_board, mm).\n"
         "Presets: " + presets + ".");
-    parser.AddOption("camera", "FILE", "camera (camera.json, OpenCV .yml or mrcal .cameramodel)");
-    parser.AddOption("preset", "NAME", "named camera instead of --camera").Choices(CameraPresetNames());
+    cli::AddSyntheticCameraOptions(parser);
     parser.AddOption("board", "FILE", "board.yaml").Required();
     parser.AddOption("views", "N", "number of views (ignored with --poses)").Int().Default("20");
     parser.AddOption("seed", "S", "random seed (poses and noise)").Int().Default("1");
     parser.AddOption("poses", "FILE", "poses.json to render instead of sampled poses");
     parser.AddOption("max-tilt-deg", "DEG", "largest board tilt of sampled poses").Double().Default("45");
-    parser.AddOption("noise-dn", "SIGMA", "Gaussian read noise (DN)").Double().Default("0");
-    parser.AddOption("shot-electrons-per-dn", "G", "add shot noise with this gain (0: off)").Double().Default("0");
-    parser.AddOption("blur-px", "SIGMA", "Gaussian PSF sigma (px)").Double().Default("0.7");
-    parser.AddOption("bit-depth", "B", "8 or 16").Int().Default("8").Choices({"8", "16"});
+    cli::AddImagingOptions(parser);
     parser.AddOption("out", "DIR", "output directory").Required();
     parser.AddExample("synth_board --preset paper_mild_quarter --board datasets/default/board.yaml "
                       "--views 20 --seed 1 --noise-dn 2 --out data/board");
     const cli::Args args = parser.Parse(argc, argv);
 
-    if (args.Given("camera") == args.Given("preset")) {
-      throw cli::UsageError("synth_board: give exactly one of --camera and --preset");
-    }
-    const Camera camera = args.Given("camera") ? ReadCamera(args.String("camera"))
-                                               : PresetCamera(CameraPresetFromName(args.String("preset")));
+    const Camera camera = cli::SyntheticCameraFromArgs(args, "synth_board");
     const BoardSpec board = ReadBoardYaml(args.String("board"));
     const int seed = args.Int("seed");
     if (seed < 0) throw cli::UsageError("synth_board: --seed must be >= 0");
     BoardRenderOptions options;
-    options.imaging.read_noise_dn = args.Double("noise-dn");
-    options.imaging.electrons_per_dn = args.Double("shot-electrons-per-dn");
-    options.imaging.blur_sigma_px = args.Double("blur-px");
-    options.imaging.bit_depth = args.Int("bit-depth");
-    options.imaging.seed = static_cast<uint64_t>(seed);
-    if (options.imaging.read_noise_dn < 0 || options.imaging.blur_sigma_px < 0 ||
-        options.imaging.electrons_per_dn < 0) {
-      throw cli::UsageError("synth_board: --noise-dn, --blur-px and --shot-electrons-per-dn must be >= 0");
-    }
+    options.imaging = cli::ImagingFromArgs(args, "synth_board", static_cast<uint64_t>(seed));
 
     std::vector<RigidPose> poses;
     if (args.Given("poses")) {

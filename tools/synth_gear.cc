@@ -12,6 +12,7 @@
 #include "circlemetry/synth/presets.h"
 #include "circlemetry/synth/targets.h"
 #include "cli_common.h"
+#include "synth_cli.h"
 
 namespace cli = circlemetry::cli;
 namespace fs = std::filesystem;
@@ -28,8 +29,7 @@ int main(int argc, char** argv) {
         "frame, image of the true centre, every tip corner's image and visibility), camera.json and\n"
         "gear.yaml. With --targets also targets_NNNN.png (the sphere targets, bright on dark) and\n"
         "targets_NNNN.json (tracker coordinates; targets.json is frame 0's).");
-    parser.AddOption("camera", "FILE", "camera (camera.json, OpenCV .yml or mrcal .cameramodel)");
-    parser.AddOption("preset", "NAME", "named camera instead of --camera").Choices(CameraPresetNames());
+    cli::AddSyntheticCameraOptions(parser);
     parser.AddOption("gear", "FILE", "gear.yaml").Required();
     parser.AddOption("frames", "N", "number of frames (ignored with --poses)").Int().Default("5");
     parser.AddOption("poses", "FILE", "poses.json (camera_from_gear: addendum centre, axis = local z)");
@@ -38,9 +38,7 @@ int main(int argc, char** argv) {
     parser.AddOption("tilt-deg", "A", "axis tilt from the optical axis").Double().Default("0");
     parser.AddOption("tilt-jitter-deg", "J", "extra uniform tilt in [0, J]").Double().Default("0");
     parser.AddOption("occlude-frac", "F", "fraction of the turn hidden by an occluder plate").Double().Default("0");
-    parser.AddOption("noise-dn", "SIGMA", "Gaussian read noise (DN)").Double().Default("0");
-    parser.AddOption("blur-px", "SIGMA", "Gaussian PSF sigma (px)").Double().Default("0.7");
-    parser.AddOption("bit-depth", "B", "8 or 16").Int().Default("8").Choices({"8", "16"});
+    cli::AddImagingOptions(parser);
     parser.AddFlag("targets", "also render the sphere targets and write targets.json");
     parser.AddOption("tracker-noise-mm", "SIGMA", "noise of the tracker coordinates").Double().Default("0");
     parser.AddOption("out", "DIR", "output directory").Required();
@@ -48,11 +46,7 @@ int main(int argc, char** argv) {
                       "--frames 3 --tilt-deg 4 --targets --out data/gear");
     const cli::Args args = parser.Parse(argc, argv);
 
-    if (args.Given("camera") == args.Given("preset")) {
-      throw cli::UsageError("synth_gear: give exactly one of --camera and --preset");
-    }
-    const Camera camera = args.Given("camera") ? ReadCamera(args.String("camera"))
-                                               : PresetCamera(CameraPresetFromName(args.String("preset")));
+    const Camera camera = cli::SyntheticCameraFromArgs(args, "synth_gear");
     const GearSpec spec = ReadGearYaml(args.String("gear"));
     const int seed = args.Int("seed"), frames = args.Int("frames");
     if (seed < 0) throw cli::UsageError("synth_gear: --seed must be >= 0");
@@ -61,13 +55,7 @@ int main(int argc, char** argv) {
     if (!(occlude >= 0.0 && occlude < 1.0)) throw cli::UsageError("synth_gear: --occlude-frac must be in [0, 1)");
 
     GearRenderOptions options;
-    options.imaging.read_noise_dn = args.Double("noise-dn");
-    options.imaging.blur_sigma_px = args.Double("blur-px");
-    options.imaging.bit_depth = args.Int("bit-depth");
-    options.imaging.seed = static_cast<uint64_t>(seed);
-    if (options.imaging.read_noise_dn < 0 || options.imaging.blur_sigma_px < 0) {
-      throw cli::UsageError("synth_gear: --noise-dn and --blur-px must be >= 0");
-    }
+    options.imaging = cli::ImagingFromArgs(args, "synth_gear", static_cast<uint64_t>(seed));
     GearPoseSamplingOptions po;
     po.distance_mm = args.Double("distance-mm");
     po.tilt_deg = args.Double("tilt-deg");
