@@ -55,19 +55,9 @@ int main(int argc, char** argv) {
   std::normal_distribution<double> noise(0.0, 0.02);
   std::vector<ViewObservations> views;
   for (size_t v = 0; v < poses.size(); ++v) {
-    ViewObservations obs;
-    obs.source = "view" + std::to_string(v);
-    obs.image_width = truth.width();
-    obs.image_height = truth.height();
-    const auto centers = board.CircleCenters();
-    for (int i = 0; i < board.NumCircles(); ++i) {
-      CircleObservation c;
-      c.index = i;
-      c.center_px = DistortedImageCenter(
-          truth, CircleOnPlane(poses[v].R, poses[v].t, centers[i], board.radius_mm()), 256);
-      c.center_px += Eigen::Vector2d(noise(rng), noise(rng));
-      obs.circles.push_back(c);
-    }
+    ViewObservations obs = synth::ObservationsFromTruth(
+        truth, synth::ComputeBoardTruth(truth, board, poses[v]), "view" + std::to_string(v));
+    for (CircleObservation& c : obs.circles) c.center_px += Eigen::Vector2d(noise(rng), noise(rng));
     views.push_back(obs);
   }
 

@@ -221,24 +221,15 @@ bool RunModeA(const std::string& name, const Camera& truth, const Args& args) {
   double max_ecc = 0.0, sum_ecc = 0.0, sum_z = 0.0;
   int n = 0;
   for (size_t v = 0; v < poses.size(); ++v) {
-    ViewObservations obs;
-    obs.source = "view" + std::to_string(v);
-    obs.image_width = truth.width();
-    obs.image_height = truth.height();
-    const auto centers = board.CircleCenters();
-    for (int i = 0; i < board.NumCircles(); ++i) {
-      const Circle3d c = CircleOnPlane(poses[v].R, poses[v].t, centers[i], board.radius_mm());
-      CircleObservation co;
-      co.index = i;
-      co.center_px = DistortedImageCenter(truth, c, 256);
-      const double e = (co.center_px - ProjectedCircleCenter(truth, c)).norm();
+    const synth::BoardViewTruth t = synth::ComputeBoardTruth(truth, board, poses[v]);
+    for (size_t i = 0; i < t.centers_px.size(); ++i) {
+      const double e = (t.ellipse_centers_px[i] - t.centers_px[i]).norm();
       max_ecc = std::max(max_ecc, e);
       sum_ecc += e;
       ++n;
-      obs.circles.push_back(co);
     }
     sum_z += poses[v].t.z();
-    views.push_back(obs);
+    views.push_back(synth::ObservationsFromTruth(truth, t, "view" + std::to_string(v)));
   }
   const auto results = CalibrateAll(kAllMethods, board, views, truth, false, name);
 

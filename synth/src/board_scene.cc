@@ -62,6 +62,21 @@ BoardViewTruth ComputeBoardTruth(const Camera& camera, const BoardSpec& board,
   return truth;
 }
 
+ViewObservations ObservationsFromTruth(const Camera& camera, const BoardViewTruth& truth,
+                                       const std::string& source) {
+  ViewObservations obs;
+  obs.source = source;
+  obs.image_width = camera.width();
+  obs.image_height = camera.height();
+  for (size_t i = 0; i < truth.ellipse_centers_px.size(); ++i) {
+    CircleObservation c;
+    c.index = static_cast<int>(i);
+    c.center_px = truth.ellipse_centers_px[i];
+    obs.circles.push_back(c);
+  }
+  return obs;
+}
+
 cv::Mat RenderBoardIdeal(const Camera& camera, const BoardSpec& board, const RigidPose& pose,
                          const BoardRenderOptions& options) {
   board.Validate("board");

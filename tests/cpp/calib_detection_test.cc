@@ -225,11 +225,15 @@ TEST(CircleGridDetectionReal, FindsEveryViewOpenCvFindsAndAgreesWithIt) {
     for (const auto& v : sc.views) {
       const bool usable = v.ours == DetectionStatus::kOk || v.ours == DetectionStatus::kPartial;
       ours_usable += usable;
-      if (v.opencv) EXPECT_TRUE(usable) << v.message;
+      if (v.opencv) {
+        EXPECT_TRUE(usable) << v.message;
+      }
     }
     EXPECT_GE(ours_usable, sc.opencv_found) << set.name;
     EXPECT_GE(sc.ours_found, sc.opencv_found - 1) << set.name;
-    if (sc.both) EXPECT_LT(sc.mean_distance_px, 0.5) << set.name;
+    if (sc.both) {
+      EXPECT_LT(sc.mean_distance_px, 0.5) << set.name;
+    }
   }
 }
 

@@ -17,6 +17,7 @@
 
 #include "circlemetry/calib/board.h"
 #include "circlemetry/calib/camera.h"
+#include "circlemetry/calib/observations.h"
 #include "circlemetry/synth/imaging.h"
 #include "circlemetry/synth/projection.h"
 #include "circlemetry/synth/raster.h"
@@ -54,6 +55,11 @@ struct BoardView {
 // Truth alone (no image), e.g. to build expected measurements.
 BoardViewTruth ComputeBoardTruth(const Camera& camera, const BoardSpec& board,
                                  const RigidPose& camera_from_board);
+
+// What an unbiased detector reports for the view: each circle's ellipse_centers_px under its board
+// index, without noise. For calibrating "from geometry" (bench_table2 mode (a), solver benchmarks).
+ViewObservations ObservationsFromTruth(const Camera& camera, const BoardViewTruth& truth,
+                                       const std::string& source);
 
 // The ideal (pre-blur, pre-noise) irradiance image in DN, CV_32F.
 cv::Mat RenderBoardIdeal(const Camera& camera, const BoardSpec& board,
