@@ -22,20 +22,68 @@ struct BlobGroup {
   int last_level = -1;
 };
 
-cv::Mat ReducedEightBit(const cv::Mat& gray, int factor) {
-  cv::Mat reduced;
-  if (factor > 1) {
-    // Crop to a multiple of the factor so that every reduced pixel is exactly factor×factor source
-    // pixels and u_full = (u_s + 0.5)·f − 0.5 holds everywhere.
-    const cv::Rect crop(0, 0, (gray.cols / factor) * factor, (gray.rows / factor) * factor);
-    cv::resize(gray(crop), reduced, cv::Size(crop.width / factor, crop.height / factor), 0, 0,
-               cv::INTER_AREA);
-  } else {
-    reduced = gray;
+// Offsets inside a block of `factor` source pixels that are averaged into one reduced pixel. Their
+// mean is exactly (factor − 1)/2, so that the reduced pixel sits at u_full = (u_s + 0.5)·f − 0.5 as
+// for a full box average. Beyond 4 only 3–4 evenly spread taps are read: the reduction reads a third
+// of the rows of a 64-Mpx frame instead of all of them (the image is memory-bound there), and the
+// candidates only need blobs, not the noise reduction of a full box.
+std::vector<int> BlockTaps(int factor) {
+  if (factor <= 4) {
+    std::vector<int> all(factor);
+    for (int i = 0; i < factor; ++i) all[i] = i;
+    return all;
   }
-  if (reduced.depth() == CV_8U) return reduced;
+  const int mid2 = factor - 1;  // twice the block centre
+  if (factor % 2 == 1) {
+    const int d = (factor + 1) / 3;
+    return {mid2 / 2 - d, mid2 / 2, mid2 / 2 + d};
+  }
+  // Even blocks: two symmetric pairs around the half-integer centre.
+  const int inner = std::max(1, factor / 6), outer = std::max(inner + 2, factor / 2 - 1);
+  return {(mid2 - (2 * outer - 1)) / 2, (mid2 - (2 * inner - 1)) / 2, (mid2 + (2 * inner - 1)) / 2,
+          (mid2 + (2 * outer - 1)) / 2};
+}
+
+template <typename Pixel>
+void SparseBoxReduce(const cv::Mat& gray, int factor, cv::Mat* out) {
+  const std::vector<int> taps = BlockTaps(factor);
+  const int n = taps.size();
+  const int rows = gray.rows / factor, cols = gray.cols / factor;
+  out->create(rows, cols, CV_32F);
+  const float inv = 1.0f / (n * n);
+  cv::parallel_for_(cv::Range(0, rows), [&](const cv::Range& range) {
+    std::vector<float> acc(cols);
+    for (int y = range.start; y < range.end; ++y) {
+      std::fill(acc.begin(), acc.end(), 0.0f);
+      for (int ty : taps) {
+        const Pixel* src = gray.ptr<Pixel>(y * factor + ty);
+        for (int x = 0; x < cols; ++x) {
+          const Pixel* block = src + x * factor;
+          float sum = 0;
+          for (int tx : taps) sum += block[tx];
+          acc[x] += sum;
+        }
+      }
+      float* dst = out->ptr<float>(y);
+      for (int x = 0; x < cols; ++x) dst[x] = acc[x] * inv;
+    }
+  });
+}
+
+cv::Mat ReducedEightBit(const cv::Mat& gray, int factor) {
+  if (factor <= 1) {
+    if (gray.depth() == CV_8U) return gray;
+    cv::Mat eight;
+    cv::normalize(gray, eight, 0, 255, cv::NORM_MINMAX, CV_8U);
+    return eight;
+  }
+  // Partial blocks at the right and bottom edges are dropped: every reduced pixel is a whole block.
+  cv::Mat reduced;
+  if (gray.depth() == CV_8U) SparseBoxReduce<uint8_t>(gray, factor, &reduced);
+  else SparseBoxReduce<uint16_t>(gray, factor, &reduced);
   cv::Mat eight;
-  cv::normalize(reduced, eight, 0, 255, cv::NORM_MINMAX, CV_8U);
+  if (gray.depth() == CV_8U) reduced.convertTo(eight, CV_8U);
+  else cv::normalize(reduced, eight, 0, 255, cv::NORM_MINMAX, CV_8U);
   return eight;
 }
 

@@ -7,20 +7,35 @@
 namespace circlemetry {
 namespace {
 
-// Bilinear interpolation of the image; false outside the area where all four neighbours exist.
+// A copy of the image rectangle one pass samples. Profiles run radially, so consecutive samples hit
+// different rows; in a 9216-px-wide frame every row is another page, and sampling the frame directly
+// spent most of its time on cache and TLB misses. The copy is read row by row and stays in cache.
 template <typename Pixel>
-inline bool Sample(const cv::Mat& img, double x, double y, double* value) {
-  const double fx = std::floor(x), fy = std::floor(y);
-  const int ix = int(fx), iy = int(fy);
-  if (ix < 0 || iy < 0 || ix + 1 >= img.cols || iy + 1 >= img.rows) return false;
-  const double tx = x - fx, ty = y - fy;
-  const Pixel* r0 = img.ptr<Pixel>(iy) + ix;
-  const Pixel* r1 = img.ptr<Pixel>(iy + 1) + ix;
-  const double top = r0[0] + tx * (double(r0[1]) - r0[0]);
-  const double bottom = r1[0] + tx * (double(r1[1]) - r1[0]);
-  *value = top + ty * (bottom - top);
-  return true;
-}
+struct Patch {
+  cv::Mat pixels;
+  int x0 = 0, y0 = 0;  // image coordinates of pixels(0, 0)
+
+  Patch(const cv::Mat& img, const cv::Rect& want) {
+    const cv::Rect r = want & cv::Rect(0, 0, img.cols, img.rows);
+    x0 = r.x;
+    y0 = r.y;
+    if (r.area() > 0) img(r).copyTo(pixels);
+  }
+  // Bilinear interpolation at image coordinates (x, y); false unless all four neighbours are inside
+  // the patch (and so inside the image).
+  bool Sample(double x, double y, double* value) const {
+    const double fx = std::floor(x), fy = std::floor(y);
+    const int ix = int(fx) - x0, iy = int(fy) - y0;
+    if (ix < 0 || iy < 0 || ix + 1 >= pixels.cols || iy + 1 >= pixels.rows) return false;
+    const double tx = x - fx, ty = y - fy;
+    const Pixel* r0 = pixels.ptr<Pixel>(iy) + ix;
+    const Pixel* r1 = pixels.ptr<Pixel>(iy + 1) + ix;
+    const double top = r0[0] + tx * (double(r0[1]) - r0[0]);
+    const double bottom = r1[0] + tx * (double(r1[1]) - r1[0]);
+    *value = top + ty * (bottom - top);
+    return true;
+  }
+};
 
 struct EdgeSample {
   Eigen::Vector2d point;
@@ -33,7 +48,7 @@ struct EdgeSample {
 // profile: e = s_end − ∫ q ds with q the profile normalised to 0 (inside) … 1 (outside). Blur by
 // any symmetric kernel and the pixel's box integration both preserve that integral.
 template <typename Pixel>
-bool MeasureProfile(const cv::Mat& img, const Eigen::Vector2d& p, const Eigen::Vector2d& n,
+bool MeasureProfile(const Patch<Pixel>& img, const Eigen::Vector2d& p, const Eigen::Vector2d& n,
                     double inner, double outer, double step, std::vector<double>* buf,
                     EdgeSample* out) {
   const int m0 = int(std::floor(inner / step)), m1 = int(std::floor(outer / step));
@@ -42,7 +57,7 @@ bool MeasureProfile(const cv::Mat& img, const Eigen::Vector2d& p, const Eigen::V
   buf->resize(m);
   for (int j = 0; j < m; ++j) {
     const double s = (j - m0) * step;
-    if (!Sample<Pixel>(img, p.x() + s * n.x(), p.y() + s * n.y(), &(*buf)[j])) return false;
+    if (!img.Sample(p.x() + s * n.x(), p.y() + s * n.y(), &(*buf)[j])) return false;
   }
   const std::vector<double>& v = *buf;
   const int plateau = std::max(2, m / 8);
@@ -138,6 +153,11 @@ CircleEdgeResult Refine(const cv::Mat& img, const EllipseParams& initial,
                                                                      (w_in + w_out) / 64.0))
                                     : opt.step_px;
     const double ca = std::cos(e.angle_rad), sa = std::sin(e.angle_rad);
+    // Every sample lies within a + max(w_in, w_out) of the centre (+1 for the bilinear neighbour).
+    const int reach = int(std::ceil(e.a + std::max(w_in, w_out))) + 2;
+    const Patch<Pixel> patch(img, cv::Rect(int(std::floor(e.cx)) - reach,
+                                           int(std::floor(e.cy)) - reach, 2 * reach + 1,
+                                           2 * reach + 1));
     std::vector<EdgeSample> samples;
     samples.reserve(rays);
     for (int k = 0; k < rays; ++k) {
@@ -150,7 +170,7 @@ CircleEdgeResult Refine(const cv::Mat& img, const EllipseParams& initial,
       Eigen::Vector2d n(ca * nl.x() - sa * nl.y(), sa * nl.x() + ca * nl.y());
       n.normalize();
       EdgeSample s;
-      if (MeasureProfile<Pixel>(img, p, n, w_in, w_out, step, &buf, &s)) samples.push_back(s);
+      if (MeasureProfile(patch, p, n, w_in, w_out, step, &buf, &s)) samples.push_back(s);
     }
     res.num_rays = rays;
     if (samples.size() < 8) {

@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "circlemetry/calib/errors.h"
+#include "missing_circle_prediction.h"
 
 namespace circlemetry {
 namespace {
@@ -25,6 +26,49 @@ EllipseParams MomentEllipse(const BlobCandidate& c) {
   e.b = std::max(0.5, c.semi_minor());
   e.angle_rad = c.angle_rad();
   return e;
+}
+
+// Refines the circles the coarse stage missed where the labelled lattice predicts them
+// (missing_circle_prediction.h) and appends those that fit: a contour of the predicted size near the
+// predicted place. Returns how many were added to fits/kept/centers/radii.
+int RecoverMissingCircles(const cv::Mat& gray, const BoardSpec& board, const DetectorOptions& opt,
+                          const GridOrderingResult& ord, std::vector<CircleEdgeResult>* fits,
+                          std::vector<int>* kept, std::vector<Eigen::Vector2d>* centers,
+                          std::vector<double>* radii) {
+  std::vector<int> labels;
+  std::vector<Eigen::Vector2d> labelled;
+  for (size_t k = 0; k < ord.board_index.size(); ++k) {
+    if (ord.board_index[k] < 0) continue;
+    labels.push_back(ord.board_index[k]);
+    labelled.push_back((*centers)[k]);
+  }
+  int added = 0;
+  for (const PredictedCircle& p : PredictMissingCircles(board, labels, labelled, gray.cols, gray.rows)) {
+    const double r_pred = std::sqrt(p.ellipse.a * p.ellipse.b);
+    CircleEdgeOptions eo = opt.edges;
+    eo.outer_clearance_px = std::max(1.5, 0.5 * (p.spacing_px - 2 * r_pred));
+    // The prediction is good to a pixel or so; the window only has to cover that.
+    if (eo.initial_half_window_px <= 0) {
+      eo.initial_half_window_px = std::max(eo.min_half_window_px, 0.25 * p.ellipse.b + 1.0);
+    }
+    CircleEdgeResult f = RefineCircleEdge(gray, p.ellipse, eo);
+    if (!f.ok) continue;
+    const EllipseParams& e = f.fit.ellipse;
+    const double size_ratio = std::sqrt(e.a * e.b) / r_pred;
+    if ((e.center() - p.ellipse.center()).norm() > 0.25 * p.spacing_px || size_ratio < 0.7 ||
+        size_ratio > 1.4) {
+      continue;
+    }
+    bool duplicate = false;
+    for (const Eigen::Vector2d& c : *centers) duplicate |= (c - e.center()).norm() < 0.5 * e.b;
+    if (duplicate) continue;
+    fits->push_back(std::move(f));
+    kept->push_back(fits->size() - 1);
+    centers->push_back(e.center());
+    radii->push_back(std::sqrt(e.a * e.b));
+    ++added;
+  }
+  return added;
 }
 
 struct Attempt {
@@ -104,8 +148,31 @@ Attempt DetectOnce(const cv::Mat& gray, const BoardSpec& board, const DetectorOp
     centers.push_back(fits[i].fit.ellipse.center());
     radii.push_back(std::sqrt(fits[i].fit.ellipse.a * fits[i].fit.ellipse.b));
   }
-  const GridOrderingResult ord = OrderCircleGrid(centers, radii, board, opt.ordering);
+  GridOrderingResult ord = OrderCircleGrid(centers, radii, board, opt.ordering);
   st.time_ordering_ms = MsSince(t2);
+
+  if (ord.status == GridOrderingStatus::kPartial && opt.recover_missing_circles) {
+    auto t3 = Clock::now();
+    const int recovered = RecoverMissingCircles(gray, board, opt, ord, &fits, &kept, &centers, &radii);
+    if (recovered > 0) {
+      GridOrderingResult again = OrderCircleGrid(centers, radii, board, opt.ordering);
+      // The recovered circles must only add labels: if the first labelling changes, keep it.
+      bool consistent = again.status == GridOrderingStatus::kOk ||
+                        again.status == GridOrderingStatus::kPartial;
+      for (size_t k = 0; consistent && k < ord.board_index.size(); ++k) {
+        consistent = ord.board_index[k] < 0 || again.board_index[k] == ord.board_index[k];
+      }
+      if (consistent) {
+        ord = std::move(again);
+        st.circles_recovered = recovered;
+      } else {
+        centers.resize(ord.board_index.size());
+        radii.resize(ord.board_index.size());
+        kept.resize(ord.board_index.size());
+      }
+    }
+    st.time_recovery_ms = MsSince(t3);
+  }
   st.lattice_size = ord.lattice_size;
   at.ordering = ord.status;
   res.orientation_by_rule = ord.orientation_by_rule;
@@ -194,22 +261,25 @@ DetectionResult DetectCircleGrid(const cv::Mat& image, const BoardSpec& board,
   }
   if (gray.cols < 16 || gray.rows < 16) throw InputError(source + ": image too small");
 
+  const auto rank = [](const Attempt& a) {
+    return a.result.ok() ? 3 : a.result.status == DetectionStatus::kPartial ? 2 : 0;
+  };
   Attempt at = DetectOnce(gray, board, opt, source, opt.blobs.downscale);
-  const int first_scale = at.result.stats.downscale;
-  if (!at.result.ok() && opt.retry_at_finer_scale && first_scale > 1) {
-    Attempt finer = DetectOnce(gray, board, opt, source, first_scale / 2);
-    const auto rank = [](const Attempt& a) {
-      return a.result.ok() ? 3 : a.result.status == DetectionStatus::kPartial ? 2 : 0;
-    };
-    const double first_time = at.result.stats.time_total_ms;
+  const int long_side = std::max(gray.cols, gray.rows);
+  int attempts = 1;
+  for (int scale = at.result.stats.downscale / 2;
+       !at.result.ok() && opt.retry_at_finer_scale && scale >= 1 &&
+       long_side / scale <= std::max(1, opt.max_retry_coarse_size);
+       scale /= 2) {
+    Attempt finer = DetectOnce(gray, board, opt, source, scale);
+    ++attempts;
     if (rank(finer) > rank(at) ||
         (rank(finer) == rank(at) && finer.result.observations.circles.size() >
                                         at.result.observations.circles.size())) {
       at = std::move(finer);
     }
-    at.result.stats.attempts = 2;
-    (void)first_time;
   }
+  at.result.stats.attempts = attempts;
   at.result.stats.time_total_ms = MsSince(t0);
   return at.result;
 }

@@ -87,6 +87,60 @@ TEST(CircleGridDetection, SymmetricPinholeIsUnbiasedToAThousandthPixel) {
   EXPECT_LT(worst_rms, 0.004);
 }
 
+// A circle printed (or lit) at a fraction of the others' contrast shows at one threshold level at
+// most, so the coarse stage misses it; the lattice predicts where it is and the contour fit finds it.
+TEST(CircleGridDetection, FadedCircleIsRecoveredWhereTheLatticePredictsIt) {
+  const Camera cam = SmallPinhole();
+  const BoardSpec board = Symmetric(7, 9, 10.0, 5.0);
+  const BoardPose pose = CenteredPose(board, 25, -10, 4, 300);
+  DiscRenderSettings rs;
+  rs.depth = CV_16U;
+  cv::Mat img = RenderDiscBoard(cam, board, pose, rs);
+  const std::vector<Eigen::Vector2d> truth = TrueEllipseCenters(cam, board, pose);
+  const int faded = 3 * 9 + 4;
+  // Blend towards the background within half the gap around the circle: 12 % of its contrast.
+  const double bg = 257 * rs.background;
+  const int half = 18;  // px; the circles are ≈ 23 px across at ≈ 47 px spacing
+  const cv::Rect box(int(truth[faded].x()) - half, int(truth[faded].y()) - half, 2 * half, 2 * half);
+  cv::Mat roi = img(box);
+  roi.convertTo(roi, CV_16U, 0.12, 0.88 * bg);
+
+  DetectorOptions without;
+  without.recover_missing_circles = false;
+  const DetectionResult missed = DetectCircleGrid(img, board, without, "faded");
+  ASSERT_EQ(missed.status, DetectionStatus::kPartial) << missed.message;
+  ASSERT_EQ(missed.observations.circles.size(), 62u);
+
+  const DetectionResult r = DetectCircleGrid(img, board, {}, "faded");
+  ASSERT_TRUE(r.ok()) << r.message;
+  EXPECT_EQ(r.stats.circles_recovered, 1);
+  const CircleObservation& c = r.observations.circles[faded];
+  ASSERT_EQ(c.index, faded);
+  std::printf("recovered circle %d: error %.5f px (contrast 12 %%)\n", faded,
+              (c.center_px - truth[faded]).norm());
+  EXPECT_LT((c.center_px - truth[faded]).norm(), 0.01);
+  EXPECT_LT(Compare(r, truth).max, 0.01);
+}
+
+// The coarse image of a large frame is ≈ 500 px wide: 15-px circles in a 4608-px frame are under
+// 2 coarse px there, so the detector must retry at finer reductions and find them.
+TEST(CircleGridDetection, SmallCirclesInALargeFrameAreFoundAtAFinerScale) {
+  const Camera cam(LensModelId::kPinhole, 4608, 3500, {6200, 6200, 2303.5, 1749.5});
+  const BoardSpec board = Symmetric(6, 8, 6.0, 2.4);
+  const BoardPose pose = CenteredPose(board, 20, 10, 3, 1000);  // circles ≈ 15 px across
+  DiscRenderSettings rs;
+  rs.supersample = 4;
+  const cv::Mat img = RenderDiscBoard(cam, board, pose, rs);
+  const DetectionResult r = DetectCircleGrid(img, board, {}, "large frame");
+  ASSERT_TRUE(r.ok()) << r.message;
+  EXPECT_GE(r.stats.attempts, 2);
+  EXPECT_LE(r.stats.downscale, 4);
+  const ErrorStats e = Compare(r, TrueEllipseCenters(cam, board, pose));
+  std::printf("15 px circles in 4608x3500: %d attempts, final coarse 1/%d, rms %.4f px\n",
+              r.stats.attempts, r.stats.downscale, e.rms);
+  EXPECT_LT(e.max, 0.02);
+}
+
 TEST(CircleGridDetection, SmallLightCirclesIn8BitWithNoise) {
   const Camera cam = SmallPinhole();
   BoardSpec board = Symmetric(6, 8, 8.0, 3.2);
@@ -219,18 +273,14 @@ TEST(CircleGridDetectionReal, FindsEveryViewOpenCvFindsAndAgreesWithIt) {
     for (const auto& v : sc.views) {
       if (v.ours != DetectionStatus::kOk) std::printf("    %s\n", v.message.c_str());
     }
-    // Every view OpenCV labels we label too, fully or (one faded circle in circles14.png) as a
-    // partial view with certain labels.
-    int ours_usable = 0;
+    // Every view OpenCV labels completely we label completely too (circles14.png's faded circle
+    // is missed by every coarse threshold level and recovered where the lattice predicts it).
     for (const auto& v : sc.views) {
-      const bool usable = v.ours == DetectionStatus::kOk || v.ours == DetectionStatus::kPartial;
-      ours_usable += usable;
       if (v.opencv) {
-        EXPECT_TRUE(usable) << v.message;
+        EXPECT_EQ(v.ours, DetectionStatus::kOk) << v.message;
       }
     }
-    EXPECT_GE(ours_usable, sc.opencv_found) << set.name;
-    EXPECT_GE(sc.ours_found, sc.opencv_found - 1) << set.name;
+    EXPECT_GE(sc.ours_found, sc.opencv_found) << set.name;
     if (sc.both) {
       EXPECT_LT(sc.mean_distance_px, 0.5) << set.name;
     }

@@ -16,7 +16,9 @@ struct BlobCandidateOptions {
   // Reduction factor of the coarse image; 0 picks the largest integer factor that keeps the long
   // side ≥ coarse_target_size px.
   int downscale = 0;
-  int coarse_target_size = 1000;
+  // 500 keeps circles of ≥ ~50 px (full resolution) at ≥ 3 coarse px on a 9216-px frame; smaller
+  // circles are found when the detector retries at finer scales (DetectorOptions).
+  int coarse_target_size = 500;
   int num_threshold_levels = 10;  // spread between the 2nd and 98th intensity percentiles
   int min_repeatability = 2;      // a blob must appear at this many levels
   double min_area_coarse_px = 6.0;       // in the reduced image

@@ -26,11 +26,13 @@ struct CircleEdgeOptions {
   // Window half-width along the normal for the first pass, in px. 0: from the ellipse size.
   double initial_half_window_px = 0.0;
   // The first of several passes only has to bring the edge into the later, narrow windows: it uses
-  // this share of the rays and, where its window is wide (≥ 32 px, large coarse reductions), up to
-  // this sample spacing. On full-size views that window is most of the cost.
+  // this share of the rays and, where its window is wide (≥ 64 samples across, i.e. large coarse
+  // reductions), up to this sample spacing. On full-size views that window is most of the cost.
   double initial_ray_fraction = 0.125;
-  double initial_step_px = 0.5;
-  double recentre_ray_fraction = 0.5;  // share of the rays in passes between the first and the last
+  double initial_step_px = 1.0;
+  // Passes between the first and the last only re-centre the windows (their centring error enters
+  // the final edge points at a few % of itself), so they use this share of the rays.
+  double recentre_ray_fraction = 0.25;
   double min_half_window_px = 2.5;
   // Later passes use max(min_half_window_px, window_per_edge_width · measured edge spread).
   double window_per_edge_width = 4.0;

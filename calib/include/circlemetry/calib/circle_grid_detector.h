@@ -6,8 +6,9 @@
 //   1. coarse candidates: elliptic blobs on a reduced image at several thresholds (blob_candidates.h);
 //   2. per candidate, in parallel: edge points along the ellipse normals by the area rule, HyperLS
 //      fit, outlier rejection (circle_edge_refiner.h);
-//   3. board indices by lattice growing and placement on the board (grid_ordering.h).
-// If the view is not found at the first coarse scale, it is retried once at half the reduction.
+//   3. board indices by lattice growing and placement on the board (grid_ordering.h);
+//   4. board circles still missing are looked for where the labelled lattice predicts them.
+// If the view is not found at the first coarse scale, it is retried at finer ones.
 //
 //   BoardSpec board = ReadBoardYaml("board.yaml");
 //   DetectionResult r = DetectCircleGrid(image, board, {}, "view03.png");
@@ -39,7 +40,15 @@ struct DetectorOptions {
   BlobCandidateOptions blobs;
   CircleEdgeOptions edges;
   GridOrderingOptions ordering;
-  bool retry_at_finer_scale = true;  // when the first coarse scale finds no complete grid
+  // When a coarse scale finds no complete grid (circles too small to show there, for instance),
+  // try again at half the reduction, as long as the coarse image's long side stays within
+  // max_retry_coarse_size px; the most complete attempt is returned.
+  bool retry_at_finer_scale = true;
+  int max_retry_coarse_size = 2500;
+  // When the lattice is found but some board circles are missing, look for each at the place and
+  // size the labelled neighbours predict (a faded circle can miss every coarse threshold level
+  // while its contour is still clear at full resolution).
+  bool recover_missing_circles = true;
   bool parallel = true;              // refine circles with cv::parallel_for_
 };
 
@@ -48,9 +57,11 @@ struct DetectionStats {
   int candidates = 0;         // coarse blobs
   int circles_fitted = 0;     // candidates whose contour fit was accepted
   int circles_rejected = 0;   // … and rejected (not elliptic, low contrast, …)
+  int circles_recovered = 0;  // missed by the coarse stage, found where the lattice predicted them
   int lattice_size = 0;
   int attempts = 1;
-  double time_candidates_ms = 0, time_refine_ms = 0, time_ordering_ms = 0, time_total_ms = 0;
+  double time_candidates_ms = 0, time_refine_ms = 0, time_ordering_ms = 0, time_recovery_ms = 0,
+         time_total_ms = 0;
 };
 
 struct DetectionResult {
