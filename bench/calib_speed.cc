@@ -1,0 +1,218 @@
+// Speed of the calibration subsystem on this machine, ours vs the OpenCV baseline in the same run,
+// as ratios (issue 6 acceptance):
+//   detect  one full-size board view (the paper's 9216×7000 camera, 9×12 board, circles ≈ 230 px
+//           across, 30° tilt): DetectCircleGrid vs cv::findCirclesGrid tuned for large blobs.
+//           Target: ≤ 100 ms and ≥ 30× faster.
+//   solve   20 views × 108 circles of the paper camera (mild), centres of the circles' distorted
+//           images + 0.02 px noise: every method vs cv::calibrateCamera (zhang); mrcal alongside.
+//           Target: exact ≤ 2× cv::calibrateCamera.
+//
+//   bench_calib_speed [--part detect|solve|all] [--repeats 5] [--views 20]
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <ctime>
+#include <opencv2/calib3d.hpp>
+#include <opencv2/core/utility.hpp>
+#include <opencv2/features2d.hpp>
+#include <random>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "../tests/cpp/disc_board_renderer.h"
+#include "circlemetry/calib/calibrate.h"
+#include "circlemetry/calib/circle_grid_detector.h"
+#include "circlemetry/synth/board_scene.h"
+#include "circlemetry/synth/presets.h"
+
+using namespace circlemetry;
+using Clock = std::chrono::steady_clock;
+
+namespace {
+
+double Ms(Clock::time_point a, Clock::time_point b) {
+  return std::chrono::duration<double, std::milli>(b - a).count();
+}
+// CPU time of the whole process (all threads), ms: unlike wall time it barely changes when other
+// work competes for the cores.
+double CpuMs() { return 1000.0 * std::clock() / CLOCKS_PER_SEC; }
+double Median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return v[v.size() / 2];
+}
+
+bool DetectionSpeed(int repeats) {
+  // Geometry of the paper camera; the lens distortion is left out only to keep rendering 64 Mpx
+  // fast (the detector's cost does not depend on it).
+  const Camera paper = synth::PresetCamera(synth::CameraPreset::kPaperMild);
+  const Camera cam(LensModelId::kPinhole, paper.width(), paper.height(),
+                   {paper.fx(), paper.fy(), paper.cx(), paper.cy()});
+  BoardSpec board;
+  board.rows = 9;
+  board.cols = 12;
+  board.spacing_mm = 10;
+  board.diameter_mm = 5;
+  const testing::BoardPose pose = testing::CenteredPose(board, 30, -12, 4, 600);
+  auto t0 = Clock::now();
+  const cv::Mat img = testing::RenderDiscBoard(cam, board, pose);
+  std::printf("== detection: rendered %dx%d view in %.0f ms\n", img.cols, img.rows, Ms(t0, Clock::now()));
+
+  std::vector<double> ours_ms, ours_cpu;
+  DetectionResult r;
+  for (int i = 0; i < repeats; ++i) {
+    auto a = Clock::now();
+    const double c = CpuMs();
+    r = DetectCircleGrid(img, board, {}, "synthetic full-size view");
+    ours_cpu.push_back(CpuMs() - c);
+    ours_ms.push_back(Ms(a, Clock::now()));
+  }
+  const double ours = Median(ours_ms), ours_cpu_ms = Median(ours_cpu);
+
+  // OpenCV tuned so that it can find circles this large at all (default maxArea is 5000 px²); on
+  // this tilted view the plain grid search fails, CALIB_CB_CLUSTERING succeeds: that is the
+  // baseline.
+  cv::SimpleBlobDetector::Params p;
+  p.maxArea = 1e6f;
+  p.minArea = 100.0f;
+  const cv::Ptr<cv::FeatureDetector> blobs = cv::SimpleBlobDetector::create(p);
+  std::vector<cv::Point2f> cv_pts;
+  auto a = Clock::now();
+  const bool cv_plain = cv::findCirclesGrid(img, cv::Size(board.cols, board.rows), cv_pts,
+                                            cv::CALIB_CB_SYMMETRIC_GRID, blobs);
+  const double opencv_plain = Ms(a, Clock::now());
+  a = Clock::now();
+  const double c_cv = CpuMs();
+  const bool cv_found = cv::findCirclesGrid(
+      img, cv::Size(board.cols, board.rows), cv_pts,
+      cv::CALIB_CB_SYMMETRIC_GRID | cv::CALIB_CB_CLUSTERING, blobs);
+  const double opencv = Ms(a, Clock::now());
+  const double opencv_cpu_ms = CpuMs() - c_cv;
+
+  const std::vector<Eigen::Vector2d> truth = testing::TrueEllipseCenters(cam, board, pose);
+  double ours_err = 0, cv_err = 0;
+  for (const auto& c : r.observations.circles) {
+    ours_err = std::max(ours_err, (c.center_px - truth[c.index]).norm());
+  }
+  for (const auto& q : cv_pts) {
+    double best = 1e9;
+    for (const auto& t : truth) best = std::min(best, std::hypot(q.x - t.x(), q.y - t.y()));
+    cv_err = std::max(cv_err, best);
+  }
+  std::printf("%-36s %10s %10s %8s %12s\n", "detector (9216x7000, 108 circles)", "wall ms",
+              "cpu ms", "found", "max err px");
+  std::printf("%-36s %10.1f %10.1f %8s %12.4f\n", "circlemetry DetectCircleGrid", ours, ours_cpu_ms,
+              r.ok() ? "yes" : "NO", ours_err);
+  std::printf("%-36s %10.1f %10s %8s %12s\n", "cv::findCirclesGrid (maxArea 1e6)", opencv_plain,
+              "", cv_plain ? "yes" : "NO", "");
+  std::printf("%-36s %10.1f %10.1f %8s %12.4f\n", "  ... + CALIB_CB_CLUSTERING (tuned)", opencv,
+              opencv_cpu_ms, cv_found ? "yes" : "NO", cv_err);
+  std::printf("speed-up vs tuned: %.1fx wall, %.1fx cpu   (stages of ours: candidates %.1f ms, "
+              "refine %.1f ms, ordering %.1f ms; coarse 1/%d, %d candidates, %d threads)\n",
+              opencv / ours, opencv_cpu_ms / ours_cpu_ms, r.stats.time_candidates_ms,
+              r.stats.time_refine_ms, r.stats.time_ordering_ms, r.stats.downscale,
+              r.stats.candidates, cv::getNumThreads());
+  const bool pass = r.ok() && ours <= 100 && opencv / ours >= 30;
+  std::printf("acceptance: ours <= 100 ms: %s; >= 30x faster: %s\n\n", ours <= 100 ? "PASS" : "FAIL",
+              opencv / ours >= 30 ? "PASS" : "FAIL");
+  return pass;
+}
+
+bool SolveSpeed(int num_views, int repeats) {
+  const Camera truth = synth::PresetCamera(synth::CameraPreset::kPaperMild);
+  BoardSpec board;
+  board.rows = 9;
+  board.cols = 12;
+  board.spacing_mm = 12.0;
+  board.diameter_mm = 6.0;
+  synth::BoardPoseSamplingOptions po;
+  po.min_tilt_deg = 10.0;
+  po.max_tilt_deg = 50.0;
+  const auto poses = synth::SampleBoardPoses(truth, board, num_views, 3, po);
+  std::mt19937_64 rng(5);
+  std::normal_distribution<double> noise(0.0, 0.02);
+  std::vector<ViewObservations> views;
+  for (size_t v = 0; v < poses.size(); ++v) {
+    ViewObservations obs = synth::ObservationsFromTruth(
+        truth, synth::ComputeBoardTruth(truth, board, poses[v]), "view" + std::to_string(v));
+    for (CircleObservation& c : obs.circles) c.center_px += Eigen::Vector2d(noise(rng), noise(rng));
+    views.push_back(obs);
+  }
+
+  struct Row {
+    std::string name;
+    std::vector<double> times;
+    CalibrationResult last;
+  };
+  std::vector<Row> rows;
+  for (auto m : {CalibrationMethod::kZhang, CalibrationMethod::kIterate, CalibrationMethod::kExact,
+                 CalibrationMethod::kMrcal}) {
+    Row row{ToString(m), {}, {}};
+    for (int r = 0; r < repeats; ++r) {
+      CalibrationOptions o;
+      o.method = m;
+      o.compute_uncertainty = false;
+      const auto t0 = Clock::now();
+      row.last = Calibrate(o, board, views, {truth.width(), truth.height()});
+      row.times.push_back(Ms(t0, Clock::now()));
+    }
+    rows.push_back(row);
+  }
+  const double zhang = Median(rows[0].times);
+  std::printf("== solve: %d views x %d circles, paper camera (mild), median of %d runs\n",
+              num_views, board.NumCircles(), repeats);
+  std::printf("%-22s %10s %10s %12s %10s %10s\n", "method", "time_ms", "vs_zhang", "fx_err_px",
+              "rms_px", "solver_it");
+  for (const auto& row : rows) {
+    const double t = Median(row.times);
+    std::printf("%-22s %10.1f %10.2f %12.4f %10.5f %10d\n", row.name.c_str(), t, t / zhang,
+                row.last.camera.fx() - truth.fx(), row.last.rms_px, row.last.solver_iterations);
+  }
+  std::printf("(fx errors here are mostly the 0.02 px noise: at this focal length one noisy set moves fx\n"
+              " by ~0.5 px; accuracy is bench_table2's subject, this bench times the solvers)\n");
+  // exact starts from a Zhang solution; its own share is the difference.
+  const double exact = Median(rows[2].times), exact_alone = exact - zhang;
+  std::printf("%-22s %10.1f %10.2f\n", "exact (Ceres only)", exact_alone, exact_alone / zhang);
+  const bool pass = exact <= 2 * zhang;
+  std::printf("acceptance: exact <= 2x cv::calibrateCamera: %.2fx (Ceres only %.2fx): %s\n\n",
+              exact / zhang, exact_alone / zhang, pass ? "PASS" : "FAIL");
+  return pass;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::string part = "all";
+  int repeats = 5, views = 20;
+  for (int i = 1; i < argc; ++i) {
+    const std::string k = argv[i];
+    if (i + 1 < argc && k == "--part") part = argv[++i];
+    else if (i + 1 < argc && k == "--repeats") repeats = std::max(1, std::atoi(argv[++i]));
+    else if (i + 1 < argc && k == "--views") views = std::max(3, std::atoi(argv[++i]));
+    else {
+      std::fprintf(stderr,
+                   "usage: bench_calib_speed [--part detect|solve|all] [--repeats N] [--views N]\n"
+                   "  e.g. bench_calib_speed --part detect --repeats 9\n");
+      return 2;
+    }
+  }
+  if (part != "detect" && part != "solve" && part != "all") {
+    std::fprintf(stderr, "error: --part must be detect, solve or all, got '%s'\n", part.c_str());
+    return 2;
+  }
+  bool pass = true;
+  if (part != "solve") pass &= DetectionSpeed(repeats);
+  if (part != "detect") pass &= SolveSpeed(views, repeats);
+  // Wall-clock times on a shared machine: say how busy it was.
+  double load = -1;
+  if (FILE* f = std::fopen("/proc/loadavg", "r")) {
+    if (std::fscanf(f, "%lf", &load) != 1) load = -1;
+    std::fclose(f);
+  }
+  std::printf("machine load average (1 min) %.2f on %u hardware threads%s\n", load,
+              std::thread::hardware_concurrency(),
+              load > 1.0 ? ": other work competes, times are pessimistic" : "");
+  std::printf("overall: %s\n", pass ? "PASS" : "FAIL");
+  return pass ? 0 : 1;
+}
