@@ -9,7 +9,8 @@ namespace circlemetry::python {
 void BindBoard(py::module_& m) {
   py::enum_<BoardPattern>(m, "BoardPattern")
       .value("SYMMETRIC_CIRCLES", BoardPattern::kSymmetricCircles)
-      .value("ASYMMETRIC_CIRCLES", BoardPattern::kAsymmetricCircles);
+      .value("ASYMMETRIC_CIRCLES", BoardPattern::kAsymmetricCircles)
+      .value("HEXAGONAL_CIRCLES", BoardPattern::kHexagonalCircles);
   py::enum_<Polarity>(m, "Polarity")
       .value("DARK_ON_LIGHT", Polarity::kDarkOnLight)
       .value("LIGHT_ON_DARK", Polarity::kLightOnDark);
@@ -18,7 +19,10 @@ void BindBoard(py::module_& m) {
 A circle-grid calibration board, as in board.yaml.
 
 Symmetric circle (i, j) is at (j·s, i·s, 0); asymmetric (OpenCV's convention) at
-((2j + i mod 2)·s, i·s, 0). Circles are numbered row-major.
+((2j + i mod 2)·s, i·s, 0); hexagonal (BoofCV's CIRCLE_HEXAGONAL, six neighbours at s) at
+((2j + (rows − 1 − i) mod 2)·s/2, i·s·√3/2, 0): the bottom row is never offset. A BoofCV target of
+numRows × numCols grid positions is rows = numRows, cols = numCols / 2, spacing_mm = shapeDistance.
+Circles are numbered row-major.
 
 >>> board = BoardSpec(rows=9, cols=12, spacing_mm=10.0, diameter_mm=5.0)
 >>> board.circle_centers().shape
@@ -39,7 +43,8 @@ circlemetry.InputError: BoardSpec: rows must be >= 2, got 1
         b.pattern = py::isinstance<py::str>(v) ? BoardPatternFromString(v.cast<std::string>())
                                                : v.cast<BoardPattern>();
       },
-      "\"symmetric_circles\" or \"asymmetric_circles\" (a BoardPattern is accepted too).");
+      "\"symmetric_circles\", \"asymmetric_circles\" or \"hexagonal_circles\" (a BoardPattern is "
+      "accepted too).");
   board.def_property(
       "polarity", [](const BoardSpec& b) { return ToString(b.polarity); },
       [](BoardSpec& b, py::object v) {

@@ -88,10 +88,15 @@ circles (ok and partial).
       .def_readonly("message", &DetectionResult::message)
       .def_readonly("observations", &DetectionResult::observations)
       .def_readonly("orientation_by_rule", &DetectionResult::orientation_by_rule)
+      .def_property_readonly(
+          "circles_recovered",
+          [](const DetectionResult& d) { return d.stats.circles_recovered; },
+          "Circles the coarse stage missed and the lattice prediction found (docs/detection.md).")
       .def_property_readonly("time_ms",
                              [](const DetectionResult& d) { return d.stats.time_total_ms; })
       .def_property_readonly("ok", &DetectionResult::ok);
-  SetFields(det, {"status", "message", "observations", "orientation_by_rule"});
+  SetFields(det,
+            {"status", "message", "observations", "orientation_by_rule", "circles_recovered"});
 
   auto options_from = [](int downscale, bool parallel) {
     if (downscale < 0) ThrowValueError("downscale: must be >= 0 (0 = automatic)");

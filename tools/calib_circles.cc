@@ -110,6 +110,7 @@ int Main(int argc, char** argv) {
       cli::Status(kTool, "no board in " + images[i] + ": " + d.message);
     }
     rec.circles = static_cast<int>(obs.circles.size());
+    rec.circles_recovered = obs.circles.empty() ? 0 : d.stats.circles_recovered;
     for (const auto& c : obs.circles) rec.mean_fit_rms_px += c.fit_rms_px / rec.circles;
     detection.push_back(rec);
     views.push_back(std::move(obs));

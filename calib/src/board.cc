@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <sstream>
+#include <stdexcept>
 
 #include "circlemetry/calib/errors.h"
 #include "circlemetry/calib/file_util.h"
@@ -11,10 +12,22 @@
 namespace circlemetry {
 
 Eigen::Vector3d BoardSpec::CircleCenter(int row, int col) const {
-  if (pattern == BoardPattern::kSymmetricCircles) {
-    return {col * spacing_mm, row * spacing_mm, 0.0};
+  switch (pattern) {
+    case BoardPattern::kSymmetricCircles:
+      return {col * spacing_mm, row * spacing_mm, 0.0};
+    case BoardPattern::kAsymmetricCircles:
+      return {(2 * col + row % 2) * spacing_mm, row * spacing_mm, 0.0};
+    case BoardPattern::kHexagonalCircles: {
+      const int offset = (rows - 1 - row) % 2;  // BoofCV prints its row 0 at the bottom
+      return {(2 * col + offset) * 0.5 * spacing_mm, row * spacing_mm * (0.5 * std::sqrt(3.0)),
+              0.0};
+    }
   }
-  return {(2 * col + row % 2) * spacing_mm, row * spacing_mm, 0.0};
+  throw std::invalid_argument("BoardSpec: unknown pattern");
+}
+
+double BoardSpec::NearestCenterDistance() const {
+  return pattern == BoardPattern::kAsymmetricCircles ? spacing_mm * std::sqrt(2.0) : spacing_mm;
 }
 
 std::vector<Eigen::Vector3d> BoardSpec::CircleCenters() const {
@@ -37,9 +50,8 @@ void BoardSpec::Validate(const std::string& source) const {
   if (cols < 2) fail("cols must be >= 2, got " + std::to_string(cols));
   if (!(spacing_mm > 0.0) || !std::isfinite(spacing_mm)) fail("spacing_mm must be positive");
   if (!(diameter_mm > 0.0) || !std::isfinite(diameter_mm)) fail("diameter_mm must be positive");
-  // Nearest neighbours: symmetric s; asymmetric s·√2 (diagonal) — circles must not touch.
-  const double nearest =
-      pattern == BoardPattern::kSymmetricCircles ? spacing_mm : spacing_mm * std::sqrt(2.0);
+  // Circles must not touch their nearest neighbours (asymmetric: the diagonal ones).
+  const double nearest = NearestCenterDistance();
   if (diameter_mm >= nearest) {
     fail("diameter_mm " + std::to_string(diameter_mm) + " >= nearest centre distance " +
          std::to_string(nearest) + ": circles would overlap");
@@ -47,7 +59,12 @@ void BoardSpec::Validate(const std::string& source) const {
 }
 
 std::string ToString(BoardPattern p) {
-  return p == BoardPattern::kSymmetricCircles ? "symmetric_circles" : "asymmetric_circles";
+  switch (p) {
+    case BoardPattern::kSymmetricCircles: return "symmetric_circles";
+    case BoardPattern::kAsymmetricCircles: return "asymmetric_circles";
+    case BoardPattern::kHexagonalCircles: return "hexagonal_circles";
+  }
+  return "?";
 }
 std::string ToString(Polarity p) {
   return p == Polarity::kDarkOnLight ? "dark_on_light" : "light_on_dark";
@@ -55,7 +72,9 @@ std::string ToString(Polarity p) {
 BoardPattern BoardPatternFromString(const std::string& s) {
   if (s == "symmetric_circles") return BoardPattern::kSymmetricCircles;
   if (s == "asymmetric_circles") return BoardPattern::kAsymmetricCircles;
-  throw InputError("pattern '" + s + "': expected symmetric_circles or asymmetric_circles");
+  if (s == "hexagonal_circles") return BoardPattern::kHexagonalCircles;
+  throw InputError("pattern '" + s +
+                   "': expected symmetric_circles, asymmetric_circles or hexagonal_circles");
 }
 Polarity PolarityFromString(const std::string& s) {
   if (s == "dark_on_light") return Polarity::kDarkOnLight;

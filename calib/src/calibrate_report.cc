@@ -201,6 +201,7 @@ std::string CalibrationReportJson(const std::vector<CalibrationResult>& results,
                    {"status", d.status},
                    {"message", d.message},
                    {"circles", d.circles},
+                   {"circles_recovered", d.circles_recovered},
                    {"mean_fit_rms_px", d.mean_fit_rms_px},
                    {"time_ms", d.time_ms}});
   }

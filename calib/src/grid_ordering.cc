@@ -73,8 +73,10 @@ struct Seed {
   double score = 0;        // smaller is better
 };
 
-// A seed is a point whose neighbours contain ±e1 and ±e2 with e2 roughly perpendicular.
-bool MakeSeed(const std::vector<Eigen::Vector2d>& pts, const PointIndex& index, int i, Seed* seed) {
+// Square lattices (symmetric, asymmetric): a seed is a point whose neighbours contain ±e1 and ±e2
+// with e2 roughly perpendicular.
+bool MakeSquareSeed(const std::vector<Eigen::Vector2d>& pts, const PointIndex& index, int i,
+                    Seed* seed) {
   const std::vector<int> nb = index.Neighbours(i, 8);
   if (nb.size() < 4) return false;
   const Eigen::Vector2d p = pts[i];
@@ -124,6 +126,38 @@ bool MakeSeed(const std::vector<Eigen::Vector2d>& pts, const PointIndex& index, 
   return true;
 }
 
+// Triangular lattice (hexagonal boards): a seed is a point whose six nearest neighbours are three
+// opposite pairs. e1 and e2 are two angularly consecutive directions, 60° apart on the board; the
+// third direction (e2 − e1) must be there too. Up to ~50° of tilt the six nearest points are the
+// lattice neighbours (the second ring is √3 times further away on the board).
+bool MakeTriangularSeed(const std::vector<Eigen::Vector2d>& pts, const PointIndex& index, int i,
+                        Seed* seed) {
+  const std::vector<int> nb = index.Neighbours(i, 6);
+  if (nb.size() < 6) return false;
+  const Eigen::Vector2d p = pts[i];
+  std::vector<Eigen::Vector2d> v;
+  for (int j : nb) v.push_back(pts[j] - p);
+  std::sort(v.begin(), v.end(), [](const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
+    return std::atan2(a.y(), a.x()) < std::atan2(b.y(), b.x());
+  });
+  double mismatch = 0;  // of the opposite pairs and the third direction, relative to the step
+  for (int k = 0; k < 3; ++k) {
+    const double l = 0.5 * (v[k].norm() + v[k + 3].norm());
+    const double m = (v[k] + v[k + 3]).norm() / l;
+    if (m > 0.3) return false;
+    mismatch += m;
+  }
+  const Eigen::Vector2d e1 = 0.5 * (v[0] - v[3]), e2 = 0.5 * (v[1] - v[4]);
+  if (Cross(e1, e2) <= 0) return false;
+  const double m3 = (v[2] - (e2 - e1)).norm() / v[2].norm();
+  if (m3 > 0.3) return false;
+  seed->center = i;
+  seed->e1 = e1;
+  seed->e2 = e2;
+  seed->score = mismatch + m3;
+  return true;
+}
+
 struct Lattice {
   std::map<Node, int> node_to_point;
   std::vector<Node> point_node;  // per point; (INT_MIN, ·) when unassigned
@@ -131,8 +165,11 @@ struct Lattice {
 
 constexpr int kUnassigned = std::numeric_limits<int>::min();
 
+// Grows the lattice from the seed along the node steps `dirs` (opposite pairs: the cross
+// (±1, 0), (0, ±1) of a square lattice, plus ±(1, −1) = ±(e1 − e2) on the triangular one).
 Lattice Grow(const std::vector<Eigen::Vector2d>& pts, const std::vector<double>& radii,
-             const PointIndex& index, const Seed& seed, const GridOrderingOptions& opt) {
+             const PointIndex& index, const Seed& seed, const std::vector<Node>& dirs,
+             const GridOrderingOptions& opt) {
   Lattice L;
   L.point_node.assign(pts.size(), Node(kUnassigned, 0));
   std::deque<Node> queue;
@@ -156,28 +193,27 @@ Lattice Grow(const std::vector<Eigen::Vector2d>& pts, const std::vector<double>&
     assign(to, j);
   };
   assign({0, 0}, seed.center);
-  const int dirs[4][2] = {{1, 0}, {-1, 0}, {0, 1}, {0, -1}};
-  // The seed's cross is predicted from the seed steps; everything else from labelled nodes.
-  for (const auto& d : dirs) {
-    const Eigen::Vector2d pred = pts[seed.center] + d[0] * seed.e1 + d[1] * seed.e2;
-    try_add({0, 0}, {d[0], d[1]}, pred);
+  // The seed's star is predicted from the seed steps; everything else from labelled nodes.
+  for (const Node& d : dirs) {
+    const Eigen::Vector2d pred = pts[seed.center] + d.first * seed.e1 + d.second * seed.e2;
+    try_add({0, 0}, d, pred);
   }
   while (!queue.empty()) {
     const Node n = queue.front();
     queue.pop_front();
     const Eigen::Vector2d p = pts[at(n)];
-    for (const auto& d : dirs) {
-      const Node to(n.first + d[0], n.second + d[1]);
+    for (const Node& d : dirs) {
+      const Node to(n.first + d.first, n.second + d.second);
       if (at(to) >= 0) continue;
-      const int back = at({n.first - d[0], n.second - d[1]});
+      const int back = at({n.first - d.first, n.second - d.second});
       if (back >= 0) {
         try_add(n, to, 2 * p - pts[back]);
         continue;
       }
-      for (int side : {1, -1}) {  // parallelogram with a labelled neighbouring row/column
-        const Node perp(n.first + side * d[1], n.second + side * d[0]);
-        const Node diag(to.first + side * d[1], to.second + side * d[0]);
-        const int ip = at(perp), id = at(diag);
+      for (const Node& f : dirs) {  // parallelogram with a labelled neighbouring row/column
+        if (f == d || f == Node(-d.first, -d.second)) continue;
+        const int ip = at({n.first + f.first, n.second + f.second});
+        const int id = at({to.first + f.first, to.second + f.second});
         if (ip >= 0 && id >= 0) {
           try_add(n, to, p + pts[id] - pts[ip]);
           break;
@@ -190,13 +226,62 @@ Lattice Grow(const std::vector<Eigen::Vector2d>& pts, const std::vector<double>&
 
 using Cell2 = std::pair<int, int>;  // board-pattern coordinates (X, Y)
 
-Cell2 Rotate(const Cell2& c, int k) {
-  switch (k & 3) {
-    case 0: return c;
-    case 1: return {-c.second, c.first};
-    case 2: return {-c.first, -c.second};
-    default: return {c.second, -c.first};
+Cell2 RotateQuarter(const Cell2& c) { return {-c.second, c.first}; }
+// 60° on the triangular lattice {x + y even} with cells (x·s/2, y·s·√3/2): exact in integers.
+Cell2 RotateSixth(const Cell2& c) {
+  return {(c.first - 3 * c.second) / 2, (c.first + c.second) / 2};
+}
+
+// How one board pattern's circles sit on an integer lattice of cells, and what that lattice looks
+// like in the image: the rule that finds a seed (a point with its lattice steps e1, e2), how a
+// grown node (a, b) = centre + a·e1 + b·e2 maps to a cell, and the lattice's proper rotations.
+struct LatticeGeometry {
+  bool (*make_seed)(const std::vector<Eigen::Vector2d>&, const PointIndex&, int, Seed*);
+  bool diagonal_nodes;          // node (a, b) → cell (a − b, a + b), else (a, b)
+  int num_rotations;            // 4 (square lattice) or 6 (triangular)
+  Cell2 (*rotate_step)(const Cell2&);
+  std::vector<Node> node_steps;  // growth directions between lattice neighbours
+  int max_x;                    // largest board cell x (placement shifts span 0 … max_x)
+  std::map<Cell2, int> board_cells;  // cell → board index
+
+  Cell2 ToCell(const Node& n) const {
+    return diagonal_nodes ? Cell2(n.first - n.second, n.first + n.second)
+                          : Cell2(n.first, n.second);
   }
+  Cell2 Rotate(Cell2 c, int k) const {
+    for (int r = 0; r < k; ++r) c = rotate_step(c);
+    return c;
+  }
+};
+
+LatticeGeometry GeometryOf(const BoardSpec& board) {
+  LatticeGeometry g;
+  // Symmetric: cells (j, i), steps along rows and columns. Asymmetric: cells (2j + i mod 2, i), a
+  // square lattice turned by 45° whose steps are the diagonal neighbours. Hexagonal: cells
+  // (2j + row offset, i), the same kind of integer lattice {x + y ≡ const mod 2} with another
+  // metric, a triangular lattice whose steps are neighbours 60° apart.
+  const bool staggered = board.pattern != BoardPattern::kSymmetricCircles;
+  const bool triangular = board.pattern == BoardPattern::kHexagonalCircles;
+  g.make_seed = triangular ? MakeTriangularSeed : MakeSquareSeed;
+  g.diagonal_nodes = staggered;
+  g.num_rotations = triangular ? 6 : 4;
+  g.rotate_step = triangular ? RotateSixth : RotateQuarter;
+  g.node_steps = {{1, 0}, {-1, 0}, {0, 1}, {0, -1}};
+  if (triangular) g.node_steps.insert(g.node_steps.end(), {{1, -1}, {-1, 1}});
+  // Cell x from the board's own geometry, so the cells follow the pattern's row offsets. Staggered
+  // cells are moved onto x + y even (a hexagonal board with an even number of rows has its top row
+  // offset): that is the lattice the grown nodes map to, and the 60° rotation is exact on it.
+  const double unit_x = triangular ? 0.5 * board.spacing_mm : board.spacing_mm;
+  const int shift = staggered && std::lround(board.CircleCenter(0, 0).x() / unit_x) % 2 ? 1 : 0;
+  g.max_x = 0;
+  for (int i = 0; i < board.rows; ++i) {
+    for (int j = 0; j < board.cols; ++j) {
+      const int x = int(std::lround(board.CircleCenter(i, j).x() / unit_x)) + shift;
+      g.board_cells[{x, i}] = i * board.cols + j;
+      g.max_x = std::max(g.max_x, x);
+    }
+  }
+  return g;
 }
 
 struct Placement {
@@ -243,14 +328,17 @@ GridOrderingResult OrderCircleGrid(const std::vector<Eigen::Vector2d>& pts,
   const double cell = std::max(1.0, sorted_nn[sorted_nn.size() / 2]);
   PointIndex index(pts, cell);
 
+  const LatticeGeometry geometry = GeometryOf(board);
+  const std::map<Cell2, int>& board_cells = geometry.board_cells;
   std::vector<Seed> seeds;
   for (size_t i = 0; i < pts.size(); ++i) {
     Seed s;
-    if (MakeSeed(pts, index, i, &s)) seeds.push_back(s);
+    if (geometry.make_seed(pts, index, i, &s)) seeds.push_back(s);
   }
   if (seeds.empty()) {
-    res.message = "no circle has four lattice neighbours among " + std::to_string(pts.size()) +
-                  " candidates";
+    res.message = std::string("no circle has ") +
+                  (geometry.num_rotations == 6 ? "six" : "four") + " lattice neighbours among " +
+                  std::to_string(pts.size()) + " candidates";
     return res;
   }
   // Prefer clean crosses near the middle of all seeds (board circles outnumber clutter).
@@ -263,30 +351,26 @@ GridOrderingResult OrderCircleGrid(const std::vector<Eigen::Vector2d>& pts,
     return ka < kb;
   });
 
-  // Board pattern coordinates and their index.
-  const bool asym = board.pattern == BoardPattern::kAsymmetricCircles;
-  std::map<Cell2, int> board_cells;
-  for (int i = 0; i < board.rows; ++i)
-    for (int j = 0; j < board.cols; ++j)
-      board_cells[asym ? Cell2(2 * j + i % 2, i) : Cell2(j, i)] = i * board.cols + j;
-  auto to_cell = [&](const Node& n) {
-    return asym ? Cell2(n.first - n.second, n.first + n.second) : Cell2(n.first, n.second);
-  };
-
-  // The board's own proper symmetries, as index permutations (always contains the identity).
+  // The board's own proper symmetries, as index permutations (always contains the identity): the
+  // rotations that map the board's cells onto themselves once their corners are aligned.
+  int board_minx = INT_MAX, board_miny = INT_MAX;
+  for (const auto& [cell, idx] : board_cells) {
+    board_minx = std::min(board_minx, cell.first);
+    board_miny = std::min(board_miny, cell.second);
+  }
   std::vector<std::vector<int>> symmetries;
-  for (int k = 0; k < 4; ++k) {
+  for (int k = 0; k < geometry.num_rotations; ++k) {
     int minx = INT_MAX, miny = INT_MAX;
     for (const auto& [cell, idx] : board_cells) {
-      const Cell2 r = Rotate(cell, k);
+      const Cell2 r = geometry.Rotate(cell, k);
       minx = std::min(minx, r.first);
       miny = std::min(miny, r.second);
     }
     std::vector<int> perm(board.NumCircles(), -1);
     bool ok = true;
     for (const auto& [cell, idx] : board_cells) {
-      const Cell2 r = Rotate(cell, k);
-      auto it = board_cells.find({r.first - minx, r.second - miny});
+      const Cell2 r = geometry.Rotate(cell, k);
+      auto it = board_cells.find({r.first - minx + board_minx, r.second - miny + board_miny});
       if (it == board_cells.end()) { ok = false; break; }
       perm[idx] = it->second;
     }
@@ -300,27 +384,27 @@ GridOrderingResult OrderCircleGrid(const std::vector<Eigen::Vector2d>& pts,
   for (const Seed& seed : seeds) {
     if (used[seed.center]) continue;
     if (tried++ >= opt.max_seeds) break;
-    const Lattice L = Grow(pts, radii, index, seed, opt);
+    const Lattice L = Grow(pts, radii, index, seed, geometry.node_steps, opt);
     std::vector<int> members;
     std::vector<Cell2> cells;
     for (const auto& [node, i] : L.node_to_point) {
       members.push_back(i);
-      cells.push_back(to_cell(node));
+      cells.push_back(geometry.ToCell(node));
       used[i] = true;
     }
     const int n = members.size();
     if (n < 4) continue;
 
     std::vector<Placement> placements;
-    for (int k = 0; k < 4; ++k) {
+    for (int k = 0; k < geometry.num_rotations; ++k) {
       std::vector<Cell2> rc(n);
       int minx = INT_MAX, miny = INT_MAX;
       for (int m = 0; m < n; ++m) {
-        rc[m] = Rotate(cells[m], k);
+        rc[m] = geometry.Rotate(cells[m], k);
         minx = std::min(minx, rc[m].first);
         miny = std::min(miny, rc[m].second);
       }
-      const int bx = asym ? 2 * board.cols - 1 : board.cols - 1, by = board.rows - 1;
+      const int bx = geometry.max_x, by = board.rows - 1;
       for (int tx = -minx; tx <= bx - minx; ++tx) {
         for (int ty = -miny; ty <= by - miny; ++ty) {
           Placement pl{k, {tx, ty}, std::vector<int>(n)};

@@ -4,7 +4,9 @@
 // asymmetric (i, j) at ((2j + i mod 2)·s, i·s) → dense (2·cols)×rows grid, col 2j + i mod 2, with the
 // other half of the grid missing. Missing points get weight −1 and x = y = NaN, which both the C
 // optimiser and mrcal 2.2's (buggy) seeding respect; we seed poses with our own solvePnP on the
-// valid points anyway, as mrcal-examples/calib.cpp does.
+// valid points anyway, as mrcal-examples/calib.cpp does. A hexagonal board (rows s·√3/2 apart,
+// columns s/2) is no single-spacing grid: mrcal cannot model it, and the run says so (kFailed with
+// that reason, so a comparison table shows mrcal as not applicable).
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -27,6 +29,11 @@ MrcalRunSummary RunMrcal(const CalibrationOptions& options, const BoardSpec& boa
                          const Eigen::Vector2i& image_size, double seed_focal_px,
                          std::vector<double>* params, PreparedViews* views) {
   MrcalRunSummary summary;
+  if (board.pattern == BoardPattern::kHexagonalCircles) {
+    summary.message = "mrcal models only square-spaced grids (one spacing for rows and columns); "
+                      "it cannot calibrate a " + ToString(board.pattern) + " board";
+    return summary;
+  }
   const LensModelInfo& info = GetLensModelInfo(options.lens_model);
   mrcal_lensmodel_t lensmodel;
   if (!mrcal_lensmodel_from_name(&lensmodel, info.mrcal_name) ||

@@ -84,6 +84,7 @@ class Camera:
 class BoardPattern:
     SYMMETRIC_CIRCLES: ClassVar[BoardPattern]
     ASYMMETRIC_CIRCLES: ClassVar[BoardPattern]
+    HEXAGONAL_CIRCLES: ClassVar[BoardPattern]
     __members__: ClassVar[dict[str, BoardPattern]]
     def __init__(self, value: int) -> None: ...
     @property
@@ -406,6 +407,8 @@ class Detection:
     def observations(self) -> ViewObservations: ...
     @property
     def orientation_by_rule(self) -> bool: ...
+    @property
+    def circles_recovered(self) -> int: ...
     @property
     def time_ms(self) -> float: ...
     @property

@@ -25,13 +25,7 @@ using testing::TrueEllipseCenters;
 Camera SmallPinhole() { return Camera(LensModelId::kPinhole, 1024, 768, {1400, 1400, 515.3, 380.7}); }
 
 BoardSpec Symmetric(int rows, int cols, double spacing, double diameter) {
-  BoardSpec b;
-  b.pattern = BoardPattern::kSymmetricCircles;
-  b.rows = rows;
-  b.cols = cols;
-  b.spacing_mm = spacing;
-  b.diameter_mm = diameter;
-  return b;
+  return testing::MakeBoard(BoardPattern::kSymmetricCircles, rows, cols, spacing, diameter);
 }
 
 struct ErrorStats {

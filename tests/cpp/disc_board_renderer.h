@@ -84,7 +84,11 @@ inline cv::Mat RenderDiscBoard(const Camera& cam, const BoardSpec& board, const 
   const Eigen::Matrix3d K_inv = cam.K().inverse();
   const bool pinhole = cam.model() == LensModelId::kPinhole;
   const double sp = board.spacing_mm, r = board.radius_mm();
-  const bool asym = board.pattern == BoardPattern::kAsymmetricCircles;
+  // Board y of one row and x of one column step: circle (i, j) is at x(i, 0) + j·col_step.
+  const bool staggered = board.pattern != BoardPattern::kSymmetricCircles;
+  const bool hex = board.pattern == BoardPattern::kHexagonalCircles;
+  const double row_step = hex ? 0.5 * std::sqrt(3.0) * sp : sp;
+  const double col_step = hex ? sp : (staggered ? 2 * sp : sp);
   // Pixel → board plane (X, Y); NaN when the ray misses the plane or cannot be undistorted.
   auto to_board = [&](double u, double v) -> Eigen::Vector2d {
     Eigen::Vector3d x;
@@ -101,9 +105,9 @@ inline cv::Mat RenderDiscBoard(const Camera& cam, const BoardSpec& board, const 
   // Signed distance (board mm) to the nearest circle; negative inside.
   auto distance = [&](const Eigen::Vector2d& p) {
     double best = 1e30;
-    const int i0 = int(std::lround(p.y() / sp));
+    const int i0 = int(std::lround(p.y() / row_step));
     for (int i = std::max(0, i0 - 1); i <= std::min(board.rows - 1, i0 + 1); ++i) {
-      const double jx = asym ? (p.x() / sp - i % 2) / 2 : p.x() / sp;
+      const double jx = (p.x() - board.CircleCenter(i, 0).x()) / col_step;
       const int j0 = int(std::lround(jx));
       for (int j = std::max(0, j0 - 1); j <= std::min(board.cols - 1, j0 + 1); ++j) {
         const Eigen::Vector3d c = board.CircleCenter(i, j);

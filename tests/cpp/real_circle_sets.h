@@ -59,6 +59,7 @@ inline std::vector<std::string> Numbered(const std::string& prefix, int first, i
 // matters for detection.
 inline std::vector<RealCircleSet> RealCircleSets() {
   const auto S = BoardPattern::kSymmetricCircles, A = BoardPattern::kAsymmetricCircles;
+  const auto H = BoardPattern::kHexagonalCircles;
   const std::string ocv = "opencv_extra_cameracalibration_2013/";
   std::vector<RealCircleSet> sets = {
       {"opencv circles 7x7", ocv + "circles", Numbered("circles", 1, 14, ".png"),
@@ -71,6 +72,10 @@ inline std::vector<RealCircleSet> RealCircleSets() {
        MakeBoard(A, 9, 3, 10, 6)},
       {"boofcv regular 8x10", "boofcv_data_calibration/mono/Sony_DSC-HX5V_CircleRegular",
        Numbered("image0000", 0, 5, ".jpg"), MakeBoard(S, 8, 10, 25, 15)},
+      // BoofCV CIRCLE_HEXAGONAL numRows 24 numCols 28 (14 circles per row), shapeDistance 1.2 cm,
+      // shapeSize 1.0 cm: the dots nearly touch (gap 0.2 of the centre distance, 2-3 px here).
+      {"boofcv hexagonal 24x14", "boofcv_data_calibration/mono/Sony_DSC-HX5V_CircleHexagonal",
+       Numbered("image0", 1, 7, ".jpg"), MakeBoard(H, 24, 14, 12, 10)},
       {"industrial 10x10", "industrial_calibration_modified_circle_grid_10x10/test_set_10x10/images",
        Numbered("", 0, 14, ".png"), MakeBoard(S, 10, 10, 25.4, 12)},
   };
@@ -80,6 +85,9 @@ inline std::vector<RealCircleSet> RealCircleSets() {
 // cv::findCirclesGrid at its best: default blob detector, then with the area cap lifted to 2% of
 // the image (the "tuned" baseline), each plain and then with CALIB_CB_CLUSTERING.
 inline bool OpenCvFindGrid(const cv::Mat& gray, const BoardSpec& board, std::vector<cv::Point2f>* out) {
+  // OpenCV has no hexagonal (triangular-lattice) pattern: its asymmetric grid is a square lattice
+  // turned by 45°, so it finds none of these boards.
+  if (board.pattern == BoardPattern::kHexagonalCircles) return false;
   cv::SimpleBlobDetector::Params tuned;
   tuned.maxArea = float(0.02 * gray.total());
   tuned.blobColor = board.polarity == Polarity::kDarkOnLight ? 0 : 255;

@@ -99,17 +99,34 @@ def test_detect_and_calibrate_rendered_images(quarter_camera: cm.Camera) -> None
     # The detector measures the centre of the distorted image, to well under 0.05 px here.
     err = np.linalg.norm(det.observations.centers_px - truths[0].ellipse_centers_px, axis=1)
     assert np.max(err) < 0.05
-    # uint16 images, row-strided views (wrapped in place) and pixel-strided views (copied once)
-    # all give the same answer.
+    # Row-strided views (wrapped in place) and pixel-strided views (copied once) give the same
+    # answer; a uint16 copy too, up to where its profiles sample the 8-bit steps (its coarse
+    # image is normalised differently, so the rays start from slightly different ellipses).
     tall = np.zeros((875 * 2, 1152), np.uint8)
     tall[::2] = images[0]
     wide = np.zeros((875, 1152 * 2), np.uint8)
     wide[:, ::2] = images[0]
-    for variant in (tall[::2], wide[:, ::2], images[0].astype(np.uint16) * 257):
+    for variant, atol in ((tall[::2], 1e-9), (wide[:, ::2], 1e-9),
+                          (images[0].astype(np.uint16) * 257, 1e-3)):
         other = cm.detect_circle_grid(variant, board)
         assert other.ok, other.message
         np.testing.assert_allclose(other.observations.centers_px, det.observations.centers_px,
-                                   rtol=0, atol=1e-6)
+                                   rtol=0, atol=atol)
+    assert det.circles_recovered == 0
+    # A circle faded to 12 % of its contrast (numpy in place) escapes the coarse stage; the
+    # detector finds it where the labelled lattice predicts it, as precisely as the others.
+    faded_index = board.num_circles // 2
+    cx, cy = truths[0].ellipse_centers_px[faded_index].round().astype(int)
+    half = int(0.4 * np.min(np.linalg.norm(np.diff(truths[0].ellipse_centers_px, axis=0), axis=1)))
+    box = images[0][cy - half:cy + half, cx - half:cx + half].astype(np.float64)
+    background = float(np.median(images[0]))
+    faded = images[0].copy()
+    faded[cy - half:cy + half, cx - half:cx + half] = np.round(
+        background + 0.12 * (box - background)).astype(np.uint8)
+    recovered = cm.detect_circle_grid(faded, board)
+    assert recovered.ok and recovered.circles_recovered == 1, recovered.message
+    assert np.linalg.norm(recovered.observations.centers_px[faded_index]
+                          - truths[0].ellipse_centers_px[faded_index]) < 0.1
     with pytest.raises(ValueError, match="image: expected dtype uint8 or uint16"):
         cm.detect_circle_grid(images[0].astype(np.float32), board)
     with pytest.raises(ValueError, match="image: expected a grayscale"):

@@ -18,6 +18,7 @@ struct ViewDetectionRecord {
   std::string status;   // the detector's status name ("ok", "partial", "not_found", ...)
   std::string message;  // empty when ok
   int circles = 0;
+  int circles_recovered = 0;     // of those, found where the lattice predicted a missed circle
   double mean_fit_rms_px = 0.0;  // mean contour-to-ellipse RMS of the detected circles
   double time_ms = 0.0;
 };

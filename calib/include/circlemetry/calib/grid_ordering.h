@@ -1,19 +1,23 @@
-// Board indices for detected circle centres: which circle of a symmetric or asymmetric grid each
-// point is, robust to perspective and strong lens distortion.
+// Board indices for detected circle centres: which circle of a symmetric, asymmetric or hexagonal
+// grid each point is, robust to perspective and strong lens distortion.
 //
-// The points are grown into a lattice from a seed whose four nearest neighbours form a cross; every
-// further node is predicted from the already labelled ones (linear extrapolation along its row or
-// column, else a parallelogram), so the prediction follows a curved, foreshortened grid. The
-// asymmetric pattern is the same square lattice turned by 45° (its nearest neighbours are the
-// diagonal ones). The lattice is then placed on the board: every proper rotation (never a mirror
-// image: a board seen from the front is not mirrored) and shift that maps the found points onto
-// board circles is a candidate.
+// The points are grown into a lattice from a seed whose nearest neighbours form the lattice's star
+// (square lattices: a cross of four; the hexagonal board's triangular lattice: three opposite pairs
+// 60° apart); every further node is predicted from the already labelled ones (linear extrapolation
+// along its row or column, else a parallelogram), so the prediction follows a curved, foreshortened
+// grid. The asymmetric pattern is the same square lattice turned by 45° (its nearest neighbours are
+// the diagonal ones); the hexagonal pattern has the same integer cells (2j + i mod 2, i) with a
+// triangular metric. The lattice is then placed on the board: every proper rotation of the lattice
+// (4 by 90° for square lattices, 6 by 60° for the triangular one; never a mirror image: a board
+// seen from the front is not mirrored) and shift that maps the found points onto board circles is
+// a candidate.
 //
 // Orientation rule. Where the board's own symmetry leaves several placements (symmetric grids: 180°,
-// and 90° when rows == cols; asymmetric grids with an even number of rows: 180°), the one whose
-// column direction (+x on the board) points closest to the image +x axis wins, so index 0 is the
-// top-left-most circle of a roughly upright board. This is consistent within a view, which is all
-// single-camera calibration needs; across cameras it is only consistent if the views agree on "up".
+// and 90° when rows == cols; asymmetric and hexagonal grids with an even number of rows: 180°), the
+// one whose column direction (+x on the board) points closest to the image +x axis wins, so index 0
+// is the top-left-most circle of a roughly upright board. This is consistent within a view, which
+// is all single-camera calibration needs; across cameras it is only consistent if the views agree
+// on "up".
 #pragma once
 
 #include <Eigen/Core>
