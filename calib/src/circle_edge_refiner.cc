@@ -2,98 +2,15 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <sstream>
+
+#include "edge_profiles.h"
 
 namespace circlemetry {
 namespace {
 
-// A copy of the image rectangle one pass samples. Profiles run radially, so consecutive samples hit
-// different rows; in a 9216-px-wide frame every row is another page, and sampling the frame directly
-// spent most of its time on cache and TLB misses. The copy is read row by row and stays in cache.
-template <typename Pixel>
-struct Patch {
-  cv::Mat pixels;
-  int x0 = 0, y0 = 0;  // image coordinates of pixels(0, 0)
-
-  Patch(const cv::Mat& img, const cv::Rect& want) {
-    const cv::Rect r = want & cv::Rect(0, 0, img.cols, img.rows);
-    x0 = r.x;
-    y0 = r.y;
-    if (r.area() > 0) img(r).copyTo(pixels);
-  }
-  // Bilinear interpolation at image coordinates (x, y); false unless all four neighbours are inside
-  // the patch (and so inside the image).
-  bool Sample(double x, double y, double* value) const {
-    const double fx = std::floor(x), fy = std::floor(y);
-    const int ix = int(fx) - x0, iy = int(fy) - y0;
-    if (ix < 0 || iy < 0 || ix + 1 >= pixels.cols || iy + 1 >= pixels.rows) return false;
-    const double tx = x - fx, ty = y - fy;
-    const Pixel* r0 = pixels.ptr<Pixel>(iy) + ix;
-    const Pixel* r1 = pixels.ptr<Pixel>(iy + 1) + ix;
-    const double top = r0[0] + tx * (double(r0[1]) - r0[0]);
-    const double bottom = r1[0] + tx * (double(r1[1]) - r1[0]);
-    *value = top + ty * (bottom - top);
-    return true;
-  }
-};
-
-struct EdgeSample {
-  Eigen::Vector2d point;
-  double contrast;  // outer plateau − inner plateau
-  double spread;    // RMS width of the profile's step
-};
-
-// One profile along the outward normal `n` through the predicted edge point `p`, from −inner to
-// +outer. The edge is where a perfect step with the same plateaus has the same integral as the
-// profile: e = s_end − ∫ q ds with q the profile normalised to 0 (inside) … 1 (outside). Blur by
-// any symmetric kernel and the pixel's box integration both preserve that integral.
-template <typename Pixel>
-bool MeasureProfile(const Patch<Pixel>& img, const Eigen::Vector2d& p, const Eigen::Vector2d& n,
-                    double inner, double outer, double step, std::vector<double>* buf,
-                    EdgeSample* out) {
-  const int m0 = int(std::floor(inner / step)), m1 = int(std::floor(outer / step));
-  const int m = m0 + m1 + 1;
-  if (m < 8) return false;
-  buf->resize(m);
-  for (int j = 0; j < m; ++j) {
-    const double s = (j - m0) * step;
-    if (!img.Sample(p.x() + s * n.x(), p.y() + s * n.y(), &(*buf)[j])) return false;
-  }
-  const std::vector<double>& v = *buf;
-  const int plateau = std::max(2, m / 8);
-  double lin = 0, lout = 0;
-  for (int j = 0; j < plateau; ++j) {
-    lin += v[j];
-    lout += v[m - 1 - j];
-  }
-  lin /= plateau;
-  lout /= plateau;
-  const double contrast = lout - lin;
-  if (contrast == 0) return false;
-  const double inv = 1.0 / contrast;
-  double integral = 0;
-  for (int j = 0; j < m; ++j) integral += (v[j] - lin) * inv;
-  integral -= 0.5 * ((v[0] - lin) * inv + (v[m - 1] - lin) * inv);
-  integral *= step;
-  const double s_begin = -m0 * step, s_end = m1 * step;
-  const double e = s_end - integral;
-  if (!(e > s_begin + step && e < s_end - step)) return false;
-  double var = 0;
-  for (int j = 0; j + 1 < m; ++j) {
-    const double s_mid = (j - m0 + 0.5) * step - e;
-    var += s_mid * s_mid * (v[j + 1] - v[j]) * inv;
-  }
-  out->point = p + e * n;
-  out->contrast = contrast;
-  out->spread = std::sqrt(std::max(0.0, var));
-  return true;
-}
-
-double Median(std::vector<double> v) {
-  if (v.empty()) return 0.0;
-  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
-  return v[v.size() / 2];
-}
+using namespace edge_profiles;
 
 double Perimeter(double a, double b) {  // Ramanujan's approximation, ample for ray counts
   const double h = (a - b) * (a - b) / ((a + b) * (a + b));
@@ -119,12 +36,20 @@ EllipseFitResult RobustFit(std::vector<Eigen::Vector2d>* pts, const CircleEdgeOp
 
 template <typename Pixel>
 CircleEdgeResult Refine(const cv::Mat& img, const EllipseParams& initial,
-                        const CircleEdgeOptions& opt, double contrast_scale) {
+                        const CircleEdgeOptions& opt, double contrast_scale,
+                        const std::vector<EllipseParams>& neighbours) {
+  // Without neighbours, one clearance for the whole circle; with them, each profile stops at the
+  // midpoint to the neighbour it runs into (docs/detection.md "Tight gaps").
+  const bool per_ray = !neighbours.empty();
+  std::vector<Neighbour> prepared;
+  for (const EllipseParams& q : neighbours) prepared.emplace_back(q);
+  std::vector<Neighbour> near;  // those within reach of one profile
   CircleEdgeResult res;
   EllipseParams e = initial;
   double half_window = opt.initial_half_window_px > 0 ? opt.initial_half_window_px
                                                       : std::max(opt.min_half_window_px, 0.2 * e.b);
   std::vector<double> buf;
+  double model_sigma = 0;  // edge width of the neighbour model; none before the first pass
   const int passes = std::max(1, opt.passes);
   for (int pass = 0; pass < passes; ++pass) {
     if (!(e.a > 0 && e.b > 0) || !std::isfinite(e.cx) || !std::isfinite(e.cy)) {
@@ -142,7 +67,9 @@ CircleEdgeResult Refine(const cv::Mat& img, const EllipseParams& initial,
     const bool first = pass == 0;
     const double inner = std::min(half_window, 0.7 * e.b);
     double outer = half_window;
-    if (opt.outer_clearance_px > 0) outer = std::min(outer, std::max(opt.outer_clearance_px, 1.5));
+    if (opt.outer_clearance_px > 0 && !per_ray) {
+      outer = std::min(outer, std::max(opt.outer_clearance_px, 1.5));
+    }
     // After the first pass the window is symmetric about the predicted edge, so plateau levels that
     // are a little short of the true ones shift nothing (docs/detection.md).
     const double w_in = first ? inner : std::min(inner, outer);
@@ -153,13 +80,18 @@ CircleEdgeResult Refine(const cv::Mat& img, const EllipseParams& initial,
                                                                      (w_in + w_out) / 64.0))
                                     : opt.step_px;
     const double ca = std::cos(e.angle_rad), sa = std::sin(e.angle_rad);
-    // Every sample lies within a + max(w_in, w_out) of the centre (+1 for the bilinear neighbour).
-    const int reach = int(std::ceil(e.a + std::max(w_in, w_out))) + 2;
+    // Every sample lies within a + max(w_in, w_out) of the centre (+1 for the bilinear neighbour);
+    // with neighbours, the background is also read as far out as `outer`.
+    const int reach = int(std::ceil(e.a + std::max(w_in, per_ray ? outer : w_out))) + 2;
     const Patch<Pixel> patch(img, cv::Rect(int(std::floor(e.cx)) - reach,
                                            int(std::floor(e.cy)) - reach, 2 * reach + 1,
                                            2 * reach + 1));
     std::vector<EdgeSample> samples;
     samples.reserve(rays);
+    // Per ray: index into `samples` of a free profile, or into `truncated` (as −1 − index).
+    std::vector<int> slot;
+    std::vector<TruncatedProfile> truncated;
+    std::vector<double> free_levels, all_levels, free_spreads, inner_spreads, far_levels;
     for (int k = 0; k < rays; ++k) {
       const double t = 2 * M_PI * k / rays;
       const double ct = std::cos(t), st = std::sin(t);
@@ -170,7 +102,97 @@ CircleEdgeResult Refine(const cv::Mat& img, const EllipseParams& initial,
       Eigen::Vector2d n(ca * nl.x() - sa * nl.y(), sa * nl.x() + ca * nl.y());
       n.normalize();
       EdgeSample s;
-      if (MeasureProfile(patch, p, n, w_in, w_out, step, &buf, &s)) samples.push_back(s);
+      if (per_ray) {
+        // Never shorter than this, whatever the neighbour estimates say: the edge must fit in.
+        constexpr double kMinOuterPx = 0.75;
+        // Only neighbours that can bound the profile or whose blur can reach it (it spans at
+        // most 2·outer about p; the distance is first order, hence the margin).
+        near.clear();
+        for (const Neighbour& q : prepared) {
+          if (q.Distance(p) < 4 * outer + 6 * model_sigma + 1) near.push_back(q);
+        }
+        const double free_to = EquidistantPoint(p, n, near, outer);
+        const double end = std::max(kMinOuterPx, std::min(w_out, free_to));
+        if (free_to >= outer) {
+          // The background as far out as the nominal window reaches, beyond a small circle's
+          // symmetric window (whose outer plateau still sees its own blur).
+          double level = 0;
+          int count = 0;
+          for (int j = 0; j < 4; ++j) {
+            const Eigen::Vector2d x = p + (outer - j * step) * n;
+            double v;
+            if (patch.Sample(x.x(), x.y(), &v)) {
+              level += v;
+              ++count;
+            }
+          }
+          if (count == 4) far_levels.push_back(level / count);
+        }
+        if (end < w_out) {
+          TruncatedProfile t;
+          // The inner plateau as deep as the circle allows: unlike a symmetric window, whose
+          // plateau errors cancel, this one's enters the edge in full.
+          const double deep = std::max(w_in, std::min(2 * outer, 0.95 * e.b));
+          const double t_step = std::min(step, (deep + end) / 32);
+          // The neighbours' blur is predicted from the edge width the previous pass measured.
+          if (SampleTruncatedProfile(patch, p, n, deep, end, t_step, near, model_sigma,
+                                     &t)) {
+            slot.push_back(-1 - int(truncated.size()));
+            all_levels.push_back(t.end_level());
+            truncated.push_back(std::move(t));
+          }
+          continue;
+        }
+      }
+      if (MeasureProfile(patch, p, n, w_in, w_out, step, &buf, &s)) {
+        slot.push_back(samples.size());
+        samples.push_back(s);
+        free_levels.push_back(s.outer_level);
+        all_levels.push_back(s.outer_level);
+        free_spreads.push_back(s.spread);
+      }
+    }
+    if (!truncated.empty()) {
+      std::vector<double> steps;
+      for (const auto& s : samples) steps.push_back(s.contrast);
+      for (const auto& t : truncated) steps.push_back(t.end_level() - t.inner_level);
+      const double direction = Median(steps) >= 0 ? 1.0 : -1.0;
+      // Walled in (a hexagonal board's inner circles: even the rays through the interstices pass
+      // within a blur width of two neighbours): each truncated profile's last sample predicts
+      // the background through the edge model, v = bg − (bg − inner)·k with k the coverage by
+      // the neighbours and by this edge's own blur; the least covered half of them decides.
+      std::vector<double> predicted = far_levels.size() >= 6 ? far_levels : free_levels;
+      if (predicted.size() < 6 && model_sigma > 0) {
+        std::vector<std::pair<double, double>> by_cover;
+        for (const TruncatedProfile& t : truncated) {
+          const double own = 0.5 * std::erfc(t.s_end() / (M_SQRT2 * t.sigma));
+          const double k = t.f.back() + own;
+          if (k < 0.5) by_cover.push_back({k, (t.v.back() - t.inner_level * k) / (1 - k)});
+        }
+        std::sort(by_cover.begin(), by_cover.end());
+        const size_t half = std::min(by_cover.size(), std::max<size_t>(1, by_cover.size() / 2));
+        for (size_t j = 0; j < half; ++j) predicted.push_back(by_cover[j].second);
+      }
+      // Whatever dark the free profiles meet (a circle that is no candidate) only lowers their
+      // levels: the upper quartile, towards the background.
+      const double background = predicted.size() >= 6 ? Quantile(predicted, 0.75, direction)
+                                : BackgroundLevel(free_levels, all_levels, direction);
+      // Back into ray order, so that the point set keeps its opposite pairs in sequence.
+      std::vector<EdgeSample> ordered;
+      ordered.reserve(slot.size());
+      for (int i : slot) {
+        if (i >= 0) {
+          ordered.push_back(samples[i]);
+          continue;
+        }
+        EdgeSample s;
+        double inner_spread = 0;
+        if (FinishTruncatedProfile(truncated[-1 - i], background, &s, &inner_spread)) {
+          ordered.push_back(s);
+          inner_spreads.push_back(inner_spread);
+        }
+      }
+      samples = std::move(ordered);
     }
     res.num_rays = rays;
     if (samples.size() < 8) {
@@ -217,7 +239,14 @@ CircleEdgeResult Refine(const cv::Mat& img, const EllipseParams& initial,
     res.fit = fit;
     res.edge_points = std::move(pts);
     res.contrast = std::abs(contrast);
-    res.edge_spread_px = Median(spreads);
+    // A truncated profile misses its tail: its spread only counts when few profiles are free.
+    res.edge_spread_px = free_spreads.size() >= 8 && !truncated.empty() ? Median(free_spreads)
+                                                                         : Median(spreads);
+    // The width the next pass predicts the neighbours' blur with: the inner halves of the
+    // truncated profiles see the same edge untouched.
+    if (!inner_spreads.empty()) {
+      model_sigma = Median(inner_spreads);
+    }
     half_window = std::max(opt.min_half_window_px, opt.window_per_edge_width * res.edge_spread_px);
   }
   const double rms_limit = std::max(opt.max_fit_rms_px, opt.max_fit_rms_rel * res.fit.ellipse.b);
@@ -236,8 +265,15 @@ CircleEdgeResult Refine(const cv::Mat& img, const EllipseParams& initial,
 CircleEdgeResult RefineCircleEdge(const cv::Mat& image, const EllipseParams& initial,
                                   const CircleEdgeOptions& options) {
   CV_Assert(image.type() == CV_8UC1 || image.type() == CV_16UC1);
-  if (image.depth() == CV_8U) return Refine<uint8_t>(image, initial, options, 1.0);
-  return Refine<uint16_t>(image, initial, options, 257.0);
+  return RefineCircleEdge(image, initial, options, {});
+}
+
+CircleEdgeResult RefineCircleEdge(const cv::Mat& image, const EllipseParams& initial,
+                                  const CircleEdgeOptions& options,
+                                  const std::vector<EllipseParams>& neighbours) {
+  CV_Assert(image.type() == CV_8UC1 || image.type() == CV_16UC1);
+  if (image.depth() == CV_8U) return Refine<uint8_t>(image, initial, options, 1.0, neighbours);
+  return Refine<uint16_t>(image, initial, options, 257.0, neighbours);
 }
 
 }  // namespace circlemetry

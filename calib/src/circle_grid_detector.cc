@@ -9,6 +9,7 @@
 
 #include "circlemetry/calib/errors.h"
 #include "missing_circle_prediction.h"
+#include "tight_gap_refinement.h"
 
 namespace circlemetry {
 namespace {
@@ -42,6 +43,8 @@ int RecoverMissingCircles(const cv::Mat& gray, const BoardSpec& board, const Det
     labels.push_back(ord.board_index[k]);
     labelled.push_back((*centers)[k]);
   }
+  std::vector<EllipseParams> known;
+  for (int k : *kept) known.push_back((*fits)[k].fit.ellipse);
   int added = 0;
   for (const PredictedCircle& p : PredictMissingCircles(board, labels, labelled, gray.cols, gray.rows)) {
     const double r_pred = std::sqrt(p.ellipse.a * p.ellipse.b);
@@ -53,6 +56,11 @@ int RecoverMissingCircles(const cv::Mat& gray, const BoardSpec& board, const Det
     }
     CircleEdgeResult f = RefineCircleEdge(gray, p.ellipse, eo);
     if (!f.ok) continue;
+    if (ClearanceBinds(eo, f)) {
+      const double reach = 2 * FinalHalfWindow(eo, f.edge_spread_px) + 2;
+      f = RefineBetweenNeighbours(gray, std::move(f), eo,
+                                  NeighboursWithin(f.fit.ellipse, known, reach));
+    }
     const EllipseParams& e = f.fit.ellipse;
     const double size_ratio = std::sqrt(e.a * e.b) / r_pred;
     if ((e.center() - p.ellipse.center()).norm() > 0.25 * p.spacing_px || size_ratio < 0.7 ||
@@ -119,6 +127,11 @@ Attempt DetectOnce(const cv::Mat& gray, const BoardSpec& board, const DetectorOp
   };
   if (opt.parallel) cv::parallel_for_(cv::Range(0, n), refine);
   else refine(cv::Range(0, n));
+  // Tight gaps: circles whose neighbours come closer than a blurred edge is wide are measured
+  // again between the neighbours' contours (tight_gap_refinement.h).
+  std::vector<EllipseParams> coarse(n);
+  for (int i = 0; i < n; ++i) coarse[i] = MomentEllipse(cands[i]);
+  RemeasureBetweenNeighbours(gray, coarse, clearance, opt.edges, opt.parallel, &fits);
 
   // Accepted fits; candidates that converged onto the same circle are merged.
   std::vector<int> kept;

@@ -37,7 +37,8 @@ struct CircleEdgeOptions {
   // Later passes use max(min_half_window_px, window_per_edge_width · measured edge spread).
   double window_per_edge_width = 4.0;
   // Room outside the circle that is known to be free (e.g. half the gap to the nearest
-  // neighbour); limits the outer end of the windows. ≤ 0: unlimited.
+  // neighbour); limits the outer end of the windows. ≤ 0: unlimited. Not used when the
+  // neighbours themselves are given (the overload below).
   double outer_clearance_px = 0.0;
   double min_contrast = 8.0;       // DN of the 8-bit scale (scaled ×257 for 16-bit images)
   double outlier_factor = 3.0;     // drop points with Sampson distance > factor · RMS …
@@ -61,5 +62,17 @@ struct CircleEdgeResult {
 // edge (the first window covers max(initial_half_window_px, ~20% of the semi-minor axis)).
 CircleEdgeResult RefineCircleEdge(const cv::Mat& image, const EllipseParams& initial,
                                   const CircleEdgeOptions& options = {});
+
+// The same for a circle whose neighbours come closer than a blurred edge is wide (gaps of a few
+// px): each profile that would reach into one of `neighbours` (their current ellipses) ends at the
+// midpoint between this circle's predicted edge and the neighbour's boundary along it, and is
+// normalised with this circle's background level (from the profiles that run free) instead of a
+// plateau it cannot see. Where two edges of equal contrast face each other, the neighbour's blur
+// below the midpoint balances this edge's blur beyond it, so the area rule stays exact
+// (docs/detection.md "Tight gaps"). Profiles that do not reach a neighbour are measured exactly as
+// without neighbours; an empty list is the overload above.
+CircleEdgeResult RefineCircleEdge(const cv::Mat& image, const EllipseParams& initial,
+                                  const CircleEdgeOptions& options,
+                                  const std::vector<EllipseParams>& neighbours);
 
 }  // namespace circlemetry

@@ -1,0 +1,212 @@
+// Edge profiles of one circle's contour, the measuring step of circle_edge_refiner.h: sampling the
+// image along a normal, the area rule on a profile with its own plateaus, and, for circles whose
+// neighbours come closer than a blurred edge is wide, profiles cut short in the middle of the gap
+// and finished with the circle's background level (docs/detection.md "Tight gaps"). Internal to
+// the calib library.
+#pragma once
+
+#include <Eigen/Core>
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <opencv2/core.hpp>
+#include <vector>
+
+#include "circlemetry/calib/conic.h"
+
+namespace circlemetry::edge_profiles {
+
+// A copy of the image rectangle one pass samples. Profiles run radially, so consecutive samples hit
+// different rows; in a 9216-px-wide frame every row is another page, and sampling the frame directly
+// spent most of its time on cache and TLB misses. The copy is read row by row and stays in cache.
+template <typename Pixel>
+struct Patch {
+  cv::Mat pixels;
+  int x0 = 0, y0 = 0;  // image coordinates of pixels(0, 0)
+
+  Patch(const cv::Mat& img, const cv::Rect& want) {
+    const cv::Rect r = want & cv::Rect(0, 0, img.cols, img.rows);
+    x0 = r.x;
+    y0 = r.y;
+    if (r.area() > 0) img(r).copyTo(pixels);
+  }
+  // Bilinear interpolation at image coordinates (x, y); false unless all four neighbours are inside
+  // the patch (and so inside the image).
+  bool Sample(double x, double y, double* value) const {
+    const double fx = std::floor(x), fy = std::floor(y);
+    const int ix = int(fx) - x0, iy = int(fy) - y0;
+    if (ix < 0 || iy < 0 || ix + 1 >= pixels.cols || iy + 1 >= pixels.rows) return false;
+    const double tx = x - fx, ty = y - fy;
+    const Pixel* r0 = pixels.ptr<Pixel>(iy) + ix;
+    const Pixel* r1 = pixels.ptr<Pixel>(iy + 1) + ix;
+    const double top = r0[0] + tx * (double(r0[1]) - r0[0]);
+    const double bottom = r1[0] + tx * (double(r1[1]) - r1[0]);
+    *value = top + ty * (bottom - top);
+    return true;
+  }
+};
+
+double Median(std::vector<double> v);
+
+struct EdgeSample {
+  Eigen::Vector2d point;
+  double contrast;     // outer plateau − inner plateau
+  double spread;       // RMS width of the profile's step
+  double outer_level;  // outer plateau
+};
+
+// One profile along the outward normal `n` through the predicted edge point `p`, from −inner to
+// +outer. The edge is where a perfect step with the same plateaus has the same integral as the
+// profile: e = s_end − ∫ q ds with q the profile normalised to 0 (inside) … 1 (outside). Blur by
+// any symmetric kernel and the pixel's box integration both preserve that integral.
+template <typename Pixel>
+bool MeasureProfile(const Patch<Pixel>& img, const Eigen::Vector2d& p, const Eigen::Vector2d& n,
+                    double inner, double outer, double step, std::vector<double>* buf,
+                    EdgeSample* out) {
+  const int m0 = int(std::floor(inner / step)), m1 = int(std::floor(outer / step));
+  const int m = m0 + m1 + 1;
+  if (m < 8) return false;
+  buf->resize(m);
+  for (int j = 0; j < m; ++j) {
+    const double s = (j - m0) * step;
+    if (!img.Sample(p.x() + s * n.x(), p.y() + s * n.y(), &(*buf)[j])) return false;
+  }
+  const std::vector<double>& v = *buf;
+  const int plateau = std::max(2, m / 8);
+  double lin = 0, lout = 0;
+  for (int j = 0; j < plateau; ++j) {
+    lin += v[j];
+    lout += v[m - 1 - j];
+  }
+  lin /= plateau;
+  lout /= plateau;
+  const double contrast = lout - lin;
+  if (contrast == 0) return false;
+  const double inv = 1.0 / contrast;
+  double integral = 0;
+  for (int j = 0; j < m; ++j) integral += (v[j] - lin) * inv;
+  integral -= 0.5 * ((v[0] - lin) * inv + (v[m - 1] - lin) * inv);
+  integral *= step;
+  const double s_begin = -m0 * step, s_end = m1 * step;
+  const double e = s_end - integral;
+  if (!(e > s_begin + step && e < s_end - step)) return false;
+  double var = 0;
+  for (int j = 0; j + 1 < m; ++j) {
+    const double s_mid = (j - m0 + 0.5) * step - e;
+    var += s_mid * s_mid * (v[j + 1] - v[j]) * inv;
+  }
+  out->point = p + e * n;
+  out->contrast = contrast;
+  out->spread = std::sqrt(std::max(0.0, var));
+  out->outer_level = lout;
+  return true;
+}
+
+// A neighbouring circle's ellipse, prepared for many distance queries.
+struct Neighbour {
+  Eigen::Vector2d center;
+  double c, s, inv_a, inv_b, min_axis;
+  explicit Neighbour(const EllipseParams& q)
+      : center(q.center()), c(std::cos(q.angle_rad)), s(std::sin(q.angle_rad)), inv_a(1 / q.a),
+        inv_b(1 / q.b), min_axis(std::min(q.a, q.b)) {}
+  // x in the frame where the ellipse is the unit circle.
+  Eigen::Vector2d Local(const Eigen::Vector2d& x) const {
+    return {(c * x.x() + s * x.y()) * inv_a, (-s * x.x() + c * x.y()) * inv_b};
+  }
+  // Signed distance (px) from x to the boundary, < 0 inside: (ρ − 1) / |∇ρ| with ρ the
+  // ellipse's radial coordinate, exact for circles and close for the ellipses of circles.
+  double Distance(const Eigen::Vector2d& x) const {
+    const Eigen::Vector2d uv = Local(x - center);
+    const double rho = uv.norm();
+    const double gu = uv.x() * inv_a, gv = uv.y() * inv_b;  // ρ·∇ρ in the ellipse's axes
+    const double norm = std::sqrt(gu * gu + gv * gv);
+    return norm > 0 ? rho * (rho - 1) / norm : -min_axis;
+  }
+};
+
+double NearestDistance(const std::vector<Neighbour>& neighbours, const Eigen::Vector2d& x);
+
+// Share of the point x covered by the blurred neighbours (Gaussian edge of width sigma).
+double NeighbourCoverage(const std::vector<Neighbour>& neighbours, const Eigen::Vector2d& x,
+                         double sigma);
+
+// A profile cut short by a neighbouring circle: it ends exactly at the middle of the gap to the
+// neighbour, where no outer plateau can be measured. Its samples are kept so that the edge can be
+// located once the circle's background level is known (FinishTruncatedProfile).
+struct TruncatedProfile {
+  Eigen::Vector2d p, n;
+  double s_begin = 0, step = 0;
+  std::vector<double> v;  // samples at s_begin + j·step; the last one at the window's end
+  // The neighbours' predicted coverage (0 … 1) of the same samples under a Gaussian edge of width
+  // sigma; sigma = 0 (the first pass, no width measured yet): no model, all zero.
+  std::vector<double> f;
+  double sigma = 0;
+  double inner_level = 0;
+  int plateau = 0;
+  double s_end() const { return s_begin + (v.size() - 1) * step; }
+  double end_level() const {
+    double l = 0;
+    for (int j = 0; j < plateau; ++j) l += v[v.size() - 1 - j];
+    return l / plateau;
+  }
+};
+
+template <typename Pixel>
+bool SampleTruncatedProfile(const Patch<Pixel>& img, const Eigen::Vector2d& p,
+                            const Eigen::Vector2d& n, double inner, double end, double step,
+                            const std::vector<Neighbour>& neighbours, double sigma,
+                            TruncatedProfile* out) {
+  // The grid is anchored at the window's end so that the last sample lies on the midpoint.
+  const int m = int(std::floor((inner + end) / step)) + 1;
+  if (m < 8) return false;
+  out->v.resize(m);
+  out->f.assign(m, 0.0);
+  out->s_begin = end - (m - 1) * step;
+  out->step = step;
+  out->p = p;
+  out->n = n;
+  out->sigma = sigma;
+  for (int j = 0; j < m; ++j) {
+    const Eigen::Vector2d x = p + (out->s_begin + j * step) * n;
+    if (!img.Sample(x.x(), x.y(), &out->v[j])) return false;
+    out->f[j] = NeighbourCoverage(neighbours, x, sigma);
+  }
+  out->plateau = std::max(2, m / 8);
+  out->inner_level = 0;
+  for (int j = 0; j < out->plateau; ++j) out->inner_level += out->v[j] / out->plateau;
+  return true;
+}
+
+// Own Gaussian edge's coverage beyond s_end, integrated: sigma·G(x), x = (s_end − e)/sigma,
+// G(x) = φ(x) − x·Φ(−x).
+double OwnTail(double x_px, double sigma);
+
+// The area rule on a truncated profile with the circle's background as its outer level. Where the
+// neighbour's edge faces ours with the same contrast, its blur below the midpoint equals our
+// edge's blur beyond it and the plain integral is exact; with the edge model (sigma > 0) the
+// neighbour's predicted share is added back and our own predicted tail beyond the end is counted,
+// which also holds where the neighbour's edge meets the profile obliquely.
+bool FinishTruncatedProfile(const TruncatedProfile& t, double background, EdgeSample* out,
+                            double* inner_spread);
+
+// Distance along the ray p + t·n (t > 0) to the first boundary of the neighbours; +inf if none
+// is hit, 0 if p lies inside one.
+double FreeRun(const Eigen::Vector2d& p, const Eigen::Vector2d& n,
+               const std::vector<Neighbour>& neighbours);
+
+// The point p + s·n (0 ≤ s < limit) as far from the nearest neighbour as from p, i.e. where the
+// ray crosses the middle of the gap; `limit` when there is none before it. Facing edges: half the
+// free run along the ray; oblique ones: nearer, where the neighbour's blur is as weak as ours.
+double EquidistantPoint(const Eigen::Vector2d& p, const Eigen::Vector2d& n,
+                        const std::vector<Neighbour>& neighbours, double limit);
+
+// The q-quantile of `v` in the order of `direction` · v.
+double Quantile(std::vector<double> v, double q, double direction);
+
+// The circle's background level for truncated profiles: the median outer plateau of the free
+// profiles when there are enough; else (a circle walled in by neighbours) a high percentile, in
+// the background's direction, of every outer level — the free runs through the interstices.
+double BackgroundLevel(const std::vector<double>& free_levels, std::vector<double> all_levels,
+                       double direction);
+
+}  // namespace circlemetry::edge_profiles
