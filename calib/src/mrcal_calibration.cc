@@ -30,8 +30,9 @@ MrcalRunSummary RunMrcal(const CalibrationOptions& options, const BoardSpec& boa
                          std::vector<double>* params, PreparedViews* views) {
   MrcalRunSummary summary;
   if (board.pattern == BoardPattern::kHexagonalCircles) {
-    summary.message = "mrcal models only square-spaced grids (one spacing for rows and columns); "
-                      "it cannot calibrate a " + ToString(board.pattern) + " board";
+    // Prefixed "mrcal: " by the caller.
+    summary.message = "its board model is a grid with one spacing for rows and columns, so it "
+                      "cannot calibrate a " + ToString(board.pattern) + " board";
     return summary;
   }
   const LensModelInfo& info = GetLensModelInfo(options.lens_model);

@@ -303,7 +303,7 @@ TEST(HexagonalGridDetectionReal, BoofCvHexagonalViewsAreFoundAndCalibrate) {
     // mrcal's board is a single-spacing grid: not applicable, said so, not a crash or a number.
     const CalibrationResult& mrcal = sc.results[2];
     EXPECT_EQ(mrcal.status, CalibrationStatus::kFailed);
-    EXPECT_NE(mrcal.message.find("square-spaced"), std::string::npos) << mrcal.message;
+    EXPECT_NE(mrcal.message.find("one spacing"), std::string::npos) << mrcal.message;
   }
   EXPECT_EQ(sets, 1);
 }
