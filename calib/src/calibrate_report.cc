@@ -153,10 +153,16 @@ std::string FormatCalibrationComparison(const std::vector<CalibrationResult>& re
   std::snprintf(buf, sizeof buf, "%-8s", "rms_px");
   out << buf;
   for (const auto& r : results) {
-    std::snprintf(buf, sizeof buf, " %16.5f %10s", r.rms_px, "");
+    const bool have = r.status != CalibrationStatus::kFailed;
+    if (have) std::snprintf(buf, sizeof buf, " %16.5f %10s", r.rms_px, "");
+    else std::snprintf(buf, sizeof buf, " %16s %10s", "n/a", "");
     out << buf;
     if (&r != &ours) {
-      std::snprintf(buf, sizeof buf, " %11.5f", r.rms_px - ours.rms_px);
+      if (have && ours.status != CalibrationStatus::kFailed) {
+        std::snprintf(buf, sizeof buf, " %11.5f", r.rms_px - ours.rms_px);
+      } else {
+        std::snprintf(buf, sizeof buf, " %11s", "n/a");
+      }
       out << buf;
     }
   }

@@ -5,8 +5,11 @@
 #include <cmath>
 #include <iostream>
 #include <random>
+#include <sstream>
+#include <string>
 
 #include "circlemetry/calib/calibrate.h"
+#include "circlemetry/calib/calibration_report.h"
 #include "circlemetry/calib/circle_image.h"
 #include "circlemetry/calib/errors.h"
 #include "circlemetry/synth/board_scene.h"
@@ -265,6 +268,33 @@ TEST(CalibrateTest, NonParallelViewsPassTheDegeneracyGuardWithNoise) {
   o.method = CalibrationMethod::kZhang;
   o.compute_uncertainty = false;
   EXPECT_NO_THROW(Calibrate(o, s.board, views, {s.camera.width(), s.camera.height()}));
+}
+
+// A method that could not run (mrcal on a hexagonal board, too few views for it, …) is "n/a" in
+// every row of the side-by-side table, its RMS and RMS difference included: never a 0 that reads
+// like a perfect fit.
+TEST(CalibrationReport, FailedMethodIsNotApplicableInEveryRow) {
+  const Scene s = MakeScene(synth::CameraPreset::kPaperMildQuarter, 6, 3);
+  const CalibrationResult ours = RunMethod(CalibrationMethod::kIterate, s,
+                                           Observe(s, Measure::kImageCenter, 0.01));
+  ASSERT_TRUE(ours.ok()) << ours.message;
+  CalibrationResult failed;
+  failed.method = CalibrationMethod::kMrcal;
+  failed.status = CalibrationStatus::kFailed;
+  failed.message = "mrcal: cannot";
+  const std::string table = FormatCalibrationComparison({ours, failed});
+  std::istringstream lines(table);
+  std::string line;
+  int rows = 0;
+  while (std::getline(lines, line)) {
+    if (line.rfind("fx", 0) != 0 && line.rfind("rms_px", 0) != 0) continue;
+    ++rows;
+    // ours: value; mrcal: value "n/a", its difference "n/a".
+    size_t count = 0;
+    for (size_t at = line.find("n/a"); at != std::string::npos; at = line.find("n/a", at + 1)) ++count;
+    EXPECT_EQ(count, 2u) << line;
+  }
+  EXPECT_EQ(rows, 2) << table;
 }
 
 }  // namespace
