@@ -35,7 +35,7 @@ int Main(int argc, char** argv) {
       "eccentricity), iterate (the paper's compensation loop), exact (one bundle adjustment whose "
       "measurement is the centre of each circle's distorted image) or mrcal (libmrcal). Prints a "
       "side-by-side table with every --compare method, writes camera.json atomically (never a "
-      "partial file), and beside it OPENCV YAML (<out>.yml) and mrcal (<out>.cameramodel) exports "
+      "partial file), and beside it OpenCV YAML (<out>.yml) and mrcal (<out>.cameramodel) exports "
       "unless --no-export. See docs/calibration.md.");
   parser.AddOption("board", "FILE", "board.yaml describing the circle grid").Required();
   parser.AddFlag("iterate", "same as --method iterate");
