@@ -13,9 +13,12 @@
 // here at 5° tilt; a backlit silhouette only tells them apart once the far end face sticks out
 // (tilt ≳ atan(r/Z) ≈ 7°, the "far_face" cue). Every row therefore gives the measurement a
 // fixture prior (the true axis off by 30 % of the tilt); "amb" counts frames still ambiguous, and
-// the last table shows how often the image alone resolves it.
+// the last tables show how often the image alone resolves it: the "no prior" table compares, on
+// the same frames, the root-circle cue (root_circle_cue.h; the flank–root corners must lie on a
+// circle of the same plane about the same centre) against the occlusion cues alone ("before"):
+// frames decided, decided wrongly (normal > 1° off) and the errors of the decided ones.
 //
-//   bench_gear_accuracy [--quick] [--frames N] [--seeds N] [--quarter]
+//   bench_gear_accuracy [--quick] [--frames N] [--seeds N] [--quarter] [--no-prior-only]
 #include <Eigen/Dense>
 #include <algorithm>
 #include <chrono>
@@ -64,6 +67,7 @@ struct FrameScore {
   double corner_rms_px = 0;  // detected vs true corners (matched)
   int corners_used = 0, visible = 0;
   bool ambiguous = false;
+  double candidate_gap_mm = 0;  // distance between the two pose candidates' centres
   Eigen::Vector3d center = Eigen::Vector3d::Zero();
   double ms = 0;
 };
@@ -79,14 +83,17 @@ Eigen::Vector3d FixturePrior(const Eigen::Vector3d& normal, double tilt_deg, int
 }
 
 FrameScore Score(const synth::GearFrame& frame, const Camera& camera, const GearSpec& gear,
-                 SubpixelMethod method, bool verbose, bool prior = true) {
+                 SubpixelMethod method, bool verbose, bool prior = true,
+                 bool use_root_circle = true, std::string* disambiguation = nullptr) {
   GearMeasurementOptions options;
+  options.use_root_circle = use_root_circle;
   options.detector.subpixel = method;
   static int prior_seed = 0;
   if (prior)
     options.prior_normal = FixturePrior(frame.truth.normal, frame.truth.tilt_deg, ++prior_seed);
   const auto t0 = std::chrono::steady_clock::now();
   const GearMeasurement m = MeasureGear(frame.image, camera, gear, options);
+  if (disambiguation) *disambiguation = m.disambiguation;
   FrameScore s;
   s.ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   const auto& truth = frame.truth;
@@ -100,6 +107,7 @@ FrameScore Score(const synth::GearFrame& frame, const Camera& camera, const Gear
   s.center = m.center_mm;
   s.center_err = (m.center_mm - truth.center_mm).norm();
   s.ambiguous = m.ambiguous;
+  s.candidate_gap_mm = (m.pose.candidates[0].center_mm - m.pose.candidates[1].center_mm).norm();
   s.normal_err = AngleDeg(m.normal, truth.normal);
   s.naive_center_err = (NaiveEllipseCenterMm(m, camera) - truth.center_mm).norm();
   s.sigma_center = std::sqrt(m.covariance.center_cov_mm2.trace());
@@ -136,13 +144,14 @@ FrameScore Score(const synth::GearFrame& frame, const Camera& camera, const Gear
 }  // namespace
 
 int main(int argc, char** argv) {
-  bool quick = false, quarter = false, verbose = false;
+  bool quick = false, quarter = false, verbose = false, no_prior_only = false;
   int frames = 4, seeds = 10;
   double only_tilt = -1, only_hide = -1;
   for (int i = 1; i < argc; ++i) {
     if (!std::strcmp(argv[i], "--quick")) quick = true;
     else if (!std::strcmp(argv[i], "--quarter")) quarter = true;
     else if (!std::strcmp(argv[i], "--verbose")) verbose = true;
+    else if (!std::strcmp(argv[i], "--no-prior-only")) no_prior_only = true;
     else if (!std::strcmp(argv[i], "--frames") && i + 1 < argc) frames = std::atoi(argv[++i]);
     else if (!std::strcmp(argv[i], "--seeds") && i + 1 < argc) seeds = std::atoi(argv[++i]);
     else if (!std::strcmp(argv[i], "--only") && i + 2 < argc) {
@@ -151,7 +160,7 @@ int main(int argc, char** argv) {
     }
     else {
       std::fprintf(stderr, "usage: bench_gear_accuracy [--quick] [--quarter] [--verbose] "
-                           "[--frames N] [--seeds N]\n");
+                           "[--frames N] [--seeds N] [--no-prior-only]\n");
       return 2;
     }
   }
@@ -172,6 +181,64 @@ int main(int argc, char** argv) {
               "noise %.0f DN, %d frames per row\n",
               quarter ? "paper_mild_quarter" : "paper_mild", gear.addendum_diameter_mm, gear.teeth,
               render.imaging.blur_sigma_px, render.imaging.read_noise_dn, frames);
+  // The image alone (no prior), tilts 1–6°: the root-circle cue against the occlusion cues alone.
+  {
+    std::printf("\nno prior: decided / wrong (normal > 1° off) of %d frames, median errors of the "
+                "decided ones; \"before\" = occlusion cues only (use_root_circle = false)\n",
+                frames);
+    std::printf("%-6s %-5s %-7s %9s %6s %11s %11s %7s %9s %9s\n", "tilt", "hide", "cue", "decided",
+                "wrong", "centre mm", "normal deg", "ms", "cand. mm", "sep σ");
+    for (double hide : {0.0, 0.4}) {
+      for (double tilt : {1.0, 2.0, 3.0, 4.0, 5.0, 6.0}) {
+        if (quick && tilt != 2.0 && tilt != 4.0) continue;
+        synth::GearPoseSamplingOptions ps;
+        ps.tilt_deg = tilt;
+        const auto poses =
+            synth::SampleGearPoses(camera, gear, frames, 4000 + static_cast<int>(tilt * 10), ps);
+        std::vector<synth::GearFrame> rendered;
+        synth::GearOccluder occ;
+        occ.fraction = hide;
+        for (int f = 0; f < frames; ++f) {
+          occ.start_deg = 71.0 * f;
+          render.imaging.seed = 300 + f;
+          rendered.push_back(synth::RenderGearFrame(camera, gear, poses[f], occ, render, f));
+        }
+        for (bool root : {false, true}) {
+          int decided = 0, wrong = 0;
+          std::vector<double> ce, ne, ms, sep, gap;
+          for (const auto& fr : rendered) {
+            std::string why;
+            const FrameScore s = Score(fr, camera, gear, SubpixelMethod::kEdgeIntersection,
+                                       verbose, false, root, &why);
+            if (verbose) std::fprintf(stderr, "  %s\n", why.c_str());
+            if (!s.ok) {
+              std::fprintf(stderr, "  frame failed: %s\n", s.error.c_str());
+              continue;
+            }
+            ms.push_back(s.ms);
+            gap.push_back(s.candidate_gap_mm);
+            const size_t at = why.find("separation ");
+            if (root && at != std::string::npos) sep.push_back(std::atof(why.c_str() + at + 11));
+            if (s.ambiguous) continue;
+            ++decided;
+            if (s.normal_err > 1.0) {
+              ++wrong;
+              continue;
+            }
+            ce.push_back(s.center_err);
+            ne.push_back(s.normal_err);
+          }
+          // "cand. mm": what a wrong choice costs, the distance between the candidates' centres.
+          std::printf("%-6.1f %-5.0f %-7s %4d/%-4d %6d %11.5f %11.5f %7.0f %9.2f %9.1f\n", tilt,
+                      100 * hide, root ? "root" : "before", decided, frames, wrong, Median(ce),
+                      Median(ne), Median(ms), Median(gap), Median(sep));
+          std::fflush(stdout);
+        }
+      }
+    }
+  }
+  if (no_prior_only) return 0;
+
   std::printf("\n%-6s %-5s %-10s %4s %6s %11s %11s %11s %10s %9s %9s %6s\n", "tilt", "hide",
               "method", "ok", "amb", "centre mm", "normal deg", "naive mm", "corner px",
               "σc mm", "σn deg", "ms");

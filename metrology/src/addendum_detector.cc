@@ -165,16 +165,18 @@ bool IntersectLines(const ArmLine& a, const ArmLine& b, Eigen::Vector2d* x) {
 // Half the angular width of a standard involute tooth at its tip circle (zero backlash), between
 // the sharp corners (a chamfer cuts them, but the edge fits extrapolate to them):
 // ψ(r_a) = π/(2z) + inv(α) − inv(α_a).
-double TipHalfAngle(const GearSpec& gear) {
+// At radius r in general (the flank is radial below the base circle, as the generator draws it).
+double ToothHalfAngleAt(const GearSpec& gear, double r) {
   const double m = gear.EffectiveModule();
   const double alpha = gear.pressure_angle_deg * kPi / 180.0;
   const double r_pitch = 0.5 * m * gear.teeth;
   const double r_base = r_pitch * std::cos(alpha);
-  const double r_tip = gear.addendum_radius_mm();
-  if (r_base >= r_tip) return kPi / (2.0 * gear.teeth);
-  const double alpha_tip = std::acos(r_base / r_tip);
   auto inv = [](double a) { return std::tan(a) - a; };
-  return std::max(0.0, kPi / (2.0 * gear.teeth) + inv(alpha) - inv(alpha_tip));
+  const double alpha_r = std::acos(r_base / std::max(r, r_base));
+  return std::max(0.0, kPi / (2.0 * gear.teeth) + inv(alpha) - inv(alpha_r));
+}
+double TipHalfAngle(const GearSpec& gear) {
+  return ToothHalfAngleAt(gear, gear.addendum_radius_mm());
 }
 
 // Sample of the chain `steps` away (clamped for open chains).
@@ -495,8 +497,13 @@ AddendumDetection DetectAddendumCorners(const cv::Mat& image, const GearSpec& ge
   const double margin_px =
       std::max(options.ring_margin_pitch * scale.pitch, 0.5 * DecimationFactor(image, options) + 1);
   const double margin_rho = margin_px / tip.b;
-  const double rho_in = 1.0 - options.ring_inner_depth * depth_rho - margin_rho;
-  const double rho_out = 1.0 + margin_rho + 0.5 * DecimationFactor(image, options) / tip.b;
+  const bool root = options.corner_kind == GearCornerKind::kRoot;
+  // The root corners' ring mirrors the tip corners' one about the tooth: from just inside the
+  // root circle up the lower flanks.
+  const double rho_in = root ? spec_root_ratio - margin_rho
+                             : 1.0 - options.ring_inner_depth * depth_rho - margin_rho;
+  const double rho_out = root ? spec_root_ratio + options.ring_inner_depth * depth_rho + margin_rho
+                              : 1.0 + margin_rho + 0.5 * DecimationFactor(image, options) / tip.b;
 
   // Sectors of the ring with overlap, each with the bounding box of its extended arc.
   const double circumference = 2 * kPi * std::sqrt(0.5 * (tip.a * tip.a + tip.b * tip.b));
@@ -594,7 +601,11 @@ AddendumDetection DetectAddendumCorners(const cv::Mat& image, const GearSpec& ge
   // corner's flank (both corners of a tooth fit it, each from its own end; the far start is
   // computed per corner from the arm angle), and the upper part of the flank, above the root
   // fillet.
-  const double tip_land_px = scale.tip_land;
+  // For root corners the "land" is the root land between two teeth, arc length at the root.
+  const double tip_land_px =
+      root ? (2 * kPi / gear.teeth - 2.0 * ToothHalfAngleAt(gear, 0.5 * gear.EffectiveRootDiameter())) *
+                 spec_root_ratio * tip.a
+           : scale.tip_land;
   // The chain line that gives the tip land's direction stays on this corner's half of the land
   // (the chain is blur-rounded near the other corner), but spans at least 3 samples past the 4
   // skipped at the vertex.
@@ -610,9 +621,11 @@ AddendumDetection DetectAddendumCorners(const cv::Mat& image, const GearSpec& ge
   trace.min_length = std::min(trace.min_length, std::max(8, static_cast<int>(0.5 * scale.pitch)));
   const int chord_samples = std::clamp(static_cast<int>(tip_land_px / 2.5), 2, 4);
   const int probe_samples = std::clamp(static_cast<int>(0.7 * tip_land_px), 4, 8);
-  const double rho_lo = 1.0 - options.tip_window_below * depth_rho;
-  const double rho_hi = 1.0 + options.tip_window_above * depth_rho +
-                        0.5 * DecimationFactor(image, options) / tip.b;
+  const double rho_lo = root ? spec_root_ratio - options.tip_window_above * depth_rho
+                             : 1.0 - options.tip_window_below * depth_rho;
+  const double rho_hi = root ? spec_root_ratio + options.tip_window_below * depth_rho
+                             : 1.0 + options.tip_window_above * depth_rho +
+                                   0.5 * DecimationFactor(image, options) / tip.b;
   ParallelFor(n_sectors, options.threads, [&](int k) {
     Sector& s = sectors[k];
     if (s.mask.empty()) return;
@@ -631,13 +644,14 @@ AddendumDetection DetectAddendumCorners(const cv::Mat& image, const GearSpec& ge
         if (!AngleInRange(theta, s.theta_begin, s.theta_end)) continue;
         auto reject = [&] { s.others.push_back(c.position); };
         if (rho < rho_lo || rho > rho_hi) { reject(); continue; }
-        // Convex (outward) corner: the vertex lies outside the chord of its neighbours.
+        // Convex (outward) corner: the vertex lies outside the chord of its neighbours; a root
+        // corner is concave, inside it.
         const int kk = chord_samples;
         const Eigen::Vector2d mid =
             0.5 * (ChainAt(chain, c.index - kk) + ChainAt(chain, c.index + kk));
         double rho_mid, theta_mid;
         EllipticalCoordinates(tip, mid, &rho_mid, &theta_mid);
-        if (!(rho > rho_mid)) { reject(); continue; }
+        if (root ? !(rho < rho_mid) : !(rho > rho_mid)) { reject(); continue; }
         const Eigen::Vector2d er = RadialDirection(tip, c.position);
         const Eigen::Vector2d arm_m = ChainArm(chain, c.index, -1, probe_samples);
         const Eigen::Vector2d arm_p = ChainArm(chain, c.index, +1, probe_samples);
@@ -660,8 +674,10 @@ AddendumDetection DetectAddendumCorners(const cv::Mat& image, const GearSpec& ge
         if (!tip_line.direction.isZero() && !flank_line.direction.isZero() &&
             IntersectLines(tip_line, flank_line, &meet) && (meet - c.position).norm() < 6.0)
           start = meet;
+        // The flank leaves a tip corner inwards and a root corner outwards.
+        const double flank_dot = root ? flank_arm.dot(er) : -flank_arm.dot(er);
         if (std::abs(tip_arm.dot(er)) > options.max_tip_land_dot ||
-            -flank_arm.dot(er) < options.min_flank_dot) {
+            flank_dot < options.min_flank_dot) {
           reject();
           continue;
         }
@@ -730,7 +746,9 @@ AddendumDetection DetectAddendumCorners(const cv::Mat& image, const GearSpec& ge
   det.timings.total_ms = MsSince(t_start);
   if (det.corners.size() < 6) {
     det.reason = "only " + std::to_string(det.corners.size()) +
-                 " tooth-tip corners found (need at least 6)";
+                 (options.corner_kind == GearCornerKind::kRoot ? " root corners"
+                                                               : " tooth-tip corners") +
+                 " found (need at least 6)";
     // A blob without teeth (a disc, a sphere target, a round fixture): its outline's radial
     // spread is at the decimation's resolution, far below the spec's tooth depth.
     const int D = DecimationFactor(image, options);

@@ -207,7 +207,10 @@ GearMeasurement MeasureGear(const cv::Mat& image, const Camera& camera, const Ge
     return m;
   }
 
-  // Which normal: a prior axis, else the boss-occlusion cue, else both are reported.
+  // Which normal: a prior axis; else what the image shows — the boss hiding teeth, the far end
+  // face, the root circle; else both are reported. The root circle comes last: it needs a second
+  // corner pass (40–60 ms on a full frame), and from ~7° of tilt, where the occlusion cues decide
+  // for nothing, the near face's root corners start to hide on the side the axis leans to.
   m.chosen = 0;
   m.ambiguous = !m.pose.fronto_parallel;
   m.disambiguation = m.pose.fronto_parallel ? "merged: fronto-parallel view" : "none";
@@ -250,8 +253,12 @@ GearMeasurement MeasureGear(const cv::Mat& image, const Camera& camera, const Ge
     if (!c.ambiguous) {
       m.chosen = c.index;
       m.ambiguous = false;
+      m.disambiguation = c.cue + ": " + c.reason;
+    } else {
+      // Keep why the earlier cues did not decide either.
+      const std::string earlier = m.disambiguation == "none" ? "" : m.disambiguation + "; ";
+      m.disambiguation = earlier + c.cue + ": " + c.reason;
     }
-    m.disambiguation = c.cue + ": " + c.reason;
   }
   if (m.ambiguous && gear.face_width_mm > 0) {
     // Far-face cue: beyond ~atan(r/Z) of tilt the far end face sticks out of the silhouette on
@@ -285,6 +292,46 @@ GearMeasurement MeasureGear(const cv::Mat& image, const Camera& camera, const Ge
                            " of the other";
       }
     }
+  }
+  if (m.ambiguous && !m.pose.fronto_parallel && options.use_root_circle) {
+    // The root circle: the flank–root corners of the same face, found in a ring at the root
+    // placed by the measured addendum ellipse.
+    const auto t_root = std::chrono::steady_clock::now();
+    AddendumDetectorOptions root_options = det_options;
+    root_options.corner_kind = GearCornerKind::kRoot;
+    EllipseParams hint = fit.ellipse;
+    const Eigen::Vector2d c = camera.DistortPixel(hint.center());
+    hint.cx = c.x();
+    hint.cy = c.y();
+    root_options.tip_ellipse_hint = hint;
+    root_options.edge.arm_start_px = options.detector.edge.arm_start_px;
+    const AddendumDetection root_det = DetectAddendumCorners(image, gear, root_options);
+    std::vector<Eigen::Vector2d> root_ideal, root_distorted;
+    for (const TipCorner& rc : root_det.corners) {
+      const UnprojectResult u = camera.Unproject(rc.position);
+      if (!u.ok) continue;
+      const Eigen::Vector3d p = K * Eigen::Vector3d(u.normalized.x(), u.normalized.y(), 1.0);
+      root_ideal.push_back(p.head<2>() / p.z());
+      root_distorted.push_back(rc.position);
+    }
+    const double root_radius = 0.5 * gear.EffectiveRootDiameter();
+    const RootCircleChoice rc =
+        root_det.ok ? ChooseByRootCircle(m.pose, K, root_ideal, root_radius, radius - root_radius,
+                                         options.root_circle)
+                    : RootCircleChoice{};
+    m.root_corners_px = root_distorted;
+    m.root_corners_used = rc.num_points;
+    if (!rc.choice.ambiguous) {
+      m.chosen = rc.choice.index;
+      m.ambiguous = false;
+      m.root_diameter_mm = 2 * rc.radius_mm[m.chosen];
+      m.disambiguation = "root_circle: " + rc.choice.reason;
+    } else {
+      const std::string earlier = m.disambiguation == "none" ? "" : m.disambiguation + "; ";
+      m.disambiguation =
+          earlier + "root_circle: " + (root_det.ok ? rc.choice.reason : root_det.reason);
+    }
+    m.timings.root_ms = MsSince(t_root);
   }
   const CirclePose& chosen = m.pose.candidates[m.chosen];
   m.center_mm = chosen.center_mm;

@@ -43,6 +43,14 @@ enum class SubpixelMethod {
 std::string ToString(SubpixelMethod m);                    // "none", "quadratic", "edge"
 SubpixelMethod SubpixelMethodFromString(const std::string& s);  // throws InputError
 
+// Which corners of the tooth profile to find. Tip corners (tip land meets flank; convex, on the
+// addendum circle) are the measurement. Root corners (flank meets root land; concave, on the root
+// circle, a second circle concentric with and coplanar to the addendum circle) fix which of the two
+// poses of the addendum circle is the true one (root_circle_cue.h); they are searched in the mirror
+// image of the tip corners' ring, from just inside the root up ring_inner_depth of the tooth
+// depth, best placed by `tip_ellipse_hint` (the measured addendum ellipse).
+enum class GearCornerKind { kTip, kRoot };
+
 // Sizes in these options come in two kinds, because a frame can show the gear at any scale (the
 // paper's 9216×7000 frames have a tooth pitch of ~180 px, their 1/4-scale copies ~44 px):
 //  * sizes of the gear's geometry (ring widths, arm lengths, smoothing scales that must not merge
@@ -72,7 +80,9 @@ struct AddendumDetectorOptions {
   CssOptions css;
   // Chain tracing; min_length is a ceiling, lowered to half the tooth pitch.
   EdgeTraceOptions trace;
-  // Tip corners: elliptical radius within [tip − below·depth, tip + above·depth].
+  GearCornerKind corner_kind = GearCornerKind::kTip;
+  // Tip corners: elliptical radius within [tip − below·depth, tip + above·depth]; root corners
+  // mirrored: [root − above·depth, root + below·depth].
   double tip_window_below = 0.4;
   double tip_window_above = 0.3;
   double max_tip_land_dot = 0.55;  // |cos| between tip-land arm and radial direction
@@ -111,6 +121,7 @@ struct CoarseGearLocation {
   bool touches_border = false;  // the tip ellipse leaves the frame
 };
 
+// A tip corner, or a root corner with GearCornerKind::kRoot (the tip land is then the root land).
 struct TipCorner {
   Eigen::Vector2d position = Eigen::Vector2d::Zero();  // refined, distorted pixels
   Eigen::Vector2d pixel = Eigen::Vector2d::Zero();     // CSS position

@@ -8,7 +8,9 @@
 //     circle, then HyperLS refits that drop points beyond k·1.4826·MAD of the Sampson distances
 //     (corners of the far face, occluder edges, boss edges)
 //   → circle pose from the conic and the addendum radius (circle_pose.h), both candidates, the
-//     choice by a prior axis or the boss-occlusion cue, and first-order covariance
+//     choice by a prior axis, else the root circle (root_circle_cue.h: the flank–root corners
+//     must lie on a circle of the same plane about the same centre), else the boss-occlusion or
+//     far-face cue, and first-order covariance
 //   → consistency checks against the spec: range implied by the diameter, tooth count from the
 //     periodicity of the corners around the fitted circle.
 //
@@ -30,6 +32,7 @@
 #include "circlemetry/metrology/circle_pose.h"
 #include "circlemetry/metrology/gear_spec.h"
 #include "circlemetry/metrology/robust_ellipse.h"
+#include "circlemetry/metrology/root_circle_cue.h"
 
 namespace circlemetry {
 
@@ -49,10 +52,15 @@ struct GearMeasurementOptions {
   double min_teeth_coherence = 0.3;
   bool compute_covariance = true;     // first-order σ (one pass over the corners + 12 poses)
   std::optional<Eigen::Vector3d> prior_normal;  // e.g. the fixture's nominal axis
+  // Without a decisive prior: detect the root corners in a second ring at the root and let the
+  // root circle pick the candidate (root_circle_cue.h); costs a second corner pass.
+  bool use_root_circle = true;
+  RootCircleCueOptions root_circle;
 };
 
 struct GearMeasurementTimings {
   double detect_ms = 0, fit_ms = 0, pose_ms = 0, total_ms = 0;
+  double root_ms = 0;  // root-corner pass of the root-circle cue (part of pose_ms)
 };
 
 struct GearMeasurement {
@@ -79,6 +87,11 @@ struct GearMeasurement {
   int corners_used = 0;
   std::vector<Eigen::Vector2d> used_corners_px;      // distorted pixels
   std::vector<Eigen::Vector2d> rejected_corners_px;  // tip corners rejected by the robust fit
+  // Root corners of the root-circle cue (distorted pixels), when it ran; `root_corners_used` of
+  // them lie on one ellipse.
+  std::vector<Eigen::Vector2d> root_corners_px;
+  int root_corners_used = 0;
+  double root_diameter_mm = 0.0;    // fitted by the cue for the chosen candidate (0 if not run)
   double teeth_coherence = 0.0;     // at the spec's tooth count
   int strongest_teeth = 0;          // tooth count with the strongest corner periodicity
   AddendumDetection detection;
