@@ -221,6 +221,7 @@ struct Sector {
   std::vector<Eigen::Vector2d> others;
   int refine_failures = 0;
   long long ring_pixels = 0;
+  double sobel_ms = 0, canny_ms = 0, chains_ms = 0, css_ms = 0, subpixel_ms = 0;
 };
 
 }  // namespace
@@ -535,6 +536,15 @@ AddendumDetection DetectAddendumCorners(const cv::Mat& image, const GearSpec& ge
     s.rect = r & frame;
   }
   det.sectors = n_sectors;
+  // The subset: every stride-th sector; an empty rect marks a sector that is not processed.
+  const int stride = options.max_sectors > 0
+                         ? std::max(1, (n_sectors + options.max_sectors - 1) / options.max_sectors)
+                         : 1;
+  if (stride > 1 || options.skipped_sectors_only) {
+    for (int k = 0; k < n_sectors; ++k)
+      if ((k % stride == 0) == options.skipped_sectors_only) sectors[k].rect = cv::Rect();
+  }
+  for (const Sector& s : sectors) det.sectors_processed += !s.rect.empty();
 
   // Pass 1: gradients and the ring's gradient histogram.
   const auto t_grad = std::chrono::steady_clock::now();
@@ -547,6 +557,7 @@ AddendumDetection DetectAddendumCorners(const cv::Mat& image, const GearSpec& ge
   ParallelFor(n_sectors, options.threads, [&](int k) {
     Sector& s = sectors[k];
     if (s.rect.width < 8 || s.rect.height < 8) return;
+    const auto t_sector = std::chrono::steady_clock::now();
     const cv::Mat roi = image(s.rect);
     if (roi.depth() == CV_16U) roi.convertTo(s.gray8, CV_8U, 1.0 / 257.0);
     else s.gray8 = roi;
@@ -581,16 +592,18 @@ AddendumDetection DetectAddendumCorners(const cv::Mat& image, const GearSpec& ge
       }
     }
     s.ring_pixels = cv::countNonZero(s.mask);
-    s.histogram.Add(s.dx, s.dy, s.mask);
+    if (!options.canny_thresholds) s.histogram.Add(s.dx, s.dy, s.mask);
+    s.sobel_ms = MsSince(t_sector);
   });
   GradientHistogram histogram;
   for (auto& s : sectors) {
     histogram.Merge(s.histogram);
     det.ring_pixels += s.ring_pixels;
   }
-  det.canny = histogram.OtsuThresholds(options.canny_low_ratio);
+  det.canny = options.canny_thresholds ? *options.canny_thresholds
+                                        : histogram.OtsuThresholds(options.canny_low_ratio);
   det.timings.gradient_ms = MsSince(t_grad);
-  if (histogram.count() == 0) {
+  if (det.ring_pixels == 0) {
     det.reason = "the ring around the gear lies outside the frame";
     return det;
   }
@@ -629,11 +642,16 @@ AddendumDetection DetectAddendumCorners(const cv::Mat& image, const GearSpec& ge
   ParallelFor(n_sectors, options.threads, [&](int k) {
     Sector& s = sectors[k];
     if (s.mask.empty()) return;
+    auto t_stage = std::chrono::steady_clock::now();
     cv::Mat edges;
     cv::Canny(s.dx, s.dy, edges, det.canny.low, det.canny.high, false);
     edges &= s.mask;
+    s.canny_ms = MsSince(t_stage);
+    t_stage = std::chrono::steady_clock::now();
     const EdgeChains chains =
         TraceEdgeChains(edges, trace, Eigen::Vector2d(s.rect.x, s.rect.y));
+    s.chains_ms = MsSince(t_stage);
+    t_stage = std::chrono::steady_clock::now();
     for (const EdgeChain& chain : chains.chains) {
       const std::vector<CssCorner> css =
           DetectCssCorners(chain.points, chain.closed, css_options, chains.connection_points);
@@ -686,6 +704,12 @@ AddendumDetection DetectAddendumCorners(const cv::Mat& image, const GearSpec& ge
         corner.position = c.position;
         corner.theta = theta;
         corner.angle_deg = c.angle_deg;
+        const auto t_refine = std::chrono::steady_clock::now();
+        struct AddTime {
+          double* sum;
+          std::chrono::steady_clock::time_point t0;
+          ~AddTime() { *sum += MsSince(t0); }
+        } add_time{&s.subpixel_ms, t_refine};
         if (options.subpixel == SubpixelMethod::kQuadratic) {
           const QuadraticRefineResult q =
               RefineCornerQuadratic(image, c.position, options.quadratic);
@@ -719,6 +743,7 @@ AddendumDetection DetectAddendumCorners(const cv::Mat& image, const GearSpec& ge
         s.corners.push_back(corner);
       }
     }
+    s.css_ms = MsSince(t_stage) - s.subpixel_ms;
     s.gray8.release();
     s.dx.release();
     s.dy.release();
@@ -728,6 +753,11 @@ AddendumDetection DetectAddendumCorners(const cv::Mat& image, const GearSpec& ge
     det.corners.insert(det.corners.end(), s.corners.begin(), s.corners.end());
     det.other_css_corners.insert(det.other_css_corners.end(), s.others.begin(), s.others.end());
     det.refine_failures += s.refine_failures;
+    det.timings.sobel_cpu_ms += s.sobel_ms;
+    det.timings.canny_cpu_ms += s.canny_ms;
+    det.timings.chains_cpu_ms += s.chains_ms;
+    det.timings.css_cpu_ms += s.css_ms;
+    det.timings.subpixel_cpu_ms += s.subpixel_ms;
   }
   std::sort(det.corners.begin(), det.corners.end(),
             [](const TipCorner& a, const TipCorner& b) { return a.theta < b.theta; });

@@ -38,6 +38,44 @@ Eigen::Vector3d OnPlane(const CirclePose& pose, const Eigen::Matrix3d& K_inv,
   return d * (pose.normal.dot(pose.center_mm) / pose.normal.dot(d));
 }
 
+// Adds the root corners and the bookkeeping of a detection on other sectors of the same ring (the
+// complement of a max_sectors subset), as one pass over both would have found them.
+void AppendRootDetection(const AddendumDetection& more, AddendumDetection* det) {
+  std::vector<TipCorner> all = det->corners;
+  all.insert(all.end(), more.corners.begin(), more.corners.end());
+  std::sort(all.begin(), all.end(),
+            [](const TipCorner& a, const TipCorner& b) { return a.theta < b.theta; });
+  // As within one pass: two CSS maxima of one vertex (here on both sides of a boundary between
+  // the two calls' sectors) refine to one corner; keep one.
+  det->corners.clear();
+  for (const TipCorner& c : all) {
+    bool dup = false;
+    const int n = static_cast<int>(det->corners.size());
+    for (int k = n - 1; k >= 0 && k >= n - 3; --k)
+      if ((det->corners[k].position - c.position).norm() < 1.0) dup = true;
+    if (!dup) det->corners.push_back(c);
+  }
+  det->other_css_corners.insert(det->other_css_corners.end(), more.other_css_corners.begin(),
+                                more.other_css_corners.end());
+  det->refine_failures += more.refine_failures;
+  det->sectors_processed += more.sectors_processed;
+  det->ring_pixels += more.ring_pixels;
+  AddendumTimings& t = det->timings;
+  const AddendumTimings& u = more.timings;
+  t.coarse_ms += u.coarse_ms;
+  t.gradient_ms += u.gradient_ms;
+  t.corners_ms += u.corners_ms;
+  t.total_ms += u.total_ms;
+  t.sobel_cpu_ms += u.sobel_cpu_ms;
+  t.canny_cpu_ms += u.canny_cpu_ms;
+  t.chains_cpu_ms += u.chains_cpu_ms;
+  t.css_cpu_ms += u.css_cpu_ms;
+  t.subpixel_cpu_ms += u.subpixel_cpu_ms;
+  det->ok = det->corners.size() >= 6;
+  det->reason = det->ok ? "" : "only " + std::to_string(det->corners.size()) +
+                                   " root corners found (need at least 6)";
+}
+
 }  // namespace
 
 GearMeasurement MeasureGear(const cv::Mat& image, const Camera& camera, const GearSpec& gear,
@@ -209,8 +247,9 @@ GearMeasurement MeasureGear(const cv::Mat& image, const Camera& camera, const Ge
 
   // Which normal: a prior axis; else what the image shows — the boss hiding teeth, the far end
   // face, the root circle; else both are reported. The root circle comes last: it needs a second
-  // corner pass (40–60 ms on a full frame), and from ~7° of tilt, where the occlusion cues decide
-  // for nothing, the near face's root corners start to hide on the side the axis leans to.
+  // corner pass (~10 ms on a full frame for a quarter of the ring, 40–60 ms when the whole ring
+  // is needed), and from ~7° of tilt, where the occlusion cues decide for nothing, the near
+  // face's root corners start to hide on the side the axis leans to.
   m.chosen = 0;
   m.ambiguous = !m.pose.fronto_parallel;
   m.disambiguation = m.pose.fronto_parallel ? "merged: fronto-parallel view" : "none";
@@ -305,20 +344,41 @@ GearMeasurement MeasureGear(const cv::Mat& image, const Camera& camera, const Ge
     hint.cy = c.y();
     root_options.tip_ellipse_hint = hint;
     root_options.edge.arm_start_px = options.detector.edge.arm_start_px;
-    const AddendumDetection root_det = DetectAddendumCorners(image, gear, root_options);
-    std::vector<Eigen::Vector2d> root_ideal, root_distorted;
-    for (const TipCorner& rc : root_det.corners) {
-      const UnprojectResult u = camera.Unproject(rc.position);
-      if (!u.ok) continue;
-      const Eigen::Vector3d p = K * Eigen::Vector3d(u.normalized.x(), u.normalized.y(), 1.0);
-      root_ideal.push_back(p.head<2>() / p.z());
-      root_distorted.push_back(rc.position);
-    }
+    // First a subset of the ring's sectors spread around the turn (the whole ring at 1/4 scale):
+    // the cue needs a few dozen corners, not all of a large frame's ~230; the rest only when the
+    // subset does not decide, with the subset's Canny thresholds so the union is one ring pass.
+    root_options.max_sectors = options.root_max_sectors;
+    root_options.max_arm_px = std::min(root_options.max_arm_px, options.root_max_arm_px);
+    AddendumDetection root_det = DetectAddendumCorners(image, gear, root_options);
     const double root_radius = 0.5 * gear.EffectiveRootDiameter();
-    const RootCircleChoice rc =
-        root_det.ok ? ChooseByRootCircle(m.pose, K, root_ideal, root_radius, radius - root_radius,
-                                         options.root_circle)
-                    : RootCircleChoice{};
+    std::vector<Eigen::Vector2d> root_distorted;
+    auto choose = [&](const AddendumDetection& d) {
+      std::vector<Eigen::Vector2d> root_ideal;
+      root_distorted.clear();
+      for (const TipCorner& rc : d.corners) {
+        const UnprojectResult u = camera.Unproject(rc.position);
+        if (!u.ok) continue;
+        const Eigen::Vector3d p = K * Eigen::Vector3d(u.normalized.x(), u.normalized.y(), 1.0);
+        root_ideal.push_back(p.head<2>() / p.z());
+        root_distorted.push_back(rc.position);
+      }
+      return d.ok ? ChooseByRootCircle(m.pose, K, root_ideal, root_radius, radius - root_radius,
+                                       options.root_circle)
+                  : RootCircleChoice{};
+    };
+    RootCircleChoice rc = choose(root_det);
+    // A subset decides only with a wide margin (a quarter of the corners halve the separation);
+    // a borderline one is left to the whole ring.
+    const bool subset_decisive =
+        !rc.choice.ambiguous &&
+        rc.separation_sigma >= 4.0 * options.root_circle.min_separation_sigma;
+    if (!subset_decisive && root_det.sectors_processed < root_det.sectors) {
+      root_options.skipped_sectors_only = true;
+      if (root_det.ring_pixels > 0) root_options.canny_thresholds = root_det.canny;
+      const AddendumDetection rest = DetectAddendumCorners(image, gear, root_options);
+      AppendRootDetection(rest, &root_det);
+      rc = choose(root_det);
+    }
     m.root_corners_px = root_distorted;
     m.root_corners_used = rc.num_points;
     if (!rc.choice.ambiguous) {
@@ -332,6 +392,7 @@ GearMeasurement MeasureGear(const cv::Mat& image, const Camera& camera, const Ge
           earlier + "root_circle: " + (root_det.ok ? rc.choice.reason : root_det.reason);
     }
     m.timings.root_ms = MsSince(t_root);
+    m.timings.root_detection = root_det.timings;
   }
   const CirclePose& chosen = m.pose.candidates[m.chosen];
   m.center_mm = chosen.center_mm;

@@ -94,6 +94,15 @@ struct AddendumDetectorOptions {
   // land less the fit's start at both ends, and 0.45 of the tooth depth for the flank).
   double max_arm_px = 30.0;
   int threads = 0;               // 0 = all hardware threads
+  // A subset of the ring for a caller that needs a fixed number of well-spread corners rather
+  // than all of them (the root-circle cue): at most this many sectors, every ⌈n / max⌉-th one
+  // spread evenly around the turn (0 = all sectors). With `skipped_sectors_only` the sectors that
+  // subset leaves out are processed instead, so two calls together cover the ring once.
+  int max_sectors = 0;
+  bool skipped_sectors_only = false;
+  // Canny thresholds to use instead of the ones from the ring's gradient histogram (e.g. those of
+  // an earlier call on the same ring, so that a subset and its complement agree).
+  std::optional<CannyThresholds> canny_thresholds;
   // A known tip ellipse (distorted pixels, e.g. from a first measurement): skips the coarse
   // localisation and centres the ring on it.
   std::optional<EllipseParams> tip_ellipse_hint;
@@ -132,6 +141,10 @@ struct TipCorner {
 
 struct AddendumTimings {
   double coarse_ms = 0, gradient_ms = 0, corners_ms = 0, total_ms = 0;
+  // Thread time summed over the sectors (ms; with T threads about T× the wall time they take):
+  // Sobel + ring mask + histogram, Canny, chain tracing, CSS + selection, sub-pixel refinement.
+  double sobel_cpu_ms = 0, canny_cpu_ms = 0, chains_cpu_ms = 0, css_cpu_ms = 0,
+         subpixel_cpu_ms = 0;
 };
 
 struct AddendumDetection {
@@ -143,7 +156,8 @@ struct AddendumDetection {
   int refine_failures = 0;
   CannyThresholds canny;
   ToothScalePx scale;  // of this frame
-  int sectors = 0;
+  int sectors = 0;            // of the whole ring
+  int sectors_processed = 0;  // fewer with max_sectors
   long long ring_pixels = 0;
   AddendumTimings timings;
 };

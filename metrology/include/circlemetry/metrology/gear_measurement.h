@@ -55,12 +55,24 @@ struct GearMeasurementOptions {
   // Without a decisive prior: detect the root corners in a second ring at the root and let the
   // root circle pick the candidate (root_circle_cue.h); costs a second corner pass.
   bool use_root_circle = true;
+  // The root pass first processes at most this many sectors of its ring (~200 px of arc each),
+  // spread around the turn: all of them at 1/4 scale, every 4th on a 9216×7000 frame, whose
+  // root corners are ~4× as precise. The other sectors only when that subset does not decide.
+  // 0 = always the whole ring.
+  int root_max_sectors = 32;
+  // Ceiling of the root corners' edge-fit arms (the tip corners' is detector.max_arm_px, 30 px):
+  // reached on large frames only (a 1/4-scale root land is ~10 px). Two thirds of the pixels,
+  // and on 9216×7000 frames more root corners on one ellipse than with 30 px arms (in
+  // bench_gear_accuracy's full-size rows it decides the two frames at 4–5° that 30 px left
+  // ambiguous with "neither candidate explains the root corners").
+  double root_max_arm_px = 20.0;
   RootCircleCueOptions root_circle;
 };
 
 struct GearMeasurementTimings {
   double detect_ms = 0, fit_ms = 0, pose_ms = 0, total_ms = 0;
   double root_ms = 0;  // root-corner pass of the root-circle cue (part of pose_ms)
+  AddendumTimings root_detection;  // the root pass's detector stages, when it ran
 };
 
 struct GearMeasurement {
