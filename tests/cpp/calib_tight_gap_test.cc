@@ -33,6 +33,20 @@ std::vector<EllipseParams> TrueEllipses(const Camera& cam, const BoardSpec& boar
   return out;
 }
 
+// A 16-bit render (no quantisation in the bias) and the true ellipses of its circles.
+struct Rendered16 {
+  cv::Mat image;
+  std::vector<EllipseParams> truth;
+  Rendered16(const Camera& cam, const BoardSpec& board, const testing::BoardPose& pose,
+             double blur_sigma_px) {
+    testing::DiscRenderSettings rs;
+    rs.depth = CV_16U;
+    rs.blur_sigma_px = blur_sigma_px;
+    image = testing::RenderDiscBoard(cam, board, pose, rs);
+    truth = TrueEllipses(cam, board, pose);
+  }
+};
+
 BoardSpec TightBoard(BoardPattern pattern, int rows, int cols, double diameter_per_spacing) {
   BoardSpec b;
   b.pattern = pattern;
@@ -140,12 +154,10 @@ TEST(TightGapDetection, TightBoardsOverTheBlurRange) {
 // overload is the empty neighbour list.
 TEST(TightGapRefiner, NeighboursOutOfReachChangeNothing) {
   const Camera cam = SmallCamera();
-  BoardSpec board = TightBoard(BoardPattern::kSymmetricCircles, 3, 3, 0.4);
-  const testing::BoardPose pose = testing::CenteredPose(board, 25, 10, 5, 500);
-  testing::DiscRenderSettings rs;
-  rs.depth = CV_16U;
-  const cv::Mat img = testing::RenderDiscBoard(cam, board, pose, rs);
-  const std::vector<EllipseParams> truth = TrueEllipses(cam, board, pose);
+  const BoardSpec board = TightBoard(BoardPattern::kSymmetricCircles, 3, 3, 0.4);
+  const Rendered16 r16(cam, board, testing::CenteredPose(board, 25, 10, 5, 500), 0.8);
+  const cv::Mat& img = r16.image;
+  const std::vector<EllipseParams>& truth = r16.truth;
   EllipseParams start = truth[4];
   start.cx += 0.4;
   start.cy -= 0.3;
@@ -170,13 +182,10 @@ TEST(TightGapRefiner, NeighboursOutOfReachChangeNothing) {
 // circle measured with one clearance for the whole circle is pulled towards the neighbours.
 TEST(TightGapRefiner, BorderCircleBetweenNeighboursIsNotPulledTowardsThem) {
   const Camera cam = SmallCamera();
-  BoardSpec board = TightBoard(BoardPattern::kSymmetricCircles, 2, 3, 0.85);
-  const testing::BoardPose pose = testing::CenteredPose(board, 20, 0, 0, 820);
-  testing::DiscRenderSettings rs;
-  rs.depth = CV_16U;
-  rs.blur_sigma_px = 1.0;
-  const cv::Mat img = testing::RenderDiscBoard(cam, board, pose, rs);
-  const std::vector<EllipseParams> truth = TrueEllipses(cam, board, pose);
+  const BoardSpec board = TightBoard(BoardPattern::kSymmetricCircles, 2, 3, 0.85);
+  const Rendered16 r16(cam, board, testing::CenteredPose(board, 20, 0, 0, 820), 1.0);
+  const cv::Mat& img = r16.image;
+  const std::vector<EllipseParams>& truth = r16.truth;
   // Circle 1: the middle of the top row, neighbours left, right and below.
   EllipseParams start = truth[1];
   start.cx -= 0.3;
