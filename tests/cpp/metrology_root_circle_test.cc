@@ -6,6 +6,8 @@
 // tests.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+
 #include <Eigen/Geometry>
 #include <cmath>
 #include <random>
@@ -106,6 +108,39 @@ TEST(RootCircle, ResolvesTwoToSixDegreesWithoutAPrior) {
 // the near face's roots on the side the axis leans to), still decisive.
 TEST(RootCircle, ResolvesWithFortyPercentOfTheTeethHidden) {
   ExpectResolvedWithoutPrior(0.4, {3.0, 5.0}, {60.0, 200.0}, 0.04, 0.025, 15);
+}
+
+// The root pass covers a subset of its ring's sectors first; when the subset does not decide with
+// a wide margin, the skipped sectors follow, and the union must be exactly the whole-ring pass
+// (same corners, same decision). The margin is set out of reach here so the fallback always runs.
+TEST(RootCircle, SectorSubsetFallsBackToTheWholeRing) {
+  const Camera camera = synth::PresetCamera(synth::CameraPreset::kPaperMildQuarter);
+  GearSpec gear;
+  const synth::RigidPose pose = synth::GearPose(3.0, 110.0, 7.0, Eigen::Vector3d(1.0, -0.5, 806.0));
+  const synth::GearFrame fr =
+      synth::RenderGearFrame(camera, gear, pose, {}, QuarterScaleRender(31), 0);
+  GearMeasurementOptions subset;
+  subset.root_max_sectors = 5;
+  subset.root_circle.min_separation_sigma = 1e4;  // no subset is "decisive"
+  GearMeasurementOptions whole = subset;
+  whole.root_max_sectors = 0;
+  const GearMeasurement a = MeasureGear(fr.image, camera, gear, subset);
+  const GearMeasurement b = MeasureGear(fr.image, camera, gear, whole);
+  ASSERT_TRUE(a.ok) << a.error;
+  ASSERT_TRUE(b.ok) << b.error;
+  ASSERT_GT(b.root_corners_px.size(), 50u);
+  auto sorted = [](std::vector<Eigen::Vector2d> v) {
+    std::sort(v.begin(), v.end(), [](const Eigen::Vector2d& p, const Eigen::Vector2d& q) {
+      return p.x() < q.x() || (p.x() == q.x() && p.y() < q.y());
+    });
+    return v;
+  };
+  const std::vector<Eigen::Vector2d> pa = sorted(a.root_corners_px), pb = sorted(b.root_corners_px);
+  ASSERT_EQ(pa.size(), pb.size());
+  for (size_t k = 0; k < pa.size(); ++k) EXPECT_LT((pa[k] - pb[k]).norm(), 1e-9);
+  EXPECT_EQ(a.root_corners_used, b.root_corners_used);
+  EXPECT_EQ(a.ambiguous, b.ambiguous);
+  EXPECT_EQ(a.disambiguation, b.disambiguation);
 }
 
 // ChooseByRootCircle on exact geometry: points on the true root circle's image with Gaussian
