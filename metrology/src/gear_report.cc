@@ -71,11 +71,16 @@ std::string GearMeasurementJsonLine(const std::string& frame, const GearMeasurem
   j["normal_candidates"] = {Vec(m.pose.candidates[0].normal), Vec(m.pose.candidates[1].normal)};
   j["center_candidates_mm"] = {Vec(m.pose.candidates[0].center_mm),
                                Vec(m.pose.candidates[1].center_mm)};
+  // The root-circle cue (only run when no prior and no occlusion cue decided).
+  j["root_corners_used"] = m.root_corners_used;
+  if (m.root_diameter_mm > 0) j["root_diameter_mm"] = m.root_diameter_mm;
+  else j["root_diameter_mm"] = nullptr;
   j["fit_rms_px"] = m.fit_rms_px;
   j["teeth_coherence"] = m.teeth_coherence;
   j["timing_ms"] = {{"detect", m.timings.detect_ms},
                     {"fit", m.timings.fit_ms},
                     {"pose", m.timings.pose_ms},
+                    {"root", m.timings.root_ms},
                     {"total", m.timings.total_ms}};
   if (link) {
     CirclePose pose;
@@ -121,6 +126,8 @@ cv::Mat RenderGearOverlay(const cv::Mat& image, const Camera& camera, const Gear
     cv::circle(out, P(q), r, cv::Scalar(0, 0, 255), 1, cv::LINE_AA, kShift);
   for (const auto& q : m.used_corners_px)
     cv::circle(out, P(q), r, cv::Scalar(0, 200, 0), 1, cv::LINE_AA, kShift);
+  for (const auto& q : m.root_corners_px)
+    cv::circle(out, P(q), r / 2 + (1 << kShift), cv::Scalar(0, 140, 255), 1, cv::LINE_AA, kShift);
   if (m.ok) {
     // The fitted ellipse lives in ideal pixels: map samples of it back into the frame.
     std::vector<cv::Point> poly;

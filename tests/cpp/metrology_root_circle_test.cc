@@ -10,10 +10,12 @@
 
 #include <Eigen/Geometry>
 #include <cmath>
+#include <nlohmann/json.hpp>
 #include <random>
 
 #include "circlemetry/calib/errors.h"
 #include "circlemetry/metrology/gear_measurement.h"
+#include "circlemetry/metrology/gear_report.h"
 #include "circlemetry/metrology/root_circle_cue.h"
 #include "circlemetry/synth/gear_scene.h"
 #include "circlemetry/synth/presets.h"
@@ -77,6 +79,10 @@ void ExpectResolvedWithoutPrior(double hide_fraction, const std::vector<double>&
         // The fitted root diameter is the spec's (181.6 mm) to a small fraction of the depth.
         EXPECT_NEAR(m.root_diameter_mm, gear.EffectiveRootDiameter(), 0.1);
         EXPECT_GE(m.root_corners_used, min_root_corners);
+        // ... and measure_gear's JSON line says so.
+        const nlohmann::json j = nlohmann::json::parse(GearMeasurementJsonLine("f", m));
+        EXPECT_EQ(j.at("root_corners_used").get<int>(), m.root_corners_used);
+        EXPECT_DOUBLE_EQ(j.at("root_diameter_mm").get<double>(), m.root_diameter_mm);
       }
 
       // Without the cue nothing separates the candidates below ~5°; from ~6° the far end face

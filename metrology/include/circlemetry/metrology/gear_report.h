@@ -9,7 +9,8 @@
 //    naive estimate, shown for comparison), "corners_detected", "corners_used",
 //    "sigma" {"center_mm" [σx,σy,σz], "normal_deg", "corner_px"}, "center_cov_mm2" (3×3),
 //    "ambiguous", "disambiguation", "normal_candidates" [[..],[..]] and "center_candidates_mm"
-//    (both, always), "fit_rms_px", "teeth_coherence", "timing_ms",
+//    (both, always), "root_corners_used" (the root-circle cue's corners, 0 when it did not
+//    run), "root_diameter_mm" (its fitted root, null unless it decided), "fit_rms_px", "teeth_coherence", "timing_ms",
 //    and with a link "tracker" {"center_mm", "normal", "center_sigma_mm"}}.
 #pragma once
 
@@ -29,7 +30,8 @@ std::string GearMeasurementJsonLine(const std::string& frame, const GearMeasurem
 std::string GearFailureJsonLine(const std::string& frame, const std::string& error);
 
 // BGR overlay, downscaled so its longer side is at most max_side: used corners (green), rejected
-// tip corners (red), other CSS corners (grey dots), the fitted ellipse mapped into the frame
+// tip corners (red), other CSS corners (grey dots), root corners of the root-circle cue (small
+// orange circles, when it ran), the fitted ellipse mapped into the frame
 // (yellow), the image of the true centre (green cross) and the ellipse centre (magenta cross).
 cv::Mat RenderGearOverlay(const cv::Mat& image, const Camera& camera, const GearMeasurement& m,
                           int max_side = 4096);
