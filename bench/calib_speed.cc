@@ -24,6 +24,7 @@
 #include "../tests/cpp/disc_board_renderer.h"
 #include "circlemetry/calib/calibrate.h"
 #include "circlemetry/calib/circle_grid_detector.h"
+#include "circlemetry/calib/robust_statistics.h"
 #include "circlemetry/synth/board_scene.h"
 #include "circlemetry/synth/presets.h"
 
@@ -38,11 +39,6 @@ double Ms(Clock::time_point a, Clock::time_point b) {
 // CPU time of the whole process (all threads), ms: unlike wall time it barely changes when other
 // work competes for the cores.
 double CpuMs() { return 1000.0 * std::clock() / CLOCKS_PER_SEC; }
-double Median(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  return v[v.size() / 2];
-}
-
 bool DetectionSpeed(int repeats) {
   // Geometry of the paper camera; the lens distortion is left out only to keep rendering 64 Mpx
   // fast (the detector's cost does not depend on it).

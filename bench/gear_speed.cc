@@ -21,6 +21,7 @@
 #include <string>
 #include <vector>
 
+#include "circlemetry/calib/robust_statistics.h"
 #include "circlemetry/metrology/gear_measurement.h"
 #include "circlemetry/synth/gear_scene.h"
 #include "circlemetry/synth/presets.h"
@@ -33,11 +34,6 @@ double TimeMs(const std::function<void()>& f) {
   const auto t0 = std::chrono::steady_clock::now();
   f();
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-}
-
-double Median(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  return v.empty() ? 0.0 : v[v.size() / 2];
 }
 
 // The fastest run: on a machine shared with other jobs it is the least disturbed one.

@@ -175,7 +175,7 @@ CircleEdgeResult Refine(const cv::Mat& img, const EllipseParams& initial,
       }
       // Whatever dark the free profiles meet (a circle that is no candidate) only lowers their
       // levels: the upper quartile, towards the background.
-      const double background = predicted.size() >= 6 ? Quantile(predicted, 0.75, direction)
+      const double background = predicted.size() >= 6 ? QuantileAlong(predicted, 0.75, direction)
                                 : BackgroundLevel(free_levels, all_levels, direction);
       // Back into ray order, so that the point set keeps its opposite pairs in sequence.
       std::vector<EdgeSample> ordered;

@@ -29,23 +29,38 @@ EllipseParams MomentEllipse(const BlobCandidate& c) {
   return e;
 }
 
-// Refines the circles the coarse stage missed where the labelled lattice predicts them
-// (missing_circle_prediction.h) and appends those that fit: a contour of the predicted size near the
-// predicted place. Returns how many were added to fits/kept/centers/radii.
-int RecoverMissingCircles(const cv::Mat& gray, const BoardSpec& board, const DetectorOptions& opt,
-                          const GridOrderingResult& ord, std::vector<CircleEdgeResult>* fits,
-                          std::vector<int>* kept, std::vector<Eigen::Vector2d>* centers,
-                          std::vector<double>* radii) {
+// Board indices for the accepted fits `fits[kept[k]]` (ord.board_index[k] labels kept[k]).
+GridOrderingResult OrderFits(const std::vector<CircleEdgeResult>& fits, const std::vector<int>& kept,
+                             const BoardSpec& board, const GridOrderingOptions& options) {
+  std::vector<Eigen::Vector2d> centers;
+  std::vector<double> radii;
+  for (int i : kept) {
+    centers.push_back(fits[i].fit.ellipse.center());
+    radii.push_back(std::sqrt(fits[i].fit.ellipse.a * fits[i].fit.ellipse.b));
+  }
+  return OrderCircleGrid(centers, radii, board, options);
+}
+
+// The circles the coarse stage missed, refined where the labelled lattice `ord` (of
+// fits[kept]) predicts them (missing_circle_prediction.h): contours of the predicted size near the
+// predicted place that duplicate no circle already found.
+std::vector<CircleEdgeResult> RecoverMissingCircles(const cv::Mat& gray, const BoardSpec& board,
+                                                    const DetectorOptions& opt,
+                                                    const GridOrderingResult& ord,
+                                                    const std::vector<CircleEdgeResult>& fits,
+                                                    const std::vector<int>& kept) {
   std::vector<int> labels;
-  std::vector<Eigen::Vector2d> labelled;
-  for (size_t k = 0; k < ord.board_index.size(); ++k) {
+  std::vector<Eigen::Vector2d> labelled, found_centers;
+  std::vector<EllipseParams> known;
+  for (size_t k = 0; k < kept.size(); ++k) {
+    const EllipseParams& e = fits[kept[k]].fit.ellipse;
+    known.push_back(e);
+    found_centers.push_back(e.center());
     if (ord.board_index[k] < 0) continue;
     labels.push_back(ord.board_index[k]);
-    labelled.push_back((*centers)[k]);
+    labelled.push_back(e.center());
   }
-  std::vector<EllipseParams> known;
-  for (int k : *kept) known.push_back((*fits)[k].fit.ellipse);
-  int added = 0;
+  std::vector<CircleEdgeResult> recovered;
   for (const PredictedCircle& p : PredictMissingCircles(board, labels, labelled, gray.cols, gray.rows)) {
     const double r_pred = std::sqrt(p.ellipse.a * p.ellipse.b);
     CircleEdgeOptions eo = opt.edges;
@@ -58,8 +73,8 @@ int RecoverMissingCircles(const cv::Mat& gray, const BoardSpec& board, const Det
     if (!f.ok) continue;
     if (ClearanceBinds(eo, f)) {
       const double reach = 2 * FinalHalfWindow(eo, f.edge_spread_px) + 2;
-      f = RefineBetweenNeighbours(gray, std::move(f), eo,
-                                  NeighboursWithin(f.fit.ellipse, known, reach));
+      const std::vector<EllipseParams> neighbours = NeighboursWithin(f.fit.ellipse, known, reach);
+      f = RefineBetweenNeighbours(gray, std::move(f), eo, neighbours);
     }
     const EllipseParams& e = f.fit.ellipse;
     const double size_ratio = std::sqrt(e.a * e.b) / r_pred;
@@ -68,15 +83,12 @@ int RecoverMissingCircles(const cv::Mat& gray, const BoardSpec& board, const Det
       continue;
     }
     bool duplicate = false;
-    for (const Eigen::Vector2d& c : *centers) duplicate |= (c - e.center()).norm() < 0.5 * e.b;
+    for (const Eigen::Vector2d& c : found_centers) duplicate |= (c - e.center()).norm() < 0.5 * e.b;
     if (duplicate) continue;
-    fits->push_back(std::move(f));
-    kept->push_back(fits->size() - 1);
-    centers->push_back(e.center());
-    radii->push_back(std::sqrt(e.a * e.b));
-    ++added;
+    found_centers.push_back(e.center());
+    recovered.push_back(std::move(f));
   }
-  return added;
+  return recovered;
 }
 
 struct Attempt {
@@ -142,8 +154,7 @@ Attempt DetectOnce(const cv::Mat& gray, const BoardSpec& board, const DetectorOp
     }
     bool duplicate = false;
     for (int& k : kept) {
-      const double d = (fits[i].fit.ellipse.center() - fits[k].fit.ellipse.center()).norm();
-      if (d < 0.5 * std::min(fits[i].fit.ellipse.b, fits[k].fit.ellipse.b)) {
+      if (SameCircle(fits[i].fit.ellipse, fits[k].fit.ellipse)) {
         if (fits[i].edge_points.size() > fits[k].edge_points.size()) k = i;
         duplicate = true;
         break;
@@ -155,20 +166,20 @@ Attempt DetectOnce(const cv::Mat& gray, const BoardSpec& board, const DetectorOp
   st.time_refine_ms = MsSince(t1);
 
   auto t2 = Clock::now();
-  std::vector<Eigen::Vector2d> centers;
-  std::vector<double> radii;
-  for (int i : kept) {
-    centers.push_back(fits[i].fit.ellipse.center());
-    radii.push_back(std::sqrt(fits[i].fit.ellipse.a * fits[i].fit.ellipse.b));
-  }
-  GridOrderingResult ord = OrderCircleGrid(centers, radii, board, opt.ordering);
+  GridOrderingResult ord = OrderFits(fits, kept, board, opt.ordering);
   st.time_ordering_ms = MsSince(t2);
 
   if (ord.status == GridOrderingStatus::kPartial && opt.recover_missing_circles) {
     auto t3 = Clock::now();
-    const int recovered = RecoverMissingCircles(gray, board, opt, ord, &fits, &kept, &centers, &radii);
-    if (recovered > 0) {
-      GridOrderingResult again = OrderCircleGrid(centers, radii, board, opt.ordering);
+    std::vector<CircleEdgeResult> recovered =
+        RecoverMissingCircles(gray, board, opt, ord, fits, kept);
+    if (!recovered.empty()) {
+      std::vector<int> kept_more = kept;
+      for (CircleEdgeResult& f : recovered) {
+        fits.push_back(std::move(f));
+        kept_more.push_back(fits.size() - 1);
+      }
+      GridOrderingResult again = OrderFits(fits, kept_more, board, opt.ordering);
       // The recovered circles must only add labels: if the first labelling changes, keep it.
       bool consistent = again.status == GridOrderingStatus::kOk ||
                         again.status == GridOrderingStatus::kPartial;
@@ -177,11 +188,8 @@ Attempt DetectOnce(const cv::Mat& gray, const BoardSpec& board, const DetectorOp
       }
       if (consistent) {
         ord = std::move(again);
-        st.circles_recovered = recovered;
-      } else {
-        centers.resize(ord.board_index.size());
-        radii.resize(ord.board_index.size());
-        kept.resize(ord.board_index.size());
+        kept = std::move(kept_more);
+        st.circles_recovered = recovered.size();
       }
     }
     st.time_recovery_ms = MsSince(t3);

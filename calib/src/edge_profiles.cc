@@ -2,12 +2,6 @@
 
 namespace circlemetry::edge_profiles {
 
-double Median(std::vector<double> v) {
-  if (v.empty()) return 0.0;
-  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
-  return v[v.size() / 2];
-}
-
 double NearestDistance(const std::vector<Neighbour>& neighbours, const Eigen::Vector2d& x) {
   double best = std::numeric_limits<double>::infinity();
   for (const Neighbour& q : neighbours) best = std::min(best, q.Distance(x));
@@ -98,22 +92,16 @@ double EquidistantPoint(const Eigen::Vector2d& p, const Eigen::Vector2d& n,
   return std::min(limit, 0.5 * (lo + hi));
 }
 
-double Quantile(std::vector<double> v, double q, double direction) {
+double QuantileAlong(std::vector<double> v, double q, double direction) {
   for (double& x : v) x *= direction;
-  const size_t k = std::min(v.size() - 1, size_t(q * v.size()));
-  std::nth_element(v.begin(), v.begin() + k, v.end());
-  return direction * v[k];
+  return direction * Quantile(std::move(v), q);
 }
 
 double BackgroundLevel(const std::vector<double>& free_levels, std::vector<double> all_levels,
                        double direction) {
   constexpr size_t kEnoughFree = 6;
   if (free_levels.size() >= kEnoughFree) return Median(free_levels);
-  if (all_levels.empty()) return 0.0;
-  for (double& l : all_levels) l *= direction;
-  const size_t k = std::min(all_levels.size() - 1, size_t(0.9 * all_levels.size()));
-  std::nth_element(all_levels.begin(), all_levels.begin() + k, all_levels.end());
-  return direction * all_levels[k];
+  return QuantileAlong(std::move(all_levels), 0.9, direction);
 }
 
 }  // namespace circlemetry::edge_profiles

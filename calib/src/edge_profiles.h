@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "circlemetry/calib/conic.h"
+#include "circlemetry/calib/robust_statistics.h"
 
 namespace circlemetry::edge_profiles {
 
@@ -45,8 +46,6 @@ struct Patch {
     return true;
   }
 };
-
-double Median(std::vector<double> v);
 
 struct EdgeSample {
   Eigen::Vector2d point;
@@ -200,8 +199,8 @@ double FreeRun(const Eigen::Vector2d& p, const Eigen::Vector2d& n,
 double EquidistantPoint(const Eigen::Vector2d& p, const Eigen::Vector2d& n,
                         const std::vector<Neighbour>& neighbours, double limit);
 
-// The q-quantile of `v` in the order of `direction` · v.
-double Quantile(std::vector<double> v, double q, double direction);
+// The q-quantile of `v` in the order of `direction` · v (direction −1: counted from the top).
+double QuantileAlong(std::vector<double> v, double q, double direction);
 
 // The circle's background level for truncated profiles: the median outer plateau of the free
 // profiles when there are enough; else (a circle walled in by neighbours) a high percentile, in

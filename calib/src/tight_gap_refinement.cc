@@ -21,10 +21,6 @@ bool ReachesInto(const EllipseParams& x, const EllipseParams& y) {
   return false;
 }
 
-bool SameCircle(const EllipseParams& x, const EllipseParams& y) {
-  return (x.center() - y.center()).norm() < 0.5 * std::min(x.b, y.b);
-}
-
 // Circles that can bound a neighbour's edge profiles: the contours among `ellipses` that overlap
 // no smaller one (a blob of two merged circles overlaps both; candidates of the same circle are
 // not told apart, which is harmless).
@@ -44,6 +40,10 @@ std::vector<EllipseParams> SeparateContours(const std::vector<EllipseParams>& el
 }
 
 }  // namespace
+
+bool SameCircle(const EllipseParams& x, const EllipseParams& y) {
+  return (x.center() - y.center()).norm() < 0.5 * std::min(x.b, y.b);
+}
 
 double FinalHalfWindow(const CircleEdgeOptions& eo, double spread_px) {
   return std::max(eo.min_half_window_px, eo.window_per_edge_width * spread_px);
@@ -94,6 +94,7 @@ void RemeasureBetweenNeighbours(const cv::Mat& gray, const std::vector<EllipsePa
     eo.outer_clearance_px = clearance[i];
     if (ClearanceBinds(eo, (*fits)[i])) tight.push_back(i);
   }
+  if (tight.empty()) return;  // ordinary gaps: nothing to measure again, nothing to copy
   std::vector<CircleEdgeResult> between = *fits;
   std::vector<EllipseParams> current;
   auto refine_between = [&](const cv::Range& range) {
@@ -107,7 +108,7 @@ void RemeasureBetweenNeighbours(const cv::Mat& gray, const std::vector<EllipsePa
                                            NeighboursWithin(first.fit.ellipse, current, reach));
     }
   };
-  for (int round = 0; round < 2 && !tight.empty(); ++round) {
+  for (int round = 0; round < 2; ++round) {
     // A candidate whose contour failed may still be a circle (the recovery step finds some of
     // them later): its coarse ellipse bounds the profiles that would run into it.
     current.clear();

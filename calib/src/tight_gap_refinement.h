@@ -14,6 +14,10 @@
 
 namespace circlemetry {
 
+// Two contours of one circle: centres closer than half the smaller semi-minor axis (the
+// detector's rule for candidates that converged onto the same circle).
+bool SameCircle(const EllipseParams& x, const EllipseParams& y);
+
 // Whether eo.outer_clearance_px cut the final windows of `fit` short.
 bool ClearanceBinds(const CircleEdgeOptions& eo, const CircleEdgeResult& fit);
 

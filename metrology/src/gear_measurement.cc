@@ -8,6 +8,7 @@
 
 #include "circlemetry/calib/ellipse_fit.h"
 #include "circlemetry/calib/errors.h"
+#include "circlemetry/calib/robust_statistics.h"
 
 namespace circlemetry {
 namespace {
@@ -18,11 +19,18 @@ double MsSince(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 }
 
-double Median(std::vector<double> v) {
-  if (v.empty()) return 0.0;
-  const size_t k = v.size() / 2;
-  std::nth_element(v.begin(), v.begin() + k, v.end());
-  return v[k];
+// Ideal (undistorted) pixels of the corners the distortion model can invert, with their frame
+// positions; the others lie outside its invertible region and are not usable.
+void IdealCorners(const Camera& camera, const std::vector<TipCorner>& corners,
+                  std::vector<Eigen::Vector2d>* ideal, std::vector<Eigen::Vector2d>* distorted) {
+  const Eigen::Matrix3d K = camera.K();
+  for (const TipCorner& c : corners) {
+    const UnprojectResult u = camera.Unproject(c.position);
+    if (!u.ok) continue;
+    const Eigen::Vector3d p = K * Eigen::Vector3d(u.normalized.x(), u.normalized.y(), 1.0);
+    ideal->push_back(p.head<2>() / p.z());
+    distorted->push_back(c.position);
+  }
 }
 
 std::string Fmt(double v, int digits = 1) {
@@ -119,13 +127,7 @@ GearMeasurement MeasureGear(const cv::Mat& image, const Camera& camera, const Ge
   // Undistort the corners (exact pointwise), then the robust conic.
   const auto t_fit = std::chrono::steady_clock::now();
   std::vector<Eigen::Vector2d> ideal, distorted;
-  for (const TipCorner& c : det.corners) {
-    const UnprojectResult u = camera.Unproject(c.position);
-    if (!u.ok) continue;  // outside the invertible region of the distortion: not usable
-    const Eigen::Vector3d p = camera.K() * Eigen::Vector3d(u.normalized.x(), u.normalized.y(), 1.0);
-    ideal.push_back(p.head<2>() / p.z());
-    distorted.push_back(c.position);
-  }
+  IdealCorners(camera, det.corners, &ideal, &distorted);
   if (static_cast<int>(ideal.size()) < options.min_corners) {
     m.error = "only " + std::to_string(ideal.size()) + " usable tooth-tip corners (need " +
               std::to_string(options.min_corners) + ")";
@@ -355,13 +357,7 @@ GearMeasurement MeasureGear(const cv::Mat& image, const Camera& camera, const Ge
     auto choose = [&](const AddendumDetection& d) {
       std::vector<Eigen::Vector2d> root_ideal;
       root_distorted.clear();
-      for (const TipCorner& rc : d.corners) {
-        const UnprojectResult u = camera.Unproject(rc.position);
-        if (!u.ok) continue;
-        const Eigen::Vector3d p = K * Eigen::Vector3d(u.normalized.x(), u.normalized.y(), 1.0);
-        root_ideal.push_back(p.head<2>() / p.z());
-        root_distorted.push_back(rc.position);
-      }
+      IdealCorners(camera, d.corners, &root_ideal, &root_distorted);
       return d.ok ? ChooseByRootCircle(m.pose, K, root_ideal, root_radius, radius - root_radius,
                                        options.root_circle)
                   : RootCircleChoice{};

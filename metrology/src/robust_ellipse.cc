@@ -6,18 +6,10 @@
 #include <random>
 
 #include "circlemetry/calib/ellipse_fit.h"
+#include "circlemetry/calib/robust_statistics.h"
 
 namespace circlemetry {
 namespace {
-
-double Quantile(std::vector<double> v, double q) {
-  if (v.empty()) return 0.0;
-  const size_t k = std::min(v.size() - 1, static_cast<size_t>(q * v.size()));
-  std::nth_element(v.begin(), v.begin() + k, v.end());
-  return v[k];
-}
-
-double Median(std::vector<double> v) { return Quantile(std::move(v), 0.5); }
 
 // Φ⁻¹((1 + q)/2) for the half-normal: |N(0, σ)| has its q-quantile at this many σ.
 double HalfNormalQuantile(double q) {

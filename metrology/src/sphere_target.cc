@@ -6,6 +6,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "circlemetry/calib/errors.h"
+#include "circlemetry/calib/robust_statistics.h"
 #include "pose_internal.h"
 
 namespace circlemetry {
@@ -123,13 +124,6 @@ bool Sample(const cv::Mat& img, double x, double y, double* value) {
   const double* r1 = img.ptr<double>(y0 + 1);
   *value = (1 - fy) * ((1 - fx) * r0[x0] + fx * r0[x0 + 1]) + fy * ((1 - fx) * r1[x0] + fx * r1[x0 + 1]);
   return true;
-}
-
-double Median(std::vector<double> v) {
-  if (v.empty()) return 0.0;
-  const size_t mid = v.size() / 2;
-  std::nth_element(v.begin(), v.begin() + mid, v.end());
-  return v[mid];
 }
 
 struct Blob {

@@ -1,0 +1,15 @@
+// Order statistics for the robust steps of detection and measurement (plateau levels, residual
+// scales, outlier limits). One definition, so that every "median" in the pipeline means the same.
+#pragma once
+
+#include <vector>
+
+namespace circlemetry {
+
+// The element of rank min(n − 1, ⌊q·n⌋) in increasing order (no interpolation); 0 for no values.
+double Quantile(std::vector<double> values, double q);
+
+// Quantile(values, 0.5): the upper median for an even count; 0 for no values.
+double Median(std::vector<double> values);
+
+}  // namespace circlemetry
