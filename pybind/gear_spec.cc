@@ -30,6 +30,8 @@ rest lets the synthetic generator render the part. module_mm and root_diameter_m
       .def_readwrite("module_mm", &GearSpec::module_mm)
       .def_readwrite("root_diameter_mm", &GearSpec::root_diameter_mm)
       .def_readwrite("pressure_angle_deg", &GearSpec::pressure_angle_deg)
+      .def_readwrite("profile_shift", &GearSpec::profile_shift)
+      .def_readwrite("addendum_coefficient", &GearSpec::addendum_coefficient)
       .def_readwrite("face_width_mm", &GearSpec::face_width_mm)
       .def_readwrite("tip_chamfer_mm", &GearSpec::tip_chamfer_mm)
       .def_readwrite("tip_round_mm", &GearSpec::tip_round_mm)
@@ -39,9 +41,9 @@ rest lets the synthetic generator render the part. module_mm and root_diameter_m
                      "List of SphereTargetSpec (a copy: assign a new list to change it).");
   gear.def_property_readonly("addendum_radius_mm", &GearSpec::addendum_radius_mm);
   gear.def("effective_module", &GearSpec::EffectiveModule,
-           "module_mm, or addendum / (teeth + 2) when 0.\n\n>>> GearSpec().effective_module()\n1.6");
+           "module_mm, or addendum / (teeth + 2·addendum_coefficient + 2·profile_shift) when 0.\n\n>>> GearSpec().effective_module()\n1.6");
   gear.def("effective_root_diameter", &GearSpec::EffectiveRootDiameter,
-           "root_diameter_mm, or module·(teeth − 2.5) when 0.\n\n"
+           "root_diameter_mm, or module·(teeth − 2·addendum_coefficient − 0.5 + 2·profile_shift) when 0.\n\n"
            ">>> round(GearSpec().effective_root_diameter(), 3)\n181.6");
   gear.def("validate", [](const GearSpec& g) { g.Validate("GearSpec"); },
            "Raise ValueError naming the field when the spec is unusable.\n\n>>> GearSpec().validate()");
@@ -55,7 +57,7 @@ rest lets the synthetic generator render the part. module_mm and root_diameter_m
   gear.def("save", [](const GearSpec& g, const std::string& path) { WriteGearYaml(path, g); },
            py::arg("path"), "Write gear.yaml atomically.\n\n>>> GearSpec().save('gear.yaml')  # doctest: +SKIP");
   SetFields(gear, {"addendum_diameter_mm", "teeth", "module_mm", "root_diameter_mm",
-                   "pressure_angle_deg", "face_width_mm", "tip_chamfer_mm", "tip_round_mm",
+                   "pressure_angle_deg", "profile_shift", "addendum_coefficient", "face_width_mm", "tip_chamfer_mm", "tip_round_mm",
                    "boss_diameter_mm",
                    "boss_height_mm", "targets"});
 }

@@ -162,23 +162,6 @@ bool IntersectLines(const ArmLine& a, const ArmLine& b, Eigen::Vector2d* x) {
   return true;
 }
 
-// Half the angular width of a standard involute tooth at its tip circle (zero backlash), between
-// the sharp corners (a chamfer cuts them, but the edge fits extrapolate to them):
-// ψ(r_a) = π/(2z) + inv(α) − inv(α_a).
-// At radius r in general (the flank is radial below the base circle, as the generator draws it).
-double ToothHalfAngleAt(const GearSpec& gear, double r) {
-  const double m = gear.EffectiveModule();
-  const double alpha = gear.pressure_angle_deg * kPi / 180.0;
-  const double r_pitch = 0.5 * m * gear.teeth;
-  const double r_base = r_pitch * std::cos(alpha);
-  auto inv = [](double a) { return std::tan(a) - a; };
-  const double alpha_r = std::acos(r_base / std::max(r, r_base));
-  return std::max(0.0, kPi / (2.0 * gear.teeth) + inv(alpha) - inv(alpha_r));
-}
-double TipHalfAngle(const GearSpec& gear) {
-  return ToothHalfAngleAt(gear, gear.addendum_radius_mm());
-}
-
 // Sample of the chain `steps` away (clamped for open chains).
 const Eigen::Vector2d& ChainAt(const EdgeChain& c, int i) {
   const int n = static_cast<int>(c.points.size());
@@ -229,7 +212,7 @@ struct Sector {
 ToothScalePx ToothScaleAt(const GearSpec& gear, double tip_semi_major_px) {
   ToothScalePx s;
   s.pitch = 2 * kPi * tip_semi_major_px / gear.teeth;
-  s.tip_land = 2.0 * TipHalfAngle(gear) * tip_semi_major_px;
+  s.tip_land = 2.0 * gear.TipHalfAngle() * tip_semi_major_px;
   s.depth = (1.0 - gear.EffectiveRootDiameter() / gear.addendum_diameter_mm) * tip_semi_major_px;
   return s;
 }
@@ -616,7 +599,7 @@ AddendumDetection DetectAddendumCorners(const cv::Mat& image, const GearSpec& ge
   // fillet.
   // For root corners the "land" is the root land between two teeth, arc length at the root.
   const double tip_land_px =
-      root ? (2 * kPi / gear.teeth - 2.0 * ToothHalfAngleAt(gear, 0.5 * gear.EffectiveRootDiameter())) *
+      root ? (2 * kPi / gear.teeth - 2.0 * gear.ToothHalfAngleAt(0.5 * gear.EffectiveRootDiameter())) *
                  spec_root_ratio * tip.a
            : scale.tip_land;
   // The chain line that gives the tip land's direction stays on this corner's half of the land

@@ -10,12 +10,34 @@
 
 namespace circlemetry {
 
+namespace {
+constexpr double kPi = 3.14159265358979323846;
+double Involute(double a) { return std::tan(a) - a; }
+}  // namespace
+
 double GearSpec::EffectiveModule() const {
-  return module_mm > 0.0 ? module_mm : addendum_diameter_mm / (teeth + 2.0);
+  return module_mm > 0.0
+             ? module_mm
+             : addendum_diameter_mm / (teeth + 2.0 * addendum_coefficient + 2.0 * profile_shift);
 }
 
 double GearSpec::EffectiveRootDiameter() const {
-  return root_diameter_mm > 0.0 ? root_diameter_mm : EffectiveModule() * (teeth - 2.5);
+  return root_diameter_mm > 0.0
+             ? root_diameter_mm
+             : EffectiveModule() *
+                   (teeth - 2.0 * (addendum_coefficient + 0.25) + 2.0 * profile_shift);
+}
+
+double GearSpec::BaseRadius() const {
+  return PitchRadius() * std::cos(pressure_angle_deg * kPi / 180.0);
+}
+
+double GearSpec::ToothHalfAngleAt(double r_mm) const {
+  const double alpha = pressure_angle_deg * kPi / 180.0;
+  const double r_base = BaseRadius();
+  const double alpha_r = std::acos(std::min(1.0, r_base / std::max(r_mm, r_base)));
+  return kPi / (2.0 * teeth) + 2.0 * profile_shift * std::tan(alpha) / teeth + Involute(alpha) -
+         Involute(alpha_r);
 }
 
 void GearSpec::Validate(const std::string& source) const {
@@ -29,6 +51,14 @@ void GearSpec::Validate(const std::string& source) const {
     fail("root_diameter_mm " + std::to_string(root) + " must be in (0, addendum_diameter_mm)");
   if (!(pressure_angle_deg > 5.0 && pressure_angle_deg < 35.0))
     fail("pressure_angle_deg must be in (5, 35)");
+  if (!(profile_shift >= -1.0 && profile_shift <= 1.5))
+    fail("profile_shift must be in [-1, 1.5], got " + std::to_string(profile_shift));
+  if (!(addendum_coefficient >= 0.5 && addendum_coefficient <= 1.5))
+    fail("addendum_coefficient must be in [0.5, 1.5], got " +
+         std::to_string(addendum_coefficient));
+  if (!(TipHalfAngle() > 0.0))
+    fail("the teeth come to a point below the addendum circle (no tip land): check "
+         "pressure_angle_deg, profile_shift and module_mm");
   if (!(face_width_mm >= 0.0)) fail("face_width_mm must be >= 0");
   if (tip_chamfer_mm < 0.0 || tip_chamfer_mm > EffectiveModule())
     fail("tip_chamfer_mm must be in [0, module]");
@@ -64,6 +94,8 @@ GearSpec ParseGearYaml(const std::string& text, const std::string& source) {
     opt("module_mm", &g.module_mm);
     opt("root_diameter_mm", &g.root_diameter_mm);
     opt("pressure_angle_deg", &g.pressure_angle_deg);
+    opt("profile_shift", &g.profile_shift);
+    opt("addendum_coefficient", &g.addendum_coefficient);
     opt("face_width_mm", &g.face_width_mm);
     opt("tip_chamfer_mm", &g.tip_chamfer_mm);
     opt("tip_round_mm", &g.tip_round_mm);
@@ -95,7 +127,8 @@ std::string GearToYaml(const GearSpec& g) {
   s.precision(17);
   s << "addendum_diameter_mm: " << g.addendum_diameter_mm << "\nteeth: " << g.teeth
     << "\nmodule_mm: " << g.EffectiveModule() << "\nroot_diameter_mm: " << g.EffectiveRootDiameter()
-    << "\npressure_angle_deg: " << g.pressure_angle_deg << "\nface_width_mm: " << g.face_width_mm
+    << "\npressure_angle_deg: " << g.pressure_angle_deg << "\nprofile_shift: " << g.profile_shift
+    << "\naddendum_coefficient: " << g.addendum_coefficient << "\nface_width_mm: " << g.face_width_mm
     << "\ntip_chamfer_mm: " << g.tip_chamfer_mm << "\ntip_round_mm: " << g.tip_round_mm
     << "\nboss_diameter_mm: " << g.boss_diameter_mm
     << "\nboss_height_mm: " << g.boss_height_mm << "\n";

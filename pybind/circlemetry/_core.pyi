@@ -308,6 +308,8 @@ class GearSpec:
     module_mm: float
     root_diameter_mm: float
     pressure_angle_deg: float
+    profile_shift: float
+    addendum_coefficient: float
     face_width_mm: float
     tip_chamfer_mm: float
     tip_round_mm: float
@@ -322,6 +324,8 @@ class GearSpec:
         module_mm: float = ...,
         root_diameter_mm: float = ...,
         pressure_angle_deg: float = ...,
+        profile_shift: float = ...,
+        addendum_coefficient: float = ...,
         face_width_mm: float = ...,
         tip_chamfer_mm: float = ...,
         tip_round_mm: float = ...,
