@@ -15,8 +15,6 @@ namespace {
 
 constexpr double kDeg = M_PI / 180.0;
 
-double Involute(double alpha) { return std::tan(alpha) - alpha; }
-
 Eigen::Vector2d Polar(double r, double angle) { return {r * std::cos(angle), r * std::sin(angle)}; }
 
 // Wraps an angle to (−π, π].
@@ -64,14 +62,26 @@ double Cross(const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
   return a.x() * b.y() - a.y() * b.x();
 }
 
+// Ends of the straight upper flank of tooth 0: the involute's root point and tip corner.
+Eigen::Vector2d StraightFlankRoot(const GearGeometry& g) {
+  return Polar(g.root_radius, g.ToothHalfAngle(g.root_radius));
+}
+Eigen::Vector2d StraightFlankTip(const GearGeometry& g) {
+  return Polar(g.addendum_radius, g.ToothHalfAngle(g.addendum_radius));
+}
+
 // Upper flank of tooth 0 (angle +ψ(r)) at r ≥ base radius, and its unit normal pointing out of
 // the material. The involute's tangent leans back from the radial direction by the local
 // pressure angle α_r (dψ/dr = −tan α_r / r), so the outward normal is
-// sin α_r e_r + cos α_r e_θ.
+// sin α_r e_r + cos α_r e_θ. A straight flank's normal is its direction turned by +90°.
 Eigen::Vector2d UpperFlank(const GearGeometry& g, double r) {
-  return Polar(r, g.ToothHalfAngle(r));
+  return Polar(r, g.FlankHalfAngle(r));
 }
 Eigen::Vector2d UpperFlankOutwardNormal(const GearGeometry& g, double r) {
+  if (g.flank_shape == FlankShape::kStraight) {
+    const Eigen::Vector2d d = (StraightFlankTip(g) - StraightFlankRoot(g)).normalized();
+    return {-d.y(), d.x()};
+  }
   const double alpha = std::acos(std::min(1.0, g.base_radius / r));
   const double theta = g.ToothHalfAngle(r);
   const Eigen::Vector2d e_r(std::cos(theta), std::sin(theta));
@@ -112,20 +122,40 @@ Eigen::Vector2d ToUpperCornerFrame(const GearGeometry& g, const Eigen::Vector2d&
 
 double GearGeometry::PitchAngle() const { return 2.0 * M_PI / teeth; }
 
-double GearGeometry::ToothHalfAngle(double r) const {
-  const double rr = std::max(r, base_radius);
-  const double alpha_r = std::acos(std::min(1.0, base_radius / rr));
-  return M_PI / (2.0 * teeth) + Involute(pressure_angle) - Involute(alpha_r);
+double GearGeometry::ToothHalfAngle(double r) const { return spec.ToothHalfAngleAt(r); }
+
+double GearGeometry::FlankHalfAngle(double r) const {
+  if (flank_shape == FlankShape::kInvolute) return ToothHalfAngle(r);
+  // The point of the segment root → tip at distance r from the centre: |A + s·D| = r, the larger
+  // root of the quadratic in s (|A + s·D| grows along the segment, checked in MakeGearGeometry).
+  const Eigen::Vector2d a = StraightFlankRoot(*this), d = StraightFlankTip(*this) - a;
+  const double rr = std::clamp(r, root_radius, addendum_radius);
+  const double b = a.dot(d), dd = d.squaredNorm();
+  const double s = (-b + std::sqrt(std::max(0.0, b * b - dd * (a.squaredNorm() - rr * rr)))) / dd;
+  const Eigen::Vector2d p = a + std::clamp(s, 0.0, 1.0) * d;
+  return std::atan2(p.y(), p.x());
 }
 
-GearGeometry MakeGearGeometry(const GearSpec& spec) {
+std::string FlankShapeName(FlankShape shape) {
+  return shape == FlankShape::kStraight ? "straight" : "involute";
+}
+
+FlankShape FlankShapeFromName(const std::string& name) {
+  if (name == "involute") return FlankShape::kInvolute;
+  if (name == "straight") return FlankShape::kStraight;
+  throw std::invalid_argument("flank shape must be involute or straight, got '" + name + "'");
+}
+
+GearGeometry MakeGearGeometry(const GearSpec& spec, FlankShape flank_shape) {
   spec.Validate("gear");
   GearGeometry g;
+  g.spec = spec;
+  g.flank_shape = flank_shape;
   g.teeth = spec.teeth;
   g.module_mm = spec.EffectiveModule();
   g.pressure_angle = spec.pressure_angle_deg * kDeg;
-  g.pitch_radius = 0.5 * g.module_mm * g.teeth;
-  g.base_radius = g.pitch_radius * std::cos(g.pressure_angle);
+  g.pitch_radius = spec.PitchRadius();
+  g.base_radius = spec.BaseRadius();
   g.addendum_radius = spec.addendum_radius_mm();
   g.root_radius = 0.5 * spec.EffectiveRootDiameter();
   g.tip_chamfer = spec.tip_chamfer_mm;
@@ -136,14 +166,25 @@ GearGeometry MakeGearGeometry(const GearSpec& spec) {
   if (!(g.pressure_angle > 0.0 && g.pressure_angle < 45.0 * kDeg)) {
     throw InputError("gear: pressure_angle_deg must be in (0, 45)");
   }
-  if (!(g.addendum_radius > g.pitch_radius && g.root_radius < g.pitch_radius)) {
-    throw InputError("gear: the pitch circle (module·teeth/2) must lie between root and addendum "
-                     "circles; check module_mm, addendum_diameter_mm and root_diameter_mm");
+  // A profile shift moves the pitch circle towards either end, so only the involute's own limit
+  // is checked: it must exist at the tip.
+  if (!(g.addendum_radius > g.base_radius)) {
+    throw InputError("gear: the addendum circle must lie outside the base circle (module·teeth·"
+                     "cos(pressure angle)/2); check module_mm, addendum_diameter_mm and "
+                     "profile_shift");
+  }
+  if (flank_shape == FlankShape::kStraight) {
+    const Eigen::Vector2d a = StraightFlankRoot(g), d = StraightFlankTip(g) - a;
+    if (!(a.dot(d) > 0.0)) {
+      throw InputError("gear: a straight flank from the root point to the tip corner would pass "
+                       "inside the root circle; use the involute flank for this gear");
+    }
   }
   g.sharp_tip_half_angle = g.ToothHalfAngle(g.addendum_radius);
   if (g.tip_round > 0.0) {
-    const double r_lo =
-        std::max({g.base_radius, g.root_radius, g.addendum_radius - 2.0 * g.tip_round});
+    const double r_flank_lo =
+        flank_shape == FlankShape::kStraight ? g.root_radius : std::max(g.base_radius, g.root_radius);
+    const double r_lo = std::max(r_flank_lo, g.addendum_radius - 2.0 * g.tip_round);
     g.flank_end_radius = SolveRoundTangentRadius(g, g.tip_round, r_lo);
     const Eigen::Vector2d centre = UpperFlank(g, g.flank_end_radius) -
                                    g.tip_round * UpperFlankOutwardNormal(g, g.flank_end_radius);
@@ -171,7 +212,9 @@ Profile2d GearProfile(const GearGeometry& g) {
   Profile2d p;
   const double r_flank_end = g.flank_end_radius;
   const double r_root = g.root_radius;
-  const double r_inv_start = std::max(r_root, g.base_radius);
+  // Involute flanks are radial below the base circle; a straight flank runs from the root circle.
+  const bool radial_foot = g.flank_shape == FlankShape::kInvolute && r_root < g.base_radius;
+  const double r_inv_start = radial_foot ? g.base_radius : r_root;
   const double psi_root = g.ToothHalfAngle(r_root);
   const std::vector<TipCornerEnds> ends = TipCornerEndsLocal(g);
   // A round as a circular-arc piece from `from` to `to` about `centre`, turning CCW (the corner is
@@ -188,7 +231,7 @@ Profile2d GearProfile(const GearGeometry& g) {
     const double c = k * g.PitchAngle();
     const double c_next = (k + 1) * g.PitchAngle();
     // Flank at the lower angle, outwards: radial below the base circle, involute above.
-    if (r_root < g.base_radius) {
+    if (radial_foot) {
       p.pieces.push_back([=](double s) {
         const double r = r_root + s * (g.base_radius - r_root);
         return Polar(r, c - g.ToothHalfAngle(r));
@@ -196,10 +239,10 @@ Profile2d GearProfile(const GearGeometry& g) {
     }
     p.pieces.push_back([=](double s) {
       const double r = r_inv_start + s * (r_flank_end - r_inv_start);
-      return Polar(r, c - g.ToothHalfAngle(r));
+      return Polar(r, c - g.FlankHalfAngle(r));
     });
     if (g.tip_chamfer > 0.0) {
-      const Eigen::Vector2d a = Polar(r_flank_end, c - g.ToothHalfAngle(r_flank_end));
+      const Eigen::Vector2d a = Polar(r_flank_end, c - g.FlankHalfAngle(r_flank_end));
       const Eigen::Vector2d b = Polar(g.addendum_radius, c - g.tip_half_angle);
       p.pieces.push_back([=](double s) { return Eigen::Vector2d(a + s * (b - a)); });
     }
@@ -216,14 +259,14 @@ Profile2d GearProfile(const GearGeometry& g) {
     }
     if (g.tip_chamfer > 0.0) {
       const Eigen::Vector2d a = Polar(g.addendum_radius, c + g.tip_half_angle);
-      const Eigen::Vector2d b = Polar(r_flank_end, c + g.ToothHalfAngle(r_flank_end));
+      const Eigen::Vector2d b = Polar(r_flank_end, c + g.FlankHalfAngle(r_flank_end));
       p.pieces.push_back([=](double s) { return Eigen::Vector2d(a + s * (b - a)); });
     }
     p.pieces.push_back([=](double s) {
       const double r = r_flank_end + s * (r_inv_start - r_flank_end);
-      return Polar(r, c + g.ToothHalfAngle(r));
+      return Polar(r, c + g.FlankHalfAngle(r));
     });
-    if (r_root < g.base_radius) {
+    if (radial_foot) {
       p.pieces.push_back([=](double s) {
         const double r = g.base_radius + s * (r_root - g.base_radius);
         return Polar(r, c + g.ToothHalfAngle(r));
@@ -255,7 +298,7 @@ std::vector<TipCornerEnds> TipCornerEndsLocal(const GearGeometry& g) {
     for (double side : {-1.0, 1.0}) {
       TipCornerEnds e;
       e.land = Polar(g.addendum_radius, c + side * g.tip_half_angle);
-      e.flank = Polar(r_f, c + side * g.ToothHalfAngle(r_f));
+      e.flank = Polar(r_f, c + side * g.FlankHalfAngle(r_f));
       e.round_center = Polar(g.addendum_radius - g.tip_round, c + side * g.tip_half_angle);
       ends.push_back(e);
     }
@@ -269,7 +312,7 @@ bool InsideGearProfile(const GearGeometry& g, const Eigen::Vector2d& p, double m
   if (r <= g.root_radius - margin) return true;
   const double phi = std::atan2(p.y(), p.x());
   const double rel = Wrap(phi - std::round(phi / g.PitchAngle()) * g.PitchAngle());
-  if (!(std::abs(rel) < g.ToothHalfAngle(r) - margin / r)) return false;
+  if (!(std::abs(rel) < g.FlankHalfAngle(r) - margin / r)) return false;
   if (g.tip_chamfer <= 0.0 && g.tip_round <= 0.0) return true;
   // Inside the sharp tooth: take out the cut-away corner, seen in tooth 0's upper corner.
   const Eigen::Vector2d q = ToUpperCornerFrame(g, p);
@@ -304,9 +347,27 @@ RigidPose GearPose(double tilt_deg, double azimuth_deg, double phase_deg,
   return pose;
 }
 
-GearFrameTruth ComputeGearTruth(const Camera& camera, const GearSpec& spec, const RigidPose& pose,
-                                const GearOccluder& occluder, double visibility_margin_px) {
-  const GearGeometry g = MakeGearGeometry(spec);
+namespace {
+
+// Distance from p to the rectangle of f (0 inside).
+double DistanceToFixture(const DarkFixture& f, const Eigen::Vector2d& p) {
+  const double dx = std::max({f.x0 - p.x(), 0.0, p.x() - f.x1});
+  const double dy = std::max({f.y0 - p.y(), 0.0, p.y() - f.y1});
+  return std::hypot(dx, dy);
+}
+
+bool UnderAFixture(const std::vector<DarkFixture>& fixtures, const Eigen::Vector2d& px,
+                   double margin_px) {
+  for (const DarkFixture& f : fixtures) {
+    if (DistanceToFixture(f, px) <= margin_px) return true;
+  }
+  return false;
+}
+
+GearFrameTruth ComputeTruth(const Camera& camera, const GearSpec& spec, const RigidPose& pose,
+                            const GearOccluder& occluder, double visibility_margin_px,
+                            FlankShape flank_shape, const std::vector<DarkFixture>& fixtures) {
+  const GearGeometry g = MakeGearGeometry(spec, flank_shape);
   GearFrameTruth truth;
   truth.camera_from_gear = pose;
   truth.center_mm = pose.t;
@@ -367,18 +428,41 @@ GearFrameTruth ComputeGearTruth(const Camera& camera, const GearSpec& spec, cons
     const Eigen::Vector2d on_land =
         Polar(g.addendum_radius, a_land + side * probe_mm / g.addendum_radius);
     const double r_flank = g.flank_end_radius - probe_mm;
-    const Eigen::Vector2d on_flank = Polar(r_flank, tooth - side * g.ToothHalfAngle(r_flank));
+    const Eigen::Vector2d on_flank = Polar(r_flank, tooth - side * g.FlankHalfAngle(r_flank));
     visible = visible && ray_is_clear(c) && ray_is_clear(on_land) && ray_is_clear(on_flank);
     if (cut) visible = visible && ray_is_clear(ends[i].land) && ray_is_clear(ends[i].flank);
+    // An image-plane fixture hides the corner when it covers the corner or either probed edge.
+    if (visible && !fixtures.empty()) {
+      for (const Eigen::Vector2d& q : {c, on_land, on_flank, ends[i].land, ends[i].flank}) {
+        if (UnderAFixture(fixtures, project_local(q, "tip corner probe"), visibility_margin_px)) {
+          visible = false;
+          break;
+        }
+      }
+    }
     truth.tip_corner_visible.push_back(visible);
   }
   return truth;
 }
 
+}  // namespace
+
+GearFrameTruth ComputeGearTruth(const Camera& camera, const GearSpec& spec, const RigidPose& pose,
+                                const GearOccluder& occluder, double visibility_margin_px) {
+  return ComputeTruth(camera, spec, pose, occluder, visibility_margin_px, FlankShape::kInvolute, {});
+}
+
+GearFrameTruth ComputeGearTruth(const Camera& camera, const GearSpec& spec, const RigidPose& pose,
+                                const GearOccluder& occluder, const GearRenderOptions& options) {
+  return ComputeTruth(camera, spec, pose, occluder, options.visibility_margin_px,
+                      options.flank_shape, options.fixtures);
+}
+
 std::vector<Polygon> GearSilhouettePolygons(const Camera& camera, const GearSpec& spec,
                                             const RigidPose& pose, const GearOccluder& occluder,
-                                            const CurveSamplingOptions& sampling) {
-  const GearGeometry g = MakeGearGeometry(spec);
+                                            const CurveSamplingOptions& sampling,
+                                            FlankShape flank_shape) {
+  const GearGeometry g = MakeGearGeometry(spec, flank_shape);
   std::vector<Polygon> polygons = ProjectPrism(camera, pose, GearProfile(g), 0.0, g.face_width, sampling);
   if (g.boss_radius > 0.0 && g.boss_height > 0.0) {
     auto boss = ProjectPrism(camera, pose, DiscProfile(g.boss_radius), -g.boss_height, 0.0, sampling);
@@ -397,22 +481,178 @@ std::vector<Polygon> GearSilhouettePolygons(const Camera& camera, const GearSpec
   return polygons;
 }
 
+std::vector<DarkFixture> FixtureBands(int width, int height, double band_px, double level) {
+  const double x0 = -0.5, x1 = width - 0.5;
+  return {{x0, -0.5, x1, -0.5 + band_px, level}, {x0, height - 0.5 - band_px, x1, height - 0.5, level}};
+}
+
+std::vector<DarkFixture> FrameSurround(int width, int height, double border_px, double level) {
+  std::vector<DarkFixture> f = FixtureBands(width, height, border_px, level);
+  f.push_back({-0.5, -0.5, -0.5 + border_px, height - 0.5, level});
+  f.push_back({width - 0.5 - border_px, -0.5, width - 0.5, height - 0.5, level});
+  return f;
+}
+
+void ValidateGearRenderOptions(const GearRenderOptions& o) {
+  auto in_unit = [](double v, const std::string& name) {
+    if (!(v >= 0.0 && v <= 1.0)) {
+      throw InputError(name + " must be in [0, 1], got " + std::to_string(v));
+    }
+  };
+  in_unit(o.background_level, "background_level");
+  in_unit(o.part_level, "part_level");
+  if (!(std::abs(o.backlight_ramp) < 2.0)) {
+    throw InputError("backlight_ramp must be in (-2, 2), got " + std::to_string(o.backlight_ramp));
+  }
+  if (!std::isfinite(o.backlight_ramp_angle_deg)) {
+    throw InputError("backlight_ramp_angle_deg must be finite");
+  }
+  if (!(o.vignetting >= 0.0 && o.vignetting < 1.0)) {
+    throw InputError("vignetting must be in [0, 1), got " + std::to_string(o.vignetting));
+  }
+  in_unit(o.glints.fraction, "glints.fraction");
+  in_unit(o.glints.level, "glints.level");
+  if (!(o.glints.radius_px > 0.0 && o.glints.radius_px <= 50.0)) {
+    throw InputError("glints.radius_px must be in (0, 50], got " + std::to_string(o.glints.radius_px));
+  }
+  if (!(o.glints.inset_px >= 0.0 && std::isfinite(o.glints.inset_px))) {
+    throw InputError("glints.inset_px must be finite and >= 0");
+  }
+  for (size_t i = 0; i < o.fixtures.size(); ++i) {
+    const DarkFixture& f = o.fixtures[i];
+    const std::string name = "fixtures[" + std::to_string(i) + "]";
+    if (!(f.x1 > f.x0 && f.y1 > f.y0) || !std::isfinite(f.x0 + f.x1 + f.y0 + f.y1)) {
+      throw InputError(name + ": the rectangle needs x0 < x1 and y0 < y1 (finite pixels)");
+    }
+    in_unit(f.level, name + ".level");
+  }
+  if (o.file_format != "png" && o.file_format != "jpeg") {
+    throw InputError("file_format must be png or jpeg, got '" + o.file_format + "'");
+  }
+  if (o.file_format == "jpeg" && ContainerBits(o.imaging) != 8) {
+    throw InputError("file_format jpeg needs 8-bit output (bit_depth 8 in an 8-bit container)");
+  }
+  if (!(o.jpeg_quality >= 1 && o.jpeg_quality <= 100)) {
+    throw InputError("jpeg_quality must be in [1, 100], got " + std::to_string(o.jpeg_quality));
+  }
+  try {
+    ValidateImagingOptions(o.imaging);
+  } catch (const std::invalid_argument& e) {
+    throw InputError(std::string("imaging: ") + e.what());
+  }
+}
+
+std::vector<int> GlintTeeth(const GearFrameTruth& truth, const GearRenderOptions& options,
+                            int frame_index) {
+  std::vector<int> teeth;
+  if (options.glints.fraction <= 0.0) return teeth;
+  const int n = static_cast<int>(truth.tip_corner_visible.size() / 2);
+  for (int k = 0; k < n; ++k) {
+    if (!truth.tip_corner_visible[2 * k] || !truth.tip_corner_visible[2 * k + 1]) continue;
+    NormalStream draw(MixKeys(options.imaging.seed, 0x611A7ull + static_cast<uint64_t>(frame_index),
+                              static_cast<uint64_t>(k)));
+    if (draw.Uniform() < options.glints.fraction) teeth.push_back(k);
+  }
+  return teeth;
+}
+
+namespace {
+
+// Image-plane discs of the glints: centred on the tooth's axis, `inset_px` plus their radius
+// inside the tip circle (converted at the addendum centre's scale).
+std::vector<Polygon> GlintPolygons(const Camera& camera, const GearGeometry& g,
+                                   const RigidPose& pose, const GearGlints& glints,
+                                   const std::vector<int>& teeth) {
+  constexpr int kVertices = 96;  // chord error r·(1 − cos(π/96)) < 1e-3 px for r ≤ 2 px
+  const double mm_per_px = pose.t.z() / camera.fx();
+  const double r_local = g.addendum_radius - (glints.inset_px + glints.radius_px) * mm_per_px;
+  std::vector<Polygon> polygons;
+  for (int k : teeth) {
+    const Eigen::Vector2d q = Polar(r_local, k * g.PitchAngle());
+    const Eigen::Vector2d c = ProjectPoint(camera, pose * Eigen::Vector3d(q.x(), q.y(), 0.0), "glint");
+    Polygon disc;
+    for (int i = 0; i < kVertices; ++i) disc.push_back(c + Polar(glints.radius_px, 2.0 * M_PI * i / kVertices));
+    polygons.push_back(disc);
+  }
+  return polygons;
+}
+
+Polygon FixtureRectangle(const DarkFixture& f) {
+  return {{f.x0, f.y0}, {f.x1, f.y0}, {f.x1, f.y1}, {f.x0, f.y1}};
+}
+
+// image ← image·(1 − F) + level·F for each fixture's coverage F, in order.
+void CompositeFixtures(const std::vector<cv::Mat>& coverages, const std::vector<DarkFixture>& fixtures,
+                       double full_scale, cv::Mat* image) {
+  for (size_t i = 0; i < fixtures.size(); ++i) {
+    const cv::Mat& f = coverages[i];
+    *image = *image - image->mul(f) + f * (fixtures[i].level * full_scale);
+  }
+}
+
+// The frame's ideal irradiance and, in `structure`, the same scene without the smooth
+// illumination fields (ramp, vignetting): FormImage's edge map. `structure` is left empty when
+// there are no such fields (the irradiance is its own edge map).
+cv::Mat RenderIrradiance(const Camera& camera, const GearSpec& spec, const RigidPose& pose,
+                         const GearOccluder& occluder, const GearRenderOptions& o,
+                         const std::vector<int>& glint_teeth, cv::Mat* structure) {
+  ValidateGearRenderOptions(o);
+  const double fs = FullScaleDn(o.imaging.bit_depth);
+  const int w = camera.width(), h = camera.height();
+  const std::vector<Polygon> silhouette =
+      GearSilhouettePolygons(camera, spec, pose, occluder, o.sampling, o.flank_shape);
+  std::vector<CoverageLayer> layers = {{silhouette, (o.part_level - o.background_level) * fs}};
+  if (!glint_teeth.empty()) {
+    // The discs lie inside the part's silhouette, so they add (glint − part) to it.
+    const GearGeometry g = MakeGearGeometry(spec, o.flank_shape);
+    layers.push_back({GlintPolygons(camera, g, pose, o.glints, glint_teeth),
+                      (o.glints.level - o.part_level) * fs});
+  }
+  cv::Mat image = RasterizeLayers(w, h, o.background_level * fs, layers, o.raster);
+  std::vector<cv::Mat> fixture_cover;
+  for (const DarkFixture& f : o.fixtures) {
+    fixture_cover.push_back(RasterizeCoverage(w, h, {FixtureRectangle(f)}, o.raster));
+  }
+  const bool lit = o.backlight_ramp != 0.0 || o.vignetting > 0.0;
+  if (lit) {
+    *structure = image.clone();
+    CompositeFixtures(fixture_cover, o.fixtures, fs, structure);
+  }
+  if (o.backlight_ramp != 0.0) {
+    // The backlight seen around the part: (ramp − 1)·background·(1 − part coverage).
+    const cv::Mat part = RasterizeCoverage(w, h, silhouette, o.raster);
+    cv::Mat ramp = BacklightRampField(w, h, o.backlight_ramp, o.backlight_ramp_angle_deg) - 1.0;
+    image += (ramp * (o.background_level * fs)).mul(1.0 - part);
+  }
+  CompositeFixtures(fixture_cover, o.fixtures, fs, &image);
+  if (o.vignetting > 0.0) image = image.mul(VignettingField(w, h, o.vignetting));
+  return image;
+}
+
+}  // namespace
+
 cv::Mat RenderGearIdeal(const Camera& camera, const GearSpec& spec, const RigidPose& pose,
-                        const GearOccluder& occluder, const GearRenderOptions& options) {
-  const double fs = FullScaleDn(options.imaging.bit_depth);
-  CoverageLayer part{GearSilhouettePolygons(camera, spec, pose, occluder, options.sampling),
-                     (options.part_level - options.background_level) * fs};
-  return RasterizeLayers(camera.width(), camera.height(), options.background_level * fs, {part},
-                         options.raster);
+                        const GearOccluder& occluder, const GearRenderOptions& options,
+                        int frame_index) {
+  std::vector<int> glint_teeth;
+  if (options.glints.fraction > 0.0) {
+    glint_teeth = GlintTeeth(ComputeGearTruth(camera, spec, pose, occluder, options), options,
+                             frame_index);
+  }
+  cv::Mat structure;
+  return RenderIrradiance(camera, spec, pose, occluder, options, glint_teeth, &structure);
 }
 
 GearFrame RenderGearFrame(const Camera& camera, const GearSpec& spec, const RigidPose& pose,
                           const GearOccluder& occluder, const GearRenderOptions& options,
                           int frame_index) {
   GearFrame frame;
-  frame.truth = ComputeGearTruth(camera, spec, pose, occluder, options.visibility_margin_px);
-  frame.image = FormImage(RenderGearIdeal(camera, spec, pose, occluder, options), options.imaging,
-                          static_cast<uint64_t>(frame_index));
+  frame.truth = ComputeGearTruth(camera, spec, pose, occluder, options);
+  frame.truth.glint_teeth = GlintTeeth(frame.truth, options, frame_index);
+  cv::Mat structure;
+  const cv::Mat ideal =
+      RenderIrradiance(camera, spec, pose, occluder, options, frame.truth.glint_teeth, &structure);
+  frame.image = FormImage(ideal, options.imaging, static_cast<uint64_t>(frame_index), structure);
   return frame;
 }
 
@@ -463,6 +703,47 @@ std::vector<RigidPose> SampleGearPoses(const Camera& camera, const GearSpec& spe
   return poses;
 }
 
+namespace {
+
+nlohmann::json RenderOptionsJson(const GearRenderOptions& o) {
+  const ImagingOptions& im = o.imaging;
+  nlohmann::json fixtures = nlohmann::json::array();
+  for (const DarkFixture& f : o.fixtures) {
+    fixtures.push_back({{"x0", f.x0}, {"y0", f.y0}, {"x1", f.x1}, {"y1", f.y1}, {"level", f.level}});
+  }
+  return {{"psf", PsfKindName(im.psf)},
+          {"blur_sigma_px", im.blur_sigma_px},
+          {"blur_radius_sigmas", im.blur_radius_sigmas},
+          {"disc_radius_px", im.disc_radius_px},
+          {"motion_length_px", im.motion_length_px},
+          {"motion_angle_deg", im.motion_angle_deg},
+          {"read_noise_dn", im.read_noise_dn},
+          {"electrons_per_dn", im.electrons_per_dn},
+          {"bit_depth", im.bit_depth},
+          {"container_bits", ContainerBits(im)},
+          {"align", BitAlignName(im.align)},
+          {"seed", im.seed},
+          {"file_format", o.file_format},
+          {"jpeg_quality", o.jpeg_quality},
+          {"background_level", o.background_level},
+          {"part_level", o.part_level},
+          {"flank_shape", FlankShapeName(o.flank_shape)},
+          {"backlight_ramp", o.backlight_ramp},
+          {"backlight_ramp_angle_deg", o.backlight_ramp_angle_deg},
+          {"vignetting", o.vignetting},
+          {"glints",
+           {{"fraction", o.glints.fraction},
+            {"level", o.glints.level},
+            {"radius_px", o.glints.radius_px},
+            {"inset_px", o.glints.inset_px}}},
+          {"fixtures", fixtures},
+          {"visibility_margin_px", o.visibility_margin_px},
+          {"max_chord_error_px", o.sampling.max_chord_error_px},
+          {"subrows_per_pixel", o.raster.subrows_per_pixel}};
+}
+
+}  // namespace
+
 std::string GearTruthJson(const std::string& camera_json, const GearSpec& spec,
                           const GearRenderOptions& options, const std::vector<GearTruthFrame>& frames) {
   nlohmann::json j;
@@ -478,16 +759,9 @@ std::string GearTruthJson(const std::string& camera_json, const GearSpec& spec,
                {"tip_round_mm", spec.tip_round_mm},
                {"boss_diameter_mm", spec.boss_diameter_mm},
                {"boss_height_mm", spec.boss_height_mm}};
-  j["render"] = {{"blur_sigma_px", options.imaging.blur_sigma_px},
-                 {"read_noise_dn", options.imaging.read_noise_dn},
-                 {"electrons_per_dn", options.imaging.electrons_per_dn},
-                 {"bit_depth", options.imaging.bit_depth},
-                 {"seed", options.imaging.seed},
-                 {"background_level", options.background_level},
-                 {"part_level", options.part_level},
-                 {"visibility_margin_px", options.visibility_margin_px},
-                 {"max_chord_error_px", options.sampling.max_chord_error_px},
-                 {"subrows_per_pixel", options.raster.subrows_per_pixel}};
+  j["gear"]["profile_shift"] = spec.profile_shift;
+  j["gear"]["addendum_coefficient"] = spec.addendum_coefficient;
+  j["render"] = RenderOptionsJson(options);
   j["frames"] = nlohmann::json::array();
   for (const GearTruthFrame& f : frames) {
     const GearFrameTruth& t = f.truth;
@@ -523,7 +797,8 @@ std::string GearTruthJson(const std::string& camera_json, const GearSpec& spec,
         {"addendum_ellipse_ideal",
          {{"cx", e.cx}, {"cy", e.cy}, {"a", e.a}, {"b", e.b}, {"angle_deg", e.angle_rad / kDeg}}},
         {"addendum_conic_ideal", conic},
-        {"occluder", {{"fraction", f.occluder.fraction}, {"start_deg", f.occluder.start_deg}}}};
+        {"occluder", {{"fraction", f.occluder.fraction}, {"start_deg", f.occluder.start_deg}}},
+        {"glint_teeth", t.glint_teeth}};
     if (!f.extra_json.empty()) frame.update(nlohmann::json::parse(f.extra_json));
     j["frames"].push_back(frame);
   }

@@ -25,6 +25,14 @@
 // both edges meeting there pass through no material — neither the boss or occluder in front nor
 // the gear body behind — by more than `visibility_margin_px`; only then does the silhouette show
 // that tooth-tip corner.
+//
+// The tooth is the spec's (GearSpec::ToothHalfAngleAt: profile shift included) unless
+// GearRenderOptions::flank_shape asks for a family the spec does not describe (straight flanks),
+// so that a measurement can be shown not to depend on sharing the generator's tooth model. Beyond
+// the solid, a frame can carry conditions the detector does not model (docs/synth.md): a backlight
+// ramp, vignetting, specular glints on tooth tips, dark image-plane fixtures and frame surrounds,
+// and the PSF, bit depth and container of ImagingOptions. A tip corner under a fixture (within the
+// visibility margin) is not visible in the truth.
 #pragma once
 
 #include <Eigen/Core>
@@ -42,8 +50,18 @@
 
 namespace circlemetry::synth {
 
+// The shape of the rendered flanks. kInvolute: the spec's involute (radial below the base circle).
+// kStraight: on each side of a tooth, the straight line from the involute's root point (on the
+// root circle) to its virtual sharp tip corner (on the addendum circle): same tip corners, same
+// root points, a different tooth in between.
+enum class FlankShape { kInvolute, kStraight };
+std::string FlankShapeName(FlankShape shape);                // "involute", "straight"
+FlankShape FlankShapeFromName(const std::string& name);      // std::invalid_argument otherwise
+
 // Dimensions derived from a GearSpec (mm, rad).
 struct GearGeometry {
+  GearSpec spec;  // the source: ToothHalfAngle is spec.ToothHalfAngleAt
+  FlankShape flank_shape = FlankShape::kInvolute;
   int teeth = 0;
   double module_mm = 0.0;
   double pressure_angle = 0.0;
@@ -58,13 +76,16 @@ struct GearGeometry {
   // the radius of the round's tangent point on the flank.
   double flank_end_radius = 0.0;
 
-  // Half angular thickness ψ(r) of a tooth at radius r (zero backlash; radial below the base
-  // circle).
+  // Half angular thickness ψ(r) of the spec's involute tooth at radius r (zero backlash, profile
+  // shift included; constant, i.e. a radial flank, below the base circle).
   double ToothHalfAngle(double r) const;
+  // Half angular thickness of the rendered tooth at radius r ∈ [root, addendum]: ToothHalfAngle
+  // for involute flanks, the straight line's angle for straight ones (equal at both ends).
+  double FlankHalfAngle(double r) const;
   double PitchAngle() const;  // 2π / teeth
 };
 // Validates (InputError naming the field): tip land and root gap must exist, boss inside reason.
-GearGeometry MakeGearGeometry(const GearSpec& spec);
+GearGeometry MakeGearGeometry(const GearSpec& spec, FlankShape flank_shape = FlankShape::kInvolute);
 
 // Closed CCW outline of the tooth profile in the local z = 0 plane, pieces split at corners.
 Profile2d GearProfile(const GearGeometry& g);
@@ -94,6 +115,29 @@ struct GearOccluder {
   double gap_mm = 5.0;
 };
 
+// An opaque dark object between the part and the camera (a clamp, a jaw, a frame around the
+// light table), modelled in the image plane: the rectangle [x0, x1] × [y0, y1] in pixels (pixel
+// (u, v) covers [u − ½, u + ½] × [v − ½, v + ½]; the rectangle may extend beyond the frame),
+// rendered at `level` (fraction of full scale) over everything behind it.
+struct DarkFixture {
+  double x0 = 0.0, y0 = 0.0, x1 = 0.0, y1 = 0.0;
+  double level = 0.03;
+};
+// Bands `band_px` high along the top and bottom edges of the frame, full width.
+std::vector<DarkFixture> FixtureBands(int width, int height, double band_px, double level);
+// A dark frame `border_px` wide around the whole image border.
+std::vector<DarkFixture> FrameSurround(int width, int height, double border_px, double level);
+
+// Specular glints: a small bright disc on the near end face just inside the tip land of some
+// teeth (highlights off a polished tip). Only teeth with both tip corners visible get one; which
+// ones follows (imaging seed, frame index, tooth), see GlintTeeth.
+struct GearGlints {
+  double fraction = 0.0;   // of the eligible teeth; 0 = none
+  double level = 0.7;      // fraction of full scale
+  double radius_px = 1.5;  // disc radius in the image
+  double inset_px = 1.0;   // gap between the disc and the tip circle's image
+};
+
 struct GearRenderOptions {
   double background_level = 0.85;  // backlight, fraction of full scale
   double part_level = 0.06;
@@ -101,7 +145,22 @@ struct GearRenderOptions {
   CurveSamplingOptions sampling;
   RasterOptions raster;
   ImagingOptions imaging;
+  FlankShape flank_shape = FlankShape::kInvolute;
+  // Illumination of the ideal irradiance, before the PSF. The ramp changes the backlight (not the
+  // part or fixtures) by `backlight_ramp` of background_level across the frame along
+  // `backlight_ramp_angle_deg` (BacklightRampField); vignetting multiplies the whole image
+  // (VignettingField).
+  double backlight_ramp = 0.0;
+  double backlight_ramp_angle_deg = 0.0;
+  double vignetting = 0.0;
+  GearGlints glints;
+  std::vector<DarkFixture> fixtures;  // composited in order, over the part and the glints
+  // How the writer (e.g. synth_gear) stores the frames; only recorded in the truth here.
+  std::string file_format = "png";  // "png" or "jpeg"
+  int jpeg_quality = 95;
 };
+// InputError naming the option for values outside their ranges.
+void ValidateGearRenderOptions(const GearRenderOptions& options);
 
 struct GearFrameTruth {
   RigidPose camera_from_gear;
@@ -115,6 +174,7 @@ struct GearFrameTruth {
   Conic addendum_conic_ideal = Conic::Zero();  // image conic in ideal (undistorted) pixels
   EllipseParams addendum_ellipse_ideal;        // its ellipse; centre ≠ image of the centre
   double tilt_deg = 0.0;
+  std::vector<int> glint_teeth;  // teeth carrying a glint (filled by RenderGearFrame)
   int visible_corners() const;
 };
 
@@ -126,13 +186,24 @@ struct GearFrame {
 GearFrameTruth ComputeGearTruth(const Camera& camera, const GearSpec& spec,
                                 const RigidPose& camera_from_gear, const GearOccluder& occluder,
                                 double visibility_margin_px = 1.0);
+// The same with the render options' visibility margin, flank shape and dark fixtures.
+GearFrameTruth ComputeGearTruth(const Camera& camera, const GearSpec& spec,
+                                const RigidPose& camera_from_gear, const GearOccluder& occluder,
+                                const GearRenderOptions& options);
 // The silhouette polygons (the union is the part's image), in pixels.
 std::vector<Polygon> GearSilhouettePolygons(const Camera& camera, const GearSpec& spec,
                                             const RigidPose& camera_from_gear,
                                             const GearOccluder& occluder,
-                                            const CurveSamplingOptions& sampling = {});
+                                            const CurveSamplingOptions& sampling = {},
+                                            FlankShape flank_shape = FlankShape::kInvolute);
+// Teeth that carry a glint in this frame (ascending), from the truth's corner visibility.
+std::vector<int> GlintTeeth(const GearFrameTruth& truth, const GearRenderOptions& options,
+                            int frame_index);
+// The ideal irradiance (CV_32F, DN of the bit depth) with every option of `options`; glints need
+// the frame index (and compute the truth's visibility).
 cv::Mat RenderGearIdeal(const Camera& camera, const GearSpec& spec, const RigidPose& camera_from_gear,
-                        const GearOccluder& occluder, const GearRenderOptions& options);
+                        const GearOccluder& occluder, const GearRenderOptions& options,
+                        int frame_index = 0);
 GearFrame RenderGearFrame(const Camera& camera, const GearSpec& spec,
                           const RigidPose& camera_from_gear, const GearOccluder& occluder,
                           const GearRenderOptions& options, int frame_index = 0);
@@ -156,7 +227,8 @@ RigidPose GearPose(double tilt_deg, double azimuth_deg, double phase_deg,
 
 // Truth file of synth_gear (DESIGN.md): {"format", "camera", "gear", "frames": [{file, center_mm,
 // normal, center_px, tip_corners_px, tip_corner_visible, tip_land_ends_px, tip_flank_ends_px,
-// rvec, tvec, tilt_deg, addendum_ellipse (ideal pixels), addendum_conic_ideal, occluder}], ...}. `extra_frame_json[i]` (may be empty
+// rvec, tvec, tilt_deg, addendum_ellipse (ideal pixels), addendum_conic_ideal, occluder,
+// glint_teeth}], "render": every GearRenderOptions / ImagingOptions field}. `extra_frame_json[i]` (may be empty
 // strings) are JSON objects merged into frame i (e.g. target truth).
 struct GearTruthFrame {
   std::string file;
