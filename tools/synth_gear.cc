@@ -1,6 +1,8 @@
 // synth_gear: renders backlit gear frames (and sphere-target images) with exact ground truth.
 #include <cstdio>
 #include <filesystem>
+#include <opencv2/imgcodecs.hpp>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -19,6 +21,140 @@ namespace fs = std::filesystem;
 using namespace circlemetry;
 using namespace circlemetry::synth;
 
+namespace {
+
+constexpr const char* kTool = "synth_gear";
+
+void AddSceneOptions(cli::ArgParser& parser) {
+  parser.AddOption("flank", "SHAPE", "tooth flanks: involute (the spec's) or straight (root point "
+                   "to tip corner, a shape the spec does not describe)")
+      .Default("involute")
+      .Choices({"involute", "straight"});
+  parser.AddOption("backlight-ramp", "F", "backlight changes by F of its level across the frame")
+      .Double()
+      .Default("0");
+  parser.AddOption("backlight-ramp-angle-deg", "A", "direction of the ramp (from +x towards +y)")
+      .Double()
+      .Default("0");
+  parser.AddOption("vignetting", "F", "fraction of the light lost in the frame corners (radial)")
+      .Double()
+      .Default("0");
+  parser.AddOption("glint-frac", "F", "fraction of the visible teeth with a specular glint on the tip")
+      .Double()
+      .Default("0");
+  parser.AddOption("glint-level", "L", "glint level (fraction of full scale)").Double().Default("0.7");
+  parser.AddOption("glint-radius-px", "R", "glint disc radius (px)").Double().Default("1.5");
+  parser.AddOption("glint-inset-px", "D", "gap between a glint and the tip circle (px)")
+      .Double()
+      .Default("1");
+  parser.AddOption("fixture", "X0,Y0,X1,Y1", "dark image-plane rectangle in front of the part (px; "
+                   "repeatable)")
+      .Repeated();
+  parser.AddOption("fixture-bands-px", "H", "dark bands H px high along the top and bottom edges")
+      .Double()
+      .Default("0");
+  parser.AddOption("fixture-level", "L", "level of --fixture and --fixture-bands-px").Double().Default("0.03");
+  parser.AddOption("surround-px", "W", "dark frame W px wide around the image border").Double().Default("0");
+  parser.AddOption("surround-level", "L", "level of --surround-px").Double().Default("0.03");
+  parser.AddOption("format", "FMT", "image files: png (lossless) or jpeg (8-bit only)")
+      .Default("png")
+      .Choices({"png", "jpeg"});
+  parser.AddOption("jpeg-quality", "Q", "JPEG quality 1..100, with --format jpeg").Int().Default("95");
+}
+
+double InRange(const cli::Args& args, const std::string& option, double lo, double hi) {
+  const double v = args.Double(option);
+  if (!(v >= lo && v <= hi)) {
+    std::ostringstream s;
+    s << kTool << ": --" << option << " must be in [" << lo << ", " << hi << "], got " << v;
+    throw cli::UsageError(s.str());
+  }
+  return v;
+}
+
+DarkFixture ParseFixture(const std::string& text, double level) {
+  std::vector<double> v;
+  std::stringstream in(text);
+  std::string item;
+  while (std::getline(in, item, ',')) {
+    try {
+      size_t used = 0;
+      v.push_back(std::stod(item, &used));
+      if (used != item.size()) throw std::invalid_argument(item);
+    } catch (const std::exception&) {
+      v.clear();
+      break;
+    }
+  }
+  if (v.size() != 4 || !(v[2] > v[0] && v[3] > v[1])) {
+    throw cli::UsageError(std::string(kTool) + ": --fixture '" + text +
+                          "' must be X0,Y0,X1,Y1 (px) with X0 < X1 and Y0 < Y1");
+  }
+  return {v[0], v[1], v[2], v[3], level};
+}
+
+// The scene options beyond the imaging ones, checked flag by flag.
+void SceneFromArgs(const cli::Args& args, const Camera& camera, GearRenderOptions* o) {
+  o->flank_shape = FlankShapeFromName(args.String("flank"));
+  o->backlight_ramp = InRange(args, "backlight-ramp", -1.0, 1.0);
+  o->backlight_ramp_angle_deg = args.Double("backlight-ramp-angle-deg");
+  o->vignetting = InRange(args, "vignetting", 0.0, 0.9);
+  o->glints.fraction = InRange(args, "glint-frac", 0.0, 1.0);
+  o->glints.level = InRange(args, "glint-level", 0.0, 1.0);
+  o->glints.radius_px = InRange(args, "glint-radius-px", 0.1, 50.0);
+  o->glints.inset_px = InRange(args, "glint-inset-px", 0.0, 100.0);
+  const double fixture_level = InRange(args, "fixture-level", 0.0, 1.0);
+  const double surround_level = InRange(args, "surround-level", 0.0, 1.0);
+  const double half = 0.5 * std::min(camera.width(), camera.height());
+  const double bands = InRange(args, "fixture-bands-px", 0.0, half);
+  const double surround = InRange(args, "surround-px", 0.0, half);
+  if (args.Given("fixture")) {
+    for (const std::string& f : args.Repeated("fixture")) {
+      o->fixtures.push_back(ParseFixture(f, fixture_level));
+    }
+  }
+  if (bands > 0.0) {
+    for (const DarkFixture& f : FixtureBands(camera.width(), camera.height(), bands, fixture_level)) {
+      o->fixtures.push_back(f);
+    }
+  }
+  if (surround > 0.0) {
+    for (const DarkFixture& f : FrameSurround(camera.width(), camera.height(), surround, surround_level)) {
+      o->fixtures.push_back(f);
+    }
+  }
+  o->file_format = args.String("format");
+  if (args.Given("jpeg-quality") && o->file_format != "jpeg") {
+    throw cli::UsageError(std::string(kTool) + ": --jpeg-quality needs --format jpeg");
+  }
+  o->jpeg_quality = static_cast<int>(InRange(args, "jpeg-quality", 1, 100));
+  if (o->file_format == "jpeg" && ContainerBits(o->imaging) != 8) {
+    throw cli::UsageError(std::string(kTool) + ": --format jpeg writes 8-bit images only; use "
+                          "--bit-depth 8 without --container-bits 16, or --format png");
+  }
+}
+
+// frame_0003.png / frame_0003.jpg
+std::string ImageName(const char* stem, int index, const std::string& format) {
+  char name[48];
+  std::snprintf(name, sizeof(name), "%s_%04d.%s", stem, index, format == "jpeg" ? "jpg" : "png");
+  return name;
+}
+
+void WriteFrameImage(const std::string& path, const cv::Mat& image, const GearRenderOptions& o) {
+  if (o.file_format == "png") {
+    cli::WritePngAtomic(path, image);
+    return;
+  }
+  std::vector<uchar> bytes;
+  if (!cv::imencode(".jpg", image, bytes, {cv::IMWRITE_JPEG_QUALITY, o.jpeg_quality})) {
+    throw InputError(path + ": cannot encode the image as JPEG");
+  }
+  WriteFileAtomic(path, std::string(bytes.begin(), bytes.end()));
+}
+
+}  // namespace
+
 int main(int argc, char** argv) {
   return cli::RunCli(argc, argv, [&] {
     cli::ArgParser parser("synth_gear", "Renders backlit gear frames with exact ground truth.");
@@ -28,7 +164,12 @@ int main(int argc, char** argv) {
         "receives frame_NNNN.png and truth.json (addendum-circle centre and axis in the camera\n"
         "frame, image of the true centre, every tip corner's image and visibility), camera.json and\n"
         "gear.yaml. With --targets also targets_NNNN.png (the sphere targets, bright on dark) and\n"
-        "targets_NNNN.json (tracker coordinates; targets.json is frame 0's).");
+        "targets_NNNN.json (tracker coordinates; targets.json is frame 0's).\n\n"
+        "Beyond the defaults the frames can carry what a detector does not model (docs/synth.md):\n"
+        "disc or motion PSFs, 10-16 bit depths left- or right-aligned in 16-bit images, JPEG,\n"
+        "a backlight ramp, vignetting, glints on tooth tips, dark fixtures and surrounds, and\n"
+        "straight-flank teeth. truth.json's \"render\" block records every option; a tip corner\n"
+        "under a fixture is not visible in the truth.");
     cli::AddSyntheticCameraOptions(parser);
     parser.AddOption("gear", "FILE", "gear.yaml").Required();
     parser.AddOption("frames", "N", "number of frames (ignored with --poses)").Int().Default("5");
@@ -39,11 +180,16 @@ int main(int argc, char** argv) {
     parser.AddOption("tilt-jitter-deg", "J", "extra uniform tilt in [0, J]").Double().Default("0");
     parser.AddOption("occlude-frac", "F", "fraction of the turn hidden by an occluder plate").Double().Default("0");
     cli::AddImagingOptions(parser);
+    AddSceneOptions(parser);
     parser.AddFlag("targets", "also render the sphere targets and write targets.json");
     parser.AddOption("tracker-noise-mm", "SIGMA", "noise of the tracker coordinates").Double().Default("0");
     parser.AddOption("out", "DIR", "output directory").Required();
     parser.AddExample("synth_gear --preset paper_mild_quarter --gear datasets/default/gear.yaml "
                       "--frames 3 --tilt-deg 4 --targets --out data/gear");
+    parser.AddExample("synth_gear --preset paper_mild_quarter --gear datasets/default/gear.yaml "
+                      "--psf disc --disc-radius-px 2 --bit-depth 12 --align left "
+                      "--fixture-bands-px 120 --surround-px 40 --backlight-ramp 0.2 --vignetting "
+                      "0.3 --glint-frac 0.1 --flank straight --out data/gear_hard");
     const cli::Args args = parser.Parse(argc, argv);
 
     const Camera camera = cli::SyntheticCameraFromArgs(args, "synth_gear");
@@ -56,6 +202,8 @@ int main(int argc, char** argv) {
 
     GearRenderOptions options;
     options.imaging = cli::ImagingFromArgs(args, "synth_gear", static_cast<uint64_t>(seed));
+    SceneFromArgs(args, camera, &options);
+    ValidateGearRenderOptions(options);
     GearPoseSamplingOptions po;
     po.distance_mm = args.Double("distance-mm");
     po.tilt_deg = args.Double("tilt-deg");
@@ -88,9 +236,9 @@ int main(int argc, char** argv) {
     NormalStream rng(MixKeys(static_cast<uint64_t>(seed), 0x0CC1D3ull));
     std::vector<GearTruthFrame> truth;
     for (int i = 0; i < frames_out; ++i) {
-      char name[32], tname[32], tjson[32];
-      std::snprintf(name, sizeof(name), "frame_%04d.png", i);
-      std::snprintf(tname, sizeof(tname), "targets_%04d.png", i);
+      const std::string name = ImageName("frame", i, options.file_format);
+      const std::string tname = ImageName("targets", i, options.file_format);
+      char tjson[32];
       std::snprintf(tjson, sizeof(tjson), "targets_%04d.json", i);
       cli::Progress("synth_gear", i + 1, frames_out, name);
       GearOccluder occluder;
@@ -99,12 +247,12 @@ int main(int argc, char** argv) {
       GearTruthFrame t;
       try {
         const GearFrame frame = RenderGearFrame(camera, spec, poses[i], occluder, options, i);
-        cli::WritePngAtomic((fs::path(out) / name).string(), frame.image);
+        WriteFrameImage((fs::path(out) / name).string(), frame.image, options);
         t = {name, frame.truth, occluder, ""};
         if (with_targets) {
           const TargetFrame tf =
               RenderTargets(camera, targets, poses[i], tracker_from_camera, target_options, i);
-          cli::WritePngAtomic((fs::path(out) / tname).string(), tf.image);
+          WriteFrameImage((fs::path(out) / tname).string(), tf.image, options);
           const std::string json = TargetsJson(tf.truth, tracker_from_camera, tname);
           WriteFileAtomic((fs::path(out) / tjson).string(), json);
           if (i == 0) WriteFileAtomic((fs::path(out) / "targets.json").string(), json);
