@@ -11,6 +11,7 @@
 #include <cstring>
 
 #include "circlemetry/calib/errors.h"
+#include "circlemetry/calib/gray_levels.h"
 #include "circlemetry/metrology/robust_ellipse.h"
 
 namespace circlemetry {
@@ -40,32 +41,39 @@ void ParallelFor(int n, int threads, F&& f) {
 // The decimated frame: each output pixel is the mean of the 2×2 pixels at the centre of its D×D
 // block (the single centre pixel for odd D), so it sits exactly where a box average would,
 // u_full = (u_small + 0.5)·D − 0.5, while reading a quarter of the rows. Blob finding needs no
-// more: the silhouette has a contrast of hundreds of grey levels against a few of noise.
-cv::Mat Decimate(const cv::Mat& image, int D, int threads) {
+// more: the silhouette has a contrast of hundreds of grey levels against a few of noise. A 16-bit
+// frame is reduced in raw values first, so the data's real range (gray_levels.h) sets the 8-bit
+// working scale.
+template <typename T>
+cv::Mat DecimateRaw(const cv::Mat& image, int D, int threads, int out_type) {
   const int w = image.cols / D, h = image.rows / D;
-  cv::Mat small(h, w, CV_8UC1);
+  cv::Mat small(h, w, out_type);
   const int c0 = D % 2 ? D / 2 : D / 2 - 1, c1 = D / 2;
-  const bool wide = image.depth() == CV_16U;
   ParallelFor(std::max(1, h / 64 + 1), threads, [&](int chunk) {
     for (int y = chunk * 64; y < std::min(h, (chunk + 1) * 64); ++y) {
-      uchar* out = small.ptr<uchar>(y);
-      if (wide) {
-        const uint16_t* r0 = image.ptr<uint16_t>(y * D + c0);
-        const uint16_t* r1 = image.ptr<uint16_t>(y * D + c1);
-        for (int x = 0; x < w; ++x) {
-          const int xa = x * D + c0, xb = x * D + c1;
-          out[x] = static_cast<uchar>((r0[xa] + r0[xb] + r1[xa] + r1[xb]) / (4 * 257));
-        }
-      } else {
-        const uchar* r0 = image.ptr<uchar>(y * D + c0);
-        const uchar* r1 = image.ptr<uchar>(y * D + c1);
-        for (int x = 0; x < w; ++x) {
-          const int xa = x * D + c0, xb = x * D + c1;
-          out[x] = static_cast<uchar>((r0[xa] + r0[xb] + r1[xa] + r1[xb] + 2) / 4);
-        }
+      T* out = small.ptr<T>(y);
+      const T* r0 = image.ptr<T>(y * D + c0);
+      const T* r1 = image.ptr<T>(y * D + c1);
+      for (int x = 0; x < w; ++x) {
+        const int xa = x * D + c0, xb = x * D + c1;
+        out[x] = static_cast<T>((r0[xa] + r0[xb] + r1[xa] + r1[xb] + 2) / 4);
       }
     }
   });
+  return small;
+}
+
+cv::Mat Decimate(const cv::Mat& image, int D, int threads, GrayLevels* levels) {
+  if (image.depth() != CV_16U) {
+    *levels = GrayLevelsFromMax(8, 255);
+    return DecimateRaw<uchar>(image, D, threads, CV_8UC1);
+  }
+  const cv::Mat raw = DecimateRaw<uint16_t>(image, D, threads, CV_16UC1);
+  double lo = 0, hi = 0;
+  cv::minMaxLoc(raw, &lo, &hi);
+  *levels = GrayLevelsFromMax(16, hi);
+  cv::Mat small;
+  raw.convertTo(small, CV_8U, levels->to8());
   return small;
 }
 
@@ -255,7 +263,7 @@ CoarseGearLocation LocateGearCoarse(const cv::Mat& image, const GearSpec& gear,
     throw InputError("gear frame: expected an 8- or 16-bit single-channel image");
   CoarseGearLocation loc;
   const int D = DecimationFactor(image, options);
-  cv::Mat small = Decimate(image, D, options.threads);
+  cv::Mat small = Decimate(image, D, options.threads, &loc.levels);
   if (small.cols < 16 || small.rows < 16) {
     loc.reason = "frame too small for the coarse search";
     return loc;
@@ -452,6 +460,7 @@ AddendumDetection DetectAddendumCorners(const cv::Mat& image, const GearSpec& ge
     det.coarse.ok = true;
     det.coarse.tip = det.coarse.outline = *options.tip_ellipse_hint;
     det.coarse.root_ratio = gear.EffectiveRootDiameter() / gear.addendum_diameter_mm;
+    det.coarse.levels = options.gray_levels ? *options.gray_levels : MeasureGrayLevels(image);
   } else {
     det.coarse = LocateGearCoarse(image, gear, options);
   }
@@ -476,6 +485,7 @@ AddendumDetection DetectAddendumCorners(const cv::Mat& image, const GearSpec& ge
     return det;
   }
   det.scale = ToothScaleAt(gear, tip.a);
+  if (options.tip_half_angle_rad) det.scale.tip_land = 2.0 * *options.tip_half_angle_rad * tip.a;
   const ToothScalePx& scale = det.scale;
   const double depth_px = scale.depth;
   const double margin_px =
@@ -542,8 +552,7 @@ AddendumDetection DetectAddendumCorners(const cv::Mat& image, const GearSpec& ge
     if (s.rect.width < 8 || s.rect.height < 8) return;
     const auto t_sector = std::chrono::steady_clock::now();
     const cv::Mat roi = image(s.rect);
-    if (roi.depth() == CV_16U) roi.convertTo(s.gray8, CV_8U, 1.0 / 257.0);
-    else s.gray8 = roi;
+    s.gray8 = ToWorking8(roi, coarse.levels);
     // Both 3×3 Sobel derivatives in one pass (what cv::Canny would compute itself).
     cv::spatialGradient(s.gray8, s.dx, s.dy, 3, cv::BORDER_REPLICATE);
     // Ring mask row by row: ρ²(x) is a quadratic in x, so each row is at most two spans.
@@ -617,6 +626,9 @@ AddendumDetection DetectAddendumCorners(const cv::Mat& image, const GearSpec& ge
   trace.min_length = std::min(trace.min_length, std::max(8, static_cast<int>(0.5 * scale.pitch)));
   const int chord_samples = std::clamp(static_cast<int>(tip_land_px / 2.5), 2, 4);
   const int probe_samples = std::clamp(static_cast<int>(0.7 * tip_land_px), 4, 8);
+  // Grey-level thresholds of the edge fit are in 8-bit working levels; the fit reads raw values.
+  EdgeIntersectionOptions edge_options = options.edge;
+  edge_options.min_contrast /= coarse.levels.to8();
   const double rho_lo = root ? spec_root_ratio - options.tip_window_above * depth_rho
                              : 1.0 - options.tip_window_below * depth_rho;
   const double rho_hi = root ? spec_root_ratio + options.tip_window_below * depth_rho
@@ -683,6 +695,12 @@ AddendumDetection DetectAddendumCorners(const cv::Mat& image, const GearSpec& ge
           continue;
         }
         TipCorner corner;
+        {
+          // Tangent of increasing theta at the corner.
+          const Eigen::Vector2d t_ccw =
+              EllipsePoint(tip, rho, theta + 1e-3) - EllipsePoint(tip, rho, theta - 1e-3);
+          corner.side = tip_arm.dot(t_ccw) > 0 ? +1 : -1;
+        }
         corner.pixel = c.position;
         corner.position = c.position;
         corner.theta = theta;
@@ -709,9 +727,15 @@ AddendumDetection DetectAddendumCorners(const cv::Mat& image, const GearSpec& ge
           b.direction = flank_arm;
           b.length_px = flank_arm_px;
           const EdgeIntersectionResult r =
-              RefineCornerByEdgeIntersection(image, start, a, b, options.edge);
+              RefineCornerByEdgeIntersection(image, start, a, b, edge_options);
           corner.refined = r.ok;
-          if (r.ok) corner.position = r.position;
+          if (r.ok) {
+            corner.position = r.position;
+            corner.edge_width_px = r.arm_b.width;
+            corner.edge_contrast = 0.5 * (std::abs(r.arm_a.hi - r.arm_a.lo) +
+                                          std::abs(r.arm_b.hi - r.arm_b.lo));
+            corner.edge_rms = std::sqrt(0.5 * (r.arm_a.rms * r.arm_a.rms + r.arm_b.rms * r.arm_b.rms));
+          }
 
         }
         if (options.subpixel != SubpixelMethod::kNone && !corner.refined) {

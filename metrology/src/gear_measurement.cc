@@ -9,6 +9,7 @@
 #include "circlemetry/calib/ellipse_fit.h"
 #include "circlemetry/calib/errors.h"
 #include "circlemetry/calib/robust_statistics.h"
+#include "circlemetry/metrology/gear_integrity.h"
 
 namespace circlemetry {
 namespace {
@@ -20,17 +21,71 @@ double MsSince(std::chrono::steady_clock::time_point t0) {
 }
 
 // Ideal (undistorted) pixels of the corners the distortion model can invert, with their frame
-// positions; the others lie outside its invertible region and are not usable.
+// positions and their index in `corners`; the others lie outside its invertible region and are
+// not usable, and so are corners whose edge fits reach the frame border.
 void IdealCorners(const Camera& camera, const std::vector<TipCorner>& corners,
-                  std::vector<Eigen::Vector2d>* ideal, std::vector<Eigen::Vector2d>* distorted) {
+                  std::vector<Eigen::Vector2d>* ideal, std::vector<Eigen::Vector2d>* distorted,
+                  std::vector<int>* index = nullptr) {
   const Eigen::Matrix3d K = camera.K();
-  for (const TipCorner& c : corners) {
+  const double border = 4.0;
+  for (size_t i = 0; i < corners.size(); ++i) {
+    const TipCorner& c = corners[i];
+    if (c.position.x() < border || c.position.y() < border ||
+        c.position.x() > camera.width() - 1 - border || c.position.y() > camera.height() - 1 - border)
+      continue;
     const UnprojectResult u = camera.Unproject(c.position);
     if (!u.ok) continue;
     const Eigen::Vector3d p = K * Eigen::Vector3d(u.normalized.x(), u.normalized.y(), 1.0);
     ideal->push_back(p.head<2>() / p.z());
     distorted->push_back(c.position);
+    if (index) index->push_back(static_cast<int>(i));
   }
+}
+
+// Fraction of the ellipse (ideal pixels) whose image in the frame lies outside it.
+double OutsideFrameFraction(const Camera& camera, const EllipseParams& e) {
+  int outside = 0;
+  const int n = 360;
+  for (int k = 0; k < n; ++k) {
+    const double t = 2 * kPi * k / n;
+    const Eigen::Vector2d p = camera.DistortPixel(EllipsePoint(e, 1.0, t));
+    outside += !(p.x() >= 0 && p.y() >= 0 && p.x() <= camera.width() - 1 &&
+                 p.y() <= camera.height() - 1);
+  }
+  return static_cast<double>(outside) / n;
+}
+
+// Grey-level noise σ (raw values) from the differences of horizontal neighbours on rows across
+// the gear's bounding box: flat background and part dominate, the few edge pixels are outliers
+// of the median absolute deviation. The edge fits' residuals would not do: they hold every misfit
+// of the edge model too.
+double EstimateNoiseRaw(const cv::Mat& image, const EllipseParams& e) {
+  const int x0 = std::clamp(static_cast<int>(e.cx - e.a), 0, image.cols - 2);
+  const int x1 = std::clamp(static_cast<int>(e.cx + e.a), x0 + 1, image.cols - 1);
+  const int y0 = std::clamp(static_cast<int>(e.cy - e.a), 0, image.rows - 1);
+  const int y1 = std::clamp(static_cast<int>(e.cy + e.a), y0, image.rows - 1);
+  const int rows = 48;
+  const int step = std::max(1, (x1 - x0) / 2000);
+  std::vector<double> d;
+  for (int k = 0; k < rows; ++k) {
+    const int y = y0 + (y1 - y0) * k / (rows - 1);
+    for (int x = x0; x < x1; x += step) {
+      const double a = image.depth() == CV_16U ? image.at<uint16_t>(y, x) : image.at<uchar>(y, x);
+      const double b =
+          image.depth() == CV_16U ? image.at<uint16_t>(y, x + 1) : image.at<uchar>(y, x + 1);
+      d.push_back(std::abs(a - b));
+    }
+  }
+  // A quantised noise-free frame has MAD 0: one quantisation step /√12 is the floor.
+  return std::max(1.4826 * Median(d) / std::sqrt(2.0), 1.0 / std::sqrt(12.0));
+}
+
+// Signed distance (px, outside > 0) of p from the ellipse, along its elliptical radius.
+double SignedEllipseResidual(const EllipseParams& e, const Eigen::Vector2d& p) {
+  double rho, theta;
+  EllipticalCoordinates(e, p, &rho, &theta);
+  const Eigen::Vector2d on = EllipsePoint(e, 1.0, theta);
+  return (rho >= 1 ? 1.0 : -1.0) * (p - on).norm();
 }
 
 std::string Fmt(double v, int digits = 1) {
@@ -127,7 +182,8 @@ GearMeasurement MeasureGear(const cv::Mat& image, const Camera& camera, const Ge
   // Undistort the corners (exact pointwise), then the robust conic.
   const auto t_fit = std::chrono::steady_clock::now();
   std::vector<Eigen::Vector2d> ideal, distorted;
-  IdealCorners(camera, det.corners, &ideal, &distorted);
+  std::vector<int> corner_index;
+  IdealCorners(camera, det.corners, &ideal, &distorted, &corner_index);
   if (static_cast<int>(ideal.size()) < options.min_corners) {
     m.error = "only " + std::to_string(ideal.size()) + " usable tooth-tip corners (need " +
               std::to_string(options.min_corners) + ")";
@@ -186,9 +242,11 @@ GearMeasurement MeasureGear(const cv::Mat& image, const Camera& camera, const Ge
     }
   }
   std::vector<Eigen::Vector2d> inliers;
+  std::vector<const TipCorner*> used;
   for (size_t i = 0; i < ideal.size(); ++i) {
     if (fit.inlier[i]) {
       inliers.push_back(ideal[i]);
+      used.push_back(&det.corners[corner_index[i]]);
       m.used_corners_px.push_back(distorted[i]);
     } else {
       m.rejected_corners_px.push_back(distorted[i]);
@@ -345,6 +403,7 @@ GearMeasurement MeasureGear(const cv::Mat& image, const Camera& camera, const Ge
     hint.cx = c.x();
     hint.cy = c.y();
     root_options.tip_ellipse_hint = hint;
+    root_options.gray_levels = det.coarse.levels;
     root_options.edge.arm_start_px = options.detector.edge.arm_start_px;
     // First a subset of the ring's sectors spread around the turn (the whole ring at 1/4 scale):
     // the cue needs a few dozen corners, not all of a large frame's ~230; the rest only when the
@@ -396,47 +455,60 @@ GearMeasurement MeasureGear(const cv::Mat& image, const Camera& camera, const Ge
   m.covariance = cov[m.chosen];
   m.center_px = camera.DistortPixel(chosen.center_px);
 
-  // Tooth count: the corners' angles on the measured plane must repeat with the spec's pitch.
-  // The angles are only uniform on the right plane, so with an unresolved ambiguity the better of
-  // the two candidates is used.
+  // Integrity (gear_integrity.h): refuse what the frame does not support, widen σ where the
+  // corners are not independent.
   {
-    const Eigen::Matrix3d K_inv = K.inverse();
-    double best_at_spec = -1, best_any = 0;
-    int best_z = 0;
-    for (int k = 0; k < 2; ++k) {
-      if (!m.ambiguous && k != m.chosen) continue;
-      const CirclePose& cand = m.pose.candidates[k];
-      const Eigen::Vector3d e1 = cand.normal.unitOrthogonal(), e2 = cand.normal.cross(e1);
-      std::vector<double> phis;
-      for (const auto& q : inliers) {
-        const Eigen::Vector3d X = OnPlane(cand, K_inv, q) - cand.center_mm;
-        phis.push_back(std::atan2(X.dot(e2), X.dot(e1)));
-      }
-      auto coherence = [&](int z) {
-        std::complex<double> sum = 0;
-        for (double f : phis) sum += std::polar(1.0, z * f);
-        return std::abs(sum) / phis.size();
-      };
-      const double at_spec = coherence(gear.teeth);
-      if (at_spec <= best_at_spec) continue;
-      best_at_spec = at_spec;
-      best_any = 0;
-      for (int z = 6; z <= 2 * gear.teeth + 20; ++z) {
-        const double c = coherence(z);
-        if (c > best_any) {
-          best_any = c;
-          best_z = z;
-        }
-      }
+    GearIntegrityInput in;
+    in.gear = &gear;
+    in.K = K;
+    in.candidates.push_back(m.pose.candidates[m.chosen]);
+    if (m.ambiguous) in.candidates.push_back(m.pose.candidates[1 - m.chosen]);
+    in.used_ideal = inliers;
+    std::vector<double> widths, contrasts;
+    for (size_t i = 0; i < used.size(); ++i) {
+      in.used_side.push_back(used[i]->side);
+      in.used_residual_px.push_back(SignedEllipseResidual(fit.ellipse, inliers[i]));
+      m.corner_residuals_px.push_back(in.used_residual_px.back());
+      if (used[i]->edge_width_px > 0) widths.push_back(used[i]->edge_width_px);
+      if (used[i]->edge_contrast > 0) contrasts.push_back(used[i]->edge_contrast);
     }
-    m.teeth_coherence = best_at_spec;
-    m.strongest_teeth = best_z;
-    if (best_at_spec < options.min_teeth_coherence ||
-        best_at_spec < options.min_teeth_coherence_ratio * best_any) {
-      m.error = "gear spec does not match the image: the tip corners repeat like " +
-                std::to_string(best_z) + " teeth, not the spec's " + std::to_string(gear.teeth) +
-                " (coherence " + Fmt(best_at_spec, 2) + " vs " + Fmt(best_any, 2) + ")";
+    for (size_t i = 0; i < ideal.size(); ++i)
+      if (!fit.inlier[i]) in.rejected_ideal.push_back(ideal[i]);
+    in.conic_ideal = fit.conic;
+    in.ellipse_ideal = fit.ellipse;
+    in.ellipse_outside_frame = OutsideFrameFraction(camera, fit.ellipse);
+    in.blur_px = widths.empty() ? 0.0 : Median(widths);
+    m.noise_dn = EstimateNoiseRaw(image, det.coarse.tip);
+    in.contrast_to_noise = contrasts.empty() ? 1e3 : Median(contrasts) / m.noise_dn;
+    in.residual_sigma_px = m.sigma_px;
+    m.blur_px = in.blur_px;
+    m.integrity = AssessGearIntegrity(in, options.integrity);
+    m.teeth_coherence = m.integrity.teeth_coherence;
+    // The spec's tip land sizes the edge fits' arms; where the corner pairs show another one (a
+    // pressure angle or profile shift the spec does not give), measure again with the measured
+    // land — once.
+    const double psi = m.integrity.tip_half_angle_rad, spec_psi = gear.TipHalfAngle();
+    if (!options.detector.tip_half_angle_rad && psi > 0 && m.integrity.teeth_coherence >= 0.5 &&
+        std::abs(psi / spec_psi - 1.0) > options.remeasure_tip_land_mismatch) {
+      GearMeasurementOptions again = options;
+      again.detector.tip_half_angle_rad = psi;
+      GearMeasurement m2 = MeasureGear(image, camera, gear, again);
+      m2.timings.total_ms = MsSince(t_start);
+      return m2;
+    }
+    if (!m.integrity.ok()) {
+      m.refused_by = m.integrity.refused_by;
+      m.error = m.integrity.message();
       return m;
+    }
+    if (options.compute_covariance) {
+      const double s = std::hypot(m.sigma_px * m.integrity.sigma_inflation,
+                                  m.integrity.model_sigma_px);
+      const CirclePoseEstimate est = EstimateCirclePose(inliers, K, radius, s);
+      if (est.ok()) {
+        m.covariance = est.covariance[m.chosen];
+        m.sigma_px = s;
+      }
     }
   }
   m.timings.pose_ms = MsSince(t_pose);

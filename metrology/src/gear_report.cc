@@ -26,6 +26,33 @@ double NormalSigmaDeg(const Eigen::Matrix3d& cov) {
   return std::sqrt(std::max(0.0, cov.trace())) * 180.0 / kPi;
 }
 
+// The integrity checks: every check with its value and limit, the one that refused, the imaging
+// measured on the frame and the arcs without a used corner.
+void AddIntegrity(const GearMeasurement& m, nlohmann::json* j) {
+  const GearIntegrity& g = m.integrity;
+  if (g.checks.empty()) return;
+  nlohmann::json checks = nlohmann::json::object();
+  for (const IntegrityCheck& c : g.checks)
+    checks[c.name] = {{"passed", c.passed}, {"refuses", c.refuses}, {"value", c.value},
+                      {"limit", c.limit}, {"detail", c.detail}};
+  (*j)["checks"] = checks;
+  (*j)["refused_by"] = m.refused_by.empty() ? nlohmann::json(nullptr) : nlohmann::json(m.refused_by);
+  nlohmann::json warnings = nlohmann::json::array();
+  for (const IntegrityCheck& c : g.checks)
+    if (!c.passed && !c.refuses) warnings.push_back(c.name + ": " + c.detail);
+  (*j)["warnings"] = warnings;
+  (*j)["blur_px"] = m.blur_px;
+  (*j)["noise_dn"] = m.noise_dn;
+  (*j)["tip_land_deg"] = 2 * g.tip_half_angle_rad * 180.0 / kPi;
+  (*j)["largest_uncovered_arc_deg"] = g.largest_gap_deg;
+  nlohmann::json arcs = nlohmann::json::array();
+  for (const auto& a : g.uncovered_arcs_deg) arcs.push_back({a[0], a[1]});
+  (*j)["uncovered_arcs_deg"] = arcs;
+  (*j)["residual_lag1"] = g.residual_lag1;
+  (*j)["sigma_inflation"] = g.sigma_inflation;
+  (*j)["teeth_off_circle"] = g.teeth_off_circle;
+}
+
 }  // namespace
 
 std::string GearFailureJsonLine(const std::string& frame, const std::string& error) {
@@ -43,6 +70,8 @@ std::string GearMeasurementJsonLine(const std::string& frame, const GearMeasurem
   if (!m.ok) {
     nlohmann::json j = nlohmann::json::parse(GearFailureJsonLine(frame, m.error));
     j["corners_detected"] = m.corners_detected;
+    AddIntegrity(m, &j);
+    if (!j.contains("refused_by")) j["refused_by"] = nullptr;
     return j.dump();
   }
   nlohmann::json j;
@@ -77,6 +106,14 @@ std::string GearMeasurementJsonLine(const std::string& frame, const GearMeasurem
   else j["root_diameter_mm"] = nullptr;
   j["fit_rms_px"] = m.fit_rms_px;
   j["teeth_coherence"] = m.teeth_coherence;
+  AddIntegrity(m, &j);
+  {
+    // Per used corner: its signed distance to the fitted conic (px, outside > 0) in the order of
+    // the used corners, so a pattern around the turn can be seen.
+    nlohmann::json r = nlohmann::json::array();
+    for (double v : m.corner_residuals_px) r.push_back(v);
+    j["corner_residuals_px"] = r;
+  }
   j["timing_ms"] = {{"detect", m.timings.detect_ms},
                     {"fit", m.timings.fit_ms},
                     {"pose", m.timings.pose_ms},

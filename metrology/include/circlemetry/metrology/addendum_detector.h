@@ -28,6 +28,7 @@
 #include <vector>
 
 #include "circlemetry/calib/conic.h"
+#include "circlemetry/calib/gray_levels.h"
 #include "circlemetry/metrology/css_corners.h"
 #include "circlemetry/metrology/edge_contours.h"
 #include "circlemetry/metrology/gear_spec.h"
@@ -106,6 +107,12 @@ struct AddendumDetectorOptions {
   // A known tip ellipse (distorted pixels, e.g. from a first measurement): skips the coarse
   // localisation and centres the ring on it.
   std::optional<EllipseParams> tip_ellipse_hint;
+  // The frame's grey levels (gray_levels.h) when already known, e.g. from an earlier pass on the
+  // same frame; otherwise taken from the coarse copy (or a row sample with a hint).
+  std::optional<GrayLevels> gray_levels;
+  // Half angle of the tip land (rad) measured on the frame (gear_integrity.h, FitToothPhase),
+  // used instead of the spec's tooth where they disagree.
+  std::optional<double> tip_half_angle_rad;
 };
 
 // The gear's sizes in pixels at the tip circle of this frame, from the spec's proportions and
@@ -128,6 +135,7 @@ struct CoarseGearLocation {
   bool dark_gear = true;        // gear darker than the background
   int blob_area_px = 0;         // on the decimated image
   bool touches_border = false;  // the tip ellipse leaves the frame
+  GrayLevels levels;            // the data's real range; every grey-level threshold follows it
 };
 
 // A tip corner, or a root corner with GearCornerKind::kRoot (the tip land is then the root land).
@@ -137,6 +145,15 @@ struct TipCorner {
   double theta = 0.0;      // angle around the rough centre in the tip-ellipse frame (rad)
   double angle_deg = 0.0;  // CSS corner angle
   bool refined = false;    // false when the sub-pixel step failed (position = pixel then)
+  // +1 when the land leaves the corner towards increasing theta (the corner is the tooth's
+  // low-theta end), −1 otherwise: the two corners of one tooth have opposite sides.
+  int side = 0;
+  // Edge fits of the refinement (kEdgeIntersection only; 0 otherwise): the flank's fitted
+  // Gaussian edge spread σ (px; the imaging's blur, measured), the arms' mean contrast and
+  // grey-level residual RMS (raw values of the frame).
+  double edge_width_px = 0.0;
+  double edge_contrast = 0.0;
+  double edge_rms = 0.0;
 };
 
 struct AddendumTimings {

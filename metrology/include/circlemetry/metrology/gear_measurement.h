@@ -30,6 +30,7 @@
 #include "circlemetry/calib/conic.h"
 #include "circlemetry/metrology/addendum_detector.h"
 #include "circlemetry/metrology/circle_pose.h"
+#include "circlemetry/metrology/gear_integrity.h"
 #include "circlemetry/metrology/gear_spec.h"
 #include "circlemetry/metrology/robust_ellipse.h"
 #include "circlemetry/metrology/root_circle_cue.h"
@@ -67,6 +68,10 @@ struct GearMeasurementOptions {
   // ambiguous with "neither candidate explains the root corners").
   double root_max_arm_px = 20.0;
   RootCircleCueOptions root_circle;
+  GearIntegrityOptions integrity;
+  // Measure again with the tip land of the corner pairs when it differs from the spec's by more
+  // than this fraction (the arms of the edge fits are sized from it).
+  double remeasure_tip_land_mismatch = 0.1;
 };
 
 struct GearMeasurementTimings {
@@ -99,13 +104,21 @@ struct GearMeasurement {
   int corners_used = 0;
   std::vector<Eigen::Vector2d> used_corners_px;      // distorted pixels
   std::vector<Eigen::Vector2d> rejected_corners_px;  // tip corners rejected by the robust fit
+  // Signed distance (ideal px, outside > 0) of each used corner to the fitted ellipse, in the
+  // order of used_corners_px.
+  std::vector<double> corner_residuals_px;
   // Root corners of the root-circle cue (distorted pixels), when it ran; `root_corners_used` of
   // them lie on one ellipse.
   std::vector<Eigen::Vector2d> root_corners_px;
   int root_corners_used = 0;
   double root_diameter_mm = 0.0;    // fitted by the cue for the chosen candidate (0 if not run)
-  double teeth_coherence = 0.0;     // at the spec's tooth count
-  int strongest_teeth = 0;          // tooth count with the strongest corner periodicity
+  double teeth_coherence = 0.0;     // at the spec's tooth count (worst candidate in play)
+  int strongest_teeth = 0;          // unused (kept for the JSON key); see integrity
+  // The integrity checks (gear_integrity.h); `refused_by` names the one that made ok = false.
+  GearIntegrity integrity;
+  std::string refused_by;
+  double blur_px = 0.0;   // measured edge spread σ of the used corners (median)
+  double noise_dn = 0.0;  // grey-level noise σ of the frame (raw values)
   AddendumDetection detection;
   GearMeasurementTimings timings;
 };

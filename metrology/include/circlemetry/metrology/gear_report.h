@@ -11,6 +11,11 @@
 //    "ambiguous", "disambiguation", "normal_candidates" [[..],[..]] and "center_candidates_mm"
 //    (both, always), "root_corners_used" (the root-circle cue's corners, 0 when it did not
 //    run), "root_diameter_mm" (its fitted root, null unless it decided), "fit_rms_px", "teeth_coherence", "timing_ms",
+//    the integrity checks (gear_integrity.h): "checks" {name: {passed, refuses, value, limit,
+//    detail}}, "refused_by" (the check that made ok false, or null), "warnings" (failed checks
+//    that do not refuse), "blur_px" (measured edge spread σ), "tip_land_deg" (measured),
+//    "largest_uncovered_arc_deg", "uncovered_arcs_deg" [[begin, end], ...] (on the measured
+//    plane), "residual_lag1", "sigma_inflation", "teeth_off_circle", "corner_residuals_px",
 //    and with a link "tracker" {"center_mm", "normal", "center_sigma_mm"}}.
 #pragma once
 

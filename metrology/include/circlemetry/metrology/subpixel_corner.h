@@ -61,7 +61,9 @@ struct EdgeIntersectionOptions {
   double band_half_width_px = 2.5;  // pixels within this distance of the edge are fitted
   int max_iterations = 8;
   int refits = 0;              // re-select the band around the fitted edge and fit again
-  double min_contrast = 10.0;  // |hi − lo| in grey levels
+  // |hi − lo| in grey levels of the image given (the addendum detector scales its 8-bit working
+  // threshold to the frame's data range, gray_levels.h).
+  double min_contrast = 10.0;
   // Per arm. Five or six parameters are fitted; a 1/4-scale tip land (~11 px) leaves ~20 pixels.
   int min_pixels = 12;
   double min_arm_length_px = 3.0;  // usable arm (length_px − start) shorter than this: no fit

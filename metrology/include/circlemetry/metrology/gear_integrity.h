@@ -1,0 +1,126 @@
+// Is a gear measurement what it claims to be? Checks that make a frame `ok: false` with the name of
+// the check and its reason, or that widen σ where the evidence says the corners are not
+// independent — so that a result is either right within its σ or refused (docs/measure_gear.md,
+// "Integrity checks").
+//
+// Every check works on what the frame shows, never on how a particular renderer draws a gear:
+//  * coverage      — the largest arc of the addendum circle (on the measured plane) without a used
+//                    corner: a frame cut by the border, an occluder or a fixture leaves the conic
+//                    poorly constrained and its model errors amplified;
+//  * frame_border  — the fitted addendum ellipse leaves the frame (reported; the coverage check
+//                    decides whether what is left suffices);
+//  * teeth_count   — the used corners' angles on the plane must repeat with the spec's tooth count
+//                    and with no neighbouring count (z ± 1, z ± 2), on every pose candidate still
+//                    in play: a spec one tooth off is refused;
+//  * tip_land      — the tip land's angular width measured from the corner pairs against the
+//                    spec's (pressure angle, profile shift, module); a mismatch is reported;
+//  * blur, contrast — the measured edge spread and contrast-to-noise against the supported
+//                    envelope;
+//  * residual_structure — neighbouring corners' residuals to the fitted conic that move together
+//                    (a periodic or one-sided pattern: mixed faces, a deformed part, an unmodelled
+//                    blur) mean fewer independent corners than the σ assumed: σ is widened by the
+//                    lag-1 autocorrelation's variance factor, and a strongly structured frame is
+//                    refused;
+//  * teeth_off_circle — rejected corners inside the fitted circle by more than the noise (worn or
+//                    deformed teeth): reported.
+#pragma once
+
+#include <Eigen/Core>
+#include <array>
+#include <string>
+#include <vector>
+
+#include "circlemetry/calib/conic.h"
+#include "circlemetry/metrology/circle_pose.h"
+#include "circlemetry/metrology/gear_spec.h"
+
+namespace circlemetry {
+
+struct GearIntegrityOptions {
+  double max_uncovered_arc_deg = 200.0;  // used corners spanning less than 160° are not enough
+  double min_teeth_coherence = 0.5;
+  double teeth_neighbour_margin = 1.25;  // C(z) ≥ margin · max C(z ± 1, z ± 2)
+  double max_tip_land_mismatch = 0.15;   // |measured / spec − 1| of the tip land, reported beyond
+  double max_blur_px = 3.5;              // measured Gaussian edge spread σ
+  double min_contrast_to_noise = 8.0;    // edge contrast / grey-level residual RMS of the edge fits
+  double max_residual_lag1 = 0.85;       // beyond: refused as structured
+  // Per-corner systematic error of the edge model, added in quadrature to the residual σ (px):
+  // a + b·blur, calibrated on bench_gear_trust so that error/σ stays ≤ 2 over the envelope.
+  double model_sigma_px = 0.01;
+  double model_sigma_per_blur_px = 0.01;
+};
+
+struct IntegrityCheck {
+  std::string name;
+  bool passed = true;
+  bool refuses = true;  // a failed check that refuses makes the frame ok = false
+  double value = 0.0;
+  double limit = 0.0;
+  std::string detail;
+};
+
+// The tooth phase of corners at angles `phi` (rad, on the measured plane) whose sides (+1: the
+// land leaves towards increasing image angle, TipCorner::side) are known: the tooth centres are
+// φ + o·s·ψ, with o = ±1 the sense of φ relative to the image angle (PlaneOrientation) and ψ the
+// tip half angle; the coherence |mean exp(i z (φ + o·s·ψ))| maximised over ψ ∈ [0, π/z). The
+// orientation must be known, not fitted: (o, ψ) and (−o, π/z − ψ) give the same coherence, and
+// only the sides tell the tip land from the tooth gap.
+struct ToothPhaseFit {
+  double coherence = 0.0;
+  double half_angle_rad = 0.0;
+  int orientation = 1;
+};
+ToothPhaseFit FitToothPhase(const std::vector<double>& phi, const std::vector<int>& side, int teeth,
+                            int orientation);
+// +1 when φ on the plane increases with the image angle about `image_center` (ideal pixels).
+int PlaneOrientation(const std::vector<double>& phi, const std::vector<Eigen::Vector2d>& ideal,
+                     const Eigen::Vector2d& image_center);
+
+// Arcs of the circle (angles in rad) longer than min_gap_rad without any of `phi`.
+struct AngularCoverage {
+  double largest_gap_rad = 0.0;
+  std::vector<std::array<double, 2>> uncovered;  // [begin, end] in (−π, π], end may wrap
+};
+AngularCoverage AngularCoverageOf(std::vector<double> phi, double min_gap_rad);
+
+// Lag-1 autocorrelation of `values` in the given order (treated as a closed loop).
+double Lag1Autocorrelation(const std::vector<double>& values);
+
+struct GearIntegrityInput {
+  const GearSpec* gear = nullptr;
+  Eigen::Matrix3d K = Eigen::Matrix3d::Identity();
+  std::vector<CirclePose> candidates;  // the chosen one first; both while ambiguous
+  std::vector<Eigen::Vector2d> used_ideal;
+  std::vector<int> used_side;
+  std::vector<double> used_residual_px;  // signed (outside > 0), in the order of used_ideal
+  std::vector<Eigen::Vector2d> rejected_ideal;
+  Conic conic_ideal = Conic::Zero();
+  EllipseParams ellipse_ideal;
+  double ellipse_outside_frame = 0.0;  // fraction of the ellipse outside the frame
+  double blur_px = 0.0;                // median measured edge spread of the used corners
+  double contrast_to_noise = 0.0;
+  double residual_sigma_px = 0.0;
+};
+
+struct GearIntegrity {
+  std::vector<IntegrityCheck> checks;
+  std::string refused_by;  // name of the first failed refusing check
+  double largest_gap_deg = 0.0;
+  std::vector<std::array<double, 2>> uncovered_arcs_deg;
+  double teeth_coherence = 0.0, neighbour_coherence = 0.0;
+  double tip_half_angle_rad = 0.0;  // measured (0 when not measurable)
+  double residual_lag1 = 0.0;
+  double sigma_inflation = 1.0;  // applied to the residual σ before the model term
+  double model_sigma_px = 0.0;   // added in quadrature
+  int teeth_off_circle = 0;
+  bool ok() const { return refused_by.empty(); }
+  std::string message() const;  // "check 'coverage': ..." for the refusing check
+};
+
+GearIntegrity AssessGearIntegrity(const GearIntegrityInput& in, const GearIntegrityOptions& options);
+
+// Angle of each ideal pixel's point on the candidate's plane, about its centre (rad).
+std::vector<double> AnglesOnPlane(const CirclePose& pose, const Eigen::Matrix3d& K,
+                                  const std::vector<Eigen::Vector2d>& ideal);
+
+}  // namespace circlemetry

@@ -1,0 +1,278 @@
+#include "circlemetry/metrology/gear_integrity.h"
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <cmath>
+#include <complex>
+#include <cstdio>
+
+#include "circlemetry/calib/robust_statistics.h"
+
+namespace circlemetry {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kDeg = 180.0 / kPi;
+
+std::string Fmt(const char* format, double a, double b = 0.0, double c = 0.0) {
+  char buf[256];
+  std::snprintf(buf, sizeof buf, format, a, b, c);
+  return buf;
+}
+
+double Coherence(const std::vector<double>& phi, const std::vector<int>& side, int z, double psi,
+                 int orientation) {
+  std::complex<double> sum = 0;
+  for (size_t i = 0; i < phi.size(); ++i)
+    sum += std::polar(1.0, z * (phi[i] + orientation * side[i] * psi));
+  return phi.empty() ? 0.0 : std::abs(sum) / phi.size();
+}
+
+}  // namespace
+
+ToothPhaseFit FitToothPhase(const std::vector<double>& phi, const std::vector<int>& side,
+                            int teeth, int orientation) {
+  ToothPhaseFit best;
+  best.orientation = orientation;
+  if (phi.empty() || teeth < 1) return best;
+  // A coarse grid over ψ, then golden-section refinement of the best cell: the coherence is
+  // smooth in ψ with one maximum per orientation near the true half angle.
+  const double psi_max = kPi / teeth;
+  const int steps = 48;
+  for (int o : {+1, -1}) {
+    if (o != orientation) continue;
+    for (int k = 0; k < steps; ++k) {
+      const double psi = psi_max * k / steps;
+      const double c = Coherence(phi, side, teeth, psi, o);
+      if (c > best.coherence) best = {c, psi, o};
+    }
+  }
+  double lo = std::max(0.0, best.half_angle_rad - psi_max / steps);
+  double hi = std::min(psi_max, best.half_angle_rad + psi_max / steps);
+  const double g = 0.5 * (std::sqrt(5.0) - 1.0);
+  for (int it = 0; it < 30; ++it) {
+    const double a = hi - g * (hi - lo), b = lo + g * (hi - lo);
+    if (Coherence(phi, side, teeth, a, best.orientation) >
+        Coherence(phi, side, teeth, b, best.orientation))
+      hi = b;
+    else
+      lo = a;
+  }
+  const double psi = 0.5 * (lo + hi);
+  const double c = Coherence(phi, side, teeth, psi, best.orientation);
+  if (c >= best.coherence) {
+    best.coherence = c;
+    best.half_angle_rad = psi;
+  }
+  return best;
+}
+
+AngularCoverage AngularCoverageOf(std::vector<double> phi, double min_gap_rad) {
+  AngularCoverage cov;
+  if (phi.empty()) {
+    cov.largest_gap_rad = 2 * kPi;
+    return cov;
+  }
+  for (double& f : phi) f = std::remainder(f, 2 * kPi);
+  std::sort(phi.begin(), phi.end());
+  for (size_t i = 0; i < phi.size(); ++i) {
+    const double a = phi[i];
+    const double b = i + 1 < phi.size() ? phi[i + 1] : phi[0] + 2 * kPi;
+    const double gap = b - a;
+    cov.largest_gap_rad = std::max(cov.largest_gap_rad, gap);
+    if (gap > min_gap_rad) cov.uncovered.push_back({a, std::remainder(b, 2 * kPi)});
+  }
+  return cov;
+}
+
+double Lag1Autocorrelation(const std::vector<double>& v) {
+  const size_t n = v.size();
+  if (n < 4) return 0.0;
+  double mean = 0;
+  for (double x : v) mean += x;
+  mean /= n;
+  double num = 0, den = 0;
+  for (size_t i = 0; i < n; ++i) {
+    const double a = v[i] - mean, b = v[(i + 1) % n] - mean;
+    num += a * b;
+    den += a * a;
+  }
+  return den > 0 ? num / den : 0.0;
+}
+
+int PlaneOrientation(const std::vector<double>& phi, const std::vector<Eigen::Vector2d>& ideal,
+                     const Eigen::Vector2d& image_center) {
+  double votes = 0;
+  for (size_t i = 0; i + 1 < phi.size(); ++i) {
+    const Eigen::Vector2d a = ideal[i] - image_center, b = ideal[i + 1] - image_center;
+    const double d_image = std::atan2(a.x() * b.y() - a.y() * b.x(), a.dot(b));
+    const double d_plane = std::remainder(phi[i + 1] - phi[i], 2 * kPi);
+    votes += d_image * d_plane;
+  }
+  return votes >= 0 ? +1 : -1;
+}
+
+std::vector<double> AnglesOnPlane(const CirclePose& pose, const Eigen::Matrix3d& K,
+                                  const std::vector<Eigen::Vector2d>& ideal) {
+  const Eigen::Matrix3d K_inv = K.inverse();
+  const Eigen::Vector3d e1 = pose.normal.unitOrthogonal(), e2 = pose.normal.cross(e1);
+  std::vector<double> phi;
+  phi.reserve(ideal.size());
+  for (const auto& p : ideal) {
+    const Eigen::Vector3d d = K_inv * Eigen::Vector3d(p.x(), p.y(), 1.0);
+    const Eigen::Vector3d X = d * (pose.normal.dot(pose.center_mm) / pose.normal.dot(d)) -
+                              pose.center_mm;
+    phi.push_back(std::atan2(X.dot(e2), X.dot(e1)));
+  }
+  return phi;
+}
+
+std::string GearIntegrity::message() const {
+  for (const IntegrityCheck& c : checks)
+    if (c.name == refused_by) return "integrity check '" + c.name + "' refused the frame: " + c.detail;
+  return "";
+}
+
+GearIntegrity AssessGearIntegrity(const GearIntegrityInput& in, const GearIntegrityOptions& o) {
+  GearIntegrity out;
+  const GearSpec& gear = *in.gear;
+  const int z = gear.teeth;
+  auto add = [&](IntegrityCheck c) {
+    if (!c.passed && c.refuses && out.refused_by.empty()) out.refused_by = c.name;
+    out.checks.push_back(std::move(c));
+  };
+
+  // Image formation first: outside the envelope nothing after it is trustworthy.
+  {
+    IntegrityCheck c{"blur", in.blur_px <= o.max_blur_px, true, in.blur_px, o.max_blur_px, ""};
+    c.detail = Fmt("measured edge spread sigma %.2f px (supported up to %.1f px)", in.blur_px,
+                   o.max_blur_px);
+    add(c);
+  }
+  {
+    IntegrityCheck c{"contrast", in.contrast_to_noise >= o.min_contrast_to_noise, true,
+                     in.contrast_to_noise, o.min_contrast_to_noise, ""};
+    c.detail = Fmt("edge contrast is %.1f times the grey-level noise (need %.0f)",
+                   in.contrast_to_noise, o.min_contrast_to_noise);
+    add(c);
+  }
+
+  const CirclePose& chosen = in.candidates.front();
+  const std::vector<double> phi = AnglesOnPlane(chosen, in.K, in.used_ideal);
+  const double pitch = 2 * kPi / z;
+  {
+    const AngularCoverage cov = AngularCoverageOf(phi, 1.5 * pitch);
+    out.largest_gap_deg = cov.largest_gap_rad * kDeg;
+    for (const auto& arc : cov.uncovered) out.uncovered_arcs_deg.push_back({arc[0] * kDeg, arc[1] * kDeg});
+    IntegrityCheck c{"coverage", out.largest_gap_deg <= o.max_uncovered_arc_deg, true,
+                     out.largest_gap_deg, o.max_uncovered_arc_deg, ""};
+    c.detail = Fmt("the used corners leave %.0f deg of the addendum circle uncovered (at most %.0f "
+                   "deg allowed: a frame cut, an occluder or a fixture)",
+                   out.largest_gap_deg, o.max_uncovered_arc_deg);
+    add(c);
+  }
+  {
+    IntegrityCheck c{"frame_border", in.ellipse_outside_frame <= 0.0, false,
+                     in.ellipse_outside_frame, 0.0, ""};
+    c.detail = Fmt("%.0f %% of the addendum ellipse lies outside the frame",
+                   100 * in.ellipse_outside_frame);
+    add(c);
+  }
+
+  // Tooth count: z must be the best count on every candidate still in play, against z ± 1, ± 2.
+  {
+    double worst_ratio = 1e9, worst_at_z = 1.0, worst_neighbour = 0.0;
+    int worst_neighbour_z = z;
+    double psi_measured = 0.0;
+    for (size_t k = 0; k < in.candidates.size(); ++k) {
+      const std::vector<double> f =
+          k == 0 ? phi : AnglesOnPlane(in.candidates[k], in.K, in.used_ideal);
+      const int sense = PlaneOrientation(f, in.used_ideal, in.ellipse_ideal.center());
+      const ToothPhaseFit at_z = FitToothPhase(f, in.used_side, z, sense);
+      double neighbour = 0.0;
+      int neighbour_z = z;
+      for (int dz : {-2, -1, 1, 2}) {
+        if (z + dz < 6) continue;
+        const double c = FitToothPhase(f, in.used_side, z + dz, sense).coherence;
+        if (c > neighbour) {
+          neighbour = c;
+          neighbour_z = z + dz;
+        }
+      }
+      const double ratio = neighbour > 0 ? at_z.coherence / neighbour : 1e9;
+      if (std::min(ratio, at_z.coherence / o.min_teeth_coherence) <
+          std::min(worst_ratio, worst_at_z / o.min_teeth_coherence)) {
+        worst_ratio = ratio;
+        worst_at_z = at_z.coherence;
+        worst_neighbour = neighbour;
+        worst_neighbour_z = neighbour_z;
+      }
+    }
+    out.teeth_coherence = worst_at_z;
+    out.neighbour_coherence = worst_neighbour;
+    out.tip_half_angle_rad = psi_measured;
+    IntegrityCheck c{"teeth_count",
+                     worst_at_z >= o.min_teeth_coherence && worst_ratio >= o.teeth_neighbour_margin,
+                     true, worst_at_z, o.min_teeth_coherence, ""};
+    c.detail = "the tip corners repeat with coherence " + Fmt("%.2f", worst_at_z) + " at the spec's " +
+               std::to_string(z) + " teeth and " + Fmt("%.2f", worst_neighbour) + " at " +
+               std::to_string(worst_neighbour_z) + " (need >= " +
+               Fmt("%.2f and %.2fx the best neighbouring count)", o.min_teeth_coherence,
+                   o.teeth_neighbour_margin);
+    add(c);
+  }
+  {
+    const double spec_psi = gear.TipHalfAngle();
+    const double mismatch = spec_psi > 0 ? out.tip_half_angle_rad / spec_psi - 1.0 : 0.0;
+    IntegrityCheck c{"tip_land", std::abs(mismatch) <= o.max_tip_land_mismatch, false,
+                     std::abs(mismatch), o.max_tip_land_mismatch, ""};
+    c.detail = Fmt("tip land measured %.3f deg wide, the spec's tooth gives %.3f deg (%+.0f %%: "
+                   "check pressure_angle_deg, profile_shift, module_mm)",
+                   2 * out.tip_half_angle_rad * kDeg, 2 * spec_psi * kDeg, 100 * mismatch);
+    add(c);
+  }
+
+  // Residual structure in the order around the circle.
+  {
+    std::vector<size_t> order(phi.size());
+    for (size_t i = 0; i < order.size(); ++i) order[i] = i;
+    std::sort(order.begin(), order.end(), [&](size_t a, size_t b) { return phi[a] < phi[b]; });
+    std::vector<double> r;
+    for (size_t i : order) r.push_back(in.used_residual_px[i]);
+    out.residual_lag1 = Lag1Autocorrelation(r);
+    const double rho = std::clamp(out.residual_lag1, 0.0, 0.95);
+    out.sigma_inflation = std::sqrt((1 + rho) / (1 - rho));
+    IntegrityCheck c{"residual_structure", out.residual_lag1 <= o.max_residual_lag1, true,
+                     out.residual_lag1, o.max_residual_lag1, ""};
+    c.detail = Fmt("neighbouring corners' residuals correlate %.2f (a pattern, not noise: mixed "
+                   "faces, a deformed part or unmodelled blur; sigma widened %.2fx)",
+                   out.residual_lag1, out.sigma_inflation);
+    add(c);
+  }
+  {
+    // Rejected corners well inside the fitted conic, within the tooth depth: teeth that do not
+    // reach the addendum circle.
+    const double depth_px = (1.0 - gear.EffectiveRootDiameter() / gear.addendum_diameter_mm) *
+                            in.ellipse_ideal.a;
+    const double tol = std::max(6.0 * in.residual_sigma_px, 0.5);
+    for (const auto& q : in.rejected_ideal) {
+      const Eigen::Vector2d d = q - in.ellipse_ideal.center();
+      const double ca = std::cos(in.ellipse_ideal.angle_rad), sa = std::sin(in.ellipse_ideal.angle_rad);
+      const double x = (ca * d.x() + sa * d.y()) / in.ellipse_ideal.a;
+      const double y = (-sa * d.x() + ca * d.y()) / in.ellipse_ideal.b;
+      const double inside_px = (1.0 - std::hypot(x, y)) * in.ellipse_ideal.b;
+      if (inside_px > tol && inside_px < 0.8 * depth_px) ++out.teeth_off_circle;
+    }
+    const double limit = std::max(3.0, 0.1 * in.used_ideal.size());
+    IntegrityCheck c{"teeth_off_circle", out.teeth_off_circle <= limit, false,
+                     static_cast<double>(out.teeth_off_circle), limit, ""};
+    c.detail = std::to_string(out.teeth_off_circle) +
+               " tip corners lie inside the fitted addendum circle (worn, deformed or foreign "
+               "teeth?)";
+    add(c);
+  }
+  out.model_sigma_px = o.model_sigma_px + o.model_sigma_per_blur_px * in.blur_px;
+  return out;
+}
+
+}  // namespace circlemetry
