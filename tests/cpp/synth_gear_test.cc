@@ -528,5 +528,313 @@ TEST(SynthGearTipRound, BadRoundsAreRejectedNamingTheField) {
   }
 }
 
+
+// ---- The generator's envelope (docs/synth.md): exact geometry by area and radius ---------------
+
+// A gear with wide tip lands (≈ 15 px at 7 px/mm) and no boss: a fronto-parallel pinhole view
+// shows exactly its near end face, at a scale of fx / 800 px per mm.
+GearSpec EnvelopeGear() {
+  GearSpec g;
+  g.teeth = 20;
+  g.module_mm = 3.0;
+  g.addendum_diameter_mm = 66.0;
+  g.root_diameter_mm = 52.5;
+  return g;
+}
+
+Camera EnvelopeCamera() { return Camera(LensModelId::kPinhole, 540, 540, {5600.0, 5600.0, 269.3, 270.1}); }
+constexpr double kEnvelopeScale = 5600.0 / 800.0;  // px per mm
+
+// Exact area of the local profile (shoelace on a dense sampling of every piece), in mm².
+double ProfileArea(const GearGeometry& g) {
+  const Profile2d p = GearProfile(g);
+  double twice = 0;
+  for (const auto& piece : p.pieces) {
+    for (int k = 0; k < 2000; ++k) {
+      const Eigen::Vector2d a = piece(k / 2000.0), b = piece((k + 1) / 2000.0);
+      twice += a.x() * b.y() - a.y() * b.x();
+    }
+  }
+  return 0.5 * twice;
+}
+
+// Σ(background − image) / contrast: the silhouette's area in px² whatever the PSF (it keeps mass),
+// with the two levels as quantised.
+double DarknessArea(const cv::Mat& image, const GearRenderOptions& o) {
+  const double fs = FullScaleDn(o.imaging.bit_depth);
+  const double bg = std::round(o.background_level * fs), part = std::round(o.part_level * fs);
+  cv::Mat f;
+  image.convertTo(f, CV_64F);
+  return cv::sum(bg - f)[0] / (bg - part);
+}
+
+std::vector<ImagingOptions> EveryPsf() {
+  std::vector<ImagingOptions> v(5);
+  v[0].blur_sigma_px = 0.7;
+  v[1].blur_sigma_px = 1.5;
+  v[2].psf = PsfKind::kDisc;
+  v[2].disc_radius_px = 1.2;
+  v[3].psf = PsfKind::kDisc;
+  v[3].disc_radius_px = 2.6;
+  v[4].psf = PsfKind::kMotion;
+  v[4].motion_length_px = 5.0;
+  v[4].motion_angle_deg = 30.0;
+  for (ImagingOptions& o : v) o.bit_depth = 16;
+  return v;
+}
+
+TEST(SynthGearEnvelope, DarknessSumIsTheExactSilhouetteAreaForEveryPsf) {
+  const Camera cam = EnvelopeCamera();
+  const RigidPose pose = GearPose(0, 0, 4.3, {0, 0, 800});
+  for (FlankShape shape : {FlankShape::kInvolute, FlankShape::kStraight}) {
+    const double exact = ProfileArea(MakeGearGeometry(EnvelopeGear(), shape)) *
+                         kEnvelopeScale * kEnvelopeScale;
+    for (const ImagingOptions& imaging : EveryPsf()) {
+      GearRenderOptions o;
+      o.imaging = imaging;
+      o.flank_shape = shape;
+      const GearFrame f = RenderGearFrame(cam, EnvelopeGear(), pose, {}, o);
+      // 16-bit rounding and the rasteriser's y sampling: ~1e-6 of the area.
+      EXPECT_NEAR(DarknessArea(f.image, o), exact, 2e-5 * exact)
+          << PsfKindName(imaging.psf) << " " << FlankShapeName(shape);
+    }
+  }
+}
+
+// Bilinear sample of a CV_16U image.
+double Bilinear(const cv::Mat& img, const Eigen::Vector2d& p) {
+  const int x = static_cast<int>(std::floor(p.x())), y = static_cast<int>(std::floor(p.y()));
+  const double fx = p.x() - x, fy = p.y() - y;
+  auto at = [&](int yy, int xx) { return static_cast<double>(img.at<uint16_t>(yy, xx)); };
+  return (1 - fy) * ((1 - fx) * at(y, x) + fx * at(y, x + 1)) +
+         fy * ((1 - fx) * at(y + 1, x) + fx * at(y + 1, x + 1));
+}
+
+// The tip circle's radius from the 50 % crossings on rays through the tooth-tip centres: the
+// addendum circle's image for a symmetric PSF (the curvature shift σ²/2ρ is < 0.005 px here).
+TEST(SynthGearEnvelope, HalfCrossingsThroughTipCentresLieOnTheAddendumImage) {
+  const Camera cam = EnvelopeCamera();
+  const double phase_deg = 4.3;
+  const RigidPose pose = GearPose(0, 0, phase_deg, {0, 0, 800});
+  const GearGeometry g = MakeGearGeometry(EnvelopeGear());
+  const double r_image = g.addendum_radius * kEnvelopeScale;
+  const Eigen::Vector2d centre(269.3, 270.1);
+  for (const ImagingOptions& imaging : EveryPsf()) {
+    if (imaging.psf == PsfKind::kMotion) continue;  // not isotropic: no single radius
+    GearRenderOptions o;
+    o.imaging = imaging;
+    const GearFrame f = RenderGearFrame(cam, EnvelopeGear(), pose, {}, o);
+    const double fs = FullScaleDn(16);
+    const double half = 0.5 * (o.background_level + o.part_level) * fs;
+    double worst = 0, mean = 0;
+    for (int k = 0; k < g.teeth; ++k) {
+      const double a = k * g.PitchAngle() + phase_deg * M_PI / 180;
+      const Eigen::Vector2d dir(std::cos(a), std::sin(a));
+      // Walk outwards in 0.01 px steps from 6 px inside; the first upward crossing of half.
+      double prev = Bilinear(f.image, centre + (r_image - 6.0) * dir), found = 0;
+      for (int i = 1; i <= 1200 && found == 0; ++i) {
+        const double r = r_image - 6.0 + 0.01 * i;
+        const double v = Bilinear(f.image, centre + r * dir);
+        if (prev < half && v >= half) found = r - 0.01 * (v - half) / (v - prev);
+        prev = v;
+      }
+      ASSERT_GT(found, 0.0) << "tooth " << k;
+      worst = std::max(worst, std::abs(found - r_image));
+      mean += (found - r_image) / g.teeth;
+    }
+    // A symmetric PSF of variance v per axis moves the 50 % contour of a circle of radius ρ
+    // inwards by v/(2ρ) (0.001-0.005 px here); v is the kernel's own second moment.
+    const cv::Mat k = PsfKernel(imaging);
+    double v = 0;
+    for (int i = 0; i < k.rows; ++i) {
+      for (int j = 0; j < k.cols; ++j) v += k.at<float>(i, j) * std::pow(j - k.cols / 2, 2);
+    }
+    const double expected = -v / (2 * r_image);
+    // The mean over the teeth: a uniform dilation of 0.003 px would show. Single rays carry the
+    // bilinear interpolation's error on a steep edge (it depends on the ray's sub-pixel phase).
+    EXPECT_NEAR(mean, expected, 0.003) << PsfKindName(imaging.psf) << " R/σ "
+                                       << imaging.disc_radius_px << "/" << imaging.blur_sigma_px;
+    EXPECT_LT(worst, 0.06) << PsfKindName(imaging.psf);
+  }
+}
+
+TEST(SynthGearEnvelope, StraightFlanksShareTheInvoluteTipCornersAndRootPoints) {
+  const GearGeometry inv = MakeGearGeometry(EnvelopeGear());
+  const GearGeometry str = MakeGearGeometry(EnvelopeGear(), FlankShape::kStraight);
+  const auto ci = TipCornersLocal(inv), cs = TipCornersLocal(str);
+  ASSERT_EQ(ci.size(), cs.size());
+  for (size_t i = 0; i < ci.size(); ++i) EXPECT_LT((ci[i] - cs[i]).norm(), 1e-12);
+  EXPECT_NEAR(str.FlankHalfAngle(str.root_radius), inv.ToothHalfAngle(inv.root_radius), 1e-12);
+  EXPECT_NEAR(str.FlankHalfAngle(str.addendum_radius), inv.sharp_tip_half_angle, 1e-12);
+  // In between, the straight flank is a chord of the convex involute: collinear with its ends,
+  // inside the involute tooth.
+  const auto upper = [](const GearGeometry& g, double r) {
+    return Eigen::Vector2d(r * std::cos(g.FlankHalfAngle(r)), r * std::sin(g.FlankHalfAngle(r)));
+  };
+  const Eigen::Vector2d a = upper(str, str.root_radius), b = upper(str, str.addendum_radius);
+  double deepest = 0;
+  for (double t : {0.2, 0.5, 0.8}) {
+    const double r = str.root_radius + t * (str.addendum_radius - str.root_radius);
+    const Eigen::Vector2d p = upper(str, r);
+    EXPECT_NEAR(p.norm(), r, 1e-9);
+    const Eigen::Vector2d d = (b - a).normalized();
+    EXPECT_LT(std::abs(d.x() * (p - a).y() - d.y() * (p - a).x()), 1e-9);
+    EXPECT_LT(str.FlankHalfAngle(r), inv.ToothHalfAngle(r));
+    deepest = std::max(deepest, (inv.ToothHalfAngle(r) - str.FlankHalfAngle(r)) * r);
+  }
+  EXPECT_GT(deepest, 0.02);  // mm: a different tooth, ≥ 0.14 px at 7 px/mm
+  // The truth's corners are the same image points.
+  const Camera cam = EnvelopeCamera();
+  const RigidPose pose = GearPose(6, 40, 2, {0.5, -0.3, 805});
+  GearRenderOptions o;
+  o.flank_shape = FlankShape::kStraight;
+  const GearFrameTruth ts = ComputeGearTruth(cam, EnvelopeGear(), pose, {}, o);
+  const GearFrameTruth ti = ComputeGearTruth(cam, EnvelopeGear(), pose, {});
+  for (size_t i = 0; i < ti.tip_corners_px.size(); ++i) {
+    EXPECT_LT((ts.tip_corners_px[i] - ti.tip_corners_px[i]).norm(), 1e-9);
+  }
+  // The same corners are visible up to the flank probes (3 px down the flank, which differ).
+  EXPECT_GT(ti.visible_corners(), 10);
+  EXPECT_LE(std::abs(ts.visible_corners() - ti.visible_corners()), 2);
+}
+
+// ψ(r) = π/(2z) + 2x·tan α / z + inv α − inv α_r: at a fixed module and fixed addendum and root
+// circles, a profile shift x turns each flank by 2x·tan α / z, which widens the tip land by that
+// much a side and adds 2x·tan α·(r_a² − r_f²) of area.
+TEST(SynthGearEnvelope, ProfileShiftWidensTheTipLandAsPsiPredicts) {
+  const double x = 0.3, alpha = 20.0 * M_PI / 180;
+  GearSpec shifted = EnvelopeGear();
+  shifted.profile_shift = x;
+  const GearGeometry g0 = MakeGearGeometry(EnvelopeGear()), g1 = MakeGearGeometry(shifted);
+  const double turn = 2 * x * std::tan(alpha) / 20;
+  EXPECT_NEAR(g1.sharp_tip_half_angle - g0.sharp_tip_half_angle, turn, 1e-12);
+  const auto c0 = TipCornersLocal(g0), c1 = TipCornersLocal(g1);
+  for (size_t i : {0u, 1u, 17u}) {
+    EXPECT_NEAR(c1[i].norm(), 33.0, 1e-12);  // still on the addendum circle
+    const double side = i % 2 ? 1.0 : -1.0;
+    const double a0 = std::atan2(c0[i].y(), c0[i].x()), a1 = std::atan2(c1[i].y(), c1[i].x());
+    EXPECT_NEAR(std::remainder(a1 - a0, 2 * M_PI), side * turn, 1e-12);
+  }
+  const Camera cam = EnvelopeCamera();
+  const RigidPose pose = GearPose(0, 0, 4.3, {0, 0, 800});
+  GearRenderOptions o;
+  o.imaging.bit_depth = 16;
+  const double s2 = kEnvelopeScale * kEnvelopeScale;
+  const double predicted = 2 * x * std::tan(alpha) * (33.0 * 33.0 - 26.25 * 26.25) * s2;
+  const double rendered = DarknessArea(RenderGearFrame(cam, shifted, pose, {}, o).image, o) -
+                          DarknessArea(RenderGearFrame(cam, EnvelopeGear(), pose, {}, o).image, o);
+  EXPECT_GT(predicted, 1000.0);
+  EXPECT_NEAR(rendered, predicted, 2e-4 * predicted);
+  // The land's chord in the image: 2·r_a·sin ψ_a at 7 px/mm.
+  const GearFrameTruth t = ComputeGearTruth(cam, shifted, pose, {});
+  EXPECT_NEAR((t.tip_corners_px[1] - t.tip_corners_px[0]).norm(),
+              2 * 33.0 * std::sin(g1.sharp_tip_half_angle) * kEnvelopeScale, 1e-9);
+}
+
+TEST(SynthGearEnvelope, FixturesHideTheCornersUnderThemInTheTruthAndImage) {
+  const Camera cam = EnvelopeCamera();
+  const RigidPose pose = GearPose(0, 0, 4.3, {0, 0, 800});
+  GearRenderOptions o;
+  o.imaging.bit_depth = 16;
+  o.fixtures = FixtureBands(cam.width(), cam.height(), 60.0, 0.02);  // cut the top and bottom teeth
+  const GearFrameTruth plain = ComputeGearTruth(cam, EnvelopeGear(), pose, {});
+  const GearFrame f = RenderGearFrame(cam, EnvelopeGear(), pose, {}, o);
+  ASSERT_EQ(plain.visible_corners(), 40);
+  int hidden = 0;
+  for (size_t i = 0; i < f.truth.tip_corners_px.size(); ++i) {
+    const double y = f.truth.tip_corners_px[i].y();
+    const double to_band = std::min(y - 59.5, cam.height() - 60.5 - y);  // < 0: under a band
+    if (to_band <= o.visibility_margin_px) {
+      EXPECT_FALSE(f.truth.tip_corner_visible[i]) << "corner " << i << " under a band";
+    }
+    // Beyond the margin and the 3 px edge probes, a band does not hide a corner.
+    if (to_band > o.visibility_margin_px + 3.5) EXPECT_TRUE(f.truth.tip_corner_visible[i]) << i;
+    hidden += !f.truth.tip_corner_visible[i];
+  }
+  EXPECT_GE(hidden, 4);
+  EXPECT_LE(hidden, 16);
+  // In the image the band is flat at its own level, also where it covers teeth.
+  const double level = std::round(0.02 * 65535);
+  const cv::Mat top = f.image(cv::Rect(0, 0, cam.width(), 57));
+  double lo = 0, hi = 0;
+  cv::minMaxLoc(top, &lo, &hi);
+  EXPECT_EQ(lo, level);
+  EXPECT_EQ(hi, level);
+  // A surround that does not touch the gear hides nothing.
+  GearRenderOptions s;
+  s.fixtures = FrameSurround(cam.width(), cam.height(), 20.0, 0.02);
+  EXPECT_EQ(ComputeGearTruth(cam, EnvelopeGear(), pose, {}, s).visible_corners(), 40);
+}
+
+TEST(SynthGearEnvelope, IlluminationAndGlintsRenderWhereTheySayAndAreRecorded) {
+  const Camera cam = EnvelopeCamera();
+  const RigidPose pose = GearPose(0, 0, 4.3, {0, 0, 800});
+  GearRenderOptions o;
+  o.imaging.bit_depth = 16;
+  o.backlight_ramp = 0.2;  // along +x
+  o.glints.fraction = 0.5;
+  o.glints.level = 0.8;
+  o.glints.radius_px = 2.0;
+  const GearFrame f = RenderGearFrame(cam, EnvelopeGear(), pose, {}, o, 3);
+  const double bg = 0.85 * 65535;
+  // The ramp: −10 % at the left edge's pixel centre, +10 % at the right's, linear in between
+  // (checked beyond the kernel radius from the border, where replication bends it).
+  for (int x : {6, 20, 520, 533}) {
+    EXPECT_NEAR(f.image.at<uint16_t>(270, x), (1.0 + 0.1 * (x - 269.5) / 269.5) * bg, 1.0) << x;
+  }
+  EXPECT_NEAR(f.image.at<uint16_t>(3, 269), bg, 0.05 * 0.2 * bg);
+  // The part is not lit by the backlight: its level does not ramp.
+  EXPECT_NEAR(f.image.at<uint16_t>(270, 200), std::round(0.06 * 65535), 1.0);
+  // Glints on about half the teeth, bright at their centres, and nowhere else on the tip lands.
+  ASSERT_GE(f.truth.glint_teeth.size(), 4u);
+  ASSERT_LE(f.truth.glint_teeth.size(), 16u);
+  const GearGeometry g = MakeGearGeometry(EnvelopeGear());
+  const double r_glint = g.addendum_radius * kEnvelopeScale - 3.0;  // inset 1 + radius 2
+  for (int k = 0; k < g.teeth; ++k) {
+    const double a = k * g.PitchAngle() + 4.3 * M_PI / 180;
+    const Eigen::Vector2d p = Eigen::Vector2d(269.3, 270.1) + r_glint * Eigen::Vector2d(std::cos(a), std::sin(a));
+    const double v = Bilinear(f.image, p);
+    const bool has = std::count(f.truth.glint_teeth.begin(), f.truth.glint_teeth.end(), k) > 0;
+    if (has) {
+      EXPECT_GT(v, 0.5 * 65535) << "tooth " << k;
+    } else {
+      EXPECT_LT(v, 0.07 * 65535) << "tooth " << k;
+    }
+  }
+  // Another frame index draws other teeth.
+  EXPECT_NE(GlintTeeth(f.truth, o, 4), f.truth.glint_teeth);
+  // Vignetting: the corners lose their fraction.
+  GearRenderOptions v;
+  v.imaging.bit_depth = 16;
+  v.vignetting = 0.3;
+  const cv::Mat vi = RenderGearIdeal(cam, EnvelopeGear(), pose, {}, v);
+  EXPECT_NEAR(vi.at<float>(0, 0), 0.7 * bg, 1e-3 * bg);
+  // Every option is in the truth's render block.
+  o.imaging.psf = PsfKind::kMotion;
+  o.imaging.container_bits = 16;
+  o.imaging.align = BitAlign::kLeft;
+  o.imaging.bit_depth = 12;
+  o.flank_shape = FlankShape::kStraight;
+  o.fixtures = FixtureBands(540, 540, 30, 0.01);
+  const nlohmann::json j = nlohmann::json::parse(GearTruthJson(
+      R"({"format": "circlemetry.camera/1"})", EnvelopeGear(), o, {{"f.png", f.truth, {}, ""}}));
+  const auto& r = j["render"];
+  EXPECT_EQ(r["psf"], "motion");
+  EXPECT_EQ(r["bit_depth"], 12);
+  EXPECT_EQ(r["container_bits"], 16);
+  EXPECT_EQ(r["align"], "left");
+  EXPECT_EQ(r["flank_shape"], "straight");
+  EXPECT_DOUBLE_EQ(r["backlight_ramp"].get<double>(), 0.2);
+  EXPECT_DOUBLE_EQ(r["glints"]["level"].get<double>(), 0.8);
+  EXPECT_EQ(r["fixtures"].size(), 2u);
+  EXPECT_DOUBLE_EQ(r["fixtures"][1]["y0"].get<double>(), 540 - 0.5 - 30);
+  EXPECT_EQ(r["file_format"], "png");
+  EXPECT_EQ(j["frames"][0]["glint_teeth"].size(), f.truth.glint_teeth.size());
+  EXPECT_DOUBLE_EQ(j["gear"]["profile_shift"].get<double>(), 0.0);
+  // JPEG needs 8-bit output.
+  o.file_format = "jpeg";
+  EXPECT_THROW(ValidateGearRenderOptions(o), InputError);
+}
+
 }  // namespace
 }  // namespace circlemetry::synth

@@ -199,5 +199,171 @@ TEST(SynthRender, BlurKeepsFlatRegionsFlatAndEqualsFullBlurNearEdges) {
   EXPECT_EQ(ours.at<float>(47, 63), 200.0f);  // far from the triangle: untouched
 }
 
+
+// ---- PSF families and output containers -------------------------------------------------------
+
+struct KernelMoments {
+  double sum = 0, mean_x = 0, mean_y = 0, along = 0, across = 0;
+};
+
+// Moments of a centred kernel about its centre tap, `along` / `across` the direction angle_deg.
+KernelMoments MomentsOf(const cv::Mat& k, double angle_deg) {
+  const int n = k.rows / 2;
+  const double c = std::cos(angle_deg * M_PI / 180), s = std::sin(angle_deg * M_PI / 180);
+  KernelMoments m;
+  for (int i = -n; i <= n; ++i) {
+    for (int j = -n; j <= n; ++j) {
+      const double w = k.at<float>(i + n, j + n);
+      EXPECT_GE(w, 0.0f);
+      const double u = j * c + i * s, v = -j * s + i * c;
+      m.sum += w;
+      m.mean_x += w * j;
+      m.mean_y += w * i;
+      m.along += w * u * u;
+      m.across += w * v * v;
+    }
+  }
+  return m;
+}
+
+// The kernels are the PSF integrated over each pixel square: mass and centroid are exact, and the
+// second moment is the PSF's plus the pixel aperture's 1/12 px², up to the error of binning the
+// PSF into pixels (< 0.07 px² for a disc; for a thin line up to ¼ px², a point of it moves by at
+// most ½ px per axis to its pixel centre).
+TEST(SynthPsf, DiscAndMotionKernelsIntegrateToOneWithTheirSecondMoments) {
+  for (double r : {0.8, 1.0, 1.5, 2.0, 2.7, 4.3}) {
+    const cv::Mat k = DiscPsfKernel(r);
+    const KernelMoments m = MomentsOf(k, 0.0);
+    EXPECT_NEAR(m.sum, 1.0, 1e-6) << "R " << r;
+    EXPECT_NEAR(m.mean_x, 0.0, 1e-9);
+    EXPECT_NEAR(m.mean_y, 0.0, 1e-9);
+    EXPECT_NEAR(m.along, r * r / 4 + 1.0 / 12, 0.07) << "R " << r;
+    EXPECT_NEAR(m.across, m.along, 1e-6) << "R " << r;  // isotropic
+    EXPECT_GT(k.at<float>(k.rows / 2, k.rows / 2), 0.0f);
+    // Pixel-integrated, not a 0/1 stencil: the rim taps are fractions of the inner ones.
+    const float inner = k.at<float>(k.rows / 2, k.rows / 2);
+    int partial = 0;
+    for (int i = 0; i < k.rows * k.cols; ++i) {
+      const float w = k.at<float>(i / k.cols, i % k.cols);
+      partial += w > 0.0f && w < 0.999f * inner;
+    }
+    EXPECT_GT(partial, 0) << "R " << r;
+  }
+  for (double len : {3.0, 4.0, 5.5, 8.0}) {
+    for (double a : {0.0, 30.0, 45.0, 90.0, 160.0}) {
+      const KernelMoments m = MomentsOf(MotionPsfKernel(len, a), a);
+      EXPECT_NEAR(m.sum, 1.0, 1e-6);
+      EXPECT_NEAR(m.mean_x, 0.0, 1e-9);
+      EXPECT_NEAR(m.mean_y, 0.0, 1e-9);
+      EXPECT_NEAR(m.along, len * len / 12 + 1.0 / 12, 0.26) << "L " << len << " at " << a;
+      EXPECT_LT(m.across, 0.13) << "L " << len << " at " << a;
+    }
+  }
+  // The Gaussian family's 2-D kernel keeps σ² per axis.
+  ImagingOptions g;
+  g.blur_sigma_px = 1.3;
+  const KernelMoments mg = MomentsOf(PsfKernel(g), 0.0);
+  EXPECT_NEAR(mg.sum, 1.0, 1e-6);
+  EXPECT_NEAR(mg.along, 1.69, 1e-3);
+}
+
+// Near-edge filtering equals filtering the whole image, for the 2-D families too.
+TEST(SynthPsf, DiscAndMotionNearEdgesEqualTheFullFilter) {
+  const Polygon tri = {{20.2, 15.5}, {70.7, 22.3}, {32.1, 60.9}};
+  const cv::Mat ideal = RasterizeLayers(96, 80, 200.0, {CoverageLayer{{tri}, -150.0}});
+  for (const cv::Mat& k : {DiscPsfKernel(2.3), MotionPsfKernel(6.0, 35.0)}) {
+    const cv::Mat ours = FilterNearEdges(ideal, k, 8);
+    cv::Mat full;
+    cv::filter2D(ideal, full, CV_32F, k, cv::Point(-1, -1), 0.0, cv::BORDER_REPLICATE);
+    EXPECT_LT(cv::norm(ours, full, cv::NORM_INF), 1e-3);
+    EXPECT_EQ(ours.at<float>(79, 95), 200.0f);  // far from the triangle: untouched
+    EXPECT_NEAR(cv::sum(ours)[0], cv::sum(ideal)[0], 1e-6 * cv::sum(ideal)[0]);  // mass kept
+  }
+}
+
+// With an edge map (the scene without its smooth illumination), a linear backlight ramp passes
+// the PSF unchanged where the scene is flat and is blurred with the scene near its edges.
+TEST(SynthPsf, EdgeMapLeavesALinearRampAsTheFullBlurDoes) {
+  const Polygon tri = {{30.2, 25.5}, {70.7, 32.3}, {42.1, 60.9}};
+  const cv::Mat structure = RasterizeLayers(128, 96, 200.0, {CoverageLayer{{tri}, -150.0}});
+  const cv::Mat lit = structure.mul(BacklightRampField(128, 96, 0.3, 20.0));
+  ImagingOptions o;
+  o.psf = PsfKind::kDisc;
+  o.disc_radius_px = 2.0;
+  o.tile_size = 8;
+  const cv::Mat ours = ApplyPsfNearEdges(lit, o, structure);
+  cv::Mat full;
+  cv::filter2D(lit, full, CV_32F, PsfKernel(o), cv::Point(-1, -1), 0.0, cv::BORDER_REPLICATE);
+  const cv::Rect interior(4, 4, 120, 88);  // replication at the border bends the ramp
+  EXPECT_LT(cv::norm(ours(interior), full(interior), cv::NORM_INF), 2e-3);
+  EXPECT_GT(cv::norm(lit, ours, cv::NORM_INF), 10.0);  // the edges were blurred
+}
+
+TEST(SynthOutput, BitDepthContainersHoldTheValuesTheyShould) {
+  const Polygon square = {{10.3, 10.3}, {40.6, 10.3}, {40.6, 30.8}, {10.3, 30.8}};
+  ImagingOptions o;
+  o.read_noise_dn = 3.0;
+  o.seed = 9;
+  auto render = [&](int depth, int container, BitAlign align) {
+    ImagingOptions q = o;
+    q.bit_depth = depth;
+    q.container_bits = container;
+    q.align = align;
+    const double fs = FullScaleDn(depth);
+    // Background at full scale: the noise pushes values over it, quantisation must clip them.
+    const cv::Mat ideal = RasterizeLayers(64, 48, fs, {CoverageLayer{{square}, -0.9 * fs}});
+    return FormImage(ideal, q);
+  };
+  double max_v = 0;
+  const cv::Mat right12 = render(12, 16, BitAlign::kRight);
+  ASSERT_EQ(right12.type(), CV_16U);
+  cv::minMaxLoc(right12, nullptr, &max_v);
+  EXPECT_EQ(max_v, 4095.0);  // clipped at the depth's full scale, not the container's
+  const cv::Mat left12 = render(12, 16, BitAlign::kLeft);
+  cv::Mat low_bits;
+  cv::bitwise_and(left12, cv::Scalar(15), low_bits);
+  EXPECT_EQ(cv::countNonZero(low_bits), 0);  // multiples of 16
+  cv::Mat shifted;
+  right12.convertTo(shifted, CV_16U, 16.0);
+  EXPECT_EQ(cv::norm(shifted, left12, cv::NORM_INF), 0.0);  // same values, moved up 4 bits
+  const cv::Mat right10 = render(10, 0, BitAlign::kRight);  // container 0: automatic (16)
+  ASSERT_EQ(right10.type(), CV_16U);
+  cv::minMaxLoc(right10, nullptr, &max_v);
+  EXPECT_EQ(max_v, 1023.0);
+  const cv::Mat left14 = render(14, 16, BitAlign::kLeft);
+  cv::bitwise_and(left14, cv::Scalar(3), low_bits);
+  EXPECT_EQ(cv::countNonZero(low_bits), 0);
+  const cv::Mat eight_in_16 = render(8, 16, BitAlign::kRight);
+  ASSERT_EQ(eight_in_16.type(), CV_16U);
+  cv::minMaxLoc(eight_in_16, nullptr, &max_v);
+  EXPECT_EQ(max_v, 255.0);
+  EXPECT_EQ(render(8, 0, BitAlign::kRight).type(), CV_8U);
+  EXPECT_EQ(render(16, 0, BitAlign::kLeft).type(), CV_16U);
+  // Bad combinations name the option.
+  ImagingOptions bad;
+  bad.bit_depth = 12;
+  bad.container_bits = 8;
+  try {
+    ValidateImagingOptions(bad);
+    ADD_FAILURE() << "a 12-bit depth in an 8-bit container was accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("container_bits"), std::string::npos) << e.what();
+  }
+  bad = ImagingOptions{};
+  bad.bit_depth = 11;
+  EXPECT_THROW(ValidateImagingOptions(bad), std::invalid_argument);
+  bad = ImagingOptions{};
+  bad.psf = PsfKind::kDisc;
+  bad.disc_radius_px = 0.0;
+  try {
+    ValidateImagingOptions(bad);
+    ADD_FAILURE() << "a zero disc radius was accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("disc_radius_px"), std::string::npos) << e.what();
+  }
+  EXPECT_EQ(PsfKindFromName(PsfKindName(PsfKind::kMotion)), PsfKind::kMotion);
+  EXPECT_THROW(PsfKindFromName("box"), std::invalid_argument);
+}
+
 }  // namespace
 }  // namespace circlemetry::synth
