@@ -93,6 +93,39 @@ std::vector<Variant> Variants(bool full) {
   v.push_back({"gauss σ2", true, gauss(2.0)});
   v.push_back({"gauss σ3", true, gauss(3.0)});
   v.push_back({"16-bit full", true, [](Scenario* c) { c->render.imaging.bit_depth = 16; }});
+  auto bits = [](int b, synth::BitAlign align) {
+    return [b, align](Scenario* c) {
+      c->render.imaging.bit_depth = b;
+      c->render.imaging.container_bits = 16;
+      c->render.imaging.align = align;
+      c->render.imaging.read_noise_dn *= std::ldexp(1.0, b - 8);  // same noise relative to range
+    };
+  };
+  v.push_back({"10-bit right", true, bits(10, synth::BitAlign::kRight)});
+  v.push_back({"12-bit right", true, bits(12, synth::BitAlign::kRight)});
+  v.push_back({"12-bit left", true, bits(12, synth::BitAlign::kLeft)});
+  // Families the measuring code does not model.
+  v.push_back({"disc R1.5 (unmod.)", true, [](Scenario* c) {
+                 c->render.imaging.psf = synth::PsfKind::kDisc;
+                 c->render.imaging.disc_radius_px = 1.5;
+               }});
+  v.push_back({"motion 5 px", true, [](Scenario* c) {
+                 c->render.imaging.psf = synth::PsfKind::kMotion;
+                 c->render.imaging.motion_length_px = 5.0;
+                 c->render.imaging.motion_angle_deg = 20.0;
+               }});
+  v.push_back({"straight flanks", true, [](Scenario* c) {
+                 c->render.flank_shape = synth::FlankShape::kStraight;
+               }});
+  v.push_back({"ramp+vignetting", true, [](Scenario* c) {
+                 c->render.backlight_ramp = 0.3;
+                 c->render.backlight_ramp_angle_deg = 30.0;
+                 c->render.vignetting = 0.3;
+               }});
+  v.push_back({"glints 30 %", true, [](Scenario* c) { c->render.glints.fraction = 0.3; }});
+  v.push_back({"dark surround 40px", true, [](Scenario* c) {
+                 c->render.fixtures = synth::FrameSurround(2304, 1750, 40, 0.03);
+               }});
   v.push_back({"PA 25° (spec 25°)", true, [](Scenario* c) {
                  c->part.pressure_angle_deg = c->spec.pressure_angle_deg = 25.0;
                }});
@@ -115,6 +148,13 @@ std::vector<Variant> Variants(bool full) {
   v.push_back({"spec teeth -1", false, [](Scenario* c) { c->spec.teeth -= 1; }});
   v.push_back({"PA 25°, spec 20°", false, [](Scenario* c) { c->part.pressure_angle_deg = 25.0; }});
   v.push_back({"2/3 outside frame", false, [](Scenario* c) { c->offset_mm = {-150, 0, 0}; }});
+  v.push_back({"bands over teeth", false, [](Scenario* c) {
+                 c->render.fixtures = synth::FixtureBands(2304, 1750, 120 + 300, 0.03);
+               }});
+  v.push_back({"motion 10 px", true, [](Scenario* c) {
+                 c->render.imaging.psf = synth::PsfKind::kMotion;
+                 c->render.imaging.motion_length_px = 10.0;
+               }});
   return v;
 }
 
@@ -195,9 +235,13 @@ int main(int argc, char** argv) {
           if (q.ok) o.quad_err = (q.center_mm - frame.truth.center_mm).norm();
           if (verbose)
             std::fprintf(stderr, "  %s tilt %.0f hide %.0f%% frame %d: %s err %.4f mm σ %.4f "
-                         "normal %.4f° blur %.2f px  %s\n",
+                         "normal %.4f° blur %.2f px, corners %d/%d, fit rms %.3f px, gap %.0f°, "
+                         "lag1 %.2f, tip land %.3f°  %s\n",
                          variant.name.c_str(), tilt, 100 * hide, f, m.ok ? "ok" : "refused",
-                         o.center_err, o.sigma, o.normal_err, m.blur_px, m.error.c_str());
+                         o.center_err, o.sigma, o.normal_err, m.blur_px, m.corners_used,
+                         m.corners_detected, m.fit_rms_px, m.integrity.largest_gap_deg,
+                         m.integrity.residual_lag1, 2 * m.integrity.tip_half_angle_rad / kDeg,
+                         m.error.c_str());
           outcomes.push_back(o);
         }
       }

@@ -256,6 +256,13 @@ Eigen::Vector2d EllipsePoint(const EllipseParams& e, double rho, double theta) {
   return {e.cx + ca * x - sa * y, e.cy + sa * x + ca * y};
 }
 
+namespace {
+// The rest of the coarse search for one polarity of the Otsu split (`fg`: the part's pixels).
+CoarseGearLocation LocateWithPolarity(const cv::Mat& image, const cv::Mat& small, int D,
+                                      const cv::Mat& fg, bool dark_gear, const GearSpec& gear,
+                                      const GrayLevels& levels);
+}  // namespace
+
 CoarseGearLocation LocateGearCoarse(const cv::Mat& image, const GearSpec& gear,
                                     const AddendumDetectorOptions& options) {
   if (image.empty()) throw InputError("gear frame: empty image");
@@ -284,8 +291,27 @@ CoarseGearLocation LocateGearCoarse(const cv::Mat& image, const GearSpec& gear,
            cv::countNonZero(bin.col(0)) + cv::countNonZero(bin.col(bin.cols - 1));
   };
   const cv::Mat bright = 255 - dark;
-  loc.dark_gear = border_count(dark) <= border_count(bright);
-  const cv::Mat fg = loc.dark_gear ? dark : bright;
+  // The border only suggests the polarity (a dark surround or fixture can own it): the toothed
+  // outline decides. The suggested polarity is tried first, the other one when it finds no gear.
+  const bool border_says_dark = border_count(dark) <= border_count(bright);
+  CoarseGearLocation first;
+  for (const bool dark_gear : {border_says_dark, !border_says_dark}) {
+    CoarseGearLocation attempt = LocateWithPolarity(image, small, D, dark_gear ? dark : bright,
+                                                    dark_gear, gear, loc.levels);
+    if (attempt.ok) return attempt;
+    if (dark_gear == border_says_dark) first = attempt;
+  }
+  return first;
+}
+
+namespace {
+
+CoarseGearLocation LocateWithPolarity(const cv::Mat& image, const cv::Mat& small, int D,
+                                      const cv::Mat& fg, bool dark_gear, const GearSpec& gear,
+                                      const GrayLevels& levels) {
+  CoarseGearLocation loc;
+  loc.levels = levels;
+  loc.dark_gear = dark_gear;
   cv::Mat best_mask;
   int best_area = 0;
   {
@@ -449,6 +475,8 @@ CoarseGearLocation LocateGearCoarse(const cv::Mat& image, const GearSpec& gear,
   loc.ok = true;
   return loc;
 }
+
+}  // namespace
 
 AddendumDetection DetectAddendumCorners(const cv::Mat& image, const GearSpec& gear,
                                         const AddendumDetectorOptions& options) {

@@ -144,9 +144,14 @@ GearIntegrity AssessGearIntegrity(const GearIntegrityInput& in, const GearIntegr
 
   // Image formation first: outside the envelope nothing after it is trustworthy.
   {
-    IntegrityCheck c{"blur", in.blur_px <= o.max_blur_px, true, in.blur_px, o.max_blur_px, ""};
-    c.detail = Fmt("measured edge spread sigma %.2f px (supported up to %.1f px)", in.blur_px,
-                   o.max_blur_px);
+    const double limit = in.tip_land_px > 0
+                             ? std::min(o.max_blur_px, in.tip_land_px / o.min_land_per_blur)
+                             : o.max_blur_px;
+    IntegrityCheck c{"blur", in.blur_px <= limit, true, in.blur_px, limit, ""};
+    c.detail = Fmt("measured edge spread sigma %.2f px, supported up to %.2f px at this scale",
+                   in.blur_px, limit) +
+               Fmt(" (at most %.1f px; the %.1f px tip land needs sigma <= land / 7)",
+                   o.max_blur_px, in.tip_land_px);
     add(c);
   }
   {
@@ -179,9 +184,12 @@ GearIntegrity AssessGearIntegrity(const GearIntegrityInput& in, const GearIntegr
     add(c);
   }
 
-  // Tooth count: z must be the best count on every candidate still in play, against z ± 1, ± 2.
+  // Tooth count: z must beat z ± 1 and z ± 2 on the candidate whose plane shows the teeth best.
+  // About a wrong centre the angles carry a once-per-turn modulation of amplitude A ≈ z·d/r that
+  // spreads the coherence over z ± n as |J_n(A)|; that spread is symmetric, so a count one off
+  // never wins there by the margin, while on the right plane it drifts a full pitch per turn.
   {
-    double worst_ratio = 1e9, worst_at_z = 1.0, worst_neighbour = 0.0;
+    double best_score = -1, worst_ratio = 0, worst_at_z = 0, worst_neighbour = 0;
     int worst_neighbour_z = z;
     double psi_measured = 0.0;
     for (size_t k = 0; k < in.candidates.size(); ++k) {
@@ -200,12 +208,15 @@ GearIntegrity AssessGearIntegrity(const GearIntegrityInput& in, const GearIntegr
         }
       }
       const double ratio = neighbour > 0 ? at_z.coherence / neighbour : 1e9;
-      if (std::min(ratio, at_z.coherence / o.min_teeth_coherence) <
-          std::min(worst_ratio, worst_at_z / o.min_teeth_coherence)) {
+      const double score = std::min(ratio / o.teeth_neighbour_margin,
+                                    at_z.coherence / o.min_teeth_coherence);
+      if (score > best_score) {
+        best_score = score;
         worst_ratio = ratio;
         worst_at_z = at_z.coherence;
         worst_neighbour = neighbour;
         worst_neighbour_z = neighbour_z;
+        psi_measured = at_z.half_angle_rad;
       }
     }
     out.teeth_coherence = worst_at_z;
@@ -214,7 +225,7 @@ GearIntegrity AssessGearIntegrity(const GearIntegrityInput& in, const GearIntegr
     IntegrityCheck c{"teeth_count",
                      worst_at_z >= o.min_teeth_coherence && worst_ratio >= o.teeth_neighbour_margin,
                      true, worst_at_z, o.min_teeth_coherence, ""};
-    c.detail = "the tip corners repeat with coherence " + Fmt("%.2f", worst_at_z) + " at the spec's " +
+    c.detail = "gear spec does not match the image: the tip corners repeat with coherence " + Fmt("%.2f", worst_at_z) + " at the spec's " +
                std::to_string(z) + " teeth and " + Fmt("%.2f", worst_neighbour) + " at " +
                std::to_string(worst_neighbour_z) + " (need >= " +
                Fmt("%.2f and %.2fx the best neighbouring count)", o.min_teeth_coherence,
@@ -271,7 +282,8 @@ GearIntegrity AssessGearIntegrity(const GearIntegrityInput& in, const GearIntegr
                "teeth?)";
     add(c);
   }
-  out.model_sigma_px = o.model_sigma_px + o.model_sigma_per_blur_px * in.blur_px;
+  out.model_sigma_px = o.model_sigma_px + o.model_sigma_per_blur_px * in.blur_px +
+                       o.model_sigma_per_anisotropy * in.blur_anisotropy_px;
   return out;
 }
 

@@ -478,6 +478,9 @@ GearMeasurement MeasureGear(const cv::Mat& image, const Camera& camera, const Ge
     in.ellipse_ideal = fit.ellipse;
     in.ellipse_outside_frame = OutsideFrameFraction(camera, fit.ellipse);
     in.blur_px = widths.empty() ? 0.0 : Median(widths);
+    in.tip_land_px = det.scale.tip_land;
+    in.blur_anisotropy_px =
+        widths.size() >= 10 ? Quantile(widths, 0.9) - Quantile(widths, 0.1) : 0.0;
     m.noise_dn = EstimateNoiseRaw(image, det.coarse.tip);
     in.contrast_to_noise = contrasts.empty() ? 1e3 : Median(contrasts) / m.noise_dn;
     in.residual_sigma_px = m.sigma_px;
@@ -488,10 +491,16 @@ GearMeasurement MeasureGear(const cv::Mat& image, const Camera& camera, const Ge
     // pressure angle or profile shift the spec does not give), measure again with the measured
     // land — once.
     const double psi = m.integrity.tip_half_angle_rad, spec_psi = gear.TipHalfAngle();
-    if (!options.detector.tip_half_angle_rad && psi > 0 && m.integrity.teeth_coherence >= 0.5 &&
-        std::abs(psi / spec_psi - 1.0) > options.remeasure_tip_land_mismatch) {
+    // The arms follow the land they are given, so the measured land converges in a few rounds.
+    const double used_psi =
+        options.detector.tip_half_angle_rad ? *options.detector.tip_half_angle_rad : spec_psi;
+    const int round = options.detector.tip_half_angle_rad ? options.tip_land_round : 0;
+    const double tolerance = round == 0 ? options.remeasure_tip_land_mismatch : 0.03;
+    if (round < 3 && psi > 0 && m.integrity.teeth_coherence >= 0.5 &&
+        std::abs(psi / used_psi - 1.0) > tolerance) {
       GearMeasurementOptions again = options;
       again.detector.tip_half_angle_rad = psi;
+      again.tip_land_round = round + 1;
       GearMeasurement m2 = MeasureGear(image, camera, gear, again);
       m2.timings.total_ms = MsSince(t_start);
       return m2;

@@ -10,8 +10,8 @@
 //  * frame_border  — the fitted addendum ellipse leaves the frame (reported; the coverage check
 //                    decides whether what is left suffices);
 //  * teeth_count   — the used corners' angles on the plane must repeat with the spec's tooth count
-//                    and with no neighbouring count (z ± 1, z ± 2), on every pose candidate still
-//                    in play: a spec one tooth off is refused;
+//                    better than with any neighbouring count (z ± 1, z ± 2), on the candidate
+//                    plane that shows the teeth best: a spec one tooth off is refused;
 //  * tip_land      — the tip land's angular width measured from the corner pairs against the
 //                    spec's (pressure angle, profile shift, module); a mismatch is reported;
 //  * blur, contrast — the measured edge spread and contrast-to-noise against the supported
@@ -37,17 +37,22 @@
 namespace circlemetry {
 
 struct GearIntegrityOptions {
-  double max_uncovered_arc_deg = 200.0;  // used corners spanning less than 160° are not enough
+  double max_uncovered_arc_deg = 215.0;  // used corners spanning less than 145° are not enough
   double min_teeth_coherence = 0.5;
   double teeth_neighbour_margin = 1.25;  // C(z) ≥ margin · max C(z ± 1, z ± 2)
   double max_tip_land_mismatch = 0.15;   // |measured / spec − 1| of the tip land, reported beyond
   double max_blur_px = 3.5;              // measured Gaussian edge spread σ
+  // The edge fits need the tip land clear of both corners' blur: σ ≤ tip land (px) / this.
+  double min_land_per_blur = 7.0;
   double min_contrast_to_noise = 8.0;    // edge contrast / grey-level residual RMS of the edge fits
-  double max_residual_lag1 = 0.85;       // beyond: refused as structured
+  double max_residual_lag1 = 0.35;       // beyond: refused as structured (white noise: ~±2/√N)
   // Per-corner systematic error of the edge model, added in quadrature to the residual σ (px):
   // a + b·blur, calibrated on bench_gear_trust so that error/σ stays ≤ 2 over the envelope.
-  double model_sigma_px = 0.01;
+  double model_sigma_px = 0.02;
   double model_sigma_per_blur_px = 0.01;
+  // A direction-dependent blur (motion, astigmatism) biases corners differently around the turn:
+  // the spread of the flanks' fitted widths (10th to 90th percentile, px) times this.
+  double model_sigma_per_anisotropy = 0.06;
 };
 
 struct IntegrityCheck {
@@ -98,6 +103,8 @@ struct GearIntegrityInput {
   EllipseParams ellipse_ideal;
   double ellipse_outside_frame = 0.0;  // fraction of the ellipse outside the frame
   double blur_px = 0.0;                // median measured edge spread of the used corners
+  double tip_land_px = 0.0;            // the tip land the detector used, in pixels
+  double blur_anisotropy_px = 0.0;     // 90th − 10th percentile of the fitted edge widths
   double contrast_to_noise = 0.0;
   double residual_sigma_px = 0.0;
 };
