@@ -1,0 +1,202 @@
+// measure_gear's integrity checks (gear_integrity.h) and the envelope axes they guard: each check
+// on exact synthetic inputs first, then on 1/4-scale frames whose truth is known, so that a frame
+// is either measured within its σ or refused by the check that names the reason.
+#include <gtest/gtest.h>
+
+#include <Eigen/Geometry>
+#include <cmath>
+
+#include "circlemetry/metrology/gear_integrity.h"
+#include "circlemetry/metrology/gear_measurement.h"
+#include "circlemetry/synth/gear_scene.h"
+#include "circlemetry/synth/presets.h"
+
+namespace circlemetry {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kDeg = kPi / 180.0;
+
+// Two corners per tooth at θ_k ∓ ψ, sides +1 / −1 (the land towards increasing angle).
+void ToothCorners(int teeth, double psi, double phase, double visible_from, double visible_to,
+                  std::vector<double>* phi, std::vector<int>* side) {
+  for (int k = 0; k < teeth; ++k) {
+    const double centre = phase + 2 * kPi * k / teeth;
+    for (int s : {+1, -1}) {
+      const double f = std::remainder(centre - s * psi, 2 * kPi);
+      if (f < visible_from || f > visible_to) continue;
+      phi->push_back(f);
+      side->push_back(s);
+    }
+  }
+}
+
+TEST(GearIntegrity, ToothPhaseRecoversTheTipLandAndSeparatesNeighbouringCounts) {
+  std::vector<double> phi;
+  std::vector<int> side;
+  const double psi = 0.39 * kDeg;
+  ToothCorners(116, psi, 0.3, -kPi, kPi, &phi, &side);
+  const ToothPhaseFit fit = FitToothPhase(phi, side, 116, +1);
+  EXPECT_NEAR(fit.coherence, 1.0, 1e-9);
+  EXPECT_NEAR(fit.half_angle_rad, psi, 1e-6);
+  // The wrong sense swaps land and gap: ψ' = π/z − ψ fits as well, which is why the sense is an
+  // input and not fitted.
+  const ToothPhaseFit swapped = FitToothPhase(phi, side, 116, -1);
+  EXPECT_NEAR(swapped.half_angle_rad, kPi / 116 - psi, 1e-6);
+  for (int z : {114, 115, 117, 118}) EXPECT_LT(FitToothPhase(phi, side, z, +1).coherence, 0.1) << z;
+  // With 40 % of the turn hidden a neighbouring count keeps |sinc| of the coherence, well below
+  // the 1/1.25 the check asks for.
+  phi.clear();
+  side.clear();
+  ToothCorners(116, psi, 0.3, -kPi, 0.2 * kPi, &phi, &side);
+  EXPECT_LT(FitToothPhase(phi, side, 117, +1).coherence, 0.6);
+  EXPECT_GT(FitToothPhase(phi, side, 116, +1).coherence, 0.999);
+}
+
+TEST(GearIntegrity, CoverageAndResidualStructure) {
+  std::vector<double> phi;
+  for (int k = 0; k < 100; ++k) phi.push_back(-kPi + 0.6 * 2 * kPi * k / 99);  // 216° covered
+  const AngularCoverage cov = AngularCoverageOf(phi, 10 * kDeg);
+  EXPECT_NEAR(cov.largest_gap_rad / kDeg, 144.0, 0.1);
+  ASSERT_EQ(cov.uncovered.size(), 1u);
+  // White residuals have a lag-1 autocorrelation near 0, a smooth pattern near 1.
+  std::vector<double> white, smooth;
+  uint64_t state = 12345;
+  for (int k = 0; k < 400; ++k) {
+    state = state * 6364136223846793005ull + 1442695040888963407ull;
+    white.push_back(static_cast<double>(state >> 11) / 9007199254740992.0 - 0.5);
+    smooth.push_back(std::sin(3 * 2 * kPi * k / 400));
+  }
+  EXPECT_LT(std::abs(Lag1Autocorrelation(white)), 0.15);
+  EXPECT_GT(Lag1Autocorrelation(smooth), 0.95);
+}
+
+// 1/4-scale frames of the paper's gear (a 44 px tooth pitch), 4° tilt, with a fixture prior.
+struct QuarterScene {
+  Camera camera = synth::PresetCamera(synth::CameraPreset::kPaperMildQuarter);
+  GearSpec gear;
+  synth::GearRenderOptions render;
+  synth::RigidPose pose;
+  QuarterScene() {
+    gear.boss_diameter_mm = 150.0;
+    gear.boss_height_mm = 15.0;
+    render.imaging.blur_sigma_px = 0.5;
+    render.imaging.read_noise_dn = 2.0;
+    synth::GearPoseSamplingOptions ps;
+    ps.tilt_deg = 4.0;
+    pose = synth::SampleGearPoses(camera, gear, 1, 4242, ps)[0];
+  }
+  synth::GearFrame Render(const GearSpec& part) const {
+    return synth::RenderGearFrame(camera, part, pose, {}, render, 0);
+  }
+  GearMeasurement Measure(const synth::GearFrame& frame, const GearSpec& spec) const {
+    GearMeasurementOptions o;
+    o.prior_normal =
+        Eigen::AngleAxisd(1.2 * kDeg, frame.truth.normal.unitOrthogonal()) * frame.truth.normal;
+    return MeasureGear(frame.image, camera, spec, o);
+  }
+};
+
+double CentreError(const GearMeasurement& m, const synth::GearFrame& f) {
+  return (m.center_mm - f.truth.center_mm).norm();
+}
+double CentreSigma(const GearMeasurement& m) {
+  return std::sqrt(m.covariance.center_cov_mm2.trace());
+}
+
+TEST(GearIntegrity, NominalFramePassesEveryCheckAndReportsTheImaging) {
+  const QuarterScene sc;
+  const synth::GearFrame f = sc.Render(sc.gear);
+  const GearMeasurement m = sc.Measure(f, sc.gear);
+  ASSERT_TRUE(m.ok) << m.error;
+  for (const IntegrityCheck& c : m.integrity.checks) EXPECT_TRUE(c.passed) << c.name << ": " << c.detail;
+  // The rendered PSF is σ 0.5 px; the edge model measures it (the pixel footprint is separate).
+  EXPECT_NEAR(m.blur_px, 0.5, 0.15);
+  EXPECT_NEAR(m.noise_dn, 2.0, 0.5);
+  // The tip land from the corner pairs against the spec's involute tooth.
+  EXPECT_NEAR(m.integrity.tip_half_angle_rad / sc.gear.TipHalfAngle(), 1.0, 0.05);
+  EXPECT_LT(CentreError(m, f), std::max(3 * CentreSigma(m), 0.003));
+}
+
+TEST(GearIntegrity, SpecOneToothOffIsRefusedByTheToothCount) {
+  const QuarterScene sc;
+  const synth::GearFrame f = sc.Render(sc.gear);
+  for (int dz : {-1, +1}) {
+    GearSpec wrong = sc.gear;
+    wrong.teeth += dz;
+    const GearMeasurement m = sc.Measure(f, wrong);
+    EXPECT_FALSE(m.ok) << "teeth " << wrong.teeth;
+    EXPECT_EQ(m.refused_by, "teeth_count") << m.error;
+    EXPECT_NE(m.error.find("does not match"), std::string::npos) << m.error;
+  }
+}
+
+TEST(GearIntegrity, BlurBeyondWhatTheTipLandSupportsIsRefusedByName) {
+  QuarterScene sc;
+  sc.render.imaging.blur_sigma_px = 2.5;  // the 11 px tip land cannot hold σ 2.5 px edge fits
+  const synth::GearFrame f = sc.Render(sc.gear);
+  const GearMeasurement m = sc.Measure(f, sc.gear);
+  ASSERT_FALSE(m.ok);
+  EXPECT_EQ(m.refused_by, "blur") << m.error;
+  EXPECT_NEAR(m.blur_px, 2.5, 0.5) << m.error;
+}
+
+TEST(GearIntegrity, TwelveBitDataGiveTheEightBitResultWithinSigma) {
+  QuarterScene sc;
+  const synth::GearFrame f8 = sc.Render(sc.gear);
+  const GearMeasurement m8 = sc.Measure(f8, sc.gear);
+  ASSERT_TRUE(m8.ok) << m8.error;
+  for (const synth::BitAlign align : {synth::BitAlign::kRight, synth::BitAlign::kLeft}) {
+    QuarterScene s12 = sc;
+    s12.render.imaging.bit_depth = 12;
+    s12.render.imaging.container_bits = 16;
+    s12.render.imaging.align = align;
+    s12.render.imaging.read_noise_dn = 2.0 * 16;
+    const synth::GearFrame f12 = s12.Render(sc.gear);
+    ASSERT_EQ(f12.image.type(), CV_16UC1);
+    const GearMeasurement m12 = s12.Measure(f12, sc.gear);
+    ASSERT_TRUE(m12.ok) << m12.error;
+    EXPECT_EQ(m12.detection.coarse.levels.data_bits, align == synth::BitAlign::kRight ? 12 : 16);
+    EXPECT_LT((m12.center_mm - m8.center_mm).norm(), 3 * std::hypot(CentreSigma(m8), CentreSigma(m12)));
+    EXPECT_LT(CentreError(m12, f12), std::max(3 * CentreSigma(m12), 0.003));
+  }
+}
+
+TEST(GearIntegrity, ADarkSurroundDoesNotDecideThePolarity) {
+  QuarterScene sc;
+  sc.render.fixtures = synth::FrameSurround(sc.camera.width(), sc.camera.height(), 40, 0.03);
+  const synth::GearFrame f = sc.Render(sc.gear);
+  const GearMeasurement m = sc.Measure(f, sc.gear);
+  ASSERT_TRUE(m.ok) << m.error;
+  EXPECT_TRUE(m.detection.coarse.dark_gear);
+  EXPECT_LT(CentreError(m, f), std::max(3 * CentreSigma(m), 0.003));
+}
+
+TEST(GearIntegrity, AGearMostlyOutsideTheFrameIsRefusedOrWithinSigma) {
+  QuarterScene sc;
+  sc.pose.t += Eigen::Vector3d(-150, 0, 0);
+  const synth::GearFrame f = sc.Render(sc.gear);
+  const GearMeasurement m = sc.Measure(f, sc.gear);
+  if (m.ok) {
+    EXPECT_LT(CentreError(m, f), std::max(3 * CentreSigma(m), 0.003));
+  } else {
+    EXPECT_FALSE(m.error.empty());
+  }
+}
+
+TEST(GearIntegrity, AnUnspecifiedPressureAngleIsMeasuredFromTheCornerPairs) {
+  const QuarterScene sc;
+  GearSpec part = sc.gear;
+  part.pressure_angle_deg = 25.0;  // the spec keeps 20°
+  const synth::GearFrame f = sc.Render(part);
+  const GearMeasurement m = sc.Measure(f, sc.gear);
+  if (!m.ok) GTEST_SKIP() << "refused: " << m.error;  // refusing is allowed, a wrong pose is not
+  EXPECT_NEAR(m.integrity.tip_half_angle_rad / part.TipHalfAngle(), 1.0, 0.1);
+  EXPECT_LT(CentreError(m, f), std::max(3 * CentreSigma(m), 0.003));
+  bool warned = false;
+  for (const IntegrityCheck& c : m.integrity.checks) warned |= c.name == "tip_land" && !c.passed;
+  EXPECT_TRUE(warned) << "the tip land differs from the spec's by 24 %";
+}
+
+}  // namespace
+}  // namespace circlemetry
