@@ -51,11 +51,17 @@ GearResult whose to_dict() is measure_gear's JSON line.
                              [](const GearMeasurement& g) { return FromPoints2(g.rejected_corners_px); })
       .def_readonly("teeth_coherence", &GearMeasurement::teeth_coherence)
       .def_readonly("strongest_teeth", &GearMeasurement::strongest_teeth)
+      .def_readonly("refused_by", &GearMeasurement::refused_by,
+                    "Name of the integrity check that refused the frame ('' when none did).")
+      .def_readonly("blur_px", &GearMeasurement::blur_px,
+                    "Measured edge spread σ of the used corners (px).")
+      .def_readonly("noise_dn", &GearMeasurement::noise_dn,
+                    "Grey-level noise σ of the frame (raw values).")
       .def_property_readonly("total_ms", [](const GearMeasurement& g) { return g.timings.total_ms; });
   SetFields(gm, {"ok", "error", "center_mm", "normal", "center_px", "covariance", "sigma_px",
                  "pose", "chosen", "ambiguous", "disambiguation", "ellipse_ideal",
                  "ellipse_center_px", "fit_rms_px", "corners_detected", "corners_used",
-                 "teeth_coherence", "strongest_teeth"});
+                 "teeth_coherence", "strongest_teeth", "refused_by", "blur_px", "noise_dn"});
 
   m.def(
       "_measure_gear",

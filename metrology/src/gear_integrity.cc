@@ -220,6 +220,7 @@ GearIntegrity AssessGearIntegrity(const GearIntegrityInput& in, const GearIntegr
       }
     }
     out.teeth_coherence = worst_at_z;
+    out.strongest_teeth = worst_neighbour > worst_at_z ? worst_neighbour_z : z;
     out.neighbour_coherence = worst_neighbour;
     out.tip_half_angle_rad = psi_measured;
     IntegrityCheck c{"teeth_count",

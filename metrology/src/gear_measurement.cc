@@ -487,6 +487,7 @@ GearMeasurement MeasureGear(const cv::Mat& image, const Camera& camera, const Ge
     m.blur_px = in.blur_px;
     m.integrity = AssessGearIntegrity(in, options.integrity);
     m.teeth_coherence = m.integrity.teeth_coherence;
+    m.strongest_teeth = m.integrity.strongest_teeth;
     // The spec's tip land sizes the edge fits' arms; where the corner pairs show another one (a
     // pressure angle or profile shift the spec does not give), measure again with the measured
     // land — once.

@@ -115,6 +115,7 @@ struct GearIntegrity {
   double largest_gap_deg = 0.0;
   std::vector<std::array<double, 2>> uncovered_arcs_deg;
   double teeth_coherence = 0.0, neighbour_coherence = 0.0;
+  int strongest_teeth = 0;  // the count among z − 2 … z + 2 with the highest coherence
   double tip_half_angle_rad = 0.0;  // measured (0 when not measurable)
   double residual_lag1 = 0.0;
   double sigma_inflation = 1.0;  // applied to the residual σ before the model term

@@ -114,7 +114,7 @@ struct GearMeasurement {
   int root_corners_used = 0;
   double root_diameter_mm = 0.0;    // fitted by the cue for the chosen candidate (0 if not run)
   double teeth_coherence = 0.0;     // at the spec's tooth count (worst candidate in play)
-  int strongest_teeth = 0;          // unused (kept for the JSON key); see integrity
+  int strongest_teeth = 0;          // strongest corner periodicity among teeth − 2 … teeth + 2
   // The integrity checks (gear_integrity.h); `refused_by` names the one that made ok = false.
   GearIntegrity integrity;
   std::string refused_by;
