@@ -320,7 +320,10 @@ CoarseGearLocation LocateWithPolarity(const cv::Mat& image, const cv::Mat& small
     int best_label = -1;
     for (int k = 1; k < n; ++k) {
       const int area = stats.at<int>(k, cv::CC_STAT_AREA);
-      if (area > best_area) {
+      // A blob spanning the whole frame is a surround or the background, not a part in it.
+      const bool spans_frame = stats.at<int>(k, cv::CC_STAT_WIDTH) >= fg.cols - 1 &&
+                               stats.at<int>(k, cv::CC_STAT_HEIGHT) >= fg.rows - 1;
+      if (area > best_area && !spans_frame) {
         best_area = area;
         best_label = k;
       }
