@@ -497,7 +497,10 @@ GearMeasurement MeasureGear(const cv::Mat& image, const Camera& camera, const Ge
         options.detector.tip_half_angle_rad ? *options.detector.tip_half_angle_rad : spec_psi;
     const int round = options.detector.tip_half_angle_rad ? options.tip_land_round : 0;
     const double tolerance = round == 0 ? options.remeasure_tip_land_mismatch : 0.03;
-    if (round < 3 && psi > 0 && m.integrity.teeth_coherence >= 0.5 &&
+    // Only a land measured at the right tooth count means anything.
+    bool count_ok = false;
+    for (const IntegrityCheck& c : m.integrity.checks) count_ok |= c.name == "teeth_count" && c.passed;
+    if (round < 3 && psi > 0 && count_ok &&
         std::abs(psi / used_psi - 1.0) > tolerance) {
       GearMeasurementOptions again = options;
       again.detector.tip_half_angle_rad = psi;
