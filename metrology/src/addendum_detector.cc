@@ -765,7 +765,6 @@ AddendumDetection DetectAddendumCorners(const cv::Mat& image, const GearSpec& ge
             corner.edge_width_px = r.arm_b.width;
             corner.edge_contrast = 0.5 * (std::abs(r.arm_a.hi - r.arm_a.lo) +
                                           std::abs(r.arm_b.hi - r.arm_b.lo));
-            corner.edge_rms = std::sqrt(0.5 * (r.arm_a.rms * r.arm_a.rms + r.arm_b.rms * r.arm_b.rms));
           }
 
         }

@@ -267,12 +267,8 @@ GearIntegrity AssessGearIntegrity(const GearIntegrityInput& in, const GearIntegr
     const double depth_px = (1.0 - gear.EffectiveRootDiameter() / gear.addendum_diameter_mm) *
                             in.ellipse_ideal.a;
     const double tol = std::max(6.0 * in.residual_sigma_px, 0.5);
-    for (const auto& q : in.rejected_ideal) {
-      const Eigen::Vector2d d = q - in.ellipse_ideal.center();
-      const double ca = std::cos(in.ellipse_ideal.angle_rad), sa = std::sin(in.ellipse_ideal.angle_rad);
-      const double x = (ca * d.x() + sa * d.y()) / in.ellipse_ideal.a;
-      const double y = (-sa * d.x() + ca * d.y()) / in.ellipse_ideal.b;
-      const double inside_px = (1.0 - std::hypot(x, y)) * in.ellipse_ideal.b;
+    for (const double r : in.rejected_residual_px) {
+      const double inside_px = -r;
       if (inside_px > tol && inside_px < 0.8 * depth_px) ++out.teeth_off_circle;
     }
     const double limit = std::max(3.0, 0.1 * in.used_ideal.size());

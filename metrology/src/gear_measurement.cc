@@ -4,7 +4,6 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <complex>
 
 #include "circlemetry/calib/ellipse_fit.h"
 #include "circlemetry/calib/errors.h"
@@ -67,15 +66,15 @@ double EstimateNoiseRaw(const cv::Mat& image, const EllipseParams& e) {
   const int rows = 48;
   const int step = std::max(1, (x1 - x0) / 2000);
   std::vector<double> d;
-  for (int k = 0; k < rows; ++k) {
-    const int y = y0 + (y1 - y0) * k / (rows - 1);
-    for (int x = x0; x < x1; x += step) {
-      const double a = image.depth() == CV_16U ? image.at<uint16_t>(y, x) : image.at<uchar>(y, x);
-      const double b =
-          image.depth() == CV_16U ? image.at<uint16_t>(y, x + 1) : image.at<uchar>(y, x + 1);
-      d.push_back(std::abs(a - b));
+  auto collect = [&](auto pixel_type) {
+    using T = decltype(pixel_type);
+    for (int k = 0; k < rows; ++k) {
+      const T* row = image.ptr<T>(y0 + (y1 - y0) * k / (rows - 1));
+      for (int x = x0; x < x1; x += step) d.push_back(std::abs(double(row[x]) - double(row[x + 1])));
     }
-  }
+  };
+  if (image.depth() == CV_16U) collect(uint16_t{});
+  else collect(uchar{});
   // A quantised noise-free frame has MAD 0: one quantisation step /√12 is the floor.
   return std::max(1.4826 * Median(d) / std::sqrt(2.0), 1.0 / std::sqrt(12.0));
 }
@@ -328,14 +327,9 @@ GearMeasurement MeasureGear(const cv::Mat& image, const Camera& camera, const Ge
     cue.rim_radius_mm = radius;
     cue.boss_radius_mm = 0.5 * gear.boss_diameter_mm;
     cue.boss_height_mm = gear.boss_height_mm;
-    const Eigen::Matrix3d K_inv = K.inverse();
     const CirclePose& p0 = m.pose.candidates[0];
-    Eigen::Vector3d e1 = p0.normal.unitOrthogonal(), e2 = p0.normal.cross(e1);
-    std::vector<double> phis;
-    for (const auto& q : inliers) {
-      const Eigen::Vector3d X = OnPlane(p0, K_inv, q) - p0.center_mm;
-      phis.push_back(std::atan2(X.dot(e2), X.dot(e1)));
-    }
+    const Eigen::Vector3d e1 = p0.normal.unitOrthogonal(), e2 = p0.normal.cross(e1);
+    const std::vector<double> phis = AnglesOnPlane(p0, K, inliers);
     for (int k = 0; k < gear.teeth; ++k) {
       const double phi = -kPi + (k + 0.5) * px_per_tooth;
       const Eigen::Vector3d X = p0.center_mm + radius * (std::cos(phi) * e1 + std::sin(phi) * e2);
@@ -473,7 +467,7 @@ GearMeasurement MeasureGear(const cv::Mat& image, const Camera& camera, const Ge
       if (used[i]->edge_contrast > 0) contrasts.push_back(used[i]->edge_contrast);
     }
     for (size_t i = 0; i < ideal.size(); ++i)
-      if (!fit.inlier[i]) in.rejected_ideal.push_back(ideal[i]);
+      if (!fit.inlier[i]) in.rejected_residual_px.push_back(SignedEllipseResidual(fit.ellipse, ideal[i]));
     in.conic_ideal = fit.conic;
     in.ellipse_ideal = fit.ellipse;
     in.ellipse_outside_frame = OutsideFrameFraction(camera, fit.ellipse);

@@ -468,6 +468,19 @@ TEST(SynthGearTipRound, CornerTruthIsTheVirtualSharpCornerOnTheAddendumCircle) {
                    t.tip_flank_ends_px[7].y());
 }
 
+// Exact area of the local profile (shoelace on a dense sampling of every piece), in mm².
+double ProfileArea(const GearGeometry& g) {
+  const Profile2d p = GearProfile(g);
+  double twice = 0;
+  for (const auto& piece : p.pieces) {
+    for (int k = 0; k < 2000; ++k) {
+      const Eigen::Vector2d a = piece(k / 2000.0), b = piece((k + 1) / 2000.0);
+      twice += a.x() * b.y() - a.y() * b.x();
+    }
+  }
+  return 0.5 * twice;
+}
+
 // A gear.yaml with a tip round renders through ReadGearYaml (as synth_gear does): the rounds
 // remove the area the local geometry says, in a fronto-parallel pinhole view (exact scale).
 TEST(SynthGearTipRound, GearYamlWithARoundRendersTheRemovedArea) {
@@ -483,17 +496,7 @@ TEST(SynthGearTipRound, GearYamlWithARoundRendersTheRemovedArea) {
     const double contrast = (o.background_level - o.part_level) * 255.0;
     return cv::sum(o.background_level * 255.0 - ideal)[0] / contrast;
   };
-  const auto local_area = [](const GearSpec& s) {
-    Profile2d p = GearProfile(MakeGearGeometry(s));
-    double twice = 0;
-    for (const auto& piece : p.pieces) {
-      for (int k = 0; k < 2000; ++k) {
-        const Eigen::Vector2d a = piece(k / 2000.0), b = piece((k + 1) / 2000.0);
-        twice += a.x() * b.y() - a.y() * b.x();
-      }
-    }
-    return 0.5 * twice;
-  };
+  const auto local_area = [](const GearSpec& s) { return ProfileArea(MakeGearGeometry(s)); };
   const double scale2 = std::pow(1600.0 / 800.0, 2);
   const double removed_px2 = (local_area(RoundedGear(0.0)) - local_area(spec)) * scale2;
   EXPECT_GT(removed_px2, 10.0);
@@ -544,19 +547,6 @@ GearSpec EnvelopeGear() {
 
 Camera EnvelopeCamera() { return Camera(LensModelId::kPinhole, 540, 540, {5600.0, 5600.0, 269.3, 270.1}); }
 constexpr double kEnvelopeScale = 5600.0 / 800.0;  // px per mm
-
-// Exact area of the local profile (shoelace on a dense sampling of every piece), in mm².
-double ProfileArea(const GearGeometry& g) {
-  const Profile2d p = GearProfile(g);
-  double twice = 0;
-  for (const auto& piece : p.pieces) {
-    for (int k = 0; k < 2000; ++k) {
-      const Eigen::Vector2d a = piece(k / 2000.0), b = piece((k + 1) / 2000.0);
-      twice += a.x() * b.y() - a.y() * b.x();
-    }
-  }
-  return 0.5 * twice;
-}
 
 // Σ(background − image) / contrast: the silhouette's area in px² whatever the PSF (it keeps mass),
 // with the two levels as quantised.

@@ -149,11 +149,10 @@ struct TipCorner {
   // low-theta end), −1 otherwise: the two corners of one tooth have opposite sides.
   int side = 0;
   // Edge fits of the refinement (kEdgeIntersection only; 0 otherwise): the flank's fitted
-  // Gaussian edge spread σ (px; the imaging's blur, measured), the arms' mean contrast and
-  // grey-level residual RMS (raw values of the frame).
+  // Gaussian edge spread σ (px; the imaging's blur, measured) and the arms' mean contrast (raw
+  // values of the frame).
   double edge_width_px = 0.0;
   double edge_contrast = 0.0;
-  double edge_rms = 0.0;
 };
 
 struct AddendumTimings {

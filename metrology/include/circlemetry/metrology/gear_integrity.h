@@ -98,7 +98,7 @@ struct GearIntegrityInput {
   std::vector<Eigen::Vector2d> used_ideal;
   std::vector<int> used_side;
   std::vector<double> used_residual_px;  // signed (outside > 0), in the order of used_ideal
-  std::vector<Eigen::Vector2d> rejected_ideal;
+  std::vector<double> rejected_residual_px;  // signed, of the corners the robust fit rejected
   Conic conic_ideal = Conic::Zero();
   EllipseParams ellipse_ideal;
   double ellipse_outside_frame = 0.0;  // fraction of the ellipse outside the frame
@@ -127,7 +127,8 @@ struct GearIntegrity {
 
 GearIntegrity AssessGearIntegrity(const GearIntegrityInput& in, const GearIntegrityOptions& options);
 
-// Angle of each ideal pixel's point on the candidate's plane, about its centre (rad).
+// Angle of each ideal pixel's point on the candidate's plane, about its centre (rad), from
+// e1 = normal.unitOrthogonal() towards e2 = normal × e1.
 std::vector<double> AnglesOnPlane(const CirclePose& pose, const Eigen::Matrix3d& K,
                                   const std::vector<Eigen::Vector2d>& ideal);
 
