@@ -254,11 +254,25 @@ GearIntegrity AssessGearIntegrity(const GearIntegrityInput& in, const GearIntegr
     out.residual_lag1 = Lag1Autocorrelation(r);
     const double rho = std::clamp(out.residual_lag1, 0.0, 0.95);
     out.sigma_inflation = std::sqrt((1 + rho) / (1 - rho));
-    IntegrityCheck c{"residual_structure", out.residual_lag1 <= o.max_residual_lag1, true,
-                     out.residual_lag1, o.max_residual_lag1, ""};
+    // A pattern far below the model term is covered by it: very precise corners (the whole-tip
+    // model's ~0.01 px) show the smallest systematic ripple as correlation.
+    const double model_sigma = o.model_sigma_px + o.model_sigma_per_blur_px * in.blur_px +
+                               o.model_sigma_per_anisotropy * in.blur_anisotropy_px;
+    const bool significant = in.residual_sigma_px > model_sigma;
+    IntegrityCheck c{"residual_structure", out.residual_lag1 <= o.max_residual_lag1 || !significant,
+                     true, out.residual_lag1, o.max_residual_lag1, ""};
     c.detail = Fmt("neighbouring corners' residuals correlate %.2f (a pattern, not noise: mixed "
                    "faces, a deformed part or unmodelled blur; sigma widened %.2fx)",
                    out.residual_lag1, out.sigma_inflation);
+    add(c);
+  }
+  if (in.predicted_sigma_px > 0) {
+    out.residual_excess = in.residual_sigma_px / in.predicted_sigma_px;
+    IntegrityCheck c{"corner_agreement", out.residual_excess <= o.max_residual_excess, true,
+                     out.residual_excess, o.max_residual_excess, ""};
+    c.detail = Fmt("the corners scatter %.1f times their own precision about the fitted ellipse "
+                   "(%.3f vs %.3f px: not one gear face?)",
+                   out.residual_excess, in.residual_sigma_px, in.predicted_sigma_px);
     add(c);
   }
   {
@@ -280,7 +294,7 @@ GearIntegrity AssessGearIntegrity(const GearIntegrityInput& in, const GearIntegr
     add(c);
   }
   out.model_sigma_px = o.model_sigma_px + o.model_sigma_per_blur_px * in.blur_px +
-                       o.model_sigma_per_anisotropy * in.blur_anisotropy_px;
+                       o.model_sigma_per_anisotropy * in.blur_anisotropy_px;  // as above
   return out;
 }
 

@@ -9,6 +9,7 @@
 #include "circlemetry/calib/errors.h"
 #include "circlemetry/calib/robust_statistics.h"
 #include "circlemetry/metrology/gear_integrity.h"
+#include "circlemetry/metrology/tooth_tip_fit.h"
 
 namespace circlemetry {
 namespace {
@@ -162,6 +163,23 @@ GearMeasurement MeasureGear(const cv::Mat& image, const Camera& camera, const Ge
     if (start > det_options.edge.arm_start_px) {
       det_options.edge.arm_start_px = start;
       m.detection = DetectAddendumCorners(image, gear, det_options);
+    }
+  }
+  // Blur too wide for the per-corner edge fits (they need the tip land clear of both corners'
+  // blur): refine each tooth's corner pair with the model of the whole blurred tooth tip.
+  if (m.detection.ok && det_options.subpixel == SubpixelMethod::kEdgeIntersection) {
+    std::vector<double> widths;
+    for (const TipCorner& c : m.detection.corners)
+      if (c.edge_width_px > 0) widths.push_back(c.edge_width_px);
+    const double blur = widths.empty() ? 0.0 : Median(widths);
+    if (blur > m.detection.scale.tip_land / options.integrity.min_land_per_blur) {
+      ToothTipFitOptions tip_options = options.tooth_tip;
+      tip_options.min_contrast = det_options.edge.min_contrast / m.detection.coarse.levels.to8();
+      tip_options.flank_length_px = std::min(tip_options.flank_length_px, 0.45 * m.detection.scale.depth);
+      m.detection.corners = RefineTipCornersByToothModel(
+          image, m.detection.corners, m.detection.coarse.tip, m.detection.scale.tip_land, blur,
+          tip_options);
+      m.whole_tooth_tip_model = true;
     }
   }
   m.timings.detect_ms = MsSince(t_start);
@@ -458,13 +476,14 @@ GearMeasurement MeasureGear(const cv::Mat& image, const Camera& camera, const Ge
     in.candidates.push_back(m.pose.candidates[m.chosen]);
     if (m.ambiguous) in.candidates.push_back(m.pose.candidates[1 - m.chosen]);
     in.used_ideal = inliers;
-    std::vector<double> widths, contrasts;
+    std::vector<double> widths, contrasts, predicted;
     for (size_t i = 0; i < used.size(); ++i) {
       in.used_side.push_back(used[i]->side);
       in.used_residual_px.push_back(SignedEllipseResidual(fit.ellipse, inliers[i]));
       m.corner_residuals_px.push_back(in.used_residual_px.back());
       if (used[i]->edge_width_px > 0) widths.push_back(used[i]->edge_width_px);
       if (used[i]->edge_contrast > 0) contrasts.push_back(used[i]->edge_contrast);
+      if (used[i]->predicted_sigma_px > 0) predicted.push_back(used[i]->predicted_sigma_px);
     }
     for (size_t i = 0; i < ideal.size(); ++i)
       if (!fit.inlier[i]) in.rejected_residual_px.push_back(SignedEllipseResidual(fit.ellipse, ideal[i]));
@@ -472,12 +491,14 @@ GearMeasurement MeasureGear(const cv::Mat& image, const Camera& camera, const Ge
     in.ellipse_ideal = fit.ellipse;
     in.ellipse_outside_frame = OutsideFrameFraction(camera, fit.ellipse);
     in.blur_px = widths.empty() ? 0.0 : Median(widths);
-    in.tip_land_px = det.scale.tip_land;
+    // The whole-tooth-tip model needs no part of the land clear of blur: no land limit then.
+    in.tip_land_px = m.whole_tooth_tip_model ? 0.0 : det.scale.tip_land;
     in.blur_anisotropy_px =
         widths.size() >= 10 ? Quantile(widths, 0.9) - Quantile(widths, 0.1) : 0.0;
     m.noise_dn = EstimateNoiseRaw(image, det.coarse.tip);
     in.contrast_to_noise = contrasts.empty() ? 1e3 : Median(contrasts) / m.noise_dn;
     in.residual_sigma_px = m.sigma_px;
+    in.predicted_sigma_px = predicted.empty() ? 0.0 : Median(predicted);
     m.blur_px = in.blur_px;
     m.integrity = AssessGearIntegrity(in, options.integrity);
     m.teeth_coherence = m.integrity.teeth_coherence;

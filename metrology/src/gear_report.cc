@@ -42,6 +42,7 @@ void AddIntegrity(const GearMeasurement& m, nlohmann::json* j) {
     if (!c.passed && !c.refuses) warnings.push_back(c.name + ": " + c.detail);
   (*j)["warnings"] = warnings;
   (*j)["blur_px"] = m.blur_px;
+  (*j)["whole_tooth_tip_model"] = m.whole_tooth_tip_model;
   (*j)["noise_dn"] = m.noise_dn;
   (*j)["tip_land_deg"] = 2 * g.tip_half_angle_rad * 180.0 / kPi;
   (*j)["largest_uncovered_arc_deg"] = g.largest_gap_deg;
@@ -49,6 +50,7 @@ void AddIntegrity(const GearMeasurement& m, nlohmann::json* j) {
   for (const auto& a : g.uncovered_arcs_deg) arcs.push_back({a[0], a[1]});
   (*j)["uncovered_arcs_deg"] = arcs;
   (*j)["residual_lag1"] = g.residual_lag1;
+  (*j)["residual_excess"] = g.residual_excess;
   (*j)["sigma_inflation"] = g.sigma_inflation;
   (*j)["teeth_off_circle"] = g.teeth_off_circle;
 }

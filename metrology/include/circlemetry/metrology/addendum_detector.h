@@ -153,6 +153,9 @@ struct TipCorner {
   // values of the frame).
   double edge_width_px = 0.0;
   double edge_contrast = 0.0;
+  // Predicted radial σ of the corner (px) where the refinement gives one (the whole-tooth-tip
+  // model, tooth_tip_fit.h); 0 otherwise.
+  double predicted_sigma_px = 0.0;
 };
 
 struct AddendumTimings {

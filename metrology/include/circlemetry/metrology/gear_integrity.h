@@ -21,6 +21,8 @@
 //                    blur) mean fewer independent corners than the σ assumed: σ is widened by the
 //                    lag-1 autocorrelation's variance factor, and a strongly structured frame is
 //                    refused;
+//  * corner_agreement — where the corners carry a predicted σ (the whole-tooth-tip model), the
+//                    conic's residual σ must not exceed it many times over;
 //  * teeth_off_circle — rejected corners inside the fitted circle by more than the noise (worn or
 //                    deformed teeth): reported.
 #pragma once
@@ -45,6 +47,9 @@ struct GearIntegrityOptions {
   // The edge fits need the tip land clear of both corners' blur: σ ≤ tip land (px) / this.
   double min_land_per_blur = 7.0;
   double min_contrast_to_noise = 8.0;    // edge contrast / grey-level residual RMS of the edge fits
+  // Residual σ of the conic over the corners' own predicted σ (where they carry one): corners that
+  // agree on no single ellipse beyond their precision (mixed faces) are refused.
+  double max_residual_excess = 5.0;
   double max_residual_lag1 = 0.35;       // beyond: refused as structured (white noise: ~±2/√N)
   // Per-corner systematic error of the edge model, added in quadrature to the residual σ (px):
   // a + b·blur, calibrated on bench_gear_trust so that error/σ stays ≤ 2 over the envelope.
@@ -107,6 +112,7 @@ struct GearIntegrityInput {
   double blur_anisotropy_px = 0.0;     // 90th − 10th percentile of the fitted edge widths
   double contrast_to_noise = 0.0;
   double residual_sigma_px = 0.0;
+  double predicted_sigma_px = 0.0;     // median predicted corner σ (0: the corners carry none)
 };
 
 struct GearIntegrity {
@@ -118,6 +124,7 @@ struct GearIntegrity {
   int strongest_teeth = 0;  // the count among z − 2 … z + 2 with the highest coherence
   double tip_half_angle_rad = 0.0;  // measured (0 when not measurable)
   double residual_lag1 = 0.0;
+  double residual_excess = 0.0;  // residual σ / predicted corner σ (0 when not predicted)
   double sigma_inflation = 1.0;  // applied to the residual σ before the model term
   double model_sigma_px = 0.0;   // added in quadrature
   int teeth_off_circle = 0;

@@ -34,6 +34,7 @@
 #include "circlemetry/metrology/gear_spec.h"
 #include "circlemetry/metrology/robust_ellipse.h"
 #include "circlemetry/metrology/root_circle_cue.h"
+#include "circlemetry/metrology/tooth_tip_fit.h"
 
 namespace circlemetry {
 
@@ -69,6 +70,9 @@ struct GearMeasurementOptions {
   double root_max_arm_px = 20.0;
   RootCircleCueOptions root_circle;
   GearIntegrityOptions integrity;
+  // The whole-tooth-tip model (tooth_tip_fit.h), used where the measured blur exceeds tip land /
+  // integrity.min_land_per_blur.
+  ToothTipFitOptions tooth_tip;
   // Measure again with the tip land of the corner pairs when it differs from the spec's by more
   // than this fraction (the arms of the edge fits are sized from it).
   double remeasure_tip_land_mismatch = 0.1;
@@ -120,6 +124,8 @@ struct GearMeasurement {
   std::string refused_by;
   double blur_px = 0.0;   // measured edge spread σ of the used corners (median)
   double noise_dn = 0.0;  // grey-level noise σ of the frame (raw values)
+  // The tip corners come from the whole-tooth-tip model (heavy blur), not the edge fits.
+  bool whole_tooth_tip_model = false;
   AddendumDetection detection;
   GearMeasurementTimings timings;
 };
