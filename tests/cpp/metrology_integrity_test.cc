@@ -131,14 +131,24 @@ TEST(GearIntegrity, SpecOneToothOffIsRefusedByTheToothCount) {
   }
 }
 
-TEST(GearIntegrity, BlurBeyondWhatTheTipLandSupportsIsRefusedByName) {
+TEST(GearIntegrity, HeavyBlurIsMeasuredByTheWholeTipModelAndBeyondTheEnvelopeRefused) {
   QuarterScene sc;
-  sc.render.imaging.blur_sigma_px = 2.5;  // the 11 px tip land cannot hold σ 2.5 px edge fits
+  // σ 2.5 px: the 11 px tip land cannot hold the per-corner edge fits (σ ≤ land / 7); the
+  // whole-tooth-tip model takes over and measures the blur.
+  sc.render.imaging.blur_sigma_px = 2.5;
   const synth::GearFrame f = sc.Render(sc.gear);
   const GearMeasurement m = sc.Measure(f, sc.gear);
-  ASSERT_FALSE(m.ok);
-  EXPECT_EQ(m.refused_by, "blur") << m.error;
-  EXPECT_NEAR(m.blur_px, 2.5, 0.5) << m.error;
+  ASSERT_TRUE(m.ok) << m.error;
+  EXPECT_TRUE(m.whole_tooth_tip_model);
+  EXPECT_NEAR(m.blur_px, 2.5, 0.15);
+  EXPECT_LT(CentreError(m, f), std::max(3 * CentreSigma(m), 0.003));
+  EXPECT_LT(CentreError(m, f), 0.05);
+  // σ 5 px is outside the envelope: refused, with a reason.
+  sc.render.imaging.blur_sigma_px = 5.0;
+  const synth::GearFrame f5 = sc.Render(sc.gear);
+  const GearMeasurement m5 = sc.Measure(f5, sc.gear);
+  EXPECT_FALSE(m5.ok);
+  EXPECT_FALSE(m5.error.empty());
 }
 
 TEST(GearIntegrity, TwelveBitDataGiveTheEightBitResultWithinSigma) {
