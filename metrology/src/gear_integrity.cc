@@ -154,6 +154,16 @@ GearIntegrity AssessGearIntegrity(const GearIntegrityInput& in, const GearIntegr
                    o.max_blur_px, in.tip_land_px);
     add(c);
   }
+  if (in.isotropic_blur_model) {
+    const double rel = in.blur_px > 0 ? in.blur_anisotropy_px / in.blur_px : 0.0;
+    IntegrityCheck c{"blur_isotropy", rel <= o.max_relative_anisotropy, true, rel,
+                     o.max_relative_anisotropy, ""};
+    c.detail = Fmt("the teeth's fitted blur varies by %.0f %% of its %.2f px around the turn: a "
+                   "direction-dependent blur (motion?) that the whole-tooth-tip model does not "
+                   "describe (at most %.0f %%)",
+                   100 * rel, in.blur_px, 100 * o.max_relative_anisotropy);
+    add(c);
+  }
   {
     IntegrityCheck c{"contrast", in.contrast_to_noise >= o.min_contrast_to_noise, true,
                      in.contrast_to_noise, o.min_contrast_to_noise, ""};

@@ -495,6 +495,8 @@ GearMeasurement MeasureGear(const cv::Mat& image, const Camera& camera, const Ge
     in.tip_land_px = m.whole_tooth_tip_model ? 0.0 : det.scale.tip_land;
     in.blur_anisotropy_px =
         widths.size() >= 10 ? Quantile(widths, 0.9) - Quantile(widths, 0.1) : 0.0;
+    m.blur_anisotropy_px = in.blur_anisotropy_px;
+    in.isotropic_blur_model = m.whole_tooth_tip_model;
     m.noise_dn = EstimateNoiseRaw(image, det.coarse.tip);
     in.contrast_to_noise = contrasts.empty() ? 1e3 : Median(contrasts) / m.noise_dn;
     in.residual_sigma_px = m.sigma_px;

@@ -15,7 +15,8 @@
 //  * tip_land      — the tip land's angular width measured from the corner pairs against the
 //                    spec's (pressure angle, profile shift, module); a mismatch is reported;
 //  * blur, contrast — the measured edge spread and contrast-to-noise against the supported
-//                    envelope;
+//                    envelope; with the whole-tooth-tip model (isotropic PSF) also its spread
+//                    between teeth (`blur_isotropy`: a motion smear is not a Gaussian);
 //  * residual_structure — neighbouring corners' residuals to the fitted conic that move together
 //                    (a periodic or one-sided pattern: mixed faces, a deformed part, an unmodelled
 //                    blur) mean fewer independent corners than the σ assumed: σ is widened by the
@@ -58,6 +59,9 @@ struct GearIntegrityOptions {
   // A direction-dependent blur (motion, astigmatism) biases corners differently around the turn:
   // the spread of the flanks' fitted widths (10th to 90th percentile, px) times this.
   double model_sigma_per_anisotropy = 0.06;
+  // The whole-tooth-tip model assumes an isotropic PSF: with it, a spread of the teeth's fitted σ
+  // beyond this fraction of their median (a motion smear) is refused.
+  double max_relative_anisotropy = 0.15;
 };
 
 struct IntegrityCheck {
@@ -110,6 +114,7 @@ struct GearIntegrityInput {
   double blur_px = 0.0;                // median measured edge spread of the used corners
   double tip_land_px = 0.0;            // the tip land the detector used, in pixels
   double blur_anisotropy_px = 0.0;     // 90th − 10th percentile of the fitted edge widths
+  bool isotropic_blur_model = false;   // corners from the whole-tooth-tip model
   double contrast_to_noise = 0.0;
   double residual_sigma_px = 0.0;
   double predicted_sigma_px = 0.0;     // median predicted corner σ (0: the corners carry none)

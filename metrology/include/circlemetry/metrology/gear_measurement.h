@@ -124,6 +124,9 @@ struct GearMeasurement {
   std::string refused_by;
   double blur_px = 0.0;   // measured edge spread σ of the used corners (median)
   double noise_dn = 0.0;  // grey-level noise σ of the frame (raw values)
+  // 90th − 10th percentile of the used corners' fitted edge spreads (px): a direction-dependent
+  // blur (motion, astigmatism) shows here.
+  double blur_anisotropy_px = 0.0;
   // The tip corners come from the whole-tooth-tip model (heavy blur), not the edge fits.
   bool whole_tooth_tip_model = false;
   AddendumDetection detection;
