@@ -20,7 +20,7 @@
 //
 //   bench_gear_trust [--full] [--frames N] [--only NAME] [--verbose]
 //     default: 1/4 scale (2304×1750), the whole envelope;  --full: 9216×7000, nominal, defocus
-//     σ 2 px and motion 7 px.
+//     σ 2 px and motion 7 px (motion smears run at 20° to the rows).
 #include <Eigen/Dense>
 #include <algorithm>
 #include <chrono>
@@ -84,8 +84,16 @@ std::vector<Variant> Variants(bool full) {
   auto gauss = [](double s) { return [s](Scenario* c) { c->render.imaging.blur_sigma_px = s; }; };
   std::vector<Variant> v;
   v.push_back({"nominal", true, [](Scenario*) {}});
+  auto motion = [](double length) {
+    return [length](Scenario* c) {
+      c->render.imaging.psf = synth::PsfKind::kMotion;
+      c->render.imaging.motion_length_px = length;
+      c->render.imaging.motion_angle_deg = 20.0;
+    };
+  };
   if (full) {
     v.push_back({"gauss σ2", true, gauss(2.0)});
+    v.push_back({"motion 7 px", true, motion(7.0)});
     return v;
   }
   v.push_back({"gauss σ1.0", true, gauss(1.0)});
@@ -109,11 +117,7 @@ std::vector<Variant> Variants(bool full) {
                  c->render.imaging.psf = synth::PsfKind::kDisc;
                  c->render.imaging.disc_radius_px = 1.5;
                }});
-  v.push_back({"motion 5 px", true, [](Scenario* c) {
-                 c->render.imaging.psf = synth::PsfKind::kMotion;
-                 c->render.imaging.motion_length_px = 5.0;
-                 c->render.imaging.motion_angle_deg = 20.0;
-               }});
+  v.push_back({"motion 5 px", true, motion(5.0)});
   v.push_back({"straight flanks", true, [](Scenario* c) {
                  c->render.flank_shape = synth::FlankShape::kStraight;
                }});
@@ -151,10 +155,7 @@ std::vector<Variant> Variants(bool full) {
   v.push_back({"bands over teeth", false, [](Scenario* c) {
                  c->render.fixtures = synth::FixtureBands(2304, 1750, 120 + 300, 0.03);
                }});
-  v.push_back({"motion 10 px", true, [](Scenario* c) {
-                 c->render.imaging.psf = synth::PsfKind::kMotion;
-                 c->render.imaging.motion_length_px = 10.0;
-               }});
+  v.push_back({"motion 10 px", true, motion(10.0)});
   return v;
 }
 

@@ -278,6 +278,9 @@ GearIntegrity AssessGearIntegrity(const GearIntegrityInput& in, const GearIntegr
   }
   if (in.predicted_sigma_px > 0) {
     out.residual_excess = in.residual_sigma_px / in.predicted_sigma_px;
+    // Scatter beyond the corners' precision is an error the model does not describe (a face
+    // partly mixed in): below the refusal it widens σ, by half the excess.
+    out.sigma_inflation = std::max(out.sigma_inflation, 0.5 * out.residual_excess);
     IntegrityCheck c{"corner_agreement", out.residual_excess <= o.max_residual_excess, true,
                      out.residual_excess, o.max_residual_excess, ""};
     c.detail = Fmt("the corners scatter %.1f times their own precision about the fitted ellipse "

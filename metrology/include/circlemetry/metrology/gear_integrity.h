@@ -23,7 +23,8 @@
 //                    lag-1 autocorrelation's variance factor, and a strongly structured frame is
 //                    refused;
 //  * corner_agreement — where the corners carry a predicted σ (the whole-tooth-tip model), the
-//                    conic's residual σ must not exceed it many times over;
+//                    conic's residual σ must not exceed it many times over; below that, σ is
+//                    widened by half the excess;
 //  * teeth_off_circle — rejected corners inside the fitted circle by more than the noise (worn or
 //                    deformed teeth): reported.
 #pragma once

@@ -15,7 +15,8 @@
 //    detail}}, "refused_by" (the check that made ok false, or null), "warnings" (failed checks
 //    that do not refuse), "blur_px" (measured edge spread σ), "tip_land_deg" (measured),
 //    "largest_uncovered_arc_deg", "uncovered_arcs_deg" [[begin, end], ...] (on the measured
-//    plane), "residual_lag1", "sigma_inflation", "teeth_off_circle", "corner_residuals_px",
+//    plane), "residual_lag1", "residual_excess", "sigma_inflation", "teeth_off_circle",
+//    "corner_residuals_px", "noise_dn", "blur_anisotropy_px", "whole_tooth_tip_model",
 //    and with a link "tracker" {"center_mm", "normal", "center_sigma_mm"}}.
 #pragma once
 
