@@ -177,25 +177,6 @@ const Eigen::Vector2d& ChainAt(const EdgeChain& c, int i) {
   return c.points[std::clamp(i, 0, n - 1)];
 }
 
-// Unit radial direction (gradient of the elliptical radius) at p.
-Eigen::Vector2d RadialDirection(const EllipseParams& e, const Eigen::Vector2d& p) {
-  const double ca = std::cos(e.angle_rad), sa = std::sin(e.angle_rad);
-  const Eigen::Vector2d d = p - e.center();
-  const double x = ca * d.x() + sa * d.y(), y = -sa * d.x() + ca * d.y();
-  const Eigen::Vector2d g_local(x / (e.a * e.a), y / (e.b * e.b));
-  const Eigen::Vector2d g(ca * g_local.x() - sa * g_local.y(), sa * g_local.x() + ca * g_local.y());
-  return g.normalized();
-}
-
-// Curvature (1/px) of the ellipse scaled through p, at p.
-double EllipseCurvatureAt(const EllipseParams& e, const Eigen::Vector2d& p) {
-  double rho, theta;
-  EllipticalCoordinates(e, p, &rho, &theta);
-  const double a = e.a * rho, b = e.b * rho;
-  const double s = std::sin(theta), c = std::cos(theta);
-  return a * b / std::pow(a * a * s * s + b * b * c * c, 1.5);
-}
-
 bool AngleInRange(double theta, double begin, double end) {
   // [begin, end) on the circle, end − begin ≤ 2π.
   double d = std::fmod(theta - begin, 2 * kPi);
@@ -254,6 +235,23 @@ Eigen::Vector2d EllipsePoint(const EllipseParams& e, double rho, double theta) {
   const double ca = std::cos(e.angle_rad), sa = std::sin(e.angle_rad);
   const double x = e.a * rho * std::cos(theta), y = e.b * rho * std::sin(theta);
   return {e.cx + ca * x - sa * y, e.cy + sa * x + ca * y};
+}
+
+Eigen::Vector2d RadialDirection(const EllipseParams& e, const Eigen::Vector2d& p) {
+  const double ca = std::cos(e.angle_rad), sa = std::sin(e.angle_rad);
+  const Eigen::Vector2d d = p - e.center();
+  const double x = ca * d.x() + sa * d.y(), y = -sa * d.x() + ca * d.y();
+  const Eigen::Vector2d g_local(x / (e.a * e.a), y / (e.b * e.b));
+  const Eigen::Vector2d g(ca * g_local.x() - sa * g_local.y(), sa * g_local.x() + ca * g_local.y());
+  return g.normalized();
+}
+
+double EllipseCurvatureAt(const EllipseParams& e, const Eigen::Vector2d& p) {
+  double rho, theta;
+  EllipticalCoordinates(e, p, &rho, &theta);
+  const double a = e.a * rho, b = e.b * rho;
+  const double s = std::sin(theta), c = std::cos(theta);
+  return a * b / std::pow(a * a * s * s + b * b * c * c, 1.5);
 }
 
 namespace {

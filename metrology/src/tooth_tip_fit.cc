@@ -259,12 +259,8 @@ std::vector<TipCorner> RefineTipCornersByToothModel(const cv::Mat& image,
     i = j;
     const Eigen::Vector2d t = tangent_ccw(centre);
     const Eigen::Vector2d low = centre - 0.5 * tip_land_px * t, high = centre + 0.5 * tip_land_px * t;
-    double rho, theta;
-    EllipticalCoordinates(tip, centre, &rho, &theta);
-    const Eigen::Vector2d outward =
-        (EllipsePoint(tip, rho + 1e-3, theta) - EllipsePoint(tip, rho - 1e-3, theta)).normalized();
-    const double ea = tip.a * rho, eb = tip.b * rho, st = std::sin(theta), ct = std::cos(theta);
-    const double kappa = ea * eb / std::pow(ea * ea * st * st + eb * eb * ct * ct, 1.5);
+    const Eigen::Vector2d outward = RadialDirection(tip, centre);
+    const double kappa = EllipseCurvatureAt(tip, centre);
     const ToothTipFit fit = FitToothTip(image, low, high, outward, kappa, sigma_px, options);
     if (!fit.ok) continue;
     for (const auto& [side, pos] : {std::pair<int, Eigen::Vector2d>{+1, fit.low_corner},

@@ -192,5 +192,9 @@ AddendumDetection DetectAddendumCorners(const cv::Mat& image, const GearSpec& ge
 void EllipticalCoordinates(const EllipseParams& e, const Eigen::Vector2d& p, double* rho,
                            double* theta);
 Eigen::Vector2d EllipsePoint(const EllipseParams& e, double rho, double theta);
+// Unit outward normal of the ellipse scaled through p (the gradient of ρ), at p.
+Eigen::Vector2d RadialDirection(const EllipseParams& e, const Eigen::Vector2d& p);
+// Curvature (1/px) of the ellipse scaled through p, at p.
+double EllipseCurvatureAt(const EllipseParams& e, const Eigen::Vector2d& p);
 
 }  // namespace circlemetry
