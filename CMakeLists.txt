@@ -6,6 +6,7 @@ option(CIRCLEMETRY_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSani
 option(CIRCLEMETRY_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(CIRCLEMETRY_BUILD_BENCH "Build the benchmarks under bench/" ON)
 option(CIRCLEMETRY_BUILD_PYTHON "Build the Python module (pybind11)" ON)
+option(CIRCLEMETRY_FUZZ "Build the libFuzzer targets under fuzz/ (clang; ASan + UBSan)" OFF)
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
@@ -56,15 +57,18 @@ function(circlemetry_add_library name dir)
   target_link_libraries(${name} PUBLIC ${ARG_PUBLIC_LINK} PRIVATE circlemetry_flags ${ARG_PRIVATE_LINK})
 endfunction()
 
+# core: what every subsystem shares; for now the thread pool (core/parallel.h), the only place in
+# circlemetry that starts threads.
+circlemetry_add_library(circlemetry_core core PUBLIC_LINK Threads::Threads)
 circlemetry_add_library(circlemetry_calib calib
-  PUBLIC_LINK Eigen3::Eigen ${OpenCV_LIBS} Ceres::ceres
-  PRIVATE_LINK mrcal::mrcal yaml-cpp nlohmann_json::nlohmann_json Threads::Threads)
+  PUBLIC_LINK circlemetry_core Eigen3::Eigen ${OpenCV_LIBS} Ceres::ceres
+  PRIVATE_LINK mrcal::mrcal yaml-cpp nlohmann_json::nlohmann_json)
 circlemetry_add_library(circlemetry_metrology metrology
   PUBLIC_LINK circlemetry_calib
-  PRIVATE_LINK yaml-cpp nlohmann_json::nlohmann_json Threads::Threads)
+  PRIVATE_LINK yaml-cpp nlohmann_json::nlohmann_json)
 circlemetry_add_library(circlemetry_synth synth
   PUBLIC_LINK circlemetry_calib circlemetry_metrology
-  PRIVATE_LINK yaml-cpp nlohmann_json::nlohmann_json Threads::Threads)
+  PRIVATE_LINK yaml-cpp nlohmann_json::nlohmann_json)
 
 target_compile_definitions(circlemetry_calib PUBLIC CIRCLEMETRY_VERSION="${PROJECT_VERSION}")
 
@@ -110,6 +114,10 @@ if(CIRCLEMETRY_BUILD_TESTS)
       gtest_discover_tests(${sub}_tests TEST_PREFIX "${sub}/" DISCOVERY_TIMEOUT 60)
     endif()
   endforeach()
+endif()
+
+if(CIRCLEMETRY_FUZZ)
+  add_subdirectory(fuzz)  # docs/fuzzing.md; scripts/fuzz.sh
 endif()
 
 if(CIRCLEMETRY_BUILD_PYTHON AND EXISTS ${CMAKE_SOURCE_DIR}/pybind/CMakeLists.txt)

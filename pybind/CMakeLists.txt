@@ -24,6 +24,7 @@ pybind11_add_module(_core MODULE
   gear_measurement.cc
   presets.cc
   synth.cc
+  parallel.cc
 )
 target_include_directories(_core PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(_core PRIVATE circlemetry_synth circlemetry_flags)

@@ -18,5 +18,6 @@ void BindGearSpec(pybind11::module_& m);     // metrology/gear_spec.h
 void BindGearMeasurement(pybind11::module_& m);  // metrology/gear_measurement.h, tracker_link.h
 void BindPresets(pybind11::module_& m);      // synth/presets.h
 void BindSynth(pybind11::module_& m);        // synth/board_scene.h, gear_scene.h
+void BindParallel(pybind11::module_& m);     // core/parallel.h
 
 }  // namespace circlemetry::python

@@ -150,7 +150,8 @@ why); ``camera``; OpenCV's ``rms_px``; ``views`` (one CalibrationView per input 
          std::pair<int, int> image_size, const std::string& method, const std::string& lens_model,
          const std::vector<std::string>& fixed, py::object initial_params, int max_iterations,
          double tolerance_px, int samples_per_circle, int min_circles_per_view, int min_views,
-         bool compute_uncertainty, int num_threads, bool mrcal_outlier_rejection) {
+         bool compute_uncertainty, int threads, bool mrcal_outlier_rejection,
+         py::object num_threads) {
         CalibrationOptions o;
         o.method = CalibrationMethodFromString(method);
         o.lens_model = LensModelFromName(lens_model);
@@ -159,14 +160,20 @@ why); ``camera``; OpenCV's ``rms_px``; ``views`` (one CalibrationView per input 
         if (max_iterations < 1) ThrowValueError("max_iterations: must be >= 1");
         if (!(tolerance_px > 0.0)) ThrowValueError("tolerance_px: must be positive");
         if (samples_per_circle < 8) ThrowValueError("samples_per_circle: must be >= 8");
-        if (num_threads < 1) ThrowValueError("num_threads: must be >= 1");
+        if (!num_threads.is_none()) {  // the keyword's name before threads= (0.1)
+          if (PyErr_WarnEx(PyExc_DeprecationWarning,
+                           "calibrate_views: num_threads= is deprecated, use threads=", 1) != 0) {
+            throw py::error_already_set();
+          }
+          threads = ToThreads(num_threads.cast<int>(), "num_threads");
+        }
         o.max_iterations = max_iterations;
         o.tolerance_px = tolerance_px;
         o.samples_per_circle = samples_per_circle;
         o.min_circles_per_view = min_circles_per_view;
         o.min_views = min_views;
         o.compute_uncertainty = compute_uncertainty;
-        o.num_threads = num_threads;
+        o.num_threads = ToThreads(threads);
         o.mrcal_outlier_rejection = mrcal_outlier_rejection;
         board.Validate("board");
         py::gil_scoped_release release;
@@ -177,13 +184,14 @@ why); ``camera``; OpenCV's ``rms_px``; ``views`` (one CalibrationView per input 
       py::arg("initial_params") = py::none(), py::arg("max_iterations") = 20,
       py::arg("tolerance_px") = 1e-4, py::arg("samples_per_circle") = 64,
       py::arg("min_circles_per_view") = 8, py::arg("min_views") = 3,
-      py::arg("compute_uncertainty") = true, py::arg("num_threads") = 2,
-      py::arg("mrcal_outlier_rejection") = false,
+      py::arg("compute_uncertainty") = true, py::arg("threads") = 0,
+      py::arg("mrcal_outlier_rejection") = false, py::arg("num_threads") = py::none(),
       R"doc(Calibrate from detections (list of ViewObservations) with one method:
 "zhang" (OpenCV on the measured centres, biased), "iterate" (the paper's eccentricity
 compensation), "exact" (conic-aware bundle adjustment) or "mrcal". ``fixed`` lists parameter
-groups held fixed ("focal", "principal_point", "distortion"). Bad input (too few views, wrong
-sizes) raises ValueError naming the view; numerical failure is ``status``.
+groups held fixed ("focal", "principal_point", "distortion"). ``threads`` bounds the threads of
+the eccentricities, Jacobians and Ceres (0 = get_threads(); see set_threads). Bad input (too few
+views, wrong sizes) raises ValueError naming the view; numerical failure is ``status``.
 
 See circlemetry.calibrate for images in, several methods compared.
 

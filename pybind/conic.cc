@@ -143,7 +143,8 @@ plane→image homography H.
         return Vec(ImageOfCircleEllipseCenter(ToMatrix3(H, "H"), ToFinite(radius, "radius")));
       },
       py::arg("H"), py::arg("radius"),
-      "Centre of the image ellipse in closed form (algorithms.md B1).\n\n"
+      "Centre of the image ellipse in closed form\n"
+      "(docs/algorithms.md#ellipse-centre-versus-image-of-the-centre).\n\n"
       ">>> np.allclose(image_of_circle_ellipse_center(np.eye(3), 1.0), 0.0)\nTrue");
   m.def(
       "plane_homography",

@@ -68,10 +68,9 @@ GearResult whose to_dict() is measure_gear's JSON line.
       [](py::object image, const Camera& camera, const GearSpec& gear, py::object prior_normal,
          bool compute_covariance, int threads) {
         const ImageView view = ImageAsMat(image, "image");
-        if (threads < 0) ThrowValueError("threads: must be >= 0 (0 = all cores)");
         GearMeasurementOptions options;
         options.compute_covariance = compute_covariance;
-        options.detector.threads = threads;
+        options.detector.threads = ToThreads(threads);  // the tooth-tip model follows it
         if (!prior_normal.is_none()) options.prior_normal = ToVector3(prior_normal, "prior_normal");
         py::gil_scoped_release release;
         return MeasureGear(view.mat, camera, gear, options);

@@ -5,6 +5,8 @@
 #include <opencv2/calib3d.hpp>
 #include <sstream>
 
+#include "circlemetry/core/parallel.h"
+
 namespace circlemetry::python {
 namespace {
 
@@ -43,6 +45,14 @@ void ThrowValueError(const std::string& message) { throw py::value_error(message
 double ToFinite(double value, const char* name) {
   if (!std::isfinite(value)) ThrowValueError(std::string(name) + ": must be finite");
   return value;
+}
+
+int ToThreads(int threads, const char* name) {
+  if (threads < 0 || threads > kMaxThreads) {
+    ThrowValueError(std::string(name) + ": must be in 0.." + std::to_string(kMaxThreads) +
+                    " (0 = get_threads()), got " + std::to_string(threads));
+  }
+  return threads;
 }
 
 DoubleArray PointArray(py::handle obj, int k, const char* name, bool* single) {

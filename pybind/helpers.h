@@ -48,6 +48,8 @@ py::array MatToArray(const cv::Mat& mat);
 
 [[noreturn]] void ThrowValueError(const std::string& message);
 double ToFinite(double value, const char* name);
+// A `threads=` argument: 0 (the set_threads default) .. kMaxThreads, else ValueError naming it.
+int ToThreads(int threads, const char* name = "threads");
 
 // Plain-data protocol: the Python package turns classes with `_fields` into dataclass-like types
 // (to_dict, __repr__, __eq__); see circlemetry/_plain_data.py.

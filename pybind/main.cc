@@ -28,4 +28,5 @@ PYBIND11_MODULE(_core, m) {
   BindGearMeasurement(m);
   BindPresets(m);
   BindSynth(m);
+  BindParallel(m);
 }

@@ -34,7 +34,8 @@ def main(results_path, truth_path):
             dn = angle_deg(r["normal"], t["normal"])
             note = ""
             if r.get("ambiguous"):
-                # Both normal candidates fit the ellipse equally well (algorithms.md C2/C3); say how
+                # Both normal candidates fit the ellipse equally well
+                # (docs/algorithms.md#two-fold-ambiguity); say how
                 # far the other one is rather than hide it.
                 others = [angle_deg(n, t["normal"]) for n in r.get("normal_candidates", [])]
                 note = "ambiguous normal; candidates off by " + ", ".join(f"{o:.3f}" for o in others) + " deg"

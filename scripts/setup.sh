@@ -3,6 +3,7 @@
 # Idempotent: when every package is present it skips apt entirely, and the build is incremental.
 #   scripts/setup.sh            # install + build (Release)
 #   BUILD_DIR=build-asan CMAKE_ARGS=-DCIRCLEMETRY_SANITIZE=ON scripts/setup.sh
+#   SETUP_SKIP_BUILD=1 SETUP_EXTRA_PACKAGES="clang" scripts/setup.sh   # packages only, plus these
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -13,6 +14,8 @@ PACKAGES=(
   libgtest-dev googletest pybind11-dev python3-dev
   python3-numpy python3-opencv python3-pytest python3-yaml python3-venv python3-pip mypy
 )
+read -r -a extra <<<"${SETUP_EXTRA_PACKAGES:-}"
+PACKAGES+=("${extra[@]}")
 
 missing=()
 for p in "${PACKAGES[@]}"; do
@@ -26,6 +29,7 @@ if ((${#missing[@]})); then
   $SUDO apt-get update -qq
   $SUDO apt-get install -y -qq -o DPkg::Lock::Timeout=600 "${missing[@]}" >/dev/null
 fi
+[ "${SETUP_SKIP_BUILD:-0}" = 1 ] && exit 0
 
 BUILD_DIR=${BUILD_DIR:-build}
 JOBS=${JOBS:-$(nproc)}

@@ -1,4 +1,4 @@
-// calib_circles: calibrate a camera from circle-grid board images (DESIGN.md "CLIs").
+// calib_circles: calibrate a camera from circle-grid board images (docs/design.md#calib_circles).
 // Detection, calibration, reporting and drawing are library code; this file only wires them.
 #include <algorithm>
 #include <filesystem>
@@ -10,6 +10,8 @@
 #include "circlemetry/calib/calibration_report.h"
 #include "circlemetry/calib/camera_io.h"
 #include "circlemetry/calib/circle_grid_detector.h"
+#include "circlemetry/calib/file_util.h"
+#include "circlemetry/calib/limits.h"
 #include "cli_common.h"
 
 namespace fs = std::filesystem;
@@ -64,18 +66,41 @@ int Main(int argc, char** argv) {
   parser.AddExample("calib_circles --board board.yaml --method exact --out cam.json img*.png");
   const cli::Args args = parser.Parse(argc, argv);
 
-  const BoardSpec board = ReadBoardYaml(args.String("board"));
+  if (args.Flag("iterate") && args.Given("method") && args.String("method") != "iterate") {
+    throw cli::UsageError(std::string(kTool) + ": --iterate contradicts --method " +
+                          args.String("method") + " (give one of them)");
+  }
   const std::vector<std::string> images = cli::ExpandInputs(args.Positional("IMAGE|DIR"));
+  if (images.size() > static_cast<size_t>(limits::kMaxViews)) {
+    throw cli::UsageError(std::string(kTool) + ": " + std::to_string(images.size()) +
+                          " images exceed the " + std::to_string(limits::kMaxViews) +
+                          " views one calibration takes");
+  }
+  const std::string out = args.String("out");
+  const bool exports = !args.Flag("no-export");
+
+  // Every file of the run is checked before the work: a wrong command line costs nothing and
+  // leaves every file as it was.
+  RunFiles files;
+  files.AddInput(args.String("board"), "--board");
+  for (const std::string& image : images) files.AddInput(image, "image");
+  files.AddOutput(out, "--out");
+  if (exports) {
+    files.AddOutput(Beside(out, ".yml"), "export");
+    files.AddOutput(Beside(out, ".cameramodel"), "export");
+  }
+  if (args.Has("report")) files.AddOutput(args.String("report"), "--report");
+  if (args.Has("overlay")) files.AddOutputDirectory(args.String("overlay"), "--overlay");
+  files.Check();
+
+  const BoardSpec board = ReadBoardYaml(args.String("board"));
   CalibrationOptions options;
   options.method = args.Flag("iterate") ? CalibrationMethod::kIterate
                                         : CalibrationMethodFromString(args.String("method"));
   options.lens_model = LensModelFromName(args.String("lens"));
-  options.max_iterations = args.Int("max-iterations");
-  options.tolerance_px = args.Double("tolerance");
+  options.max_iterations = cli::IntInRange(args, "max-iterations", 1, 1000);
+  options.tolerance_px = cli::DoubleInRange(args, "tolerance", 1e-12, 1.0);
   options.progress = [](const std::string& line) { cli::Status(kTool, line); };
-  if (options.max_iterations < 1 || !(options.tolerance_px > 0)) {
-    throw cli::UsageError(std::string(kTool) + ": --max-iterations must be >= 1 and --tolerance > 0");
-  }
 
   // Detection.
   std::vector<ViewObservations> views;
@@ -138,7 +163,21 @@ int Main(int argc, char** argv) {
     try {
       results.push_back(Calibrate(o, board, views, image_size));
     } catch (const InputError& e) {
-      throw InputError(std::string(e.what()) + detection_summary());
+      // When most views see a board that is not the one the spec describes, say that first:
+      // it is the one thing to fix.
+      int mismatched = 0;
+      std::string example;
+      for (const auto& d : detection) {
+        if (d.status != ToString(DetectionStatus::kBoardMismatch)) continue;
+        if (mismatched++ == 0) example = d.message;
+      }
+      std::string diagnosis;
+      if (2 * mismatched >= static_cast<int>(detection.size())) {
+        diagnosis = "--board " + args.String("board") + " does not describe the board in the " +
+                    "images (" + std::to_string(mismatched) + " of " +
+                    std::to_string(detection.size()) + " views; e.g. " + example + "); ";
+      }
+      throw InputError(diagnosis + e.what() + detection_summary());
     }
     const CalibrationResult& r = results.back();
     for (size_t v = 0; v < r.views.size(); ++v) {
@@ -155,16 +194,19 @@ int Main(int argc, char** argv) {
   }
   std::cout << FormatCalibrationComparison(results);
 
-  // Outputs: everything else first, camera.json last, each atomically.
-  const std::string out = args.String("out");
-  if (args.Has("report")) {
-    WriteFileAtomic(args.String("report"), CalibrationReportJson(results, detection));
-  }
+  // Outputs: the overlays are pictures for people and are written first, each on its own; the
+  // camera, its exports and the report belong together and replace the old ones together.
   if (args.Has("overlay")) {
     const std::string dir = args.String("overlay");
     cli::EnsureDirectory(dir);
     for (size_t v = 0; v < views.size(); ++v) {
       if (!results[0].views[v].used) continue;
+      const std::string path = (fs::path(dir) / (Stem(images[v]) + "_overlay.png")).string();
+      const std::string input = files.InputRole(path);
+      if (!input.empty()) {
+        cli::Status(kTool, "warning: overlay " + path + " not written: it is " + input);
+        continue;
+      }
       cli::Progress(kTool, static_cast<int>(v) + 1, static_cast<int>(views.size()),
                     "overlay " + images[v]);
       const double scale = args.Double("overlay-scale") > 0
@@ -172,18 +214,23 @@ int Main(int argc, char** argv) {
                                : 20.0 / std::max(results[0].views[v].rms_px, 1e-6);
       const cv::Mat overlay = DrawCalibrationOverlay(cli::LoadImageGray(images[v]), views[v],
                                                      results[0].views[v], scale);
-      cli::WritePngAtomic((fs::path(dir) / (Stem(images[v]) + "_overlay.png")).string(), overlay);
+      cli::WritePngAtomic(path, overlay);
     }
   }
   CameraFile camera_file = CameraFileFromCalibration(results[0]);
   std::string command_line;
   for (int i = 0; i < argc; ++i) command_line += (i ? " " : "") + std::string(argv[i]);
   camera_file.provenance = MakeProvenance(kTool, command_line);
-  if (!args.Flag("no-export")) {
-    WriteOpenCVCamera(Beside(out, ".yml"), camera_file);
-    WriteMrcalCameraModel(Beside(out, ".cameramodel"), camera_file);
+  OutputTransaction outputs;
+  if (args.Has("report")) {
+    outputs.Stage(args.String("report"), CalibrationReportJson(results, detection));
   }
-  WriteCameraJson(out, camera_file);
+  if (exports) {
+    outputs.Stage(Beside(out, ".yml"), OpenCVCameraString(camera_file));
+    outputs.Stage(Beside(out, ".cameramodel"), MrcalCameraModelString(camera_file));
+  }
+  outputs.Stage(out, CameraJsonString(camera_file));
+  outputs.Commit();
   cli::Status(kTool, "wrote " + out);
   return cli::kExitOk;
 }

@@ -8,11 +8,15 @@
 #include <cstdlib>
 #include <exception>
 #include <filesystem>
+#include <fstream>
 #include <iostream>
 #include <limits>
+#include <opencv2/core/utility.hpp>  // cv::setNumThreads
 #include <opencv2/imgcodecs.hpp>
 #include <set>
 #include <sstream>
+
+#include "circlemetry/core/parallel.h"
 
 namespace circlemetry::cli {
 namespace {
@@ -21,7 +25,7 @@ namespace fs = std::filesystem;
 
 std::atomic<bool> g_quiet{false};
 
-constexpr size_t kNumStandardOptions = 3;  // --help, --version, --quiet, declared first
+constexpr size_t kNumStandardOptions = 4;  // --help, --version, --quiet, --threads, declared first
 
 std::string Dashed(const OptionSpec& spec) { return "--" + spec.name; }
 
@@ -216,7 +220,10 @@ ArgParser::ArgParser(std::string tool, std::string summary)
   AddFlag("help", "show this help and exit").Short('h');
   AddFlag("version", "print the circlemetry version and exit");
   AddFlag("quiet", "no progress messages on stderr").Short('q');
-  static_assert(kNumStandardOptions == 3, "keep in sync with the flags above");
+  AddOption("threads", "N", "worker threads for the parallel stages (0 = all hardware threads)")
+      .Int()
+      .Default("0");
+  static_assert(kNumStandardOptions == 4, "keep in sync with the options above");
 }
 
 OptionSpec& ArgParser::AddOption(const std::string& name, const std::string& metavar,
@@ -379,6 +386,12 @@ Args ArgParser::Parse(const std::vector<std::string>& arguments) const {
     throw EarlyExit{tool_ + " (circlemetry) " CIRCLEMETRY_VERSION "\n"};
   }
 
+  const int threads = args.Int("threads");  // before the other checks: its error names it
+  if (threads < 0 || threads > kMaxThreads) {
+    throw UsageError(tool_ + ": --threads must be in [0, " + std::to_string(kMaxThreads) +
+                     "], got " + std::to_string(threads));
+  }
+
   for (const auto& o : options_) {
     if (o->required && !args.values_.count(o->name)) {
       throw UsageError(tool_ + ": missing required option " + Dashed(*o) + " " + o->metavar);
@@ -409,6 +422,13 @@ Args ArgParser::Parse(const std::vector<std::string>& arguments) const {
   }
   args.positionals_ = positional;
   SetQuiet(args.flags_.count("quiet") > 0);
+  SetDefaultThreadCount(threads);
+  // OpenCV's own pool (the circle-grid detector's cv::parallel_for_) obeys an explicit --threads
+  // too, up to the cores (its TBB backend refuses more, with a warning); left alone otherwise
+  // (-1: OpenCV's default, all cores).
+  if (args.Given("threads")) {
+    cv::setNumThreads(threads > 0 ? std::min(threads, HardwareThreads()) : -1);
+  }
   return args;
 }
 
@@ -486,6 +506,25 @@ std::string ArgParser::Help() const {
     }
   }
   return s.str();
+}
+
+double DoubleInRange(const Args& args, const std::string& name, double lo, double hi) {
+  const double v = args.Double(name);
+  if (!(v >= lo && v <= hi)) {
+    std::ostringstream s;
+    s << args.tool() << ": --" << name << " must be in [" << lo << ", " << hi << "], got " << v;
+    throw UsageError(s.str());
+  }
+  return v;
+}
+
+int IntInRange(const Args& args, const std::string& name, int lo, int hi) {
+  const int v = args.Int(name);
+  if (v < lo || v > hi) {
+    throw UsageError(args.tool() + ": --" + name + " must be in [" + std::to_string(lo) + ", " +
+                     std::to_string(hi) + "], got " + std::to_string(v));
+  }
+  return v;
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -593,6 +632,76 @@ std::vector<std::string> ExpandInputs(const std::vector<std::string>& inputs) {
   return out;
 }
 
+FrameFeed::FrameFeed(const std::vector<std::string>& arguments,
+                     const std::optional<std::string>& list_file) {
+  std::vector<std::string> files;
+  bool stdin_argument = false;
+  for (const std::string& a : arguments) {
+    if (a != "-") {
+      files.push_back(a);
+    } else if (stdin_argument) {
+      throw UsageError("'-' (frames from stdin) given more than once");
+    } else {
+      stdin_argument = true;
+    }
+  }
+  if (stdin_argument && list_file) {
+    throw UsageError("frames from stdin ('-') and --frames-from cannot be combined");
+  }
+  if (!files.empty()) upfront_ = ExpandInputs(files);
+  const std::string list = stdin_argument ? "-" : list_file.value_or("");
+  if (list == "-") {
+    list_ = &std::cin;
+    list_name_ = "stdin";
+  } else if (!list.empty()) {
+    std::error_code ec;
+    if (!fs::exists(list, ec)) throw InputError(list + ": no such frame list");
+    if (fs::is_directory(list, ec)) throw InputError(list + ": is a directory, not a frame list");
+    list_file_ = std::make_unique<std::ifstream>(list);
+    if (!*list_file_) throw InputError(list + ": cannot open frame list");
+    list_ = list_file_.get();
+    list_name_ = list;
+  }
+  if (upfront_.empty() && !list_) throw UsageError("no frames given");
+}
+
+FrameFeed::~FrameFeed() = default;
+
+bool FrameFeed::Next(std::string* path) {
+  if (next_upfront_ < upfront_.size()) {
+    *path = upfront_[next_upfront_++];
+    return true;
+  }
+  while (true) {
+    if (!pending_.empty()) {
+      *path = pending_.front();
+      pending_.erase(pending_.begin());
+      return true;
+    }
+    if (!list_) return false;
+    std::string line;
+    if (!std::getline(*list_, line)) {
+      if (list_->bad()) throw std::runtime_error(list_name_ + ": read error");
+      list_ = nullptr;
+      return false;
+    }
+    while (!line.empty() && (line.back() == '\r' || line.back() == ' ' || line.back() == '\t'))
+      line.pop_back();
+    if (line.empty() || line[0] == '#') continue;
+    std::error_code ec;
+    if (fs::is_directory(line, ec)) {
+      try {
+        pending_ = ExpandInputs({line});
+        continue;
+      } catch (const InputError&) {
+        // Reported as that entry's failure by whoever measures it.
+      }
+    }
+    *path = line;
+    return true;
+  }
+}
+
 cv::Mat LoadImageGray(const std::string& path, bool allow_16bit) {
   std::error_code ec;
   if (!fs::exists(path, ec)) throw InputError(path + ": no such image file");
@@ -656,7 +765,11 @@ bool IsQuiet() { return g_quiet; }
 
 void Progress(const std::string& tool, int i, int n, const std::string& what) {
   if (g_quiet) return;
-  std::cerr << tool << ": [" << i << '/' << n << "] " << what << '\n';
+  if (n > 0) {
+    std::cerr << tool << ": [" << i << '/' << n << "] " << what << '\n';
+  } else {
+    std::cerr << tool << ": [" << i << "] " << what << '\n';
+  }
 }
 
 void Status(const std::string& tool, const std::string& message) {

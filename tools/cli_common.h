@@ -25,6 +25,7 @@
 
 #include <cstddef>
 #include <functional>
+#include <istream>
 #include <map>
 #include <memory>
 #include <opencv2/core.hpp>
@@ -134,8 +135,13 @@ class Args {
 
 class ArgParser {
  public:
-  // `summary` is one line; longer text goes into SetDescription. Adds -h/--help, --version and
-  // -q/--quiet (which silences Progress()).
+  // `summary` is one line; longer text goes into SetDescription. Adds -h/--help, --version,
+  // -q/--quiet (which silences Progress()) and --threads N, so every tool has them and none
+  // declares its own: Parse validates N in 0..kMaxThreads (UsageError naming --threads) and makes
+  // it the process's DefaultThreadCount (core/parallel.h; 0 = all hardware threads), which every
+  // parallel stage left at its default `threads` / `num_threads` of 0 then uses. An explicit
+  // --threads also sets OpenCV's thread count (cv::setNumThreads, at most the cores), so it
+  // bounds the whole run.
   ArgParser(std::string tool, std::string summary);
 
   void SetDescription(std::string description) { description_ = std::move(description); }
@@ -172,6 +178,12 @@ class ArgParser {
   std::vector<std::pair<std::string, std::string>> examples_;
 };
 
+// A numeric option that must lie in [lo, hi]: a UsageError "<tool>: --NAME must be in [lo, hi],
+// got v" otherwise (NaN is never in range). Bounds say what the option can mean, and cap the work
+// it can ask for (limits.h).
+double DoubleInRange(const Args& args, const std::string& name, double lo, double hi);
+int IntInRange(const Args& args, const std::string& name, int lo, int hi);
+
 // Runs a tool's body and turns every outcome into an exit code and a message, so no tool ever
 // dies from an uncaught exception: EarlyExit → text on stdout, 0; UsageError → 2 with a hint to
 // --help; InputError → 2; any other exception → 1. Messages go to stderr as "error: <tool>: ...",
@@ -187,6 +199,37 @@ bool HasImageExtension(const std::string& path);
 // files skipped) in natural order (img2 before img10). Throws InputError naming the path for a
 // missing path, a non-image file, a directory without images, an empty list or a duplicate.
 std::vector<std::string> ExpandInputs(const std::vector<std::string>& inputs);
+
+// The frames of a batch, in order: the FILE|DIR arguments (expanded by ExpandInputs, before any
+// work), then the lines of a list file, or of stdin for "-", read as they arrive so that a
+// production cell can feed a running tool. List lines are paths (a directory contributes its
+// images); blank lines and lines starting with '#' are skipped. A listed path that turns out to
+// be bad is returned all the same: its measurement fails with the reason and the batch goes on.
+class FrameFeed {
+ public:
+  // `arguments` may contain "-" (stdin) once; `list_file` ("-" for stdin) is optional. Throws
+  // UsageError when stdin is asked for twice or nothing is given, InputError for a bad argument
+  // or an unreadable list file.
+  FrameFeed(const std::vector<std::string>& arguments, const std::optional<std::string>& list_file);
+  ~FrameFeed();
+  FrameFeed(const FrameFeed&) = delete;
+  FrameFeed& operator=(const FrameFeed&) = delete;
+
+  // The next frame; false at the end of the batch.
+  bool Next(std::string* path);
+  // The frames known before the work starts (the expanded arguments).
+  const std::vector<std::string>& upfront() const { return upfront_; }
+  // Total count when every frame is known up front, 0 while a list is still being read.
+  int known_total() const { return list_ ? 0 : static_cast<int>(upfront_.size()); }
+
+ private:
+  std::vector<std::string> upfront_;
+  size_t next_upfront_ = 0;
+  std::vector<std::string> pending_;  // a listed directory's images
+  std::unique_ptr<std::istream> list_file_;
+  std::istream* list_ = nullptr;  // stdin or list_file_
+  std::string list_name_;
+};
 
 // "Natural" ordering: digit runs compare as numbers, the rest byte-wise.
 bool NaturalLess(const std::string& a, const std::string& b);
@@ -207,7 +250,7 @@ void WritePngAtomic(const std::string& path, const cv::Mat& image);
 // file.
 void EnsureDirectory(const std::string& dir);
 
-// Progress on stderr: "<tool>: [i/n] what". i is 1-based. Silent after SetQuiet(true), which
+// Progress on stderr: "<tool>: [i/n] what" ("[i]" when n is 0: not known yet). i is 1-based. Silent after SetQuiet(true), which
 // Parse does for --quiet.
 void Progress(const std::string& tool, int i, int n, const std::string& what);
 // A free-form status line on stderr ("<tool>: message"), also silenced by --quiet.

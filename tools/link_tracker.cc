@@ -4,6 +4,7 @@
 
 #include "cli_common.h"
 #include "circlemetry/calib/camera_io.h"
+#include "circlemetry/calib/file_util.h"
 #include "circlemetry/metrology/tracker_link.h"
 
 int main(int argc, char** argv) {
@@ -33,6 +34,13 @@ int main(int argc, char** argv) {
     parser.AddExample("link_tracker --camera camera.json --targets targets.json --out link.json "
                       "targets.png");
     const cli::Args args = parser.Parse(argc, argv);
+
+    RunFiles files;
+    files.AddInput(args.String("camera"), "--camera");
+    files.AddInput(args.String("targets"), "--targets");
+    files.AddInput(args.Positional("IMAGE").at(0), "image");
+    files.AddOutput(args.String("out"), "--out");
+    files.Check();
 
     const Camera camera = ReadCamera(args.String("camera"));
     const std::vector<TrackerTarget> targets = ReadTargetsJson(args.String("targets"));

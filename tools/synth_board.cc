@@ -1,4 +1,5 @@
 // synth_board: renders circle-grid board views with exact ground truth (truth.json).
+#include <climits>
 #include <cstdio>
 #include <filesystem>
 #include <string>
@@ -7,6 +8,7 @@
 #include "circlemetry/calib/board.h"
 #include "circlemetry/calib/camera_io.h"
 #include "circlemetry/calib/errors.h"
+#include "circlemetry/calib/limits.h"
 #include "circlemetry/synth/board_scene.h"
 #include "circlemetry/synth/presets.h"
 #include "cli_common.h"
@@ -43,8 +45,7 @@ int main(int argc, char** argv) {
 
     const Camera camera = cli::SyntheticCameraFromArgs(args, "synth_board");
     const BoardSpec board = ReadBoardYaml(args.String("board"));
-    const int seed = args.Int("seed");
-    if (seed < 0) throw cli::UsageError("synth_board: --seed must be >= 0");
+    const int seed = cli::IntInRange(args, "seed", 0, INT_MAX);
     BoardRenderOptions options;
     options.imaging = cli::ImagingFromArgs(args, "synth_board", static_cast<uint64_t>(seed));
 
@@ -52,10 +53,9 @@ int main(int argc, char** argv) {
     if (args.Given("poses")) {
       poses = ReadPosesJson(args.String("poses"));
     } else {
-      const int views = args.Int("views");
-      if (views < 1) throw cli::UsageError("synth_board: --views must be >= 1");
+      const int views = cli::IntInRange(args, "views", 1, limits::kMaxViews);
       BoardPoseSamplingOptions po;
-      po.max_tilt_deg = args.Double("max-tilt-deg");
+      po.max_tilt_deg = cli::DoubleInRange(args, "max-tilt-deg", 0.0, 85.0);
       try {
         poses = SampleBoardPoses(camera, board, views, static_cast<uint64_t>(seed), po);
       } catch (const std::invalid_argument& e) {
@@ -64,6 +64,20 @@ int main(int argc, char** argv) {
     }
 
     const std::string out = args.String("out");
+    RunFiles files;
+    if (args.Given("camera")) files.AddInput(args.String("camera"), "--camera");
+    files.AddInput(args.String("board"), "--board");
+    if (args.Given("poses")) files.AddInput(args.String("poses"), "--poses");
+    files.AddOutputDirectory(out, "--out");
+    for (size_t i = 0; i < poses.size(); ++i) {
+      char name[32];
+      std::snprintf(name, sizeof(name), "view_%04zu.png", i);
+      files.AddOutputInDirectory(out, name, "--out");
+    }
+    for (const char* name : {"camera.json", "board.yaml", "poses.json", "truth.json"}) {
+      files.AddOutputInDirectory(out, name, "--out");
+    }
+    files.Check();
     cli::EnsureDirectory(out);
     CameraFile camera_file;
     camera_file.camera = camera;

@@ -6,6 +6,7 @@
 #include <string>
 
 #include "circlemetry/calib/camera_io.h"
+#include "circlemetry/calib/limits.h"
 #include "circlemetry/synth/imaging.h"
 #include "circlemetry/synth/presets.h"
 #include "cli_common.h"
@@ -66,14 +67,13 @@ inline void RequirePsfFor(const Args& args, const std::string& tool, const std::
 inline synth::ImagingOptions ImagingFromArgs(const Args& args, const std::string& tool,
                                              uint64_t seed) {
   synth::ImagingOptions imaging;
-  imaging.read_noise_dn = args.Double("noise-dn");
-  imaging.electrons_per_dn = args.Double("shot-electrons-per-dn");
-  imaging.blur_sigma_px = args.Double("blur-px");
+  // Bounds: noise up to the full 16-bit scale, a PSF up to limits::kMaxBlurPx (its kernel grows
+  // with the square of it).
+  imaging.read_noise_dn = DoubleInRange(args, "noise-dn", 0.0, 65535.0);
+  imaging.electrons_per_dn = DoubleInRange(args, "shot-electrons-per-dn", 0.0, 1e6);
+  imaging.blur_sigma_px = DoubleInRange(args, "blur-px", 0.0, limits::kMaxBlurPx);
   imaging.bit_depth = args.Int("bit-depth");
   imaging.seed = seed;
-  if (imaging.read_noise_dn < 0 || imaging.blur_sigma_px < 0 || imaging.electrons_per_dn < 0) {
-    throw UsageError(tool + ": --noise-dn, --blur-px and --shot-electrons-per-dn must be >= 0");
-  }
   imaging.psf = synth::PsfKindFromName(args.String("psf"));
   if (args.Given("blur-px") && imaging.psf != synth::PsfKind::kGaussian) {
     throw UsageError(tool + ": --blur-px is the Gaussian's sigma; with --psf " +

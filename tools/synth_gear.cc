@@ -1,4 +1,5 @@
 // synth_gear: renders backlit gear frames (and sphere-target images) with exact ground truth.
+#include <climits>
 #include <cstdio>
 #include <filesystem>
 #include <opencv2/imgcodecs.hpp>
@@ -8,6 +9,7 @@
 
 #include "circlemetry/calib/camera_io.h"
 #include "circlemetry/calib/errors.h"
+#include "circlemetry/calib/limits.h"
 #include "circlemetry/metrology/gear_spec.h"
 #include "circlemetry/synth/board_scene.h"  // pose files
 #include "circlemetry/synth/gear_scene.h"
@@ -24,6 +26,8 @@ using namespace circlemetry::synth;
 namespace {
 
 constexpr const char* kTool = "synth_gear";
+// Smaller than this, a gear has no teeth one could resolve: nothing for a frame to show.
+constexpr double kMinGearRadiusPx = 20.0;
 
 void AddSceneOptions(cli::ArgParser& parser) {
   parser.AddOption("flank", "SHAPE", "tooth flanks: involute (the spec's) or straight (root point "
@@ -62,16 +66,6 @@ void AddSceneOptions(cli::ArgParser& parser) {
   parser.AddOption("jpeg-quality", "Q", "JPEG quality 1..100, with --format jpeg").Int().Default("95");
 }
 
-double InRange(const cli::Args& args, const std::string& option, double lo, double hi) {
-  const double v = args.Double(option);
-  if (!(v >= lo && v <= hi)) {
-    std::ostringstream s;
-    s << kTool << ": --" << option << " must be in [" << lo << ", " << hi << "], got " << v;
-    throw cli::UsageError(s.str());
-  }
-  return v;
-}
-
 DarkFixture ParseFixture(const std::string& text, double level) {
   std::vector<double> v;
   std::stringstream in(text);
@@ -96,18 +90,18 @@ DarkFixture ParseFixture(const std::string& text, double level) {
 // The scene options beyond the imaging ones, checked flag by flag.
 void SceneFromArgs(const cli::Args& args, const Camera& camera, GearRenderOptions* o) {
   o->flank_shape = FlankShapeFromName(args.String("flank"));
-  o->backlight_ramp = InRange(args, "backlight-ramp", -1.0, 1.0);
+  o->backlight_ramp = cli::DoubleInRange(args, "backlight-ramp", -1.0, 1.0);
   o->backlight_ramp_angle_deg = args.Double("backlight-ramp-angle-deg");
-  o->vignetting = InRange(args, "vignetting", 0.0, 0.9);
-  o->glints.fraction = InRange(args, "glint-frac", 0.0, 1.0);
-  o->glints.level = InRange(args, "glint-level", 0.0, 1.0);
-  o->glints.radius_px = InRange(args, "glint-radius-px", 0.1, 50.0);
-  o->glints.inset_px = InRange(args, "glint-inset-px", 0.0, 100.0);
-  const double fixture_level = InRange(args, "fixture-level", 0.0, 1.0);
-  const double surround_level = InRange(args, "surround-level", 0.0, 1.0);
+  o->vignetting = cli::DoubleInRange(args, "vignetting", 0.0, 0.9);
+  o->glints.fraction = cli::DoubleInRange(args, "glint-frac", 0.0, 1.0);
+  o->glints.level = cli::DoubleInRange(args, "glint-level", 0.0, 1.0);
+  o->glints.radius_px = cli::DoubleInRange(args, "glint-radius-px", 0.1, 50.0);
+  o->glints.inset_px = cli::DoubleInRange(args, "glint-inset-px", 0.0, 100.0);
+  const double fixture_level = cli::DoubleInRange(args, "fixture-level", 0.0, 1.0);
+  const double surround_level = cli::DoubleInRange(args, "surround-level", 0.0, 1.0);
   const double half = 0.5 * std::min(camera.width(), camera.height());
-  const double bands = InRange(args, "fixture-bands-px", 0.0, half);
-  const double surround = InRange(args, "surround-px", 0.0, half);
+  const double bands = cli::DoubleInRange(args, "fixture-bands-px", 0.0, half);
+  const double surround = cli::DoubleInRange(args, "surround-px", 0.0, half);
   if (args.Given("fixture")) {
     for (const std::string& f : args.Repeated("fixture")) {
       o->fixtures.push_back(ParseFixture(f, fixture_level));
@@ -127,7 +121,7 @@ void SceneFromArgs(const cli::Args& args, const Camera& camera, GearRenderOption
   if (args.Given("jpeg-quality") && o->file_format != "jpeg") {
     throw cli::UsageError(std::string(kTool) + ": --jpeg-quality needs --format jpeg");
   }
-  o->jpeg_quality = static_cast<int>(InRange(args, "jpeg-quality", 1, 100));
+  o->jpeg_quality = static_cast<int>(cli::DoubleInRange(args, "jpeg-quality", 1, 100));
   if (o->file_format == "jpeg" && ContainerBits(o->imaging) != 8) {
     throw cli::UsageError(std::string(kTool) + ": --format jpeg writes 8-bit images only; use "
                           "--bit-depth 8 without --container-bits 16, or --format png");
@@ -194,20 +188,29 @@ int main(int argc, char** argv) {
 
     const Camera camera = cli::SyntheticCameraFromArgs(args, "synth_gear");
     const GearSpec spec = ReadGearYaml(args.String("gear"));
-    const int seed = args.Int("seed"), frames = args.Int("frames");
-    if (seed < 0) throw cli::UsageError("synth_gear: --seed must be >= 0");
-    if (frames < 1) throw cli::UsageError("synth_gear: --frames must be >= 1");
-    const double occlude = args.Double("occlude-frac");
-    if (!(occlude >= 0.0 && occlude < 1.0)) throw cli::UsageError("synth_gear: --occlude-frac must be in [0, 1)");
+    const int seed = cli::IntInRange(args, "seed", 0, INT_MAX);
+    const int frames = cli::IntInRange(args, "frames", 1, limits::kMaxSynthFrames);
+    const double occlude = cli::DoubleInRange(args, "occlude-frac", 0.0, 0.95);
+    const double tracker_noise_mm = cli::DoubleInRange(args, "tracker-noise-mm", 0.0, 100.0);
 
     GearRenderOptions options;
     options.imaging = cli::ImagingFromArgs(args, "synth_gear", static_cast<uint64_t>(seed));
     SceneFromArgs(args, camera, &options);
     ValidateGearRenderOptions(options);
     GearPoseSamplingOptions po;
-    po.distance_mm = args.Double("distance-mm");
-    po.tilt_deg = args.Double("tilt-deg");
-    po.tilt_jitter_deg = args.Double("tilt-jitter-deg");
+    po.distance_mm = cli::DoubleInRange(args, "distance-mm", 1.0, 1e6);
+    po.tilt_deg = cli::DoubleInRange(args, "tilt-deg", 0.0, 85.0);
+    po.tilt_jitter_deg = cli::DoubleInRange(args, "tilt-jitter-deg", 0.0, 85.0 - po.tilt_deg);
+    // A gear a few pixels across renders as a blank frame whose truth still claims a gear.
+    const double radius_px =
+        std::min(camera.fx(), camera.fy()) * 0.5 * spec.addendum_diameter_mm / po.distance_mm;
+    if (!args.Given("poses") && radius_px < kMinGearRadiusPx) {
+      std::ostringstream s;
+      s << kTool << ": at --distance-mm " << po.distance_mm << " the gear is " << radius_px
+        << " px in radius; the frames would show nothing to measure (need >= " << kMinGearRadiusPx
+        << " px)";
+      throw cli::UsageError(s.str());
+    }
     std::vector<RigidPose> poses;
     if (args.Given("poses")) {
       poses = ReadPosesJson(args.String("poses"));
@@ -221,17 +224,35 @@ int main(int argc, char** argv) {
     const int frames_out = static_cast<int>(poses.size());
 
     const std::string out = args.String("out");
+    const bool with_targets = args.Flag("targets");
+    RunFiles files;
+    if (args.Given("camera")) files.AddInput(args.String("camera"), "--camera");
+    files.AddInput(args.String("gear"), "--gear");
+    if (args.Given("poses")) files.AddInput(args.String("poses"), "--poses");
+    files.AddOutputDirectory(out, "--out");
+    for (int i = 0; i < frames_out; ++i) {
+      files.AddOutputInDirectory(out, ImageName("frame", i, options.file_format), "--out");
+      if (!with_targets) continue;
+      char tjson[32];
+      std::snprintf(tjson, sizeof(tjson), "targets_%04d.json", i);
+      files.AddOutputInDirectory(out, ImageName("targets", i, options.file_format), "--out");
+      files.AddOutputInDirectory(out, tjson, "--out");
+    }
+    for (const char* name : {"camera.json", "gear.yaml", "poses.json", "truth.json"}) {
+      files.AddOutputInDirectory(out, name, "--out");
+    }
+    if (with_targets) files.AddOutputInDirectory(out, "targets.json", "--out");
+    files.Check();
     cli::EnsureDirectory(out);
     CameraFile camera_file;
     camera_file.camera = camera;
     camera_file.method = "synthetic";
     camera_file.provenance = MakeProvenance("synth_gear");
-    const bool with_targets = args.Flag("targets");
     const std::vector<SphereTarget> targets = DefaultGearTargets(spec);
     const RigidPose tracker_from_camera = DefaultTrackerFromCamera();
     TargetRenderOptions target_options;
     target_options.imaging = options.imaging;
-    target_options.tracker_noise_mm = args.Double("tracker-noise-mm");
+    target_options.tracker_noise_mm = tracker_noise_mm;
 
     NormalStream rng(MixKeys(static_cast<uint64_t>(seed), 0x0CC1D3ull));
     std::vector<GearTruthFrame> truth;

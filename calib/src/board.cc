@@ -7,6 +7,7 @@
 #include <stdexcept>
 
 #include "circlemetry/calib/errors.h"
+#include "circlemetry/calib/limits.h"
 #include "circlemetry/calib/file_util.h"
 
 namespace circlemetry {
@@ -48,6 +49,18 @@ void BoardSpec::Validate(const std::string& source) const {
   auto fail = [&](const std::string& what) { throw InputError(source + ": " + what); };
   if (rows < 2) fail("rows must be >= 2, got " + std::to_string(rows));
   if (cols < 2) fail("cols must be >= 2, got " + std::to_string(cols));
+  // Bounds on the work a spec can ask for: a grid beyond these has circles too small to measure
+  // on any sensor we support (kMaxImageSide px across), and its ordering would run for minutes.
+  if (rows > limits::kMaxBoardSide) {
+    fail("rows " + std::to_string(rows) + " exceeds " + std::to_string(limits::kMaxBoardSide));
+  }
+  if (cols > limits::kMaxBoardSide) {
+    fail("cols " + std::to_string(cols) + " exceeds " + std::to_string(limits::kMaxBoardSide));
+  }
+  if (rows * cols > limits::kMaxBoardCircles) {
+    fail("rows x cols = " + std::to_string(rows * cols) + " circles exceeds " +
+         std::to_string(limits::kMaxBoardCircles));
+  }
   if (!(spacing_mm > 0.0) || !std::isfinite(spacing_mm)) fail("spacing_mm must be positive");
   if (!(diameter_mm > 0.0) || !std::isfinite(diameter_mm)) fail("diameter_mm must be positive");
   // Circles must not touch their nearest neighbours (asymmetric: the diagonal ones).

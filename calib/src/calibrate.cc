@@ -7,12 +7,12 @@
 #include <opencv2/calib3d.hpp>
 #include <set>
 #include <sstream>
-#include <thread>
 
 #include "calibrate_bundle.h"
 #include "calibrate_internal.h"
 #include "circlemetry/calib/circle_image.h"
 #include "circlemetry/calib/errors.h"
+#include "circlemetry/core/parallel.h"
 
 namespace circlemetry {
 
@@ -282,42 +282,30 @@ ZhangOutput RunZhang(const CalibrationOptions& options, const BoardSpec& board,
   return out;
 }
 
-template <typename F>
-void ParallelForEachTerm(const std::vector<BundleView>& views, int num_threads, F&& f) {
-  std::vector<std::pair<int, int>> terms;
-  for (int v = 0; v < static_cast<int>(views.size()); ++v) {
-    for (int k = 0; k < static_cast<int>(views[v].indices.size()); ++k) terms.emplace_back(v, k);
-  }
-  const int n = static_cast<int>(terms.size());
-  num_threads = std::max(1, std::min(num_threads, n));
-  std::vector<std::thread> threads;
-  for (int t = 0; t < num_threads; ++t) {
-    threads.emplace_back([&, t] {
-      for (int i = t; i < n; i += num_threads) f(terms[i].first, terms[i].second);
-    });
-  }
-  for (auto& th : threads) th.join();
-}
-
 // δ per circle at the current camera and poses; false when a circle cannot be evaluated.
 bool ComputeEccentricities(const Camera& camera, const BoardSpec& board,
                            const std::vector<BundleView>& views, int samples, int num_threads,
                            std::vector<std::vector<Eigen::Vector2d>>* delta) {
   delta->assign(views.size(), {});
-  for (size_t v = 0; v < views.size(); ++v) (*delta)[v].resize(views[v].indices.size());
-  std::vector<char> failed(views.size(), 0);
-  ParallelForEachTerm(views, num_threads, [&](int v, int k) {
+  std::vector<std::pair<int, int>> terms;  // (view, position in the view)
+  for (int v = 0; v < static_cast<int>(views.size()); ++v) {
+    (*delta)[v].resize(views[v].indices.size());
+    for (int k = 0; k < static_cast<int>(views[v].indices.size()); ++k) terms.emplace_back(v, k);
+  }
+  std::vector<char> failed(terms.size(), 0);  // per term: no two bodies write one slot
+  ParallelFor(0, static_cast<int>(terms.size()), [&](int i) {
+    const auto [v, k] = terms[i];
     Eigen::Vector2d center, projected;
     const int idx = views[v].indices[k];
     if (!internal::PredictMeasurement(MeasurementModel::kDistortedImageCenter, camera, board, idx,
                                       views[v].pose, samples, &center) ||
         !internal::PredictMeasurement(MeasurementModel::kProjectedCenter, camera, board, idx,
                                       views[v].pose, samples, &projected)) {
-      failed[v] = 1;
+      failed[i] = 1;
       return;
     }
     (*delta)[v][k] = center - projected;
-  });
+  }, num_threads);
   return std::none_of(failed.begin(), failed.end(), [](char c) { return c != 0; });
 }
 
@@ -390,6 +378,9 @@ CalibrationResult Calibrate(const CalibrationOptions& options, const BoardSpec& 
   const auto t0 = std::chrono::steady_clock::now();
   if (options.samples_per_circle < 8) {
     throw InputError("calibration options: samples_per_circle must be at least 8");
+  }
+  if (options.num_threads < 0) {
+    throw InputError("calibration options: num_threads must be >= 0 (0 = the default count)");
   }
   PreparedViews prepared = PrepareViews(options, board, views, image_size);
   const double diversity = PoseDiversity(board, prepared, image_size);

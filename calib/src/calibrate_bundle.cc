@@ -8,9 +8,9 @@
 #include <cmath>
 #include <memory>
 #include <stdexcept>
-#include <thread>
 
 #include "circlemetry/calib/circle_image.h"
+#include "circlemetry/core/parallel.h"
 
 namespace circlemetry::internal {
 namespace {
@@ -181,23 +181,6 @@ std::vector<TermRef> AllTerms(const std::vector<BundleView>& views) {
   return terms;
 }
 
-// Runs f(i) for i in [0, n) on `num_threads` threads.
-template <typename F>
-void ParallelFor(int n, int num_threads, F&& f) {
-  num_threads = std::max(1, std::min(num_threads, n));
-  if (num_threads == 1) {
-    for (int i = 0; i < n; ++i) f(i);
-    return;
-  }
-  std::vector<std::thread> threads;
-  for (int t = 0; t < num_threads; ++t) {
-    threads.emplace_back([&, t] {
-      for (int i = t; i < n; i += num_threads) f(i);
-    });
-  }
-  for (auto& th : threads) th.join();
-}
-
 // ∂δ/∂θ for every term at the current parameters; false if any circle cannot be evaluated.
 bool ComputeOffsetJacobians(const BundleOptions& options, const BoardSpec& board,
                             LensModelId model, int width, int height,
@@ -207,13 +190,13 @@ bool ComputeOffsetJacobians(const BundleOptions& options, const BoardSpec& board
                             std::vector<OffsetJacobian>* jacobians) {
   jacobians->assign(terms.size(), OffsetJacobian());
   std::vector<char> ok(terms.size(), 0);
-  ParallelFor(static_cast<int>(terms.size()), options.num_threads, [&](int i) {
+  ParallelFor(0, static_cast<int>(terms.size()), [&](int i) {
     const BundleView& view = views[terms[i].view];
     ok[i] = EccentricityJacobian(model, width, height, params.data(),
                                  static_cast<int>(params.size()), board,
                                  view.indices[terms[i].k], view.pose, options.samples_per_circle,
                                  &(*jacobians)[i]);
-  });
+  }, options.num_threads);
   return std::all_of(ok.begin(), ok.end(), [](char c) { return c != 0; });
 }
 
@@ -304,7 +287,9 @@ BundleSummary SolveBundle(const BundleOptions& options, const BoardSpec& board, 
     }
     ceres::Solver::Options solver_options;
     solver_options.linear_solver_type = ceres::DENSE_SCHUR;
-    solver_options.num_threads = options.num_threads;
+    // Ceres' own threads, at most the cores (it caps them there itself, warning at every solve).
+    solver_options.num_threads =
+        std::min(EffectiveThreadCount(options.num_threads), HardwareThreads());
     solver_options.max_num_iterations = options.max_iterations;
     solver_options.function_tolerance = 1e-12;
     solver_options.gradient_tolerance = 1e-12;
@@ -354,7 +339,7 @@ CalibrationUncertainty EstimateUncertainty(const BundleOptions& options, const B
   const std::vector<double>& params = camera.params();
   DispatchLensModel(camera.model(), [&](auto model_tag) {
     using Model = decltype(model_tag);
-    ParallelFor(static_cast<int>(terms.size()), options.num_threads, [&](int i) {
+    ParallelFor(0, static_cast<int>(terms.size()), [&](int i) {
       const BundleView& view = views[terms[i].view];
       const int index = view.indices[terms[i].k];
       const Eigen::Vector2d& obs = view.observed[terms[i].k];
@@ -389,7 +374,7 @@ CalibrationUncertainty EstimateUncertainty(const BundleOptions& options, const B
       J.block(2 * i, num_params + kPoseSize * terms[i].view, 2, kPoseSize) = J_pose;
       r.segment<2>(2 * i) = res;
       ok[i] = 1;
-    });
+    }, options.num_threads);
   });
   if (!std::all_of(ok.begin(), ok.end(), [](char c) { return c != 0; })) {
     out.reason = "the Jacobian could not be evaluated at the solution";

@@ -32,7 +32,7 @@ struct BundleOptions {
   // kDistortedImageCenter: add ∂δ/∂θ (central differences) to the autodiff Jacobian of the
   // projected centre; without it the Jacobian is that of the projected centre alone.
   bool offset_jacobian = false;
-  int num_threads = 2;
+  int num_threads = 0;  // Jacobian terms and Ceres (0 = DefaultThreadCount())
   int max_iterations = 100;
 };
 

@@ -5,6 +5,7 @@
 #include <sstream>
 
 #include "circlemetry/calib/calibration_report.h"
+#include "circlemetry/calib/gray_levels.h"
 
 namespace circlemetry {
 namespace {
@@ -238,12 +239,9 @@ CameraFile CameraFileFromCalibration(const CalibrationResult& result) {
 
 cv::Mat DrawCalibrationOverlay(const cv::Mat& image, const ViewObservations& observations,
                                const ViewResult& view, double residual_scale) {
-  cv::Mat gray8;
-  if (image.depth() == CV_16U) {
-    image.convertTo(gray8, CV_8U, 1.0 / 257.0);
-  } else {
-    gray8 = image;
-  }
+  // A 12-bit frame in a 16-bit container would be nearly black divided by 257.
+  cv::Mat gray8 = image.channels() == 1 ? ToWorking8(image, MeasureGrayLevels(image)) : image;
+  if (gray8.depth() == CV_16U) gray8.convertTo(gray8, CV_8U, 1.0 / 257.0);
   cv::Mat bgr;
   if (gray8.channels() == 1) {
     cv::cvtColor(gray8, bgr, cv::COLOR_GRAY2BGR);

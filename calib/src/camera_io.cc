@@ -14,6 +14,7 @@
 #include <set>
 #include <sstream>
 
+#include "circlemetry/calib/camera_plausibility.h"
 #include "circlemetry/calib/errors.h"
 #include "circlemetry/calib/file_util.h"
 #include "circlemetry/calib/mrcal_c.h"
@@ -86,15 +87,38 @@ std::string Extension(const std::string& path) {
 // ---------------------------------------------------------------------------------------------
 // Validation shared by the readers.
 
-// Builds the Camera, turning the constructor's std::invalid_argument into an InputError that
-// names the file.
-Camera MakeCamera(const std::string& source, LensModelId model, int width, int height,
-                  std::vector<double> params) {
+// What each codec calls the parts of a camera, for messages that name the key to fix.
+struct CameraKeys {
+  const char* image_size;
+  const char* focal;
+  const char* principal;
+  const char* distortion;
+
+  const char* Of(CameraPart part) const {
+    switch (part) {
+      case CameraPart::kImageSize: return image_size;
+      case CameraPart::kFocalLength: return focal;
+      case CameraPart::kPrincipalPoint: return principal;
+      case CameraPart::kDistortion: return distortion;
+    }
+    return image_size;
+  }
+};
+
+// Builds the Camera and refuses one no lens could have (camera_plausibility.h), turning every
+// complaint into an InputError that names the file and the key.
+Camera MakeCamera(const std::string& source, const CameraKeys& keys, LensModelId model,
+                  int width, int height, std::vector<double> params) {
+  Camera camera;
   try {
-    return Camera(model, width, height, std::move(params));
+    camera = Camera(model, width, height, std::move(params));
   } catch (const std::invalid_argument& e) {
     throw InputError(source + ": " + e.what());
   }
+  if (const auto bad = FindImplausibility(camera)) {
+    throw InputError(source + ": key '" + keys.Of(bad->part) + "': " + bad->reason);
+  }
+  return camera;
 }
 
 // K must be [[fx,0,cx],[0,fy,cy],[0,0,1]]: circlemetry's models have no skew.
@@ -312,7 +336,8 @@ CameraFile FromJson(const json& root, const JsonReader& rd) {
                  std::string("lens model ") + info.name + ": " + info.params_info);
 
   CameraFile f;
-  f.camera = MakeCamera(rd.source(), model, width, height, ParamsFromK(K, dist));
+  f.camera = MakeCamera(rd.source(), {"image_size", "K", "K", "distortion"}, model, width, height,
+                        ParamsFromK(K, dist));
 
   if (root.contains("rms_px")) {
     f.rms_px = rd.Number(root["rms_px"], "rms_px");
@@ -412,6 +437,9 @@ std::string IndentedDump(const json& v, const std::string& indent) {
 
 // ---------------------------------------------------------------------------------------------
 // OpenCV FileStorage
+
+// Largest side of a matrix ParseOpenCVCamera reads (camera_matrix is 3x3, distortion at most 8).
+constexpr int kMaxOpenCVMatrixSide = 16;
 
 int FileStorageFormat(const std::string& path) {
   const std::string ext = Extension(path);
@@ -541,7 +569,11 @@ void WriteCameraJson(const std::string& path, const CameraFile& file) {
 // OpenCV FileStorage
 
 CameraFile ReadOpenCVCamera(const std::string& path) {
-  const std::string text = ReadTextFile(path);
+  return ParseOpenCVCamera(ReadTextFile(path), path);
+}
+
+// `path` names the input in the messages (a file name, or the caller's `source`).
+CameraFile ParseOpenCVCamera(const std::string& text, const std::string& path) {
   cv::FileStorage fs;
   try {
     fs.open(text, cv::FileStorage::READ | cv::FileStorage::MEMORY);
@@ -566,6 +598,16 @@ CameraFile ReadOpenCVCamera(const std::string& path) {
     return static_cast<int>(n);
   };
   auto read_matrix = [&](const char* key, cv::FileNode n, bool allow_empty) {
+    // OpenCV allocates rows x cols before it reads the data, so a file announcing a huge matrix
+    // would take gigabytes: check the size first (ours are 3x3 and at most 8 coefficients).
+    if (!n.isMap() || !n["rows"].isInt() || !n["cols"].isInt()) {
+      fail(key, "expected an !!opencv-matrix (rows, cols, dt, data)");
+    }
+    const int rows = static_cast<int>(n["rows"]), cols = static_cast<int>(n["cols"]);
+    if (rows < 0 || cols < 0 || rows > kMaxOpenCVMatrixSide || cols > kMaxOpenCVMatrixSide) {
+      fail(key, "rows and cols must be in 0.." + std::to_string(kMaxOpenCVMatrixSide) + ", got " +
+                    std::to_string(rows) + "x" + std::to_string(cols));
+    }
     cv::Mat m;
     try {
       n >> m;
@@ -642,7 +684,9 @@ CameraFile ReadOpenCVCamera(const std::string& path) {
                                         std::to_string(info.num_distortion) + " coefficients (" +
                                         info.params_info + "), got " + std::to_string(n));
   }
-  f.camera = MakeCamera(path, *model, width, height, ParamsFromK(K, dist));
+  f.camera = MakeCamera(path,
+                        {"image_width", "camera_matrix", "camera_matrix", "distortion_coefficients"},
+                        *model, width, height, ParamsFromK(K, dist));
 
   cv::FileNode rms = fs["avg_reprojection_error"];
   if (!rms.empty() && !rms.isNone()) {
@@ -656,9 +700,8 @@ CameraFile ReadOpenCVCamera(const std::string& path) {
 
 // Written by hand in exactly the layout cv::FileStorage produces, because cv::FileStorage writes
 // -0.0 as "0." (every other double it writes as "%.16e", which is lossless).
-void WriteOpenCVCamera(const std::string& path, const CameraFile& file) {
+std::string OpenCVCameraString(const CameraFile& file, bool xml) {
   const Camera& cam = file.camera;
-  const bool xml = FileStorageFormat(path) == cv::FileStorage::FORMAT_XML;
   auto number = [](double v) {
     if (!std::isfinite(v)) throw std::invalid_argument("cannot write a non-finite number");
     char buf[40];
@@ -710,15 +753,26 @@ void WriteOpenCVCamera(const std::string& path, const CameraFile& file) {
   if (file.rms_px) scalar("avg_reprojection_error", number(*file.rms_px));
   scalar("lens_model", cam.info().name);
   if (xml) s << "</opencv_storage>\n";
-  WriteFileAtomic(path, s.str());
+  return s.str();
+}
+
+void WriteOpenCVCamera(const std::string& path, const CameraFile& file) {
+  WriteFileAtomic(path,
+                  OpenCVCameraString(file, FileStorageFormat(path) == cv::FileStorage::FORMAT_XML));
 }
 
 // -----------------------------------------------------------------------------------------------
 // mrcal .cameramodel
 
 CameraFile ParseMrcalCameraModel(const std::string& text, const std::string& source) {
-  if (text.size() > static_cast<size_t>(INT_MAX)) throw InputError(source + ": file too large");
-  MrcalModelPtr m(mrcal_read_cameramodel_string(text.c_str(), static_cast<int>(text.size())));
+  // libmrcal 2.2 (Debian 12) reads past the end of its buffer when the text ends inside a comment
+  // or a quoted string: its lexer has no end-of-input rule for either (fixed upstream in 2.5). A
+  // newline, then a comment holding a quote and a newline, ends both. To mrcal that is trailing
+  // whitespace, and a string closed by that quote has nothing after it to complete a key or value
+  // with, so a valid text means the same and an unfinished one stays an error.
+  const std::string padded = text + "\n#'\n";
+  if (padded.size() > static_cast<size_t>(INT_MAX)) throw InputError(source + ": file too large");
+  MrcalModelPtr m(mrcal_read_cameramodel_string(padded.c_str(), static_cast<int>(padded.size())));
   if (!m) {
     throw InputError(source + ": libmrcal cannot parse this .cameramodel (its reason is printed "
                               "above; it needs lensmodel, intrinsics, extrinsics, imagersize)");
@@ -750,7 +804,8 @@ CameraFile ParseMrcalCameraModel(const std::string& text, const std::string& sou
     throw InputError(source + ": key 'imagersize': width and height must be positive");
   }
   CameraFile f;
-  f.camera = MakeCamera(source, model, static_cast<int>(m->imagersize[0]),
+  f.camera = MakeCamera(source, {"imagersize", "intrinsics", "intrinsics", "intrinsics"}, model,
+                        static_cast<int>(m->imagersize[0]),
                         static_cast<int>(m->imagersize[1]), std::move(params));
   if (std::any_of(m->rt_cam_ref, m->rt_cam_ref + 6, [](double v) { return v != 0.0; })) {
     json extra;

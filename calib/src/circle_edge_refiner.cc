@@ -273,7 +273,8 @@ CircleEdgeResult RefineCircleEdge(const cv::Mat& image, const EllipseParams& ini
                                   const std::vector<EllipseParams>& neighbours) {
   CV_Assert(image.type() == CV_8UC1 || image.type() == CV_16UC1);
   if (image.depth() == CV_8U) return Refine<uint8_t>(image, initial, options, 1.0, neighbours);
-  return Refine<uint16_t>(image, initial, options, 257.0, neighbours);
+  const GrayLevels levels = options.gray_levels ? *options.gray_levels : MeasureGrayLevels(image);
+  return Refine<uint16_t>(image, initial, options, 1.0 / levels.to8(), neighbours);
 }
 
 }  // namespace circlemetry

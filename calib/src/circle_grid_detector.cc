@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "circlemetry/calib/errors.h"
+#include "circlemetry/calib/gray_levels.h"
 #include "missing_circle_prediction.h"
 #include "tight_gap_refinement.h"
 
@@ -89,6 +90,40 @@ std::vector<CircleEdgeResult> RecoverMissingCircles(const cv::Mat& gray, const B
     recovered.push_back(std::move(f));
   }
   return recovered;
+}
+
+// Circles as large relative to their spacing as board.yaml says? Over a small patch of the board
+// the image is an affine map A of the board, under which a circle of radius r covers an ellipse
+// with √(ab) = r·√|det A| and two lattice steps span |det A| times their board area, so
+// √(ab) / √|step_u × step_v| is r / √|S_u × S_v| in every view, whatever the tilt or distortion.
+// Returns the measured-to-spec ratio of that number (median over the circles with both
+// neighbours), or 0 when too few circles have them.
+double CircleSizeToSpacingRatio(const BoardSpec& board, const std::vector<CircleObservation>& circles) {
+  std::vector<const CircleObservation*> by_index(board.NumCircles(), nullptr);
+  for (const CircleObservation& c : circles) {
+    if (c.index >= 0 && c.index < board.NumCircles()) by_index[c.index] = &c;
+  }
+  std::vector<double> ratios;
+  for (int i = 0; i + 1 < board.rows; ++i) {
+    for (int j = 0; j + 1 < board.cols; ++j) {
+      const CircleObservation* c = by_index[i * board.cols + j];
+      const CircleObservation* u = by_index[i * board.cols + j + 1];
+      const CircleObservation* v = by_index[(i + 1) * board.cols + j];
+      if (!c || !u || !v) continue;
+      const Eigen::Vector2d du = u->center_px - c->center_px, dv = v->center_px - c->center_px;
+      const Eigen::Vector3d Su = board.CircleCenter(i, j + 1) - board.CircleCenter(i, j);
+      const Eigen::Vector3d Sv = board.CircleCenter(i + 1, j) - board.CircleCenter(i, j);
+      const double image_area = std::abs(du.x() * dv.y() - du.y() * dv.x());
+      const double board_area = std::abs(Su.x() * Sv.y() - Su.y() * Sv.x());
+      if (!(image_area > 0.0) || !(board_area > 0.0)) continue;
+      const double measured = std::sqrt(c->ellipse.a * c->ellipse.b) / std::sqrt(image_area);
+      const double spec = board.radius_mm() / std::sqrt(board_area);
+      ratios.push_back(measured / spec);
+    }
+  }
+  if (ratios.size() < 4) return 0.0;
+  std::nth_element(ratios.begin(), ratios.begin() + ratios.size() / 2, ratios.end());
+  return ratios[ratios.size() / 2];
 }
 
 struct Attempt {
@@ -217,9 +252,28 @@ Attempt DetectOnce(const cv::Mat& gray, const BoardSpec& board, const DetectorOp
     std::sort(obs.circles.begin(), obs.circles.end(),
               [](const CircleObservation& a, const CircleObservation& b) { return a.index < b.index; });
   }
+  // A lattice that fits the board's rows and columns can still come from another board: the
+  // circles' size relative to their spacing tells (the iterate and exact methods need the true
+  // radius, so a wrong diameter_mm would bias them silently).
+  GridOrderingStatus status = ord.status;
+  std::string scale_mismatch;
+  if (status == GridOrderingStatus::kOk || status == GridOrderingStatus::kPartial) {
+    const double ratio = CircleSizeToSpacingRatio(board, obs.circles);
+    st.circle_size_ratio = ratio;
+    if (ratio > 0.0 && std::abs(ratio - 1.0) > opt.max_circle_size_mismatch) {
+      std::ostringstream m;
+      m.precision(3);
+      m << "the circles are " << ratio << "x the size relative to their spacing that the board "
+        << "spec says (diameter_mm " << board.diameter_mm << ", spacing_mm " << board.spacing_mm
+        << "): check the board spec";
+      scale_mismatch = m.str();
+      status = GridOrderingStatus::kBoardMismatch;
+      obs.circles.clear();
+    }
+  }
   std::ostringstream why;
   why << source << ": ";
-  switch (ord.status) {
+  switch (status) {
     case GridOrderingStatus::kOk:
       res.status = DetectionStatus::kOk;
       break;
@@ -233,7 +287,7 @@ Attempt DetectOnce(const cv::Mat& gray, const BoardSpec& board, const DetectorOp
       break;
     case GridOrderingStatus::kBoardMismatch:
       res.status = DetectionStatus::kBoardMismatch;
-      why << ord.message;
+      why << (scale_mismatch.empty() ? ord.message : scale_mismatch);
       break;
     case GridOrderingStatus::kNoLattice:
       res.status = DetectionStatus::kNotFound;
@@ -281,18 +335,23 @@ DetectionResult DetectCircleGrid(const cv::Mat& image, const BoardSpec& board,
                      " (need 8- or 16-bit gray)");
   }
   if (gray.cols < 16 || gray.rows < 16) throw InputError(source + ": image too small");
+  // Edge contrast limits follow the data's real range, measured once for every circle.
+  DetectorOptions options = opt;
+  if (gray.depth() == CV_16U && !options.edges.gray_levels) {
+    options.edges.gray_levels = MeasureGrayLevels(gray);
+  }
 
   const auto rank = [](const Attempt& a) {
     return a.result.ok() ? 3 : a.result.status == DetectionStatus::kPartial ? 2 : 0;
   };
-  Attempt at = DetectOnce(gray, board, opt, source, opt.blobs.downscale);
+  Attempt at = DetectOnce(gray, board, options, source, options.blobs.downscale);
   const int long_side = std::max(gray.cols, gray.rows);
   int attempts = 1;
   for (int scale = at.result.stats.downscale / 2;
-       !at.result.ok() && opt.retry_at_finer_scale && scale >= 1 &&
-       long_side / scale <= std::max(1, opt.max_retry_coarse_size);
+       !at.result.ok() && options.retry_at_finer_scale && scale >= 1 &&
+       long_side / scale <= std::max(1, options.max_retry_coarse_size);
        scale /= 2) {
-    Attempt finer = DetectOnce(gray, board, opt, source, scale);
+    Attempt finer = DetectOnce(gray, board, options, source, scale);
     ++attempts;
     if (rank(finer) > rank(at) ||
         (rank(finer) == rank(at) && finer.result.observations.circles.size() >

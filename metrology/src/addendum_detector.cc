@@ -2,16 +2,15 @@
 
 #include <Eigen/Dense>
 #include <algorithm>
-#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <opencv2/imgproc.hpp>
-#include <thread>
 #include <cstdio>
 #include <cstring>
 
 #include "circlemetry/calib/errors.h"
 #include "circlemetry/calib/gray_levels.h"
+#include "circlemetry/core/parallel.h"
 #include "circlemetry/metrology/robust_ellipse.h"
 
 namespace circlemetry {
@@ -21,21 +20,6 @@ constexpr double kPi = 3.14159265358979323846;
 
 double MsSince(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-}
-
-// Runs f(i) for i in [0, n) on `threads` threads pulling work from a shared counter.
-template <typename F>
-void ParallelFor(int n, int threads, F&& f) {
-  if (threads <= 0) threads = std::max(1u, std::thread::hardware_concurrency());
-  threads = std::max(1, std::min(threads, n));
-  std::atomic<int> next{0};
-  auto worker = [&] {
-    for (int i = next++; i < n; i = next++) f(i);
-  };
-  std::vector<std::thread> pool;
-  for (int t = 1; t < threads; ++t) pool.emplace_back(worker);
-  worker();
-  for (auto& th : pool) th.join();
 }
 
 // The decimated frame: each output pixel is the mean of the 2×2 pixels at the centre of its D×D
@@ -49,7 +33,7 @@ cv::Mat DecimateRaw(const cv::Mat& image, int D, int threads, int out_type) {
   const int w = image.cols / D, h = image.rows / D;
   cv::Mat small(h, w, out_type);
   const int c0 = D % 2 ? D / 2 : D / 2 - 1, c1 = D / 2;
-  ParallelFor(std::max(1, h / 64 + 1), threads, [&](int chunk) {
+  ParallelFor(0, h / 64 + 1, [&](int chunk) {
     for (int y = chunk * 64; y < std::min(h, (chunk + 1) * 64); ++y) {
       T* out = small.ptr<T>(y);
       const T* r0 = image.ptr<T>(y * D + c0);
@@ -59,7 +43,7 @@ cv::Mat DecimateRaw(const cv::Mat& image, int D, int threads, int out_type) {
         out[x] = static_cast<T>((r0[xa] + r0[xb] + r1[xa] + r1[xb] + 2) / 4);
       }
     }
-  });
+  }, threads);
   return small;
 }
 
@@ -576,7 +560,7 @@ AddendumDetection DetectAddendumCorners(const cv::Mat& image, const GearSpec& ge
   const double qb = ca * sa * (1 / (tip.a * tip.a) - 1 / (tip.b * tip.b));
   const double qc = sa * sa / (tip.a * tip.a) + ca * ca / (tip.b * tip.b);
   const double rin2 = rho_in * rho_in, rout2 = rho_out * rho_out;
-  ParallelFor(n_sectors, options.threads, [&](int k) {
+  ParallelFor(0, n_sectors, [&](int k) {
     Sector& s = sectors[k];
     if (s.rect.width < 8 || s.rect.height < 8) return;
     const auto t_sector = std::chrono::steady_clock::now();
@@ -615,7 +599,7 @@ AddendumDetection DetectAddendumCorners(const cv::Mat& image, const GearSpec& ge
     s.ring_pixels = cv::countNonZero(s.mask);
     if (!options.canny_thresholds) s.histogram.Add(s.dx, s.dy, s.mask);
     s.sobel_ms = MsSince(t_sector);
-  });
+  }, options.threads);
   GradientHistogram histogram;
   for (auto& s : sectors) {
     histogram.Merge(s.histogram);
@@ -663,7 +647,7 @@ AddendumDetection DetectAddendumCorners(const cv::Mat& image, const GearSpec& ge
   const double rho_hi = root ? spec_root_ratio + options.tip_window_below * depth_rho
                              : 1.0 + options.tip_window_above * depth_rho +
                                    0.5 * DecimationFactor(image, options) / tip.b;
-  ParallelFor(n_sectors, options.threads, [&](int k) {
+  ParallelFor(0, n_sectors, [&](int k) {
     Sector& s = sectors[k];
     if (s.mask.empty()) return;
     auto t_stage = std::chrono::steady_clock::now();
@@ -783,7 +767,7 @@ AddendumDetection DetectAddendumCorners(const cv::Mat& image, const GearSpec& ge
     s.dx.release();
     s.dy.release();
     s.mask.release();
-  });
+  }, options.threads);
   for (auto& s : sectors) {
     det.corners.insert(det.corners.end(), s.corners.begin(), s.corners.end());
     det.other_css_corners.insert(det.other_css_corners.end(), s.others.begin(), s.others.end());

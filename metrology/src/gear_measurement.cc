@@ -176,6 +176,7 @@ GearMeasurement MeasureGear(const cv::Mat& image, const Camera& camera, const Ge
       ToothTipFitOptions tip_options = options.tooth_tip;
       tip_options.min_contrast = det_options.edge.min_contrast / m.detection.coarse.levels.to8();
       tip_options.flank_length_px = std::min(tip_options.flank_length_px, 0.45 * m.detection.scale.depth);
+      if (tip_options.threads == 0) tip_options.threads = det_options.threads;  // one bound for both
       m.detection.corners = RefineTipCornersByToothModel(
           image, m.detection.corners, m.detection.coarse.tip, m.detection.scale.tip_land, blur,
           tip_options);

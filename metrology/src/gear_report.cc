@@ -4,6 +4,8 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "circlemetry/calib/gray_levels.h"
+
 namespace circlemetry {
 namespace {
 
@@ -144,9 +146,8 @@ cv::Mat RenderGearOverlay(const cv::Mat& image, const Camera& camera, const Gear
                           int max_side) {
   const double scale = std::max(1.0, std::ceil(std::max(image.cols, image.rows) /
                                                static_cast<double>(max_side)));
-  cv::Mat gray;
-  if (image.depth() == CV_16U) image.convertTo(gray, CV_8U, 1.0 / 257.0);
-  else gray = image;
+  // In the data's real range: a 12-bit frame in a 16-bit container divided by 257 is black.
+  const cv::Mat gray = ToWorking8(image, MeasureGrayLevels(image));
   cv::Mat small;
   cv::resize(gray, small, cv::Size(static_cast<int>(image.cols / scale),
                                    static_cast<int>(image.rows / scale)), 0, 0, cv::INTER_AREA);

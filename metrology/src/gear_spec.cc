@@ -6,6 +6,7 @@
 #include <sstream>
 
 #include "circlemetry/calib/errors.h"
+#include "circlemetry/calib/limits.h"
 #include "circlemetry/calib/file_util.h"
 
 namespace circlemetry {
@@ -13,6 +14,14 @@ namespace circlemetry {
 namespace {
 constexpr double kPi = 3.14159265358979323846;
 double Involute(double a) { return std::tan(a) - a; }
+
+// A double-quoted YAML scalar, escaped by yaml-cpp, so that any name reads back as itself
+// (names with ": ", "#", "}", quotes or leading spaces included).
+std::string YamlQuoted(const std::string& s) {
+  YAML::Emitter e;
+  e << YAML::DoubleQuoted << s;
+  return e.c_str();
+}
 }  // namespace
 
 double GearSpec::EffectiveModule() const {
@@ -45,7 +54,23 @@ void GearSpec::Validate(const std::string& source) const {
   if (!(addendum_diameter_mm > 0.0) || !std::isfinite(addendum_diameter_mm))
     fail("addendum_diameter_mm must be positive");
   if (teeth < 6) fail("teeth must be >= 6, got " + std::to_string(teeth));
+  if (teeth > limits::kMaxTeeth) {
+    fail("teeth " + std::to_string(teeth) + " exceeds " + std::to_string(limits::kMaxTeeth));
+  }
   if (module_mm < 0.0 || !std::isfinite(module_mm)) fail("module_mm must be >= 0");
+  if (module_mm > 0.0) {
+    // The drawing's module fixes the tip diameter, m·(z + 2·(ha + x)); a module that disagrees
+    // with addendum_diameter_mm by more than a tip shortening would is a typo, and the tooth
+    // shape taken from it would be wrong.
+    const double implied = module_mm * (teeth + 2.0 * (addendum_coefficient + profile_shift));
+    if (std::abs(implied - addendum_diameter_mm) > 0.1 * addendum_diameter_mm) {
+      std::ostringstream s;
+      s << "module_mm " << module_mm << " with " << teeth << " teeth gives an addendum diameter of "
+        << implied << " mm (m·(z + 2·(ha + x))), but addendum_diameter_mm is "
+        << addendum_diameter_mm << ": check module_mm, teeth, profile_shift";
+      fail(s.str());
+    }
+  }
   const double root = EffectiveRootDiameter();
   if (!(root > 0.0) || root >= addendum_diameter_mm)
     fail("root_diameter_mm " + std::to_string(root) + " must be in (0, addendum_diameter_mm)");
@@ -134,7 +159,7 @@ std::string GearToYaml(const GearSpec& g) {
     << "\nboss_height_mm: " << g.boss_height_mm << "\n";
   if (!g.targets.empty()) {
     s << "targets:\n";
-    for (const auto& t : g.targets) s << "  - {name: " << t.name << ", radius_mm: " << t.radius_mm << "}\n";
+    for (const auto& t : g.targets) s << "  - {name: " << YamlQuoted(t.name) << ", radius_mm: " << t.radius_mm << "}\n";
   }
   return s.str();
 }

@@ -6,6 +6,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "circlemetry/calib/errors.h"
+#include "circlemetry/calib/gray_levels.h"
 #include "circlemetry/calib/robust_statistics.h"
 #include "pose_internal.h"
 
@@ -176,6 +177,7 @@ std::vector<DetectedSphere> DetectSpheres(const cv::Mat& image, const Camera& ca
   cv::normalize(image, gray8, 0, 255, cv::NORM_MINMAX, CV_8U);
   bool bright = true;
   std::vector<Blob> blobs = CoarseBlobs(gray8, o, &bright);
+  const double min_contrast_raw = o.min_contrast_dn / MeasureGrayLevels(image).to8();
   std::sort(blobs.begin(), blobs.end(), [](const Blob& a, const Blob& b) {
     return a.center.y() != b.center.y() ? a.center.y() < b.center.y() : a.center.x() < b.center.x();
   });
@@ -199,7 +201,7 @@ std::vector<DetectedSphere> DetectSpheres(const cv::Mat& image, const Camera& ca
     }
     const double level_in = Median(inner), level_out = Median(outer);
     const double contrast = level_in - level_out;
-    if (std::abs(contrast) < o.min_contrast_dn || (contrast > 0) != bright) continue;
+    if (std::abs(contrast) < min_contrast_raw || (contrast > 0) != bright) continue;
     const double mid = 0.5 * (level_in + level_out);
 
     DetectedSphere det;

@@ -5,6 +5,8 @@
 #include <cmath>
 #include <vector>
 
+#include "circlemetry/core/parallel.h"
+
 namespace circlemetry {
 namespace {
 
@@ -249,23 +251,36 @@ std::vector<TipCorner> RefineTipCornersByToothModel(const cv::Mat& image,
   std::vector<Eigen::Vector2d> centres;
   for (const TipCorner& c : corners)
     centres.push_back(c.position + c.side * 0.5 * tip_land_px * tangent_ccw(c.position));
-  std::vector<TipCorner> out;
+  struct Tooth {
+    Eigen::Vector2d centre;
+    size_t first;  // the tooth's first corner
+  };
+  std::vector<Tooth> teeth;
   for (size_t i = 0; i < corners.size();) {
     Eigen::Vector2d sum = centres[i];
     size_t j = i + 1;
     while (j < corners.size() && (centres[j] - centres[i]).norm() < 0.5 * tip_land_px) sum += centres[j++];
-    const Eigen::Vector2d centre = sum / static_cast<double>(j - i);
-    const TipCorner& first = corners[i];
+    teeth.push_back({sum / static_cast<double>(j - i), i});
     i = j;
+  }
+  // The teeth's fits are independent: each writes its own slot and the corners are gathered in
+  // tooth order below, so they are the serial loop's, bit for bit, whatever the thread count.
+  std::vector<ToothTipFit> fits(teeth.size());
+  ParallelFor(0, static_cast<int>(teeth.size()), [&](int k) {
+    const Eigen::Vector2d& centre = teeth[k].centre;
     const Eigen::Vector2d t = tangent_ccw(centre);
     const Eigen::Vector2d low = centre - 0.5 * tip_land_px * t, high = centre + 0.5 * tip_land_px * t;
     const Eigen::Vector2d outward = RadialDirection(tip, centre);
     const double kappa = EllipseCurvatureAt(tip, centre);
-    const ToothTipFit fit = FitToothTip(image, low, high, outward, kappa, sigma_px, options);
+    fits[k] = FitToothTip(image, low, high, outward, kappa, sigma_px, options);
+  }, options.threads);
+  std::vector<TipCorner> out;
+  for (size_t k = 0; k < teeth.size(); ++k) {
+    const ToothTipFit& fit = fits[k];
     if (!fit.ok) continue;
     for (const auto& [side, pos] : {std::pair<int, Eigen::Vector2d>{+1, fit.low_corner},
                                     {-1, fit.high_corner}}) {
-      TipCorner c = first;
+      TipCorner c = corners[teeth[k].first];
       c.position = pos;
       c.side = side;
       double r, th;

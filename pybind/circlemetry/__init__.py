@@ -68,6 +68,7 @@ from ._core import (
     fit_ellipse,
     gear_measurement_json,
     gear_pose,
+    get_threads,
     image_of_circle,
     image_of_circle3d,
     image_of_circle_center,
@@ -90,6 +91,7 @@ from ._core import (
     sample_circle_image,
     sample_gear_poses,
     sampson_distance,
+    set_threads,
     transform_conic,
 )
 
@@ -153,6 +155,7 @@ __all__ = [
     "fit_ellipse",
     "gear_measurement_json",
     "gear_pose",
+    "get_threads",
     "image_of_circle",
     "image_of_circle3d",
     "image_of_circle_center",
@@ -176,5 +179,6 @@ __all__ = [
     "sample_circle_image",
     "sample_gear_poses",
     "sampson_distance",
+    "set_threads",
     "transform_conic",
 ]

@@ -82,7 +82,8 @@ def calibrate(images_or_detections: Iterable[ImageOrDetection], board: _core.Boa
 
     Images are detected in C++ without the GIL (detect_circle_grids). Views where the grid is not
     found are passed on, so the result reports them as rejected with the detector's reason.
-    Further keyword ``options`` go to calibrate_views (fixed, initial_params, max_iterations, ...).
+    Further keyword ``options`` go to calibrate_views (fixed, initial_params, max_iterations,
+    threads, ...).
 
     >>> cam = preset_camera("paper_mild_quarter")
     >>> board = BoardSpec(rows=6, cols=8, spacing_mm=10.0, diameter_mm=5.0)
@@ -186,8 +187,9 @@ def measure_gear(image: npt.NDArray[np.uint8] | npt.NDArray[np.uint16], camera: 
                  compute_covariance: bool = True, threads: int = 0) -> GearResult:
     """Measure the addendum circle of a gear in one frame (uint8/uint16 H×W, no copy, GIL
     released): centre (mm) and axis in the camera frame and, with a tracker ``link`` (TrackerLink
-    or link.json path), in the tracker frame. ``threads`` bounds the detector's own worker
-    threads (0 = all cores; 1 when you run frames in parallel Python threads). A frame where the gear cannot be measured gives
+    or link.json path), in the tracker frame. ``threads`` bounds the measurement's worker
+    threads (0 = get_threads(), see set_threads; 1 when you run frames in parallel Python
+    threads); the result does not depend on it. A frame where the gear cannot be measured gives
     ok = False with ``error``; bad input raises ValueError.
 
     >>> cam = preset_camera("paper_mild_quarter")

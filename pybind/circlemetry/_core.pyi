@@ -550,8 +550,9 @@ def calibrate_views(
     min_circles_per_view: int = 8,
     min_views: int = 3,
     compute_uncertainty: bool = True,
-    num_threads: int = 2,
+    threads: int = 0,
     mrcal_outlier_rejection: bool = False,
+    num_threads: int | None = None,  # deprecated name of threads
 ) -> CalibrationResult: ...
 
 class GearMeasurement:
@@ -792,3 +793,7 @@ def render_gear_frame(
     seed: int = 0,
     frame_index: int = 0,
 ) -> tuple[Image, GearFrameTruth]: ...
+
+# Threads of the parallel stages (core/parallel.h).
+def set_threads(n: int) -> None: ...
+def get_threads() -> int: ...

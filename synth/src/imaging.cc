@@ -5,9 +5,10 @@
 #include <opencv2/imgproc.hpp>
 #include <stdexcept>
 #include <string>
-#include <thread>
 #include <utility>
 #include <vector>
+
+#include "circlemetry/core/parallel.h"
 
 namespace circlemetry::synth {
 namespace {
@@ -31,21 +32,6 @@ bool TileIsFlat(const cv::Mat& img, int x0, int y0, int x1, int y1) {
     }
   }
   return true;
-}
-
-template <typename F>
-void ParallelRows(int rows, int threads, F&& body) {
-  threads = std::max(1, std::min(threads, rows));
-  if (threads == 1) {
-    body(0, rows);
-    return;
-  }
-  std::vector<std::thread> pool;
-  for (int t = 0; t < threads; ++t) {
-    const int a = rows * t / threads, b = rows * (t + 1) / threads;
-    pool.emplace_back([&body, a, b] { body(a, b); });
-  }
-  for (auto& th : pool) th.join();
 }
 
 
@@ -254,6 +240,7 @@ void ValidateImagingOptions(const ImagingOptions& o) {
   RequireFiniteAtLeast(o.read_noise_dn, 0.0, false, "read_noise_dn");
   RequireFiniteAtLeast(o.electrons_per_dn, 0.0, false, "electrons_per_dn");
   if (o.tile_size < 4) throw std::invalid_argument("tile_size must be >= 4");
+  if (o.threads < 0) throw std::invalid_argument("threads must be >= 0 (0 = the default count)");
   switch (o.psf) {
     case PsfKind::kGaussian:
       RequireFiniteAtLeast(o.blur_sigma_px, 0.0, false, "blur_sigma_px");
@@ -392,26 +379,25 @@ cv::Mat FormImage(const cv::Mat& ideal, const ImagingOptions& options, uint64_t 
   }
   const double read_var = options.read_noise_dn * options.read_noise_dn;
   const double inv_gain = options.electrons_per_dn > 0.0 ? 1.0 / options.electrons_per_dn : 0.0;
-  ParallelRows(ideal.rows, options.threads, [&](int row_a, int row_b) {
-    for (int y = row_a; y < row_b; ++y) {
-      const float* in = blurred.ptr<float>(y);
-      NormalStream rng(MixKeys(options.seed, stream, static_cast<uint64_t>(y)));
-      for (int x = 0; x < ideal.cols; ++x) {
-        double v = in[x];
-        if (noisy) {
-          const double sigma = inv_gain > 0.0 ? std::sqrt(read_var + std::max(0.0, v) * inv_gain)
-                                              : options.read_noise_dn;
-          v += sigma * rng.Next();
-        }
-        v = std::clamp(std::floor(v + 0.5), 0.0, full_scale);
-        if (container == 8) {
-          StoreValue(v, shift, out.ptr<uint8_t>(y) + x);
-        } else {
-          StoreValue(v, shift, out.ptr<uint16_t>(y) + x);
-        }
+  // One row per index: each row draws from its own stream, so no row depends on another.
+  ParallelFor(0, ideal.rows, [&](int y) {
+    const float* in = blurred.ptr<float>(y);
+    NormalStream rng(MixKeys(options.seed, stream, static_cast<uint64_t>(y)));
+    for (int x = 0; x < ideal.cols; ++x) {
+      double v = in[x];
+      if (noisy) {
+        const double sigma = inv_gain > 0.0 ? std::sqrt(read_var + std::max(0.0, v) * inv_gain)
+                                            : options.read_noise_dn;
+        v += sigma * rng.Next();
+      }
+      v = std::clamp(std::floor(v + 0.5), 0.0, full_scale);
+      if (container == 8) {
+        StoreValue(v, shift, out.ptr<uint8_t>(y) + x);
+      } else {
+        StoreValue(v, shift, out.ptr<uint16_t>(y) + x);
       }
     }
-  });
+  }, options.threads);
   return out;
 }
 

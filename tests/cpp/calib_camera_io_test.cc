@@ -163,7 +163,7 @@ TEST(CameraJson, MetadataUncertaintyViewsProvenanceAndExtraKeysRoundTrip) {
   EXPECT_EQ(b.provenance->command_line, "calib_circles --board b.yaml shots/");
   EXPECT_EQ(b.extra_json, R"({"board":{"cols":12,"rows":9},"note":"hand-tuned \"k3\""})");
 
-  // The file reads like DESIGN.md's example.
+  // The file reads like the example in docs/design.md#camera.
   const std::string text = ReadTextFile(path);
   EXPECT_EQ(text.rfind("{\n  \"format\": \"circlemetry.camera/1\",\n  \"image_size\": [9216, 7000],\n"
                        "  \"lens_model\": \"opencv5\",\n  \"K\": [[",

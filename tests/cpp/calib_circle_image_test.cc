@@ -121,8 +121,9 @@ TEST(CircleImage, DistortionAddsQuasiEccentricity) {
     const Eigen::Vector2d distorted_ellipse_center = cam.DistortPixel(DistortedImageCenter(pinhole, c));
     const double quasi = (contour - distorted_ellipse_center).norm();
     SCOPED_TRACE("pose t = " + std::to_string(p.t.x()) + ", quasi = " + std::to_string(quasi));
-    // Contour-fit and area centroid agree to second order (algorithms.md B2): their difference is
-    // a small fraction of the quasi-eccentricity.
+    // Contour-fit and area centroid agree to second order
+    // (docs/algorithms.md#predicted-measurement-of-a-circle): their difference is a small fraction
+    // of the quasi-eccentricity.
     EXPECT_LT((contour - area).norm(), 1e-3 * quasi + 1e-9);
     // The projected centre is far from both (perspective + distortion).
     EXPECT_GT((contour - projected).norm(), 0.001);

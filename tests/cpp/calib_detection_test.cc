@@ -281,5 +281,65 @@ TEST(CircleGridDetectionReal, FindsEveryViewOpenCvFindsAndAgreesWithIt) {
   }
 }
 
+TEST(CircleGridDetection, ABoardSpecWithAnotherDiameterIsAMismatchNotAMeasurement) {
+  // Rows, columns and spacing match, the diameter does not: every centre would be labelled, and
+  // the methods that need the true radius would be biased without a word.
+  const Camera cam = SmallPinhole();
+  const BoardSpec board = Symmetric(7, 9, 10.0, 5.0);
+  for (const BoardPose& pose : {CenteredPose(board, 0, 0, 0, 300), CenteredPose(board, 40, 15, 7, 320)}) {
+    const cv::Mat img = RenderDiscBoard(cam, board, pose);
+    EXPECT_EQ(DetectCircleGrid(img, board, {}, "right.png").status, DetectionStatus::kOk);
+    // 4.7 mm (6 % off, within what printing does) is still this board.
+    EXPECT_EQ(DetectCircleGrid(img, Symmetric(7, 9, 10.0, 4.7), {}, "close.png").status,
+              DetectionStatus::kOk);
+    const DetectionResult wrong = DetectCircleGrid(img, Symmetric(7, 9, 10.0, 7.0), {}, "d7.png");
+    EXPECT_EQ(wrong.status, DetectionStatus::kBoardMismatch) << wrong.message;
+    EXPECT_TRUE(wrong.observations.circles.empty());
+    // The ratio is measured, not guessed: 5 / 7 of the spec.
+    EXPECT_NE(wrong.message.find("0.71"), std::string::npos) << wrong.message;
+    EXPECT_NE(wrong.message.find("diameter_mm 7"), std::string::npos) << wrong.message;
+  }
+}
+
+TEST(CircleGridDetection, TenAndTwelveBitDataInSixteenBitContainersDetectLikeEightBit) {
+  // Right-aligned 10-bit data span 0..1023: divided by 257 as if they used the whole 16 bits,
+  // the board's contrast would be 3 grey levels and every circle would fail the contrast test.
+  const Camera cam = SmallPinhole();
+  const BoardSpec board = Symmetric(7, 9, 10.0, 5.0);
+  DiscRenderSettings s;
+  s.depth = CV_16U;  // 16-bit full range: 40..200 × 257, exact to 1/257 of a grey level
+  const cv::Mat full = RenderDiscBoard(cam, board, CenteredPose(board, 25, 10, 3, 300), s);
+  const DetectionResult reference = DetectCircleGrid(full, board, {}, "16bit.png");
+  ASSERT_EQ(reference.status, DetectionStatus::kOk) << reference.message;
+  for (const auto& [bits, left] : {std::pair<int, bool>{10, false}, {12, false}, {12, true}}) {
+    cv::Mat data;
+    full.convertTo(data, CV_16U, ((1 << bits) - 1) / 65535.0);  // b-bit values, right-aligned
+    if (left) data *= 1 << (16 - bits);
+    const DetectionResult r = DetectCircleGrid(data, board, {}, "frame.png");
+    ASSERT_EQ(r.status, DetectionStatus::kOk) << bits << " bit: " << r.message;
+    ASSERT_EQ(r.observations.circles.size(), reference.observations.circles.size());
+    double worst = 0.0;
+    for (size_t i = 0; i < r.observations.circles.size(); ++i) {
+      worst = std::max(worst, (r.observations.circles[i].center_px -
+                               reference.observations.circles[i].center_px).norm());
+    }
+    // Quantisation to 10 bits moves a centre by far less than the noise floor of a real view.
+    EXPECT_LT(worst, 0.01) << bits << " bit";
+  }
+}
+
+TEST(BoardSpec, CountsBeyondTheLimitsAreRefusedBeforeAnyWork) {
+  for (const auto& [rows, cols] : {std::pair<int, int>{100000, 9}, {7, 2147483647}, {400, 400}}) {
+    const BoardSpec b = Symmetric(rows, cols, 10.0, 5.0);
+    try {
+      b.Validate("board.yaml");
+      FAIL() << rows << " x " << cols << " accepted";
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find("board.yaml"), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find("exceeds"), std::string::npos) << e.what();
+    }
+  }
+}
+
 }  // namespace
 }  // namespace circlemetry

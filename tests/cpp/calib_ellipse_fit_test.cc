@@ -81,8 +81,9 @@ TEST(EllipseFit, EveryMethodRecoversExactEllipses) {
   }
 }
 
-// HyperLS written out per point exactly as algorithms.md A2/A3 state it (raw sums, Cholesky-based
-// generalized eigenproblem), in the same normalised coordinates as the library.
+// HyperLS written out per point exactly as docs/algorithms.md#hyperls states it (raw sums, the
+// Cholesky-based generalized eigenproblem of docs/algorithms.md#solving-the-eigenproblem), in the
+// same normalised coordinates as the library.
 Conic ReferenceHyperLS(const std::vector<Eigen::Vector2d>& pts) {
   const double n = pts.size();
   Eigen::Vector2d c = Eigen::Vector2d::Zero();
@@ -139,7 +140,8 @@ TEST(EllipseFit, OnePassHyperLSEqualsPerPointFormula) {
 }
 
 TEST(EllipseFit, TaubinMatchesOpenCVFitEllipseAMS) {
-  // AMS minimises the same Rayleigh quotient as Taubin (algorithms.md A4); OpenCV returns floats.
+  // AMS minimises the same Rayleigh quotient as Taubin (docs/algorithms.md#other-fitters); OpenCV
+  // returns floats.
   std::mt19937_64 rng(11);
   std::normal_distribution<double> g(0.0, 0.7);
   const EllipseParams e{640.0, 480.0, 180.0, 95.0, -0.4};

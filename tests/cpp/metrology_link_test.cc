@@ -1,5 +1,6 @@
-// Sphere targets (B6), absolute orientation, matching, PnP (E5) and the whole tracker link on a
-// rendered image of sphere targets.
+// Sphere targets (docs/algorithms.md#sphere-targets), absolute orientation, matching, PnP
+// (docs/algorithms.md#pnp-with-three-points) and the whole tracker link on a rendered image of
+// sphere targets.
 #include <gtest/gtest.h>
 
 #include <Eigen/Dense>
@@ -85,7 +86,8 @@ TEST(SphereTarget, CentreFromExactConeIsExact) {
   RecordProperty("worst_error_over_tolerance", std::to_string(worst_ratio));
 }
 
-// B6: the ellipse centre is pushed outwards from the image of the sphere centre.
+// The ellipse centre is pushed outwards from the image of the sphere centre
+// (docs/algorithms.md#centre-from-the-tangent-cone).
 TEST(SphereTarget, EllipseCentreIsEccentric) {
   Eigen::Matrix3d K = Eigen::Matrix3d::Identity();
   K(0, 0) = K(1, 1) = 2000.0;
@@ -128,7 +130,8 @@ TEST(AbsoluteOrientation, ThreeSpheresGiveTheUniqueExactTransform) {
   EXPECT_FALSE(m.ambiguous) << m.message;
   EXPECT_EQ(m.target_of_detection, (std::vector<int>{0, 1, 2}));
   EXPECT_GT(m.second_best_rms_mm, 1.0);
-  // Whereas P3P on the same three points, seen as pixels, has several exact solutions (E5).
+  // Whereas P3P on the same three points, seen as pixels, has several exact solutions
+  // (docs/algorithms.md#pnp-with-three-points).
   const Eigen::Matrix3d K = TestK();
   const RigidTransform cam_from_trk = truth.Inverse();
   std::vector<cv::Point3d> obj;

@@ -1,4 +1,5 @@
-// Circle pose from a conic with known radius (algorithms.md C1–C3): exactness on exact conics, the
+// Circle pose from a conic with known radius
+// (docs/algorithms.md#circle-pose-from-a-conic-and-a-radius): exactness on exact conics, the
 // ellipse-centre bias, disambiguation cues, input errors and the first-order covariance against a
 // Monte Carlo spread.
 #include <gtest/gtest.h>
@@ -143,7 +144,8 @@ TEST(CirclePose, CentrePixelIsNotTheEllipseCentre) {
     EXPECT_GT((ellipse_center - p.center_px).norm(), 1.0);  // ≈ f ρ² (…) ≈ 3 px here
   }
   EXPECT_LT((res.candidates[TrueCandidate(res, n)].center_px - truth).norm(), 1e-8);
-  // Small-circle formula of algorithms.md B1, to first order: Δ ≈ f ρ² [sin²ω t/Z + n_z n_xy].
+  // Small-circle formula (docs/algorithms.md#small-circle-eccentricity), to first order:
+  // Δ ≈ f ρ² [sin²ω t/Z + n_z n_xy].
   const double rho = r / C.z(), sin2 = 1 - n.z() * n.z();
   const Eigen::Vector2d predicted =
       6972.5 * rho * rho * (sin2 * C.head<2>() / C.z() + n.z() * n.head<2>());

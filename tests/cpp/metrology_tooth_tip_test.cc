@@ -1,12 +1,14 @@
 // The whole-tooth-tip model (tooth_tip_fit.h): its bivariate normal CDF against closed forms, its
 // analytic derivatives against finite differences (through the fit's result on images made from
-// the model), and the corners it recovers on a rendered, heavily blurred gear against the truth.
+// the model), and the corners it recovers on a rendered, heavily blurred gear against the truth;
+// the per-tooth refinement of a rendered gear is the same on any number of threads.
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
 #include <cmath>
 #include <opencv2/imgproc.hpp>
 
+#include "circlemetry/metrology/gear_measurement.h"
 #include "circlemetry/metrology/tooth_tip_fit.h"
 #include "circlemetry/synth/gear_scene.h"
 #include "circlemetry/synth/presets.h"
@@ -58,6 +60,64 @@ TEST(ToothTip, RecoversTheSharpCornersOfABlurredTipItWasNotToldAbout) {
   EXPECT_NEAR(fit.sigma_px, 2.0, 0.1);
   EXPECT_LT((fit.low_corner - cl).norm(), 0.05) << fit.low_corner.transpose();
   EXPECT_LT((fit.high_corner - cr).norm(), 0.05) << fit.high_corner.transpose();
+}
+
+// The per-tooth fits run on the thread pool; each tooth writes its own slot, so the refined
+// corners must be the serial loop's bit for bit, and so must the whole measurement.
+TEST(ToothTip, RefinementOfARenderedGearIsBitIdenticalForAnyThreadCount) {
+  const Camera camera = synth::PresetCamera(synth::CameraPreset::kPaperMildQuarter);
+  GearSpec gear;
+  gear.boss_diameter_mm = 150.0;
+  gear.boss_height_mm = 15.0;
+  synth::GearRenderOptions render;
+  render.imaging.blur_sigma_px = 2.5;  // heavy: measure_gear hands the corners to this model
+  render.imaging.read_noise_dn = 2.0;
+  synth::GearPoseSamplingOptions ps;
+  ps.tilt_deg = 4.0;
+  const synth::RigidPose pose = synth::SampleGearPoses(camera, gear, 1, 4242, ps)[0];
+  const synth::GearFrame frame = synth::RenderGearFrame(camera, gear, pose, {}, render, 0);
+
+  AddendumDetectorOptions det_options;
+  det_options.threads = 1;
+  const AddendumDetection det = DetectAddendumCorners(frame.image, gear, det_options);
+  ASSERT_TRUE(det.ok) << det.reason;
+  ASSERT_GT(det.corners.size(), 20u);
+  ToothTipFitOptions options;
+  options.min_contrast = det_options.edge.min_contrast / det.coarse.levels.to8();
+  auto refine = [&](int threads) {
+    options.threads = threads;
+    return RefineTipCornersByToothModel(frame.image, det.corners, det.coarse.tip,
+                                        det.scale.tip_land, 2.5, options);
+  };
+  const std::vector<TipCorner> serial = refine(1);
+  ASSERT_GT(serial.size(), 20u);
+  for (int threads : {3, 0}) {  // 0: the default, all hardware threads
+    const std::vector<TipCorner> parallel = refine(threads);
+    ASSERT_EQ(parallel.size(), serial.size()) << threads << " threads";
+    for (size_t i = 0; i < serial.size(); ++i) {
+      const TipCorner &a = serial[i], &b = parallel[i];
+      EXPECT_TRUE(a.position == b.position && a.side == b.side && a.theta == b.theta &&
+                  a.edge_width_px == b.edge_width_px && a.edge_contrast == b.edge_contrast &&
+                  a.predicted_sigma_px == b.predicted_sigma_px && a.pixel == b.pixel)
+          << "corner " << i << " on " << threads << " threads: " << a.position.transpose()
+          << " vs " << b.position.transpose();
+    }
+  }
+
+  // The whole measurement (detector sectors, tooth-tip fits, conic, covariance) likewise.
+  auto measure = [&](int threads) {
+    GearMeasurementOptions o;
+    o.detector.threads = threads;
+    o.prior_normal = frame.truth.normal;
+    return MeasureGear(frame.image, camera, gear, o);
+  };
+  const GearMeasurement m1 = measure(1), m3 = measure(3);
+  ASSERT_TRUE(m1.ok) << m1.error;
+  EXPECT_TRUE(m1.whole_tooth_tip_model);
+  EXPECT_EQ(m1.center_mm, m3.center_mm);
+  EXPECT_EQ(m1.normal, m3.normal);
+  EXPECT_EQ(m1.used_corners_px, m3.used_corners_px);
+  EXPECT_EQ(m1.sigma_px, m3.sigma_px);
 }
 
 }  // namespace

@@ -200,6 +200,19 @@ TEST(SynthGear, BadGearsAreRejectedWithTheField) {
   g.pressure_angle_deg = 60;
   EXPECT_THROW(MakeGearGeometry(g), InputError);
   g = PaperGear();
+  g.teeth = 1000000;  // would take minutes per frame
+  EXPECT_THROW(g.Validate("gear.yaml"), InputError);
+  g = PaperGear();
+  g.module_mm = 16.0;  // ten times the drawing's: the tooth shape would be taken from a typo
+  try {
+    g.Validate("gear.yaml");
+    ADD_FAILURE() << "module 16 accepted for a 188.8 mm, 116-tooth gear";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("module_mm"), std::string::npos) << e.what();
+  }
+  g.module_mm = 1.6;  // the drawing's own
+  EXPECT_NO_THROW(g.Validate("gear.yaml"));
+  g = PaperGear();
   g.tip_chamfer_mm = 0.2;  // a valid chamfer: corners still on the addendum circle
   const GearGeometry ok = MakeGearGeometry(g);
   for (const auto& c : TipCornersLocal(ok)) EXPECT_NEAR(c.norm(), 94.4, 1e-9);

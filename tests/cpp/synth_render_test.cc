@@ -94,7 +94,8 @@ TEST(SynthRender, TiltedCircleEccentricityMatchesClosedForm) {
   const Eigen::Vector3d t(2.3, -3.1, 300.0);
   const double r = 5.0;
   Circle3d c = CircleOnPlane(R, t, Eigen::Vector3d::Zero(), r);
-  // algorithms.md B1: c_e ≅ r²(h31 h1 + h32 h2) − h33 h3, c_p = h3.
+  // docs/algorithms.md#ellipse-centre-versus-image-of-the-centre:
+  // c_e ≅ r²(h31 h1 + h32 h2) − h33 h3, c_p = h3.
   Eigen::Matrix3d H;
   H << cam.K() * R.col(0), cam.K() * R.col(1), cam.K() * t;
   const Eigen::Vector3d ce_h = r * r * (H(2, 0) * H.col(0) + H(2, 1) * H.col(1)) - H(2, 2) * H.col(2);

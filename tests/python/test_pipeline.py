@@ -38,7 +38,8 @@ def test_exact_and_iterate_remove_the_eccentricity_bias(quarter_camera: cm.Camer
         np.testing.assert_allclose(r.camera.params[:4], truth[:4], atol=2e-3)
         assert r.rms_px < 1e-4
     zhang = calib.comparison["zhang"]
-    # Zhang on ellipse centres is biased (DESIGN.md "physics"): far worse than the exact methods.
+    # Zhang on ellipse centres is biased (docs/design.md#the-physics): far worse than the exact
+    # methods.
     assert np.max(np.abs(zhang.camera.params[:4] - truth[:4])) > 10 * np.max(
         np.abs(calib.camera.params[:4] - truth[:4]))
     assert calib.camera == calib.result.camera and calib.result.method == "exact"

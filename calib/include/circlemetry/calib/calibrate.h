@@ -80,7 +80,10 @@ struct CalibrationOptions {
   double min_pose_diversity = 2e-3;
 
   bool compute_uncertainty = true;  // not for kMrcal (its C API has no covariance)
-  int num_threads = 2;              // Ceres residual evaluation
+  // Threads for the eccentricities, the Jacobians and Ceres (0 = DefaultThreadCount(),
+  // core/parallel.h). Ours give the same numbers for any count; Ceres sums in parallel, so its
+  // solution can change in the last digits.
+  int num_threads = 0;
 
   // kMrcal only.
   bool mrcal_outlier_rejection = false;

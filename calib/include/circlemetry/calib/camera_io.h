@@ -92,6 +92,11 @@ void WriteCameraJson(const std::string& path, const CameraFile& file);
 // camera is written (rms_px as avg_reprojection_error when known). OpenCV writes doubles with
 // "%.16e", which is lossless.
 CameraFile ReadOpenCVCamera(const std::string& path);
+// The same from the file's text (YAML, XML or JSON: cv::FileStorage tells them apart by content);
+// `source` names the input in error messages.
+CameraFile ParseOpenCVCamera(const std::string& text, const std::string& source = "camera.yml");
+// The file's text: YAML, or XML when `xml` (WriteOpenCVCamera picks it from the extension).
+std::string OpenCVCameraString(const CameraFile& file, bool xml = false);
 void WriteOpenCVCamera(const std::string& path, const CameraFile& file);
 
 // mrcal .cameramodel: read with libmrcal (mrcal_read_cameramodel_string), so any file mrcal

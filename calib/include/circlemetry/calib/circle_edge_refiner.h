@@ -9,11 +9,13 @@
 
 #include <Eigen/Core>
 #include <opencv2/core.hpp>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "circlemetry/calib/conic.h"
 #include "circlemetry/calib/ellipse_fit.h"
+#include "circlemetry/calib/gray_levels.h"
 
 namespace circlemetry {
 
@@ -40,7 +42,13 @@ struct CircleEdgeOptions {
   // neighbour); limits the outer end of the windows. ≤ 0: unlimited. Not used when the
   // neighbours themselves are given (the overload below).
   double outer_clearance_px = 0.0;
-  double min_contrast = 8.0;       // DN of the 8-bit scale (scaled ×257 for 16-bit images)
+  // Edge contrast required, in grey levels of the 8-bit working scale: raw values are scaled by
+  // the frame's real range (gray_levels.h), so 12-bit data in a 16-bit container ask for 8/255
+  // of 4095, not of 65535.
+  double min_contrast = 8.0;
+  // That range when the caller knows it (DetectCircleGrid measures it once per image); else it
+  // is measured from the image on each call.
+  std::optional<GrayLevels> gray_levels;
   double outlier_factor = 3.0;     // drop points with Sampson distance > factor · RMS …
   double outlier_floor_px = 0.02;  // … but never below this
   double max_fit_rms_px = 0.6;     // after outlier removal; larger means "not an ellipse"

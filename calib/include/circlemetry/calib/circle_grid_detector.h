@@ -49,6 +49,12 @@ struct DetectorOptions {
   // size the labelled neighbours predict (a faded circle can miss every coarse threshold level
   // while its contour is still clear at full resolution).
   bool recover_missing_circles = true;
+  // A view whose circles are larger or smaller relative to their spacing than the board spec's
+  // diameter_mm / spacing_mm by more than this fraction is a board mismatch: the spec describes
+  // another board. Edge fits measure the ratio to well under 1 %, but printed boards and
+  // diameters taken from a drawing are off by up to ~15 % (real sets in the tests), so only a
+  // larger difference refuses the view; DetectionStats::circle_size_ratio reports it always.
+  double max_circle_size_mismatch = 0.25;
   bool parallel = true;              // refine circles with cv::parallel_for_
 };
 
@@ -60,6 +66,9 @@ struct DetectionStats {
   int circles_recovered = 0;  // missed by the coarse stage, found where the lattice predicted them
   int lattice_size = 0;
   int attempts = 1;
+  // Measured / specified circle size relative to the spacing (1 for a board that matches its
+  // spec; 0 when not measured).
+  double circle_size_ratio = 0.0;
   double time_candidates_ms = 0, time_refine_ms = 0, time_ordering_ms = 0, time_recovery_ms = 0,
          time_total_ms = 0;
 };

@@ -94,7 +94,7 @@ struct AddendumDetectorOptions {
   // Longest arm used by the edge-intersection fit (cost ceiling; the arms are otherwise the tip
   // land less the fit's start at both ends, and 0.45 of the tooth depth for the flank).
   double max_arm_px = 30.0;
-  int threads = 0;               // 0 = all hardware threads
+  int threads = 0;               // sectors on this many threads (0 = DefaultThreadCount())
   // A subset of the ring for a caller that needs a fixed number of well-spread corners rather
   // than all of them (the root-circle cue): at most this many sectors, every ⌈n / max⌉-th one
   // spread evenly around the turn (0 = all sectors). With `skipped_sectors_only` the sectors that

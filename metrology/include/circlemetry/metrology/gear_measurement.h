@@ -71,7 +71,7 @@ struct GearMeasurementOptions {
   RootCircleCueOptions root_circle;
   GearIntegrityOptions integrity;
   // The whole-tooth-tip model (tooth_tip_fit.h), used where the measured blur exceeds tip land /
-  // integrity.min_land_per_blur.
+  // integrity.min_land_per_blur. Its `threads` left at 0 takes detector.threads.
   ToothTipFitOptions tooth_tip;
   // Measure again with the tip land of the corner pairs when it differs from the spec's by more
   // than this fraction (the arms of the edge fits are sized from it).

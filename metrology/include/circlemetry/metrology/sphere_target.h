@@ -66,7 +66,9 @@ struct SphereDetectorOptions {
   int num_rays = 180;                // radial edge profiles per blob
   // Edge search along each ray: ± this fraction of the coarse radius (and at least 4 px).
   double search_fraction = 0.25;
-  double min_contrast_dn = 10.0;     // inner/outer level difference required on a ray
+  // Inner/outer level difference required on a ray, in grey levels of the 8-bit working scale
+  // (raw values scaled by the frame's real range, gray_levels.h).
+  double min_contrast_dn = 10.0;
   double max_fit_rms_px = 1.0;       // reject blobs whose edge points are not an ellipse
   // The mid-level contour of a blurred disc lies σ²/(2ρ) inside the true edge (σ² the variance of
   // the blur including the pixel's own integration, ρ the radius of curvature). With this on, σ is

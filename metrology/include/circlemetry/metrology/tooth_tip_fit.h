@@ -36,6 +36,7 @@ struct ToothTipFitOptions {
   int max_iterations = 20;
   double max_corner_shift_px = 6.0;  // from the starting corners
   double min_contrast = 10.0;        // |b| in raw grey levels
+  int threads = 0;  // RefineTipCornersByToothModel: teeth on this many (0 = DefaultThreadCount())
 };
 
 struct ToothTipFit {

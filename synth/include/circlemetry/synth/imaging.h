@@ -43,7 +43,8 @@ struct ImagingOptions {
   BitAlign align = BitAlign::kRight;  // where the bit_depth bits sit in a wider container
   uint64_t seed = 0;
   int tile_size = 32;              // granularity of the flat/non-flat decision for the blur
-  int threads = 2;                 // rows are split between threads; results do not depend on it
+  int threads = 0;                 // noise rows on this many threads (0 = DefaultThreadCount());
+                                   // results do not depend on it
 };
 
 // Full scale of a depth: 2^bits − 1 (255, 1023, 4095, 16383, 65535). Throws std::invalid_argument
