@@ -1,4 +1,5 @@
-// Monte Carlo accuracy of the ellipse fitters against the KCR bound (algorithms.md A5/A6), with
+// Monte Carlo accuracy of the ellipse fitters against the KCR bound
+// (docs/algorithms.md#accuracy-of-the-fitters, docs/algorithms.md#kcr-bound), with
 // OpenCV's fitEllipse / fitEllipseAMS / fitEllipseDirect as baselines on the same noisy points, and
 // the throughput of HyperLS on a dense contour (the 64 Mpx frame use case).
 //
@@ -6,8 +7,9 @@
 // 10000 trials by default: at σ = 0.5 the HyperLS bias is below the Monte Carlo floor of 1000
 // trials (≈ RMS/√trials), so a 1000-trial bias ratio is mostly noise and flips with the seed.
 //
-// Error measure (A5): θ in the f0 = 600 convention of the bench's coordinates (origin at the true
-// centre), Δ⊥θ = (I − θ̄θ̄ᵀ)θ̂, RMS = √mean‖Δ⊥θ‖², bias = ‖mean Δ⊥θ‖; centre RMS in px.
+// Error measure (docs/algorithms.md#accuracy-of-the-fitters): θ in the f0 = 600 convention of the
+// bench's coordinates (origin at the true centre), Δ⊥θ = (I − θ̄θ̄ᵀ)θ̂, RMS = √mean‖Δ⊥θ‖²,
+// bias = ‖mean Δ⊥θ‖; centre RMS in px.
 #include <Eigen/Dense>
 #include <chrono>
 #include <cmath>
@@ -64,20 +66,22 @@ struct Method {
 std::vector<Method> Methods() {
   using circlemetry::EllipseFitMethod;
   std::vector<Method> m;
-  // Ours in the library's default convention (centroid + unit RMS scale), then in A5's (the
-  // points' origin = true centre, f0 = 600) to compare with the table of algorithms.md A5.
+  // Ours in the library's default convention (centroid + unit RMS scale), then in the reference
+  // case's (the points' origin = true centre, f0 = 600) to compare with the table of
+  // docs/algorithms.md#accuracy-of-the-fitters.
   for (double f0 : {0.0, kF0})
   for (auto id : {EllipseFitMethod::kLeastSquares, EllipseFitMethod::kTaubin,
                   EllipseFitMethod::kHyperLS, EllipseFitMethod::kFitzgibbon,
                   EllipseFitMethod::kHyperRenormalization}) {
-    const std::string name = circlemetry::ToString(id) + (f0 > 0 ? " [A5 conv]" : "");
+    const std::string name = circlemetry::ToString(id) + (f0 > 0 ? " [ref conv]" : "");
     m.push_back({name, [id, f0](const std::vector<Eigen::Vector2d>& p, Conic* Q) {
                    circlemetry::EllipseFitOptions o;
                    o.method = id;
                    o.f0 = f0;
                    const auto r = circlemetry::FitEllipse(p, o);
                    *Q = r.conic;
-                   // Keep hyperbolas etc. in the statistics (their θ is well defined) like A5 does.
+                   // Keep hyperbolas etc. in the statistics (their θ is well defined), like the
+                   // reference.
                    return r.conic.norm() > 0.0 && r.status != circlemetry::EllipseFitStatus::kDegenerate;
                  }});
   }
@@ -148,7 +152,7 @@ void RunCase(const char* title, double arc_deg, int trials, unsigned seed, bool 
           st[m].center_sum2 += (circlemetry::ConicCenter(Q) - truth.center()).squaredNorm();
           ++st[m].center_n;
         } else {
-          ++st[m].fails;  // counted: not an ellipse (θ still in RMS/bias, as in A5)
+          ++st[m].fails;  // counted: not an ellipse (θ still in RMS/bias, as in the reference)
         }
       }
     }
@@ -224,7 +228,8 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "error: --trials must be >= 10\n");
     return 2;
   }
-  std::printf("A5 reference (algorithms.md, numpy, 1000 trials), RMS / bias:\n"
+  std::printf("Reference (docs/algorithms.md#accuracy-of-the-fitters, numpy, 1000 trials), "
+              "RMS / bias:\n"
               "  sigma 0.5: KCR 0.00735 LS 0.00868/0.00431 Taubin 0.00767/0.00035 "
               "HyperLS 0.00765/0.00015 HyperRenorm 0.00724/0.00008 Fitzgibbon 0.00766/0.00135\n"
               "  sigma 1.0: KCR 0.01469 LS 0.02279/0.01738 Taubin 0.01639/0.00063 "

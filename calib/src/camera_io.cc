@@ -447,6 +447,49 @@ int FileStorageFormat(const std::string& path) {
   return cv::FileStorage::FORMAT_YAML;
 }
 
+// OpenCV 4.6's XML reader dereferences a null pointer when the text ends inside a tag, a comment
+// or an element it has not closed (later releases check). So before it sees XML, the text must be
+// complete as far as that reader goes: every tag ended by its '>' (attribute values by their
+// quote), every comment by "-->", and the elements balanced. Throws InputError naming `source`.
+void CheckXmlComplete(const std::string& text, const std::string& source) {
+  auto fail = [&](const std::string& what) {
+    throw InputError(source + ": malformed XML: " + what);
+  };
+  std::vector<std::string> open;
+  size_t i = 0;
+  while ((i = text.find('<', i)) != std::string::npos) {
+    if (text.compare(i, 4, "<!--") == 0) {
+      const size_t end = text.find("-->", i + 4);
+      if (end == std::string::npos) fail("a comment is not closed by -->");
+      i = end + 3;
+      continue;
+    }
+    size_t j = i + 1;
+    for (char quote = 0; j < text.size() && (quote || text[j] != '>'); ++j) {
+      if (quote && text[j] == quote) {
+        quote = 0;
+      } else if (!quote && (text[j] == '"' || text[j] == '\'')) {
+        quote = text[j];
+      }
+    }
+    if (j >= text.size()) fail("a tag is not closed by >");
+    const std::string tag = text.substr(i + 1, j - i - 1);
+    i = j + 1;
+    if (tag.empty() || tag[0] == '?' || tag[0] == '!' || tag.back() == '/') continue;
+    const bool closing = tag[0] == '/';
+    const size_t start = closing ? 1 : 0;
+    const std::string name = tag.substr(start, tag.find_first_of(" \t\r\n", start) - start);
+    if (!closing) {
+      open.push_back(name);
+    } else if (open.empty() || open.back() != name) {
+      fail("</" + name + "> does not close the element that is open");
+    } else {
+      open.pop_back();
+    }
+  }
+  if (!open.empty()) fail("<" + open.back() + "> is not closed");
+}
+
 // mrcal model lifetime.
 struct MrcalModelDeleter {
   void operator()(mrcal_cameramodel_t* m) const { mrcal_free_cameramodel(&m); }
@@ -574,6 +617,12 @@ CameraFile ReadOpenCVCamera(const std::string& path) {
 
 // `path` names the input in the messages (a file name, or the caller's `source`).
 CameraFile ParseOpenCVCamera(const std::string& text, const std::string& path) {
+  // cv::FileStorage reads its memory buffer as a C string and tells XML by this signature.
+  if (text.find('\0') != std::string::npos) {
+    throw InputError(path + ": not a text file (it contains a NUL byte)");
+  }
+  const size_t bom = text.compare(0, 3, "\xEF\xBB\xBF") == 0 ? 3 : 0;
+  if (text.compare(bom, 5, "<?xml") == 0) CheckXmlComplete(text, path);
   cv::FileStorage fs;
   try {
     fs.open(text, cv::FileStorage::READ | cv::FileStorage::MEMORY);

@@ -1,4 +1,4 @@
-// Ellipse fitting in the ξ/θ framework of Kanatani et al. (algorithms.md A1–A6).
+// Ellipse fitting in the ξ/θ framework of Kanatani et al. (docs/algorithms.md#ellipse-fitting).
 //
 // Every fitter works in normalised coordinates x_n = (x − centroid)/s, s = RMS distance to the
 // centroid, with f0 = 1 there (equivalently: origin at the centroid and f0 = s in pixels). V0, the
@@ -50,7 +50,7 @@ constexpr Term kXi[6] = {{1, 2, 0}, {2, 1, 1}, {1, 0, 2}, {2, 1, 0}, {2, 0, 1}, 
 // e = E[Δ₂ξ]/σ².
 const Vec6 kE = (Vec6() << 1, 0, 1, 0, 0, 0).finished();
 
-// V0[ξ] with f0 = 1 (algorithms.md A2).
+// V0[ξ] with f0 = 1 (docs/algorithms.md#conic-vector-and-normalisation).
 struct V0Table {
   Poly p[6][6];
   V0Table() {
@@ -128,9 +128,9 @@ Mat6 PseudoInverse5(const Eigen::SelfAdjointEigenSolver<Mat6>& eig) {
   return P;
 }
 
-// Solves M θ = λ N θ for the smallest |λ| as N θ = μ M θ with the largest |μ| (A3), using the
-// eigendecomposition of the positive definite M: θ = U Λ^{-1/2} φ with φ the top eigenvector of
-// Λ^{-1/2} Uᵀ N U Λ^{-1/2}.
+// Solves M θ = λ N θ for the smallest |λ| as N θ = μ M θ with the largest |μ|
+// (docs/algorithms.md#solving-the-eigenproblem), using the eigendecomposition of the positive
+// definite M: θ = U Λ^{-1/2} φ with φ the top eigenvector of Λ^{-1/2} Uᵀ N U Λ^{-1/2}.
 Vec6 SolveGeneralized(const Eigen::SelfAdjointEigenSolver<Mat6>& eigM, const Mat6& N) {
   const Mat6& U = eigM.eigenvectors();
   const Vec6 inv_sqrt = eigM.eigenvalues().cwiseSqrt().cwiseInverse();
@@ -162,7 +162,7 @@ Mat6 TaubinN(const Moments& mo) {
   return N;
 }
 
-// N_H (A2) from moments; P = M₅⁻, n = number of points.
+// N_H (docs/algorithms.md#hyperls) from moments; P = M₅⁻, n = number of points.
 Mat6 HyperN(const Moments& mo, const Mat6& P, double n) {
   const V0Table& V0 = V0Poly();
   Vec6 mean_xi;
@@ -333,7 +333,8 @@ Moments AccumulateMoments(const std::vector<Eigen::Vector2d>& pts, const Normali
   return mo;
 }
 
-// Hyper-renormalisation (A4): HyperLS with weights W (first sum) and W² (second), W ← 1/(θ,V0θ).
+// Hyper-renormalisation (docs/algorithms.md#other-fitters): HyperLS with weights W (first sum)
+// and W² (second), W ← 1/(θ,V0θ).
 EllipseFitStatus HyperRenorm(const std::vector<Eigen::Vector2d>& pn, const EllipseFitOptions& opt,
                              Vec6* theta, std::string* message) {
   const size_t n = pn.size();
@@ -544,7 +545,8 @@ KcrBound ComputeKcrBound(const EllipseParams& truth, const std::vector<Eigen::Ve
   const Mat6 Vth = (sigma_px * sigma_px / n) * PseudoInverse5(eig);
   KcrBound b;
   b.theta_rms = std::sqrt(std::max(0.0, Vth.trace()));
-  // Centre (A6): x_c = f0 (BE − CD)/(AC − B²), y_c = f0 (BD − AE)/(AC − B²).
+  // Centre (docs/algorithms.md#kcr-bound):
+  // x_c = f0 (BE − CD)/(AC − B²), y_c = f0 (BD − AE)/(AC − B²).
   const double A = th(0), B = th(1), C = th(2), D = th(3), E = th(4);
   const double den = A * C - B * B, nx = B * E - C * D, ny = B * D - A * E;
   Vec6 dden, dnx, dny;

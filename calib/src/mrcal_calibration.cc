@@ -1,10 +1,11 @@
-// kMrcal: libmrcal's mrcal_optimize through its C API (reference: mrcal.md §1–5).
+// kMrcal: libmrcal's mrcal_optimize through its C API (docs/design.md#mrcal,
+// docs/algorithms.md#mrcal).
 //
 // The board maps onto mrcal's single-spacing W×H grid directly: symmetric (i, j) → (row i, col j);
 // asymmetric (i, j) at ((2j + i mod 2)·s, i·s) → dense (2·cols)×rows grid, col 2j + i mod 2, with the
 // other half of the grid missing. Missing points get weight −1 and x = y = NaN, which both the C
 // optimiser and mrcal 2.2's (buggy) seeding respect; we seed poses with our own solvePnP on the
-// valid points anyway, as mrcal-examples/calib.cpp does. A hexagonal board (rows s·√3/2 apart,
+// valid points anyway, so that the seeding cannot matter. A hexagonal board (rows s·√3/2 apart,
 // columns s/2) is no single-spacing grid: mrcal cannot model it, and the run says so (kFailed with
 // that reason, so a comparison table shows mrcal as not applicable).
 #include <algorithm>

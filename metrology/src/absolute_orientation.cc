@@ -313,8 +313,9 @@ PnpSummary SolvePnPRefined(const std::vector<Eigen::Vector3d>& object_points,
   if (object_points.size() == 3) {
     throw InputError(
         "PnP: refusing 3 points — P3P has up to four exact solutions and SQPnP returns one of "
-        "several zero-error minima arbitrarily (algorithms.md E5); add a 4th target, or use the "
-        "3-D/3-D absolute orientation of the sphere centres, which is unique from 3 spheres");
+        "several zero-error minima arbitrarily (docs/algorithms.md#pnp-with-three-points); add a "
+        "4th target, or use the 3-D/3-D absolute orientation of the sphere centres, which is "
+        "unique from 3 spheres");
   }
   if (object_points.size() < 4) {
     throw InputError("PnP: need at least 4 points, got " + std::to_string(object_points.size()));

@@ -72,7 +72,8 @@ CirclePoseResult CirclePoseFromConic(const Conic& Q_ideal_px, const Eigen::Matri
     }
   }
 
-  // Cone in normalised camera coordinates, scaled to det = −1 (C1 step 1).
+  // Cone in normalised camera coordinates, scaled to det = −1 (docs/algorithms.md#closed-form,
+  // step 1).
   Eigen::Matrix3d Qn = K.transpose() * Qp * K;
   Qn /= Qn.norm();
   double det = Qn.determinant();
@@ -341,9 +342,9 @@ Conic ConicFromTheta(const Vector6d& t, const Eigen::Matrix3d& T) {
 }
 
 // First-order covariance of the algebraic conic estimate (LS, Taubin and HyperLS share it; they
-// differ at second order, algorithms.md A2/A6). With M = (1/N) Σ ξξᵀ and the measured conic θ
-// (ξ·θ = 0 at the truth), a point error Δp moves M by ΔM and θ by Δθ = −M₅⁻ ΔM θ, and
-// ΔM θ = (1/N) Σ ξ (∇Q·Δp). Isotropic σ per coordinate gives
+// differ at second order, docs/algorithms.md#first-order-covariance-of-a-fitted-conic). With
+// M = (1/N) Σ ξξᵀ and the measured conic θ (ξ·θ = 0 at the truth), a point error Δp moves M by ΔM
+// and θ by Δθ = −M₅⁻ ΔM θ, and ΔM θ = (1/N) Σ ξ (∇Q·Δp). Isotropic σ per coordinate gives
 //   V[θ] = σ² / N² · M₅⁻ (Σ ‖∇Q(p)‖² ξξᵀ) M₅⁻,
 // M₅⁻ the pseudo-inverse of M on the complement of θ — one pass over the points.
 bool FirstOrderConicCovariance(const std::vector<Eigen::Vector2d>& points, const Conic& Q_px,

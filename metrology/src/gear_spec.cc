@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <sstream>
+#include <utility>
 
 #include "circlemetry/calib/errors.h"
 #include "circlemetry/calib/limits.h"
@@ -51,6 +52,17 @@ double GearSpec::ToothHalfAngleAt(double r_mm) const {
 
 void GearSpec::Validate(const std::string& source) const {
   auto fail = [&](const std::string& what) { throw InputError(source + ": " + what); };
+  // YAML reads .inf and .nan as numbers; none of them is a size or a coefficient.
+  const std::pair<const char*, double> numbers[] = {
+      {"addendum_diameter_mm", addendum_diameter_mm}, {"module_mm", module_mm},
+      {"root_diameter_mm", root_diameter_mm},         {"pressure_angle_deg", pressure_angle_deg},
+      {"profile_shift", profile_shift},               {"addendum_coefficient", addendum_coefficient},
+      {"face_width_mm", face_width_mm},               {"tip_chamfer_mm", tip_chamfer_mm},
+      {"tip_round_mm", tip_round_mm},                 {"boss_diameter_mm", boss_diameter_mm},
+      {"boss_height_mm", boss_height_mm}};
+  for (const auto& [name, value] : numbers) {
+    if (!std::isfinite(value)) fail(std::string(name) + " must be a finite number");
+  }
   if (!(addendum_diameter_mm > 0.0) || !std::isfinite(addendum_diameter_mm))
     fail("addendum_diameter_mm must be positive");
   if (teeth < 6) fail("teeth must be >= 6, got " + std::to_string(teeth));
@@ -95,7 +107,8 @@ void GearSpec::Validate(const std::string& source) const {
     fail("boss_diameter_mm must be in [0, root diameter)");
   if (boss_height_mm < 0.0) fail("boss_height_mm must be >= 0");
   for (const auto& t : targets) {
-    if (!(t.radius_mm > 0.0)) fail("target '" + t.name + "': radius_mm must be positive");
+    if (!(t.radius_mm > 0.0) || !std::isfinite(t.radius_mm))
+      fail("target '" + t.name + "': radius_mm must be positive");
   }
 }
 

@@ -1,5 +1,6 @@
-# Type stubs for circlemetry._core (hand-written to match pybind/*.cc; tests/python/test_stubs.py
-# checks that every name here exists at runtime and vice versa, and mypy checks the examples).
+# Type stubs for circlemetry._core (hand-written to match pybind/*.cc;
+# tests/python/test_docs_and_types.py checks that every name here exists at runtime and vice versa,
+# and mypy checks the examples).
 from typing import Any, ClassVar, Sequence
 
 import numpy as np

@@ -70,7 +70,8 @@ TEST(CircleImage, PinholeAgreesWithExactConicRelations) {
     EXPECT_LT((DistortedImageAreaCentroid(cam, c) - ellipse_center).norm(), 1e-9);
     const Eigen::Vector2d projected = ProjectedCircleCenter(cam, c);
     EXPECT_LT((projected - ImageOfCircleCenter(H)).norm(), 1e-9);
-    // ...and they differ by exactly B1's perspective eccentricity.
+    // ...and they differ by exactly the perspective eccentricity
+    // (docs/algorithms.md#ellipse-centre-versus-image-of-the-centre).
     const Eigen::Vector2d ecc = ImageOfCircleEllipseCenter(H, p.radius) - ImageOfCircleCenter(H);
     EXPECT_LT(((DistortedImageCenter(cam, c) - projected) - ecc).norm(), 1e-9);
     if (p.R.col(2).z() < 0.999999) {

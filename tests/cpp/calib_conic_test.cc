@@ -118,7 +118,8 @@ TEST_P(ImageOfCircleTest, PoleAndClosedFormAgreeWithDirectProjection) {
     const Eigen::Vector3d g = Q * px.homogeneous();
     EXPECT_NEAR(ConicValue(Q, px) / (2 * g.head<2>().norm()), 0.0, 1e-9);  // px
   }
-  // Ellipse centre: pole of the line at infinity = B1 closed form = EllipseFromConic's centre.
+  // Ellipse centre: pole of the line at infinity = the closed form of
+  // docs/algorithms.md#ellipse-centre-versus-image-of-the-centre = EllipseFromConic's centre.
   const Eigen::Vector2d c_pole = Pole(Q, Eigen::Vector3d::UnitZ()).hnormalized();
   const Eigen::Vector2d c_closed = ImageOfCircleEllipseCenter(H, radius);
   EXPECT_NEAR((c_pole - c_closed).norm(), 0.0, 1e-9);
@@ -129,7 +130,8 @@ TEST_P(ImageOfCircleTest, PoleAndClosedFormAgreeWithDirectProjection) {
   EXPECT_NEAR((c_img - (K * t).hnormalized()).norm(), 0.0, 1e-9);
   const Eigen::Vector3d l_vanish = H.inverse().transpose() * Eigen::Vector3d::UnitZ();
   EXPECT_NEAR((Pole(Q, l_vanish).hnormalized() - c_img).norm(), 0.0, 1e-8);
-  // They differ by the perspective eccentricity, B1's small-circle approximation
+  // They differ by the perspective eccentricity, the small-circle approximation of
+  // docs/algorithms.md#small-circle-eccentricity,
   // Δ ≈ f ρ² [sin²ω t_xy/Z + n_z n_xy] (ω the tilt) holds here to 3%; fronto-parallel gives 0.
   const double rho = radius / t.z();
   const Eigen::Vector3d n = R.col(2);

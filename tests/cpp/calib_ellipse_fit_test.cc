@@ -40,7 +40,8 @@ EllipseFitResult Fit(const std::vector<Eigen::Vector2d>& p, EllipseFitMethod m) 
   return FitEllipse(p, o);
 }
 
-// θ in A5's convention (f0 = 600, the caller's origin), unit norm.
+// θ in the convention of docs/algorithms.md#accuracy-of-the-fitters (f0 = 600, the caller's
+// origin), unit norm.
 Vec6 ThetaF0(const Conic& Q, double f0 = 600.0) {
   Vec6 th;
   th << Q(0, 0), Q(0, 1), Q(1, 1), Q(0, 2) / f0, Q(1, 2) / f0, Q(2, 2) / (f0 * f0);
@@ -185,7 +186,8 @@ struct McStats {
   double rms = 0, bias = 0, center_rms = 0;
 };
 
-// A5's setup (semi-axes 100 and 50, 31 points on a half ellipse), fixed seed.
+// The reference case of docs/algorithms.md#accuracy-of-the-fitters (semi-axes 100 and 50, 31
+// points on a half ellipse), fixed seed.
 std::vector<McStats> MonteCarlo(double sigma, int trials, const std::vector<EllipseFitMethod>& ms,
                                 KcrBound* kcr) {
   const EllipseParams truth{0, 0, 100, 50, 0};
@@ -230,7 +232,7 @@ TEST(EllipseFit, NoisyBiasOrderingAndKcrEfficiency) {
   EXPECT_GT(fitz.bias, 3.0 * hyper.bias);
   EXPECT_LT(hyper.bias, 3.0 * hyper.rms / std::sqrt(400.0));
   // Accuracy: every method is above the bound, hyper-renormalisation reaches it.
-  EXPECT_NEAR(kcr.theta_rms, 0.01469, 0.00002);  // A5's table
+  EXPECT_NEAR(kcr.theta_rms, 0.01469, 0.00002);  // docs/algorithms.md#accuracy-of-the-fitters
   EXPECT_GT(hyper.rms, 0.97 * kcr.theta_rms);
   EXPECT_LT(hyper.rms, 1.12 * kcr.theta_rms);
   EXPECT_LT(renorm.rms, 1.05 * kcr.theta_rms);
@@ -257,7 +259,7 @@ TEST(EllipseFit, KcrBoundScalesAndRejectsBadInput) {
   const KcrBound a = ComputeKcrBound(truth, pts, 0.5), b = ComputeKcrBound(truth, pts, 1.0);
   EXPECT_NEAR(b.theta_rms, 2 * a.theta_rms, 1e-15);
   EXPECT_NEAR(b.center_rms_px, 2 * a.center_rms_px, 1e-12);
-  EXPECT_NEAR(a.theta_rms, 0.00735, 0.00001);  // A5's table
+  EXPECT_NEAR(a.theta_rms, 0.00735, 0.00001);  // docs/algorithms.md#accuracy-of-the-fitters
   // More points on the full ellipse: a tighter, nearly isotropic centre bound ≈ σ·√(2/N)... order.
   const KcrBound full = ComputeKcrBound(truth, Arc(truth, 400, 0.0, 2 * kPi * 399 / 400), 1.0);
   EXPECT_LT(full.center_rms_px, 0.15);

@@ -1,4 +1,4 @@
-// Circle-grid calibration boards (board.yaml, DESIGN.md "File formats").
+// Circle-grid calibration boards (board.yaml, docs/design.md#board).
 //
 // Board frame: x to the right and y down on the printed side as seen from the front, z into the
 // board, origin at circle (0, 0) (the top-left circle). For row i < rows and column j < cols:

@@ -1,6 +1,6 @@
 // Camera files: circlemetry's camera.json, OpenCV's FileStorage YAML/XML and mrcal's .cameramodel.
 //
-// camera.json (DESIGN.md "File formats"; written by calib_circles, read by everything else):
+// camera.json (docs/design.md#camera; written by calib_circles, read by everything else):
 //
 //   {"format": "circlemetry.camera/1", "image_size": [w, h], "lens_model": "opencv5",
 //    "K": [[fx, 0, cx], [0, fy, cy], [0, 0, 1]], "distortion": [k1, k2, p1, p2, k3],
@@ -61,7 +61,8 @@ Provenance MakeProvenance(const std::string& tool, const std::string& command_li
 struct CameraFile {
   Camera camera;
 
-  // Calibration metadata (DESIGN.md); unset/empty when unknown (e.g. a hand-written camera).
+  // Calibration metadata (docs/design.md#camera); unset/empty when unknown (e.g. a hand-written
+  // camera).
   std::optional<double> rms_px;  // OpenCV's per-point RMS reprojection error
   std::string method;            // "zhang", "iterate", "exact", "mrcal", ...
   std::optional<int> views_used;

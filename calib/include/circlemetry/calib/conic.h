@@ -1,4 +1,5 @@
-// Conics: the exact geometry of circles and their images (DESIGN.md "physics", algorithms.md B1).
+// Conics: the exact geometry of circles and their images (docs/design.md#the-physics,
+// docs/algorithms.md#conic-geometry).
 //
 // A conic is a symmetric 3×3 matrix Q with xᵀ Q x = 0 for homogeneous pixels x = (u, v, 1), pixels in
 // OpenCV's convention. Q is defined up to scale; functions here never assume a particular sign or
@@ -56,7 +57,8 @@ double ConicAngle(const Conic& Q1, const Conic& Q2);
 // H (plane points (X, Y, 1) → pixels): Q = H⁻ᵀ diag(1, 1, −r²) H⁻¹, scaled to ‖Q‖_F = 1 by a positive
 // factor (inside the image of the disc xᵀQx < 0).
 Conic ImageOfCircle(const Eigen::Matrix3d& H, double radius);
-// The ellipse centre of that image in closed form (algorithms.md B1): with H = [h1 h2 h3] and h3j the
+// The ellipse centre of that image in closed form
+// (docs/algorithms.md#ellipse-centre-versus-image-of-the-centre): with H = [h1 h2 h3] and h3j the
 // third component of hj, c ≅ r²(h31 h1 + h32 h2) − h33 h3. Equals ConicCenter(ImageOfCircle(H, r)).
 Eigen::Vector2d ImageOfCircleEllipseCenter(const Eigen::Matrix3d& H, double radius);
 // Image of that circle's centre: H (0,0,1)ᵀ dehomogenised — not the ellipse centre.

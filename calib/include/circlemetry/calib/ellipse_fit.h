@@ -1,8 +1,8 @@
 // Ellipse fitting from points: algebraic LS, Taubin, hyper least squares (Kanatani & Rangarajan
-// 2011), Fitzgibbon's direct fit and hyper-renormalisation (algorithms.md A1–A5), and the KCR bound
-// (A6). All fitters share the ξ/θ formulation with the scale constant f0 and a fixed normalisation
-// (translate to the centroid, scale to unit RMS distance; see EllipseFitOptions::f0), and report a
-// status instead of a silently wrong conic.
+// 2011), Fitzgibbon's direct fit and hyper-renormalisation (docs/algorithms.md#ellipse-fitting),
+// and the KCR bound (docs/algorithms.md#kcr-bound). All fitters share the ξ/θ formulation with the
+// scale constant f0 and a fixed normalisation (translate to the centroid, scale to unit RMS
+// distance; see EllipseFitOptions::f0), and report a status instead of a silently wrong conic.
 //
 // Cost: LS, Taubin, HyperLS and Fitzgibbon read the points in three streaming passes (validation,
 // the 28 moments E[xⁱyʲ], i+j ≤ 6, from which every 6×6 matrix incl. HyperLS's M₅⁻ terms follows
@@ -68,16 +68,17 @@ EllipseFitResult FitEllipse(const std::vector<Eigen::Vector2d>& points,
 // 0 on the conic, +∞ where the gradient vanishes off the conic (the ellipse centre).
 double SampsonDistance(const Conic& Q, const Eigen::Vector2d& p);
 
-// The KCR lower bound (A6) for unbiased estimators of an ellipse from points with iid isotropic
-// Gaussian noise σ, evaluated at the true ellipse and true points (pixel coordinates with the
-// caller's origin, as A5 uses them). Throws std::invalid_argument for < 5 points or σ < 0.
+// The KCR lower bound (docs/algorithms.md#kcr-bound) for unbiased estimators of an ellipse from
+// points with iid isotropic Gaussian noise σ, evaluated at the true ellipse and true points (pixel
+// coordinates with the caller's origin, as docs/algorithms.md#accuracy-of-the-fitters uses them).
+// Throws std::invalid_argument for < 5 points or σ < 0.
 struct KcrBound {
   double theta_rms = 0.0;          // √tr V[θ] for θ normalised to ‖θ‖ = 1 in the f0 convention
   Eigen::Matrix2d center_cov = Eigen::Matrix2d::Zero();  // px², first-order propagation
   double center_rms_px = 0.0;      // √tr center_cov
 };
-// f0 is the scale constant of the ξ vector used for theta_rms (A5 uses 600); the centre bound does
-// not depend on it.
+// f0 is the scale constant of the ξ vector used for theta_rms (the reference case of
+// docs/algorithms.md#accuracy-of-the-fitters uses 600); the centre bound does not depend on it.
 KcrBound ComputeKcrBound(const EllipseParams& truth, const std::vector<Eigen::Vector2d>& true_points,
                          double sigma_px, double f0 = 600.0);
 

@@ -1,6 +1,6 @@
 // Rigid transforms between the camera and a laser tracker: 3-D/3-D absolute orientation (unique
 // from three non-collinear points), matching of detected points to named targets, and PnP for
-// ≥ 4 generic points seen as pixels (algorithms.md B6, E5).
+// ≥ 4 generic points seen as pixels (docs/algorithms.md#absolute-orientation-and-pnp).
 #pragma once
 
 #include <Eigen/Core>

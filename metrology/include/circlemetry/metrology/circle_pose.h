@@ -1,14 +1,16 @@
-// Pose of a circle of known radius from its image conic (algorithms.md C1–C3), the cues that pick
-// one of the two solutions, and the propagation of point noise to the pose.
+// Pose of a circle of known radius from its image conic
+// (docs/algorithms.md#circle-pose-from-a-conic-and-a-radius), the cues that pick one of the two
+// solutions, and the propagation of point noise to the pose.
 //
 // Input conics are in *ideal* (undistorted) pixels: undistort the measured points with
 // Camera::UndistortPixel before fitting, and the perspective relations are exact. The image of the
 // circle centre is the pole of the vanishing line of the circle's plane — never the ellipse centre,
-// which is offset from it by several pixels for a gear addendum (DESIGN.md "physics").
+// which is offset from it by several pixels for a gear addendum (docs/design.md#the-physics).
 //
 // Orientation convention: every reported normal points away from the camera, n·X_c > 0 for the
 // centre X_c (the camera sees the face the normal points away from). For any circle in front of the
-// camera and not seen at grazing incidence far off-axis this is the DESIGN.md rule n_z > 0.
+// camera and not seen at grazing incidence far off-axis this is the rule n_z > 0 of
+// docs/conventions.md#frames-and-transforms.
 #pragma once
 
 #include <Eigen/Core>
@@ -36,19 +38,21 @@ enum class CirclePoseStatus {
 std::string ToString(CirclePoseStatus s);
 
 struct CirclePoseOptions {
-  // The two candidate normals count as one (fronto-parallel, C3) when they are closer than this.
+  // The two candidate normals count as one (fronto-parallel,
+  // docs/algorithms.md#near-fronto-parallel-views) when they are closer than this.
   double merged_separation_deg = 1e-3;
 };
 
 struct CirclePoseResult {
   CirclePoseStatus status = CirclePoseStatus::kNotAnEllipse;
   std::string message;  // reason when !ok()
-  // The two solutions of C2, both reproducing the conic exactly. Their order is arbitrary but
-  // deterministic; when fronto_parallel they coincide.
+  // The two solutions (docs/algorithms.md#two-fold-ambiguity), both reproducing the conic
+  // exactly. Their order is arbitrary but deterministic; when fronto_parallel they coincide.
   std::array<CirclePose, 2> candidates;
   double plane_distance_mm = 0.0;      // distance from the camera centre to the plane (both)
   double normal_separation_deg = 0.0;  // angle between the two candidate normals
-  // The candidates merged: the ambiguity is gone but the tilt is ill-conditioned (C3).
+  // The candidates merged: the ambiguity is gone but the tilt is ill-conditioned
+  // (docs/algorithms.md#near-fronto-parallel-views).
   bool fronto_parallel = false;
   bool ok() const { return status == CirclePoseStatus::kOk; }
 };
@@ -69,8 +73,9 @@ std::vector<Eigen::Vector2d> SampleCircle3dImage(const Eigen::Matrix3d& K,
                                                  int n);
 
 // ---------------------------------------------------------------------------------------------
-// Resolving the two-fold ambiguity (C2). Every cue returns a CandidateChoice; `index` is −1 and
-// `ambiguous` true when the cue cannot separate the candidates, in which case report both.
+// Resolving the two-fold ambiguity (docs/algorithms.md#two-fold-ambiguity). Every cue returns a
+// CandidateChoice; `index` is −1 and `ambiguous` true when the cue cannot separate the
+// candidates, in which case report both.
 
 struct CandidateChoice {
   int index = -1;         // chosen candidate (0 or 1), −1 when unresolved

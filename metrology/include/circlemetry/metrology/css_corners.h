@@ -1,5 +1,5 @@
 // Corners of a digital curve by curvature scale space (CSS), as improved in Kong et al. 2021 §1.1
-// on top of Mokhtarian & Suomela 1998 and He & Yung 2004 (algorithms.md D1, D2).
+// on top of Mokhtarian & Suomela 1998 and He & Yung 2004 (docs/algorithms.md#css-corners).
 //
 //   1. curvature κ(u, σ_high) of the Gaussian-smoothed curve (eq. 1–3) at a large scale, where
 //      pixel staircase and noise are gone;

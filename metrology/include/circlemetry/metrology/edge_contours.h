@@ -3,9 +3,10 @@
 // map into ordered pixel chains with small gaps bridged.
 //
 // Why gradient statistics: the popular median-of-intensity rule ("auto canny") applies intensity
-// statistics to gradient magnitudes (algorithms.md D3). Here the thresholds come from the histogram
-// of the same L1 Sobel magnitude cv::Canny compares them with, restricted to the annular ROI, so a
-// dark background or a bright gear body elsewhere in the frame does not move them.
+// statistics to gradient magnitudes (docs/algorithms.md#adaptive-canny-thresholds). Here the
+// thresholds come from the histogram of the same L1 Sobel magnitude cv::Canny compares them with,
+// restricted to the annular ROI, so a dark background or a bright gear body elsewhere in the frame
+// does not move them.
 #pragma once
 
 #include <Eigen/Core>

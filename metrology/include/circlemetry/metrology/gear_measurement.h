@@ -3,7 +3,7 @@
 //
 //   tip corners (addendum_detector.h, distorted pixels)
 //   → undistorted with the camera model: the points then lie exactly on a conic, so there is no
-//     quasi-eccentricity to compensate (algorithms.md B2)
+//     quasi-eccentricity to compensate (docs/algorithms.md#where-it-must-be-compensated)
 //   → robust HyperLS ellipse: least-median-of-squares over 5-point subsets spread around the
 //     circle, then HyperLS refits that drop points beyond k·1.4826·MAD of the Sampson distances
 //     (corners of the far face, occluder edges, boss edges)

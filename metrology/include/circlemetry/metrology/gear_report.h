@@ -1,5 +1,5 @@
-// Presenting a gear measurement: the per-frame JSON line of measure_gear (DESIGN.md "File formats")
-// and an overlay image for checking it by eye.
+// Presenting a gear measurement: the per-frame JSON line of measure_gear
+// (docs/design.md#measurement-results) and an overlay image for checking it by eye.
 //
 // JSON (one object per frame, one line):
 //   {"frame", "ok", "error" (null or message),

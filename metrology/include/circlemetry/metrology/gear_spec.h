@@ -1,4 +1,4 @@
-// The measured part (gear.yaml, DESIGN.md "File formats").
+// The measured part (gear.yaml, docs/design.md#gear).
 //
 // Only addendum_diameter_mm and teeth are required: they are all the measurement needs (the
 // measured tip circle is the reference). The rest is what a gear drawing gives — module, pressure

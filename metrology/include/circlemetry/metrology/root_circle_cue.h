@@ -1,5 +1,6 @@
 // Which of the two poses of the addendum circle is the true one, from the gear's root circle
-// (algorithms.md C2: a second circle, concentric and coplanar, fixes the plane).
+// (docs/algorithms.md#concentric-circles: a second circle, concentric and coplanar, fixes the
+// plane).
 //
 // Both candidate poses reproduce the addendum conic exactly, but they predict different images for
 // every other circle of the plane about the same centre: the images of the concentric circles of

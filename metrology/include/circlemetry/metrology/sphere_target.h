@@ -1,5 +1,5 @@
-// Sphere targets (laser-tracker SMRs): the exact 3-D centre from the image conic (algorithms.md B6)
-// and a detector that measures that conic in an image.
+// Sphere targets (laser-tracker SMRs): the exact 3-D centre from the image conic
+// (docs/algorithms.md#sphere-targets) and a detector that measures that conic in an image.
 //
 // A sphere's image is the section of its tangent cone, a right circular cone around the ray to the
 // centre; the ellipse centre is pushed outwards from the image of the sphere centre by

@@ -3,9 +3,10 @@
 // Two methods:
 //  * RefineCornerQuadratic — the paper's step: fit R(x,y) = a + bx + cy + dx² + exy + fy² (eq. 4)
 //    to a corner response on the 3×3 neighbourhood of its peak and take the stationary point
-//    (eq. 5; closed form in algorithms.md D4). The response here is Shi–Tomasi's minimum
-//    eigenvalue. It is biased: the response of a blurred obtuse corner peaks inside the corner, a
-//    fraction of the integration window away from the vertex, and a tip chamfer moves it further.
+//    (eq. 5; closed form in docs/algorithms.md#sub-pixel-corners). The response here is
+//    Shi–Tomasi's minimum eigenvalue. It is biased: the response of a blurred obtuse corner peaks
+//    inside the corner, a fraction of the integration window away from the vertex, and a tip
+//    chamfer moves it further.
 //  * RefineCornerByEdgeIntersection — fit a blurred-step edge model directly to the pixels of each
 //    of the two arms (a band along each arm, starting a few pixels away from the vertex where the
 //    blur of the other arm is gone), then intersect the two fitted edges. The edge model is

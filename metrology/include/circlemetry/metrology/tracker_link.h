@@ -1,7 +1,8 @@
 // The camera ↔ laser-tracker link (docs/tracker_link.md): sphere targets (SMRs) whose centres the
-// tracker measures are seen by the camera; their exact 3-D centres in the camera frame (B6) and
-// the tracker coordinates give tracker_from_camera by 3-D/3-D absolute orientation, unique from
-// three spheres. A PnP link from ≥ 4 generic points seen as pixels is offered as well.
+// tracker measures are seen by the camera; their exact 3-D centres in the camera frame
+// (docs/algorithms.md#sphere-targets) and the tracker coordinates give tracker_from_camera by
+// 3-D/3-D absolute orientation, unique from three spheres. A PnP link from ≥ 4 generic points seen
+// as pixels is offered as well.
 //
 // Files: targets.json (written by synth_gear / by hand from the tracker's export)
 //   {"format": "circlemetry.targets/1",

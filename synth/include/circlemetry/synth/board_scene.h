@@ -109,9 +109,9 @@ struct BoardTruthView {
   BoardViewTruth truth;
 };
 // truth.json of synth_board (docs/design.md#synthetic-truth): {"format", "camera" (camera.json
-// object), "board"
-// (board.yaml fields), "render" (options), "views": [{file, rvec, tvec, centers_px,
-// ellipse_centers_px, area_centroids_px}]}. camera_json is the camera.json text to embed.
+// object), "board" (board.yaml fields), "render" (options), "views": [{file, rvec, tvec,
+// centers_px, ellipse_centers_px, area_centroids_px}]}. camera_json is the camera.json text to
+// embed.
 std::string BoardTruthJson(const std::string& camera_json, const BoardSpec& board,
                            const BoardRenderOptions& options,
                            const std::vector<BoardTruthView>& views);

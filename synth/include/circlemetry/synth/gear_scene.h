@@ -226,11 +226,11 @@ RigidPose GearPose(double tilt_deg, double azimuth_deg, double phase_deg,
                    const Eigen::Vector3d& center_mm);
 
 // Truth file of synth_gear (docs/design.md#synthetic-truth): {"format", "camera", "gear",
-// "frames": [{file, center_mm,
-// normal, center_px, tip_corners_px, tip_corner_visible, tip_land_ends_px, tip_flank_ends_px,
-// rvec, tvec, tilt_deg, addendum_ellipse (ideal pixels), addendum_conic_ideal, occluder,
-// glint_teeth}], "render": every GearRenderOptions / ImagingOptions field}. `extra_frame_json[i]` (may be empty
-// strings) are JSON objects merged into frame i (e.g. target truth).
+// "frames": [{file, center_mm, normal, center_px, tip_corners_px, tip_corner_visible,
+// tip_land_ends_px, tip_flank_ends_px, rvec, tvec, tilt_deg, addendum_ellipse (ideal pixels),
+// addendum_conic_ideal, occluder, glint_teeth}], "render": every GearRenderOptions /
+// ImagingOptions field}. `extra_frame_json[i]` (may be empty strings) are JSON objects merged
+// into frame i (e.g. target truth).
 struct GearTruthFrame {
   std::string file;
   GearFrameTruth truth;
