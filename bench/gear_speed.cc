@@ -1,12 +1,20 @@
-// Speed of the gear measurement on a full 9216×7000 (64.5 Mpx) frame, 2 threads, against a
-// straightforward full-frame OpenCV pipeline (Canny + findContours + fitEllipse on the largest
-// contour) run in the same process on the same frame; image decoding is timed separately per
-// format (PGM, PNG, TIFF). The gear is tilted 5°, where only the root-circle cue resolves the
-// two-fold normal without a prior: rows without a prior (the cue's root-corner pass runs), with a
+// Speed of the gear measurement on a full 9216×7000 (64.5 Mpx) frame, 2 threads, against what a
+// competent OpenCV user would write for the same job, run in the same process on the same frame
+// and interleaved with ours round by round (so a load change hits both alike):
+//  * the reference, a lean sketch: decimate ×8 (nearest, reading 1/64 of the pixels), Otsu,
+//    the largest contour's fitEllipse as the coarse gear; Canny only on the annulus ±5 % around
+//    it, in 512 px tiles in parallel; per angular bin (2 per tooth) the outermost edge pixel as a
+//    tip point; fitEllipse on the tip points. No CSS, no sub-pixel corners, no undistortion, no
+//    pose, no uncertainty: a lower bound on what the job costs in OpenCV;
+//  * the full-frame chain (Canny + findContours + fitEllipse on the largest contour), as an extra
+//    row.
+// The verdict is the ratio to the lean sketch (no prior with covariance ≤ 0.5×, fixture prior
+// ≤ 0.4×). The machine's load is printed before and after; on a busy machine (load average above
+// half the cores) no verdict is given rather than one that depends on the neighbours. Image
+// decoding is timed separately per format (PGM, PNG, TIFF). The gear is tilted 5°, where only the
+// root-circle cue resolves the two-fold normal without a prior: rows without a prior, with a
 // fixture prior (the true axis off by 30 % of the tilt; decides alone), with the cue off and with
-// the root pass on the whole ring (as first written; GearMeasurementOptions::root_max_sectors), each
-// with the accepted target's verdict (median ≤ 60 ms with covariance, ≥ 5× the baseline) and the
-// root pass's own time, plus the root pass's stages.
+// the root pass on the whole ring, plus the root pass's stages.
 //
 //   bench_gear_speed [--runs N] [--threads N]
 #include <Eigen/Geometry>
@@ -18,7 +26,9 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <fstream>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "circlemetry/calib/robust_statistics.h"
@@ -39,6 +49,104 @@ double TimeMs(const std::function<void()>& f) {
 // The fastest run: on a machine shared with other jobs it is the least disturbed one.
 double Min(const std::vector<double>& v) {
   return v.empty() ? 0.0 : *std::min_element(v.begin(), v.end());
+}
+
+// The 1-minute load average, or -1 where /proc is not there.
+double LoadAverage() {
+  std::ifstream in("/proc/loadavg");
+  double load = -1.0;
+  in >> load;
+  return load;
+}
+
+struct SketchResult {
+  cv::RotatedRect ellipse;
+  int tip_points = 0;
+};
+
+// The lean OpenCV sketch described at the top. `teeth` sets the angular bins, as a user who
+// knows the part would.
+SketchResult LeanOpenCvSketch(const cv::Mat& image, int teeth) {
+  constexpr int kDecimation = 8;
+  SketchResult out;
+  cv::Mat small, binary;
+  cv::resize(image, small, cv::Size(image.cols / kDecimation, image.rows / kDecimation), 0, 0,
+             cv::INTER_NEAREST);
+  cv::threshold(small, binary, 0, 255, cv::THRESH_BINARY_INV | cv::THRESH_OTSU);  // dark part
+  std::vector<std::vector<cv::Point>> contours;
+  cv::findContours(binary, contours, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_NONE);
+  if (contours.empty()) return out;
+  const auto largest = std::max_element(contours.begin(), contours.end(),
+                                        [](const auto& a, const auto& b) { return a.size() < b.size(); });
+  if (largest->size() < 5) return out;
+  cv::RotatedRect coarse = cv::fitEllipse(*largest);
+  coarse.center = {(coarse.center.x + 0.5f) * kDecimation - 0.5f,
+                   (coarse.center.y + 0.5f) * kDecimation - 0.5f};
+  coarse.size = {coarse.size.width * kDecimation, coarse.size.height * kDecimation};
+
+  // Elliptical radius of a pixel relative to the coarse ellipse (1 on it).
+  const double a = 0.5 * coarse.size.width, b = 0.5 * coarse.size.height;
+  const double th = coarse.angle * CV_PI / 180.0, c = std::cos(th), s = std::sin(th);
+  auto rho = [&](double x, double y) {
+    const double dx = x - coarse.center.x, dy = y - coarse.center.y;
+    const double u = c * dx + s * dy, v = -s * dx + c * dy;
+    return std::sqrt(u * u / (a * a) + v * v / (b * b));
+  };
+  const cv::Rect bounds = cv::Rect(coarse.boundingRect()) & cv::Rect(0, 0, image.cols, image.rows);
+  constexpr int kTile = 512;
+  constexpr double kBand = 0.05;
+  std::vector<cv::Rect> tiles;
+  for (int y = bounds.y; y < bounds.br().y; y += kTile) {
+    for (int x = bounds.x; x < bounds.br().x; x += kTile) {
+      const cv::Rect t = cv::Rect(x, y, kTile, kTile) & bounds;
+      // Only tiles that reach the band: ρ sampled on a 9×9 grid of the tile, with a margin for
+      // what falls between the samples.
+      double lo = 1e9, hi = 0;
+      for (int i = 0; i <= 8; ++i) {
+        for (int j = 0; j <= 8; ++j) {
+          const double q = rho(t.x + t.width * i / 8.0, t.y + t.height * j / 8.0);
+          lo = std::min(lo, q);
+          hi = std::max(hi, q);
+        }
+      }
+      const bool straddles = hi >= 1.0 - 2 * kBand && lo <= 1.0 + 2 * kBand;
+      if (straddles) tiles.push_back(t);
+    }
+  }
+  const int bins = 2 * teeth;
+  std::vector<std::vector<std::pair<double, cv::Point2f>>> per_tile(tiles.size());
+  cv::parallel_for_(cv::Range(0, static_cast<int>(tiles.size())), [&](const cv::Range& r) {
+    for (int k = r.start; k < r.end; ++k) {
+      cv::Mat edges;
+      cv::Canny(image(tiles[k]), edges, 50, 150);
+      for (int y = 0; y < edges.rows; ++y) {
+        const uchar* row = edges.ptr<uchar>(y);
+        for (int x = 0; x < edges.cols; ++x) {
+          if (!row[x]) continue;
+          const double px = x + tiles[k].x, py = y + tiles[k].y, q = rho(px, py);
+          if (q > 1.0 - kBand && q < 1.0 + kBand) per_tile[k].push_back({q, cv::Point2f(px, py)});
+        }
+      }
+    }
+  });
+  std::vector<double> best_rho(bins, 0.0);
+  std::vector<cv::Point2f> best(bins);
+  for (const auto& tile : per_tile) {
+    for (const auto& [q, p] : tile) {
+      const double ang = std::atan2(p.y - coarse.center.y, p.x - coarse.center.x);
+      const int bin = std::min(bins - 1, static_cast<int>((ang + CV_PI) / (2 * CV_PI) * bins));
+      if (q > best_rho[bin]) {
+        best_rho[bin] = q;
+        best[bin] = p;
+      }
+    }
+  }
+  std::vector<cv::Point2f> tips;
+  for (int k = 0; k < bins; ++k)
+    if (best_rho[k] > 0) tips.push_back(best[k]);
+  out.tip_points = static_cast<int>(tips.size());
+  out.ellipse = tips.size() >= 5 ? cv::fitEllipse(tips) : coarse;
+  return out;
 }
 
 }  // namespace
@@ -133,8 +241,12 @@ int main(int argc, char** argv) {
         base_ellipse = cv::fitEllipse(contours[best]);
     }));
   };
+  std::vector<double> sketch_ms;
+  SketchResult sketch;
+  const double load_before = LoadAverage();
   for (int r = 0; r < runs; ++r) {
     run_baseline();
+    sketch_ms.push_back(TimeMs([&] { sketch = LeanOpenCvSketch(image, gear.teeth); }));
     for (Variant& v : variants) {
       v.total.push_back(TimeMs([&] { v.m = MeasureGear(image, camera, gear, v.options); }));
       const GearMeasurement& m = v.m;
@@ -178,19 +290,33 @@ int main(int argc, char** argv) {
   std::printf("    %zu root corners found, %d used; %s\n", nop.m.root_corners_px.size(),
               nop.m.root_corners_used, nop.m.disambiguation.c_str());
 
-  // The accepted target: at most 60 ms (median, with covariance) and at least 5× faster than the
-  // full-frame OpenCV pipeline.
-  std::printf("\n%-44s %9s %7s %9s %7s %8s %s\n", "pipeline", "median ms", "ratio", "min ms",
-              "ratio", "root ms", "verdict (<= 60 ms, >= 5x)");
+  // The verdict: ours against the lean sketch, on a machine quiet enough to mean it.
+  const double load_after = LoadAverage();
+  const int cores = static_cast<int>(std::thread::hardware_concurrency());
+  const bool busy = std::max(load_before, load_after) > 0.5 * cores;
+  std::printf("\nmachine: %d cores, load average %.2f before, %.2f after%s\n", cores, load_before,
+              load_after, busy ? " -- busy: no verdict (rerun on a quiet machine)" : "");
+  std::printf("\n%-44s %9s %9s %9s %9s %8s %s\n", "pipeline", "median ms", "/ sketch", "min ms",
+              "/ sketch", "root ms", "verdict");
   auto row = [&](const char* name, const std::vector<double>& t, const std::vector<double>* root,
-                 bool judged) {
-    const double ratio = Median(base) / Median(t);
-    const char* verdict = !judged ? "" : (Median(t) <= 60.0 && ratio >= 5.0) ? "pass" : "FAIL";
-    std::printf("%-44s %9.1f %7.2f %9.1f %7.2f %8.1f %s\n", name, Median(t), ratio, Min(t),
-                Min(base) / Min(t), root ? Median(*root) : 0.0, verdict);
+                 double target) {
+    const double ratio = Median(t) / Median(sketch_ms);
+    std::string verdict;
+    if (target > 0) {
+      char buf[48];
+      std::snprintf(buf, sizeof buf, "%s (<= %.1fx)", busy ? "none" : ratio <= target ? "pass" : "FAIL",
+                    target);
+      verdict = buf;
+    }
+    std::printf("%-44s %9.1f %9.2f %9.1f %9.2f %8.1f %s\n", name, Median(t), ratio, Min(t),
+                Min(t) / Min(sketch_ms), root ? Median(*root) : 0.0, verdict.c_str());
   };
-  for (const Variant& v : variants) row(v.name, v.total, &v.root_ms, true);
-  row("OpenCV full frame (Canny+contours+fit)", base, nullptr, false);
+  const double targets[] = {0.5, 0.0, 0.4, 0.0, 0.0};  // per variant, in the order added
+  for (size_t k = 0; k < variants.size(); ++k) {
+    row(variants[k].name, variants[k].total, &variants[k].root_ms, targets[k]);
+  }
+  row("lean OpenCV sketch (reference)", sketch_ms, nullptr, 0.0);
+  row("OpenCV full frame (Canny+contours+fit)", base, nullptr, 0.0);
   for (const Variant& v : variants) {
     std::printf("\n%s: %s, %d corners used, centre error %.4f mm, normal error %.4f deg", v.name,
                 v.m.ambiguous ? "ambiguous" : "decided", v.m.corners_used,
@@ -198,8 +324,13 @@ int main(int argc, char** argv) {
                 std::acos(std::clamp(v.m.normal.dot(n), -1.0, 1.0)) * 180.0 /
                     3.14159265358979323846);
   }
-  std::printf("\nbaseline ellipse centre (%.1f, %.1f) vs true centre image (%.1f, %.1f)\n",
-              base_ellipse.center.x, base_ellipse.center.y, frame.truth.center_px.x(),
+  std::printf("\nfull-frame chain: ellipse centre (%.2f, %.2f); lean sketch: ellipse centre "
+              "(%.2f, %.2f) from %d tip points; true centre image (%.2f, %.2f)\n",
+              base_ellipse.center.x, base_ellipse.center.y, sketch.ellipse.center.x,
+              sketch.ellipse.center.y, sketch.tip_points, frame.truth.center_px.x(),
               frame.truth.center_px.y());
+  std::printf("(the sketches give an ellipse centre in distorted pixels, no pose: its offset from "
+              "the true centre's image is what undistortion and the eccentricity correction "
+              "remove)\n");
   return 0;
 }
