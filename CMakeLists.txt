@@ -22,7 +22,6 @@ set(CMAKE_CXX_STANDARD_REQUIRED ON)
 set(CMAKE_CXX_EXTENSIONS OFF)
 set(CMAKE_POSITION_INDEPENDENT_CODE ON)  # the static libraries also go into the Python module
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
-set(CMAKE_GLOBAL_DEPENDS_NO_CYCLES ON)
 
 # Dependencies (all Debian 12 packages; scripts/setup.sh installs them) -----------------------------
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
@@ -32,6 +31,7 @@ find_package(yaml-cpp REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(Threads REQUIRED)
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_SOURCE_DIR}/cmake)
+include(DependencyRules)  # no dependency cycles between targets
 find_package(Mrcal REQUIRED)  # cmake/FindMrcal.cmake: mrcal ships no pkg-config or CMake config
 
 # Compiler flags ----------------------------------------------------------------------------------
@@ -118,6 +118,15 @@ endif()
 
 if(CIRCLEMETRY_FUZZ)
   add_subdirectory(fuzz)  # docs/fuzzing.md; scripts/fuzz.sh
+endif()
+
+if(CIRCLEMETRY_BUILD_TESTS)
+  # The no-cycle rule really is on: a project with a cycle under the same rules fails to configure.
+  add_test(NAME build/dependency_cycle_is_an_error
+           COMMAND ${CMAKE_COMMAND} -S ${CMAKE_SOURCE_DIR}/tests/cmake/dependency_cycle
+                   -B ${CMAKE_BINARY_DIR}/dependency_cycle_check -G Ninja)
+  set_tests_properties(build/dependency_cycle_is_an_error PROPERTIES
+                       PASS_REGULAR_EXPRESSION "dependency graph contains the following strongly connected component")
 endif()
 
 if(CIRCLEMETRY_BUILD_PYTHON AND EXISTS ${CMAKE_SOURCE_DIR}/pybind/CMakeLists.txt)

@@ -46,8 +46,9 @@ int Main(int argc, char** argv) {
   parser.AddOption("compare", "LIST", "further methods for the table, e.g. zhang,mrcal")
       .StringList()
       .Choices({"zhang", "iterate", "exact", "mrcal"});
-  parser.AddOption("lens", "MODEL", "lens model").Default("opencv5").Choices(
-      {"pinhole", "opencv5", "opencv8"});
+  std::vector<std::string> lens_models;  // from the one registry (camera_models.h)
+  for (const LensModelInfo& m : AllLensModels()) lens_models.push_back(m.name);
+  parser.AddOption("lens", "MODEL", "lens model").Default("opencv5").Choices(lens_models);
   parser.AddOption("out", "FILE", "camera.json to write").Required();
   parser.AddOption("report", "FILE", "report.json with per-view, per-circle residuals");
   parser.AddOption("overlay", "DIR", "write <image>_overlay.png per view into DIR");

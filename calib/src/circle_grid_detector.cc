@@ -9,6 +9,7 @@
 
 #include "circlemetry/calib/errors.h"
 #include "circlemetry/calib/gray_levels.h"
+#include "circlemetry/core/timing.h"
 #include "missing_circle_prediction.h"
 #include "tight_gap_refinement.h"
 
@@ -16,10 +17,6 @@ namespace circlemetry {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-double MsSince(Clock::time_point t0) {
-  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
-}
-
 EllipseParams MomentEllipse(const BlobCandidate& c) {
   EllipseParams e;
   e.cx = c.center.x();

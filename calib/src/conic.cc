@@ -1,4 +1,5 @@
 #include "circlemetry/calib/conic.h"
+#include "circlemetry/core/math_constants.h"
 
 #include <Eigen/Dense>
 #include <cmath>
@@ -7,8 +8,6 @@
 
 namespace circlemetry {
 namespace {
-
-constexpr double kPi = 3.14159265358979323846;
 
 Eigen::Matrix3d Symmetrized(const Eigen::Matrix3d& Q) { return 0.5 * (Q + Q.transpose()); }
 

@@ -10,17 +10,14 @@
 
 #include "circlemetry/calib/errors.h"
 #include "circlemetry/calib/gray_levels.h"
+#include "circlemetry/calib/robust_statistics.h"
+#include "circlemetry/core/math_constants.h"
 #include "circlemetry/core/parallel.h"
+#include "circlemetry/core/timing.h"
 #include "circlemetry/metrology/robust_ellipse.h"
 
 namespace circlemetry {
 namespace {
-
-constexpr double kPi = 3.14159265358979323846;
-
-double MsSince(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-}
 
 // The decimated frame: each output pixel is the mean of the 2×2 pixels at the centre of its D×D
 // block (the single centre pixel for odd D), so it sits exactly where a box average would,
@@ -89,13 +86,6 @@ EllipseParams Scaled(const EllipseParams& e, double s) {
   out.a *= s;
   out.b *= s;
   return out;
-}
-
-double Percentile(std::vector<double> v, double q) {
-  if (v.empty()) return 0.0;
-  const size_t k = std::min(v.size() - 1, static_cast<size_t>(q * (v.size() - 1) + 0.5));
-  std::nth_element(v.begin(), v.begin() + k, v.end());
-  return v[k];
 }
 
 // Direction from chain sample i along the chain (dir = ±1), mean of unit vectors to samples
@@ -357,7 +347,7 @@ CoarseGearLocation LocateWithPolarity(const cv::Mat& image, const cv::Mat& small
         EllipticalCoordinates(loc.outline, Eigen::Vector2d(p.x, p.y), &rho, &theta);
         rhos.push_back(rho);
       }
-      const double med = Percentile(rhos, 0.5);
+      const double med = Quantile(rhos, 0.5);
       std::vector<cv::Point2f> next;
       for (size_t i = 0; i < full.size(); ++i)
         if (std::abs(rhos[i] - med) <= band) next.push_back(full[i]);
@@ -442,8 +432,8 @@ CoarseGearLocation LocateWithPolarity(const cv::Mat& image, const cv::Mat& small
     EllipticalCoordinates(loc.outline, Eigen::Vector2d(p.x, p.y), &rho, &theta);
     rhos.push_back(rho);
   }
-  const double rho_tip = Percentile(rhos, 0.95) + 0.5 * D / loc.outline.a;
-  const double rho_root = Percentile(rhos, 0.05) + 0.5 * D / loc.outline.a;
+  const double rho_tip = Quantile(rhos, 0.95) + 0.5 * D / loc.outline.a;
+  const double rho_root = Quantile(rhos, 0.05) + 0.5 * D / loc.outline.a;
   loc.tip = Scaled(loc.outline, rho_tip);
   loc.root_ratio = rho_root / rho_tip;
   // Kept outline coverage: a gear's outline runs all around (minus occlusions); a blob of

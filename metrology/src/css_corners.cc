@@ -1,4 +1,5 @@
 #include "circlemetry/metrology/css_corners.h"
+#include "circlemetry/core/math_constants.h"
 
 #include <algorithm>
 #include <cmath>
@@ -6,8 +7,6 @@
 
 namespace circlemetry {
 namespace {
-
-constexpr double kPi = 3.14159265358979323846;
 
 // Derivative-of-Gaussian kernels normalised so that they are exact on polynomials of degree ≤ 2
 // (the truncated, sampled Gaussian is not): d1 gives x' of a line, d2 gives x'' of a parabola.

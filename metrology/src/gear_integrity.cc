@@ -7,11 +7,11 @@
 #include <cstdio>
 
 #include "circlemetry/calib/robust_statistics.h"
+#include "circlemetry/core/math_constants.h"
 
 namespace circlemetry {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
 constexpr double kDeg = 180.0 / kPi;
 
 std::string Fmt(const char* format, double a, double b = 0.0, double c = 0.0) {

@@ -8,17 +8,13 @@
 #include "circlemetry/calib/ellipse_fit.h"
 #include "circlemetry/calib/errors.h"
 #include "circlemetry/calib/robust_statistics.h"
+#include "circlemetry/core/math_constants.h"
+#include "circlemetry/core/timing.h"
 #include "circlemetry/metrology/gear_integrity.h"
 #include "circlemetry/metrology/tooth_tip_fit.h"
 
 namespace circlemetry {
 namespace {
-
-constexpr double kPi = 3.14159265358979323846;
-
-double MsSince(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-}
 
 // Ideal (undistorted) pixels of the corners the distortion model can invert, with their frame
 // positions and their index in `corners`; the others lie outside its invertible region and are

@@ -5,11 +5,10 @@
 #include <opencv2/imgproc.hpp>
 
 #include "circlemetry/calib/gray_levels.h"
+#include "circlemetry/core/math_constants.h"
 
 namespace circlemetry {
 namespace {
-
-constexpr double kPi = 3.14159265358979323846;
 
 nlohmann::json Vec(const Eigen::VectorXd& v) {
   nlohmann::json j = nlohmann::json::array();

@@ -7,13 +7,13 @@
 #include <utility>
 
 #include "circlemetry/calib/errors.h"
-#include "circlemetry/calib/limits.h"
 #include "circlemetry/calib/file_util.h"
+#include "circlemetry/calib/limits.h"
+#include "circlemetry/core/math_constants.h"
 
 namespace circlemetry {
 
 namespace {
-constexpr double kPi = 3.14159265358979323846;
 double Involute(double a) { return std::tan(a) - a; }
 
 // A double-quoted YAML scalar, escaped by yaml-cpp, so that any name reads back as itself

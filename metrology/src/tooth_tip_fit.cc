@@ -5,12 +5,12 @@
 #include <cmath>
 #include <vector>
 
+#include "circlemetry/core/math_constants.h"
 #include "circlemetry/core/parallel.h"
 
 namespace circlemetry {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
 constexpr double kInvSqrt2 = 0.70710678118654752440;
 constexpr double kInvSqrt2Pi = 0.39894228040143267794;
 
