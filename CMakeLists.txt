@@ -120,7 +120,44 @@ if(CIRCLEMETRY_FUZZ)
   add_subdirectory(fuzz)  # docs/fuzzing.md; scripts/fuzz.sh
 endif()
 
+# Install: libraries, headers, CLIs and a CMake package (find_package(circlemetry CONFIG) with
+# circlemetry::core, ::calib, ::metrology, ::synth). pip builds only the Python module and
+# installs nothing else.
+if(NOT SKBUILD)
+  include(GNUInstallDirs)
+  include(CMakePackageConfigHelpers)
+  foreach(lib core calib metrology synth)
+    set_target_properties(circlemetry_${lib} PROPERTIES EXPORT_NAME ${lib})
+    install(DIRECTORY ${CMAKE_SOURCE_DIR}/${lib}/include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+  endforeach()
+  # circlemetry_flags carries only warnings (and sanitizers); static libraries name it as a link
+  # dependency, so it is exported too.
+  install(TARGETS circlemetry_flags circlemetry_core circlemetry_calib circlemetry_metrology
+                  circlemetry_synth
+          EXPORT circlemetryTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
+  foreach(src ${tool_srcs})
+    get_filename_component(exe ${src} NAME_WE)
+    install(TARGETS ${exe} RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+  endforeach()
+  set(config_dir ${CMAKE_INSTALL_LIBDIR}/cmake/circlemetry)
+  install(EXPORT circlemetryTargets NAMESPACE circlemetry:: DESTINATION ${config_dir})
+  configure_package_config_file(${CMAKE_SOURCE_DIR}/cmake/circlemetryConfig.cmake.in
+                                ${CMAKE_BINARY_DIR}/circlemetryConfig.cmake
+                                INSTALL_DESTINATION ${config_dir})
+  write_basic_package_version_file(${CMAKE_BINARY_DIR}/circlemetryConfigVersion.cmake
+                                   COMPATIBILITY SameMinorVersion)
+  install(FILES ${CMAKE_BINARY_DIR}/circlemetryConfig.cmake
+                ${CMAKE_BINARY_DIR}/circlemetryConfigVersion.cmake
+                ${CMAKE_SOURCE_DIR}/cmake/FindMrcal.cmake
+          DESTINATION ${config_dir})
+endif()
+
 if(CIRCLEMETRY_BUILD_TESTS)
+  # A C++ user's view: install into a fresh prefix, build a small program against it, run it.
+  add_test(NAME build/installed_package_is_usable
+           COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${CMAKE_BINARY_DIR} -DSOURCE_DIR=${CMAKE_SOURCE_DIR}
+                   -P ${CMAKE_SOURCE_DIR}/tests/cmake/consumer_test.cmake)
+  set_tests_properties(build/installed_package_is_usable PROPERTIES TIMEOUT 600)
   # The no-cycle rule really is on: a project with a cycle under the same rules fails to configure.
   add_test(NAME build/dependency_cycle_is_an_error
            COMMAND ${CMAKE_COMMAND} -S ${CMAKE_SOURCE_DIR}/tests/cmake/dependency_cycle
