@@ -121,9 +121,14 @@ if(CIRCLEMETRY_FUZZ)
 endif()
 
 # Install: libraries, headers, CLIs and a CMake package (find_package(circlemetry CONFIG) with
-# circlemetry::core, ::calib, ::metrology, ::synth). pip builds only the Python module and
-# installs nothing else.
-if(NOT SKBUILD)
+# circlemetry::core, ::calib, ::metrology, ::synth). pip's wheel holds the Python module and the
+# CLIs (in the environment's scripts directory, on PATH), nothing else.
+if(SKBUILD)
+  foreach(src ${tool_srcs})
+    get_filename_component(exe ${src} NAME_WE)
+    install(TARGETS ${exe} RUNTIME DESTINATION ${SKBUILD_SCRIPTS_DIR})
+  endforeach()
+else()
   include(GNUInstallDirs)
   include(CMakePackageConfigHelpers)
   foreach(lib core calib metrology synth)

@@ -1,4 +1,5 @@
-"""`pip install .` into a fresh virtual environment, then import and run the example there.
+"""`pip install .` into a fresh virtual environment, then import and run the example there and
+run every CLI the wheel installs.
 
 Opt-in (it rebuilds the libraries: minutes): CIRCLEMETRY_TEST_PIP=1. Needs network access to PyPI
 for scikit-build-core, pybind11 and numpy. Uses the persistent build tree build-pip/, so a repeat
@@ -31,3 +32,8 @@ def test_pip_install_in_fresh_venv(tmp_path: pathlib.Path) -> None:
     example = subprocess.run([str(python), str(SOURCE_DIR / "examples" / "calibrate_and_measure.py")],
                              check=True, capture_output=True, text=True, cwd=tmp_path).stdout
     assert "iterate  ok" in example and "frame3: ok=True" in example
+    # The wheel ships the CLIs, on the environment's PATH.
+    for tool in ("calib_circles", "measure_gear", "link_tracker", "synth_board", "synth_gear"):
+        out = subprocess.run([str(venv / "bin" / tool), "--version"], check=True,
+                             capture_output=True, text=True).stdout
+        assert version.strip() in out, (tool, out)
