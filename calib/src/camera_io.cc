@@ -453,7 +453,7 @@ int FileStorageFormat(const std::string& path) {
 // quote), every comment by "-->", and the elements balanced. Throws InputError naming `source`.
 void CheckXmlComplete(const std::string& text, const std::string& source) {
   auto fail = [&](const std::string& what) {
-    throw InputError(source + ": malformed XML: " + what);
+    throw InputError(source + ": malformed OpenCV FileStorage file: XML: " + what);
   };
   std::vector<std::string> open;
   size_t i = 0;
@@ -488,6 +488,40 @@ void CheckXmlComplete(const std::string& text, const std::string& source) {
     }
   }
   if (!open.empty()) fail("<" + open.back() + "> is not closed");
+}
+
+// OpenCV 4.6's YAML reader loops forever when a document ends (at a line indented less than its
+// first key) and the next line starts with '-' but not with "---": it neither reads nor refuses
+// that line. A document that is a mapping with its keys at column 0 never ends that way (a '-'
+// at column 0 is then a key, which the reader refuses), so every document must start at column 0
+// of a line of its own: not indented, not a flow collection, nothing after "---".
+void CheckYamlDocuments(const std::string& text, const std::string& source) {
+  bool document_start = true;
+  size_t line_number = 0;
+  for (size_t begin = 0; begin < text.size(); ++line_number) {
+    size_t end = text.find('\n', begin);
+    if (end == std::string::npos) end = text.size();
+    const std::string line = text.substr(begin, end - begin);
+    begin = end + 1;
+    const size_t content = line.find_first_not_of(" \t\r");
+    if (content == std::string::npos || line[content] == '#' || line[0] == '%') continue;
+    auto fail = [&](const std::string& what) {
+      throw InputError(source + ": malformed OpenCV FileStorage file: line " +
+                       std::to_string(line_number + 1) + ": " + what);
+    };
+    if (line.compare(0, 3, "---") == 0) {
+      const size_t rest = line.find_first_not_of(" \t\r", 3);
+      if (rest != std::string::npos && line[rest] != '#') {
+        fail("the document must start on the line after '---'");
+      }
+      document_start = true;
+    } else if (document_start) {
+      if (content != 0 || line[0] == '-' || line[0] == '[' || line[0] == '{') {
+        fail("a document must be a block mapping with its keys at column 0");
+      }
+      document_start = false;
+    }
+  }
 }
 
 // mrcal model lifetime.
@@ -623,13 +657,17 @@ CameraFile ParseOpenCVCamera(const std::string& text, const std::string& path) {
   }
   const size_t bom = text.compare(0, 3, "\xEF\xBB\xBF") == 0 ? 3 : 0;
   if (text.compare(bom, 5, "<?xml") == 0) CheckXmlComplete(text, path);
+  if (text.compare(bom, 5, "%YAML") == 0) CheckYamlDocuments(text.substr(bom), path);
   cv::FileStorage fs;
   try {
     fs.open(text, cv::FileStorage::READ | cv::FileStorage::MEMORY);
   } catch (const cv::Exception& e) {
     throw InputError(path + ": malformed OpenCV FileStorage file: " + e.err);
+  } catch (const std::exception& e) {  // OpenCV's YAML reader can throw std::length_error too
+    throw InputError(path + ": malformed OpenCV FileStorage file (" + e.what() + ")");
   }
   if (!fs.isOpened()) throw InputError(path + ": not an OpenCV FileStorage (YAML/XML) file");
+  if (!fs.root().isMap()) throw InputError(path + ": expected a mapping of camera keys");
 
   auto fail = [&](const std::string& key, const std::string& what) {
     throw InputError(path + ": key '" + key + "': " + what);

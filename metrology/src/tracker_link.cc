@@ -64,7 +64,7 @@ Eigen::MatrixXd ReadMat(const json& v, int rows, int cols, const std::string& wh
 json ParseJson(const std::string& text, const std::string& source) {
   try {
     return json::parse(text);
-  } catch (const json::parse_error& e) {
+  } catch (const json::exception& e) {  // parse_error, or out_of_range for 1e999
     throw InputError(source + ": not valid JSON: " + e.what());
   }
 }

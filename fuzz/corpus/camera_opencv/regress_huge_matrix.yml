@@ -1,0 +1,10 @@
+%YAML:1.0
+image_width: 640
+image_height: 480
+camera_matrix: !!opencv-matrix
+   rows: <?xml version="1.0"?>3
+   cols: 3
+   dt: d
+   data: [ 500., 0., 319.5, 0., 500., 239.5, 0., 0., 1. ]
+e_stortion_coefficients: !!opencv-matrix
+   , 0., 0., 0., 0., 0., 0., 0., 0., 0. ]
