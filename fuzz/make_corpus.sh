@@ -80,7 +80,9 @@ conv png "$T/b16/view_0000.png" "$C/board_detect/gen_0_symmetric_dark_320x240_12
 # uncertainty, views and provenance; OpenCV YAML and .cameramodel exports), and an XML copy.
 $B/synth_board -q --camera "$T/cam320.json" --board "$T/board0.yaml" --views 12 --seed 11 \
   --noise-dn 1 --out "$T/calib"
-$B/calib_circles -q --board "$T/board0.yaml" --out "$T/calib.json" "$T/calib"
+# (run from $T by its bare name: the command line in its provenance then names no temporary path)
+BIN=$(cd "$B" && pwd)
+(cd "$T" && PATH="$BIN:$PATH" calib_circles -q --board board0.yaml --out calib.json calib)
 cp "$T/calib.json" "$C/camera_json/gen_calib_circles.json"
 cp "$T/calib/camera.json" "$C/camera_json/gen_synth_truth.json"
 cp datasets/default/camera.json "$C/camera_json/gen_default.json"

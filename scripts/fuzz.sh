@@ -44,6 +44,7 @@ CXX=clang++ cmake -S . -B "$BUILD_DIR" -G Ninja -DCIRCLEMETRY_FUZZ=ON \
   -DCIRCLEMETRY_BUILD_TESTS=OFF -DCIRCLEMETRY_BUILD_BENCH=OFF -DCIRCLEMETRY_BUILD_PYTHON=OFF \
   -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O2 -gline-tables-only" \
   >/dev/null
+BUILD_DIR=$(cd "$BUILD_DIR" && pwd)
 build_start=$SECONDS
 cmake --build "$BUILD_DIR" --target fuzzers -j "$JOBS"
 echo "fuzz: build took $((SECONDS - build_start)) s" >&2
@@ -71,7 +72,7 @@ export UBSAN_OPTIONS=${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}
 # stderr are closed (libmrcal prints every parse error); libFuzzer and the sanitizers still report
 # through their own copy of stderr.
 run_one() {
-  local t=$1 bin="$PWD/$BUILD_DIR/fuzz/${1}_fuzzer" dir="$WORK/$1" rc=0
+  local t=$1 bin="$BUILD_DIR/fuzz/${1}_fuzzer" dir="$WORK/$1" rc=0
   mkdir -p "$dir/corpus" "$dir/findings"
   if [ -d "fuzz/corpus/$t" ]; then cp -R "fuzz/corpus/$t/." "$dir/corpus/"; fi
   local dict=()
