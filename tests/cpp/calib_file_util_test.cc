@@ -3,6 +3,7 @@
 #include "circlemetry/calib/file_util.h"
 
 #include <gtest/gtest.h>
+#include <fcntl.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -10,7 +11,6 @@
 #include <filesystem>
 #include <fstream>
 #include <sstream>
-#include <thread>
 
 #include "circlemetry/calib/errors.h"
 
@@ -80,11 +80,15 @@ TEST_F(FileUtilTest, SymlinksAreWrittenThroughAndStayLinks) {
 
 TEST_F(FileUtilTest, FifosAndDevicesAreWrittenInPlace) {
   ASSERT_EQ(::mkfifo(Path("pipe").c_str(), 0644), 0);
-  std::string received;
-  std::thread reader([&] { received = Read(Path("pipe")); });
+  // The test holds the reading end itself (O_RDWR never blocks on a FIFO), so the write finds a
+  // reader and the short message waits in the pipe's buffer.
+  const int reader = ::open(Path("pipe").c_str(), O_RDWR | O_NONBLOCK);
+  ASSERT_GE(reader, 0);
   WriteFileAtomic(Path("pipe"), "streamed");
-  reader.join();
-  EXPECT_EQ(received, "streamed");
+  char buf[64] = {};
+  const ssize_t n = ::read(reader, buf, sizeof buf);
+  ::close(reader);
+  EXPECT_EQ(std::string(buf, n > 0 ? n : 0), "streamed");
   EXPECT_TRUE(fs::is_fifo(Path("pipe")));
   EXPECT_NO_THROW(WriteFileAtomic("/dev/null", "discarded"));
   EXPECT_TRUE(fs::is_character_file("/dev/null"));
