@@ -17,7 +17,6 @@
 #include <cstdio>
 #include <cstdlib>
 #include <ctime>
-#include <fstream>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core/utility.hpp>
 #include <opencv2/features2d.hpp>
@@ -31,6 +30,7 @@
 #include "circlemetry/calib/circle_grid_detector.h"
 #include "circlemetry/calib/grid_ordering.h"
 #include "circlemetry/calib/robust_statistics.h"
+#include "machine_load.h"
 #include "circlemetry/synth/board_scene.h"
 #include "circlemetry/synth/presets.h"
 
@@ -45,13 +45,6 @@ double Ms(Clock::time_point a, Clock::time_point b) {
 // CPU time of the whole process (all threads), ms: unlike wall time it barely changes when other
 // work competes for the cores.
 double CpuMs() { return 1000.0 * std::clock() / CLOCKS_PER_SEC; }
-double LoadAverage() {
-  std::ifstream in("/proc/loadavg");
-  double load = -1.0;
-  in >> load;
-  return load;
-}
-
 // The lean sketch described at the top; returns centres in board order (empty when the lattice
 // is not found).
 std::vector<Eigen::Vector2d> LeanBoardSketch(const cv::Mat& img, const BoardSpec& board) {
@@ -183,9 +176,9 @@ bool DetectionSpeed(int repeats) {
               opencv / ours, opencv_cpu_ms / ours_cpu_ms, r.stats.time_candidates_ms,
               r.stats.time_refine_ms, r.stats.time_ordering_ms, r.stats.downscale,
               r.stats.candidates, cv::getNumThreads());
-  const double load = LoadAverage();
-  const int cores = static_cast<int>(std::thread::hardware_concurrency());
-  const bool busy = load > 0.5 * cores;
+  const double load = bench::LoadAverage();
+  const int cores = bench::Cores();
+  const bool busy = bench::Busy(load);
   const bool pass = r.ok() && ours <= 0.5 * sketch && ours_err <= sketch_err;
   std::printf("machine: %d cores, load average %.2f\n", cores, load);
   std::printf("verdict: ours / lean sketch = %.2f (target <= 0.5), max error %.4f vs %.4f px: %s\n\n",

@@ -26,12 +26,12 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
-#include <fstream>
 #include <string>
 #include <thread>
 #include <vector>
 
 #include "circlemetry/calib/robust_statistics.h"
+#include "machine_load.h"
 #include "circlemetry/metrology/gear_measurement.h"
 #include "circlemetry/synth/gear_scene.h"
 #include "circlemetry/synth/presets.h"
@@ -49,14 +49,6 @@ double TimeMs(const std::function<void()>& f) {
 // The fastest run: on a machine shared with other jobs it is the least disturbed one.
 double Min(const std::vector<double>& v) {
   return v.empty() ? 0.0 : *std::min_element(v.begin(), v.end());
-}
-
-// The 1-minute load average, or -1 where /proc is not there.
-double LoadAverage() {
-  std::ifstream in("/proc/loadavg");
-  double load = -1.0;
-  in >> load;
-  return load;
 }
 
 struct SketchResult {
@@ -243,7 +235,7 @@ int main(int argc, char** argv) {
   };
   std::vector<double> sketch_ms;
   SketchResult sketch;
-  const double load_before = LoadAverage();
+  const double load_before = bench::LoadAverage();
   for (int r = 0; r < runs; ++r) {
     run_baseline();
     sketch_ms.push_back(TimeMs([&] { sketch = LeanOpenCvSketch(image, gear.teeth); }));
@@ -291,9 +283,9 @@ int main(int argc, char** argv) {
               nop.m.root_corners_used, nop.m.disambiguation.c_str());
 
   // The verdict: ours against the lean sketch, on a machine quiet enough to mean it.
-  const double load_after = LoadAverage();
-  const int cores = static_cast<int>(std::thread::hardware_concurrency());
-  const bool busy = std::max(load_before, load_after) > 0.5 * cores;
+  const double load_after = bench::LoadAverage();
+  const int cores = bench::Cores();
+  const bool busy = bench::Busy(std::max(load_before, load_after));
   std::printf("\nmachine: %d cores, load average %.2f before, %.2f after%s\n", cores, load_before,
               load_after, busy ? " -- busy: no verdict (rerun on a quiet machine)" : "");
   std::printf("\n%-44s %9s %9s %9s %9s %8s %s\n", "pipeline", "median ms", "/ sketch", "min ms",
