@@ -18,7 +18,7 @@
 // fixture prior of a production cell (the true axis off by 30 % of the tilt), so the rows show the
 // addendum fit, not the choice between the two normals.
 //
-//   bench_gear_trust [--full] [--frames N] [--only NAME] [--verbose]
+//   bench_gear_trust [--full] [--frames N] [--only NAME] [--verbose] [--dump DIR]
 //     default: 1/4 scale (2304×1750), the whole envelope;  --full: 9216×7000, nominal, defocus
 //     σ 2 px and motion 7 px (motion smears run at 20° to the rows).
 #include <Eigen/Dense>
@@ -32,7 +32,10 @@
 #include <string>
 #include <vector>
 
+#include <opencv2/imgcodecs.hpp>
+
 #include "circlemetry/metrology/gear_measurement.h"
+#include "circlemetry/metrology/gear_report.h"
 #include "circlemetry/synth/gear_scene.h"
 #include "circlemetry/synth/presets.h"
 
@@ -145,6 +148,12 @@ std::vector<Variant> Variants(bool full) {
   v.push_back({"chamfer 0.2 mm", true, [](Scenario* c) {
                  c->part.tip_chamfer_mm = c->spec.tip_chamfer_mm = 0.2;
                }});
+  // Finer teeth on the same gear: the pitch in pixels, not the gear, sets the detector's scales.
+  auto pitch = [](int teeth) {
+    return [teeth](Scenario* c) { c->part.teeth = c->spec.teeth = teeth; };
+  };
+  v.push_back({"pitch 22 px (z 232)", true, pitch(232)});
+  v.push_back({"pitch 15 px (z 340)", true, pitch(340)});
   v.push_back({"noise 6 DN", true, [](Scenario* c) { c->render.imaging.read_noise_dn = 6.0; }});
   // Outside the envelope or lying about the part.
   v.push_back({"gauss σ5", false, gauss(5.0)});
@@ -164,14 +173,16 @@ std::vector<Variant> Variants(bool full) {
 int main(int argc, char** argv) {
   bool full = false, verbose = false;
   int frames = 2;
-  std::string only;
+  std::string only, dump_dir;
   for (int i = 1; i < argc; ++i) {
     if (!std::strcmp(argv[i], "--full")) full = true;
     else if (!std::strcmp(argv[i], "--verbose")) verbose = true;
     else if (!std::strcmp(argv[i], "--frames") && i + 1 < argc) frames = std::atoi(argv[++i]);
     else if (!std::strcmp(argv[i], "--only") && i + 1 < argc) only = argv[++i];
+    else if (!std::strcmp(argv[i], "--dump") && i + 1 < argc) dump_dir = argv[++i];
     else {
-      std::fprintf(stderr, "usage: bench_gear_trust [--full] [--frames N] [--only NAME] [--verbose]\n");
+      std::fprintf(stderr, "usage: bench_gear_trust [--full] [--frames N] [--only NAME] [--verbose] "
+                   "[--dump DIR]\n");
       return 2;
     }
   }
@@ -229,11 +240,34 @@ int main(int argc, char** argv) {
             o.sigma = std::sqrt(m.covariance.center_cov_mm2.trace());
             o.naive_err = (NaiveEllipseCenterMm(m, camera) - frame.truth.center_mm).norm();
           }
+          if (!dump_dir.empty()) {  // each frame and its overlay, to look at
+            char name[64];
+            std::snprintf(name, sizeof name, "/frame_%03d", frame_seed);
+            cv::imwrite(dump_dir + name + ".png", frame.image);
+            cv::imwrite(dump_dir + name + "_overlay.png", RenderGearOverlay(frame.image, camera, m));
+          }
           GearMeasurementOptions quad = options;
           quad.detector.subpixel = SubpixelMethod::kQuadratic;
           const GearMeasurement q = MeasureGear(frame.image, camera, sc.spec, quad);
           o.quad_ok = q.ok;
           if (q.ok) o.quad_err = (q.center_mm - frame.truth.center_mm).norm();
+          if (verbose) {
+            // Against the true near-face conic: how far the used and the rejected corners are.
+            auto truth_distance = [&](const std::vector<Eigen::Vector2d>& px) {
+              std::vector<double> d;
+              for (const auto& p : px)
+                d.push_back(SampsonDistance(frame.truth.addendum_conic_ideal,
+                                            camera.UndistortPixel(p)));
+              return Median(d);
+            };
+            const EllipseParams& te = frame.truth.addendum_ellipse_ideal;
+            std::fprintf(stderr, "    truth conic distance: used %.3f px, rejected %.3f px (%zu); "
+                         "ellipse centre off %.3f px, a %+.3f b %+.3f px\n",
+                         truth_distance(m.used_corners_px), truth_distance(m.rejected_corners_px),
+                         m.rejected_corners_px.size(),
+                         (m.ellipse_ideal.center() - te.center()).norm(), m.ellipse_ideal.a - te.a,
+                         m.ellipse_ideal.b - te.b);
+          }
           if (verbose)
             std::fprintf(stderr, "  %s tilt %.0f hide %.0f%% frame %d: %s err %.4f mm σ %.4f "
                          "normal %.4f° blur %.2f px (spread %.2f), corners %d/%d, fit rms %.3f px, gap %.0f°, "

@@ -233,6 +233,23 @@ namespace {
 CoarseGearLocation LocateWithPolarity(const cv::Mat& image, const cv::Mat& small, int D,
                                       const cv::Mat& fg, bool dark_gear, const GearSpec& gear,
                                       const GrayLevels& levels);
+
+// The part's pixels without structures thinner than 2·radius (small pixels) that join it to
+// something else: a dark surround or frame that an occluder or fixture connects to the gear makes
+// them one blob whose outline is the surround's. The opened mask keeps the gear's body and drops
+// the band; the teeth the opening also removed come back from `fg` within reach of the body.
+cv::Mat WithoutThinBridges(const cv::Mat& fg, int radius, double tooth_depth_small) {
+  const cv::Mat open_kernel =
+      cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * radius + 1, 2 * radius + 1));
+  cv::Mat body;
+  cv::morphologyEx(fg, body, cv::MORPH_OPEN, open_kernel);
+  const int reach = radius + static_cast<int>(std::ceil(tooth_depth_small)) + 2;
+  const cv::Mat reach_kernel =
+      cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * reach + 1, 2 * reach + 1));
+  cv::Mat near_body;
+  cv::dilate(body, near_body, reach_kernel);
+  return fg & near_body;
+}
 }  // namespace
 
 CoarseGearLocation LocateGearCoarse(const cv::Mat& image, const GearSpec& gear,
@@ -272,6 +289,23 @@ CoarseGearLocation LocateGearCoarse(const cv::Mat& image, const GearSpec& gear,
                                                     dark_gear, gear, loc.levels);
     if (attempt.ok) return attempt;
     if (dark_gear == border_says_dark) first = attempt;
+  }
+  // No gear in either polarity as thresholded: the part may be joined to a surround or frame of
+  // its own polarity (through an occluder or fixture). Thin bridges are cut at growing widths,
+  // up to a tenth of the frame; a clean frame never gets here.
+  const double spec_depth_rho =
+      1.0 - gear.EffectiveRootDiameter() / gear.addendum_diameter_mm;
+  for (int radius = 2; radius <= std::max(small.cols, small.rows) / 20; radius *= 2) {
+    for (const bool dark_gear : {border_says_dark, !border_says_dark}) {
+      const cv::Mat& fg = dark_gear ? dark : bright;
+      // The body's size bounds the tooth depth: the ellipse of the opened blob is not known
+      // yet, so the depth is taken at the largest gear that fits the frame.
+      const double depth_small = spec_depth_rho * 0.5 * std::max(small.cols, small.rows);
+      CoarseGearLocation attempt =
+          LocateWithPolarity(image, small, D, WithoutThinBridges(fg, radius, depth_small),
+                             dark_gear, gear, loc.levels);
+      if (attempt.ok) return attempt;
+    }
   }
   return first;
 }
@@ -632,6 +666,31 @@ AddendumDetection DetectAddendumCorners(const cv::Mat& image, const GearSpec& ge
   // Grey-level thresholds of the edge fit are in 8-bit working levels; the fit reads raw values.
   EdgeIntersectionOptions edge_options = options.edge;
   edge_options.min_contrast /= coarse.levels.to8();
+  // A tip chamfer or round (from the spec) replaces the sharp corner: both arms are fitted beyond
+  // it, so their intersection is still the virtual sharp corner on the addendum circle. A
+  // chamfer ends at its leg; a round's tangent points lie 1.5 r from that corner (the tooth's ~67°
+  // tip angle), but the arc stays within (1.5 r − s)²/2r of the land, a third of a pixel one
+  // pixel before, so r plus the blur's support (and half a pixel) is the start. Where that
+  // leaves less than two minimum arm lengths of land, a free fit of the land's direction was
+  // measured to tilt (bench_gear_trust's chamfered row): the land is then placed by its offset
+  // alone, along the tip ellipse's tangent, from the start without the half pixel. Where even
+  // that leaves no land (a large round at a small scale), the arms start at their default
+  // distance and the round's small pull on the corner is accepted.
+  const double tip_cut_px =
+      root ? 0.0
+           : std::max(gear.tip_chamfer_mm, gear.tip_round_mm) * tip.a /
+                 gear.addendum_radius_mm();
+  const double cut_start = tip_cut_px + edge_options.blur_support_px;
+  const bool free_land_beyond_cut =
+      tip_cut_px > 0.0 &&
+      tip_land_px - 2.0 * (cut_start + 0.5) >= 2.0 * edge_options.min_arm_length_px;
+  const bool known_land_beyond_cut =
+      tip_cut_px > 0.0 && !free_land_beyond_cut &&
+      tip_land_px - 2.0 * cut_start >= edge_options.min_known_direction_arm_px;
+  if (free_land_beyond_cut)
+    edge_options.arm_start_px = std::max(edge_options.arm_start_px, cut_start + 0.5);
+  if (known_land_beyond_cut)
+    edge_options.arm_start_px = std::max(edge_options.arm_start_px, cut_start);
   const double rho_lo = root ? spec_root_ratio - options.tip_window_above * depth_rho
                              : 1.0 - options.tip_window_below * depth_rho;
   const double rho_hi = root ? spec_root_ratio + options.tip_window_below * depth_rho
@@ -723,10 +782,18 @@ AddendumDetection DetectAddendumCorners(const cv::Mat& image, const GearSpec& ge
           CornerArm a, b;
           a.direction = tip_arm;
           a.length_px = std::min(options.max_arm_px,
-                                 tip_land_px - EdgeFitArmStart(options.edge, tip_arm, flank_arm));
+                                 tip_land_px - EdgeFitArmStart(edge_options, tip_arm, flank_arm));
           const Eigen::Vector2d n(-tip_arm.y(), tip_arm.x());
           const double kappa = EllipseCurvatureAt(tip, c.position);
           a.curvature = (tip.center() - c.position).dot(n) > 0 ? kappa : -kappa;
+          if (known_land_beyond_cut) {
+            const Eigen::Vector2d tangent = (EllipsePoint(tip, rho, theta + 1e-3) -
+                                             EllipsePoint(tip, rho, theta - 1e-3)).normalized();
+            a.direction = tangent.dot(tip_arm) > 0 ? tangent : Eigen::Vector2d(-tangent);
+            a.known_direction = true;
+            const Eigen::Vector2d na(-a.direction.y(), a.direction.x());
+            a.curvature = (tip.center() - c.position).dot(na) > 0 ? kappa : -kappa;
+          }
           b.direction = flank_arm;
           b.length_px = flank_arm_px;
           const EdgeIntersectionResult r =

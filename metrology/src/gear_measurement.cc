@@ -135,6 +135,14 @@ void AppendRootDetection(const AddendumDetection& more, AddendumDetection* det) 
                                    " root corners found (need at least 6)";
 }
 
+// The blur the edge fits measured: the median fitted width (σ, px) of the refined corners.
+double MedianEdgeWidth(const std::vector<TipCorner>& corners) {
+  std::vector<double> widths;
+  for (const TipCorner& c : corners)
+    if (c.edge_width_px > 0) widths.push_back(c.edge_width_px);
+  return widths.empty() ? 0.0 : Median(widths);
+}
+
 }  // namespace
 
 GearMeasurement MeasureGear(const cv::Mat& image, const Camera& camera, const GearSpec& gear,
@@ -150,24 +158,26 @@ GearMeasurement MeasureGear(const cv::Mat& image, const Camera& camera, const Ge
   GearMeasurement m;
   AddendumDetectorOptions det_options = options.detector;
   m.detection = DetectAddendumCorners(image, gear, det_options);
-  // A tip chamfer cuts the corner: fit the arms beyond it, so the intersection is the sharp
-  // corner of tip land and flank, which lies on the addendum circle.
-  if (m.detection.ok && gear.tip_chamfer_mm > 0 &&
-      det_options.subpixel == SubpixelMethod::kEdgeIntersection) {
-    const double px_per_mm = m.detection.coarse.tip.a / gear.addendum_radius_mm();
-    const double start = gear.tip_chamfer_mm * px_per_mm + 3.0;
-    if (start > det_options.edge.arm_start_px) {
-      det_options.edge.arm_start_px = start;
+  // The edge fits keep each arm's band clear of the other arm's blur by blur_support_px; the
+  // default is generous (3σ of a 0.7 px PSF plus half a pixel). Where that leaves a short land
+  // (chamfered, rounded, small teeth) without pixels, it is sized from the blur this frame shows
+  // instead (3σ + half a pixel, σ the corners' median fitted edge width) and the frame detected
+  // again. (A wider support than the default, for a wider blur, was tried and measured worse on
+  // bench_gear_trust's σ 1–1.3 px rows: the band model already absorbs the other edge's tail.)
+  if (m.detection.ok && det_options.subpixel == SubpixelMethod::kEdgeIntersection) {
+    const double support = std::max(options.min_blur_support_px,
+                                     3.0 * MedianEdgeWidth(m.detection.corners) + 0.5);
+    const double used = det_options.edge.blur_support_px;
+    const int tried = static_cast<int>(m.detection.corners.size()) + m.detection.refine_failures;
+    if (support < used - 0.4 && m.detection.refine_failures > 0.25 * tried) {
+      det_options.edge.blur_support_px = support;
       m.detection = DetectAddendumCorners(image, gear, det_options);
     }
   }
   // Blur too wide for the per-corner edge fits (they need the tip land clear of both corners'
   // blur): refine each tooth's corner pair with the model of the whole blurred tooth tip.
   if (m.detection.ok && det_options.subpixel == SubpixelMethod::kEdgeIntersection) {
-    std::vector<double> widths;
-    for (const TipCorner& c : m.detection.corners)
-      if (c.edge_width_px > 0) widths.push_back(c.edge_width_px);
-    const double blur = widths.empty() ? 0.0 : Median(widths);
+    const double blur = MedianEdgeWidth(m.detection.corners);
     if (blur > m.detection.scale.tip_land / options.integrity.min_land_per_blur) {
       ToothTipFitOptions tip_options = options.tooth_tip;
       tip_options.min_contrast = det_options.edge.min_contrast / m.detection.coarse.levels.to8();
@@ -244,7 +254,10 @@ GearMeasurement MeasureGear(const cv::Mat& image, const Camera& camera, const Ge
     const EllipseParams& coarse = m.detection.coarse.tip;
     const double depth_px =
         (1.0 - gear.EffectiveRootDiameter() / gear.addendum_diameter_mm) * fitted.a;
-    if ((coarse.center() - fitted.center()).norm() > 0.25 * depth_px ||
+    // A chamfered or rounded tip's land is placed along the tip ellipse's tangent (the coarse
+    // one, in the first pass): once more along the fitted one.
+    const bool tip_cut = gear.tip_chamfer_mm > 0.0 || gear.tip_round_mm > 0.0;
+    if (tip_cut || (coarse.center() - fitted.center()).norm() > 0.25 * depth_px ||
         std::abs(coarse.a - fitted.a) > 0.25 * depth_px ||
         std::abs(coarse.b - fitted.b) > 0.25 * depth_px) {
       GearMeasurementOptions again = options;

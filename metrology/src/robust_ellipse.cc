@@ -5,6 +5,8 @@
 #include <limits>
 #include <random>
 
+#include <Eigen/Eigenvalues>
+
 #include "circlemetry/calib/ellipse_fit.h"
 #include "circlemetry/calib/robust_statistics.h"
 
@@ -21,7 +23,46 @@ double HalfNormalQuantile(double q) {
   return 0.5 * (lo + hi);
 }
 
+// Signed Sampson distance of p to the ellipse x = (cx, cy, a, b, angle): written out rather than
+// through ConicFromEllipse so that a ≈ b (a gear seen nearly face-on) can be perturbed freely.
+double EllipseDistance(const Eigen::Matrix<double, 5, 1>& x, const Eigen::Vector2d& p) {
+  const double c = std::cos(x[4]), s = std::sin(x[4]);
+  const double dx = p.x() - x[0], dy = p.y() - x[1];
+  const double u = c * dx + s * dy, v = -s * dx + c * dy;
+  const double ia2 = 1.0 / (x[2] * x[2]), ib2 = 1.0 / (x[3] * x[3]);
+  const double f = u * u * ia2 + v * v * ib2 - 1.0;
+  return f / std::hypot(2 * u * ia2, 2 * v * ib2);
+}
+
 }  // namespace
+
+std::vector<double> EllipseFitLeverages(const EllipseParams& e,
+                                        const std::vector<Eigen::Vector2d>& points) {
+  const int n = static_cast<int>(points.size());
+  Eigen::Matrix<double, 5, 1> x;
+  x << e.cx, e.cy, e.a, e.b, e.angle_rad;
+  const double step[5] = {1e-4 * e.a, 1e-4 * e.a, 1e-4 * e.a, 1e-4 * e.a, 1e-6};
+  Eigen::MatrixXd J(n, 5);
+  for (int k = 0; k < 5; ++k) {
+    Eigen::Matrix<double, 5, 1> lo = x, hi = x;
+    lo[k] -= step[k];
+    hi[k] += step[k];
+    for (int i = 0; i < n; ++i)
+      J(i, k) = (EllipseDistance(hi, points[i]) - EllipseDistance(lo, points[i])) / (2 * step[k]);
+  }
+  // Pseudo-inverse: on a circle the orientation has no effect and its direction is dropped.
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 5, 5>> eig(J.transpose() * J);
+  const double cutoff = 1e-12 * eig.eigenvalues().maxCoeff();
+  std::vector<double> h(n, 0.0);
+  for (int k = 0; k < 5; ++k) {
+    const double lambda = eig.eigenvalues()[k];
+    if (!(lambda > cutoff)) continue;
+    const Eigen::VectorXd proj = J * eig.eigenvectors().col(k);
+    for (int i = 0; i < n; ++i) h[i] += proj[i] * proj[i] / lambda;
+  }
+  for (double& v : h) v = std::clamp(v, 0.0, 1.0);
+  return h;
+}
 
 RobustEllipseResult FitEllipseRobust(const std::vector<Eigen::Vector2d>& points,
                                      const RobustEllipseOptions& options) {
@@ -105,9 +146,24 @@ RobustEllipseResult FitEllipseRobust(const std::vector<Eigen::Vector2d>& points,
     res.robust_sigma_px = 1.4826 * Median(in_res);
     const double threshold =
         std::max(options.outlier_k * res.robust_sigma_px, options.outlier_floor_px);
+    // A point far from the others along the arc (alone across an occluder, at a cut's edge)
+    // pulls the conic onto itself: its own residual stays small whatever its error. Judged by
+    // its studentised residual r/√(1 − h) instead, it must agree with what the rest predict.
+    const std::vector<double> leverage = EllipseFitLeverages(fit.ellipse, in);
+    const double max_leverage =
+        std::max(options.max_leverage, 2.5 * 5.0 / static_cast<double>(in.size()));
+    std::vector<double> in_leverage(n, 0.0);
+    for (int i = 0, k = 0; i < n; ++i)
+      if (res.inlier[i]) in_leverage[i] = leverage[k++];
     bool changed = false;
     for (int i = 0; i < n; ++i) {
-      const bool keep = residual[i] <= threshold;
+      const double studentised =
+          res.inlier[i] ? residual[i] / std::sqrt(std::max(1e-6, 1.0 - in_leverage[i]))
+                        : residual[i];
+      // A point that alone decides part of the conic is not checked by any other: its error,
+      // whatever it is, goes into the result unseen, so it is not relied on.
+      const bool unchecked = res.inlier[i] && in_leverage[i] > max_leverage;
+      const bool keep = studentised <= threshold && !unchecked;
       if (keep != res.inlier[i]) changed = true;
       res.inlier[i] = keep;
     }

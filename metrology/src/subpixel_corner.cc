@@ -19,6 +19,7 @@ struct ArmModel {
   Eigen::Vector2d origin, t, n;
   double s0 = 0, s1 = 0;
   bool fixed_c2 = false;
+  bool fixed_c1 = false;  // the direction at the vertex is known (arm frame's t)
   EdgeFit fit;
   double U(double s) const { return fit.c0 + fit.c1 * s + fit.c2 * s * s; }
   double Slope(double s) const { return fit.c1 + 2 * fit.c2 * s; }
@@ -155,7 +156,11 @@ bool FitArm(const std::vector<Sample>& samples, ArmModel* arm, const EdgeInterse
   if (std::abs(f.hi - f.lo) < opt.min_contrast) return false;
   if (!(f.width > 0.2 && f.width < 5)) f.width = 0.8;
 
-  const int np = arm->fixed_c2 ? 5 : 6;  // c0, c1, lo, hi, w [, c2]
+  // Fitted parameters, as indices into (c0, c1, lo, hi, w, c2): a known direction or curvature
+  // is held.
+  int active[6], np = 0;
+  for (int k = 0; k < 6; ++k)
+    if (!(k == 1 && arm->fixed_c1) && !(k == 5 && arm->fixed_c2)) active[np++] = k;
   double lambda = 1e-3;
   double prev_cost = std::numeric_limits<double>::infinity();
   const double nx = std::abs(arm->n.x()), ny = std::abs(arm->n.y());
@@ -163,6 +168,7 @@ bool FitArm(const std::vector<Sample>& samples, ArmModel* arm, const EdgeInterse
     Eigen::MatrixXd JtJ = Eigen::MatrixXd::Zero(np, np);
     Eigen::VectorXd Jtr = Eigen::VectorXd::Zero(np);
     double cost = 0;
+    Eigen::VectorXd Jv(np);
     for (const auto& q : samples) {
       const double slope = arm->Slope(q.s);
       const double g = std::sqrt(1 + slope * slope);
@@ -181,7 +187,7 @@ bool FitArm(const std::vector<Sample>& samples, ArmModel* arm, const EdgeInterse
       J(3) = F;
       J(4) = amp * dF_dw;
       J(5) = dm_dd * (-q.s * q.s / g - e * slope * 2 * q.s / (g * g * g));
-      const auto Jv = J.head(np);
+      for (int k = 0; k < np; ++k) Jv(k) = J(active[k]);
       JtJ.noalias() += Jv * Jv.transpose();
       Jtr.noalias() += Jv * r;
     }
@@ -189,17 +195,19 @@ bool FitArm(const std::vector<Sample>& samples, ArmModel* arm, const EdgeInterse
     prev_cost = cost;
     Eigen::MatrixXd A = JtJ;
     for (int i = 0; i < np; ++i) A(i, i) *= 1 + lambda;
-    const Eigen::VectorXd delta = A.ldlt().solve(Jtr);
-    if (!delta.allFinite()) return false;
-    f.c0 += delta(0);
-    f.c1 += delta(1);
-    f.lo += delta(2);
-    f.hi += delta(3);
-    f.width = std::clamp(f.width + delta(4), 0.1, 5.0);
-    if (np == 6) f.c2 += delta(5);
+    const Eigen::VectorXd solved = A.ldlt().solve(Jtr);
+    if (!solved.allFinite()) return false;
+    double delta[6] = {0, 0, 0, 0, 0, 0};
+    for (int k = 0; k < np; ++k) delta[active[k]] = solved(k);
+    f.c0 += delta[0];
+    f.c1 += delta[1];
+    f.lo += delta[2];
+    f.hi += delta[3];
+    f.width = std::clamp(f.width + delta[4], 0.1, 5.0);
+    f.c2 += delta[5];
     f.rms = std::sqrt(cost / samples.size());
     f.pixels = static_cast<int>(samples.size());
-    if (std::abs(delta(0)) < 2e-4 && std::abs(delta(1)) < 2e-5) break;
+    if (std::abs(delta[0]) < 2e-4 && std::abs(delta[1]) < 2e-5) break;
   }
   f.ok = std::isfinite(f.c0) && std::isfinite(f.c1) && std::isfinite(f.c2) &&
          std::abs(f.hi - f.lo) >= opt.min_contrast;
@@ -313,6 +321,7 @@ EdgeIntersectionResult RefineCornerByEdgeIntersection(const cv::Mat& image,
     m.t = specs[k]->direction.normalized();
     m.n = Perp(m.t);
     m.fixed_c2 = std::isfinite(specs[k]->curvature);
+    m.fixed_c1 = specs[k]->known_direction;
     m.fit.c2 = m.fixed_c2 ? 0.5 * specs[k]->curvature : 0.0;
   }
   // Start far enough along each arm that the band does not reach the other arm's edge.
@@ -325,7 +334,10 @@ EdgeIntersectionResult RefineCornerByEdgeIntersection(const cv::Mat& image,
   for (int k = 0; k < 2; ++k) {
     arms[k].s0 = s0;
     arms[k].s1 = specs[k]->length_px;
-    if (arms[k].s1 - arms[k].s0 < options.min_arm_length_px) {
+    // An arm whose direction is known needs only enough pixels to place it.
+    const double min_length = specs[k]->known_direction ? options.min_known_direction_arm_px
+                                                        : options.min_arm_length_px;
+    if (arms[k].s1 - arms[k].s0 < min_length) {
       result.reason = "arm too short for an edge fit";
       return result;
     }

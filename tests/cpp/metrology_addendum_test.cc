@@ -137,6 +137,39 @@ TEST(FitEllipseRobust, IgnoresAQuarterOfGrossOutliers) {
   for (int i = 0; i < 120; ++i) EXPECT_EQ(r.inlier[i], i % 4 != 1) << i;
 }
 
+TEST(FitEllipseRobust, ALonePointAcrossAGapIsNotReliedOn) {
+  // 70 points on 150° of arc with 0.02 px noise and one point in the middle of the 210° gap,
+  // 0.7 px off (a pseudo-corner at an occluder's edge): kept, it would decide the conic there
+  // with a small residual of its own.
+  const EllipseParams truth{1200.0, 900.0, 700.0, 650.0, 0.3};
+  auto at = [&](double t) {
+    const double x = truth.a * std::cos(t), y = truth.b * std::sin(t);
+    return Eigen::Vector2d(truth.cx + std::cos(truth.angle_rad) * x - std::sin(truth.angle_rad) * y,
+                           truth.cy + std::sin(truth.angle_rad) * x + std::cos(truth.angle_rad) * y);
+  };
+  std::vector<Eigen::Vector2d> pts;
+  uint64_t state = 7;
+  for (int i = 0; i < 70; ++i) {
+    const Eigen::Vector2d p = at(kDeg * (-75.0 + 150.0 * i / 69));
+    state = state * 6364136223846793005ull + 1442695040888963407ull;
+    const double noise = 0.04 * (static_cast<double>(state >> 11) / 9007199254740992.0 - 0.5);
+    pts.push_back(p + noise * (p - truth.center()).normalized());
+  }
+  const Eigen::Vector2d lone = at(kDeg * 180.0);
+  pts.push_back(lone + 0.7 * (lone - truth.center()).normalized());
+  // Leverages sum to the five ellipse parameters; the lone point's is near 1.
+  const std::vector<double> h = EllipseFitLeverages(truth, pts);
+  double sum = 0;
+  for (double v : h) sum += v;
+  EXPECT_NEAR(sum, 5.0, 1e-3);
+  EXPECT_GT(h.back(), 0.9);
+  const RobustEllipseResult r = FitEllipseRobust(pts);
+  ASSERT_TRUE(r.ok) << r.reason;
+  EXPECT_FALSE(r.inlier.back());
+  EXPECT_EQ(r.num_inliers, 70);
+  EXPECT_LT((r.ellipse.center() - truth.center()).norm(), 0.5);  // 150° of arc, 0.02 px noise
+}
+
 TEST(GearMeasurement, CentreAndAxisMatchTheTruthAndBeatTheEllipseCentre) {
   const auto& f = Frame5deg();
   GearMeasurementOptions o;

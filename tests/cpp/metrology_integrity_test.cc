@@ -6,6 +6,7 @@
 #include <Eigen/Geometry>
 #include <cmath>
 
+#include "circlemetry/calib/ellipse_fit.h"
 #include "circlemetry/metrology/gear_integrity.h"
 #include "circlemetry/metrology/gear_measurement.h"
 #include "circlemetry/synth/gear_scene.h"
@@ -88,6 +89,9 @@ struct QuarterScene {
   }
   synth::GearFrame Render(const GearSpec& part) const {
     return synth::RenderGearFrame(camera, part, pose, {}, render, 0);
+  }
+  synth::GearFrame Render(const GearSpec& part, const synth::GearOccluder& occluder) const {
+    return synth::RenderGearFrame(camera, part, pose, occluder, render, 0);
   }
   GearMeasurement Measure(const synth::GearFrame& frame, const GearSpec& spec) const {
     GearMeasurementOptions o;
@@ -180,6 +184,48 @@ TEST(GearIntegrity, ADarkSurroundDoesNotDecideThePolarity) {
   ASSERT_TRUE(m.ok) << m.error;
   EXPECT_TRUE(m.detection.coarse.dark_gear);
   EXPECT_LT(CentreError(m, f), std::max(3 * CentreSigma(m), 0.003));
+}
+
+TEST(GearIntegrity, AnOccluderJoiningTheGearToADarkSurroundIsCutOff) {
+  // The occluder plate reaches past the frame's dark surround, so part, plate and surround are
+  // one dark blob whose outline is the surround's rectangle; the coarse search cuts the thin
+  // surround off and finds the toothed outline inside.
+  QuarterScene sc;
+  sc.render.fixtures = synth::FrameSurround(sc.camera.width(), sc.camera.height(), 40, 0.03);
+  synth::GearOccluder occ;
+  occ.fraction = 0.4;
+  occ.start_deg = 0.0;
+  occ.outer_margin_mm = 400.0;  // the plate runs out of the frame
+  const synth::GearFrame f = sc.Render(sc.gear, occ);
+  const GearMeasurement m = sc.Measure(f, sc.gear);
+  ASSERT_TRUE(m.ok) << m.error;
+  EXPECT_GT(m.corners_used, 60);
+  EXPECT_LT(CentreError(m, f), std::max(3 * CentreSigma(m), 0.003));
+  EXPECT_LT(CentreError(m, f), 0.05);
+}
+
+TEST(GearIntegrity, ChamferedAndRoundedTipsYieldTheSharpCornersOnTheAddendumCircle) {
+  // A 0.2 mm chamfer or round takes 1.7 px off both ends of an 11 px tip land: the arms are fitted
+  // beyond it (the land by its offset along the tip ellipse's tangent), so the corners are the
+  // virtual sharp ones and lie on the addendum circle.
+  const QuarterScene sc;
+  for (const bool chamfer : {true, false}) {
+    GearSpec part = sc.gear;
+    (chamfer ? part.tip_chamfer_mm : part.tip_round_mm) = 0.2;
+    const synth::GearFrame f = sc.Render(part);
+    const GearMeasurement m = sc.Measure(f, part);
+    ASSERT_TRUE(m.ok) << (chamfer ? "chamfer: " : "round: ") << m.error;
+    EXPECT_GT(m.corners_used, 40) << chamfer;
+    EXPECT_LT(CentreError(m, f), std::max(3 * CentreSigma(m), 0.003)) << chamfer;
+    EXPECT_LT(CentreError(m, f), 0.03) << chamfer;
+    // The used corners lie on the true addendum conic to the noise, not a chamfer leg inside it.
+    std::vector<double> d;
+    for (const Eigen::Vector2d& p : m.used_corners_px)
+      d.push_back(std::abs(SampsonDistance(f.truth.addendum_conic_ideal,
+                                           sc.camera.UndistortPixel(p))));
+    std::nth_element(d.begin(), d.begin() + d.size() / 2, d.end());
+    EXPECT_LT(d[d.size() / 2], 0.08) << chamfer;
+  }
 }
 
 TEST(GearIntegrity, AGearMostlyOutsideTheFrameIsRefusedOrWithinSigma) {

@@ -70,6 +70,9 @@ struct GearMeasurementOptions {
   double root_max_arm_px = 20.0;
   RootCircleCueOptions root_circle;
   GearIntegrityOptions integrity;
+  // Floor of the edge fits' blur support (detector.edge.blur_support_px) when it is sized from
+  // the frame's measured blur (3σ + 0.5 px): the pixel footprint alone needs about this much.
+  double min_blur_support_px = 1.2;
   // The whole-tooth-tip model (tooth_tip_fit.h), used where the measured blur exceeds tip land /
   // integrity.min_land_per_blur. Its `threads` left at 0 takes detector.threads.
   ToothTipFitOptions tooth_tip;

@@ -5,9 +5,10 @@
 // around the centroid — half of the subsets over all points (so they span the visible arc), half
 // over a random contiguous half of the angular order (so that when two ellipses own different
 // arcs, as the near and far end faces of a tilted gear do, unmixed subsets exist and a conic
-// mixing both cannot win by default) — then HyperLS refits that drop points
-// farther than k·1.4826·MAD of the Sampson distances until the inlier set is stable; the result
-// is the plain HyperLS fit of the final inliers, so it keeps HyperLS's accuracy.
+// mixing both cannot win by default) — then HyperLS refits that drop points whose Sampson
+// distance, studentised by its leverage (r/√(1 − h)), exceeds k·1.4826·MAD, and points whose
+// leverage says no other point checks them, until the inlier set is stable; the result is the plain HyperLS fit of the final inliers, so it keeps HyperLS's
+// accuracy.
 #pragma once
 
 #include <Eigen/Core>
@@ -27,6 +28,9 @@ struct RobustEllipseOptions {
   double rank_quantile = 0.5;
   double outlier_k = 3.5;        // × 1.4826·MAD of the Sampson distances
   double outlier_floor_px = 0.03;  // never reject points closer than this
+  // Points with a leverage above this (or 2.5× the mean leverage 5/n, for few points) are dropped:
+  // a corner alone across an occluder or a cut decides the conic there and nothing checks it.
+  double max_leverage = 0.6;
   int max_rounds = 10;
   uint64_t seed = 1;             // subsets are drawn deterministically
 };
@@ -41,6 +45,12 @@ struct RobustEllipseResult {
   double rms_px = 0.0;       // Sampson RMS of the inliers
   double robust_sigma_px = 0.0;
 };
+// Leverage h_i of each point in a geometric fit of the ellipse `e` to `points`: the diagonal of
+// J (JᵀJ)⁺ Jᵀ, J the distances' Jacobian in (centre, axes, orientation). Near 1 for a point that
+// alone decides part of the ellipse (its residual says nothing about its error).
+std::vector<double> EllipseFitLeverages(const EllipseParams& e,
+                                        const std::vector<Eigen::Vector2d>& points);
+
 // HyperLS with robust outlier rejection (see the file comment). Needs ≥ 6 points.
 RobustEllipseResult FitEllipseRobust(const std::vector<Eigen::Vector2d>& points,
                                      const RobustEllipseOptions& options = {});

@@ -50,6 +50,10 @@ struct CornerArm {
   // Known curvature of the arm's edge (1/px, positive when it bends towards +normal, normal =
   // direction rotated by +90°), e.g. the addendum ellipse for the tip land; NaN = fit it.
   double curvature = std::numeric_limits<double>::quiet_NaN();
+  // `direction` is the edge's known tangent at the vertex (e.g. the tip circle's, from an ellipse
+  // already measured): only the edge's offset is fitted, so a short arm — a tip land shortened by
+  // a chamfer or round — still places it.
+  bool known_direction = false;
 };
 
 struct EdgeIntersectionOptions {
@@ -68,6 +72,7 @@ struct EdgeIntersectionOptions {
   // Per arm. Five or six parameters are fitted; a 1/4-scale tip land (~11 px) leaves ~20 pixels.
   int min_pixels = 12;
   double min_arm_length_px = 3.0;  // usable arm (length_px − start) shorter than this: no fit
+  double min_known_direction_arm_px = 1.5;  // the same for an arm of known direction
   double max_shift_px = 4.0;   // a vertex that moves farther from the start is rejected
 };
 
