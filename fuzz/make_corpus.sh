@@ -15,18 +15,19 @@ T=$(mktemp -d)
 trap 'rm -rf "$T"' EXIT
 
 mkdir -p $C/{camera_json,camera_opencv,cameramodel,board_yaml,gear_yaml,targets_json,link_json}
+mkdir -p $C/camera_exports
 mkdir -p $C/{board_detect,gear_detect,spheres_detect}
 rm -f $C/*/gen_*
 
-# SmallCamera(w, h) as camera.json.
+# SmallCamera(w, h) as camera.json; a fourth argument replaces its k3.
 small_camera() {
-  $PY - "$1" "$2" "$3" <<'EOF'
+  $PY - "$1" "$2" "$3" "${4:-0.045}" <<'EOF'
 import json, sys
-w, h, out = int(sys.argv[1]), int(sys.argv[2]), sys.argv[3]
+w, h, out, k3 = int(sys.argv[1]), int(sys.argv[2]), sys.argv[3], float(sys.argv[4])
 f = 1.25 * w
 json.dump({"format": "circlemetry.camera/1", "image_size": [w, h], "lens_model": "opencv5",
            "K": [[f, 0, (w - 1) / 2], [0, f, (h - 1) / 2], [0, 0, 1]],
-           "distortion": [-0.09, 0.07, -5e-4, -5e-4, 0.045]}, open(out, "w"), indent=1)
+           "distortion": [-0.09, 0.07, -5e-4, -5e-4, k3]}, open(out, "w"), indent=1)
 EOF
 }
 small_camera 320 240 "$T/cam320.json"
@@ -102,6 +103,23 @@ for key in ("image_width", "image_height", "camera_matrix", "distortion_coeffici
                (int(node.real()) if node.isInt() else node.real())))
 dst.release()
 EOF
+
+# Camera exports (ROS camera_info, COLMAP cameras.txt, Kalibr camchain) of the calibrated camera,
+# the default one and, for Kalibr (whose radtan has no k3) and COLMAP's OPENCV, SmallCamera with
+# k3 = 0.
+small_camera 320 240 "$T/radtan.json" 0
+for cam in calib_circles default; do
+  for to in ros colmap; do
+    ext=$([ $to = colmap ] && echo txt || echo yaml)
+    $B/convert_camera -q --to $to "$C/camera_json/gen_$cam.json" \
+      "$C/camera_exports/gen_${cam}_$to.$ext"
+  done
+done
+for to in ros colmap kalibr; do
+  ext=$([ $to = colmap ] && echo txt || echo yaml)
+  $B/convert_camera -q --to $to --name left "$T/radtan.json" \
+    "$C/camera_exports/gen_radtan_$to.$ext"
+done
 
 # Gears: the small gear of gear_detect_fuzzer.cc, with three sphere targets.
 cat >"$T/gear.yaml" <<'EOF'

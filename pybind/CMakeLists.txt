@@ -13,6 +13,7 @@ pybind11_add_module(_core MODULE
   helpers.cc
   camera.cc
   camera_io.cc
+  camera_exports.cc
   board.cc
   conic.cc
   ellipse_fit.cc

@@ -12,6 +12,7 @@ void BindEllipseFit(pybind11::module_& m);  // ellipse_fit.h
 void BindCircleImage(pybind11::module_& m);  // circle_image.h
 void BindCirclePose(pybind11::module_& m);   // metrology/circle_pose.h
 void BindCameraIo(pybind11::module_& m);     // camera_io.h (adds to Camera)
+void BindCameraExports(pybind11::module_& m);  // camera_exports.h (adds to Camera)
 void BindObservations(pybind11::module_& m); // observations.h, circle_grid_detector.h
 void BindCalibrate(pybind11::module_& m);    // calibrate.h, uncertainty.h
 void BindGearSpec(pybind11::module_& m);     // metrology/gear_spec.h

@@ -35,21 +35,35 @@ CameraFile ToCameraFile(const CalibrationResult& r) {
 }  // namespace
 
 void BindCalibrate(py::module_& m) {
-  py::class_<ProjectionUncertainty> proj(m, "ProjectionUncertainty",
-                                         "Projection uncertainty (px) at one image location "
-                                         "(centre or a corner) due to the intrinsics.");
-  proj.def_readonly("where", &ProjectionUncertainty::where)
+  py::class_<ProjectionUncertainty> proj(m, "ProjectionUncertainty", R"doc(
+Projection uncertainty (px) at one pixel, for the point at ``depth_mm`` on its ray.
+``covariance``, ``worst_direction_stddev_px``, ``rms_stddev_px``: mrcal's rule (the point mapped
+through every board frame and back, averaged; intrinsics and poses with their covariance), as
+mrcal.projection_uncertainty. ``intrinsics_only_*``: the point fixed in the camera frame,
+intrinsics alone. ``ok`` is False (with ``reason``) when the pixel has no ray.
+)doc");
+  proj.def_readonly("ok", &ProjectionUncertainty::ok)
+      .def_readonly("reason", &ProjectionUncertainty::reason)
+      .def_readonly("where", &ProjectionUncertainty::where)
       .def_property_readonly("pixel", [](const ProjectionUncertainty& p) { return ToArray(p.pixel); })
       .def_readonly("depth_mm", &ProjectionUncertainty::depth_mm)
       .def_readonly("covariance", &ProjectionUncertainty::covariance)
       .def_readonly("worst_direction_stddev_px", &ProjectionUncertainty::worst_direction_stddev_px)
-      .def_readonly("rms_stddev_px", &ProjectionUncertainty::rms_stddev_px);
-  SetFields(proj, {"where", "pixel", "depth_mm", "covariance", "worst_direction_stddev_px",
-                   "rms_stddev_px"});
+      .def_readonly("rms_stddev_px", &ProjectionUncertainty::rms_stddev_px)
+      .def_readonly("intrinsics_only_covariance", &ProjectionUncertainty::intrinsics_only_covariance)
+      .def_readonly("intrinsics_only_worst_direction_stddev_px",
+                    &ProjectionUncertainty::intrinsics_only_worst_direction_stddev_px)
+      .def_readonly("intrinsics_only_rms_stddev_px",
+                    &ProjectionUncertainty::intrinsics_only_rms_stddev_px);
+  SetFields(proj, {"ok", "reason", "where", "pixel", "depth_mm", "covariance",
+                   "worst_direction_stddev_px", "rms_stddev_px", "intrinsics_only_covariance",
+                   "intrinsics_only_worst_direction_stddev_px", "intrinsics_only_rms_stddev_px"});
 
   py::class_<CalibrationUncertainty> unc(m, "CalibrationUncertainty", R"doc(
 Uncertainty of a calibration: σ from the residuals, the intrinsics covariance (params order) and
-its standard deviations, and the projection uncertainty at the centre and corners.
+its standard deviations, and the projection uncertainty at the centre and corners (both rules, see
+ProjectionUncertainty). ``full_parameter_covariance``: σ² (JᵀJ)⁻¹ over the intrinsics and then
+(rvec, tvec) of every used view, dense (empty when read back from camera.json).
 ``ok`` is False (with ``reason``) when it could not be computed.
 )doc");
   unc.def_readonly("ok", &CalibrationUncertainty::ok)
@@ -62,7 +76,10 @@ its standard deviations, and the projection uncertainty at the centre and corner
         return py::array_t<double>(static_cast<py::ssize_t>(u.intrinsics_stddev.size()),
                                    u.intrinsics_stddev.data());
       })
-      .def_readonly("projection", &CalibrationUncertainty::projection);
+      .def_readonly("projection", &CalibrationUncertainty::projection)
+      .def_property_readonly("full_parameter_covariance", [](const CalibrationUncertainty& u) {
+        return u.views.empty() ? Eigen::MatrixXd(0, 0) : FullParameterCovariance(u);
+      });
   SetFields(unc, {"ok", "reason", "sigma_px", "num_residuals", "num_free_parameters",
                   "intrinsics_covariance", "intrinsics_stddev", "projection"});
 
@@ -138,6 +155,20 @@ why); ``camera``; OpenCV's ``rms_px``; ``views`` (one CalibrationView per input 
       py::arg("path"),
       "Write the calibrated camera with its metadata (format by extension).\n\n"
       ">>> result.save('camera.json')  # doctest: +SKIP");
+  res.def(
+      "projection_uncertainty",
+      [](const CalibrationResult& r, py::handle pixels, py::object depth_mm) {
+        const std::vector<Eigen::Vector2d> q = ToPoints2(pixels, "pixels");
+        const double depth = depth_mm.is_none() ? r.mean_board_distance_mm()
+                                                : ToFinite(depth_mm.cast<double>(), "depth_mm");
+        py::gil_scoped_release release;
+        return ProjectionUncertaintyAtPixels(r, q, depth);
+      },
+      py::arg("pixels"), py::arg("depth_mm") = py::none(),
+      "Projection uncertainty (list of ProjectionUncertainty, one per pixel of ``pixels`` (N, 2))\n"
+      "for the point at ``depth_mm`` (default: the mean board distance) on each pixel's ray.\n\n"
+      ">>> result.projection_uncertainty([[100.0, 80.0]])[0].worst_direction_stddev_px"
+      "  # doctest: +SKIP");
   res.def("to_json", [](const CalibrationResult& r) { return CameraJsonString(ToCameraFile(r)); },
           "camera.json text of this calibration, as save() writes it.\n\n"
           ">>> Camera.from_json(result.to_json()) == result.camera  # doctest: +SKIP");

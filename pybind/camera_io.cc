@@ -1,5 +1,6 @@
 // Camera files (camera_io.h): Camera.load / Camera.save for camera.json, OpenCV YAML/XML and mrcal
-// .cameramodel (chosen by extension), and CameraFile for the calibration metadata of camera.json.
+// .cameramodel (chosen by extension; load also reads the exports of camera_exports.h), and
+// CameraFile for the calibration metadata of camera.json.
 #include "circlemetry/calib/camera_io.h"
 
 #include "bindings.h"
@@ -10,11 +11,19 @@ namespace circlemetry::python {
 void BindCameraIo(py::module_& m) {
   py::class_<Camera> cam = py::reinterpret_borrow<py::class_<Camera>>(m.attr("Camera"));
   cam.def_static("load", &ReadCamera, py::arg("path"),
-                 R"doc(Read a camera from camera.json, OpenCV YAML/XML (.yml, .yaml, .xml) or mrcal
-.cameramodel, by extension. ValueError naming the file and key when invalid.
+                 R"doc(Read a camera from any camera file: camera.json (.json), OpenCV
+YAML/XML (.yml, .yaml, .xml), mrcal .cameramodel, COLMAP cameras.txt (.txt) or, as .yml/.yaml,
+ROS camera_info and Kalibr camchain YAML (see Camera.export). The extension picks the reader, and
+a .yml/.yaml file's content picks among OpenCV's (starts with "%YAML:"), Kalibr's (a cam<N> key)
+and ROS's (a distortion_model, rectification_matrix, projection_matrix or camera_name key); any
+other YAML goes to the OpenCV reader. A COLMAP or Kalibr file must hold one camera (from_colmap
+and from_kalibr select one of several). ValueError naming the file and key when invalid.
 
 >>> preset_camera("paper_mild_quarter").save("cam.cameramodel")
 >>> Camera.load("cam.cameramodel") == preset_camera("paper_mild_quarter")
+True
+>>> preset_camera("paper_mild_quarter").export("camera_info.yaml", "ros")
+>>> Camera.load("camera_info.yaml") == preset_camera("paper_mild_quarter")
 True
 )doc");
   cam.def(
@@ -67,7 +76,7 @@ views_rejected, uncertainty, per-view records, provenance).
       .def_readonly("uncertainty", &CameraFile::uncertainty)
       .def_readonly("extra_json", &CameraFile::extra_json);
   file.def_static("load", &ReadCameraAny, py::arg("path"),
-                  "Read any camera file (by extension) with its metadata.\n\n"
+                  "Read any camera file (as Camera.load does) with its metadata.\n\n"
                   ">>> CameraFile.load('camera.json').camera  # doctest: +SKIP");
   SetFields(file, {"camera", "rms_px", "method", "views_used", "views_rejected", "uncertainty"});
 }

@@ -17,6 +17,7 @@ PYBIND11_MODULE(_core, m) {
   using namespace circlemetry::python;
   BindCamera(m);
   BindCameraIo(m);
+  BindCameraExports(m);
   BindBoard(m);
   BindConic(m);
   BindEllipseFit(m);

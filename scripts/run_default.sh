@@ -17,7 +17,8 @@ echo "== 1. render board views (truth camera: $D/camera.json)"
 echo "== 2. calibrate: iterate (ours) vs zhang vs mrcal"
 /usr/bin/python3 -c 'import json,sys; K=json.load(open(sys.argv[1]))["K"]; print(f"truth: fx {K[0][0]} fy {K[1][1]} cx {K[0][2]} cy {K[1][2]}")' "$D/camera.json"
 "$BIN"/calib_circles --board "$D/board.yaml" --iterate --compare zhang,mrcal \
-  --out "$OUT/camera.json" --report "$OUT/calib_report.json" "$OUT/boards"
+  --out "$OUT/camera.json" --report "$OUT/calib_report.json" --report-html "$OUT/report" \
+  "$OUT/boards"
 
 echo "== 3. render gear frames and tracker targets"
 "$BIN"/synth_gear --camera "$D/camera.json" --gear "$D/gear.yaml" --frames 3 --seed 1 \

@@ -12,7 +12,7 @@ PACKAGES=(
   libeigen3-dev libopencv-dev libceres-dev libyaml-cpp-dev nlohmann-json3-dev
   libmrcal-dev mrcal python3-mrcal
   libgtest-dev googletest pybind11-dev python3-dev
-  python3-numpy python3-opencv python3-pytest python3-yaml python3-venv python3-pip mypy
+  python3-numpy python3-opencv python3-pytest python3-yaml python3-venv python3-pip mypy chromium
 )
 read -r -a extra <<<"${SETUP_EXTRA_PACKAGES:-}"
 PACKAGES+=("${extra[@]}")
@@ -28,6 +28,14 @@ if ((${#missing[@]})); then
   export DEBIAN_FRONTEND=noninteractive
   $SUDO apt-get update -qq
   $SUDO apt-get install -y -qq -o DPkg::Lock::Timeout=600 "${missing[@]}" >/dev/null
+fi
+# pycolmap from PyPI: COLMAP's own reader of our cameras.txt in tests/python/test_camera_exports.py
+# (which skips without it). Debian's Python is externally managed, hence --break-system-packages;
+# --no-deps keeps Debian's numpy, which python3-mrcal and python3-opencv are built against.
+if ! /usr/bin/python3 -c "import pycolmap" 2>/dev/null; then
+  /usr/bin/python3 -m pip install -q --break-system-packages --no-deps --root-user-action=ignore \
+    --retries 2 --timeout 30 "pycolmap==4.2.1" ||
+    echo "setup: pycolmap not installed; the COLMAP reader test will skip" >&2
 fi
 [ "${SETUP_SKIP_BUILD:-0}" = 1 ] && exit 0
 

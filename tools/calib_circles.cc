@@ -8,6 +8,7 @@
 #include "circlemetry/calib/board.h"
 #include "circlemetry/calib/calibrate.h"
 #include "circlemetry/calib/calibration_report.h"
+#include "circlemetry/calib/calibration_report_html.h"
 #include "circlemetry/calib/camera_io.h"
 #include "circlemetry/calib/circle_grid_detector.h"
 #include "circlemetry/calib/file_util.h"
@@ -38,7 +39,8 @@ int Main(int argc, char** argv) {
       "measurement is the centre of each circle's distorted image) or mrcal (libmrcal). Prints a "
       "side-by-side table with every --compare method, writes camera.json atomically (never a "
       "partial file), and beside it OpenCV YAML (<out>.yml) and mrcal (<out>.cameramodel) exports "
-      "unless --no-export. See docs/calibration.md.");
+      "unless --no-export. --report-html DIR adds a self-contained DIR/report.html (figures and "
+      "warnings for judging the calibration). See docs/calibration.md.");
   parser.AddOption("board", "FILE", "board.yaml describing the circle grid").Required();
   parser.AddFlag("iterate", "same as --method iterate");
   parser.AddOption("method", "NAME", "calibration method").Default("iterate").Choices(
@@ -51,6 +53,11 @@ int Main(int argc, char** argv) {
   parser.AddOption("lens", "MODEL", "lens model").Default("opencv5").Choices(lens_models);
   parser.AddOption("out", "FILE", "camera.json to write").Required();
   parser.AddOption("report", "FILE", "report.json with per-view, per-circle residuals");
+  parser.AddOption("report-html", "DIR",
+                   "write DIR/report.html: coverage, residuals, uncertainty map, warnings");
+  parser.AddOption("report-depth-mm", "MM",
+                   "distance of the report's uncertainty map (default: mean board distance)")
+      .Double();
   parser.AddOption("overlay", "DIR", "write <image>_overlay.png per view into DIR");
   parser.AddOption("overlay-scale", "K",
                    "residual vector magnification in overlays (0: auto, rms drawn as 20 px)")
@@ -92,7 +99,18 @@ int Main(int argc, char** argv) {
   }
   if (args.Has("report")) files.AddOutput(args.String("report"), "--report");
   if (args.Has("overlay")) files.AddOutputDirectory(args.String("overlay"), "--overlay");
+  if (args.Has("report-html")) {
+    files.AddOutputDirectory(args.String("report-html"), "--report-html");
+    files.AddOutputInDirectory(args.String("report-html"), "report.html", "--report-html");
+  }
   files.Check();
+  HtmlReportOptions html_options;
+  if (args.Has("report-depth-mm")) {
+    if (!args.Has("report-html")) {
+      throw cli::UsageError(std::string(kTool) + ": --report-depth-mm needs --report-html");
+    }
+    html_options.uncertainty_depth_mm = cli::DoubleInRange(args, "report-depth-mm", 1e-3, 1e9);
+  }
 
   const BoardSpec board = ReadBoardYaml(args.String("board"));
   CalibrationOptions options;
@@ -194,6 +212,9 @@ int Main(int argc, char** argv) {
     }
   }
   std::cout << FormatCalibrationComparison(results);
+  for (const CalibrationWarning& w : CalibrationWarnings(results[0])) {
+    cli::Status(kTool, "warning: " + w.subject + ": " + w.reason + "; " + w.advice);
+  }
 
   // Outputs: the overlays are pictures for people and are written first, each on its own; the
   // camera, its exports and the report belong together and replace the old ones together.
@@ -225,6 +246,12 @@ int Main(int argc, char** argv) {
   OutputTransaction outputs;
   if (args.Has("report")) {
     outputs.Stage(args.String("report"), CalibrationReportJson(results, detection));
+  }
+  if (args.Has("report-html")) {
+    cli::EnsureDirectory(args.String("report-html"));
+    html_options.command_line = command_line;
+    outputs.Stage((fs::path(args.String("report-html")) / "report.html").string(),
+                  CalibrationReportHtml(results, detection, html_options));
   }
   if (exports) {
     outputs.Stage(Beside(out, ".yml"), OpenCVCameraString(camera_file));

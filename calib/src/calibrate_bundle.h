@@ -54,8 +54,15 @@ bool PredictMeasurement(MeasurementModel model, const Camera& camera, const Boar
                         int index, const double* pose, int samples_per_circle,
                         Eigen::Vector2d* predicted);
 
-// Covariance of the intrinsics from the dense Jacobian of the same problem at the given solution,
-// σ estimated from the residuals, plus projection uncertainty at the centre and corners.
+// ∂δ/∂(intrinsics, pose) of one circle's eccentricity (2 × (params + 6)), by the same central
+// differences as the bundle's; false when the circle cannot be evaluated.
+bool EccentricityJacobianAt(const Camera& camera, const BoardSpec& board, int index,
+                            const double* pose, int samples_per_circle,
+                            Eigen::Matrix<double, 2, Eigen::Dynamic, Eigen::RowMajor>* jacobian);
+
+// The parameter covariance (intrinsics and every pose, from the block structure of JᵀJ of the
+// same problem at the given solution; σ estimated from the residuals) and the projection
+// uncertainty at the centre and corners by both rules of uncertainty.h. In full_covariance.cc.
 CalibrationUncertainty EstimateUncertainty(const BundleOptions& options, const BoardSpec& board,
                                            const Camera& camera,
                                            const std::vector<BundleView>& views);

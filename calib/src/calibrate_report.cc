@@ -40,12 +40,18 @@ json UncertaintyJson(const CalibrationUncertainty& u, LensModelId model) {
   j["covariance"] = cov;
   json proj = json::array();
   for (const auto& p : u.projection) {
-    proj.push_back({{"where", p.where},
-                    {"pixel", Vec(p.pixel)},
-                    {"depth_mm", p.depth_mm},
-                    {"worst_direction_stddev_px", p.worst_direction_stddev_px},
-                    {"rms_stddev_px", p.rms_stddev_px}});
+    proj.push_back(
+        {{"where", p.where},
+         {"pixel", Vec(p.pixel)},
+         {"depth_mm", p.depth_mm},
+         {"worst_direction_stddev_px", p.worst_direction_stddev_px},
+         {"rms_stddev_px", p.rms_stddev_px},
+         {"intrinsics_only_worst_direction_stddev_px", p.intrinsics_only_worst_direction_stddev_px},
+         {"intrinsics_only_rms_stddev_px", p.intrinsics_only_rms_stddev_px}});
   }
+  // Which definition the unprefixed numbers follow (uncertainty.h, docs/calibration.md).
+  j["projection_rule"] = "mrcal: mean over the board frames, with the poses' and intrinsics' "
+                         "covariance; intrinsics_only_*: camera-frame point, intrinsics alone";
   j["projection"] = proj;
   return j;
 }
@@ -170,10 +176,17 @@ std::string FormatCalibrationComparison(const std::vector<CalibrationResult>& re
   out << "\n";
   for (const auto& r : results) {
     if (!r.uncertainty.ok) continue;
-    out << ToString(r.method) << ": projection stddev (worst direction, intrinsics only, at "
-        << static_cast<int>(std::lround(r.mean_board_distance_mm())) << " mm):";
+    const long depth = std::lround(r.mean_board_distance_mm());
+    out << ToString(r.method) << ": projection stddev (worst direction, mrcal's rule, at " << depth
+        << " mm):";
     for (const auto& p : r.uncertainty.projection) {
       std::snprintf(buf, sizeof buf, " %s %.4f px", p.where.c_str(), p.worst_direction_stddev_px);
+      out << buf;
+    }
+    out << "\n" << ToString(r.method) << ": the same, intrinsics only:";
+    for (const auto& p : r.uncertainty.projection) {
+      std::snprintf(buf, sizeof buf, " %s %.4f px", p.where.c_str(),
+                    p.intrinsics_only_worst_direction_stddev_px);
       out << buf;
     }
     out << "\n";

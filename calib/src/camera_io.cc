@@ -14,6 +14,7 @@
 #include <set>
 #include <sstream>
 
+#include "circlemetry/calib/camera_exports.h"
 #include "circlemetry/calib/camera_plausibility.h"
 #include "circlemetry/calib/errors.h"
 #include "circlemetry/calib/file_util.h"
@@ -953,14 +954,9 @@ CameraFormat FormatFromPath(const std::string& path) {
 }
 }  // namespace
 
-CameraFile ReadCameraAny(const std::string& path) {
-  switch (FormatFromPath(path)) {
-    case CameraFormat::kJson: return ReadCameraJson(path);
-    case CameraFormat::kOpenCV: return ReadOpenCVCamera(path);
-    case CameraFormat::kMrcal: return ReadMrcalCameraModel(path);
-  }
-  return ReadCameraJson(path);  // unreachable
-}
+// The exports (camera_exports.h) read back too: COLMAP's .txt, and ROS camera_info and Kalibr
+// camchain YAML told from OpenCV's by their keys.
+CameraFile ReadCameraAny(const std::string& path) { return ReadCameraFile(path); }
 
 void WriteCameraAny(const std::string& path, const CameraFile& file) {
   switch (FormatFromPath(path)) {

@@ -33,7 +33,8 @@ def test_pip_install_in_fresh_venv(tmp_path: pathlib.Path) -> None:
                              check=True, capture_output=True, text=True, cwd=tmp_path).stdout
     assert "iterate  ok" in example and "frame3: ok=True" in example
     # The wheel ships the CLIs, on the environment's PATH.
-    for tool in ("calib_circles", "measure_gear", "link_tracker", "synth_board", "synth_gear"):
+    for tool in ("calib_circles", "measure_gear", "link_tracker", "synth_board", "synth_gear",
+                 "convert_camera"):
         out = subprocess.run([str(venv / "bin" / tool), "--version"], check=True,
                              capture_output=True, text=True).stdout
         assert version.strip() in out, (tool, out)

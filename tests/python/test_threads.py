@@ -100,7 +100,7 @@ def test_rendering_is_byte_identical_on_any_thread_count(quarter_camera: cm.Came
 
 
 @pytest.mark.parametrize("tool", ["calib_circles", "measure_gear", "link_tracker", "synth_board",
-                                  "synth_gear"])
+                                  "synth_gear", "convert_camera"])
 def test_every_cli_has_threads(tool: str) -> None:
     path = cli(tool)
     help_text = subprocess.run([str(path), "--help"], capture_output=True, text=True, check=True)

@@ -79,7 +79,9 @@ struct CalibrationOptions {
   // boards 1e-4-2e-3 (distortion keeps it off zero), so below this the views are rejected.
   double min_pose_diversity = 2e-3;
 
-  bool compute_uncertainty = true;  // not for kMrcal (its C API has no covariance)
+  // CalibrationResult::uncertainty (uncertainty.h), for every method; for kMrcal from our own
+  // Jacobian of its objective, as its C API has no covariance.
+  bool compute_uncertainty = true;
   // Threads for the eccentricities, the Jacobians and Ceres (0 = DefaultThreadCount(),
   // core/parallel.h). Ours give the same numbers for any count; Ceres sums in parallel, so its
   // solution can change in the last digits.

@@ -112,7 +112,9 @@ std::string MrcalCameraModelString(const CameraFile& file);
 void WriteMrcalCameraModel(const std::string& path, const CameraFile& file);
 
 // By extension: .json → camera.json; .yml, .yaml, .xml → OpenCV; .cameramodel → mrcal. Anything
-// else is an InputError naming the path and listing the extensions.
+// else is an InputError naming the path and listing the extensions. Reading also takes the
+// exports of camera_exports.h: COLMAP cameras.txt (.txt), and ROS camera_info or Kalibr camchain
+// YAML, which DetectCameraFileFormat tells from OpenCV's by their content.
 CameraFile ReadCameraAny(const std::string& path);
 void WriteCameraAny(const std::string& path, const CameraFile& file);
 // Convenience: just the camera.

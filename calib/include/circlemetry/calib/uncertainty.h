@@ -1,14 +1,30 @@
-// Uncertainty of a calibration, from the Jacobian of the solved least-squares problem.
+// Uncertainty of a calibration, from the Jacobian of the solved least-squares problem
+// (docs/calibration.md#uncertainty; the formulas and their source in docs/algorithms.md).
 //
-// Definitions (docs/calibration.md):
+// Definitions:
 // * σ (px per coordinate) is estimated from the residuals: σ² = Σ r² / (m − n), m residual
 //   coordinates, n free parameters (intrinsics not held fixed + 6 per view).
-// * Parameter covariance: σ² (JᵀJ)⁻¹ over all free parameters; the intrinsics block of it is kept.
-//   Fixed parameters have zero rows and columns.
-// * Projection uncertainty at a pixel q: the camera-frame point p = depth · (Unproject(q), 1) is held
-//   fixed and its projection's covariance J_q Σ_intr J_qᵀ is reported, with J_q = ∂Project(p)/∂intr.
-//   So it is the uncertainty of where a known 3-D point at that depth (by default the mean board
-//   distance) lands in the image due to the intrinsics alone; pose uncertainty is not included.
+// * The parameter vector b is θ (the intrinsics, in params order) followed by each used view's pose
+//   (rvec, tvec of camera_from_board). Its covariance is Σ_b = σ² (JᵀJ)⁻¹ over all free parameters,
+//   J the Jacobian of the method's own measurement model at its solution. Fixed parameters have
+//   zero rows and columns. Σ_b is not stored densely (it grows with the square of the views); it
+//   is kept as its blocks: Σ_θθ, and per view the pose's response to the intrinsics K_v and its
+//   covariance given the intrinsics Σ_v|θ, so that
+//       Σ_θv = Σ_θθ K_vᵀ,   Σ_vw = K_v Σ_θθ K_wᵀ + [v = w] Σ_v|θ.
+//   FullParameterCovariance() assembles the dense matrix when it is wanted.
+// * Projection uncertainty at a pixel q and a depth z (by default the mean board distance), two
+//   rules, both reported:
+//   - `covariance` etc. — mrcal's rule: the camera-frame point p = z · (Unproject(q), 1) is mapped
+//     into every view's board frame with the solved poses, back with perturbed poses, averaged
+//     over the views, and projected with perturbed intrinsics; Var(q) = (∂q/∂b) Σ_b (∂q/∂b)ᵀ. The
+//     camera frame of a perturbed solution is not the same physical frame, the board frames are,
+//     so this is the uncertainty of where a point fixed relative to the calibration scene lands. It
+//     equals mrcal.projection_uncertainty(p, model, observed_pixel_uncertainty = σ) on the same
+//     problem (tests/python/test_projection_uncertainty.py).
+//   - `intrinsics_only_*` — p held fixed in the camera frame: J_q Σ_θθ J_qᵀ, J_q = ∂Project(p)/∂θ.
+//     What earlier versions reported as `covariance`. It ignores the coupling with the poses;
+//     neither rule bounds the other in general, but with the paper's narrow lens it is 130 times
+//     mrcal's at the image centre and 20 times at the corners (docs/calibration.md#uncertainty).
 #pragma once
 
 #include <Eigen/Core>
@@ -20,29 +36,68 @@
 namespace circlemetry {
 
 struct ProjectionUncertainty {
-  std::string where;                 // "center", "top_left", "top_right", "bottom_left", "bottom_right"
-  Eigen::Vector2d pixel{0, 0};       // where it was evaluated
-  double depth_mm = 0.0;             // z of the fixed camera-frame point
-  Eigen::Matrix2d covariance = Eigen::Matrix2d::Zero();  // px²
+  bool ok = true;      // false when the pixel's ray cannot be found (Unproject failed)
+  std::string reason;  // why not, when !ok
+  // "center", "top_left", "top_right", "bottom_left", "bottom_right"; empty for arbitrary pixels
+  std::string where;
+  Eigen::Vector2d pixel{0, 0};  // where it was evaluated
+  double depth_mm = 0.0;        // z of the camera-frame point on the pixel's ray
+
+  // mrcal's rule (mean over the board frames, poses and intrinsics); px².
+  Eigen::Matrix2d covariance = Eigen::Matrix2d::Zero();
   double worst_direction_stddev_px = 0.0;  // √(largest eigenvalue of covariance)
   double rms_stddev_px = 0.0;              // √(trace / 2)
+
+  // The point held fixed in the camera frame, intrinsics alone; px².
+  Eigen::Matrix2d intrinsics_only_covariance = Eigen::Matrix2d::Zero();
+  double intrinsics_only_worst_direction_stddev_px = 0.0;
+  double intrinsics_only_rms_stddev_px = 0.0;
+};
+
+// One used view's share of the parameter covariance (definitions above).
+struct ViewPoseCovariance {
+  // K_v = ∂pose*/∂θ: how the view's optimal pose moves when the intrinsics are moved (6 × params,
+  // zero columns for fixed parameters). It is −C_v⁻¹ B_vᵀ of the blocks of JᵀJ.
+  Eigen::MatrixXd pose_from_intrinsics;
+  // Σ_v|θ = σ² C_v⁻¹: the pose's covariance were the intrinsics known exactly (rvec rad, tvec mm).
+  Eigen::Matrix<double, 6, 6> conditional_covariance = Eigen::Matrix<double, 6, 6>::Zero();
 };
 
 struct CalibrationUncertainty {
   bool ok = false;
-  std::string reason;            // why not, when !ok (e.g. singular JᵀJ, no redundancy)
-  double sigma_px = 0.0;         // per-coordinate residual σ estimated from the residuals
-  int num_residuals = 0;         // m (coordinates)
-  int num_free_parameters = 0;   // n
-  Eigen::MatrixXd intrinsics_covariance;  // num_params × num_params, in params order
+  std::string reason;                     // why not, when !ok (e.g. singular JᵀJ, no redundancy)
+  double sigma_px = 0.0;                  // per-coordinate residual σ estimated from the residuals
+  int num_residuals = 0;                  // m (coordinates)
+  int num_free_parameters = 0;            // n
+  Eigen::MatrixXd intrinsics_covariance;  // Σ_θθ: num_params × num_params, in params order
   std::vector<double> intrinsics_stddev;  // √diag, in params order (0 for fixed parameters)
+  // One per used view, in the order of the used views in CalibrationResult::views. Not written to
+  // camera.json, so empty for a file read back: the projection rows then stay as written.
+  std::vector<ViewPoseCovariance> views;
   std::vector<ProjectionUncertainty> projection;  // centre and the four corners
 };
 
-// Propagates an intrinsics covariance to the projection of the point at `depth_mm` on the ray of
-// each of the image centre and four corner pixels (see the definition above). Pixels whose ray cannot
-// be found (Unproject fails) are skipped.
-std::vector<ProjectionUncertainty> ProjectionUncertaintyAtImageCentreAndCorners(
-    const Camera& camera, const Eigen::MatrixXd& intrinsics_covariance, double depth_mm);
+// Σ_b as a dense matrix: params, then 6 per view of `u.views`; σ² (JᵀJ)⁻¹ of the solve.
+Eigen::MatrixXd FullParameterCovariance(const CalibrationUncertainty& u);
+
+struct CalibrationResult;  // calibrate.h, which includes this header
+
+// Projection uncertainty of `result` at each of `pixels` (any pixels, e.g. a grid for a heat map),
+// for the point at `depth_mm` on the pixel's ray, by both rules above; one entry per pixel, in
+// order, with ok = false where the ray cannot be found. Cost per pixel: O(views · params).
+// Throws InputError when `result` carries no uncertainty or depth_mm is not positive.
+std::vector<ProjectionUncertainty> ProjectionUncertaintyAtPixels(
+    const CalibrationResult& result, const std::vector<Eigen::Vector2d>& pixels, double depth_mm);
+
+// The same from the parts: `poses` are the used views' (rvec, tvec) in the order of u.views.
+// Throws InputError also when u has no pose covariance (u.views empty: read back from a file).
+std::vector<ProjectionUncertainty> ProjectionUncertaintyAtPixels(
+    const Camera& camera, const CalibrationUncertainty& u,
+    const std::vector<Eigen::Matrix<double, 6, 1>>& poses,
+    const std::vector<Eigen::Vector2d>& pixels, double depth_mm);
+
+// The image centre ((w−1)/2, (h−1)/2) and the four corner pixels, named as in
+// ProjectionUncertainty::where.
+std::vector<std::pair<std::string, Eigen::Vector2d>> ImageCentreAndCorners(const Camera& camera);
 
 }  // namespace circlemetry
