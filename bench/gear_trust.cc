@@ -271,14 +271,15 @@ int main(int argc, char** argv) {
           if (verbose)
             std::fprintf(stderr, "  %s tilt %.0f hide %.0f%% frame %d: %s err %.4f mm σ %.4f "
                          "normal %.4f° blur %.2f px (spread %.2f), corners %d/%d, fit rms %.3f px, gap %.0f°, "
-                         "lag1 %.2f, excess %.1f, tip land %.3f°  %s\n",
+                         "lag1 %.2f, excess %.1f, tip land %.3f°, refine failures %d, other CSS "
+                         "corners %zu  %s\n",
                          variant.name.c_str(), tilt, 100 * hide, f, m.ok ? "ok" : "refused",
                          o.center_err, o.sigma, o.normal_err, m.blur_px, m.blur_anisotropy_px,
                          m.corners_used,
                          m.corners_detected, m.fit_rms_px, m.integrity.largest_gap_deg,
                          m.integrity.residual_lag1, m.integrity.residual_excess,
-                         2 * m.integrity.tip_half_angle_rad / kDeg,
-                         m.error.c_str());
+                         2 * m.integrity.tip_half_angle_rad / kDeg, m.detection.refine_failures,
+                         m.detection.other_css_corners.size(), m.error.c_str());
           outcomes.push_back(o);
         }
       }
