@@ -5,6 +5,9 @@
 #include <chrono>
 #include <cmath>
 
+#include <opencv2/imgproc.hpp>
+
+#include "circlemetry/calib/conic.h"
 #include "circlemetry/calib/ellipse_fit.h"
 #include "circlemetry/calib/errors.h"
 #include "circlemetry/calib/robust_statistics.h"
@@ -145,8 +148,11 @@ double MedianEdgeWidth(const std::vector<TipCorner>& corners) {
 
 }  // namespace
 
-GearMeasurement MeasureGear(const cv::Mat& image, const Camera& camera, const GearSpec& gear,
-                            const GearMeasurementOptions& options) {
+namespace {
+
+// The whole measurement at the frame's own sampling (MeasureGear decides whether to resample).
+GearMeasurement MeasureGearAtSampling(const cv::Mat& image, const Camera& camera,
+                                      const GearSpec& gear, const GearMeasurementOptions& options) {
   const auto t_start = std::chrono::steady_clock::now();
   gear.Validate("gear spec");
   if (image.empty()) throw InputError("gear frame: empty image");
@@ -263,7 +269,7 @@ GearMeasurement MeasureGear(const cv::Mat& image, const Camera& camera, const Ge
       GearMeasurementOptions again = options;
       again.detector = det_options;
       again.detector.tip_ellipse_hint = fitted;
-      GearMeasurement m2 = MeasureGear(image, camera, gear, again);
+      GearMeasurement m2 = MeasureGearAtSampling(image, camera, gear, again);
       m2.timings.total_ms = MsSince(t_start);
       if (m2.ok || !m2.error.empty()) return m2;
     }
@@ -290,7 +296,7 @@ GearMeasurement MeasureGear(const cv::Mat& image, const Camera& camera, const Ge
       wider.detector.ring_margin_pitch *= 4;
       wider.detector.tip_window_above *= 1.5;
       wider.detector.tip_window_below *= 1.5;
-      GearMeasurement m2 = MeasureGear(image, camera, gear, wider);
+      GearMeasurement m2 = MeasureGearAtSampling(image, camera, gear, wider);
       m2.timings.total_ms = MsSince(t_start);
       if (m2.ok) return m2;
     }
@@ -532,7 +538,7 @@ GearMeasurement MeasureGear(const cv::Mat& image, const Camera& camera, const Ge
       GearMeasurementOptions again = options;
       again.detector.tip_half_angle_rad = psi;
       again.tip_land_round = round + 1;
-      GearMeasurement m2 = MeasureGear(image, camera, gear, again);
+      GearMeasurement m2 = MeasureGearAtSampling(image, camera, gear, again);
       m2.timings.total_ms = MsSince(t_start);
       return m2;
     }
@@ -555,6 +561,128 @@ GearMeasurement MeasureGear(const cv::Mat& image, const Camera& camera, const Ge
   m.timings.total_ms = MsSince(t_start);
   m.ok = true;
   return m;
+}
+
+// The pixel map of a crop at (x0, y0) resampled `s` times (cv::resize's convention: pixel
+// centres at integers in both): x' = s·(x − x0) + (s − 1)/2.
+struct Resampling {
+  double x0 = 0, y0 = 0, s = 1;
+  Eigen::Vector2d ToFrame(const Eigen::Vector2d& q) const {
+    return {(q.x() - 0.5 * (s - 1)) / s + x0, (q.y() - 0.5 * (s - 1)) / s + y0};
+  }
+  Eigen::Matrix3d FrameToCrop() const {
+    Eigen::Matrix3d H;
+    H << s, 0, -s * x0 + 0.5 * (s - 1), 0, s, -s * y0 + 0.5 * (s - 1), 0, 0, 1;
+    return H;
+  }
+  // The same lens seen through the map: K scales and shifts, the distortion (in normalised
+  // coordinates) is unchanged, so the resampled crop is exactly this camera's image.
+  Camera CameraOfCrop(const Camera& camera, int width, int height) const {
+    std::vector<double> p = camera.params();
+    p[0] *= s;
+    p[1] *= s;
+    p[2] = s * (p[2] - x0) + 0.5 * (s - 1);
+    p[3] = s * (p[3] - y0) + 0.5 * (s - 1);
+    return Camera(camera.model(), width, height, p);
+  }
+};
+
+EllipseParams EllipseToFrame(const Resampling& r, EllipseParams e) {
+  const Eigen::Vector2d c = r.ToFrame(e.center());
+  e.cx = c.x();
+  e.cy = c.y();
+  e.a /= r.s;
+  e.b /= r.s;
+  return e;
+}
+
+// Every pixel quantity of a measurement made on a resampled crop, in the frame's pixels; the
+// 3-D results are the camera's and need nothing.
+void MapMeasurementToFrame(const Resampling& r, GearMeasurement* m) {
+  auto point = [&](Eigen::Vector2d* q) { *q = r.ToFrame(*q); };
+  auto points = [&](std::vector<Eigen::Vector2d>* v) {
+    for (Eigen::Vector2d& q : *v) point(&q);
+  };
+  point(&m->center_px);
+  point(&m->ellipse_center_px);
+  for (CirclePose& c : m->pose.candidates) point(&c.center_px);
+  m->covariance.center_px_cov /= r.s * r.s;
+  m->sigma_px /= r.s;
+  if (!m->conic_ideal.isZero()) {
+    const Eigen::Matrix3d H = r.FrameToCrop();
+    m->conic_ideal = NormalizeConic(H.transpose() * m->conic_ideal * H);
+  }
+  m->ellipse_ideal = EllipseToFrame(r, m->ellipse_ideal);
+  m->fit_rms_px /= r.s;
+  points(&m->used_corners_px);
+  points(&m->rejected_corners_px);
+  points(&m->root_corners_px);
+  for (double& d : m->corner_residuals_px) d /= r.s;
+  m->blur_px /= r.s;
+  m->blur_anisotropy_px /= r.s;
+  m->integrity.model_sigma_px /= r.s;
+  for (IntegrityCheck& c : m->integrity.checks) {
+    if (c.name == "blur") {
+      c.value /= r.s;
+      c.limit /= r.s;
+    }
+  }
+  AddendumDetection& d = m->detection;
+  d.coarse.outline = EllipseToFrame(r, d.coarse.outline);
+  d.coarse.tip = EllipseToFrame(r, d.coarse.tip);
+  for (TipCorner& c : d.corners) {
+    point(&c.position);
+    point(&c.pixel);
+    c.edge_width_px /= r.s;
+    c.predicted_sigma_px /= r.s;
+  }
+  points(&d.other_css_corners);
+  d.scale.pitch /= r.s;
+  d.scale.tip_land /= r.s;
+  d.scale.depth /= r.s;
+}
+
+}  // namespace
+
+GearMeasurement MeasureGear(const cv::Mat& image, const Camera& camera, const GearSpec& gear,
+                            const GearMeasurementOptions& options) {
+  const auto t_start = std::chrono::steady_clock::now();
+  GearMeasurement m = MeasureGearAtSampling(image, camera, gear, options);
+  // Teeth finer than min_tooth_pitch_px leave tip lands too short for the edge fits' arms: the
+  // gear is measured again on its crop resampled (bicubic) until the pitch reaches it, with the
+  // camera's pixel map resampled alike, and every pixel quantity mapped back.
+  const CoarseGearLocation& coarse = m.detection.coarse;
+  if (options.min_tooth_pitch_px <= 0 || options.detector.tip_ellipse_hint || !coarse.ok)
+    return m;
+  const double pitch = 2 * kPi * coarse.tip.b / gear.teeth;
+  if (!(pitch > 0) || pitch >= options.min_tooth_pitch_px) return m;
+  Resampling r;
+  r.s = std::min(options.max_resampling, std::ceil(options.min_tooth_pitch_px / pitch));
+  if (r.s < 2) return m;
+  const double reach = coarse.tip.a * 1.05 + 16.0;
+  const cv::Rect crop = cv::Rect(static_cast<int>(std::floor(coarse.tip.cx - reach)),
+                                 static_cast<int>(std::floor(coarse.tip.cy - reach)),
+                                 static_cast<int>(std::ceil(2 * reach)),
+                                 static_cast<int>(std::ceil(2 * reach))) &
+                        cv::Rect(0, 0, image.cols, image.rows);
+  // A quarter of a gigapixel of resampled crop (a 16-bit copy of 0.5 GB) is the most this
+  // spends; beyond it the frame keeps its own sampling's result.
+  constexpr double kMaxResampledPixels = 2.5e8;
+  if (crop.empty() || static_cast<double>(crop.area()) * r.s * r.s > kMaxResampledPixels) return m;
+  r.x0 = crop.x;
+  r.y0 = crop.y;
+  cv::Mat fine;
+  cv::resize(image(crop), fine, cv::Size(), r.s, r.s, cv::INTER_CUBIC);
+  // The corners' model error is a fraction of a frame pixel, whatever the sampling (the blur
+  // and spread terms scale with the resampled pixels by themselves).
+  GearMeasurementOptions fine_options = options;
+  fine_options.integrity.model_sigma_px *= r.s;
+  GearMeasurement resampled = MeasureGearAtSampling(
+      fine, r.CameraOfCrop(camera, fine.cols, fine.rows), gear, fine_options);
+  MapMeasurementToFrame(r, &resampled);
+  resampled.resampling = static_cast<int>(r.s);
+  resampled.timings.total_ms = MsSince(t_start);
+  return resampled;
 }
 
 Eigen::Vector3d NaiveEllipseCenterMm(const GearMeasurement& m, const Camera& camera) {

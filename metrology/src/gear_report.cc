@@ -44,6 +44,7 @@ void AddIntegrity(const GearMeasurement& m, nlohmann::json* j) {
   (*j)["warnings"] = warnings;
   (*j)["blur_px"] = m.blur_px;
   (*j)["whole_tooth_tip_model"] = m.whole_tooth_tip_model;
+  (*j)["resampling"] = m.resampling;
   (*j)["noise_dn"] = m.noise_dn;
   (*j)["blur_anisotropy_px"] = m.blur_anisotropy_px;
   (*j)["tip_land_deg"] = 2 * g.tip_half_angle_rad * 180.0 / kPi;

@@ -228,6 +228,37 @@ TEST(GearIntegrity, ChamferedAndRoundedTipsYieldTheSharpCornersOnTheAddendumCirc
   }
 }
 
+TEST(GearIntegrity, FineTeethAreMeasuredOnAResampledCropInFramePixels) {
+  // 340 teeth on the same gear: a 15 px pitch and a 4 px tip land, too short for the edge fits at
+  // the frame's sampling. The crop is resampled 3× and every pixel field mapped back.
+  QuarterScene sc;
+  GearSpec fine = sc.gear;
+  fine.teeth = 340;
+  const synth::GearFrame f = sc.Render(fine);
+  const GearMeasurement m = sc.Measure(f, fine);
+  ASSERT_TRUE(m.ok) << m.error;
+  EXPECT_EQ(m.resampling, 3);
+  EXPECT_GT(m.corners_used, 400);
+  EXPECT_LT(CentreError(m, f), std::max(3 * CentreSigma(m), 0.003));
+  EXPECT_LT(CentreError(m, f), 0.02);
+  // In the frame's pixels: the image of the centre, the blur the renderer used (σ 0.5 px) and the
+  // corners on the true conic.
+  EXPECT_LT((m.center_px - f.truth.center_px).norm(), 0.1);
+  EXPECT_NEAR(m.blur_px, 0.5, 0.15);
+  std::vector<double> d;
+  for (const Eigen::Vector2d& p : m.used_corners_px)
+    d.push_back(std::abs(SampsonDistance(f.truth.addendum_conic_ideal,
+                                         sc.camera.UndistortPixel(p))));
+  std::nth_element(d.begin(), d.begin() + d.size() / 2, d.end());
+  EXPECT_LT(d[d.size() / 2], 0.05);
+  const EllipseParams& te = f.truth.addendum_ellipse_ideal;
+  EXPECT_LT((m.ellipse_ideal.center() - te.center()).norm(), 0.2);
+  EXPECT_NEAR(m.ellipse_ideal.a, te.a, 0.2);
+  const Eigen::Vector2d on_truth = te.center() + te.a * Eigen::Vector2d(std::cos(te.angle_rad),
+                                                                         std::sin(te.angle_rad));
+  EXPECT_LT(std::abs(SampsonDistance(m.conic_ideal, on_truth)), 0.2);
+}
+
 TEST(GearIntegrity, AGearMostlyOutsideTheFrameIsRefusedOrWithinSigma) {
   QuarterScene sc;
   sc.pose.t += Eigen::Vector3d(-150, 0, 0);

@@ -70,6 +70,11 @@ struct GearMeasurementOptions {
   double root_max_arm_px = 20.0;
   RootCircleCueOptions root_circle;
   GearIntegrityOptions integrity;
+  // Teeth finer than this pitch (px, along the tip circle) are measured on the gear's crop
+  // resampled 2–max_resampling× (bicubic): their lands are too short for the edge fits at the
+  // frame's sampling. 0 = never.
+  double min_tooth_pitch_px = 32.0;
+  double max_resampling = 4.0;
   // Floor of the edge fits' blur support (detector.edge.blur_support_px) when it is sized from
   // the frame's measured blur (3σ + 0.5 px): the pixel footprint alone needs about this much.
   double min_blur_support_px = 1.2;
@@ -133,6 +138,9 @@ struct GearMeasurement {
   // The tip corners come from the whole-tooth-tip model (heavy blur), not the edge fits.
   bool whole_tooth_tip_model = false;
   AddendumDetection detection;
+  // The gear was measured on its crop resampled this many times (teeth finer than
+  // GearMeasurementOptions::min_tooth_pitch_px); every pixel field is in the frame's pixels.
+  int resampling = 1;
   GearMeasurementTimings timings;
 };
 
