@@ -57,11 +57,15 @@ GearResult whose to_dict() is measure_gear's JSON line.
                     "Measured edge spread σ of the used corners (px).")
       .def_readonly("noise_dn", &GearMeasurement::noise_dn,
                     "Grey-level noise σ of the frame (raw values).")
+      .def_readonly("resampling", &GearMeasurement::resampling,
+                    "How many times the gear's crop was resampled (fine teeth); pixel fields "
+                    "are in the frame's pixels either way.")
       .def_property_readonly("total_ms", [](const GearMeasurement& g) { return g.timings.total_ms; });
   SetFields(gm, {"ok", "error", "center_mm", "normal", "center_px", "covariance", "sigma_px",
                  "pose", "chosen", "ambiguous", "disambiguation", "ellipse_ideal",
                  "ellipse_center_px", "fit_rms_px", "corners_detected", "corners_used",
-                 "teeth_coherence", "strongest_teeth", "refused_by", "blur_px", "noise_dn"});
+                 "teeth_coherence", "strongest_teeth", "refused_by", "blur_px", "noise_dn",
+                 "resampling"});
 
   m.def(
       "_measure_gear",
