@@ -423,9 +423,9 @@ Args ArgParser::Parse(const std::vector<std::string>& arguments) const {
   args.positionals_ = positional;
   SetQuiet(args.flags_.count("quiet") > 0);
   SetDefaultThreadCount(threads);
-  // OpenCV's own pool (the circle-grid detector's cv::parallel_for_) obeys an explicit --threads
-  // too, up to the cores (its TBB backend refuses more, with a warning); left alone otherwise
-  // (-1: OpenCV's default, all cores).
+  // OpenCV's own pool (its internal parallel kernels: resize, Canny, filters) obeys an explicit
+  // --threads too, up to the cores (its TBB backend refuses more, with a warning); left alone
+  // otherwise (-1: OpenCV's default, all cores). Our loops never use it (core/parallel.h).
   if (args.Given("threads")) {
     cv::setNumThreads(threads > 0 ? std::min(threads, HardwareThreads()) : -1);
   }

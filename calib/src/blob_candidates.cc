@@ -1,10 +1,10 @@
 #include "circlemetry/calib/blob_candidates.h"
+#include "circlemetry/core/parallel.h"
 
 #include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <array>
 #include <cmath>
-#include <opencv2/core/utility.hpp>
 #include <opencv2/imgproc.hpp>
 
 namespace circlemetry {
@@ -51,9 +51,11 @@ void SparseBoxReduce(const cv::Mat& gray, int factor, cv::Mat* out) {
   const int rows = gray.rows / factor, cols = gray.cols / factor;
   out->create(rows, cols, CV_32F);
   const float inv = 1.0f / (n * n);
-  cv::parallel_for_(cv::Range(0, rows), [&](const cv::Range& range) {
+  // Rows in bands of 16: one pool index per band keeps the hand-out cost below the work.
+  constexpr int kBand = 16;
+  ParallelFor(0, (rows + kBand - 1) / kBand, [&](int band) {
     std::vector<float> acc(cols);
-    for (int y = range.start; y < range.end; ++y) {
+    for (int y = band * kBand; y < std::min(rows, (band + 1) * kBand); ++y) {
       std::fill(acc.begin(), acc.end(), 0.0f);
       for (int ty : taps) {
         const Pixel* src = gray.ptr<Pixel>(y * factor + ty);
@@ -181,11 +183,9 @@ std::vector<BlobCandidate> FindBlobCandidates(const cv::Mat& gray, Polarity pola
   // The levels are independent (most of the cost: one labelling each), so they run in parallel;
   // grouping across levels below is sequential.
   std::vector<std::vector<LevelBlob>> level_blobs(num_levels);
-  cv::parallel_for_(cv::Range(0, num_levels), [&](const cv::Range& range) {
-    for (int k = range.start; k < range.end; ++k) {
-      const int level = lo + int(std::lround((hi - lo) * (k + 0.5) / num_levels));
-      BlobsAtLevel(bright, level, opt, &level_blobs[k]);
-    }
+  ParallelFor(0, num_levels, [&](int k) {
+    const int level = lo + int(std::lround((hi - lo) * (k + 0.5) / num_levels));
+    BlobsAtLevel(bright, level, opt, &level_blobs[k]);
   });
   for (int k = 0; k < num_levels; ++k) {
     const std::vector<LevelBlob>& blobs = level_blobs[k];

@@ -10,6 +10,7 @@
 #include "circlemetry/calib/errors.h"
 #include "circlemetry/calib/gray_levels.h"
 #include "circlemetry/core/timing.h"
+#include "circlemetry/core/parallel.h"
 #include "missing_circle_prediction.h"
 #include "tight_gap_refinement.h"
 
@@ -158,19 +159,15 @@ Attempt DetectOnce(const cv::Mat& gray, const BoardSpec& board, const DetectorOp
     clearance[i] = std::isfinite(gap) ? std::max(1.5, 0.5 * gap) : 0.0;
   }
   std::vector<CircleEdgeResult> fits(n);
-  auto refine = [&](const cv::Range& range) {
-    for (int i = range.start; i < range.end; ++i) {
-      CircleEdgeOptions eo = opt.edges;
-      eo.outer_clearance_px = clearance[i];
-      // The coarse boundary is off by up to about one reduced pixel.
-      if (eo.initial_half_window_px <= 0) {
-        eo.initial_half_window_px = std::max(eo.min_half_window_px, 1.5 * st.downscale + 2.0);
-      }
-      fits[i] = RefineCircleEdge(gray, MomentEllipse(cands[i]), eo);
+  ParallelFor(0, n, [&](int i) {
+    CircleEdgeOptions eo = opt.edges;
+    eo.outer_clearance_px = clearance[i];
+    // The coarse boundary is off by up to about one reduced pixel.
+    if (eo.initial_half_window_px <= 0) {
+      eo.initial_half_window_px = std::max(eo.min_half_window_px, 1.5 * st.downscale + 2.0);
     }
-  };
-  if (opt.parallel) cv::parallel_for_(cv::Range(0, n), refine);
-  else refine(cv::Range(0, n));
+    fits[i] = RefineCircleEdge(gray, MomentEllipse(cands[i]), eo);
+  }, opt.parallel ? 0 : 1);
   // Tight gaps: circles whose neighbours come closer than a blurred edge is wide are measured
   // again between the neighbours' contours (tight_gap_refinement.h).
   std::vector<EllipseParams> coarse(n);

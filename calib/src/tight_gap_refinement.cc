@@ -2,7 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
-#include <opencv2/core/utility.hpp>
+
+#include "circlemetry/core/parallel.h"
 
 namespace circlemetry {
 namespace {
@@ -97,17 +98,16 @@ void RemeasureBetweenNeighbours(const cv::Mat& gray, const std::vector<EllipsePa
   if (tight.empty()) return;  // ordinary gaps: nothing to measure again, nothing to copy
   std::vector<CircleEdgeResult> between = *fits;
   std::vector<EllipseParams> current;
-  auto refine_between = [&](const cv::Range& range) {
-    for (int k = range.start; k < range.end; ++k) {
-      const int i = tight[k];
-      CircleEdgeOptions eo = edges;
-      eo.outer_clearance_px = clearance[i];
-      const CircleEdgeResult& first = (*fits)[i];
-      const double reach = 2 * FinalHalfWindow(eo, first.edge_spread_px) + 2;
-      between[i] = RefineBetweenNeighbours(gray, first, eo,
-                                           NeighboursWithin(first.fit.ellipse, current, reach));
-    }
+  auto refine_between = [&](int k) {
+    const int i = tight[k];
+    CircleEdgeOptions eo = edges;
+    eo.outer_clearance_px = clearance[i];
+    const CircleEdgeResult& first = (*fits)[i];
+    const double reach = 2 * FinalHalfWindow(eo, first.edge_spread_px) + 2;
+    between[i] = RefineBetweenNeighbours(gray, first, eo,
+                                         NeighboursWithin(first.fit.ellipse, current, reach));
   };
+
   for (int round = 0; round < 2; ++round) {
     // A candidate whose contour failed may still be a circle (the recovery step finds some of
     // them later): its coarse ellipse bounds the profiles that would run into it.
@@ -116,11 +116,10 @@ void RemeasureBetweenNeighbours(const cv::Mat& gray, const std::vector<EllipsePa
       current.push_back(between[i].ok ? between[i].fit.ellipse : coarse[i]);
     }
     current = SeparateContours(current);
-    const cv::Range all(0, int(tight.size()));
-    if (parallel) cv::parallel_for_(all, refine_between);
-    else refine_between(all);
+    ParallelFor(0, static_cast<int>(tight.size()), refine_between, parallel ? 0 : 1);
   }
   *fits = std::move(between);
 }
 
 }  // namespace circlemetry
+#include "circlemetry/core/parallel.h"

@@ -259,13 +259,15 @@ TEST(Parallel, CliThreadsOptionSetsTheDefaultCount) {
 }
 
 // The pool is the only code that starts threads: std::thread (or its relatives) anywhere else in
-// the libraries, tools or bindings is a private copy of it again. bench/ may measure threads.
+// the libraries, tools or bindings is a private copy of it again, and a loop on OpenCV's pool
+// (cv::parallel_for_) is a second pool that --threads and set_threads() bound only indirectly.
+// bench/ may measure threads.
 TEST(Parallel, OnlyThePoolStartsThreads) {
   namespace fs = std::filesystem;
   const fs::path root = CIRCLEMETRY_SOURCE_DIR;
   const fs::path allowed = root / "core" / "src" / "parallel.cc";
   const std::vector<std::string> forbidden = {"std::thread", "std::jthread", "std::async",
-                                              "pthread_create"};
+                                              "pthread_create", "parallel_for_("};
   int scanned = 0;
   bool saw_allowed = false;
   for (const char* dir : {"calib", "metrology", "synth", "tools", "pybind", "core"}) {

@@ -55,7 +55,7 @@ struct DetectorOptions {
   // diameters taken from a drawing are off by up to ~15 % (real sets in the tests), so only a
   // larger difference refuses the view; DetectionStats::circle_size_ratio reports it always.
   double max_circle_size_mismatch = 0.25;
-  bool parallel = true;              // refine circles with cv::parallel_for_
+  bool parallel = true;  // refine circles on the thread pool (core/parallel.h); false: serially
 };
 
 struct DetectionStats {
