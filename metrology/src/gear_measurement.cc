@@ -673,10 +673,12 @@ GearMeasurement MeasureGear(const cv::Mat& image, const Camera& camera, const Ge
   r.y0 = crop.y;
   cv::Mat fine;
   cv::resize(image(crop), fine, cv::Size(), r.s, r.s, cv::INTER_CUBIC);
-  // The corners' model error is a fraction of a frame pixel, whatever the sampling (the blur
-  // and spread terms scale with the resampled pixels by themselves).
+  // The corners' model error floor is in frame pixels (the blur and spread terms scale with the
+  // resampled pixels by themselves), and grows with the resampling: the interpolated pixels are
+  // not the edge model's camera pixels. s frame pixels × the floor, calibrated on
+  // bench_gear_trust's 15 px pitch row (error/σ ≤ 2 there needs it; s alone left 3.4σ).
   GearMeasurementOptions fine_options = options;
-  fine_options.integrity.model_sigma_px *= r.s;
+  fine_options.integrity.model_sigma_px *= r.s * r.s;
   GearMeasurement resampled = MeasureGearAtSampling(
       fine, r.CameraOfCrop(camera, fine.cols, fine.rows), gear, fine_options);
   MapMeasurementToFrame(r, &resampled);
