@@ -13,6 +13,7 @@
 #include "circlemetry/calib/circle_grid_detector.h"
 #include "circlemetry/calib/file_util.h"
 #include "circlemetry/calib/limits.h"
+#include "circlemetry/calib/mrcal_optimization_inputs.h"
 #include "cli_common.h"
 
 namespace fs = std::filesystem;
@@ -67,6 +68,8 @@ int Main(int argc, char** argv) {
   parser.AddOption("tolerance", "PX", "iterate: stop when offsets change less").Double().Default(
       "1e-4");
   parser.AddFlag("no-export", "do not write <out>.yml and <out>.cameramodel");
+  parser.AddFlag("board-warp",
+                 "iterate/exact/mrcal: also fit mrcal's two-parameter board bend (sag in mm)");
   parser.AddPositional("IMAGE|DIR", "board images or folders of them", 1, cli::kUnlimited);
   parser.AddExample("calib_circles --board board.yaml --iterate --compare zhang,mrcal "
                     "--out camera.json --report report.json shots/",
@@ -119,6 +122,7 @@ int Main(int argc, char** argv) {
   options.lens_model = LensModelFromName(args.String("lens"));
   options.max_iterations = cli::IntInRange(args, "max-iterations", 1, 1000);
   options.tolerance_px = cli::DoubleInRange(args, "tolerance", 1e-12, 1.0);
+  options.estimate_board_warp = args.Flag("board-warp");
   options.progress = [](const std::string& line) { cli::Status(kTool, line); };
 
   // Detection.
@@ -212,6 +216,16 @@ int Main(int argc, char** argv) {
     }
   }
   std::cout << FormatCalibrationComparison(results);
+  for (const CalibrationResult& r : results) {
+    if (!r.board_warp_estimated) continue;
+    std::ostringstream line;
+    line.setf(std::ios::fixed);
+    line.precision(4);
+    line << "board warp (" << ToString(r.method) << "): sag x " << r.board_warp_mm.x() << " ± "
+         << r.board_warp_stddev_mm.x() << " mm, y " << r.board_warp_mm.y() << " ± "
+         << r.board_warp_stddev_mm.y() << " mm\n";
+    std::cout << line.str();
+  }
   for (const CalibrationWarning& w : CalibrationWarnings(results[0])) {
     cli::Status(kTool, "warning: " + w.subject + ": " + w.reason + "; " + w.advice);
   }
@@ -255,7 +269,13 @@ int Main(int argc, char** argv) {
   }
   if (exports) {
     outputs.Stage(Beside(out, ".yml"), OpenCVCameraString(camera_file));
-    outputs.Stage(Beside(out, ".cameramodel"), MrcalCameraModelString(camera_file));
+    // Only the mrcal method's model carries optimization_inputs: they are mrcal's problem, whose
+    // optimum is that method's camera and no other (mrcal_optimization_inputs.h).
+    outputs.Stage(Beside(out, ".cameramodel"),
+                  results[0].method == CalibrationMethod::kMrcal
+                      ? MrcalCameraModelWithOptimizationInputs(camera_file, results[0], board,
+                                                               options)
+                      : MrcalCameraModelString(camera_file));
   }
   outputs.Stage(out, CameraJsonString(camera_file));
   outputs.Commit();

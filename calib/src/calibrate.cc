@@ -70,9 +70,10 @@ Eigen::Vector2d CircleEccentricity(const Camera& camera, const BoardSpec& board,
   const double pose[6] = {rvec.x(), rvec.y(), rvec.z(), tvec.x(), tvec.y(), tvec.z()};
   Eigen::Vector2d image_center, projected;
   if (!internal::PredictMeasurement(MeasurementModel::kDistortedImageCenter, camera, board,
-                                    circle_index, pose, samples_per_circle, &image_center) ||
+                                    circle_index, pose, nullptr, samples_per_circle,
+                                    &image_center) ||
       !internal::PredictMeasurement(MeasurementModel::kProjectedCenter, camera, board,
-                                    circle_index, pose, samples_per_circle, &projected)) {
+                                    circle_index, pose, nullptr, samples_per_circle, &projected)) {
     throw std::invalid_argument("CircleEccentricity: circle " + std::to_string(circle_index) +
                                 " is (partly) behind the camera");
   }
@@ -282,10 +283,11 @@ ZhangOutput RunZhang(const CalibrationOptions& options, const BoardSpec& board,
   return out;
 }
 
-// δ per circle at the current camera and poses; false when a circle cannot be evaluated.
+// δ per circle at the current camera, poses and board warp (nullptr = flat); false when a circle
+// cannot be evaluated.
 bool ComputeEccentricities(const Camera& camera, const BoardSpec& board,
-                           const std::vector<BundleView>& views, int samples, int num_threads,
-                           std::vector<std::vector<Eigen::Vector2d>>* delta) {
+                           const std::vector<BundleView>& views, const double* warp, int samples,
+                           int num_threads, std::vector<std::vector<Eigen::Vector2d>>* delta) {
   delta->assign(views.size(), {});
   std::vector<std::pair<int, int>> terms;  // (view, position in the view)
   for (int v = 0; v < static_cast<int>(views.size()); ++v) {
@@ -298,9 +300,9 @@ bool ComputeEccentricities(const Camera& camera, const BoardSpec& board,
     Eigen::Vector2d center, projected;
     const int idx = views[v].indices[k];
     if (!internal::PredictMeasurement(MeasurementModel::kDistortedImageCenter, camera, board, idx,
-                                      views[v].pose, samples, &center) ||
+                                      views[v].pose, warp, samples, &center) ||
         !internal::PredictMeasurement(MeasurementModel::kProjectedCenter, camera, board, idx,
-                                      views[v].pose, samples, &projected)) {
+                                      views[v].pose, warp, samples, &projected)) {
       failed[i] = 1;
       return;
     }
@@ -309,10 +311,11 @@ bool ComputeEccentricities(const Camera& camera, const BoardSpec& board,
   return std::none_of(failed.begin(), failed.end(), [](char c) { return c != 0; });
 }
 
-// Fills views, rms and residuals of `result` from the solution in `prepared`.
+// Fills views, rms and residuals of `result` from the solution in `prepared` (board warp `warp`,
+// nullptr = flat).
 void FillResiduals(const CalibrationOptions& options, const BoardSpec& board,
                    const std::vector<ViewObservations>& input, const PreparedViews& prepared,
-                   MeasurementModel model, CalibrationResult* result) {
+                   MeasurementModel model, const double* warp, CalibrationResult* result) {
   result->views.assign(input.size(), {});
   for (size_t v = 0; v < input.size(); ++v) {
     result->views[v].source = input[v].source;
@@ -335,9 +338,9 @@ void FillResiduals(const CalibrationOptions& options, const BoardSpec& board,
       Eigen::Vector2d projected, predicted;
       const bool ok = internal::PredictMeasurement(MeasurementModel::kProjectedCenter,
                                                    result->camera, board, c.index, view.pose,
-                                                   options.samples_per_circle, &projected) &&
+                                                   warp, options.samples_per_circle, &projected) &&
                       internal::PredictMeasurement(model, result->camera, board, c.index,
-                                                   view.pose, options.samples_per_circle,
+                                                   view.pose, warp, options.samples_per_circle,
                                                    &predicted);
       if (!ok) {
         result->status = CalibrationStatus::kFailed;
@@ -405,6 +408,11 @@ CalibrationResult Calibrate(const CalibrationOptions& options, const BoardSpec& 
   bundle_options.samples_per_circle = options.samples_per_circle;
   bundle_options.offset_jacobian = options.offset_jacobian;
   bundle_options.num_threads = options.num_threads;
+  bundle_options.estimate_board_warp = options.estimate_board_warp;
+  // The board warp (BoardWarpBasis), seeded flat; solved by every method but kZhang.
+  double warp[2] = {0.0, 0.0};
+  const bool with_warp = options.estimate_board_warp && options.method != CalibrationMethod::kZhang;
+  double* warp_or_flat = with_warp ? warp : nullptr;
 
   std::vector<double> params;
   MeasurementModel final_model = MeasurementModel::kProjectedCenter;
@@ -440,8 +448,8 @@ CalibrationResult Calibrate(const CalibrationOptions& options, const BoardSpec& 
       bool converged = false;
       for (int it = 1; it <= options.max_iterations; ++it) {
         const Camera current(model, width, height, params);
-        if (!ComputeEccentricities(current, board, prepared.bundle, options.samples_per_circle,
-                                   options.num_threads, &delta)) {
+        if (!ComputeEccentricities(current, board, prepared.bundle, warp_or_flat,
+                                   options.samples_per_circle, options.num_threads, &delta)) {
           result.status = CalibrationStatus::kFailed;
           result.message = "iterate: a circle's distorted image cannot be evaluated";
           break;
@@ -457,7 +465,7 @@ CalibrationResult Calibrate(const CalibrationOptions& options, const BoardSpec& 
           }
         }
         const internal::BundleSummary s = internal::SolveBundle(
-            bundle_options, board, model, width, height, &params, &prepared.bundle);
+            bundle_options, board, model, width, height, &params, &prepared.bundle, warp);
         result.solver_iterations += s.iterations;
         IterationRecord rec;
         rec.iteration = it;
@@ -495,15 +503,19 @@ CalibrationResult Calibrate(const CalibrationOptions& options, const BoardSpec& 
       // of one evaluation of the exact model, so the exact solve needs only a few iterations.
       std::vector<std::vector<Eigen::Vector2d>> delta;
       if (ComputeEccentricities(Camera(model, width, height, params), board, prepared.bundle,
-                                options.samples_per_circle, options.num_threads, &delta)) {
+                                nullptr, options.samples_per_circle, options.num_threads,
+                                &delta)) {
         std::vector<double> start = params;
+        double start_warp[2] = {0.0, 0.0};
         std::vector<BundleView> corrected = prepared.bundle;
         for (size_t v = 0; v < corrected.size(); ++v) {
           for (size_t k = 0; k < delta[v].size(); ++k) corrected[v].observed[k] -= delta[v][k];
         }
-        if (internal::SolveBundle(bundle_options, board, model, width, height, &start, &corrected)
+        if (internal::SolveBundle(bundle_options, board, model, width, height, &start, &corrected,
+                                  start_warp)
                 .converged) {
           params = start;
+          std::copy(start_warp, start_warp + 2, warp);
           for (size_t v = 0; v < corrected.size(); ++v) {
             std::copy(corrected[v].pose, corrected[v].pose + 6, prepared.bundle[v].pose);
           }
@@ -512,7 +524,8 @@ CalibrationResult Calibrate(const CalibrationOptions& options, const BoardSpec& 
       BundleOptions exact = bundle_options;
       exact.model = MeasurementModel::kDistortedImageCenter;
       const internal::BundleSummary s =
-          internal::SolveBundle(exact, board, model, width, height, &params, &prepared.bundle);
+          internal::SolveBundle(exact, board, model, width, height, &params, &prepared.bundle,
+                                warp);
       result.solver_iterations = s.iterations;
       if (!s.converged) {
         result.status = CalibrationStatus::kFailed;
@@ -540,7 +553,7 @@ CalibrationResult Calibrate(const CalibrationOptions& options, const BoardSpec& 
       const double focal = 0.5 * (K0.at<double>(0, 0) + K0.at<double>(1, 1));
       params.clear();
       const internal::MrcalRunSummary s =
-          internal::RunMrcal(options, board, image_size, focal, &params, &prepared);
+          internal::RunMrcal(options, board, image_size, focal, &params, &prepared, warp);
       if (!s.ok) {
         result.status = CalibrationStatus::kFailed;
         result.message = "mrcal: " + s.message;
@@ -568,13 +581,25 @@ CalibrationResult Calibrate(const CalibrationOptions& options, const BoardSpec& 
   }
   const CalibrationStatus status_before = result.status;
   const std::string message_before = result.message;
-  FillResiduals(options, board, views, prepared, final_model, &result);
+  FillResiduals(options, board, views, prepared, final_model, warp_or_flat, &result);
+  if (with_warp) {
+    result.board_warp_estimated = true;
+    result.board_warp_mm = Eigen::Vector2d(warp[0], warp[1]);
+    Progress(options, "board warp " + std::to_string(warp[0]) + " / " + std::to_string(warp[1]) +
+                          " mm (x / y sag at the board's centre lines)");
+  }
   if (result.status == status_before) result.message = message_before;
 
   if (options.compute_uncertainty && result.status != CalibrationStatus::kFailed) {
     BundleOptions u = bundle_options;
     u.model = final_model;
-    result.uncertainty = internal::EstimateUncertainty(u, board, result.camera, prepared.bundle);
+    Eigen::Matrix2d warp_covariance = Eigen::Matrix2d::Zero();
+    u.estimate_board_warp = with_warp;
+    result.uncertainty = internal::EstimateUncertainty(u, board, result.camera, prepared.bundle,
+                                                       warp_or_flat, &warp_covariance);
+    if (with_warp && result.uncertainty.ok) {
+      result.board_warp_stddev_mm = warp_covariance.diagonal().cwiseMax(0.0).cwiseSqrt();
+    }
   }
   result.solve_time_s =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

@@ -8,6 +8,7 @@
 #include <cmath>
 #include <memory>
 #include <stdexcept>
+#include <type_traits>
 
 #include "circlemetry/calib/circle_image.h"
 #include "circlemetry/core/parallel.h"
@@ -17,15 +18,30 @@ namespace {
 
 constexpr int kPoseSize = 6;
 
-// Distorted projection of a board point: the measurement model of kZhang-style fits.
+constexpr int kWarpSize = 2;
+
+// Distorted projection of a board point: the measurement model of kZhang-style fits. With a third
+// parameter block the point moves along the board's z by warp · basis (BoardWarpBasis).
 template <typename Model>
 struct PointCost {
-  PointCost(const Eigen::Vector3d& board_point, const Eigen::Vector2d& observed)
-      : X(board_point), obs(observed) {}
+  PointCost(const Eigen::Vector3d& board_point, const Eigen::Vector2d& observed,
+            const Eigen::Vector2d& warp_basis = Eigen::Vector2d::Zero())
+      : X(board_point), obs(observed), basis(warp_basis) {}
 
   template <typename T>
   bool operator()(const T* intrinsics, const T* pose, T* residual) const {
     const T point[3] = {T(X.x()), T(X.y()), T(X.z())};
+    return Project(intrinsics, pose, point, residual);
+  }
+
+  template <typename T>
+  bool operator()(const T* intrinsics, const T* pose, const T* warp, T* residual) const {
+    const T point[3] = {T(X.x()), T(X.y()), T(X.z()) + warp[0] * basis.x() + warp[1] * basis.y()};
+    return Project(intrinsics, pose, point, residual);
+  }
+
+  template <typename T>
+  bool Project(const T* intrinsics, const T* pose, const T* point, T* residual) const {
     T p_cam[3];
     ceres::AngleAxisRotatePoint(pose, point, p_cam);
     p_cam[0] += pose[3];
@@ -40,23 +56,36 @@ struct PointCost {
 
   Eigen::Vector3d X;
   Eigen::Vector2d obs;
+  Eigen::Vector2d basis;
 };
 
-Circle3d BoardCircleInCamera(const BoardSpec& board, int index, const double* pose) {
+// The disc on a warped board lies on the warped surface's tangent plane at its centre: shifted
+// along z and tilted by the slope (up to 4·sag/extent, ~0.02 rad for a 1 mm sag on 200 mm), which
+// moves its eccentricity by a few per cent; the disc's own bending is of second order and ignored.
+Circle3d BoardCircleInCamera(const BoardSpec& board, int index, const double* pose,
+                             const double* warp) {
   Eigen::Matrix3d R;
   ceres::AngleAxisToRotationMatrix(pose, R.data());  // column-major, as Eigen stores it
   const Eigen::Vector3d t(pose[3], pose[4], pose[5]);
-  const Eigen::Vector3d center = board.CircleCenter(index / board.cols, index % board.cols);
-  return CircleOnPlane(R, t, center, board.radius_mm());
+  Circle3d circle = CircleOnPlane(R, t, WarpedBoardPoint(board, index, warp), board.radius_mm());
+  if (warp != nullptr) {
+    const Eigen::Vector3d flat = board.CircleCenter(index / board.cols, index % board.cols);
+    const Eigen::Vector2d extent = board.Extent();
+    // ∂z/∂x of warp_x · 4 x_r (1 − x_r), x_r = x / extent_x; likewise y.
+    const double dzdx = warp[0] * 4.0 * (1.0 - 2.0 * flat.x() / extent.x()) / extent.x();
+    const double dzdy = warp[1] * 4.0 * (1.0 - 2.0 * flat.y() / extent.y()) / extent.y();
+    circle.normal = (R * Eigen::Vector3d(-dzdx, -dzdy, 1.0)).normalized();
+  }
+  return circle;
 }
 
 // δ = centre of the distorted image − projection of the true centre, at (params, pose).
 bool Eccentricity(LensModelId model, int width, int height, const double* params, int num_params,
-                  const BoardSpec& board, int index, const double* pose, int samples,
-                  Eigen::Vector2d* delta) {
+                  const BoardSpec& board, int index, const double* pose, const double* warp,
+                  int samples, Eigen::Vector2d* delta) {
   try {
     const Camera camera(model, width, height, std::vector<double>(params, params + num_params));
-    const Circle3d circle = BoardCircleInCamera(board, index, pose);
+    const Circle3d circle = BoardCircleInCamera(board, index, pose, warp);
     *delta = DistortedImageCenter(camera, circle, samples) - ProjectedCircleCenter(camera, circle);
     return delta->allFinite();
   } catch (const std::exception&) {
@@ -70,7 +99,7 @@ using OffsetJacobian = Eigen::Matrix<double, 2, Eigen::Dynamic, Eigen::RowMajor>
 
 bool EccentricityJacobian(LensModelId model, int width, int height, const double* params,
                           int num_params, const BoardSpec& board, int index, const double* pose,
-                          int samples, OffsetJacobian* jacobian) {
+                          const double* warp, int samples, OffsetJacobian* jacobian) {
   jacobian->setZero(2, num_params + kPoseSize);
   std::vector<double> p(params, params + num_params);
   double rt[kPoseSize];
@@ -92,11 +121,11 @@ bool EccentricityJacobian(LensModelId model, int width, int height, const double
     const double saved = *value;
     Eigen::Vector2d plus, minus;
     *value = saved + h;
-    const bool ok_plus =
-        Eccentricity(model, width, height, p.data(), num_params, board, index, rt, samples, &plus);
+    const bool ok_plus = Eccentricity(model, width, height, p.data(), num_params, board, index, rt,
+                                      warp, samples, &plus);
     *value = saved - h;
-    const bool ok_minus =
-        Eccentricity(model, width, height, p.data(), num_params, board, index, rt, samples, &minus);
+    const bool ok_minus = Eccentricity(model, width, height, p.data(), num_params, board, index,
+                                       rt, warp, samples, &minus);
     *value = saved;
     if (!ok_plus || !ok_minus) return false;
     jacobian->col(k) = (plus - minus) / (2.0 * h);
@@ -110,8 +139,12 @@ bool EccentricityJacobian(LensModelId model, int width, int height, const double
 // (central differences, cached at the start of each refresh round). δ's Jacobian is ~1e-3 of the
 // projection's; leaving it out changes only the Newton direction, so the solution still makes
 // the exact residuals vanish on noise-free data, and on noisy data moves by ~1e-3 σ (tested).
-template <typename Model>
-class ExactCost : public ceres::SizedCostFunction<2, Model::kNumParams, kPoseSize> {
+// kWarp: a third parameter block, the board warp; its Jacobian is that of the projected centre.
+template <typename Model, bool kWarp>
+class ExactCost
+    : public std::conditional_t<
+          kWarp, ceres::SizedCostFunction<2, Model::kNumParams, kPoseSize, kWarpSize>,
+          ceres::SizedCostFunction<2, Model::kNumParams, kPoseSize>> {
  public:
   ExactCost(const BoardSpec* board, int index, const Eigen::Vector2d& observed, int width,
             int height, int samples, const OffsetJacobian* offset_jacobian)
@@ -123,7 +156,8 @@ class ExactCost : public ceres::SizedCostFunction<2, Model::kNumParams, kPoseSiz
         samples_(samples),
         offset_jacobian_(offset_jacobian),
         point_cost_(new PointCost<Model>(
-            board->CircleCenter(index / board->cols, index % board->cols), observed)) {}
+            board->CircleCenter(index / board->cols, index % board->cols), observed,
+            BoardWarpBasis(*board, index))) {}
 
   bool Evaluate(double const* const* parameters, double* residuals,
                 double** jacobians) const override {
@@ -131,8 +165,9 @@ class ExactCost : public ceres::SizedCostFunction<2, Model::kNumParams, kPoseSiz
     try {
       const Camera camera(Model::kId, width_, height_,
                           std::vector<double>(parameters[0], parameters[0] + Model::kNumParams));
-      center = DistortedImageCenter(camera, BoardCircleInCamera(*board_, index_, parameters[1]),
-                                    samples_);
+      const double* warp = kWarp ? parameters[2] : nullptr;
+      const Circle3d circle = BoardCircleInCamera(*board_, index_, parameters[1], warp);
+      center = DistortedImageCenter(camera, circle, samples_);
     } catch (const std::exception&) {
       return false;
     }
@@ -165,7 +200,11 @@ class ExactCost : public ceres::SizedCostFunction<2, Model::kNumParams, kPoseSiz
   Eigen::Vector2d obs_;
   int width_, height_, samples_;
   const OffsetJacobian* offset_jacobian_;
-  ceres::AutoDiffCostFunction<PointCost<Model>, 2, Model::kNumParams, kPoseSize> point_cost_;
+  std::conditional_t<
+      kWarp,
+      ceres::AutoDiffCostFunction<PointCost<Model>, 2, Model::kNumParams, kPoseSize, kWarpSize>,
+      ceres::AutoDiffCostFunction<PointCost<Model>, 2, Model::kNumParams, kPoseSize>>
+      point_cost_;
 };
 
 struct TermRef {
@@ -185,7 +224,7 @@ std::vector<TermRef> AllTerms(const std::vector<BundleView>& views) {
 bool ComputeOffsetJacobians(const BundleOptions& options, const BoardSpec& board,
                             LensModelId model, int width, int height,
                             const std::vector<double>& params,
-                            const std::vector<BundleView>& views,
+                            const std::vector<BundleView>& views, const double* warp,
                             const std::vector<TermRef>& terms,
                             std::vector<OffsetJacobian>* jacobians) {
   jacobians->assign(terms.size(), OffsetJacobian());
@@ -194,31 +233,48 @@ bool ComputeOffsetJacobians(const BundleOptions& options, const BoardSpec& board
     const BundleView& view = views[terms[i].view];
     ok[i] = EccentricityJacobian(model, width, height, params.data(),
                                  static_cast<int>(params.size()), board,
-                                 view.indices[terms[i].k], view.pose, options.samples_per_circle,
-                                 &(*jacobians)[i]);
+                                 view.indices[terms[i].k], view.pose, warp,
+                                 options.samples_per_circle, &(*jacobians)[i]);
   }, options.num_threads);
   return std::all_of(ok.begin(), ok.end(), [](char c) { return c != 0; });
 }
 
 // Builds the residual blocks; for the exact model the cost functions point into `offset_jacobians`.
+// `warp` non-null: every residual also depends on the warp block.
 template <typename Model>
 void AddResiduals(const BundleOptions& options, const BoardSpec& board, int width, int height,
                   std::vector<BundleView>* views, const std::vector<TermRef>& terms,
                   const std::vector<OffsetJacobian>& offset_jacobians, double* intrinsics,
-                  ceres::Problem* problem) {
+                  double* warp, ceres::Problem* problem) {
+  constexpr int kN = Model::kNumParams;
   for (size_t i = 0; i < terms.size(); ++i) {
     BundleView& view = (*views)[terms[i].view];
     const int index = view.indices[terms[i].k];
     const Eigen::Vector2d& obs = view.observed[terms[i].k];
-    ceres::CostFunction* cost;
-    if (options.model == MeasurementModel::kProjectedCenter) {
-      cost = new ceres::AutoDiffCostFunction<PointCost<Model>, 2, Model::kNumParams, kPoseSize>(
-          new PointCost<Model>(board.CircleCenter(index / board.cols, index % board.cols), obs));
+    const Eigen::Vector3d X = board.CircleCenter(index / board.cols, index % board.cols);
+    const OffsetJacobian* offset = options.offset_jacobian ? &offset_jacobians[i] : nullptr;
+    const bool projected = options.model == MeasurementModel::kProjectedCenter;
+    if (warp == nullptr) {
+      ceres::CostFunction* cost;
+      if (projected) {
+        cost = new ceres::AutoDiffCostFunction<PointCost<Model>, 2, kN, kPoseSize>(
+            new PointCost<Model>(X, obs));
+      } else {
+        cost = new ExactCost<Model, false>(&board, index, obs, width, height,
+                                           options.samples_per_circle, offset);
+      }
+      problem->AddResidualBlock(cost, nullptr, intrinsics, view.pose);
     } else {
-      cost = new ExactCost<Model>(&board, index, obs, width, height, options.samples_per_circle,
-                                  options.offset_jacobian ? &offset_jacobians[i] : nullptr);
+      ceres::CostFunction* cost;
+      if (projected) {
+        cost = new ceres::AutoDiffCostFunction<PointCost<Model>, 2, kN, kPoseSize, kWarpSize>(
+            new PointCost<Model>(X, obs, BoardWarpBasis(board, index)));
+      } else {
+        cost = new ExactCost<Model, true>(&board, index, obs, width, height,
+                                          options.samples_per_circle, offset);
+      }
+      problem->AddResidualBlock(cost, nullptr, intrinsics, view.pose, warp);
     }
-    problem->AddResidualBlock(cost, nullptr, intrinsics, view.pose);
   }
 }
 
@@ -233,11 +289,24 @@ double MaxRelativeChange(const std::vector<double>& a, const std::vector<double>
 
 }  // namespace
 
+Eigen::Vector2d BoardWarpBasis(const BoardSpec& board, int index) {
+  const Eigen::Vector3d X = board.CircleCenter(index / board.cols, index % board.cols);
+  const Eigen::Vector2d extent = board.Extent();
+  const double xr = X.x() / extent.x(), yr = X.y() / extent.y();
+  return {4.0 * xr * (1.0 - xr), 4.0 * yr * (1.0 - yr)};
+}
+
+Eigen::Vector3d WarpedBoardPoint(const BoardSpec& board, int index, const double* warp) {
+  Eigen::Vector3d X = board.CircleCenter(index / board.cols, index % board.cols);
+  if (warp != nullptr) X.z() += BoardWarpBasis(board, index).dot(Eigen::Vector2d(warp[0], warp[1]));
+  return X;
+}
+
 bool PredictMeasurement(MeasurementModel model, const Camera& camera, const BoardSpec& board,
-                        int index, const double* pose, int samples_per_circle,
-                        Eigen::Vector2d* predicted) {
+                        int index, const double* pose, const double* board_warp,
+                        int samples_per_circle, Eigen::Vector2d* predicted) {
   try {
-    const Circle3d circle = BoardCircleInCamera(board, index, pose);
+    const Circle3d circle = BoardCircleInCamera(board, index, pose, board_warp);
     *predicted = model == MeasurementModel::kProjectedCenter
                      ? ProjectedCircleCenter(camera, circle)
                      : DistortedImageCenter(camera, circle, samples_per_circle);
@@ -249,8 +318,12 @@ bool PredictMeasurement(MeasurementModel model, const Camera& camera, const Boar
 
 BundleSummary SolveBundle(const BundleOptions& options, const BoardSpec& board, LensModelId model,
                           int width, int height, std::vector<double>* params,
-                          std::vector<BundleView>* views) {
+                          std::vector<BundleView>* views, double* board_warp) {
   BundleSummary summary;
+  if (options.estimate_board_warp && board_warp == nullptr) {
+    throw std::invalid_argument("SolveBundle: estimate_board_warp needs board_warp");
+  }
+  double* warp = options.estimate_board_warp ? board_warp : nullptr;
   const std::vector<TermRef> terms = AllTerms(*views);
   const int num_params = GetLensModelInfo(model).num_params;
   if (static_cast<int>(params->size()) != num_params) {
@@ -264,8 +337,8 @@ BundleSummary SolveBundle(const BundleOptions& options, const BoardSpec& board, 
   for (int round = 0; round < max_rounds; ++round) {
     std::vector<OffsetJacobian> offset_jacobians;
     if (with_offset_jacobian &&
-        !ComputeOffsetJacobians(options, board, model, width, height, *params, *views, terms,
-                                &offset_jacobians)) {
+        !ComputeOffsetJacobians(options, board, model, width, height, *params, *views, warp,
+                                terms, &offset_jacobians)) {
       summary.message = "a circle's distorted image cannot be evaluated at the start point "
                         "(part of it behind the camera?)";
       return summary;
@@ -275,7 +348,7 @@ BundleSummary SolveBundle(const BundleOptions& options, const BoardSpec& board, 
     DispatchLensModel(model, [&](auto m) {
       using Model = decltype(m);
       AddResiduals<Model>(options, board, width, height, views, terms, offset_jacobians,
-                          params->data(), &problem);
+                          params->data(), warp, &problem);
     });
     if (!options.fixed_param_indices.empty()) {
       if (static_cast<int>(options.fixed_param_indices.size()) >= num_params) {
@@ -310,11 +383,11 @@ BundleSummary SolveBundle(const BundleOptions& options, const BoardSpec& board, 
 }
 
 bool EccentricityJacobianAt(const Camera& camera, const BoardSpec& board, int index,
-                            const double* pose, int samples_per_circle,
+                            const double* pose, const double* board_warp, int samples_per_circle,
                             Eigen::Matrix<double, 2, Eigen::Dynamic, Eigen::RowMajor>* jacobian) {
   return EccentricityJacobian(camera.model(), camera.width(), camera.height(),
                               camera.params().data(), camera.info().num_params, board, index,
-                              pose, samples_per_circle, jacobian);
+                              pose, board_warp, samples_per_circle, jacobian);
 }
 
 }  // namespace circlemetry::internal

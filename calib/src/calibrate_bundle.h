@@ -1,7 +1,7 @@
 // Private to circlemetry_calib: the Ceres bundle adjustment shared by kIterate (projected-centre
 // model on corrected observations), kExact (distorted-image-centre model) and the uncertainty of
 // every method. One intrinsics block (the lens model's params), one 6-vector pose block per view
-// (angle-axis, translation; camera_from_board).
+// (angle-axis, translation; camera_from_board), and optionally one 2-vector board warp block.
 #pragma once
 
 #include <Eigen/Core>
@@ -34,7 +34,20 @@ struct BundleOptions {
   bool offset_jacobian = false;
   int num_threads = 0;  // Jacobian terms and Ceres (0 = DefaultThreadCount())
   int max_iterations = 100;
+  // Solve the board warp (BoardWarpBasis) as two more global parameters; SolveBundle then needs
+  // `board_warp`, and EstimateUncertainty puts them in the global block with the intrinsics.
+  bool estimate_board_warp = false;
 };
+
+// mrcal's two-parameter board deformation (its calobject_warp; docs/calibration.md#board-warp):
+// circle `index` moves along the board's z by warp · BoardWarpBasis, where the basis is
+// (4 x_r (1 − x_r), 4 y_r (1 − y_r)), x_r = x / max x and y_r = y / max y over the circle centres
+// (= 1 − x̂², 1 − ŷ² with x̂, ŷ ∈ [−1, 1]). Each warp value is the sag at the board's centre line,
+// in the unit of the board points (mm). For the grid boards this is mrcal's definition exactly
+// (its grid for an asymmetric board is 2·cols wide, so its x_r is ours).
+Eigen::Vector2d BoardWarpBasis(const BoardSpec& board, int index);
+// The centre of circle `index` on the warped board (board frame); warp nullptr = flat.
+Eigen::Vector3d WarpedBoardPoint(const BoardSpec& board, int index, const double* warp);
 
 struct BundleSummary {
   bool converged = false;
@@ -43,28 +56,34 @@ struct BundleSummary {
   double final_cost = 0.0;  // ½ Σ r²
 };
 
-// Solves in place: `params` (intrinsics) and each view's pose.
+// Solves in place: `params` (intrinsics), each view's pose and, when options.estimate_board_warp,
+// the 2 values of `board_warp` (seed in, solution out; ignored otherwise: the board is flat).
 BundleSummary SolveBundle(const BundleOptions& options, const BoardSpec& board, LensModelId model,
                           int width, int height, std::vector<double>* params,
-                          std::vector<BundleView>* views);
+                          std::vector<BundleView>* views, double* board_warp = nullptr);
 
-// Measurement predicted by `model` for circle `index` of a view with pose rt; false when the circle
-// (partly) falls behind the camera.
+// Measurement predicted by `model` for circle `index` of a view with pose rt on a board with warp
+// `board_warp` (nullptr = flat); false when the circle (partly) falls behind the camera.
 bool PredictMeasurement(MeasurementModel model, const Camera& camera, const BoardSpec& board,
-                        int index, const double* pose, int samples_per_circle,
-                        Eigen::Vector2d* predicted);
+                        int index, const double* pose, const double* board_warp,
+                        int samples_per_circle, Eigen::Vector2d* predicted);
 
 // ∂δ/∂(intrinsics, pose) of one circle's eccentricity (2 × (params + 6)), by the same central
-// differences as the bundle's; false when the circle cannot be evaluated.
+// differences as the bundle's; false when the circle cannot be evaluated. δ's dependence on the
+// warp (through the disc's position and tilt) is left out, as the bundle leaves it out.
 bool EccentricityJacobianAt(const Camera& camera, const BoardSpec& board, int index,
-                            const double* pose, int samples_per_circle,
+                            const double* pose, const double* board_warp, int samples_per_circle,
                             Eigen::Matrix<double, 2, Eigen::Dynamic, Eigen::RowMajor>* jacobian);
 
 // The parameter covariance (intrinsics and every pose, from the block structure of JᵀJ of the
 // same problem at the given solution; σ estimated from the residuals) and the projection
-// uncertainty at the centre and corners by both rules of uncertainty.h. In full_covariance.cc.
+// uncertainty at the centre and corners by both rules of uncertainty.h. With
+// options.estimate_board_warp the warp `board_warp` joins the intrinsics in the global block and
+// its 2×2 covariance goes to *warp_covariance (when given). In full_covariance.cc.
 CalibrationUncertainty EstimateUncertainty(const BundleOptions& options, const BoardSpec& board,
                                            const Camera& camera,
-                                           const std::vector<BundleView>& views);
+                                           const std::vector<BundleView>& views,
+                                           const double* board_warp = nullptr,
+                                           Eigen::Matrix2d* warp_covariance = nullptr);
 
 }  // namespace circlemetry::internal

@@ -19,7 +19,9 @@ struct PreparedViews {
 
 // mrcal_optimize on the prepared views, seeded with a pinhole `seed_focal_px` and the image centre,
 // poses from solvePnP on each view's valid points, then staged: core + frames, then + distortion.
-// On success fills `params` and the poses in `views->bundle`; otherwise returns a reason.
+// On success fills `params` and the poses in `views->bundle`; otherwise returns a reason. With
+// options.estimate_board_warp mrcal also solves its calobject_warp into `board_warp` (2 values,
+// the same definition as BoardWarpBasis), in a third stage after the distortion.
 struct MrcalRunSummary {
   bool ok = false;
   std::string message;
@@ -28,6 +30,6 @@ struct MrcalRunSummary {
 };
 MrcalRunSummary RunMrcal(const CalibrationOptions& options, const BoardSpec& board,
                          const Eigen::Vector2i& image_size, double seed_focal_px,
-                         std::vector<double>* params, PreparedViews* views);
+                         std::vector<double>* params, PreparedViews* views, double* board_warp);
 
 }  // namespace circlemetry::internal

@@ -66,6 +66,12 @@ json ResultJson(const CalibrationResult& r) {
   j["views_used"] = r.views_used();
   j["solve_time_s"] = r.solve_time_s;
   j["solver_iterations"] = r.solver_iterations;
+  if (r.board_warp_estimated) {
+    // (k_x, k_y) of CalibrationOptions::estimate_board_warp: sags at the board's centre lines.
+    j["board_warp_mm"] = json::array({r.board_warp_mm.x(), r.board_warp_mm.y()});
+    j["board_warp_stddev_mm"] =
+        json::array({r.board_warp_stddev_mm.x(), r.board_warp_stddev_mm.y()});
+  }
   if (r.status != CalibrationStatus::kFailed) {
     j["lens_model"] = r.camera.info().name;
     j["image_size"] = json::array({r.camera.width(), r.camera.height()});
@@ -246,6 +252,13 @@ CameraFile CameraFileFromCalibration(const CalibrationResult& result) {
     rec.rvec = v.rvec;
     rec.tvec = v.tvec;
     f.views.push_back(rec);
+  }
+  if (result.board_warp_estimated) {
+    // Not a field of CameraFile: the camera does not depend on it, it describes the board.
+    f.extra_json = json{{"board_warp_mm", {result.board_warp_mm.x(), result.board_warp_mm.y()}},
+                        {"board_warp_stddev_mm",
+                         {result.board_warp_stddev_mm.x(), result.board_warp_stddev_mm.y()}}}
+                       .dump();
   }
   return f;
 }

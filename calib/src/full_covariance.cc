@@ -9,12 +9,21 @@
 //     Σ_vw = K_v Σ_θθ K_wᵀ + [v = w] σ² C_v⁻¹.
 // That costs O(V) 6×6 inversions and one params×params one, against (params + 6V)³ for the dense
 // inverse, and memory O(V) instead of O(V²).
+//
+// With the board warp solved, its two parameters w join θ in the global block g = (θ, w), so S is
+// (params + 2)², and Σ_θθ is the intrinsics' block of σ² S⁻¹: their σ include the warp's. The
+// result's structure (uncertainty.h) holds poses as responses to θ alone, so the warp is
+// marginalised into it: with w = R θ + e_w (R = Σ_wθ Σ_θθ⁻¹, Σ_w|θ = Σ_ww − R Σ_θw),
+//     K_v = K_vθ + K_vw R,   Σ_v|θ = σ² C_v⁻¹ + K_vw Σ_w|θ K_vwᵀ.
+// Σ_θθ, Σ_θv and Σ_vv are then exact; Σ_vw of two different views lacks K_vw Σ_w|θ K_wwᵀ (the
+// views' shared response to the warp's own error), which that structure cannot hold.
 #include <ceres/jet.h>
 #include <ceres/rotation.h>
 
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
+#include <stdexcept>
 #include <string>
 
 #include "calibrate_bundle.h"
@@ -24,23 +33,28 @@ namespace circlemetry::internal {
 namespace {
 
 constexpr int kPoseSize = 6;
+constexpr int kWarpSize = 2;
 using Matrix6 = Eigen::Matrix<double, 6, 6>;
 using Matrix26 = Eigen::Matrix<double, 2, 6>;
 
-// The projected centre of board point X under (params, pose) and its Jacobian with respect to
-// both, by forward-mode autodiff of the model's own Project (the residual of every method has
-// this Jacobian; kDistortedImageCenter optionally adds ∂δ/∂θ).
+// The projected centre of board point X (flat) moved by warp · basis along z, under
+// (params, pose), and its Jacobian with respect to all three, by forward-mode autodiff of the
+// model's own Project (the residual of every method has this Jacobian; kDistortedImageCenter
+// optionally adds ∂δ/∂θ).
 template <typename Model>
 bool ProjectedPointJacobian(const std::vector<double>& params, const double* pose,
-                            const Eigen::Vector3d& X, Eigen::Vector2d* projected,
-                            Eigen::MatrixXd* J_intr, Matrix26* J_pose) {
+                            const Eigen::Vector3d& X, const Eigen::Vector2d& basis,
+                            const Eigen::Vector2d& warp, Eigen::Vector2d* projected,
+                            Eigen::MatrixXd* J_intr, Matrix26* J_pose,
+                            Eigen::Matrix2d* J_warp) {
   constexpr int kN = Model::kNumParams;
-  using Jet = ceres::Jet<double, kN + kPoseSize>;
+  using Jet = ceres::Jet<double, kN + kPoseSize + kWarpSize>;
   Jet intr[kN];
   for (int k = 0; k < kN; ++k) intr[k] = Jet(params[k], k);
   Jet rt[kPoseSize];
   for (int k = 0; k < kPoseSize; ++k) rt[k] = Jet(pose[k], kN + k);
-  const Jet point[3] = {Jet(X.x()), Jet(X.y()), Jet(X.z())};
+  const Jet w[kWarpSize] = {Jet(warp.x(), kN + kPoseSize), Jet(warp.y(), kN + kPoseSize + 1)};
+  const Jet point[3] = {Jet(X.x()), Jet(X.y()), Jet(X.z()) + w[0] * basis.x() + w[1] * basis.y()};
   Jet p_cam[3];
   ceres::AngleAxisRotatePoint(rt, point, p_cam);
   for (int k = 0; k < 3; ++k) p_cam[k] += rt[3 + k];
@@ -50,56 +64,66 @@ bool ProjectedPointJacobian(const std::vector<double>& params, const double* pos
   for (int r = 0; r < 2; ++r) {
     (*projected)(r) = px[r].a;
     J_intr->row(r) = px[r].v.template head<kN>().transpose();
-    J_pose->row(r) = px[r].v.template tail<kPoseSize>().transpose();
+    J_pose->row(r) = px[r].v.template segment<kPoseSize>(kN).transpose();
+    J_warp->row(r) = px[r].v.template tail<kWarpSize>().transpose();
   }
   return true;
 }
 
-// JᵀJ blocks and the residuals' square sum of one view (definitions at the top).
+// JᵀJ blocks and the residuals' square sum of one view (definitions at the top); the global
+// block is the intrinsics, then the warp when it is solved.
 struct ViewBlocks {
   bool ok = false;
-  Eigen::MatrixXd A;                           // params × params
-  Eigen::Matrix<double, Eigen::Dynamic, 6> B;  // params × 6
+  Eigen::MatrixXd A;                           // global × global
+  Eigen::Matrix<double, Eigen::Dynamic, 6> B;  // global × 6
   Matrix6 C = Matrix6::Zero();
   double sum_sq = 0.0;
 };
 
 ViewBlocks AccumulateView(const BundleOptions& options, const BoardSpec& board,
-                          const Camera& camera, const BundleView& view) {
+                          const Camera& camera, const BundleView& view, const double* warp) {
   const int n = camera.info().num_params;
+  const int ng = n + (warp != nullptr ? kWarpSize : 0);
   ViewBlocks out;
-  out.A = Eigen::MatrixXd::Zero(n, n);
-  out.B = Eigen::Matrix<double, Eigen::Dynamic, 6>::Zero(n, 6);
+  out.A = Eigen::MatrixXd::Zero(ng, ng);
+  out.B = Eigen::Matrix<double, Eigen::Dynamic, 6>::Zero(ng, 6);
   const bool exact = options.model == MeasurementModel::kDistortedImageCenter;
+  const Eigen::Vector2d w = warp != nullptr ? Eigen::Vector2d(warp[0], warp[1])
+                                            : Eigen::Vector2d::Zero();
+  Eigen::MatrixXd J_global(2, ng);
   for (size_t k = 0; k < view.indices.size(); ++k) {
     const int index = view.indices[k];
     const Eigen::Vector3d X = board.CircleCenter(index / board.cols, index % board.cols);
+    const Eigen::Vector2d basis = BoardWarpBasis(board, index);
     Eigen::Vector2d predicted;
     Eigen::MatrixXd J_intr;
     Matrix26 J_pose;
+    Eigen::Matrix2d J_warp;
     const bool ok = DispatchLensModel(camera.model(), [&](auto m) {
-      return ProjectedPointJacobian<decltype(m)>(camera.params(), view.pose, X, &predicted, &J_intr,
-                                                 &J_pose);
+      return ProjectedPointJacobian<decltype(m)>(camera.params(), view.pose, X, basis, w,
+                                                 &predicted, &J_intr, &J_pose, &J_warp);
     });
     if (!ok) return out;
     if (exact) {
-      if (!PredictMeasurement(options.model, camera, board, index, view.pose,
+      if (!PredictMeasurement(options.model, camera, board, index, view.pose, warp,
                               options.samples_per_circle, &predicted)) {
         return out;
       }
       if (options.offset_jacobian) {
         Eigen::Matrix<double, 2, Eigen::Dynamic, Eigen::RowMajor> J_offset;
-        if (!EccentricityJacobianAt(camera, board, index, view.pose, options.samples_per_circle,
-                                    &J_offset)) {
+        if (!EccentricityJacobianAt(camera, board, index, view.pose, warp,
+                                    options.samples_per_circle, &J_offset)) {
           return out;
         }
         J_intr += J_offset.leftCols(n);
         J_pose += J_offset.rightCols(kPoseSize);
       }
     }
+    J_global.leftCols(n) = J_intr;
+    if (warp != nullptr) J_global.rightCols(kWarpSize) = J_warp;
     out.sum_sq += (view.observed[k] - predicted).squaredNorm();
-    out.A.noalias() += J_intr.transpose() * J_intr;
-    out.B.noalias() += J_intr.transpose() * J_pose;
+    out.A.noalias() += J_global.transpose() * J_global;
+    out.B.noalias() += J_global.transpose() * J_pose;
     out.C.noalias() += J_pose.transpose() * J_pose;
   }
   out.ok = true;
@@ -122,15 +146,25 @@ bool InverseSpd(const Eigen::MatrixXd& M, double rel, Eigen::MatrixXd* inverse, 
 
 CalibrationUncertainty EstimateUncertainty(const BundleOptions& options, const BoardSpec& board,
                                            const Camera& camera,
-                                           const std::vector<BundleView>& views) {
+                                           const std::vector<BundleView>& views,
+                                           const double* board_warp,
+                                           Eigen::Matrix2d* warp_covariance) {
   CalibrationUncertainty out;
   const int num_params = camera.info().num_params;
   const int num_views = static_cast<int>(views.size());
+  if (options.estimate_board_warp && board_warp == nullptr) {
+    throw std::invalid_argument("EstimateUncertainty: estimate_board_warp needs board_warp");
+  }
+  const double* warp = options.estimate_board_warp ? board_warp : nullptr;
   std::vector<char> fixed(num_params, 0);
   for (int k : options.fixed_param_indices) fixed.at(k) = 1;
-  std::vector<int> free;  // free intrinsics, in params order
+  std::vector<int> free;  // free global parameters: intrinsics in params order, then the warp
   for (int k = 0; k < num_params; ++k) {
     if (!fixed[k]) free.push_back(k);
+  }
+  const int nfi = static_cast<int>(free.size());  // free intrinsics
+  if (warp != nullptr) {
+    for (int k = 0; k < kWarpSize; ++k) free.push_back(num_params + k);
   }
   const int nf = static_cast<int>(free.size());
   int m = 0;
@@ -148,7 +182,8 @@ CalibrationUncertainty EstimateUncertainty(const BundleOptions& options, const B
   // so the numbers do not depend on the thread count.
   std::vector<ViewBlocks> blocks(num_views);
   ParallelFor(
-      0, num_views, [&](int v) { blocks[v] = AccumulateView(options, board, camera, views[v]); },
+      0, num_views,
+      [&](int v) { blocks[v] = AccumulateView(options, board, camera, views[v], warp); },
       options.num_threads);
   double sum_sq = 0.0;
   Eigen::MatrixXd A = Eigen::MatrixXd::Zero(nf, nf);
@@ -212,8 +247,25 @@ CalibrationUncertainty EstimateUncertainty(const BundleOptions& options, const B
   const double var = out.sigma_px * out.sigma_px;
   const Eigen::MatrixXd cov_free = var * d_intr.asDiagonal() * S_inv * d_intr.asDiagonal();
   out.intrinsics_covariance = Eigen::MatrixXd::Zero(num_params, num_params);
-  for (int a = 0; a < nf; ++a) {
-    for (int b = 0; b < nf; ++b) out.intrinsics_covariance(free[a], free[b]) = cov_free(a, b);
+  for (int a = 0; a < nfi; ++a) {
+    for (int b = 0; b < nfi; ++b) out.intrinsics_covariance(free[a], free[b]) = cov_free(a, b);
+  }
+  // The warp marginalised into the poses' blocks (top of the file), in scaled coordinates:
+  // R_s = P_wθ P_θθ⁻¹ and P_w|θ = P_ww − R_s P_θw of P = S⁻¹ (σ² cancels in R).
+  const int nw = nf - nfi;
+  Eigen::MatrixXd R_s = Eigen::MatrixXd::Zero(nw, nfi);
+  Eigen::MatrixXd P_w_given_theta = Eigen::MatrixXd::Zero(nw, nw);
+  if (nw > 0) {
+    const Eigen::MatrixXd P_ww = S_inv.bottomRightCorner(nw, nw);
+    if (nfi > 0) {
+      const Eigen::MatrixXd P_tt = S_inv.topLeftCorner(nfi, nfi);
+      const Eigen::MatrixXd P_wt = S_inv.bottomLeftCorner(nw, nfi);
+      R_s = P_tt.ldlt().solve(P_wt.transpose()).transpose();
+      P_w_given_theta = P_ww - R_s * P_wt.transpose();
+    } else {
+      P_w_given_theta = P_ww;
+    }
+    if (warp_covariance != nullptr) *warp_covariance = cov_free.bottomRightCorner(nw, nw);
   }
   out.intrinsics_stddev.resize(num_params);
   for (int k = 0; k < num_params; ++k) {
@@ -222,13 +274,16 @@ CalibrationUncertainty EstimateUncertainty(const BundleOptions& options, const B
   out.views.resize(num_views);
   for (int v = 0; v < num_views; ++v) {
     // Unscaled: K_v = D_v K_s,v D_θ⁻¹ and Σ_v|θ = σ² D_v C_s,v⁻¹ D_v.
-    const Eigen::MatrixXd K_s = -C_inv_s[v] * B_s[v].transpose();  // 6 × free
+    const Eigen::MatrixXd K_g = -C_inv_s[v] * B_s[v].transpose();  // 6 × free global
+    const Eigen::MatrixXd K_w = K_g.rightCols(nw);
+    const Eigen::MatrixXd K_s = K_g.leftCols(nfi) + K_w * R_s;
+    const Eigen::MatrixXd C_cond_s = C_inv_s[v] + K_w * P_w_given_theta * K_w.transpose();
     ViewPoseCovariance& pc = out.views[v];
     pc.pose_from_intrinsics = Eigen::MatrixXd::Zero(kPoseSize, num_params);
-    for (int a = 0; a < nf; ++a) {
+    for (int a = 0; a < nfi; ++a) {
       pc.pose_from_intrinsics.col(free[a]) = d_pose[v].cwiseProduct(K_s.col(a)) / d_intr(a);
     }
-    pc.conditional_covariance = var * d_pose[v].asDiagonal() * C_inv_s[v] * d_pose[v].asDiagonal();
+    pc.conditional_covariance = var * d_pose[v].asDiagonal() * C_cond_s * d_pose[v].asDiagonal();
   }
   out.ok = true;
 

@@ -11,6 +11,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <stdexcept>
 #include <opencv2/calib3d.hpp>
 
 #include "calibrate_internal.h"
@@ -28,7 +29,7 @@ bool Has(const std::vector<ParamGroup>& groups, ParamGroup g) {
 
 MrcalRunSummary RunMrcal(const CalibrationOptions& options, const BoardSpec& board,
                          const Eigen::Vector2i& image_size, double seed_focal_px,
-                         std::vector<double>* params, PreparedViews* views) {
+                         std::vector<double>* params, PreparedViews* views, double* board_warp) {
   MrcalRunSummary summary;
   if (board.pattern == BoardPattern::kHexagonalCircles) {
     // Prefixed "mrcal: " by the caller.
@@ -128,20 +129,30 @@ MrcalRunSummary RunMrcal(const CalibrationOptions& options, const BoardSpec& boa
   const int imagersize[2] = {image_size.x(), image_size.y()};
   const mrcal_problem_constants_t constants = {0.1, 1e7};  // point ranges: unused without points
   mrcal_stats_t stats{};
-  // Stage 1: core + frames with the distortion at its seed; stage 2: everything.
-  for (int stage = 0; stage < 2; ++stage) {
+  // mrcal's board warp, seeded flat; mrcal reads it whenever it is given, so it is passed only
+  // when solved (otherwise the board is flat exactly as before).
+  mrcal_calobject_warp_t warp{};
+  const bool with_warp = options.estimate_board_warp;
+  if (with_warp && board_warp == nullptr) {
+    throw std::invalid_argument("RunMrcal: estimate_board_warp needs board_warp");
+  }
+  // Stage 1: core + frames with the distortion at its seed; stage 2: everything; stage 3 (warp on):
+  // everything and the warp, started from the flat solution as mrcal-calibrate-cameras does.
+  for (int stage = 0; stage < 3; ++stage) {
     mrcal_problem_selections_t selections{};
     selections.do_optimize_intrinsics_core = !fix_core;
     selections.do_optimize_intrinsics_distortions =
-        stage == 1 && !fix_distortion && info.num_distortion > 0;
+        stage >= 1 && !fix_distortion && info.num_distortion > 0;
     selections.do_optimize_extrinsics = false;
     selections.do_optimize_frames = true;
-    selections.do_optimize_calobject_warp = false;
+    selections.do_optimize_calobject_warp = stage == 2;
     selections.do_apply_regularization = false;  // apples to apples with OpenCV's objective
-    selections.do_apply_outlier_rejection = stage == 1 && options.mrcal_outlier_rejection;
+    selections.do_apply_outlier_rejection = stage >= 1 && options.mrcal_outlier_rejection;
     if (stage == 1 && !selections.do_optimize_intrinsics_distortions) continue;
+    if (stage == 2 && !with_warp) continue;
     stats = mrcal_optimize(nullptr, -1, nullptr, -1, intrinsics.data(), nullptr, frames.data(),
-                           nullptr, nullptr, 1, 0, num_frames, 0, 0, observations.data(), nullptr,
+                           nullptr, with_warp ? &warp : nullptr, 1, 0, num_frames, 0, 0,
+                           observations.data(), nullptr,
                            num_frames, 0, pool.data(), &lensmodel, imagersize, selections,
                            &constants, board.spacing_mm, W, H, false, false);
     if (!(stats.rms_reproj_error__pixels >= 0.0) ||
@@ -151,6 +162,10 @@ MrcalRunSummary RunMrcal(const CalibrationOptions& options, const BoardSpec& boa
     }
   }
   *params = intrinsics;
+  if (with_warp) {
+    board_warp[0] = warp.x2;
+    board_warp[1] = warp.y2;
+  }
   for (int f = 0; f < num_frames; ++f) {
     for (int k = 0; k < 3; ++k) {
       views->bundle[f].pose[k] = frames[f].r.xyz[k];  // frames_toref = camera_from_board here

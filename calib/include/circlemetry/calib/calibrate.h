@@ -90,6 +90,14 @@ struct CalibrationOptions {
   // kMrcal only.
   bool mrcal_outlier_rejection = false;
 
+  // kIterate / kExact / kMrcal: the board is not assumed flat but bent by mrcal's two-parameter
+  // warp (its calobject_warp): circle centre (x, y) moves along the board's z by
+  //     k_x · (1 − x̂²) + k_y · (1 − ŷ²),   x̂ = 2x / max x − 1, ŷ = 2y / max y − 1 ∈ [−1, 1]
+  // over the circle centres, so k_x, k_y are the sags (mm) at the board's centre lines. Two more
+  // global parameters, in the uncertainty too (CalibrationResult::board_warp_*). kZhang
+  // (cv::calibrateCamera) has no such model and ignores it.
+  bool estimate_board_warp = false;
+
   // Called with one line of progress per stage/iteration (e.g. to print on stderr); may be empty.
   std::function<void(const std::string&)> progress;
 };
@@ -141,6 +149,12 @@ struct CalibrationResult {
   std::vector<IterationRecord> history;
   CalibrationUncertainty uncertainty;
   double solve_time_s = 0.0;
+
+  // CalibrationOptions::estimate_board_warp: the fitted (k_x, k_y) in mm (board z, the board
+  // frame's sign) and their σ (σ² (JᵀJ)⁻¹ with the intrinsics; 0 without uncertainty).
+  bool board_warp_estimated = false;
+  Eigen::Vector2d board_warp_mm{0, 0};
+  Eigen::Vector2d board_warp_stddev_mm{0, 0};
 
   bool ok() const { return status == CalibrationStatus::kOk; }
   int views_used() const;
