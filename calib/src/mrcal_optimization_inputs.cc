@@ -69,7 +69,10 @@ std::string StoredZip(const std::vector<std::pair<std::string, std::string>>& fi
   constexpr uint64_t kMax32 = 0xFFFFFFFFull;
   if (files.size() >= 0xffff) throw std::invalid_argument("zip: too many entries without ZIP64");
   std::string out, central;
-  for (const auto& [name, contents] : files) {
+  for (const auto& file : files) {
+    // Not a structured binding: C++17 lambdas cannot capture one (clang refuses).
+    const std::string& name = file.first;
+    const std::string& contents = file.second;
     if (contents.size() >= kMax32 || out.size() + contents.size() + 30 + name.size() >= kMax32) {
       throw std::invalid_argument("zip: entry '" + name + "' exceeds 4 GiB (ZIP64 not written)");
     }
