@@ -16,35 +16,13 @@
 #include "circlemetry/calib/circle_image.h"
 #include "circlemetry/synth/board_scene.h"
 #include "circlemetry/synth/presets.h"
+#include "synthetic_board_scene.h"
 
 namespace circlemetry {
 namespace {
 
-BoardSpec TestBoard() {
-  BoardSpec b;
-  b.rows = 9;
-  b.cols = 12;
-  b.spacing_mm = 12.0;  // centres span 132 × 96 mm
-  b.diameter_mm = 6.0;
-  return b;
-}
-
-struct Scene {
-  Camera camera;
-  BoardSpec board;
-  std::vector<synth::RigidPose> poses;
-};
-
-Scene MakeScene(int views, uint64_t seed) {
-  Scene s;
-  s.camera = synth::PresetCamera(synth::CameraPreset::kPaperMildQuarter);
-  s.board = TestBoard();
-  synth::BoardPoseSamplingOptions o;
-  o.min_tilt_deg = 10.0;
-  o.max_tilt_deg = 50.0;
-  s.poses = synth::SampleBoardPoses(s.camera, s.board, views, seed, o);
-  return s;
-}
+using Scene = SyntheticBoardScene;
+Scene MakeScene(int views, uint64_t seed) { return MakeSyntheticBoardScene(views, seed); }
 
 // The disc of circle i on the board bent by z = k_x (1 − x̂²) + k_y (1 − ŷ²): its centre moved
 // along the board's z, its plane the surface's tangent plane there.

@@ -15,31 +15,15 @@
 #include "circlemetry/calib/uncertainty.h"
 #include "circlemetry/synth/board_scene.h"
 #include "circlemetry/synth/presets.h"
+#include "synthetic_board_scene.h"
 
 namespace circlemetry {
 namespace {
 
 using Vector6 = Eigen::Matrix<double, 6, 1>;
 
-struct Scene {
-  Camera camera;
-  BoardSpec board;
-  std::vector<synth::RigidPose> poses;
-};
-
-Scene MakeScene(int views, uint64_t seed) {
-  Scene s;
-  s.camera = synth::PresetCamera(synth::CameraPreset::kPaperMildQuarter);
-  s.board.rows = 9;
-  s.board.cols = 12;
-  s.board.spacing_mm = 12.0;
-  s.board.diameter_mm = 6.0;
-  synth::BoardPoseSamplingOptions o;
-  o.min_tilt_deg = 10.0;
-  o.max_tilt_deg = 50.0;
-  s.poses = synth::SampleBoardPoses(s.camera, s.board, views, seed, o);
-  return s;
-}
+using Scene = SyntheticBoardScene;
+Scene MakeScene(int views, uint64_t seed) { return MakeSyntheticBoardScene(views, seed); }
 
 // Projected circle centres (the model of zhang and mrcal) plus Gaussian noise; `repeat` observes
 // every pose that many times with independent noise. Noise is drawn as unit normals and scaled, so
