@@ -57,20 +57,31 @@ function(circlemetry_add_library name dir)
   target_link_libraries(${name} PUBLIC ${ARG_PUBLIC_LINK} PRIVATE circlemetry_flags ${ARG_PRIVATE_LINK})
 endfunction()
 
-# core: what every subsystem shares; for now the thread pool (core/parallel.h), the only place in
-# circlemetry that starts threads.
-circlemetry_add_library(circlemetry_core core PUBLIC_LINK Threads::Threads)
+# core: what calibration and metrology share and neither owns: errors, atomic file writes, robust
+# statistics, conics and ellipse fits, the lens-model registry and the camera, camera files (one
+# codec per file; mrcal's .cameramodel through libmrcal), grey levels and image loading, limits,
+# the thread pool (the only place in circlemetry that starts threads) and timing. metrology builds
+# on core alone. Ceres is private (camera.cc's Newton uses ceres::Jet), and so is libmrcal.
+circlemetry_add_library(circlemetry_core core
+  PUBLIC_LINK Eigen3::Eigen opencv_core Threads::Threads
+  PRIVATE_LINK Ceres::ceres opencv_imgcodecs mrcal::mrcal yaml-cpp nlohmann_json::nlohmann_json)
 circlemetry_add_library(circlemetry_calib calib
-  PUBLIC_LINK circlemetry_core Eigen3::Eigen ${OpenCV_LIBS} Ceres::ceres
-  PRIVATE_LINK mrcal::mrcal yaml-cpp nlohmann_json::nlohmann_json)
+  PUBLIC_LINK circlemetry_core Eigen3::Eigen ${OpenCV_LIBS}
+  PRIVATE_LINK Ceres::ceres mrcal::mrcal yaml-cpp nlohmann_json::nlohmann_json)
 circlemetry_add_library(circlemetry_metrology metrology
-  PUBLIC_LINK circlemetry_calib
-  PRIVATE_LINK yaml-cpp nlohmann_json::nlohmann_json)
+  PUBLIC_LINK circlemetry_core Eigen3::Eigen opencv_core opencv_imgproc
+  PRIVATE_LINK Ceres::ceres opencv_calib3d yaml-cpp nlohmann_json::nlohmann_json)
 circlemetry_add_library(circlemetry_synth synth
   PUBLIC_LINK circlemetry_calib circlemetry_metrology
   PRIVATE_LINK yaml-cpp nlohmann_json::nlohmann_json)
 
-target_compile_definitions(circlemetry_calib PUBLIC CIRCLEMETRY_VERSION="${PROJECT_VERSION}")
+# The layers: core under everything; calib and metrology side by side, neither reaching the other.
+circlemetry_forbid_link(circlemetry_core circlemetry_calib)
+circlemetry_forbid_link(circlemetry_core circlemetry_metrology)
+circlemetry_forbid_link(circlemetry_metrology circlemetry_calib)
+circlemetry_forbid_link(circlemetry_calib circlemetry_metrology)
+
+target_compile_definitions(circlemetry_core PUBLIC CIRCLEMETRY_VERSION="${PROJECT_VERSION}")
 
 # Executables -----------------------------------------------------------------------------------
 file(GLOB tool_srcs CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/tools/*.cc)
@@ -100,14 +111,22 @@ if(CIRCLEMETRY_BUILD_TESTS)
   enable_testing()
   find_package(GTest REQUIRED)
   include(GoogleTest)
-  # One test binary per subsystem keeps link time low: tests/cpp/<subsystem>_*_test.cc
-  foreach(sub calib metrology synth)
+  # One test binary per library, linking that library and what its tests need as fixtures:
+  # core's tests link core alone (and libmrcal and OpenCV's projectPoints, their references for the
+  # lens models); calib's and
+  # metrology's link the renderer (synth) for their synthetic frames; cli's the tools' common code.
+  #   tests/cpp/<library>_*_test.cc -> <library>_tests, ctest names "<library>/Suite.Test"
+  set(test_libs_core circlemetry_core mrcal::mrcal opencv_calib3d)
+  set(test_libs_calib circlemetry_calib circlemetry_synth mrcal::mrcal)
+  set(test_libs_metrology circlemetry_metrology circlemetry_synth)
+  set(test_libs_synth circlemetry_synth)
+  set(test_libs_cli circlemetry_cli)
+  foreach(sub core calib metrology synth cli)
     file(GLOB test_srcs CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/tests/cpp/${sub}_*_test.cc)
     if(test_srcs)
       add_executable(${sub}_tests ${test_srcs} ${CMAKE_SOURCE_DIR}/tests/cpp/test_support.cc)
       target_include_directories(${sub}_tests PRIVATE ${CMAKE_SOURCE_DIR}/tests/cpp)
-      # circlemetry_cli: tools/cli_common is tested in calib_cli_common_test.cc
-      target_link_libraries(${sub}_tests PRIVATE circlemetry_cli circlemetry_synth circlemetry_flags mrcal::mrcal
+      target_link_libraries(${sub}_tests PRIVATE ${test_libs_${sub}} circlemetry_flags
                             nlohmann_json::nlohmann_json yaml-cpp GTest::gtest GTest::gtest_main)
       target_compile_definitions(${sub}_tests PRIVATE
         CIRCLEMETRY_SOURCE_DIR="${CMAKE_SOURCE_DIR}" CIRCLEMETRY_BINARY_DIR="${CMAKE_BINARY_DIR}")
@@ -133,7 +152,10 @@ else()
   include(CMakePackageConfigHelpers)
   foreach(lib core calib metrology synth)
     set_target_properties(circlemetry_${lib} PROPERTIES EXPORT_NAME ${lib})
-    install(DIRECTORY ${CMAKE_SOURCE_DIR}/${lib}/include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+    # mrcal_c.h is how core and calib include libmrcal's C headers from C++; no public header
+    # includes it, so a consumer never needs mrcal's headers.
+    install(DIRECTORY ${CMAKE_SOURCE_DIR}/${lib}/include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}
+            PATTERN mrcal_c.h EXCLUDE)
   endforeach()
   # circlemetry_flags carries only warnings (and sanitizers); static libraries name it as a link
   # dependency, so it is exported too.
@@ -169,6 +191,12 @@ if(CIRCLEMETRY_BUILD_TESTS)
                    -B ${CMAKE_BINARY_DIR}/dependency_cycle_check -G Ninja)
   set_tests_properties(build/dependency_cycle_is_an_error PROPERTIES
                        PASS_REGULAR_EXPRESSION "dependency graph contains the following strongly connected component")
+  # And the layering rule: a library reaching a forbidden one through a third fails to configure.
+  add_test(NAME build/layering_rule_is_an_error
+           COMMAND ${CMAKE_COMMAND} -S ${CMAKE_SOURCE_DIR}/tests/cmake/forbidden_link
+                   -B ${CMAKE_BINARY_DIR}/forbidden_link_check -G Ninja)
+  set_tests_properties(build/layering_rule_is_an_error PROPERTIES
+                       PASS_REGULAR_EXPRESSION "layering rule broken: top must not link low")
 endif()
 
 if(CIRCLEMETRY_BUILD_PYTHON AND EXISTS ${CMAKE_SOURCE_DIR}/pybind/CMakeLists.txt)

@@ -29,7 +29,7 @@
 #include "circlemetry/calib/calibrate.h"
 #include "circlemetry/calib/circle_grid_detector.h"
 #include "circlemetry/calib/grid_ordering.h"
-#include "circlemetry/calib/robust_statistics.h"
+#include "circlemetry/core/robust_statistics.h"
 #include "machine_load.h"
 #include "circlemetry/synth/board_scene.h"
 #include "circlemetry/synth/presets.h"

@@ -22,8 +22,8 @@
 #include <string>
 #include <vector>
 
-#include "circlemetry/calib/conic.h"
-#include "circlemetry/calib/ellipse_fit.h"
+#include "circlemetry/core/conic.h"
+#include "circlemetry/core/ellipse_fit.h"
 
 namespace {
 

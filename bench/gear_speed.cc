@@ -30,7 +30,7 @@
 #include <thread>
 #include <vector>
 
-#include "circlemetry/calib/robust_statistics.h"
+#include "circlemetry/core/robust_statistics.h"
 #include "machine_load.h"
 #include "circlemetry/metrology/gear_measurement.h"
 #include "circlemetry/synth/gear_scene.h"

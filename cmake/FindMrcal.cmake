@@ -1,6 +1,6 @@
 # Finds Debian's libmrcal-dev (mrcal 2.2), which ships neither a pkg-config file nor a CMake config.
 # Defines the imported target mrcal::mrcal. Its headers lack extern "C" guards: include them through
-# <circlemetry/calib/mrcal_c.h> (calib/src) rather than directly.
+# <circlemetry/core/mrcal_c.h> (calib/src) rather than directly.
 find_path(MRCAL_INCLUDE_DIR mrcal/mrcal.h)
 find_library(MRCAL_LIBRARY NAMES mrcal)
 include(FindPackageHandleStandardArgs)

@@ -12,8 +12,8 @@
 #include <cmath>
 #include <limits>
 
-#include "circlemetry/calib/camera_exports.h"
-#include "circlemetry/calib/errors.h"
+#include "circlemetry/core/camera_exports.h"
+#include "circlemetry/core/errors.h"
 #include "fuzz_util.h"
 
 using namespace circlemetry;

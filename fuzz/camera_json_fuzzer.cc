@@ -1,6 +1,6 @@
 // camera.json (ParseCameraJson): any bytes. An accepted camera must write back (CameraJsonString)
 // to text that reads again and writes the same.
-#include "circlemetry/calib/camera_io.h"
+#include "circlemetry/core/camera_io.h"
 #include "fuzz_util.h"
 
 using namespace circlemetry;

@@ -1,7 +1,7 @@
 // OpenCV FileStorage camera files (ParseOpenCVCamera: YAML, XML or JSON, as cv::FileStorage reads
 // them from memory, and our checks): any bytes. An accepted camera must write back
 // (OpenCVCameraString, YAML and XML) to text that reads again and writes the same.
-#include "circlemetry/calib/camera_io.h"
+#include "circlemetry/core/camera_io.h"
 #include "fuzz_util.h"
 
 using namespace circlemetry;

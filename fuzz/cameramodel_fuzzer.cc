@@ -1,7 +1,7 @@
 // mrcal .cameramodel (ParseMrcalCameraModel, i.e. libmrcal's reader and our checks): any bytes. An
 // accepted camera must write back (MrcalCameraModelString) to text that reads again and writes
 // the same.
-#include "circlemetry/calib/camera_io.h"
+#include "circlemetry/core/camera_io.h"
 #include "fuzz_util.h"
 
 using namespace circlemetry;

@@ -9,7 +9,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <typeinfo>
 
-#include "circlemetry/calib/errors.h"
+#include "circlemetry/core/errors.h"
 #include "circlemetry/core/parallel.h"
 
 namespace circlemetry::fuzz {

@@ -15,7 +15,7 @@
 #include <string>
 #include <vector>
 
-#include "circlemetry/calib/camera.h"
+#include "circlemetry/core/camera.h"
 #include "circlemetry/metrology/tracker_link.h"
 
 namespace circlemetry::fuzz {

@@ -3,7 +3,7 @@
 
 #include "bindings.h"
 #include "circlemetry/calib/calibration_report.h"
-#include "circlemetry/calib/camera_io.h"
+#include "circlemetry/core/camera_io.h"
 #include "circlemetry/calib/uncertainty.h"
 #include "helpers.h"
 

@@ -1,11 +1,11 @@
 // circlemetry.LensModel (generated from the CIRCLEMETRY_LENS_MODELS registry) and circlemetry.Camera.
-#include "circlemetry/calib/camera.h"
+#include "circlemetry/core/camera.h"
 
 #include <algorithm>
 #include <cctype>
 
 #include "bindings.h"
-#include "circlemetry/calib/camera_models.h"
+#include "circlemetry/core/camera_models.h"
 #include "helpers.h"
 
 namespace circlemetry::python {

@@ -1,11 +1,11 @@
 // Camera exports (camera_exports.h): Camera.to_ros_camera_info / to_colmap / to_kalibr, the
 // matching from_* readers and Camera.export(path, format). Camera.load reads all three back.
-#include "circlemetry/calib/camera_exports.h"
+#include "circlemetry/core/camera_exports.h"
 
 #include <optional>
 
 #include "bindings.h"
-#include "circlemetry/calib/file_util.h"
+#include "circlemetry/core/file_util.h"
 #include "helpers.h"
 
 namespace circlemetry::python {

@@ -1,7 +1,7 @@
 // Camera files (camera_io.h): Camera.load / Camera.save for camera.json, OpenCV YAML/XML and mrcal
 // .cameramodel (chosen by extension; load also reads the exports of camera_exports.h), and
 // CameraFile for the calibration metadata of camera.json.
-#include "circlemetry/calib/camera_io.h"
+#include "circlemetry/core/camera_io.h"
 
 #include "bindings.h"
 #include "helpers.h"

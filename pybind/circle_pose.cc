@@ -2,7 +2,7 @@
 #include "circlemetry/metrology/circle_pose.h"
 
 #include "bindings.h"
-#include "circlemetry/calib/camera.h"
+#include "circlemetry/core/camera.h"
 #include "helpers.h"
 
 namespace circlemetry::python {

@@ -1,5 +1,5 @@
 // circlemetry.EllipseParams and the conic functions of conic.h (Q as a 3×3 float64 array).
-#include "circlemetry/calib/conic.h"
+#include "circlemetry/core/conic.h"
 
 #include <cmath>
 

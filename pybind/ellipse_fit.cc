@@ -1,5 +1,5 @@
 // circlemetry.fit_ellipse and friends (ellipse_fit.h).
-#include "circlemetry/calib/ellipse_fit.h"
+#include "circlemetry/core/ellipse_fit.h"
 
 #include "bindings.h"
 #include "helpers.h"

@@ -3,7 +3,7 @@
 #include <pybind11/pybind11.h>
 
 #include "bindings.h"
-#include "circlemetry/calib/errors.h"
+#include "circlemetry/core/errors.h"
 
 namespace py = pybind11;
 

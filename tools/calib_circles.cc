@@ -9,10 +9,10 @@
 #include "circlemetry/calib/calibrate.h"
 #include "circlemetry/calib/calibration_report.h"
 #include "circlemetry/calib/calibration_report_html.h"
-#include "circlemetry/calib/camera_io.h"
+#include "circlemetry/core/camera_io.h"
 #include "circlemetry/calib/circle_grid_detector.h"
-#include "circlemetry/calib/file_util.h"
-#include "circlemetry/calib/limits.h"
+#include "circlemetry/core/file_util.h"
+#include "circlemetry/core/limits.h"
 #include "circlemetry/calib/mrcal_optimization_inputs.h"
 #include "cli_common.h"
 

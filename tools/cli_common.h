@@ -33,8 +33,9 @@
 #include <string>
 #include <vector>
 
-#include "circlemetry/calib/errors.h"
-#include "circlemetry/calib/file_util.h"  // WriteFileAtomic for text outputs
+#include "circlemetry/core/errors.h"
+#include "circlemetry/core/file_util.h"  // WriteFileAtomic for text outputs
+#include "circlemetry/core/image_io.h"
 
 namespace circlemetry::cli {
 
@@ -234,17 +235,10 @@ class FrameFeed {
 // "Natural" ordering: digit runs compare as numbers, the rest byte-wise.
 bool NaturalLess(const std::string& a, const std::string& b);
 
-// Loads a single-channel image (colour files are converted to gray) keeping its bit depth:
-// CV_8U, or CV_16U when allow_16bit. Throws InputError naming the file when it is missing,
-// unreadable/corrupt, empty, or of another depth.
-cv::Mat LoadImageGray(const std::string& path, bool allow_16bit = true);
-
-// Encodes with cv::imencode (format from the extension: .png, .pgm, .tif, ...) and writes
-// atomically. Throws InputError for an empty image or unknown extension, std::runtime_error when
-// the file cannot be written.
-void WriteImageAtomic(const std::string& path, const cv::Mat& image);
-// Same, but the path must end in .png (lossless, 8 or 16 bit).
-void WritePngAtomic(const std::string& path, const cv::Mat& image);
+// The image readers and writers are core's (core/image_io.h); the tools call them as cli::.
+using ::circlemetry::LoadImageGray;
+using ::circlemetry::WriteImageAtomic;
+using ::circlemetry::WritePngAtomic;
 
 // Creates `dir` (and parents) if needed; throws InputError naming it when that fails or it is a
 // file.

@@ -4,10 +4,10 @@
 #include <filesystem>
 #include <string>
 
-#include "circlemetry/calib/camera_exports.h"
-#include "circlemetry/calib/camera_io.h"
-#include "circlemetry/calib/errors.h"
-#include "circlemetry/calib/file_util.h"
+#include "circlemetry/core/camera_exports.h"
+#include "circlemetry/core/camera_io.h"
+#include "circlemetry/core/errors.h"
+#include "circlemetry/core/file_util.h"
 #include "cli_common.h"
 
 using namespace circlemetry;

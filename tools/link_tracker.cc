@@ -3,8 +3,8 @@
 #include <sstream>
 
 #include "cli_common.h"
-#include "circlemetry/calib/camera_io.h"
-#include "circlemetry/calib/file_util.h"
+#include "circlemetry/core/camera_io.h"
+#include "circlemetry/core/file_util.h"
 #include "circlemetry/metrology/tracker_link.h"
 
 int main(int argc, char** argv) {

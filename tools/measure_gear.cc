@@ -6,8 +6,8 @@
 #include <string>
 #include <vector>
 
-#include "circlemetry/calib/camera_io.h"
-#include "circlemetry/calib/file_util.h"
+#include "circlemetry/core/camera_io.h"
+#include "circlemetry/core/file_util.h"
 #include "circlemetry/metrology/gear_measurement.h"
 #include "circlemetry/metrology/gear_report.h"
 #include "circlemetry/metrology/gear_spec.h"

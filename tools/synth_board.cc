@@ -6,9 +6,9 @@
 #include <vector>
 
 #include "circlemetry/calib/board.h"
-#include "circlemetry/calib/camera_io.h"
-#include "circlemetry/calib/errors.h"
-#include "circlemetry/calib/limits.h"
+#include "circlemetry/core/camera_io.h"
+#include "circlemetry/core/errors.h"
+#include "circlemetry/core/limits.h"
 #include "circlemetry/synth/board_scene.h"
 #include "circlemetry/synth/presets.h"
 #include "cli_common.h"

@@ -5,8 +5,8 @@
 #include <cstdint>
 #include <string>
 
-#include "circlemetry/calib/camera_io.h"
-#include "circlemetry/calib/limits.h"
+#include "circlemetry/core/camera_io.h"
+#include "circlemetry/core/limits.h"
 #include "circlemetry/synth/imaging.h"
 #include "circlemetry/synth/presets.h"
 #include "cli_common.h"

@@ -7,9 +7,9 @@
 #include <string>
 #include <vector>
 
-#include "circlemetry/calib/camera_io.h"
-#include "circlemetry/calib/errors.h"
-#include "circlemetry/calib/limits.h"
+#include "circlemetry/core/camera_io.h"
+#include "circlemetry/core/errors.h"
+#include "circlemetry/core/limits.h"
 #include "circlemetry/metrology/gear_spec.h"
 #include "circlemetry/synth/board_scene.h"  // pose files
 #include "circlemetry/synth/gear_scene.h"

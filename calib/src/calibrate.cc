@@ -11,7 +11,7 @@
 #include "calibrate_bundle.h"
 #include "calibrate_internal.h"
 #include "circlemetry/calib/circle_image.h"
-#include "circlemetry/calib/errors.h"
+#include "circlemetry/core/errors.h"
 #include "circlemetry/core/parallel.h"
 
 namespace circlemetry {

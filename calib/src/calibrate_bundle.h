@@ -9,7 +9,7 @@
 #include <vector>
 
 #include "circlemetry/calib/board.h"
-#include "circlemetry/calib/camera.h"
+#include "circlemetry/core/camera.h"
 #include "circlemetry/calib/uncertainty.h"
 
 namespace circlemetry::internal {

@@ -5,7 +5,7 @@
 #include <sstream>
 
 #include "circlemetry/calib/calibration_report.h"
-#include "circlemetry/calib/gray_levels.h"
+#include "circlemetry/core/gray_levels.h"
 
 namespace circlemetry {
 namespace {

@@ -7,7 +7,7 @@
 #include <cmath>
 
 #include "circlemetry/calib/calibrate.h"
-#include "circlemetry/calib/errors.h"
+#include "circlemetry/core/errors.h"
 #include "circlemetry/calib/uncertainty.h"
 #include "circlemetry/core/parallel.h"
 

@@ -8,8 +8,8 @@
 #include <opencv2/imgproc.hpp>
 #include <sstream>
 
-#include "circlemetry/calib/errors.h"
-#include "circlemetry/calib/robust_statistics.h"
+#include "circlemetry/core/errors.h"
+#include "circlemetry/core/robust_statistics.h"
 #include "report_figures.h"
 
 namespace circlemetry {

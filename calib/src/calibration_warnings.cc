@@ -6,8 +6,8 @@
 #include <cstdio>
 #include <limits>
 
-#include "circlemetry/calib/errors.h"
-#include "circlemetry/calib/robust_statistics.h"
+#include "circlemetry/core/errors.h"
+#include "circlemetry/core/robust_statistics.h"
 
 namespace circlemetry {
 namespace {

@@ -3,14 +3,14 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <sstream>
 
-#include "circlemetry/calib/errors.h"
-#include "circlemetry/calib/gray_levels.h"
-#include "circlemetry/core/timing.h"
+#include "circlemetry/core/errors.h"
+#include "circlemetry/core/gray_levels.h"
+#include "circlemetry/core/image_io.h"
 #include "circlemetry/core/parallel.h"
+#include "circlemetry/core/timing.h"
 #include "missing_circle_prediction.h"
 #include "tight_gap_refinement.h"
 
@@ -360,9 +360,7 @@ DetectionResult DetectCircleGrid(const cv::Mat& image, const BoardSpec& board,
 
 DetectionResult DetectCircleGridInFile(const std::string& path, const BoardSpec& board,
                                        const DetectorOptions& options) {
-  const cv::Mat img = cv::imread(path, cv::IMREAD_ANYDEPTH | cv::IMREAD_GRAYSCALE);
-  if (img.empty()) throw InputError(path + ": cannot read image (missing or not an image file)");
-  return DetectCircleGrid(img, board, options, path);
+  return DetectCircleGrid(LoadImageGray(path), board, options, path);
 }
 
 }  // namespace circlemetry

@@ -9,7 +9,7 @@
 #include <stdexcept>
 #include <string>
 
-#include "circlemetry/calib/ellipse_fit.h"
+#include "circlemetry/core/ellipse_fit.h"
 
 namespace circlemetry {
 namespace {

@@ -12,8 +12,8 @@
 #include <opencv2/core.hpp>
 #include <vector>
 
-#include "circlemetry/calib/conic.h"
-#include "circlemetry/calib/robust_statistics.h"
+#include "circlemetry/core/conic.h"
+#include "circlemetry/core/robust_statistics.h"
 
 namespace circlemetry::edge_profiles {
 

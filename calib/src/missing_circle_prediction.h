@@ -8,7 +8,7 @@
 #include <vector>
 
 #include "circlemetry/calib/board.h"
-#include "circlemetry/calib/conic.h"
+#include "circlemetry/core/conic.h"
 
 namespace circlemetry {
 

@@ -15,8 +15,8 @@
 #include <opencv2/calib3d.hpp>
 
 #include "calibrate_internal.h"
-#include "circlemetry/calib/errors.h"
-#include "circlemetry/calib/mrcal_c.h"
+#include "circlemetry/core/errors.h"
+#include "circlemetry/core/mrcal_c.h"
 
 namespace circlemetry::internal {
 namespace {

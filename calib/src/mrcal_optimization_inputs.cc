@@ -8,7 +8,7 @@
 #include <cstring>
 #include <stdexcept>
 
-#include "circlemetry/calib/errors.h"
+#include "circlemetry/core/errors.h"
 
 namespace circlemetry {
 namespace npz {

@@ -10,7 +10,7 @@
 #include <vector>
 
 #include "circlemetry/calib/circle_edge_refiner.h"
-#include "circlemetry/calib/conic.h"
+#include "circlemetry/core/conic.h"
 
 namespace circlemetry {
 

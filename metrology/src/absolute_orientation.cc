@@ -11,7 +11,7 @@
 #include <opencv2/core/eigen.hpp>
 #include <sstream>
 
-#include "circlemetry/calib/errors.h"
+#include "circlemetry/core/errors.h"
 #include "pose_internal.h"
 
 namespace circlemetry {

@@ -8,9 +8,9 @@
 #include <cstdio>
 #include <cstring>
 
-#include "circlemetry/calib/errors.h"
-#include "circlemetry/calib/gray_levels.h"
-#include "circlemetry/calib/robust_statistics.h"
+#include "circlemetry/core/errors.h"
+#include "circlemetry/core/gray_levels.h"
+#include "circlemetry/core/robust_statistics.h"
 #include "circlemetry/core/math_constants.h"
 #include "circlemetry/core/parallel.h"
 #include "circlemetry/core/timing.h"

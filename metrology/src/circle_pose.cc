@@ -5,8 +5,8 @@
 #include <cmath>
 #include <sstream>
 
-#include "circlemetry/calib/ellipse_fit.h"
-#include "circlemetry/calib/errors.h"
+#include "circlemetry/core/ellipse_fit.h"
+#include "circlemetry/core/errors.h"
 #include "pose_internal.h"
 
 namespace circlemetry {

@@ -6,7 +6,7 @@
 #include <complex>
 #include <cstdio>
 
-#include "circlemetry/calib/robust_statistics.h"
+#include "circlemetry/core/robust_statistics.h"
 #include "circlemetry/core/math_constants.h"
 
 namespace circlemetry {

@@ -7,10 +7,10 @@
 
 #include <opencv2/imgproc.hpp>
 
-#include "circlemetry/calib/conic.h"
-#include "circlemetry/calib/ellipse_fit.h"
-#include "circlemetry/calib/errors.h"
-#include "circlemetry/calib/robust_statistics.h"
+#include "circlemetry/core/conic.h"
+#include "circlemetry/core/ellipse_fit.h"
+#include "circlemetry/core/errors.h"
+#include "circlemetry/core/robust_statistics.h"
 #include "circlemetry/core/math_constants.h"
 #include "circlemetry/core/timing.h"
 #include "circlemetry/metrology/gear_integrity.h"

@@ -4,7 +4,7 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "circlemetry/calib/gray_levels.h"
+#include "circlemetry/core/gray_levels.h"
 #include "circlemetry/core/math_constants.h"
 
 namespace circlemetry {

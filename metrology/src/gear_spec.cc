@@ -6,9 +6,9 @@
 #include <sstream>
 #include <utility>
 
-#include "circlemetry/calib/errors.h"
-#include "circlemetry/calib/file_util.h"
-#include "circlemetry/calib/limits.h"
+#include "circlemetry/core/errors.h"
+#include "circlemetry/core/file_util.h"
+#include "circlemetry/core/limits.h"
 #include "circlemetry/core/math_constants.h"
 
 namespace circlemetry {

@@ -7,7 +7,7 @@
 #include <string>
 #include <vector>
 
-#include "circlemetry/calib/errors.h"
+#include "circlemetry/core/errors.h"
 
 namespace circlemetry::internal {
 

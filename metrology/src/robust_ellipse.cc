@@ -7,8 +7,8 @@
 
 #include <Eigen/Eigenvalues>
 
-#include "circlemetry/calib/ellipse_fit.h"
-#include "circlemetry/calib/robust_statistics.h"
+#include "circlemetry/core/ellipse_fit.h"
+#include "circlemetry/core/robust_statistics.h"
 
 namespace circlemetry {
 namespace {

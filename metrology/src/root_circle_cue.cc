@@ -4,7 +4,7 @@
 #include <cmath>
 #include <sstream>
 
-#include "circlemetry/calib/errors.h"
+#include "circlemetry/core/errors.h"
 #include "pose_internal.h"
 
 namespace circlemetry {

@@ -5,9 +5,9 @@
 #include <cmath>
 #include <opencv2/imgproc.hpp>
 
-#include "circlemetry/calib/errors.h"
-#include "circlemetry/calib/gray_levels.h"
-#include "circlemetry/calib/robust_statistics.h"
+#include "circlemetry/core/errors.h"
+#include "circlemetry/core/gray_levels.h"
+#include "circlemetry/core/robust_statistics.h"
 #include "pose_internal.h"
 
 namespace circlemetry {

@@ -6,8 +6,8 @@
 #include <set>
 #include <sstream>
 
-#include "circlemetry/calib/errors.h"
-#include "circlemetry/calib/file_util.h"
+#include "circlemetry/core/errors.h"
+#include "circlemetry/core/file_util.h"
 
 namespace circlemetry {
 namespace {

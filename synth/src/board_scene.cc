@@ -10,8 +10,8 @@
 #include <string>
 
 #include "circlemetry/calib/circle_image.h"
-#include "circlemetry/calib/errors.h"
-#include "circlemetry/calib/file_util.h"
+#include "circlemetry/core/errors.h"
+#include "circlemetry/core/file_util.h"
 
 namespace circlemetry::synth {
 namespace {

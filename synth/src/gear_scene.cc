@@ -8,7 +8,7 @@
 #include <stdexcept>
 #include <string>
 
-#include "circlemetry/calib/errors.h"
+#include "circlemetry/core/errors.h"
 
 namespace circlemetry::synth {
 namespace {

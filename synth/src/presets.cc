@@ -1,6 +1,6 @@
 #include "circlemetry/synth/presets.h"
 
-#include "circlemetry/calib/errors.h"
+#include "circlemetry/core/errors.h"
 
 namespace circlemetry::synth {
 

@@ -12,7 +12,7 @@ function(run)
   message("${out}")
 endfunction()
 run(${CMAKE_COMMAND} --install "${BUILD_DIR}" --prefix "${prefix}")
-foreach(f include/circlemetry/core/parallel.h include/circlemetry/calib/camera.h
+foreach(f include/circlemetry/core/parallel.h include/circlemetry/core/camera.h
           include/circlemetry/metrology/gear_measurement.h bin/measure_gear bin/calib_circles
           lib/cmake/circlemetry/circlemetryConfig.cmake)
   if(NOT EXISTS "${prefix}/${f}")

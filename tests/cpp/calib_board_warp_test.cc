@@ -12,7 +12,7 @@
 
 #include "circlemetry/calib/calibrate.h"
 #include "circlemetry/calib/calibration_report.h"
-#include "circlemetry/calib/camera_io.h"
+#include "circlemetry/core/camera_io.h"
 #include "circlemetry/calib/circle_image.h"
 #include "circlemetry/synth/board_scene.h"
 #include "circlemetry/synth/presets.h"

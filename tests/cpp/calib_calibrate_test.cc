@@ -11,7 +11,7 @@
 #include "circlemetry/calib/calibrate.h"
 #include "circlemetry/calib/calibration_report.h"
 #include "circlemetry/calib/circle_image.h"
-#include "circlemetry/calib/errors.h"
+#include "circlemetry/core/errors.h"
 #include "circlemetry/synth/board_scene.h"
 #include "circlemetry/synth/presets.h"
 

@@ -7,7 +7,7 @@
 #include <cmath>
 
 #include "circlemetry/calib/circle_image.h"
-#include "circlemetry/calib/ellipse_fit.h"
+#include "circlemetry/core/ellipse_fit.h"
 
 namespace circlemetry {
 namespace {

@@ -8,7 +8,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "circlemetry/calib/circle_grid_detector.h"
-#include "circlemetry/calib/errors.h"
+#include "circlemetry/core/errors.h"
 #include "disc_board_renderer.h"
 #include "real_circle_sets.h"
 #include "test_support.h"

@@ -8,7 +8,7 @@
 
 #include "circlemetry/calib/board.h"
 #include "circlemetry/calib/circle_grid_detector.h"
-#include "circlemetry/calib/errors.h"
+#include "circlemetry/core/errors.h"
 #include "circlemetry/calib/grid_ordering.h"
 #include "disc_board_renderer.h"
 #include "real_circle_sets.h"

@@ -8,8 +8,8 @@
 #include <cstring>
 #include <map>
 
-#include "circlemetry/calib/camera_io.h"
-#include "circlemetry/calib/errors.h"
+#include "circlemetry/core/camera_io.h"
+#include "circlemetry/core/errors.h"
 #include "circlemetry/calib/mrcal_optimization_inputs.h"
 
 namespace circlemetry {

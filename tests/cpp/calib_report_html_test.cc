@@ -14,7 +14,7 @@
 #include "circlemetry/calib/calibration_report_html.h"
 #include "circlemetry/calib/calibration_warnings.h"
 #include "circlemetry/calib/circle_image.h"
-#include "circlemetry/calib/errors.h"
+#include "circlemetry/core/errors.h"
 #include "circlemetry/synth/board_scene.h"
 #include "circlemetry/synth/presets.h"
 

@@ -10,7 +10,7 @@
 #include "circlemetry/calib/board.h"
 #include "circlemetry/calib/circle_edge_refiner.h"
 #include "circlemetry/calib/circle_grid_detector.h"
-#include "circlemetry/calib/conic.h"
+#include "circlemetry/core/conic.h"
 #include "disc_board_renderer.h"
 
 namespace circlemetry {

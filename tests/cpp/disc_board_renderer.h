@@ -13,9 +13,9 @@
 #include <random>
 
 #include "circlemetry/calib/board.h"
-#include "circlemetry/calib/camera.h"
+#include "circlemetry/core/camera.h"
 #include "circlemetry/calib/circle_image.h"
-#include "circlemetry/calib/conic.h"
+#include "circlemetry/core/conic.h"
 
 namespace circlemetry::testing {
 

@@ -11,8 +11,8 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 
-#include "circlemetry/calib/camera_io.h"
-#include "circlemetry/calib/errors.h"
+#include "circlemetry/core/camera_io.h"
+#include "circlemetry/core/errors.h"
 #include "circlemetry/metrology/addendum_detector.h"
 #include "circlemetry/metrology/gear_measurement.h"
 #include "circlemetry/metrology/gear_report.h"

@@ -10,7 +10,7 @@
 #include <cmath>
 #include <string>
 
-#include "circlemetry/calib/camera_io.h"
+#include "circlemetry/core/camera_io.h"
 #include "circlemetry/metrology/gear_measurement.h"
 #include "circlemetry/metrology/gear_spec.h"
 #include "circlemetry/synth/gear_scene.h"

@@ -6,7 +6,7 @@
 #include <Eigen/Geometry>
 #include <cmath>
 
-#include "circlemetry/calib/ellipse_fit.h"
+#include "circlemetry/core/ellipse_fit.h"
 #include "circlemetry/metrology/gear_integrity.h"
 #include "circlemetry/metrology/gear_measurement.h"
 #include "circlemetry/synth/gear_scene.h"

@@ -11,9 +11,9 @@
 #include <opencv2/imgproc.hpp>
 #include <random>
 
-#include "circlemetry/calib/camera_io.h"
-#include "circlemetry/calib/errors.h"
-#include "circlemetry/calib/file_util.h"
+#include "circlemetry/core/camera_io.h"
+#include "circlemetry/core/errors.h"
+#include "circlemetry/core/file_util.h"
 #include "circlemetry/metrology/absolute_orientation.h"
 #include "circlemetry/metrology/circle_pose.h"
 #include "circlemetry/metrology/sphere_target.h"

@@ -8,8 +8,8 @@
 #include <cmath>
 #include <random>
 
-#include "circlemetry/calib/ellipse_fit.h"
-#include "circlemetry/calib/errors.h"
+#include "circlemetry/core/ellipse_fit.h"
+#include "circlemetry/core/errors.h"
 #include "circlemetry/metrology/circle_pose.h"
 
 namespace circlemetry {

@@ -13,7 +13,7 @@
 #include <nlohmann/json.hpp>
 #include <random>
 
-#include "circlemetry/calib/errors.h"
+#include "circlemetry/core/errors.h"
 #include "circlemetry/metrology/gear_measurement.h"
 #include "circlemetry/metrology/gear_report.h"
 #include "circlemetry/metrology/root_circle_cue.h"

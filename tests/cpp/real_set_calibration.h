@@ -10,7 +10,7 @@
 
 #include "circlemetry/calib/calibrate.h"
 #include "circlemetry/calib/circle_grid_detector.h"
-#include "circlemetry/calib/errors.h"
+#include "circlemetry/core/errors.h"
 #include "real_circle_sets.h"
 
 namespace circlemetry::testing {

@@ -4,7 +4,7 @@
 #include <cmath>
 #include <nlohmann/json.hpp>
 
-#include "circlemetry/calib/errors.h"
+#include "circlemetry/core/errors.h"
 #include "circlemetry/synth/board_scene.h"
 #include "circlemetry/synth/presets.h"
 

@@ -5,9 +5,9 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "circlemetry/calib/conic.h"
-#include "circlemetry/calib/errors.h"
-#include "circlemetry/calib/ellipse_fit.h"
+#include "circlemetry/core/conic.h"
+#include "circlemetry/core/errors.h"
+#include "circlemetry/core/ellipse_fit.h"
 #include "circlemetry/synth/gear_scene.h"
 #include "circlemetry/synth/presets.h"
 #include "circlemetry/synth/targets.h"

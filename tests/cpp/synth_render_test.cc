@@ -7,7 +7,7 @@
 
 #include "circlemetry/calib/circle_edge_refiner.h"
 #include "circlemetry/calib/circle_image.h"
-#include "circlemetry/calib/ellipse_fit.h"
+#include "circlemetry/core/ellipse_fit.h"
 #include "circlemetry/synth/board_scene.h"
 #include "circlemetry/synth/imaging.h"
 #include "circlemetry/synth/presets.h"

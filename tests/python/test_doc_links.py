@@ -7,7 +7,7 @@
 * Every repository path cited in a comment (or docstring) of the sources under calib/, metrology/,
   synth/, core/, tools/, pybind/, bench/, tests/ and scripts/ — a token that starts with a top-level
   directory of the repository, then '/', and ends in a file extension, e.g. ``docs/design.md``,
-  ``tests/cpp/calib_conic_test.cc`` — exists, and a ``.md#anchor`` after it names a heading. A
+  ``tests/cpp/core_conic_test.cc`` — exists, and a ``.md#anchor`` after it names a heading. A
   public header may be cited the short way, ``calib/board.h`` for
   ``calib/include/circlemetry/calib/board.h`` (docs/design.md#libraries).
 * No file cites what lies outside the repository: the project brief (``DESIGN.md``, an

@@ -1,12 +1,12 @@
-// Uses the installed headers and libraries of three layers (core's pool, calib's camera and
-// ellipse fit, metrology's gear spec) and checks their numbers, so a package that compiles but
-// links the wrong thing fails.
+// Uses the installed headers and libraries of two layers (core's pool, camera and ellipse fit,
+// metrology's gear spec), linking metrology alone, and checks their numbers, so a package that
+// compiles but links the wrong thing fails.
 #include <cmath>
 #include <cstdio>
 #include <vector>
 
-#include "circlemetry/calib/camera.h"
-#include "circlemetry/calib/ellipse_fit.h"
+#include "circlemetry/core/camera.h"
+#include "circlemetry/core/ellipse_fit.h"
 #include "circlemetry/core/parallel.h"
 #include "circlemetry/metrology/gear_spec.h"
 

@@ -31,8 +31,8 @@
 #include <vector>
 
 #include "circlemetry/calib/board.h"
-#include "circlemetry/calib/camera.h"
-#include "circlemetry/calib/camera_models.h"
+#include "circlemetry/core/camera.h"
+#include "circlemetry/core/camera_models.h"
 #include "circlemetry/calib/observations.h"
 #include "circlemetry/calib/uncertainty.h"
 

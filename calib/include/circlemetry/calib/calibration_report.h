@@ -7,7 +7,7 @@
 #include <vector>
 
 #include "circlemetry/calib/calibrate.h"
-#include "circlemetry/calib/camera_io.h"
+#include "circlemetry/core/camera_io.h"
 #include "circlemetry/calib/observations.h"
 
 namespace circlemetry {

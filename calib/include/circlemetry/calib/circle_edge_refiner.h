@@ -13,9 +13,9 @@
 #include <string>
 #include <vector>
 
-#include "circlemetry/calib/conic.h"
-#include "circlemetry/calib/ellipse_fit.h"
-#include "circlemetry/calib/gray_levels.h"
+#include "circlemetry/core/conic.h"
+#include "circlemetry/core/ellipse_fit.h"
+#include "circlemetry/core/gray_levels.h"
 
 namespace circlemetry {
 

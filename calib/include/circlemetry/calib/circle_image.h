@@ -6,8 +6,8 @@
 #include <Eigen/Core>
 #include <vector>
 
-#include "circlemetry/calib/camera.h"
-#include "circlemetry/calib/conic.h"
+#include "circlemetry/core/camera.h"
+#include "circlemetry/core/conic.h"
 
 namespace circlemetry {
 

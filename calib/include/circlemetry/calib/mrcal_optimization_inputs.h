@@ -26,7 +26,7 @@
 
 #include "circlemetry/calib/board.h"
 #include "circlemetry/calib/calibrate.h"
-#include "circlemetry/calib/camera_io.h"
+#include "circlemetry/core/camera_io.h"
 
 namespace circlemetry {
 

@@ -6,7 +6,7 @@
 #include <string>
 #include <vector>
 
-#include "circlemetry/calib/conic.h"
+#include "circlemetry/core/conic.h"
 
 namespace circlemetry {
 

@@ -27,8 +27,8 @@
 #include <string>
 #include <vector>
 
-#include "circlemetry/calib/conic.h"
-#include "circlemetry/calib/gray_levels.h"
+#include "circlemetry/core/conic.h"
+#include "circlemetry/core/gray_levels.h"
 #include "circlemetry/metrology/css_corners.h"
 #include "circlemetry/metrology/edge_contours.h"
 #include "circlemetry/metrology/gear_spec.h"

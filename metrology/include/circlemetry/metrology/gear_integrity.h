@@ -34,7 +34,7 @@
 #include <string>
 #include <vector>
 
-#include "circlemetry/calib/conic.h"
+#include "circlemetry/core/conic.h"
 #include "circlemetry/metrology/circle_pose.h"
 #include "circlemetry/metrology/gear_spec.h"
 

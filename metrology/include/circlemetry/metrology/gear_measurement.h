@@ -26,8 +26,8 @@
 #include <string>
 #include <vector>
 
-#include "circlemetry/calib/camera.h"
-#include "circlemetry/calib/conic.h"
+#include "circlemetry/core/camera.h"
+#include "circlemetry/core/conic.h"
 #include "circlemetry/metrology/addendum_detector.h"
 #include "circlemetry/metrology/circle_pose.h"
 #include "circlemetry/metrology/gear_integrity.h"

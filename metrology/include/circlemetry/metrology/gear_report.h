@@ -23,7 +23,7 @@
 #include <opencv2/core.hpp>
 #include <string>
 
-#include "circlemetry/calib/camera.h"
+#include "circlemetry/core/camera.h"
 #include "circlemetry/metrology/gear_measurement.h"
 #include "circlemetry/metrology/tracker_link.h"
 

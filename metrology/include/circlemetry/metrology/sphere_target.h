@@ -12,9 +12,9 @@
 #include <string>
 #include <vector>
 
-#include "circlemetry/calib/camera.h"
-#include "circlemetry/calib/conic.h"
-#include "circlemetry/calib/ellipse_fit.h"
+#include "circlemetry/core/camera.h"
+#include "circlemetry/core/conic.h"
+#include "circlemetry/core/ellipse_fit.h"
 
 namespace circlemetry {
 

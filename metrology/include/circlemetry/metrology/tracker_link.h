@@ -19,7 +19,7 @@
 #include <string>
 #include <vector>
 
-#include "circlemetry/calib/camera.h"
+#include "circlemetry/core/camera.h"
 #include "circlemetry/metrology/absolute_orientation.h"
 #include "circlemetry/metrology/circle_pose.h"
 #include "circlemetry/metrology/sphere_target.h"

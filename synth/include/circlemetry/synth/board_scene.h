@@ -16,7 +16,7 @@
 #include <vector>
 
 #include "circlemetry/calib/board.h"
-#include "circlemetry/calib/camera.h"
+#include "circlemetry/core/camera.h"
 #include "circlemetry/calib/observations.h"
 #include "circlemetry/synth/imaging.h"
 #include "circlemetry/synth/projection.h"

@@ -41,8 +41,8 @@
 #include <string>
 #include <vector>
 
-#include "circlemetry/calib/camera.h"
-#include "circlemetry/calib/conic.h"
+#include "circlemetry/core/camera.h"
+#include "circlemetry/core/conic.h"
 #include "circlemetry/metrology/gear_spec.h"
 #include "circlemetry/synth/imaging.h"
 #include "circlemetry/synth/projection.h"

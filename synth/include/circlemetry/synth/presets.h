@@ -5,7 +5,7 @@
 #include <string>
 #include <vector>
 
-#include "circlemetry/calib/camera.h"
+#include "circlemetry/core/camera.h"
 
 namespace circlemetry::synth {
 

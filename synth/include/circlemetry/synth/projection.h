@@ -12,7 +12,7 @@
 #include <functional>
 #include <vector>
 
-#include "circlemetry/calib/camera.h"
+#include "circlemetry/core/camera.h"
 #include "circlemetry/synth/raster.h"
 
 namespace circlemetry::synth {

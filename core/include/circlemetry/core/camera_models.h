@@ -1,0 +1,143 @@
+// Lens models: one struct per model, one registry (CIRCLEMETRY_LENS_MODELS).
+//
+// Every model maps a point in the camera frame (x right, y down, z forward, mm) to a pixel in
+// OpenCV's convention (centre of the top-left pixel at (0,0)). Parameters are laid out like mrcal's
+// intrinsics vector: fx, fy, cx, cy, then the distortion coefficients in OpenCV's order
+// (k1, k2, p1, p2, k3[, k4, k5, k6]). So params[4:] is exactly OpenCV's distCoeffs and the whole
+// vector is exactly mrcal's LENSMODEL_OPENCV5/8 intrinsics.
+//
+// `Project` is templated on the scalar so Ceres autodiff differentiates the very code that the rest of
+// the toolkit uses. Adding a model means one struct here and one line in the registry and in the typed
+// model test (tests/cpp/core_camera_models_test.cc).
+#pragma once
+
+#include <array>
+#include <cstddef>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace circlemetry {
+
+enum class LensModelId { kPinhole = 0, kOpenCV5 = 1, kOpenCV8 = 2 };
+
+// Which parameter a solver may hold fixed, by group rather than by index (no FIX_K3-style flags).
+enum class ParamGroup { kFocal, kPrincipalPoint, kDistortion };
+
+// OpenCV's radial-tangential(-rational) distortion of normalised coordinates, with the first
+// kNumDist coefficients of (k1, k2, p1, p2, k3, k4, k5, k6) and the rest zero.
+template <int kNumDist>
+struct OpenCVDistortion {
+  static_assert(kNumDist == 0 || kNumDist == 5 || kNumDist == 8, "unsupported OpenCV variant");
+
+  template <typename T>
+  static void Distort(const T* d, const T& x, const T& y, T* xd, T* yd) {
+    if constexpr (kNumDist == 0) {
+      *xd = x;
+      *yd = y;
+    } else {
+      const T x2 = x * x, y2 = y * y, xy = x * y;
+      const T r2 = x2 + y2;
+      const T r4 = r2 * r2;
+      const T r6 = r4 * r2;
+      T radial = T(1.0) + d[0] * r2 + d[1] * r4 + d[4] * r6;
+      if constexpr (kNumDist == 8) {
+        radial = radial / (T(1.0) + d[5] * r2 + d[6] * r4 + d[7] * r6);
+      }
+      *xd = x * radial + T(2.0) * d[2] * xy + d[3] * (r2 + T(2.0) * x2);
+      *yd = y * radial + d[2] * (r2 + T(2.0) * y2) + T(2.0) * d[3] * xy;
+    }
+  }
+};
+
+// Common shape of the perspective models: params = fx, fy, cx, cy, distortion...
+template <int kNumDist>
+struct PerspectiveModel {
+  static constexpr int kNumDistortion = kNumDist;
+  static constexpr int kNumParams = 4 + kNumDist;
+
+  // Projects p_cam (3 values) to a pixel. Returns false behind or on the camera plane (z <= 0),
+  // where the perspective division has no meaning.
+  template <typename T>
+  static bool Project(const T* params, const T* p_cam, T* px) {
+    if (!(p_cam[2] > T(0.0))) return false;
+    const T x = p_cam[0] / p_cam[2];
+    const T y = p_cam[1] / p_cam[2];
+    T xd, yd;
+    OpenCVDistortion<kNumDist>::Distort(params + 4, x, y, &xd, &yd);
+    px[0] = params[0] * xd + params[2];
+    px[1] = params[1] * yd + params[3];
+    return true;
+  }
+
+  // Distorts a normalised point (x/z, y/z) to a normalised distorted point.
+  template <typename T>
+  static void DistortNormalized(const T* params, const T& x, const T& y, T* xd, T* yd) {
+    OpenCVDistortion<kNumDist>::Distort(params + 4, x, y, xd, yd);
+  }
+};
+
+struct PinholeModel : PerspectiveModel<0> {
+  static constexpr LensModelId kId = LensModelId::kPinhole;
+  static constexpr const char* kName = "pinhole";
+  static constexpr const char* kMrcalName = "LENSMODEL_PINHOLE";
+  static constexpr const char* kParamsInfo = "fx, fy, cx, cy";
+};
+
+struct OpenCV5Model : PerspectiveModel<5> {
+  static constexpr LensModelId kId = LensModelId::kOpenCV5;
+  static constexpr const char* kName = "opencv5";
+  static constexpr const char* kMrcalName = "LENSMODEL_OPENCV5";
+  static constexpr const char* kParamsInfo = "fx, fy, cx, cy, k1, k2, p1, p2, k3";
+};
+
+struct OpenCV8Model : PerspectiveModel<8> {
+  static constexpr LensModelId kId = LensModelId::kOpenCV8;
+  static constexpr const char* kName = "opencv8";
+  static constexpr const char* kMrcalName = "LENSMODEL_OPENCV8";
+  static constexpr const char* kParamsInfo = "fx, fy, cx, cy, k1, k2, p1, p2, k3, k4, k5, k6";
+};
+
+// The registry: X(ModelStruct) once per model. Everything that dispatches on a LensModelId
+// (names, parameter counts, projection, the Ceres cost factories, the Python enum) expands this.
+#define CIRCLEMETRY_LENS_MODELS(X) \
+  X(PinholeModel)                  \
+  X(OpenCV5Model)                  \
+  X(OpenCV8Model)
+
+// Static description of a model, for code that only knows the id at run time.
+struct LensModelInfo {
+  LensModelId id;
+  const char* name;        // our name, as in camera.json "lens_model"
+  const char* mrcal_name;  // mrcal's lensmodel string
+  int num_params;          // fx, fy, cx, cy + distortion
+  int num_distortion;
+  const char* params_info;  // human-readable parameter names, comma separated
+};
+
+const LensModelInfo& GetLensModelInfo(LensModelId id);
+// All registered models, in registry order.
+const std::vector<LensModelInfo>& AllLensModels();
+// Accepts our names ("opencv5") and mrcal's ("LENSMODEL_OPENCV5"). Throws std::invalid_argument
+// naming the offending string and listing the known models.
+LensModelId LensModelFromName(std::string_view name);
+// The indices of a parameter group within the params vector of a model.
+std::vector<int> ParamGroupIndices(LensModelId id, ParamGroup group);
+// Names of the parameters ("fx", "k1", ...), in params order.
+std::vector<std::string> ParamNames(LensModelId id);
+
+// Calls f(ModelStruct{}) for the model with this id; the result of f is returned.
+template <typename F>
+decltype(auto) DispatchLensModel(LensModelId id, F&& f) {
+  switch (id) {
+#define CIRCLEMETRY_DISPATCH_CASE(M) \
+  case M::kId:                       \
+    return f(M{});
+    CIRCLEMETRY_LENS_MODELS(CIRCLEMETRY_DISPATCH_CASE)
+#undef CIRCLEMETRY_DISPATCH_CASE
+  }
+  return f(PinholeModel{});  // unreachable for valid enums; keeps -Werror=return-type happy
+}
+
+}  // namespace circlemetry
