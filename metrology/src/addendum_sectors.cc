@@ -1,0 +1,105 @@
+// Stage 2 of the addendum detector (addendum_stages.h): the ring cut into sectors that threads
+// work on independently, and the gradients of each.
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <opencv2/imgproc.hpp>
+
+#include "addendum_stages.h"
+#include "circlemetry/core/math_constants.h"
+#include "circlemetry/core/timing.h"
+
+namespace circlemetry::addendum {
+
+std::vector<Sector> PlanSectors(const EllipseParams& tip, const Ring& ring, const cv::Size& frame,
+                                const AddendumDetectorOptions& options) {
+  // Sectors of the ring with overlap, each with the bounding box of its extended arc.
+  const double circumference = 2 * kPi * std::sqrt(0.5 * (tip.a * tip.a + tip.b * tip.b));
+  const int n_sectors = std::clamp(
+      static_cast<int>(std::ceil(circumference / options.sector_length_px)), 4, 1024);
+  const double overlap = options.sector_overlap_px / tip.b;
+  std::vector<Sector> sectors(n_sectors);
+  const cv::Rect frame_rect(0, 0, frame.width, frame.height);
+  for (int k = 0; k < n_sectors; ++k) {
+    Sector& s = sectors[k];
+    s.theta_begin = -kPi + 2 * kPi * k / n_sectors;
+    s.theta_end = -kPi + 2 * kPi * (k + 1) / n_sectors;
+    double x0 = 1e30, y0 = 1e30, x1 = -1e30, y1 = -1e30;
+    const int steps = 24;
+    for (int i = 0; i <= steps; ++i) {
+      const double t =
+          s.theta_begin - overlap + (s.theta_end - s.theta_begin + 2 * overlap) * i / steps;
+      for (double rho : {ring.rho_in, ring.rho_out}) {
+        const Eigen::Vector2d p = EllipsePoint(tip, rho, t);
+        x0 = std::min(x0, p.x());
+        y0 = std::min(y0, p.y());
+        x1 = std::max(x1, p.x());
+        y1 = std::max(y1, p.y());
+      }
+    }
+    const cv::Rect r(static_cast<int>(std::floor(x0)) - 3, static_cast<int>(std::floor(y0)) - 3,
+                     static_cast<int>(std::ceil(x1 - x0)) + 7,
+                     static_cast<int>(std::ceil(y1 - y0)) + 7);
+    s.rect = r & frame_rect;
+  }
+  // The subset: every stride-th sector; an empty rect marks a sector that is not processed.
+  const int stride = options.max_sectors > 0
+                         ? std::max(1, (n_sectors + options.max_sectors - 1) / options.max_sectors)
+                         : 1;
+  if (stride > 1 || options.skipped_sectors_only) {
+    for (int k = 0; k < n_sectors; ++k)
+      if ((k % stride == 0) == options.skipped_sectors_only) sectors[k].rect = cv::Rect();
+  }
+  return sectors;
+}
+
+void ComputeSectorGradients(const cv::Mat& image, const EllipseParams& tip, const Ring& ring,
+                            const GrayLevels& levels, bool histogram, Sector* sector) {
+  const double ca = std::cos(tip.angle_rad), sa = std::sin(tip.angle_rad);
+  // Quadratic form of ρ²: (x', y') = rotation(p − c); ρ² = x'²/a² + y'²/b².
+  const double qa = ca * ca / (tip.a * tip.a) + sa * sa / (tip.b * tip.b);
+  const double qb = ca * sa * (1 / (tip.a * tip.a) - 1 / (tip.b * tip.b));
+  const double qc = sa * sa / (tip.a * tip.a) + ca * ca / (tip.b * tip.b);
+  const double rin2 = ring.rho_in * ring.rho_in, rout2 = ring.rho_out * ring.rho_out;
+  Sector& s = *sector;
+  if (s.rect.width < 8 || s.rect.height < 8) return;
+  const auto t_sector = std::chrono::steady_clock::now();
+  const cv::Mat roi = image(s.rect);
+  s.gray8 = ToWorking8(roi, levels);
+  // Both 3×3 Sobel derivatives in one pass (what cv::Canny would compute itself).
+  cv::spatialGradient(s.gray8, s.dx, s.dy, 3, cv::BORDER_REPLICATE);
+  // Ring mask row by row: ρ²(x) is a quadratic in x, so each row is at most two spans.
+  s.mask = cv::Mat::zeros(s.rect.size(), CV_8UC1);
+  for (int y = 0; y < s.rect.height; ++y) {
+    uchar* m = s.mask.ptr<uchar>(y);
+    const double dy = s.rect.y + y - tip.cy;
+    // qa·dx² + 2·qb·dy·dx + qc·dy² = r²  →  dx = (−qb·dy ± √((qb·dy)² − qa(qc·dy² − r²)))/qa
+    auto span = [&](double r2, double* lo, double* hi) {
+      const double disc = (qb * dy) * (qb * dy) - qa * (qc * dy * dy - r2);
+      if (disc < 0) return false;
+      const double sq = std::sqrt(disc);
+      *lo = (-qb * dy - sq) / qa + tip.cx - s.rect.x;
+      *hi = (-qb * dy + sq) / qa + tip.cx - s.rect.x;
+      return true;
+    };
+    double olo, ohi, ilo, ihi;
+    if (!span(rout2, &olo, &ohi)) continue;
+    auto fill = [&](double a, double b) {
+      const int x0 = std::max(0, static_cast<int>(std::ceil(a)));
+      const int x1 = std::min(s.rect.width - 1, static_cast<int>(std::floor(b)));
+      if (x1 >= x0) std::memset(m + x0, 255, x1 - x0 + 1);
+    };
+    if (span(rin2, &ilo, &ihi)) {
+      fill(olo, ilo);
+      fill(ihi, ohi);
+    } else {
+      fill(olo, ohi);
+    }
+  }
+  s.ring_pixels = cv::countNonZero(s.mask);
+  if (histogram) s.histogram.Add(s.dx, s.dy, s.mask);
+  s.sobel_ms = MsSince(t_sector);
+}
+
+}  // namespace circlemetry::addendum

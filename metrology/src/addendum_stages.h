@@ -1,0 +1,84 @@
+// The stages of DetectAddendumCorners (addendum_detector.h), one source file each:
+//   coarse_gear_locator.cc   the decimated frame, Otsu, the polarity, the blob's outline;
+//   addendum_sectors.cc      the annulus cut into overlapping sectors, pass 1 on each (Sobel,
+//                            ring mask, gradient histogram for the Canny thresholds);
+//   addendum_corner_pass.cc  the sizes taken from the tooth scale, pass 2 on each sector (Canny,
+//                            chains, CSS, tip-corner selection, sub-pixel refinement);
+//   addendum_detector.cc     runs them in order, merges the sectors and drops duplicate corners.
+// Private to metrology: the public contract is addendum_detector.h.
+#pragma once
+
+#include <Eigen/Core>
+#include <opencv2/core.hpp>
+#include <vector>
+
+#include "circlemetry/metrology/addendum_detector.h"
+
+namespace circlemetry::addendum {
+
+// The coarse pass's decimation: options.decimation, else ~450 px on the frame's short side.
+int DecimationFactor(const cv::Mat& image, const AddendumDetectorOptions& options);
+
+// θ in [begin, end) on the circle, end − begin ≤ 2π.
+bool AngleInRange(double theta, double begin, double end);
+
+// The annulus the corners are searched in, as elliptical radii ρ of the tip ellipse.
+struct Ring {
+  double rho_in = 0.0;
+  double rho_out = 0.0;
+};
+
+// One angular sector of the ring: its own θ range (corners are kept only there, though its
+// pixels overlap the neighbours'), the pixels it reads and what the two passes leave in it. Each
+// sector is worked on by one thread and written by it alone.
+struct Sector {
+  double theta_begin = 0, theta_end = 0;  // own range
+  cv::Rect rect;                          // empty: not processed
+  cv::Mat gray8, dx, dy, mask;
+  GradientHistogram histogram;
+  std::vector<TipCorner> corners;
+  std::vector<Eigen::Vector2d> others;
+  int refine_failures = 0;
+  long long ring_pixels = 0;
+  double sobel_ms = 0, canny_ms = 0, chains_ms = 0, css_ms = 0, subpixel_ms = 0;
+};
+
+// Sectors of about options.sector_length_px along the ring with options.sector_overlap_px of
+// overlap, each with the bounding box of its extended arc clipped to the frame; with
+// options.max_sectors (or skipped_sectors_only) the sectors not processed get an empty rect.
+std::vector<Sector> PlanSectors(const EllipseParams& tip, const Ring& ring, const cv::Size& frame,
+                                const AddendumDetectorOptions& options);
+
+// Pass 1 on one sector: the working 8-bit grey levels, both Sobel derivatives, the ring mask and
+// (with `histogram`) the ring's gradient histogram. Sectors smaller than 8 px are left empty.
+void ComputeSectorGradients(const cv::Mat& image, const EllipseParams& tip, const Ring& ring,
+                            const GrayLevels& levels, bool histogram, Sector* sector);
+
+// Everything pass 2 sizes from the tooth scale in pixels and the spec (arms, CSS scales, chain
+// probes, the edge fit's options and the radial window that keeps a corner).
+struct CornerPassSettings {
+  bool root = false;            // root corners instead of tip corners
+  double tip_land_px = 0.0;     // the land the corner's tip arm lies on
+  double chain_tip_arm_px = 0.0;
+  double flank_arm_px = 0.0;
+  CssOptions css;
+  EdgeTraceOptions trace;
+  int chord_samples = 2;
+  int probe_samples = 4;
+  EdgeIntersectionOptions edge;  // thresholds in the frame's raw grey levels
+  bool known_land_beyond_cut = false;
+  double rho_lo = 0.0, rho_hi = 0.0;  // the window of ρ a corner must lie in
+};
+
+CornerPassSettings PlanCornerPass(const cv::Mat& image, const GearSpec& gear,
+                                  const EllipseParams& tip, const ToothScalePx& scale,
+                                  const GrayLevels& levels, const AddendumDetectorOptions& options);
+
+// Pass 2 on one sector: Canny inside its ring mask, chains, CSS corners, the tests that keep tip
+// (or root) corners, and their sub-pixel refinement; fills sector->corners and ->others and
+// releases the pass-1 images.
+void FindSectorCorners(const cv::Mat& image, const EllipseParams& tip,
+                       const CornerPassSettings& settings, const CannyThresholds& canny,
+                       const AddendumDetectorOptions& options, Sector* sector);
+
+}  // namespace circlemetry::addendum
