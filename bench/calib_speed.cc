@@ -8,11 +8,15 @@
 //           cv::findCirclesGrid tuned for large blobs is an extra row. The load average is
 //           printed and a busy machine (above half the cores) gets no verdict.
 //   solve   20 views × 108 circles of the paper camera (mild), centres of the circles' distorted
-//           images + 0.02 px noise: every method vs cv::calibrateCamera (zhang); mrcal alongside.
-//           Target: exact ≤ 2× cv::calibrateCamera.
+//           images + 0.02 px noise: every method, with mrcal's solve of the same observations as
+//           the reference (ratios), and cv::calibrateCamera alone (unseeded, 100 iterations: the
+//           start zhang / iterate / exact had before they got their own) timed beside the start
+//           they have now. Acceptance: exact ≤ 2× cv::calibrateCamera alone; issue 13's target
+//           (exact ≤ 1×, iterate ≤ 1.5× mrcal) is printed, not enforced.
 //
 //   bench_calib_speed [--part detect|solve|all] [--repeats 5] [--views 20]
 #include <algorithm>
+#include <cfloat>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
@@ -227,24 +231,66 @@ bool SolveSpeed(int num_views, int repeats) {
     }
     rows.push_back(row);
   }
-  const double zhang = Median(rows[0].times);
+  // The old start, timed on its own: cv::calibrateCamera from its own closed form, as the
+  // methods ran it before they had a start of their own.
+  std::vector<std::vector<cv::Point3f>> object_points;
+  std::vector<std::vector<cv::Point2f>> image_points;
+  for (const ViewObservations& v : views) {
+    object_points.emplace_back();
+    image_points.emplace_back();
+    for (const CircleObservation& c : v.circles) {
+      const Eigen::Vector3d X = board.CircleCenter(c.index / board.cols, c.index % board.cols);
+      object_points.back().emplace_back(static_cast<float>(X.x()), static_cast<float>(X.y()), 0.0f);
+      image_points.back().emplace_back(static_cast<float>(c.center_px.x()),
+                                       static_cast<float>(c.center_px.y()));
+    }
+  }
+  std::vector<double> old_start_times;
+  double old_start_fx = 0.0;
+  for (int r = 0; r < repeats; ++r) {
+    cv::Mat K, dist;
+    std::vector<cv::Mat> rvecs, tvecs;
+    const auto t0 = Clock::now();
+    cv::calibrateCamera(object_points, image_points, cv::Size(truth.width(), truth.height()), K,
+                        dist, rvecs, tvecs, 0,
+                        cv::TermCriteria(cv::TermCriteria::COUNT + cv::TermCriteria::EPS, 100,
+                                         DBL_EPSILON));
+    old_start_times.push_back(Ms(t0, Clock::now()));
+    old_start_fx = K.at<double>(0, 0);
+  }
+  const double old_start = Median(old_start_times);
+  const double mrcal = Median(rows[3].times);
+  std::vector<double> new_start_times;
+  for (const Row& row : rows) {
+    if (row.last.start_time_s > 0) new_start_times.push_back(1000.0 * row.last.start_time_s);
+  }
+  const double new_start = Median(new_start_times);
+
   std::printf("== solve: %d views x %d circles, paper camera (mild), median of %d runs\n",
               num_views, board.NumCircles(), repeats);
-  std::printf("%-22s %10s %10s %12s %10s %10s\n", "method", "time_ms", "vs_zhang", "fx_err_px",
+  std::printf("%-34s %10s %10s %12s %10s %10s\n", "method", "time_ms", "vs_mrcal", "fx_err_px",
               "rms_px", "solver_it");
   for (const auto& row : rows) {
     const double t = Median(row.times);
-    std::printf("%-22s %10.1f %10.2f %12.4f %10.5f %10d\n", row.name.c_str(), t, t / zhang,
+    std::printf("%-34s %10.1f %10.2f %12.4f %10.5f %10d\n", row.name.c_str(), t, t / mrcal,
                 row.last.camera.fx() - truth.fx(), row.last.rms_px, row.last.solver_iterations);
   }
+  std::printf("%-34s %10.1f %10.2f %12.4f\n", "start, old: cv::calibrateCamera", old_start,
+              old_start / mrcal, old_start_fx - truth.fx());
+  std::printf("%-34s %10.1f %10.2f %12.4f %10.5f\n", "start, new: closed form + staged BA",
+              new_start, new_start / mrcal, rows[2].last.start_params[0] - truth.fx(),
+              rows[2].last.start_rms_px);
   std::printf("(fx errors here are mostly the 0.02 px noise: at this focal length one noisy set moves fx\n"
               " by ~0.5 px; accuracy is bench_table2's subject, this bench times the solvers)\n");
-  // exact starts from a Zhang solution; its own share is the difference.
-  const double exact = Median(rows[2].times), exact_alone = exact - zhang;
-  std::printf("%-22s %10.1f %10.2f\n", "exact (Ceres only)", exact_alone, exact_alone / zhang);
-  const bool pass = exact <= 2 * zhang;
-  std::printf("acceptance: exact <= 2x cv::calibrateCamera: %.2fx (Ceres only %.2fx): %s\n\n",
-              exact / zhang, exact_alone / zhang, pass ? "PASS" : "FAIL");
+  const double exact = Median(rows[2].times), iterate = Median(rows[1].times);
+  const double exact_alone = exact - new_start;
+  std::printf("%-34s %10.1f %10.2f\n", "exact without its start", exact_alone, exact_alone / mrcal);
+  std::printf("issue 13 target (not enforced): exact <= 1x mrcal: %.2fx, iterate <= 1.5x mrcal: %.2fx\n",
+              exact / mrcal, iterate / mrcal);
+  std::printf("new start / old start: %.3f\n", new_start / old_start);
+  const bool pass = exact <= 2 * old_start;
+  std::printf("acceptance: exact <= 2x cv::calibrateCamera alone: %.2fx: %s\n\n",
+              exact / old_start, pass ? "PASS" : "FAIL");
   return pass;
 }
 

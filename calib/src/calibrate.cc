@@ -10,6 +10,7 @@
 
 #include "calibrate_bundle.h"
 #include "calibrate_internal.h"
+#include "calibration_start.h"
 #include "circlemetry/calib/circle_image.h"
 #include "circlemetry/calib/errors.h"
 #include "circlemetry/core/parallel.h"
@@ -208,9 +209,12 @@ struct ZhangOutput {
   double opencv_rms = 0.0;
 };
 
-// cv::calibrateCamera on the measured centres; poses go into prepared->bundle.
-ZhangOutput RunZhang(const CalibrationOptions& options, const BoardSpec& board,
-                     const Eigen::Vector2i& image_size, PreparedViews* prepared) {
+// kZhang: cv::calibrateCamera on the measured centres, seeded with `seed` (the start) so that
+// OpenCV's own solver only has to finish what it cannot reliably begin on wide lenses; poses go
+// into prepared->bundle.
+ZhangOutput RunOpenCV(const CalibrationOptions& options, const BoardSpec& board,
+                      const Eigen::Vector2i& image_size, const std::vector<double>& seed,
+                      PreparedViews* prepared) {
   const LensModelInfo& info = GetLensModelInfo(options.lens_model);
   std::vector<std::vector<cv::Point3f>> object_points;
   std::vector<std::vector<cv::Point2f>> image_points;
@@ -228,7 +232,7 @@ ZhangOutput RunZhang(const CalibrationOptions& options, const BoardSpec& board,
     image_points.push_back(std::move(img));
   }
   const cv::Size size(image_size.x(), image_size.y());
-  int flags = 0;
+  int flags = cv::CALIB_USE_INTRINSIC_GUESS;
   if (options.lens_model == LensModelId::kOpenCV8) flags |= cv::CALIB_RATIONAL_MODEL;
   const bool no_distortion = info.num_distortion == 0 || IsFixed(options, ParamGroup::kDistortion);
   if (no_distortion) {
@@ -240,33 +244,11 @@ ZhangOutput RunZhang(const CalibrationOptions& options, const BoardSpec& board,
 
   cv::Mat K = cv::Mat::eye(3, 3, CV_64F);
   cv::Mat dist = cv::Mat::zeros(1, std::max(5, info.num_distortion), CV_64F);
-  if (!options.fixed_groups.empty() || options.initial_params) {
-    flags |= cv::CALIB_USE_INTRINSIC_GUESS;
-    std::vector<double> p;
-    if (options.initial_params) {
-      p = *options.initial_params;
-    } else {
-      if (IsFixed(options, ParamGroup::kFocal)) {
-        throw InputError("calibration options: a fixed focal length needs initial_params");
-      }
-      const cv::Mat K0 = cv::initCameraMatrix2D(object_points, image_points, size, 1.0);
-      p.assign(info.num_params, 0.0);
-      p[0] = K0.at<double>(0, 0);
-      p[1] = K0.at<double>(1, 1);
-      p[2] = 0.5 * (image_size.x() - 1);
-      p[3] = 0.5 * (image_size.y() - 1);
-    }
-    if (static_cast<int>(p.size()) != info.num_params) {
-      throw InputError("calibration options: initial_params has " + std::to_string(p.size()) +
-                       " values, lens model " + info.name + " needs " +
-                       std::to_string(info.num_params));
-    }
-    K.at<double>(0, 0) = p[0];
-    K.at<double>(1, 1) = p[1];
-    K.at<double>(0, 2) = p[2];
-    K.at<double>(1, 2) = p[3];
-    for (int k = 0; k < info.num_distortion; ++k) dist.at<double>(0, k) = p[4 + k];
-  }
+  K.at<double>(0, 0) = seed[0];
+  K.at<double>(1, 1) = seed[1];
+  K.at<double>(0, 2) = seed[2];
+  K.at<double>(1, 2) = seed[3];
+  for (int k = 0; k < info.num_distortion; ++k) dist.at<double>(0, k) = seed[4 + k];
   std::vector<cv::Mat> rvecs, tvecs;
   ZhangOutput out;
   out.opencv_rms = cv::calibrateCamera(
@@ -419,13 +401,45 @@ CalibrationResult Calibrate(const CalibrationOptions& options, const BoardSpec& 
 
   Progress(options, "calibrating " + std::to_string(prepared.bundle.size()) + " views (" +
                         ToString(options.method) + ")");
-  const ZhangOutput zhang = [&] {
-    if (options.method == CalibrationMethod::kMrcal) return ZhangOutput{};
-    ZhangOutput z = RunZhang(options, board, image_size, &prepared);
-    Progress(options, "zhang: " + ParamsString(z.params) + " rms " + std::to_string(z.opencv_rms));
-    return z;
-  }();
-  params = zhang.params;
+  if (options.method != CalibrationMethod::kMrcal) {
+    const LensModelInfo& info = GetLensModelInfo(model);
+    std::vector<double> seed;
+    if (options.initial_params) {
+      seed = *options.initial_params;
+      if (static_cast<int>(seed.size()) != info.num_params) {
+        throw InputError("calibration options: initial_params has " + std::to_string(seed.size()) +
+                         " values, lens model " + info.name + " needs " +
+                         std::to_string(info.num_params));
+      }
+    } else if (IsFixed(options, ParamGroup::kFocal)) {
+      throw InputError("calibration options: a fixed focal length needs initial_params");
+    }
+    const auto start_t0 = std::chrono::steady_clock::now();
+    const internal::StartSummary start =
+        internal::SolveStart(options, board, image_size, bundle_options.fixed_param_indices,
+                             &seed, &prepared.bundle);
+    result.start_time_s =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start_t0).count();
+    if (!start.ok) {
+      result.status = CalibrationStatus::kFailed;
+      result.message = "start: " + start.message;
+      result.views.assign(views.size(), {});
+      for (size_t v = 0; v < views.size(); ++v) result.views[v].source = views[v].source;
+      return result;
+    }
+    result.start_params = seed;
+    result.start_rms_px = start.rms_px;
+    params = seed;
+    Progress(options, "start: " + ParamsString(params) + " rms " + std::to_string(start.rms_px) +
+                          " px (" + std::to_string(start.stages) + " stages, " +
+                          std::to_string(start.iterations) + " Ceres iterations)");
+  }
+  if (options.method == CalibrationMethod::kZhang) {
+    const ZhangOutput zhang = RunOpenCV(options, board, image_size, params, &prepared);
+    Progress(options, "zhang: " + ParamsString(zhang.params) + " rms " +
+                          std::to_string(zhang.opencv_rms));
+    params = zhang.params;
+  }
   result.camera = options.method == CalibrationMethod::kMrcal
                       ? Camera()
                       : Camera(model, width, height, params);
@@ -443,7 +457,7 @@ CalibrationResult Calibrate(const CalibrationOptions& options, const BoardSpec& 
       IterationRecord first;
       first.iteration = 0;
       first.params = params;
-      first.rms_px = zhang.opencv_rms;
+      first.rms_px = result.start_rms_px;
       result.history.push_back(first);
       bool converged = false;
       for (int it = 1; it <= options.max_iterations; ++it) {
@@ -498,9 +512,9 @@ CalibrationResult Calibrate(const CalibrationOptions& options, const BoardSpec& 
       break;
     }
     case CalibrationMethod::kExact: {
-      // Start: Zhang, moved by one eccentricity correction (δ at Zhang's solution subtracted and
-      // the cheap projected-centre bundle re-solved). That removes most of the bias for the cost
-      // of one evaluation of the exact model, so the exact solve needs only a few iterations.
+      // The start, moved by one eccentricity correction (δ at the start subtracted and the cheap
+      // projected-centre bundle re-solved). That removes most of the bias for the cost of one
+      // evaluation of the exact model, so the exact solve needs only a few iterations.
       std::vector<std::vector<Eigen::Vector2d>> delta;
       if (ComputeEccentricities(Camera(model, width, height, params), board, prepared.bundle,
                                 nullptr, options.samples_per_circle, options.num_threads,

@@ -330,7 +330,7 @@ BundleSummary SolveBundle(const BundleOptions& options, const BoardSpec& board, 
     throw std::invalid_argument("SolveBundle: params size does not match the lens model");
   }
   // The exact model refreshes ∂δ/∂θ at each new solution until the solution stops moving; one
-  // refresh is typical because δ's Jacobian barely changes between the Zhang start and the optimum.
+  // refresh is typical because δ's Jacobian barely changes between the start and the optimum.
   const bool with_offset_jacobian =
       options.model == MeasurementModel::kDistortedImageCenter && options.offset_jacobian;
   const int max_rounds = with_offset_jacobian ? 3 : 1;
@@ -364,9 +364,9 @@ BundleSummary SolveBundle(const BundleOptions& options, const BoardSpec& board, 
     solver_options.num_threads =
         std::min(EffectiveThreadCount(options.num_threads), HardwareThreads());
     solver_options.max_num_iterations = options.max_iterations;
-    solver_options.function_tolerance = 1e-12;
+    solver_options.function_tolerance = options.function_tolerance;
     solver_options.gradient_tolerance = 1e-12;
-    solver_options.parameter_tolerance = 1e-10;
+    solver_options.parameter_tolerance = options.parameter_tolerance;
     solver_options.logging_type = ceres::SILENT;
     ceres::Solver::Summary ceres_summary;
     ceres::Solve(solver_options, &problem, &ceres_summary);

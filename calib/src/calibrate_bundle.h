@@ -34,6 +34,10 @@ struct BundleOptions {
   bool offset_jacobian = false;
   int num_threads = 0;  // Jacobian terms and Ceres (0 = DefaultThreadCount())
   int max_iterations = 100;
+  // Ceres' relative tolerances on the cost change and on the step. Tight by default: the methods'
+  // answers are read to 1e-6 px. A stage that only seeds a later one can stop far sooner.
+  double function_tolerance = 1e-12;
+  double parameter_tolerance = 1e-10;
   // Solve the board warp (BoardWarpBasis) as two more global parameters; SolveBundle then needs
   // `board_warp`, and EstimateUncertainty puts them in the global block with the intrinsics.
   bool estimate_board_warp = false;

@@ -2,8 +2,11 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
+#include <array>
+#include <cfloat>
 #include <cmath>
 #include <iostream>
+#include <opencv2/calib3d.hpp>
 #include <random>
 #include <sstream>
 #include <string>
@@ -217,6 +220,107 @@ TEST(CalibrateTest, FixedGroupsStayFixed) {
   EXPECT_DOUBLE_EQ(r.camera.cy(), s.camera.cy());
   EXPECT_EQ(r.uncertainty.intrinsics_stddev[2], 0.0);
   EXPECT_GT(r.uncertainty.intrinsics_stddev[0], 0.0);
+}
+
+// cv::calibrateCamera from its own closed form, 100 iterations, float32 inputs: the start every
+// method had before it got its own (calibration_start.cc).
+std::vector<double> OldZhangStart(const Scene& s, const std::vector<ViewObservations>& views) {
+  std::vector<std::vector<cv::Point3f>> object;
+  std::vector<std::vector<cv::Point2f>> image;
+  for (const ViewObservations& v : views) {
+    object.emplace_back();
+    image.emplace_back();
+    for (const CircleObservation& c : v.circles) {
+      const Eigen::Vector3d X = s.board.CircleCenter(c.index / s.board.cols, c.index % s.board.cols);
+      object.back().emplace_back(static_cast<float>(X.x()), static_cast<float>(X.y()), 0.0f);
+      image.back().emplace_back(static_cast<float>(c.center_px.x()),
+                                static_cast<float>(c.center_px.y()));
+    }
+  }
+  cv::Mat K, dist;
+  std::vector<cv::Mat> rvecs, tvecs;
+  cv::calibrateCamera(object, image, cv::Size(s.camera.width(), s.camera.height()), K, dist, rvecs,
+                      tvecs, 0,
+                      cv::TermCriteria(cv::TermCriteria::COUNT + cv::TermCriteria::EPS, 100,
+                                       DBL_EPSILON));
+  std::vector<double> p = {K.at<double>(0, 0), K.at<double>(1, 1), K.at<double>(0, 2),
+                           K.at<double>(1, 2)};
+  for (int k = 0; k < 5; ++k) p.push_back(dist.at<double>(0, k));
+  return p;
+}
+
+// The start (closed form + staged bundle) replaced the old cv::calibrateCamera start. On these
+// renders both must be the same minimum of OpenCV's objective, and every method must end where it
+// ended from the old start: the final parameters below were printed by the code before the change
+// (same scenes; %.15g). Final tolerances: 1e-5 px on fx..cy, 1e-7 on k1..p2; k3 is weakly
+// determined at these fields of view (it moved by 2e-7 between iterate and exact before), so 1e-5.
+TEST(CalibrateTest, StartMatchesTheOldZhangStart) {
+  struct Case {
+    synth::CameraPreset preset;
+    uint64_t seed;
+    std::vector<double> zhang, iterate, exact;  // final params from the old start
+  };
+  const std::vector<Case> cases = {
+      {synth::CameraPreset::kPaperMildQuarter, 11,
+       {6972.4210605541, 6972.4209778103, 1167.12419832242, 880.122675723607, -0.0899861540270696,
+        0.0693553794402616, -0.000500023101171256, -0.000499968650343242, 0.0632005419218792},
+       {6972.50000021959, 6972.50000020718, 1167.12500145613, 880.125000534331, -0.0899999993364786,
+        0.0699999741371273, -0.000499999978968006, -0.000499999943212041, 0.0450007188113767},
+       {6972.50000027216, 6972.50000025778, 1167.12500145613, 880.125000534224, -0.0899999997138437,
+        0.0699999766199719, -0.000499999980233899, -0.000499999943456385, 0.045000544185403}},
+      {synth::CameraPreset::kPaperSevereQuarter, 5,
+       {6972.49402752098, 6972.4943915474, 1167.11610990904, 880.128867900659, -0.349984287954432,
+        0.319914488097513, -0.00199998970972716, -0.00200021870900047, 0.900519636893943},
+       {6972.50000068497, 6972.50000065891, 1167.12499775364, 880.12500042833, -0.349999999839246,
+        0.319999992837791, -0.0019999999993977, -0.0019999999992338, 0.900000100158148},
+       {6972.50000068533, 6972.50000065915, 1167.12499775364, 880.125000428337, -0.349999999849166,
+        0.319999992778282, -0.00199999999940034, -0.00199999999923183, 0.900000102356068}},
+  };
+  // Tolerances on fx..cy (px), k1..p2, k3.
+  using Tolerances = std::array<double, 3>;
+  const Tolerances kFinal = {1e-5, 1e-7, 1e-5};
+  auto expect_params = [](const std::vector<double>& got, const std::vector<double>& want,
+                          const Tolerances& tol, const std::string& what) {
+    ASSERT_EQ(got.size(), want.size()) << what;
+    for (size_t k = 0; k < got.size(); ++k) {
+      const double tolerance = k < 4 ? tol[0] : k < 8 ? tol[1] : tol[2];
+      EXPECT_NEAR(got[k], want[k], tolerance) << what << " param " << k;
+    }
+  };
+  for (const Case& c : cases) {
+    const Scene s = MakeScene(c.preset, 20, c.seed);
+    const auto views = Observe(s, Measure::kImageCenter);
+    const std::string name = "seed " + std::to_string(c.seed);
+    // OpenCV rounds its inputs to float32, which at residuals of 3e-5 px moves its minimum by
+    // ~1e-3 px in the principal point: the start and the old start are compared on inputs that
+    // are float32 already, so both solve the same problem.
+    std::vector<ViewObservations> views32 = views;
+    for (auto& v : views32) {
+      for (auto& c : v.circles) c.center_px = c.center_px.cast<float>().cast<double>();
+    }
+    const CalibrationResult zhang32 = RunMethod(CalibrationMethod::kZhang, s, views32);
+    ASSERT_TRUE(zhang32.ok()) << zhang32.message;
+    const std::vector<double> old_start = OldZhangStart(s, views32);
+    // The objective is so flat here (residuals ~5e-5 px) that OpenCV's solver stops ~3e-4 px from
+    // the start in fx with a slightly higher RMS: the start is the better minimum of the two, and
+    // zhang, seeded there, ends where OpenCV alone ended (to 3e-8 px).
+    EXPECT_LE(zhang32.start_rms_px, zhang32.rms_px * (1 + 1e-9)) << name;
+    expect_params(zhang32.start_params, old_start, {1e-3, 2e-4, 5e-3}, name + " start vs old start");
+    expect_params(zhang32.camera.params(), old_start, {1e-6, 1e-9, 1e-7}, name + " zhang vs old start");
+    const CalibrationResult exact = RunMethod(CalibrationMethod::kExact, s, views);
+    ASSERT_TRUE(exact.ok()) << exact.message;
+    EXPECT_GT(exact.start_time_s, 0.0);
+    EXPECT_LT(exact.start_time_s, exact.solve_time_s);
+    expect_params(exact.camera.params(), c.exact, kFinal, name + " exact");
+    const CalibrationResult iterate = RunMethod(CalibrationMethod::kIterate, s, views);
+    ASSERT_TRUE(iterate.ok()) << iterate.message;
+    expect_params(iterate.camera.params(), c.iterate, kFinal, name + " iterate");
+    ASSERT_FALSE(iterate.history.empty());
+    EXPECT_EQ(iterate.history[0].params, iterate.start_params);
+    const CalibrationResult zhang = RunMethod(CalibrationMethod::kZhang, s, views);
+    ASSERT_TRUE(zhang.ok()) << zhang.message;
+    expect_params(zhang.camera.params(), c.zhang, kFinal, name + " zhang");
+  }
 }
 
 void ExpectInputError(const std::function<void()>& f, const std::string& needle) {

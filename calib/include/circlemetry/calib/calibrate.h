@@ -1,17 +1,22 @@
 // Camera calibration from circle-grid observations, by four methods (docs/calibration.md):
 //
-//   kZhang    cv::calibrateCamera on the measured centres. The baseline: it treats the centre of a
-//             circle's image as the image of the circle's centre, so the perspective eccentricity
-//             and the distortion-induced quasi-eccentricity are absorbed into K, distortion, poses.
+//   kZhang    cv::calibrateCamera on the measured centres, seeded from the start below
+//             (CALIB_USE_INTRINSIC_GUESS). The baseline: it treats the centre of a circle's image as
+//             the image of the circle's centre, so the perspective eccentricity and the
+//             distortion-induced quasi-eccentricity are absorbed into K, distortion, poses.
 //   kIterate  The paper's compensation (Shen 2018): calibrate, predict for every circle the offset
 //             δ = (estimator's centre of its distorted image) − (projection of its true centre),
 //             fit the projection model to the corrected centres (measured − δ), repeat until δ
 //             changes by less than `tolerance_px`.
 //   kExact    One bundle adjustment (Ceres) whose predicted measurement *is* the estimator's centre
 //             of each circle's distorted image (DistortedImageCenter), so no outer loop is needed.
-//             Initialised from kZhang. At convergence it agrees with kIterate.
+//             Initialised from the start. At convergence it agrees with kIterate.
 //   kMrcal    libmrcal's mrcal_optimize on the same observations and lens model (regularisation,
 //             board warp and outlier rejection off by default, so the objective equals OpenCV's).
+//
+// The start of kZhang, kIterate and kExact is not cv::calibrateCamera (which stops far from the
+// minimum on wide, strongly distorted lenses) but a closed-form pinhole plus a bundle adjustment on
+// the measured centres that frees the focal, then the principal point, then the distortion.
 //
 // Usage:
 //   CalibrationOptions options;
@@ -127,7 +132,7 @@ struct ViewResult {
   std::vector<CircleResidual> circles;
 };
 
-// kIterate: one record per outer iteration (0 = the initial Zhang calibration).
+// kIterate: one record per outer iteration (0 = the start, docs/calibration.md "The start").
 struct IterationRecord {
   int iteration = 0;
   std::vector<double> params;       // camera params after this iteration
@@ -149,6 +154,14 @@ struct CalibrationResult {
   std::vector<IterationRecord> history;
   CalibrationUncertainty uncertainty;
   double solve_time_s = 0.0;
+
+  // kZhang / kIterate / kExact: where the solve began (docs/calibration.md "The start": a closed
+  // form, then a bundle adjustment on the measured centres grown from pinhole to the full lens
+  // model), its RMS against the projected centres and its share of solve_time_s. Empty / 0 for
+  // kMrcal, which seeds itself.
+  std::vector<double> start_params;
+  double start_rms_px = 0.0;
+  double start_time_s = 0.0;
 
   // CalibrationOptions::estimate_board_warp: the fitted (k_x, k_y) in mm (board z, the board
   // frame's sign) and their σ (σ² (JᵀJ)⁻¹ with the intrinsics; 0 without uncertainty).

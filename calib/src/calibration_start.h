@@ -1,0 +1,38 @@
+// Private to circlemetry_calib: the start of kZhang, kIterate and kExact (docs/calibration.md
+// "The start"). A closed-form pinhole estimate, one pose per view from it, then the plain bundle
+// adjustment of calibrate_bundle.h on the measured centres (projected-centre model, flat board),
+// with the model grown in stages: focal and poses, then + principal point, then + distortion.
+// cv::calibrateCamera frees everything at once from a distortion-free guess and on wide,
+// strongly distorted lenses stops far from the minimum; growing the model keeps each stage's
+// start inside its basin.
+#pragma once
+
+#include <Eigen/Core>
+#include <string>
+#include <vector>
+
+#include "calibrate_bundle.h"
+#include "circlemetry/calib/board.h"
+#include "circlemetry/calib/calibrate.h"
+
+namespace circlemetry::internal {
+
+struct StartSummary {
+  bool ok = false;
+  std::string message;  // why not, when !ok
+  double rms_px = 0.0;  // measured centres against the projected centres at the start
+  int iterations = 0;   // Ceres iterations over all stages
+  int stages = 0;       // bundle stages run
+};
+
+// `params` in: empty for the closed-form seed (fx = fy from cv::initCameraMatrix2D, principal
+// point at the image centre, no distortion), or a seed in the lens model's order (the user's
+// initial_params); out: the start. Poses go into `views`; their observations are not changed.
+// `fixed_param_indices` stay at their seed values in every stage. Uses options.lens_model,
+// num_threads and progress.
+StartSummary SolveStart(const CalibrationOptions& options, const BoardSpec& board,
+                        const Eigen::Vector2i& image_size,
+                        const std::vector<int>& fixed_param_indices, std::vector<double>* params,
+                        std::vector<BundleView>* views);
+
+}  // namespace circlemetry::internal

@@ -1,0 +1,141 @@
+// The start of zhang / iterate / exact (calib/src/calibration_start.h) on mrcal's real, wide and
+// strongly distorted figueroa observations, where cv::calibrateCamera alone does not converge.
+#include <gtest/gtest.h>
+
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <map>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "../../calib/src/calibration_start.h"
+#include "circlemetry/calib/calibrate.h"
+#include "test_support.h"
+
+namespace circlemetry {
+namespace {
+
+namespace fs = std::filesystem;
+
+// mrcal's figueroa cam0 corners as point observations: a 10×10 chessboard of 77 mm squares. The
+// corners have no extent, so the "circles" get a 1 µm diameter (eccentricity nil). Corners
+// mrgingham marked missing or outliers (weight ≤ 0) are left out; the others count with unit
+// weight, since ViewObservations has no per-observation weights.
+struct Figueroa {
+  BoardSpec board;
+  Eigen::Vector2i size{6016, 4016};
+  std::vector<internal::BundleView> views;
+  std::vector<ViewObservations> observations;
+  int points = 0;
+};
+
+bool ReadFigueroa(const std::string& path, Figueroa* out) {
+  std::ifstream in(path);
+  if (!in) return false;
+  out->board.rows = 10;
+  out->board.cols = 10;
+  out->board.spacing_mm = 77.0;
+  out->board.diameter_mm = 0.001;
+  std::map<int, internal::BundleView> by_frame;
+  std::string line;
+  while (std::getline(in, line)) {
+    if (line.empty() || line[0] == '#') continue;
+    std::istringstream s(line);
+    int frame, row, col;
+    double x, y, weight;
+    if (!(s >> frame >> row >> col >> x >> y >> weight)) return false;
+    if (weight <= 0) continue;
+    by_frame[frame].indices.push_back(row * 10 + col);
+    by_frame[frame].observed.emplace_back(x, y);
+  }
+  for (auto& [frame, view] : by_frame) {
+    ViewObservations obs;
+    obs.source = "frame" + std::to_string(frame);
+    obs.image_width = out->size.x();
+    obs.image_height = out->size.y();
+    for (size_t k = 0; k < view.indices.size(); ++k) {
+      obs.circles.push_back({});
+      obs.circles.back().index = view.indices[k];
+      obs.circles.back().center_px = view.observed[k];
+    }
+    out->points += static_cast<int>(view.indices.size());
+    out->observations.push_back(std::move(obs));
+    out->views.push_back(std::move(view));
+  }
+  return true;
+}
+
+// The minimum of this problem (unit weights, flat board, opencv8), from the dataset's README and
+// reproduced by our mrcal method (docs/calibration.md "mrcal's figueroa corners"): cv::calibrateCamera
+// alone stops at RMS 11.96 px, fx 2298.8 after ~600 s.
+constexpr double kMinimumRms = 1.3638;
+constexpr double kMinimumFx = 2070.7227;
+constexpr double kMinimumFy = 2075.2434;
+constexpr double kMinimumCx = 3002.9229;
+constexpr double kMinimumCy = 1995.9425;
+
+TEST(CalibrationStart, ConvergesOnMrcalsFigueroaCorners) {
+  CIRCLEMETRY_REQUIRE_DATASETS(data);
+  const std::string path =
+      data + "/mrcal_doc_figueroa_overpass_board_observations/extracted/cam0_corners.txt";
+  if (!fs::exists(path)) GTEST_SKIP() << path << " absent";
+  Figueroa f;
+  ASSERT_TRUE(ReadFigueroa(path, &f)) << path;
+  ASSERT_EQ(f.views.size(), 186u);
+  ASSERT_EQ(f.points, 18597);
+
+  CalibrationOptions options;
+  options.lens_model = LensModelId::kOpenCV8;
+  options.progress = [](const std::string& line) { std::cout << line << "\n"; };
+  std::vector<double> params;
+  const auto t0 = std::chrono::steady_clock::now();
+  const internal::StartSummary s =
+      internal::SolveStart(options, f.board, f.size, {}, &params, &f.views);
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  ASSERT_TRUE(s.ok) << s.message;
+  std::cout << "figueroa start: " << s.stages << " stages, " << s.iterations
+            << " Ceres iterations, " << seconds << " s, rms " << s.rms_px << " px, fx "
+            << params[0] << " fy " << params[1] << " cx " << params[2] << " cy " << params[3]
+            << "\n";
+  EXPECT_NEAR(s.rms_px, kMinimumRms, 0.01 * kMinimumRms);
+  EXPECT_NEAR(params[0], kMinimumFx, 0.1);
+  EXPECT_NEAR(params[1], kMinimumFy, 0.1);
+  EXPECT_NEAR(params[2], kMinimumCx, 0.1);
+  EXPECT_NEAR(params[3], kMinimumCy, 0.1);
+  // Seconds where cv::calibrateCamera took ten minutes (bounded generously: the machine is shared).
+  EXPECT_LT(seconds, 30.0);
+}
+
+// iterate and exact end to end on the same corners (the 1 µm "circles" have no eccentricity, so
+// both fit OpenCV's objective): each reaches the minimum within seconds.
+TEST(CalibrationStart, IterateAndExactReachTheMinimumOnFigueroa) {
+  CIRCLEMETRY_REQUIRE_DATASETS(data);
+  const std::string path =
+      data + "/mrcal_doc_figueroa_overpass_board_observations/extracted/cam0_corners.txt";
+  if (!fs::exists(path)) GTEST_SKIP() << path << " absent";
+  Figueroa f;
+  ASSERT_TRUE(ReadFigueroa(path, &f)) << path;
+  for (auto m : {CalibrationMethod::kIterate, CalibrationMethod::kExact}) {
+    CalibrationOptions o;
+    o.method = m;
+    o.lens_model = LensModelId::kOpenCV8;
+    o.compute_uncertainty = false;
+    const CalibrationResult r = Calibrate(o, f.board, f.observations, f.size);
+    ASSERT_TRUE(r.ok()) << ToString(m) << ": " << r.message;
+    std::cout << ToString(m) << ": rms " << r.rms_px << " px, fx " << r.camera.fx() << ", start "
+              << r.start_time_s << " s of " << r.solve_time_s << " s\n";
+    EXPECT_EQ(r.num_observations, 18597);
+    EXPECT_NEAR(r.rms_px, kMinimumRms, 1e-3 * kMinimumRms) << ToString(m);
+    EXPECT_NEAR(r.camera.fx(), kMinimumFx, 0.01) << ToString(m);
+    EXPECT_NEAR(r.camera.fy(), kMinimumFy, 0.01) << ToString(m);
+    EXPECT_NEAR(r.start_rms_px, kMinimumRms, 1e-3 * kMinimumRms) << ToString(m);
+    EXPECT_LT(r.solve_time_s, 30.0) << ToString(m);
+  }
+}
+
+}  // namespace
+}  // namespace circlemetry
