@@ -119,7 +119,7 @@ predicted_px, residual_px (observed − predicted) and eccentricity_px (what ite
   SetFields(view, {"source", "used", "rejection_reason", "rvec", "tvec", "rms_px"});
 
   py::class_<IterationRecord> iter(m, "CalibrationIteration",
-                                   "One outer iteration of method 'iterate' (0 = Zhang).");
+                                   "One outer iteration of method 'iterate' (0 = the start).");
   iter.def_readonly("iteration", &IterationRecord::iteration)
       .def_property_readonly("params", [](const IterationRecord& r) {
         return py::array_t<double>(static_cast<py::ssize_t>(r.params.size()), r.params.data());
@@ -146,6 +146,12 @@ why); ``camera``; OpenCV's ``rms_px``; ``views`` (one CalibrationView per input 
       .def_readonly("history", &CalibrationResult::history)
       .def_readonly("uncertainty", &CalibrationResult::uncertainty)
       .def_readonly("solve_time_s", &CalibrationResult::solve_time_s)
+      .def_property_readonly("start_params", [](const CalibrationResult& r) {
+        return py::array_t<double>(static_cast<py::ssize_t>(r.start_params.size()),
+                                   r.start_params.data());
+      })
+      .def_readonly("start_rms_px", &CalibrationResult::start_rms_px)
+      .def_readonly("start_time_s", &CalibrationResult::start_time_s)
       .def_property_readonly("views_used", &CalibrationResult::views_used)
       .def_property_readonly("mean_board_distance_mm", &CalibrationResult::mean_board_distance_mm)
       .def_property_readonly("ok", &CalibrationResult::ok);

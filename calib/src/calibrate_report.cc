@@ -66,6 +66,13 @@ json ResultJson(const CalibrationResult& r) {
   j["views_used"] = r.views_used();
   j["solve_time_s"] = r.solve_time_s;
   j["solver_iterations"] = r.solver_iterations;
+  if (!r.start_params.empty()) {
+    // Where the solve began (docs/calibration.md, "The start"), so a report shows what the
+    // method itself moved.
+    j["start"] = {{"params", r.start_params},
+                  {"rms_px", r.start_rms_px},
+                  {"time_s", r.start_time_s}};
+  }
   if (r.board_warp_estimated) {
     // (k_x, k_y) of CalibrationOptions::estimate_board_warp: sags at the board's centre lines.
     j["board_warp_mm"] = json::array({r.board_warp_mm.x(), r.board_warp_mm.y()});

@@ -6,7 +6,7 @@
 #include <set>
 #include <sstream>
 
-#include "circlemetry/calib/camera_models.h"
+#include "circlemetry/core/camera_models.h"
 
 namespace circlemetry::internal {
 namespace {

@@ -37,6 +37,12 @@ def test_exact_and_iterate_remove_the_eccentricity_bias(quarter_camera: cm.Camer
         assert r.ok, r.message
         np.testing.assert_allclose(r.camera.params[:4], truth[:4], atol=2e-3)
         assert r.rms_px < 1e-4
+        # The start (a closed form and a pinhole-to-full bundle adjustment on the ellipse
+        # centres) carries the eccentricity bias the method then removes.
+        assert r.start_params.shape == truth.shape
+        assert r.start_rms_px > r.rms_px and r.start_time_s > 0
+        assert np.max(np.abs(r.start_params[:4] - truth[:4])) > 10 * np.max(
+            np.abs(r.camera.params[:4] - truth[:4]))
     zhang = calib.comparison["zhang"]
     # Zhang on ellipse centres is biased (docs/design.md#the-physics): far worse than the exact
     # methods.
