@@ -191,6 +191,10 @@ if(CIRCLEMETRY_BUILD_TESTS)
                    -B ${CMAKE_BINARY_DIR}/dependency_cycle_check -G Ninja)
   set_tests_properties(build/dependency_cycle_is_an_error PROPERTIES
                        PASS_REGULAR_EXPRESSION "dependency graph contains the following strongly connected component")
+  # Formatting: every C++ source as clang-format (.clang-format) writes it; skipped without it.
+  add_test(NAME build/sources_are_clang_formatted
+           COMMAND ${CMAKE_SOURCE_DIR}/scripts/format.sh --check)
+  set_tests_properties(build/sources_are_clang_formatted PROPERTIES SKIP_RETURN_CODE 77)
   # And the layering rule: a library reaching a forbidden one through a third fails to configure.
   add_test(NAME build/layering_rule_is_an_error
            COMMAND ${CMAKE_COMMAND} -S ${CMAKE_SOURCE_DIR}/tests/cmake/forbidden_link

@@ -7,13 +7,11 @@
 namespace circlemetry::python {
 
 void BindBoard(py::module_& m) {
-  py::enum_<BoardPattern>(m, "BoardPattern")
-      .value("SYMMETRIC_CIRCLES", BoardPattern::kSymmetricCircles)
-      .value("ASYMMETRIC_CIRCLES", BoardPattern::kAsymmetricCircles)
-      .value("HEXAGONAL_CIRCLES", BoardPattern::kHexagonalCircles);
-  py::enum_<Polarity>(m, "Polarity")
-      .value("DARK_ON_LIGHT", Polarity::kDarkOnLight)
-      .value("LIGHT_ON_DARK", Polarity::kLightOnDark);
+  // The Python values are the names of the enum's table (enum_names.h), upper-cased.
+  py::enum_<BoardPattern> pattern(m, "BoardPattern");
+  BindEnumFromNames(pattern);
+  py::enum_<Polarity> polarity(m, "Polarity");
+  BindEnumFromNames(polarity);
 
   py::class_<BoardSpec> board(m, "BoardSpec", R"doc(
 A circle-grid calibration board, as in board.yaml.

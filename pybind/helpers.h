@@ -8,10 +8,13 @@
 #include <pybind11/stl.h>
 
 #include <Eigen/Core>
+#include <cctype>
 #include <memory>
 #include <opencv2/core.hpp>
 #include <string>
 #include <vector>
+
+#include "circlemetry/core/enum_names.h"
 
 namespace circlemetry::python {
 
@@ -45,6 +48,18 @@ struct ImageView {
 ImageView ImageAsMat(py::handle image, const char* name);
 // A cv::Mat (CV_8U/CV_16U/CV_64F, one channel) as a numpy array that owns a copy.
 py::array MatToArray(const cv::Mat& mat);
+
+// Adds every value of the enum's name table (core/enum_names.h) to a py::enum_, its Python name
+// the table's name in upper case ("dark_on_light" -> DARK_ON_LIGHT): one spelling in C++, the
+// files, the CLIs and Python.
+template <typename Enum>
+void BindEnumFromNames(py::enum_<Enum>& binding) {
+  for (const auto& entry : EnumNameTable<Enum>::kNames) {
+    std::string upper(entry.second);
+    for (char& c : upper) c = static_cast<char>(std::toupper(static_cast<unsigned char>(c)));
+    binding.value(upper.c_str(), entry.first);  // pybind11 copies the name into a Python str
+  }
+}
 
 [[noreturn]] void ThrowValueError(const std::string& message);
 double ToFinite(double value, const char* name);

@@ -13,6 +13,8 @@ PACKAGES=(
   libmrcal-dev mrcal python3-mrcal
   libgtest-dev googletest pybind11-dev python3-dev
   python3-numpy python3-opencv python3-pytest python3-yaml python3-venv python3-pip mypy chromium
+  clang-format  # scripts/format.sh --check, the ctest build/sources_are_clang_formatted
+  python3-distributed  # Dask (pulls python3-dask): examples/measure_gear_dask.py, docs/scaling.md
 )
 read -r -a extra <<<"${SETUP_EXTRA_PACKAGES:-}"
 PACKAGES+=("${extra[@]}")

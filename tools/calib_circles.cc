@@ -44,11 +44,12 @@ int Main(int argc, char** argv) {
       "warnings for judging the calibration). See docs/calibration.md.");
   parser.AddOption("board", "FILE", "board.yaml describing the circle grid").Required();
   parser.AddFlag("iterate", "same as --method iterate");
-  parser.AddOption("method", "NAME", "calibration method").Default("iterate").Choices(
-      {"zhang", "iterate", "exact", "mrcal"});
+  parser.AddOption("method", "NAME", "calibration method")
+      .Default("iterate")
+      .Choices(EnumNames<CalibrationMethod>());
   parser.AddOption("compare", "LIST", "further methods for the table, e.g. zhang,mrcal")
       .StringList()
-      .Choices({"zhang", "iterate", "exact", "mrcal"});
+      .Choices(EnumNames<CalibrationMethod>());
   std::vector<std::string> lens_models;  // from the one registry (camera_models.h)
   for (const LensModelInfo& m : AllLensModels()) lens_models.push_back(m.name);
   parser.AddOption("lens", "MODEL", "lens model").Default("opencv5").Choices(lens_models);

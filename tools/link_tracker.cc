@@ -24,7 +24,7 @@ int main(int argc, char** argv) {
         .Required();
     parser.AddOption("out", "FILE", "link.json to write").Required();
     parser.AddOption("polarity", "P", "sphere appearance")
-        .Choices({"auto", "bright", "dark"})
+        .Choices(EnumNames<SpherePolarity>())
         .Default("auto");
     parser.AddOption("min-radius-px", "PX", "ignore blobs smaller than this").Double().Default("4");
     parser.AddOption("tracker-sigma-mm", "MM", "uncertainty of the tracker coordinates")
@@ -46,10 +46,7 @@ int main(int argc, char** argv) {
     const std::vector<TrackerTarget> targets = ReadTargetsJson(args.String("targets"));
     const cv::Mat image = cli::LoadImageGray(args.Positional("IMAGE").at(0));
     LinkTrackerOptions options;
-    const std::string polarity = args.String("polarity");
-    options.detector.polarity = polarity == "bright" ? SpherePolarity::kBrightOnDark
-                                : polarity == "dark" ? SpherePolarity::kDarkOnBright
-                                                     : SpherePolarity::kAuto;
+    options.detector.polarity = EnumFromName<SpherePolarity>(args.String("polarity"));
     options.detector.min_radius_px = args.Double("min-radius-px");
     options.tracker_sigma_mm = args.Double("tracker-sigma-mm");
     if (options.tracker_sigma_mm < 0.0) throw InputError("--tracker-sigma-mm must be >= 0");

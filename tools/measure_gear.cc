@@ -62,7 +62,7 @@ int main(int argc, char** argv) {
     parser.AddOption("overlay", "DIR", "write <frame>_overlay.png per frame into DIR");
     parser.AddOption("subpixel", "METHOD",
                      "corner refinement: edge (default) or the paper's quadratic")
-        .Choices({"edge", "quadratic", "none"})
+        .Choices(EnumNames<SubpixelMethod>())
         .Default("edge");
     parser.AddOption("prior-normal", "X,Y,Z", "nominal axis (camera frame) to pick the normal")
         .DoubleList();

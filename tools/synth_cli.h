@@ -37,7 +37,7 @@ inline void AddImagingOptions(ArgParser& parser) {
   parser.AddOption("psf", "KIND", "point spread function: gaussian (--blur-px), disc (defocus, "
                    "--disc-radius-px) or motion (--motion-length-px, --motion-angle-deg)")
       .Default("gaussian")
-      .Choices({"gaussian", "disc", "motion"});
+      .Choices(EnumNames<synth::PsfKind>());
   parser.AddOption("blur-px", "SIGMA", "Gaussian PSF sigma (px)").Double().Default("0.7");
   parser.AddOption("disc-radius-px", "R", "defocus disc radius (px), with --psf disc").Double();
   parser.AddOption("motion-length-px", "L", "motion smear length (px), with --psf motion").Double();
@@ -53,7 +53,7 @@ inline void AddImagingOptions(ArgParser& parser) {
   parser.AddOption("align", "SIDE", "where the bits sit in a wider container: right (0..2^B-1) or "
                    "left (shifted to the top bits)")
       .Default("right")
-      .Choices({"left", "right"});
+      .Choices(EnumNames<synth::BitAlign>());
 }
 
 // Refuses a PSF parameter given for another PSF family: it would silently do nothing.

@@ -33,7 +33,7 @@ void AddSceneOptions(cli::ArgParser& parser) {
   parser.AddOption("flank", "SHAPE", "tooth flanks: involute (the spec's) or straight (root point "
                    "to tip corner, a shape the spec does not describe)")
       .Default("involute")
-      .Choices({"involute", "straight"});
+      .Choices(EnumNames<synth::FlankShape>());
   parser.AddOption("backlight-ramp", "F", "backlight changes by F of its level across the frame")
       .Double()
       .Default("0");

@@ -71,29 +71,10 @@ void BoardSpec::Validate(const std::string& source) const {
   }
 }
 
-std::string ToString(BoardPattern p) {
-  switch (p) {
-    case BoardPattern::kSymmetricCircles: return "symmetric_circles";
-    case BoardPattern::kAsymmetricCircles: return "asymmetric_circles";
-    case BoardPattern::kHexagonalCircles: return "hexagonal_circles";
-  }
-  return "?";
-}
-std::string ToString(Polarity p) {
-  return p == Polarity::kDarkOnLight ? "dark_on_light" : "light_on_dark";
-}
-BoardPattern BoardPatternFromString(const std::string& s) {
-  if (s == "symmetric_circles") return BoardPattern::kSymmetricCircles;
-  if (s == "asymmetric_circles") return BoardPattern::kAsymmetricCircles;
-  if (s == "hexagonal_circles") return BoardPattern::kHexagonalCircles;
-  throw InputError("pattern '" + s +
-                   "': expected symmetric_circles, asymmetric_circles or hexagonal_circles");
-}
-Polarity PolarityFromString(const std::string& s) {
-  if (s == "dark_on_light") return Polarity::kDarkOnLight;
-  if (s == "light_on_dark") return Polarity::kLightOnDark;
-  throw InputError("polarity '" + s + "': expected dark_on_light or light_on_dark");
-}
+std::string ToString(BoardPattern p) { return EnumName(p); }
+std::string ToString(Polarity p) { return EnumName(p); }
+BoardPattern BoardPatternFromString(const std::string& s) { return EnumFromName<BoardPattern>(s); }
+Polarity PolarityFromString(const std::string& s) { return EnumFromName<Polarity>(s); }
 
 BoardSpec ParseBoardYaml(const std::string& text, const std::string& source) {
   YAML::Node root;

@@ -22,32 +22,11 @@ using internal::BundleView;
 using internal::MeasurementModel;
 using internal::PreparedViews;
 
-std::string ToString(CalibrationMethod m) {
-  switch (m) {
-    case CalibrationMethod::kZhang: return "zhang";
-    case CalibrationMethod::kIterate: return "iterate";
-    case CalibrationMethod::kExact: return "exact";
-    case CalibrationMethod::kMrcal: return "mrcal";
-  }
-  return "unknown";
-}
+std::string ToString(CalibrationMethod m) { return EnumName(m); }
 
-CalibrationMethod CalibrationMethodFromString(const std::string& s) {
-  for (auto m : {CalibrationMethod::kZhang, CalibrationMethod::kIterate, CalibrationMethod::kExact,
-                 CalibrationMethod::kMrcal}) {
-    if (s == ToString(m)) return m;
-  }
-  throw InputError("calibration method '" + s + "': known methods are zhang, iterate, exact, mrcal");
-}
+CalibrationMethod CalibrationMethodFromString(const std::string& s) { return EnumFromName<CalibrationMethod>(s); }
 
-std::string ToString(CalibrationStatus s) {
-  switch (s) {
-    case CalibrationStatus::kOk: return "ok";
-    case CalibrationStatus::kNotConverged: return "not_converged";
-    case CalibrationStatus::kFailed: return "failed";
-  }
-  return "unknown";
-}
+std::string ToString(CalibrationStatus s) { return EnumName(s); }
 
 int CalibrationResult::views_used() const {
   return static_cast<int>(std::count_if(views.begin(), views.end(),

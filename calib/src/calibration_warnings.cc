@@ -190,21 +190,7 @@ void OutlierWarnings(const CalibrationResult& r, const CalibrationWarningOptions
 
 }  // namespace
 
-std::string ToString(CalibrationWarningKind kind) {
-  switch (kind) {
-    case CalibrationWarningKind::kParameterUndetermined:
-      return "parameter_undetermined";
-    case CalibrationWarningKind::kNoUncertainty:
-      return "no_uncertainty";
-    case CalibrationWarningKind::kCornerNotCovered:
-      return "corner_not_covered";
-    case CalibrationWarningKind::kTooFewTiltedViews:
-      return "too_few_tilted_views";
-    case CalibrationWarningKind::kOutlierView:
-      return "outlier_view";
-  }
-  return "unknown";
-}
+std::string ToString(CalibrationWarningKind kind) { return EnumName(kind); }
 
 int CoverageGrid::empty_cells() const {
   return static_cast<int>(std::count(counts.begin(), counts.end(), 0));

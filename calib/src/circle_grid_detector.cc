@@ -303,16 +303,7 @@ Attempt DetectOnce(const cv::Mat& gray, const BoardSpec& board, const DetectorOp
 
 }  // namespace
 
-std::string ToString(DetectionStatus s) {
-  switch (s) {
-    case DetectionStatus::kOk: return "ok";
-    case DetectionStatus::kNotFound: return "not_found";
-    case DetectionStatus::kPartial: return "partial";
-    case DetectionStatus::kAmbiguousOrdering: return "ambiguous_ordering";
-    case DetectionStatus::kBoardMismatch: return "board_mismatch";
-  }
-  return "?";
-}
+std::string ToString(DetectionStatus s) { return EnumName(s); }
 
 DetectionResult DetectCircleGrid(const cv::Mat& image, const BoardSpec& board,
                                  const DetectorOptions& opt, const std::string& source) {

@@ -292,16 +292,7 @@ struct Placement {
 
 }  // namespace
 
-std::string ToString(GridOrderingStatus s) {
-  switch (s) {
-    case GridOrderingStatus::kOk: return "ok";
-    case GridOrderingStatus::kPartial: return "partial";
-    case GridOrderingStatus::kPartialAmbiguous: return "partial_ambiguous";
-    case GridOrderingStatus::kNoLattice: return "no_lattice";
-    case GridOrderingStatus::kBoardMismatch: return "board_mismatch";
-  }
-  return "?";
-}
+std::string ToString(GridOrderingStatus s) { return EnumName(s); }
 
 GridOrderingResult OrderCircleGrid(const std::vector<Eigen::Vector2d>& pts,
                                    const std::vector<double>& radii, const BoardSpec& board,

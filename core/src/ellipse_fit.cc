@@ -392,38 +392,11 @@ EllipseFitStatus HyperRenorm(const std::vector<Eigen::Vector2d>& pn, const Ellip
 
 }  // namespace
 
-std::string ToString(EllipseFitMethod m) {
-  switch (m) {
-    case EllipseFitMethod::kLeastSquares: return "ls";
-    case EllipseFitMethod::kTaubin: return "taubin";
-    case EllipseFitMethod::kHyperLS: return "hyper";
-    case EllipseFitMethod::kFitzgibbon: return "fitzgibbon";
-    case EllipseFitMethod::kHyperRenormalization: return "hyper_renorm";
-  }
-  return "unknown";
-}
+std::string ToString(EllipseFitMethod m) { return EnumName(m); }
 
-EllipseFitMethod EllipseFitMethodFromString(const std::string& s) {
-  for (auto m : {EllipseFitMethod::kLeastSquares, EllipseFitMethod::kTaubin,
-                 EllipseFitMethod::kHyperLS, EllipseFitMethod::kFitzgibbon,
-                 EllipseFitMethod::kHyperRenormalization}) {
-    if (ToString(m) == s) return m;
-  }
-  throw InputError("ellipse fit method: unknown '" + s +
-                   "' (known: ls, taubin, hyper, fitzgibbon, hyper_renorm)");
-}
+EllipseFitMethod EllipseFitMethodFromString(const std::string& s) { return EnumFromName<EllipseFitMethod>(s); }
 
-std::string ToString(EllipseFitStatus s) {
-  switch (s) {
-    case EllipseFitStatus::kOk: return "ok";
-    case EllipseFitStatus::kTooFewPoints: return "too_few_points";
-    case EllipseFitStatus::kNonFinite: return "non_finite";
-    case EllipseFitStatus::kDegenerate: return "degenerate";
-    case EllipseFitStatus::kNotAnEllipse: return "not_an_ellipse";
-    case EllipseFitStatus::kNotConverged: return "not_converged";
-  }
-  return "unknown";
-}
+std::string ToString(EllipseFitStatus s) { return EnumName(s); }
 
 double SampsonDistance(const Conic& Q, const Eigen::Vector2d& p) {
   const Eigen::Vector3d x(p.x(), p.y(), 1.0);

@@ -38,21 +38,9 @@ ToothScalePx ToothScaleAt(const GearSpec& gear, double tip_semi_major_px) {
   return s;
 }
 
-std::string ToString(SubpixelMethod m) {
-  switch (m) {
-    case SubpixelMethod::kNone: return "none";
-    case SubpixelMethod::kQuadratic: return "quadratic";
-    case SubpixelMethod::kEdgeIntersection: return "edge";
-  }
-  return "?";
-}
+std::string ToString(SubpixelMethod m) { return EnumName(m); }
 
-SubpixelMethod SubpixelMethodFromString(const std::string& s) {
-  if (s == "none") return SubpixelMethod::kNone;
-  if (s == "quadratic") return SubpixelMethod::kQuadratic;
-  if (s == "edge") return SubpixelMethod::kEdgeIntersection;
-  throw InputError("sub-pixel method '" + s + "': expected none, quadratic or edge");
-}
+SubpixelMethod SubpixelMethodFromString(const std::string& s) { return EnumFromName<SubpixelMethod>(s); }
 
 void EllipticalCoordinates(const EllipseParams& e, const Eigen::Vector2d& p, double* rho,
                            double* theta) {

@@ -35,15 +35,7 @@ CirclePoseResult Failure(CirclePoseStatus status, const std::string& message) {
 
 }  // namespace
 
-std::string ToString(CirclePoseStatus s) {
-  switch (s) {
-    case CirclePoseStatus::kOk: return "ok";
-    case CirclePoseStatus::kNonFinite: return "non_finite";
-    case CirclePoseStatus::kNotAnEllipse: return "not_an_ellipse";
-    case CirclePoseStatus::kBadCone: return "bad_cone";
-  }
-  return "unknown";
-}
+std::string ToString(CirclePoseStatus s) { return EnumName(s); }
 
 CirclePoseResult CirclePoseFromConic(const Conic& Q_ideal_px, const Eigen::Matrix3d& K,
                                      double radius_mm, const CirclePoseOptions& options) {

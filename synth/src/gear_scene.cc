@@ -136,15 +136,9 @@ double GearGeometry::FlankHalfAngle(double r) const {
   return std::atan2(p.y(), p.x());
 }
 
-std::string FlankShapeName(FlankShape shape) {
-  return shape == FlankShape::kStraight ? "straight" : "involute";
-}
+std::string FlankShapeName(FlankShape shape) { return EnumName(shape); }
 
-FlankShape FlankShapeFromName(const std::string& name) {
-  if (name == "involute") return FlankShape::kInvolute;
-  if (name == "straight") return FlankShape::kStraight;
-  throw std::invalid_argument("flank shape must be involute or straight, got '" + name + "'");
-}
+FlankShape FlankShapeFromName(const std::string& name) { return EnumFromName<FlankShape>(name); }
 
 GearGeometry MakeGearGeometry(const GearSpec& spec, FlankShape flank_shape) {
   spec.Validate("gear");

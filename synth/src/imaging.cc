@@ -262,29 +262,13 @@ void ValidateImagingOptions(const ImagingOptions& o) {
   }
 }
 
-std::string PsfKindName(PsfKind kind) {
-  switch (kind) {
-    case PsfKind::kGaussian: return "gaussian";
-    case PsfKind::kDisc: return "disc";
-    case PsfKind::kMotion: return "motion";
-  }
-  return "?";
-}
+std::string PsfKindName(PsfKind kind) { return EnumName(kind); }
 
-PsfKind PsfKindFromName(const std::string& name) {
-  for (PsfKind k : {PsfKind::kGaussian, PsfKind::kDisc, PsfKind::kMotion}) {
-    if (PsfKindName(k) == name) return k;
-  }
-  throw std::invalid_argument("psf must be gaussian, disc or motion, got '" + name + "'");
-}
+PsfKind PsfKindFromName(const std::string& name) { return EnumFromName<PsfKind>(name); }
 
-std::string BitAlignName(BitAlign align) { return align == BitAlign::kLeft ? "left" : "right"; }
+std::string BitAlignName(BitAlign align) { return EnumName(align); }
 
-BitAlign BitAlignFromName(const std::string& name) {
-  if (name == "left") return BitAlign::kLeft;
-  if (name == "right") return BitAlign::kRight;
-  throw std::invalid_argument("align must be left or right, got '" + name + "'");
-}
+BitAlign BitAlignFromName(const std::string& name) { return EnumFromName<BitAlign>(name); }
 
 cv::Mat DiscPsfKernel(double radius_px) {
   RequireFiniteAtLeast(radius_px, 0.0, true, "disc_radius_px");

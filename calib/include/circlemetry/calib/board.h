@@ -21,10 +21,29 @@
 #include <string>
 #include <vector>
 
+#include "circlemetry/core/enum_names.h"
+
 namespace circlemetry {
 
 enum class BoardPattern { kSymmetricCircles, kAsymmetricCircles, kHexagonalCircles };
+template <>
+struct EnumNameTable<BoardPattern> {
+  static constexpr std::string_view kWhat = "pattern";
+  static constexpr std::array<std::pair<BoardPattern, std::string_view>, 3> kNames = {{
+      {BoardPattern::kSymmetricCircles, "symmetric_circles"},
+      {BoardPattern::kAsymmetricCircles, "asymmetric_circles"},
+      {BoardPattern::kHexagonalCircles, "hexagonal_circles"},
+  }};
+};
 enum class Polarity { kDarkOnLight, kLightOnDark };
+template <>
+struct EnumNameTable<Polarity> {
+  static constexpr std::string_view kWhat = "polarity";
+  static constexpr std::array<std::pair<Polarity, std::string_view>, 2> kNames = {{
+      {Polarity::kDarkOnLight, "dark_on_light"},
+      {Polarity::kLightOnDark, "light_on_dark"},
+  }};
+};
 
 struct BoardSpec {
   BoardPattern pattern = BoardPattern::kSymmetricCircles;

@@ -40,10 +40,21 @@
 #include "circlemetry/core/camera_models.h"
 #include "circlemetry/calib/observations.h"
 #include "circlemetry/calib/uncertainty.h"
+#include "circlemetry/core/enum_names.h"
 
 namespace circlemetry {
 
 enum class CalibrationMethod { kZhang, kIterate, kExact, kMrcal };
+template <>
+struct EnumNameTable<CalibrationMethod> {
+  static constexpr std::string_view kWhat = "calibration method";
+  static constexpr std::array<std::pair<CalibrationMethod, std::string_view>, 4> kNames = {{
+      {CalibrationMethod::kZhang, "zhang"},
+      {CalibrationMethod::kIterate, "iterate"},
+      {CalibrationMethod::kExact, "exact"},
+      {CalibrationMethod::kMrcal, "mrcal"},
+  }};
+};
 std::string ToString(CalibrationMethod m);                       // "zhang", "iterate", "exact", "mrcal"
 CalibrationMethod CalibrationMethodFromString(const std::string& s);  // throws InputError
 
@@ -108,6 +119,15 @@ struct CalibrationOptions {
 };
 
 enum class CalibrationStatus { kOk, kNotConverged, kFailed };
+template <>
+struct EnumNameTable<CalibrationStatus> {
+  static constexpr std::string_view kWhat = "calibration status";
+  static constexpr std::array<std::pair<CalibrationStatus, std::string_view>, 3> kNames = {{
+      {CalibrationStatus::kOk, "ok"},
+      {CalibrationStatus::kNotConverged, "not_converged"},
+      {CalibrationStatus::kFailed, "failed"},
+  }};
+};
 std::string ToString(CalibrationStatus s);
 
 // One circle's fit. residual = observed − predicted, where predicted is the model's measurement:

@@ -27,6 +27,7 @@
 #include <vector>
 
 #include "circlemetry/calib/calibrate.h"
+#include "circlemetry/core/enum_names.h"
 
 namespace circlemetry {
 
@@ -36,6 +37,17 @@ enum class CalibrationWarningKind {
   kCornerNotCovered,
   kTooFewTiltedViews,
   kOutlierView,
+};
+template <>
+struct EnumNameTable<CalibrationWarningKind> {
+  static constexpr std::string_view kWhat = "calibration warning";
+  static constexpr std::array<std::pair<CalibrationWarningKind, std::string_view>, 5> kNames = {{
+      {CalibrationWarningKind::kParameterUndetermined, "parameter_undetermined"},
+      {CalibrationWarningKind::kNoUncertainty, "no_uncertainty"},
+      {CalibrationWarningKind::kCornerNotCovered, "corner_not_covered"},
+      {CalibrationWarningKind::kTooFewTiltedViews, "too_few_tilted_views"},
+      {CalibrationWarningKind::kOutlierView, "outlier_view"},
+  }};
 };
 // "parameter_undetermined", "no_uncertainty", "corner_not_covered", "too_few_tilted_views",
 // "outlier_view".

@@ -24,6 +24,7 @@
 #include "circlemetry/calib/circle_edge_refiner.h"
 #include "circlemetry/calib/grid_ordering.h"
 #include "circlemetry/calib/observations.h"
+#include "circlemetry/core/enum_names.h"
 
 namespace circlemetry {
 
@@ -33,6 +34,17 @@ enum class DetectionStatus {
   kPartial,            // some circles, labels certain (observations lists only those)
   kAmbiguousOrdering,  // a partial lattice that could sit in several places on the board
   kBoardMismatch,      // a grid, but not the one board.yaml describes
+};
+template <>
+struct EnumNameTable<DetectionStatus> {
+  static constexpr std::string_view kWhat = "detection status";
+  static constexpr std::array<std::pair<DetectionStatus, std::string_view>, 5> kNames = {{
+      {DetectionStatus::kOk, "ok"},
+      {DetectionStatus::kNotFound, "not_found"},
+      {DetectionStatus::kPartial, "partial"},
+      {DetectionStatus::kAmbiguousOrdering, "ambiguous_ordering"},
+      {DetectionStatus::kBoardMismatch, "board_mismatch"},
+  }};
 };
 std::string ToString(DetectionStatus s);
 

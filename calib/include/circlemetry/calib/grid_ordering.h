@@ -25,6 +25,7 @@
 #include <vector>
 
 #include "circlemetry/calib/board.h"
+#include "circlemetry/core/enum_names.h"
 
 namespace circlemetry {
 
@@ -34,6 +35,17 @@ enum class GridOrderingStatus {
   kPartialAmbiguous,  // a lattice that fits the board in several places: no labels
   kNoLattice,      // no seed grew into a lattice of ≥ 4 points
   kBoardMismatch,  // a lattice that fits the board nowhere (too large, other shape)
+};
+template <>
+struct EnumNameTable<GridOrderingStatus> {
+  static constexpr std::string_view kWhat = "grid ordering status";
+  static constexpr std::array<std::pair<GridOrderingStatus, std::string_view>, 5> kNames = {{
+      {GridOrderingStatus::kOk, "ok"},
+      {GridOrderingStatus::kPartial, "partial"},
+      {GridOrderingStatus::kPartialAmbiguous, "partial_ambiguous"},
+      {GridOrderingStatus::kNoLattice, "no_lattice"},
+      {GridOrderingStatus::kBoardMismatch, "board_mismatch"},
+  }};
 };
 std::string ToString(GridOrderingStatus s);
 

@@ -19,10 +19,22 @@
 #include <vector>
 
 #include "circlemetry/core/conic.h"
+#include "circlemetry/core/enum_names.h"
 
 namespace circlemetry {
 
 enum class EllipseFitMethod { kLeastSquares, kTaubin, kHyperLS, kFitzgibbon, kHyperRenormalization };
+template <>
+struct EnumNameTable<EllipseFitMethod> {
+  static constexpr std::string_view kWhat = "ellipse fit method";
+  static constexpr std::array<std::pair<EllipseFitMethod, std::string_view>, 5> kNames = {{
+      {EllipseFitMethod::kLeastSquares, "ls"},
+      {EllipseFitMethod::kTaubin, "taubin"},
+      {EllipseFitMethod::kHyperLS, "hyper"},
+      {EllipseFitMethod::kFitzgibbon, "fitzgibbon"},
+      {EllipseFitMethod::kHyperRenormalization, "hyper_renorm"},
+  }};
+};
 std::string ToString(EllipseFitMethod m);               // "ls", "taubin", "hyper", "fitzgibbon", "hyper_renorm"
 EllipseFitMethod EllipseFitMethodFromString(const std::string& s);  // throws InputError
 
@@ -33,6 +45,18 @@ enum class EllipseFitStatus {
   kDegenerate,        // collinear / duplicate points: no unique conic
   kNotAnEllipse,      // the best conic is a hyperbola, parabola or imaginary
   kNotConverged,      // iterative methods only
+};
+template <>
+struct EnumNameTable<EllipseFitStatus> {
+  static constexpr std::string_view kWhat = "ellipse fit status";
+  static constexpr std::array<std::pair<EllipseFitStatus, std::string_view>, 6> kNames = {{
+      {EllipseFitStatus::kOk, "ok"},
+      {EllipseFitStatus::kTooFewPoints, "too_few_points"},
+      {EllipseFitStatus::kNonFinite, "non_finite"},
+      {EllipseFitStatus::kDegenerate, "degenerate"},
+      {EllipseFitStatus::kNotAnEllipse, "not_an_ellipse"},
+      {EllipseFitStatus::kNotConverged, "not_converged"},
+  }};
 };
 std::string ToString(EllipseFitStatus s);
 

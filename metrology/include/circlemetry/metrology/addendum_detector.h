@@ -28,6 +28,7 @@
 #include <vector>
 
 #include "circlemetry/core/conic.h"
+#include "circlemetry/core/enum_names.h"
 #include "circlemetry/core/gray_levels.h"
 #include "circlemetry/metrology/css_corners.h"
 #include "circlemetry/metrology/edge_contours.h"
@@ -40,6 +41,15 @@ enum class SubpixelMethod {
   kNone,              // CSS pixel positions
   kQuadratic,         // the paper's 3×3 quadratic fit of the Shi–Tomasi response (eq. 4–5)
   kEdgeIntersection,  // intersect edge-model fits of tip land and flank (default)
+};
+template <>
+struct EnumNameTable<SubpixelMethod> {
+  static constexpr std::string_view kWhat = "sub-pixel method";
+  static constexpr std::array<std::pair<SubpixelMethod, std::string_view>, 3> kNames = {{
+      {SubpixelMethod::kEdgeIntersection, "edge"},
+      {SubpixelMethod::kQuadratic, "quadratic"},
+      {SubpixelMethod::kNone, "none"},
+  }};
 };
 std::string ToString(SubpixelMethod m);                    // "none", "quadratic", "edge"
 SubpixelMethod SubpixelMethodFromString(const std::string& s);  // throws InputError

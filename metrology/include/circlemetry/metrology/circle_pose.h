@@ -19,6 +19,7 @@
 #include <vector>
 
 #include "circlemetry/core/conic.h"
+#include "circlemetry/core/enum_names.h"
 
 namespace circlemetry {
 
@@ -34,6 +35,16 @@ enum class CirclePoseStatus {
   kNonFinite,     // NaN/Inf in the conic
   kNotAnEllipse,  // the conic is not a real ellipse (hyperbola, parabola, imaginary, degenerate)
   kBadCone,       // the back-projected cone does not have the (+, +, −) signature of a real circle
+};
+template <>
+struct EnumNameTable<CirclePoseStatus> {
+  static constexpr std::string_view kWhat = "circle pose status";
+  static constexpr std::array<std::pair<CirclePoseStatus, std::string_view>, 4> kNames = {{
+      {CirclePoseStatus::kOk, "ok"},
+      {CirclePoseStatus::kNonFinite, "non_finite"},
+      {CirclePoseStatus::kNotAnEllipse, "not_an_ellipse"},
+      {CirclePoseStatus::kBadCone, "bad_cone"},
+  }};
 };
 std::string ToString(CirclePoseStatus s);
 

@@ -15,6 +15,7 @@
 #include "circlemetry/core/camera.h"
 #include "circlemetry/core/conic.h"
 #include "circlemetry/core/ellipse_fit.h"
+#include "circlemetry/core/enum_names.h"
 
 namespace circlemetry {
 
@@ -57,6 +58,15 @@ SphereCenterEstimate EstimateSphereCenter(const std::vector<Eigen::Vector2d>& ed
 // --- Detection in an image --------------------------------------------------------------------
 
 enum class SpherePolarity { kBrightOnDark, kDarkOnBright, kAuto };
+template <>
+struct EnumNameTable<SpherePolarity> {
+  static constexpr std::string_view kWhat = "sphere polarity";
+  static constexpr std::array<std::pair<SpherePolarity, std::string_view>, 3> kNames = {{
+      {SpherePolarity::kAuto, "auto"},
+      {SpherePolarity::kBrightOnDark, "bright"},
+      {SpherePolarity::kDarkOnBright, "dark"},
+  }};
+};
 
 struct SphereDetectorOptions {
   SpherePolarity polarity = SpherePolarity::kAuto;  // auto: the minority class of Otsu's split

@@ -43,6 +43,7 @@
 
 #include "circlemetry/core/camera.h"
 #include "circlemetry/core/conic.h"
+#include "circlemetry/core/enum_names.h"
 #include "circlemetry/metrology/gear_spec.h"
 #include "circlemetry/synth/imaging.h"
 #include "circlemetry/synth/projection.h"
@@ -55,6 +56,20 @@ namespace circlemetry::synth {
 // root circle) to its virtual sharp tip corner (on the addendum circle): same tip corners, same
 // root points, a different tooth in between.
 enum class FlankShape { kInvolute, kStraight };
+}  // namespace circlemetry::synth
+
+namespace circlemetry {
+template <>
+struct EnumNameTable<synth::FlankShape> {
+  static constexpr std::string_view kWhat = "flank shape";
+  static constexpr std::array<std::pair<synth::FlankShape, std::string_view>, 2> kNames = {{
+      {synth::FlankShape::kInvolute, "involute"},
+      {synth::FlankShape::kStraight, "straight"},
+  }};
+};
+}  // namespace circlemetry
+
+namespace circlemetry::synth {
 std::string FlankShapeName(FlankShape shape);                // "involute", "straight"
 FlankShape FlankShapeFromName(const std::string& name);      // std::invalid_argument otherwise
 

@@ -23,10 +23,41 @@
 #include <string>
 #include <vector>
 
+#include "circlemetry/core/enum_names.h"
+
 namespace circlemetry::synth {
 
 enum class PsfKind { kGaussian, kDisc, kMotion };
+}  // namespace circlemetry::synth
+
+namespace circlemetry {
+template <>
+struct EnumNameTable<synth::PsfKind> {
+  static constexpr std::string_view kWhat = "psf";
+  static constexpr std::array<std::pair<synth::PsfKind, std::string_view>, 3> kNames = {{
+      {synth::PsfKind::kGaussian, "gaussian"},
+      {synth::PsfKind::kDisc, "disc"},
+      {synth::PsfKind::kMotion, "motion"},
+  }};
+};
+}  // namespace circlemetry
+
+namespace circlemetry::synth {
 enum class BitAlign { kRight, kLeft };
+}  // namespace circlemetry::synth
+
+namespace circlemetry {
+template <>
+struct EnumNameTable<synth::BitAlign> {
+  static constexpr std::string_view kWhat = "align";
+  static constexpr std::array<std::pair<synth::BitAlign, std::string_view>, 2> kNames = {{
+      {synth::BitAlign::kRight, "right"},
+      {synth::BitAlign::kLeft, "left"},
+  }};
+};
+}  // namespace circlemetry
+
+namespace circlemetry::synth {
 
 struct ImagingOptions {
   PsfKind psf = PsfKind::kGaussian;
