@@ -336,16 +336,42 @@ std::string ParamsString(const std::vector<double>& p) {
 
 }  // namespace
 
+void CalibrationOptions::Validate() const {
+  const std::string what = "calibration options: ";
+  if (samples_per_circle < 8) throw InputError(what + "samples_per_circle must be at least 8");
+  if (num_threads < 0 || num_threads > 1024) {
+    throw InputError(what + "num_threads must be in [0, 1024] (0 = the default count)");
+  }
+  if (max_iterations < 1) throw InputError(what + "max_iterations must be at least 1");
+  if (!(tolerance_px > 0.0) || !std::isfinite(tolerance_px)) {
+    throw InputError(what + "tolerance_px must be a positive number");
+  }
+  if (min_circles_per_view < 4) {
+    throw InputError(what + "min_circles_per_view must be at least 4 (a homography needs them)");
+  }
+  if (min_views < 1) throw InputError(what + "min_views must be at least 1");
+  if (!(min_pose_diversity >= 0.0) || !std::isfinite(min_pose_diversity)) {
+    throw InputError(what + "min_pose_diversity must be a non-negative number");
+  }
+  const LensModelInfo& info = GetLensModelInfo(lens_model);
+  if (initial_params) {
+    if (static_cast<int>(initial_params->size()) != info.num_params) {
+      throw InputError(what + "initial_params has " + std::to_string(initial_params->size()) +
+                       " values, lens model " + info.name + " needs " +
+                       std::to_string(info.num_params));
+    }
+    for (double v : *initial_params)
+      if (!std::isfinite(v)) throw InputError(what + "initial_params holds a value that is not finite");
+  } else if (IsFixed(*this, ParamGroup::kFocal)) {
+    throw InputError(what + "a fixed focal length needs initial_params");
+  }
+}
+
 CalibrationResult Calibrate(const CalibrationOptions& options, const BoardSpec& board,
                             const std::vector<ViewObservations>& views,
                             const Eigen::Vector2i& image_size) {
   const auto t0 = std::chrono::steady_clock::now();
-  if (options.samples_per_circle < 8) {
-    throw InputError("calibration options: samples_per_circle must be at least 8");
-  }
-  if (options.num_threads < 0) {
-    throw InputError("calibration options: num_threads must be >= 0 (0 = the default count)");
-  }
+  options.Validate();
   PreparedViews prepared = PrepareViews(options, board, views, image_size);
   const double diversity = PoseDiversity(board, prepared, image_size);
   Progress(options, "pose diversity " + std::to_string(diversity) + " (minimum " +

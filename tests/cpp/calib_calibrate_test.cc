@@ -5,6 +5,7 @@
 #include <array>
 #include <cfloat>
 #include <cmath>
+#include <functional>
 #include <iostream>
 #include <opencv2/calib3d.hpp>
 #include <random>
@@ -363,6 +364,32 @@ TEST(CalibrateTest, BadInputIsRejectedWithAReason) {
                    "degenerate views");
 
   EXPECT_THROW(CalibrationMethodFromString("bogus"), InputError);
+}
+
+// Every option no calibration can use is refused up front, naming the field, before any work.
+TEST(CalibrateTest, OptionsValidateNamesTheField) {
+  auto expect = [](const std::function<void(CalibrationOptions&)>& set, const std::string& what) {
+    CalibrationOptions o;
+    set(o);
+    ExpectInputError([&] { o.Validate(); }, "calibration options: " + what);
+  };
+  EXPECT_NO_THROW(CalibrationOptions().Validate());
+  expect([](CalibrationOptions& o) { o.samples_per_circle = 4; }, "samples_per_circle");
+  expect([](CalibrationOptions& o) { o.num_threads = -1; }, "num_threads");
+  expect([](CalibrationOptions& o) { o.max_iterations = 0; }, "max_iterations");
+  expect([](CalibrationOptions& o) { o.tolerance_px = std::nan(""); }, "tolerance_px");
+  expect([](CalibrationOptions& o) { o.tolerance_px = 0; }, "tolerance_px");
+  expect([](CalibrationOptions& o) { o.min_circles_per_view = 3; }, "min_circles_per_view");
+  expect([](CalibrationOptions& o) { o.min_views = 0; }, "min_views");
+  expect([](CalibrationOptions& o) { o.min_pose_diversity = -1; }, "min_pose_diversity");
+  expect([](CalibrationOptions& o) { o.initial_params = std::vector<double>{1, 2, 3}; },
+         "initial_params has 3 values, lens model opencv5 needs 9");
+  expect([](CalibrationOptions& o) {
+    o.initial_params = std::vector<double>(9, 1.0);
+    (*o.initial_params)[5] = INFINITY;
+  }, "initial_params holds a value that is not finite");
+  expect([](CalibrationOptions& o) { o.fixed_groups = {ParamGroup::kFocal}; },
+         "a fixed focal length needs initial_params");
 }
 
 TEST(CalibrateTest, NonParallelViewsPassTheDegeneracyGuardWithNoise) {

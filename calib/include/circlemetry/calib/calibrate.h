@@ -116,6 +116,13 @@ struct CalibrationOptions {
 
   // Called with one line of progress per stage/iteration (e.g. to print on stderr); may be empty.
   std::function<void(const std::string&)> progress;
+
+  // Throws InputError naming the field ("calibration options: <field> ...") for a value no
+  // calibration can use: counts below their minimum, a tolerance that is not a positive number,
+  // initial_params of the wrong length or not finite, a fixed focal length without
+  // initial_params, a fixed group mrcal cannot hold. Calibrate() calls it first; CLIs and the
+  // bindings get the same message.
+  void Validate() const;
 };
 
 enum class CalibrationStatus { kOk, kNotConverged, kFailed };
