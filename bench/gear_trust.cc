@@ -18,7 +18,7 @@
 // fixture prior of a production cell (the true axis off by 30 % of the tilt), so the rows show the
 // addendum fit, not the choice between the two normals.
 //
-//   bench_gear_trust [--full] [--frames N] [--only NAME] [--verbose] [--dump DIR]
+//   bench_gear_trust [--full] [--frames N] [--only NAME] [--verbose] [--dump DIR] [--whole-tip]
 //     default: 1/4 scale (2304×1750), the whole envelope;  --full: 9216×7000, nominal, defocus
 //     σ 2 px and motion 7 px (motion smears run at 20° to the rows).
 #include <Eigen/Dense>
@@ -171,18 +171,19 @@ std::vector<Variant> Variants(bool full) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  bool full = false, verbose = false;
+  bool full = false, verbose = false, whole_tip = false;
   int frames = 2;
   std::string only, dump_dir;
   for (int i = 1; i < argc; ++i) {
     if (!std::strcmp(argv[i], "--full")) full = true;
     else if (!std::strcmp(argv[i], "--verbose")) verbose = true;
+    else if (!std::strcmp(argv[i], "--whole-tip")) whole_tip = true;
     else if (!std::strcmp(argv[i], "--frames") && i + 1 < argc) frames = std::atoi(argv[++i]);
     else if (!std::strcmp(argv[i], "--only") && i + 1 < argc) only = argv[++i];
     else if (!std::strcmp(argv[i], "--dump") && i + 1 < argc) dump_dir = argv[++i];
     else {
       std::fprintf(stderr, "usage: bench_gear_trust [--full] [--frames N] [--only NAME] [--verbose] "
-                   "[--dump DIR]\n");
+                   "[--dump DIR] [--whole-tip]\n");
       return 2;
     }
   }
@@ -229,6 +230,9 @@ int main(int argc, char** argv) {
               synth::RenderGearFrame(camera, sc.part, pose, occ, sc.render, f);
           GearMeasurementOptions options;
           options.prior_normal = FixturePrior(frame.truth.normal, tilt, ++frame_seed);
+          // The whole-tooth-tip model on every frame, whatever its blur (to compare it with the
+          // edge fits where both apply).
+          if (whole_tip) options.integrity.min_land_per_blur = 1e9;
           Outcome o;
           const GearMeasurement m = MeasureGear(frame.image, camera, sc.spec, options);
           o.ok = m.ok;
@@ -270,12 +274,13 @@ int main(int argc, char** argv) {
           }
           if (verbose)
             std::fprintf(stderr, "  %s tilt %.0f hide %.0f%% frame %d: %s err %.4f mm σ %.4f "
-                         "normal %.4f° blur %.2f px (spread %.2f), corners %d/%d, fit rms %.3f px, gap %.0f°, "
+                         "normal %.4f° blur %.2f px (spread %.2f; PSF %.2f × %.2f px at %.0f°), "
+                         "corners %d/%d, fit rms %.3f px, gap %.0f°, "
                          "lag1 %.2f, excess %.1f, tip land %.3f°, refine failures %d, other CSS "
                          "corners %zu  %s\n",
                          variant.name.c_str(), tilt, 100 * hide, f, m.ok ? "ok" : "refused",
                          o.center_err, o.sigma, o.normal_err, m.blur_px, m.blur_anisotropy_px,
-                         m.corners_used,
+                         m.blur_major_px, m.blur_minor_px, m.blur_direction_deg, m.corners_used,
                          m.corners_detected, m.fit_rms_px, m.integrity.largest_gap_deg,
                          m.integrity.residual_lag1, m.integrity.residual_excess,
                          2 * m.integrity.tip_half_angle_rad / kDeg, m.detection.refine_failures,

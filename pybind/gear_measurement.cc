@@ -55,6 +55,16 @@ GearResult whose to_dict() is measure_gear's JSON line.
                     "Name of the integrity check that refused the frame ('' when none did).")
       .def_readonly("blur_px", &GearMeasurement::blur_px,
                     "Measured edge spread σ of the used corners (px).")
+      .def_readonly("blur_major_px", &GearMeasurement::blur_major_px,
+                    "Widest σ of the PSF the whole-tooth-tip model fitted (px; = blur_px when "
+                    "isotropic).")
+      .def_readonly("blur_minor_px", &GearMeasurement::blur_minor_px,
+                    "Narrowest σ of that PSF (px).")
+      .def_readonly("blur_direction_deg", &GearMeasurement::blur_direction_deg,
+                    "Direction of the PSF's major axis (deg from +x towards +y, [0, 180)); a "
+                    "motion smear's direction.")
+      .def_readonly("blur_anisotropic", &GearMeasurement::blur_anisotropic,
+                    "The frame's PSF was found anisotropic and the corners fitted with it.")
       .def_readonly("noise_dn", &GearMeasurement::noise_dn,
                     "Grey-level noise σ of the frame (raw values).")
       .def_readonly("resampling", &GearMeasurement::resampling,
@@ -64,7 +74,8 @@ GearResult whose to_dict() is measure_gear's JSON line.
   SetFields(gm, {"ok", "error", "center_mm", "normal", "center_px", "covariance", "sigma_px",
                  "pose", "chosen", "ambiguous", "disambiguation", "ellipse_ideal",
                  "ellipse_center_px", "fit_rms_px", "corners_detected", "corners_used",
-                 "teeth_coherence", "strongest_teeth", "refused_by", "blur_px", "noise_dn",
+                 "teeth_coherence", "strongest_teeth", "refused_by", "blur_px", "blur_major_px",
+                 "blur_minor_px", "blur_direction_deg", "blur_anisotropic", "noise_dn",
                  "resampling"});
 
   m.def(

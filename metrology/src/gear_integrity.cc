@@ -28,6 +28,21 @@ double Coherence(const std::vector<double>& phi, const std::vector<int>& side, i
   return phi.empty() ? 0.0 : std::abs(sum) / phi.size();
 }
 
+// The corners' systematic error floor (px), GearIntegrityOptions. `with_psf_shape`: with the
+// term for an anisotropic PSF's shape. That term is sized to cover what a smooth pattern of a few
+// hundredths of a pixel does to the conic, not the pattern's own size, so it must not hide a
+// structured residual from residual_structure (a 10°-tilted, 40 %-hidden 10 px smear with mixed
+// faces: lag-1 0.85 on 0.08 px residuals, 5.9 mm off, passed with it).
+double ModelSigma(const GearIntegrityInput& in, const GearIntegrityOptions& o,
+                  bool with_psf_shape) {
+  const double psf_anisotropy = in.anisotropic_blur_model && with_psf_shape
+                                    ? std::max(0.0, in.blur_major_px - in.blur_minor_px)
+                                    : 0.0;
+  return o.model_sigma_px + o.model_sigma_per_blur_px * in.blur_px +
+         o.model_sigma_per_anisotropy * in.blur_anisotropy_px +
+         o.model_sigma_per_psf_anisotropy * psf_anisotropy;
+}
+
 }  // namespace
 
 ToothPhaseFit FitToothPhase(const std::vector<double>& phi, const std::vector<int>& side,
@@ -147,9 +162,11 @@ GearIntegrity AssessGearIntegrity(const GearIntegrityInput& in, const GearIntegr
     const double limit = in.tip_land_px > 0
                              ? std::min(o.max_blur_px, in.tip_land_px / o.min_land_per_blur)
                              : o.max_blur_px;
-    IntegrityCheck c{"blur", in.blur_px <= limit, true, in.blur_px, limit, ""};
+    // An anisotropic PSF is as wide as its widest direction: that is what reaches across a land.
+    const double blur = std::max(in.blur_px, in.blur_major_px);
+    IntegrityCheck c{"blur", blur <= limit, true, blur, limit, ""};
     c.detail = Fmt("measured edge spread sigma %.2f px, supported up to %.2f px at this scale",
-                   in.blur_px, limit) +
+                   blur, limit) +
                Fmt(" (at most %.1f px; the %.1f px tip land needs sigma <= land / 7)",
                    o.max_blur_px, in.tip_land_px);
     add(c);
@@ -158,10 +175,15 @@ GearIntegrity AssessGearIntegrity(const GearIntegrityInput& in, const GearIntegr
     const double rel = in.blur_px > 0 ? in.blur_anisotropy_px / in.blur_px : 0.0;
     IntegrityCheck c{"blur_isotropy", rel <= o.max_relative_anisotropy, true, rel,
                      o.max_relative_anisotropy, ""};
-    c.detail = Fmt("the teeth's fitted blur varies by %.0f %% of its %.2f px around the turn: a "
-                   "direction-dependent blur (motion?) that the whole-tooth-tip model does not "
-                   "describe (at most %.0f %%)",
-                   100 * rel, in.blur_px, 100 * o.max_relative_anisotropy);
+    c.detail = in.anisotropic_blur_model
+                   ? Fmt("with the frame's anisotropic PSF fitted, the teeth's blur still varies "
+                         "by %.0f %% of its %.2f px around the turn: a blur the whole-tooth-tip "
+                         "model does not describe (at most %.0f %%)",
+                         100 * rel, in.blur_px, 100 * o.max_relative_anisotropy)
+                   : Fmt("the teeth's fitted blur varies by %.0f %% of its %.2f px around the "
+                         "turn: a direction-dependent blur that the whole-tooth-tip model does "
+                         "not describe (at most %.0f %%)",
+                         100 * rel, in.blur_px, 100 * o.max_relative_anisotropy);
     add(c);
   }
   {
@@ -266,8 +288,7 @@ GearIntegrity AssessGearIntegrity(const GearIntegrityInput& in, const GearIntegr
     out.sigma_inflation = std::sqrt((1 + rho) / (1 - rho));
     // A pattern far below the model term is covered by it: very precise corners (the whole-tip
     // model's ~0.01 px) show the smallest systematic ripple as correlation.
-    const double model_sigma = o.model_sigma_px + o.model_sigma_per_blur_px * in.blur_px +
-                               o.model_sigma_per_anisotropy * in.blur_anisotropy_px;
+    const double model_sigma = ModelSigma(in, o, /*with_psf_shape=*/false);
     const bool significant = in.residual_sigma_px > model_sigma;
     IntegrityCheck c{"residual_structure", out.residual_lag1 <= o.max_residual_lag1 || !significant,
                      true, out.residual_lag1, o.max_residual_lag1, ""};
@@ -306,8 +327,7 @@ GearIntegrity AssessGearIntegrity(const GearIntegrityInput& in, const GearIntegr
                "teeth?)";
     add(c);
   }
-  out.model_sigma_px = o.model_sigma_px + o.model_sigma_per_blur_px * in.blur_px +
-                       o.model_sigma_per_anisotropy * in.blur_anisotropy_px;  // as above
+  out.model_sigma_px = ModelSigma(in, o, /*with_psf_shape=*/true);
   return out;
 }
 

@@ -146,6 +146,14 @@ double MedianEdgeWidth(const std::vector<TipCorner>& corners) {
   return widths.empty() ? 0.0 : Median(widths);
 }
 
+// The 90th percentile of the refined corners' fitted widths (0 with fewer than ten).
+double WideEdgeWidth(const std::vector<TipCorner>& corners) {
+  std::vector<double> widths;
+  for (const TipCorner& c : corners)
+    if (c.edge_width_px > 0) widths.push_back(c.edge_width_px);
+  return widths.size() < 10 ? 0.0 : Quantile(widths, 0.9);
+}
+
 }  // namespace
 
 namespace {
@@ -184,15 +192,29 @@ GearMeasurement MeasureGearAtSampling(const cv::Mat& image, const Camera& camera
   // blur): refine each tooth's corner pair with the model of the whole blurred tooth tip.
   if (m.detection.ok && det_options.subpixel == SubpixelMethod::kEdgeIntersection) {
     const double blur = MedianEdgeWidth(m.detection.corners);
-    if (blur > m.detection.scale.tip_land / options.integrity.min_land_per_blur) {
+    // A smear's edge widths run from the lens blur to the smear's, with a median that can sit at
+    // the limit, so that one round of the tip-land loop took the edge fits and the next the
+    // whole-tip model (a 10 px smear at 4° with 40 % hidden: refused by `blur`). The widest
+    // edges decide as well: 1.25× the limit keeps the bench's σ ≤ 1.3 px Gaussian rows on the
+    // edge fits and hands 5 px smears to the anisotropic whole-tip model, whose worst frame
+    // there is 0.05 mm against the edge fits' 0.37 mm.
+    const double limit = m.detection.scale.tip_land / options.integrity.min_land_per_blur;
+    if (blur > limit || WideEdgeWidth(m.detection.corners) > 1.25 * limit) {
       ToothTipFitOptions tip_options = options.tooth_tip;
       tip_options.min_contrast = det_options.edge.min_contrast / m.detection.coarse.levels.to8();
       tip_options.flank_length_px = std::min(tip_options.flank_length_px, 0.45 * m.detection.scale.depth);
       if (tip_options.threads == 0) tip_options.threads = det_options.threads;  // one bound for both
+      ToothTipBlur psf;
       m.detection.corners = RefineTipCornersByToothModel(
           image, m.detection.corners, m.detection.coarse.tip, m.detection.scale.tip_land, blur,
-          tip_options);
+          tip_options, &psf);
       m.whole_tooth_tip_model = true;
+      m.blur_anisotropic = psf.anisotropic;
+      if (psf.anisotropic) {
+        m.blur_major_px = psf.major_px;
+        m.blur_minor_px = psf.minor_px;
+        m.blur_direction_deg = psf.direction_deg;
+      }
     }
   }
   m.timings.detect_ms = MsSince(t_start);
@@ -513,6 +535,10 @@ GearMeasurement MeasureGearAtSampling(const cv::Mat& image, const Camera& camera
         widths.size() >= 10 ? Quantile(widths, 0.9) - Quantile(widths, 0.1) : 0.0;
     m.blur_anisotropy_px = in.blur_anisotropy_px;
     in.isotropic_blur_model = m.whole_tooth_tip_model;
+    in.anisotropic_blur_model = m.blur_anisotropic;
+    if (!m.blur_anisotropic) m.blur_major_px = m.blur_minor_px = in.blur_px;
+    in.blur_major_px = m.blur_major_px;
+    in.blur_minor_px = m.blur_minor_px;
     m.noise_dn = EstimateNoiseRaw(image, det.coarse.tip);
     in.contrast_to_noise = contrasts.empty() ? 1e3 : Median(contrasts) / m.noise_dn;
     in.residual_sigma_px = m.sigma_px;
@@ -620,6 +646,8 @@ void MapMeasurementToFrame(const Resampling& r, GearMeasurement* m) {
   for (double& d : m->corner_residuals_px) d /= r.s;
   m->blur_px /= r.s;
   m->blur_anisotropy_px /= r.s;
+  m->blur_major_px /= r.s;
+  m->blur_minor_px /= r.s;
   m->integrity.model_sigma_px /= r.s;
   for (IntegrityCheck& c : m->integrity.checks) {
     if (c.name == "blur") {

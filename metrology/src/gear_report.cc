@@ -47,6 +47,12 @@ void AddIntegrity(const GearMeasurement& m, nlohmann::json* j) {
   (*j)["resampling"] = m.resampling;
   (*j)["noise_dn"] = m.noise_dn;
   (*j)["blur_anisotropy_px"] = m.blur_anisotropy_px;
+  (*j)["blur_anisotropic"] = m.blur_anisotropic;
+  (*j)["blur_major_px"] = m.blur_major_px;
+  (*j)["blur_minor_px"] = m.blur_minor_px;
+  // A direction only means something where the frame's PSF showed one.
+  (*j)["blur_direction_deg"] =
+      m.blur_anisotropic ? nlohmann::json(m.blur_direction_deg) : nlohmann::json(nullptr);
   (*j)["tip_land_deg"] = 2 * g.tip_half_angle_rad * 180.0 / kPi;
   (*j)["largest_uncovered_arc_deg"] = g.largest_gap_deg;
   nlohmann::json arcs = nlohmann::json::array();

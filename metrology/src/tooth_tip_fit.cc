@@ -2,6 +2,7 @@
 
 #include <Eigen/Dense>
 #include <algorithm>
+#include <ceres/jet.h>
 #include <cmath>
 #include <vector>
 
@@ -31,59 +32,335 @@ struct Sample {
   double x, y, value;  // local frame
 };
 
-// Parameters: h, x_L, x_R, β_L, β_R, a, b, s (σ of the PSF).
+// Parameters: h, x_L, x_R, β_L, β_R, a, b, s (σ of the PSF's isotropic part).
 using Params = Eigen::Matrix<double, 8, 1>;
+// The model's gradient: the eight above and the frame's W (q, r), for its joint estimate.
+using Grad = Eigen::Matrix<double, 10, 1>;
+using Jet = ceres::Jet<double, 10>;
 constexpr double kFootprintVar = 1.0 / 12.0;
+// The smallest PSF variance in any direction (px²) the fit lets W and σ make: it keeps Σ positive
+// definite (the footprint alone is 1/12).
+constexpr double kMinVar = 0.01;
+constexpr double kMaxRho = 0.9995;
 
-// Model value and gradient at a local point.
-double Model(const Params& p, double kappa, double x, double y, Eigen::Matrix<double, 8, 1>* grad) {
-  const double h = p(0), xl = p(1), xr = p(2), bl = p(3), br = p(4), a = p(5), b = p(6), s = p(7);
-  const double se = std::sqrt(s * s + kFootprintVar);
-  const double ycl = h - 0.5 * kappa * xl * xl, ycr = h - 0.5 * kappa * xr * xr;
-  const double cl = std::cos(bl), sl = std::sin(bl), cr = std::cos(br), sr = std::sin(br);
-  const double d0 = h - 0.5 * kappa * x * x - y;
-  const double d1 = cl * (x - xl) - sl * (y - ycl);
-  const double d2 = -cr * (x - xr) - sr * (y - ycr);
-  const double u0 = d0 / se, u1 = -d1 / se, u2 = -d2 / se;
-  const double r1 = -sl, r2 = -sr;
-  const double B1 = BivariateNormalCdf(u0, u1, r1), B2 = BivariateNormalCdf(u0, u2, r2);
-  const double P = Cdf(u0) - B1 - B2;
-  if (grad) {
-    const double q1 = std::sqrt(1 - r1 * r1), q2 = std::sqrt(1 - r2 * r2);
-    // ∂Φ₂(h, k; ρ)/∂h = φ(h)Φ((k − ρh)/√(1−ρ²)), and symmetrically in k.
-    const double B1_u0 = Pdf(u0) * Cdf((u1 - r1 * u0) / q1), B1_u1 = Pdf(u1) * Cdf((u0 - r1 * u1) / q1);
-    const double B2_u0 = Pdf(u0) * Cdf((u2 - r2 * u0) / q2), B2_u2 = Pdf(u2) * Cdf((u0 - r2 * u2) / q2);
-    const double P_u0 = Pdf(u0) - B1_u0 - B2_u0;
-    const double P_u1 = -B1_u1, P_u2 = -B2_u2;
-    const double P_r1 = -Density2(u0, u1, r1), P_r2 = -Density2(u0, u2, r2);
-    // Through the distances (u0 = d0/σe, u1 = −d1/σe, u2 = −d2/σe).
-    const double P_d0 = P_u0 / se, P_d1 = -P_u1 / se, P_d2 = -P_u2 / se;
-    const double d1_h = sl, d1_xl = -cl - sl * kappa * xl, d1_bl = -sl * (x - xl) - cl * (y - ycl);
-    const double d2_h = sr, d2_xr = cr - sr * kappa * xr, d2_br = sr * (x - xr) - cr * (y - ycr);
-    const double P_h = P_d0 + P_d1 * d1_h + P_d2 * d2_h;
-    const double P_se = -(u0 * P_u0 + u1 * P_u1 + u2 * P_u2) / se;
-    (*grad)(0) = b * P_h;
-    (*grad)(1) = b * P_d1 * d1_xl;
-    (*grad)(2) = b * P_d2 * d2_xr;
-    (*grad)(3) = b * (P_d1 * d1_bl + P_r1 * (-cl));
-    (*grad)(4) = b * (P_d2 * d2_br + P_r2 * (-cr));
-    (*grad)(5) = 1.0;
-    (*grad)(6) = P;
-    (*grad)(7) = b * P_se * s / se;
+// One tooth's pixels in its local frame (x along the land, y outwards).
+struct Patch {
+  Eigen::Vector2d origin, ex, ey;
+  double kappa = 0;
+  Eigen::Vector2d l0, h0;  // the starting corners, local
+  // W's two unit directions q = [[1, 0], [0, −1]] and r = [[0, 1], [1, 0]] (image axes) in the
+  // local frame: W_local = q·Eq + r·Er.
+  Eigen::Matrix2d Eq, Er;
+  std::vector<Sample> samples;
+};
+
+// The distances to the three edges over their blur and the wedges' correlations, for one pixel:
+// everything of the model that depends on the geometry and the PSF. T is double (the cost) or a
+// Jet over (h, x_L, x_R, β_L, β_R, –, –, s, q, r) for the gradient, so that the anisotropic
+// chain rule through σ_g = √(gᵀΣg) and ρ is exact without hand-written terms.
+template <typename T>
+void Geometry(const T& h, const T& xl, const T& xr, const T& bl, const T& br, const T& s,
+              const T& q, const T& r, const Patch& patch, double x, double y, T* u0, T* u1, T* u2,
+              T* r1, T* r2) {
+  using std::cos;
+  using std::sin;
+  using std::sqrt;
+  const double kappa = patch.kappa;
+  const T ycl = h - 0.5 * kappa * xl * xl, ycr = h - 0.5 * kappa * xr * xr;
+  const T cl = cos(bl), sl = sin(bl), cr = cos(br), sr = sin(br);
+  const T d0 = h - 0.5 * kappa * x * x - y;
+  const T d1 = cl * (x - xl) - sl * (y - ycl);
+  const T d2 = -cr * (x - xr) - sr * (y - ycr);
+  // The edges' normals. The land's is taken radial over the whole patch: its tilt κx is
+  // ≤ 0.03 rad there, which changes σ_g by < 0.05 %, and keeps the isotropic model as it was.
+  const double g0x = 0.0, g0y = -1.0;
+  const T g1x = cl, g1y = -sl, g2x = -cr, g2y = -sr;
+  const T v = s * s + kFootprintVar;
+  const T sxx = v + q * patch.Eq(0, 0) + r * patch.Er(0, 0);
+  const T sxy = q * patch.Eq(0, 1) + r * patch.Er(0, 1);
+  const T syy = v + q * patch.Eq(1, 1) + r * patch.Er(1, 1);
+  const T s0 = sqrt(g0x * g0x * sxx + 2.0 * g0x * g0y * sxy + g0y * g0y * syy);
+  const T s1 = sqrt(g1x * g1x * sxx + 2.0 * g1x * g1y * sxy + g1y * g1y * syy);
+  const T s2 = sqrt(g2x * g2x * sxx + 2.0 * g2x * g2y * sxy + g2y * g2y * syy);
+  const T c01 = g0x * g1x * sxx + (g0x * g1y + g0y * g1x) * sxy + g0y * g1y * syy;
+  const T c02 = g0x * g2x * sxx + (g0x * g2y + g0y * g2x) * sxy + g0y * g2y * syy;
+  *u0 = d0 / s0;
+  *u1 = -d1 / s1;
+  *u2 = -d2 / s2;
+  *r1 = -c01 / (s0 * s1);
+  *r2 = -c02 / (s0 * s2);
+}
+
+double Rho(double r) { return std::clamp(r, -kMaxRho, kMaxRho); }
+
+// Model value, and its gradient over Grad's ten parameters when `grad` is given.
+double Model(const Params& p, const Eigen::Vector2d& qr, const Patch& patch, const Sample& smp,
+             Grad* grad) {
+  const double a = p(5), b = p(6);
+  if (!grad) {
+    double u0, u1, u2, r1, r2;
+    Geometry<double>(p(0), p(1), p(2), p(3), p(4), p(7), qr(0), qr(1), patch, smp.x, smp.y, &u0,
+                     &u1, &u2, &r1, &r2);
+    r1 = Rho(r1);
+    r2 = Rho(r2);
+    return a + b * (Cdf(u0) - BivariateNormalCdf(u0, u1, r1) - BivariateNormalCdf(u0, u2, r2));
   }
+  auto jet = [](double value, int i) { return Jet(value, i); };
+  Jet u0, u1, u2, r1, r2;
+  Geometry<Jet>(jet(p(0), 0), jet(p(1), 1), jet(p(2), 2), jet(p(3), 3), jet(p(4), 4),
+                jet(p(7), 7), jet(qr(0), 8), jet(qr(1), 9), patch, smp.x, smp.y, &u0, &u1, &u2,
+                &r1, &r2);
+  const double v0 = u0.a, v1 = u1.a, v2 = u2.a, p1 = Rho(r1.a), p2 = Rho(r2.a);
+  const double B1 = BivariateNormalCdf(v0, v1, p1), B2 = BivariateNormalCdf(v0, v2, p2);
+  const double P = Cdf(v0) - B1 - B2;
+  const double q1 = std::sqrt(1 - p1 * p1), q2 = std::sqrt(1 - p2 * p2);
+  // ∂Φ₂(h, k; ρ)/∂h = φ(h)Φ((k − ρh)/√(1−ρ²)), symmetrically in k; ∂Φ₂/∂ρ = φ₂.
+  const double P_u0 = Pdf(v0) - Pdf(v0) * Cdf((v1 - p1 * v0) / q1) - Pdf(v0) * Cdf((v2 - p2 * v0) / q2);
+  const double P_u1 = -Pdf(v1) * Cdf((v0 - p1 * v1) / q1);
+  const double P_u2 = -Pdf(v2) * Cdf((v0 - p2 * v2) / q2);
+  // A clamped correlation does not move with the parameters.
+  const double P_r1 = std::abs(r1.a) < kMaxRho ? -Density2(v0, v1, p1) : 0.0;
+  const double P_r2 = std::abs(r2.a) < kMaxRho ? -Density2(v0, v2, p2) : 0.0;
+  *grad = b * (P_u0 * u0.v + P_u1 * u1.v + P_u2 * u2.v + P_r1 * r1.v + P_r2 * r2.v);
+  (*grad)(5) = 1.0;
+  (*grad)(6) = P;
   return a + b * P;
+}
+
+double Cost(const Params& p, const Eigen::Vector2d& qr, const Patch& patch) {
+  double c = 0;
+  for (const Sample& smp : patch.samples) {
+    const double r = smp.value - Model(p, qr, patch, smp, nullptr);
+    c += r * r;
+  }
+  return c;
+}
+
+// σ of the isotropic part may not fall below what keeps Σ's minor variance at kMinVar.
+double MinSigma(const Eigen::Vector2d& qr) {
+  return std::sqrt(std::max(0.05 * 0.05, qr.norm() - kFootprintVar + kMinVar));
+}
+
+// Levenberg–Marquardt over a tooth's eight parameters with W fixed, from `p`. Returns the cost.
+double FitPatch(const Patch& patch, const Eigen::Vector2d& qr, const ToothTipFitOptions& options,
+                Params* pp) {
+  Params& p = *pp;
+  const double s_min = MinSigma(qr);
+  p(7) = std::clamp(p(7), s_min, 10.0);
+  double cost = Cost(p, qr, patch), lambda = 1e-3;
+  for (int it = 0; it < options.max_iterations; ++it) {
+    Eigen::Matrix<double, 8, 8> JtJ = Eigen::Matrix<double, 8, 8>::Zero();
+    Eigen::Matrix<double, 8, 1> Jtr = Eigen::Matrix<double, 8, 1>::Zero();
+    for (const Sample& smp : patch.samples) {
+      Grad g10;
+      const double r = smp.value - Model(p, qr, patch, smp, &g10);
+      const Eigen::Matrix<double, 8, 1> g = g10.head<8>();
+      JtJ.noalias() += g * g.transpose();
+      Jtr.noalias() += g * r;
+    }
+    bool improved = false;
+    for (int attempt = 0; attempt < 8 && !improved; ++attempt) {
+      Eigen::Matrix<double, 8, 8> A = JtJ;
+      for (int i = 0; i < 8; ++i) A(i, i) *= 1 + lambda;
+      const Params delta = A.ldlt().solve(Jtr);
+      if (!delta.allFinite()) break;
+      Params next = p + delta;
+      next(3) = std::clamp(next(3), -0.6, 1.2);
+      next(4) = std::clamp(next(4), -0.6, 1.2);
+      next(7) = std::clamp(next(7), s_min, 10.0);
+      const double c = Cost(next, qr, patch);
+      if (c < cost) {
+        const double step = std::max({std::abs(delta(0)), std::abs(delta(1)), std::abs(delta(2))});
+        p = next;
+        cost = c;
+        lambda = std::max(1e-7, lambda / 10);
+        improved = true;
+        if (step < 1e-5) it = options.max_iterations;
+      } else {
+        lambda *= 10;
+      }
+    }
+    if (!improved) break;
+  }
+  return cost;
+}
+
+// W's normal equations from one tooth at its fitted parameters, the tooth's own eight
+// eliminated: S = C − BᵀA⁻¹B, t = g_W − BᵀA⁻¹g_θ (A, B, C the blocks of JᵀJ, g = Jᵀr).
+void ReducedNormalEquations(const Patch& patch, const Params& p, const Eigen::Vector2d& qr,
+                            Eigen::Matrix2d* S, Eigen::Vector2d* t) {
+  Eigen::Matrix<double, 10, 10> JtJ = Eigen::Matrix<double, 10, 10>::Zero();
+  Grad Jtr = Grad::Zero();
+  for (const Sample& smp : patch.samples) {
+    Grad g;
+    const double r = smp.value - Model(p, qr, patch, smp, &g);
+    JtJ.noalias() += g * g.transpose();
+    Jtr.noalias() += g * r;
+  }
+  const Eigen::Matrix<double, 8, 8> A = JtJ.topLeftCorner<8, 8>();
+  const Eigen::Matrix<double, 8, 2> B = JtJ.topRightCorner<8, 2>();
+  const Eigen::LDLT<Eigen::Matrix<double, 8, 8>> ldlt(A);
+  const Eigen::Matrix<double, 8, 2> AiB = ldlt.solve(B);
+  *S = JtJ.bottomRightCorner<2, 2>() - B.transpose() * AiB;
+  *t = Jtr.tail<2>() - AiB.transpose() * Jtr.head<8>();
+}
+
+// The patch (the tip land and the upper flanks with the blur's reach around them) and the start.
+std::string BuildPatch(const cv::Mat& image, const Eigen::Vector2d& low,
+                       const Eigen::Vector2d& high, const Eigen::Vector2d& outward,
+                       double curvature, double initial_sigma_px, double reach_sigma_px,
+                       const ToothTipFitOptions& options, Patch* patch, Params* start) {
+  Patch& pa = *patch;
+  pa.ey = outward.normalized();
+  pa.ex = Eigen::Vector2d(pa.ey.y(), -pa.ey.x());
+  if ((high - low).dot(pa.ex) < 0) pa.ex = -pa.ex;
+  pa.origin = 0.5 * (low + high);
+  auto local = [&](const Eigen::Vector2d& q) {
+    return Eigen::Vector2d((q - pa.origin).dot(pa.ex), (q - pa.origin).dot(pa.ey));
+  };
+  Eigen::Matrix2d R;
+  R.row(0) = pa.ex.transpose();
+  R.row(1) = pa.ey.transpose();
+  pa.Eq = R * Eigen::Vector2d(1, -1).asDiagonal() * R.transpose();
+  Eigen::Matrix2d er;
+  er << 0, 1, 1, 0;
+  pa.Er = R * er * R.transpose();
+  pa.l0 = local(low);
+  pa.h0 = local(high);
+  pa.kappa = curvature;
+  const double kappa = curvature;
+  const Eigen::Vector2d &l0 = pa.l0, &h0 = pa.h0;
+  Params& p = *start;
+  p << 0.5 * (l0.y() + 0.5 * kappa * l0.x() * l0.x() + h0.y() + 0.5 * kappa * h0.x() * h0.x()),
+      l0.x(), h0.x(), options.initial_lean_rad, options.initial_lean_rad, 0, 0,
+      std::max(0.3, initial_sigma_px);
+  const double rs = std::max(0.3, reach_sigma_px);
+  const double band = 3.0 * std::sqrt(rs * rs + kFootprintVar) + 2.0;
+  const double L = options.flank_length_px;
+  const double reach = L * std::sin(options.initial_lean_rad) + band + 2.0;
+  std::vector<Sample>& samples = pa.samples;
+  {
+    const double xs[2] = {l0.x() - reach, h0.x() + reach}, ys[2] = {p(0) - L, p(0) + band};
+    Eigen::Vector2d lo(1e30, 1e30), hi(-1e30, -1e30);
+    for (double xv : xs)
+      for (double yv : ys) {
+        const Eigen::Vector2d q = pa.origin + xv * pa.ex + yv * pa.ey;
+        lo = lo.cwiseMin(q);
+        hi = hi.cwiseMax(q);
+      }
+    const int x0 = std::max(0, static_cast<int>(std::floor(lo.x())));
+    const int y0 = std::max(0, static_cast<int>(std::floor(lo.y())));
+    const int x1 = std::min(image.cols - 1, static_cast<int>(std::ceil(hi.x())));
+    const int y1 = std::min(image.rows - 1, static_cast<int>(std::ceil(hi.y())));
+    for (int y = y0; y <= y1; ++y)
+      for (int x = x0; x <= x1; ++x) {
+        const Eigen::Vector2d q = local(Eigen::Vector2d(x, y));
+        if (q.x() < xs[0] || q.x() > xs[1] || q.y() < ys[0] || q.y() > ys[1]) continue;
+        samples.push_back({q.x(), q.y(), PixelValue(image, x, y)});
+      }
+  }
+  if (samples.size() < 40) return "too few pixels around the tooth tip";
+  // Levels: above the land is background, deep inside between the corners is part.
+  double bg = 0, part = 0;
+  int nbg = 0, npart = 0;
+  for (const Sample& q : samples) {
+    if (q.y > p(0) + 0.6 * band) bg += q.value, ++nbg;
+    if (q.y < p(0) - 0.6 * band && q.x > l0.x() && q.x < h0.x()) part += q.value, ++npart;
+  }
+  if (nbg < 3 || npart < 3) return "no clear background and part levels around the tooth tip";
+  p(5) = bg / nbg;
+  p(6) = part / npart - p(5);
+  if (std::abs(p(6)) < options.min_contrast) return "too little contrast at the tooth tip";
+  return "";
+}
+
+// The result of a fitted patch: corners, σ, the predicted radial σ from rms²·(JᵀJ)⁻¹ (W fixed:
+// its error is common to all teeth and moves the conic, not one corner against the others).
+ToothTipFit Finish(const Patch& patch, const Params& p, const Eigen::Vector2d& qr, double cost,
+                   const Eigen::Vector2d& low, const Eigen::Vector2d& high,
+                   const ToothTipFitOptions& options) {
+  ToothTipFit fit;
+  {
+    Eigen::Matrix<double, 8, 8> JtJ = Eigen::Matrix<double, 8, 8>::Zero();
+    for (const Sample& smp : patch.samples) {
+      Grad g10;
+      Model(p, qr, patch, smp, &g10);
+      const Eigen::Matrix<double, 8, 1> g = g10.head<8>();
+      JtJ.noalias() += g * g.transpose();
+    }
+    const Eigen::Matrix<double, 8, 8> C = JtJ.ldlt().solve(Eigen::Matrix<double, 8, 8>::Identity());
+    fit.radial_sigma_px =
+        std::sqrt(std::max(0.0, C(0, 0)) * cost / std::max<size_t>(1, patch.samples.size() - 8));
+  }
+  const double kappa = patch.kappa;
+  auto corner = [&](double xc) {
+    return Eigen::Vector2d(patch.origin + xc * patch.ex + (p(0) - 0.5 * kappa * xc * xc) * patch.ey);
+  };
+  fit.low_corner = corner(p(1));
+  fit.high_corner = corner(p(2));
+  fit.sigma_px = p(7);
+  fit.contrast = p(6);
+  fit.rms = std::sqrt(cost / patch.samples.size());
+  fit.pixels = static_cast<int>(patch.samples.size());
+  if (!(fit.low_corner - low).allFinite() || (fit.low_corner - low).norm() > options.max_corner_shift_px ||
+      (fit.high_corner - high).norm() > options.max_corner_shift_px) {
+    fit.reason = "the tooth-tip model moved a corner too far";
+    return fit;
+  }
+  if (!(p(2) > p(1))) {
+    fit.reason = "the fitted tip land has no width";
+    return fit;
+  }
+  fit.ok = true;
+  return fit;
+}
+
+// Φ₂ for ρ > 0.95 from the other end of Plackett's integral: Φ₂(h, k; ρ) = Φ(min(h, k)) −
+// ∫_ρ^1 φ₂ dr. With c = √(1 − r²) the integrand is exp(−a²/2c²)·G(c), a = |h − k|,
+// G = exp(−hk/(1 + √(1−c²)))/√(1−c²): a boundary layer of width ~a at c = 0 that quadrature
+// misses when a ≪ √(1 − ρ²). Its G(0) part has a closed form, ∫₀^{c0} exp(−a²/2c²) dc =
+// c0·exp(−a²/2c0²) − a√(2π)Φ(−a/c0); the remainder vanishes like c² at the layer and is smooth.
+double BivariateNormalCdfNearOne(double h, double k, double rho) {
+  static const double x[5] = {0.1488743389816312, 0.4333953941292472, 0.6794095682990244,
+                              0.8650633666889845, 0.9739065285171717};
+  static const double w[5] = {0.2955242247147529, 0.2692667193099963, 0.2190863625159820,
+                              0.1494513491505806, 0.0666713443086881};
+  const double c0 = std::sqrt((1 - rho) * (1 + rho));
+  const double a = std::abs(h - k), W = a / c0, hk = h * k;
+  // Φ(−W)/φ(W), by its asymptotic series where erfc would underflow.
+  double mills;
+  if (W < 30) {
+    mills = 0.5 * std::erfc(W * kInvSqrt2) / (kInvSqrt2Pi * std::exp(-0.5 * W * W));
+  } else {
+    const double i2 = 1 / (W * W);
+    mills = (1 - i2 * (1 - 3 * i2 * (1 - 5 * i2))) / W;
+  }
+  // Exponents combined before exp: every one is ≤ 0 (the quadratic form is positive), while
+  // exp(−hk/2) alone overflows for far pixels under a thin PSF.
+  const double layer = std::exp(-0.5 * hk - 0.5 * W * W) * (c0 - a * mills);
+  double rest = 0;
+  for (int i = 0; i < 5; ++i) {
+    for (int sign : {-1, 1}) {
+      const double c = 0.5 * c0 * (1 + sign * x[i]);
+      const double sq = std::sqrt(1 - c * c), e = -0.5 * a * a / (c * c);
+      rest += w[i] * (std::exp(e - hk / (1 + sq)) / sq - std::exp(e - 0.5 * hk));
+    }
+  }
+  rest *= 0.5 * c0;
+  return Cdf(std::min(h, k)) - (layer + rest) / (2 * kPi);
 }
 
 }  // namespace
 
 double BivariateNormalCdf(double h, double k, double rho) {
   // Φ₂ = Φ(h)Φ(k) + (1/2π) ∫₀^{asin ρ} exp(−(h² + k² − 2hk sin θ) / (2 cos² θ)) dθ, by 10-point
-  // Gauss–Legendre (|ρ| ≤ 0.95 keeps the integrand smooth: error < 1e-9).
+  // Gauss–Legendre (|ρ| ≤ 0.95 keeps the integrand smooth: error < 1e-8); beyond, from ρ = 1.
   static const double x[5] = {0.1488743389816312, 0.4333953941292472, 0.6794095682990244,
                               0.8650633666889845, 0.9739065285171717};
   static const double w[5] = {0.2955242247147529, 0.2692667193099963, 0.2190863625159820,
                               0.1494513491505806, 0.0666713443086881};
-  rho = std::clamp(rho, -0.95, 0.95);
+  if (rho > 0.95) return BivariateNormalCdfNearOne(h, k, std::min(rho, kMaxRho));
+  if (rho < -0.95) return Cdf(h) - BivariateNormalCdfNearOne(h, -k, std::min(-rho, kMaxRho));
   const double top = std::asin(rho);
   double sum = 0;
   for (int i = 0; i < 5; ++i) {
@@ -99,146 +376,28 @@ double BivariateNormalCdf(double h, double k, double rho) {
 ToothTipFit FitToothTip(const cv::Mat& image, const Eigen::Vector2d& low,
                         const Eigen::Vector2d& high, const Eigen::Vector2d& outward,
                         double curvature, double initial_sigma_px,
-                        const ToothTipFitOptions& options) {
-  ToothTipFit fit;
-  const Eigen::Vector2d ey = outward.normalized();
-  Eigen::Vector2d ex(ey.y(), -ey.x());
-  if ((high - low).dot(ex) < 0) ex = -ex;
-  const Eigen::Vector2d origin = 0.5 * (low + high);
-  auto local = [&](const Eigen::Vector2d& q) {
-    return Eigen::Vector2d((q - origin).dot(ex), (q - origin).dot(ey));
-  };
-  const Eigen::Vector2d l0 = local(low), h0 = local(high);
-  const double kappa = curvature;
+                        const ToothTipFitOptions& options, const Eigen::Vector2d& excess_qr) {
+  Patch patch;
   Params p;
-  p << 0.5 * (l0.y() + 0.5 * kappa * l0.x() * l0.x() + h0.y() + 0.5 * kappa * h0.x() * h0.x()),
-      l0.x(), h0.x(), options.initial_lean_rad, options.initial_lean_rad, 0, 0,
-      std::max(0.3, initial_sigma_px);
-  // The patch: the tip land and the upper flanks, with the blur's reach around them.
-  const double band = 3.0 * std::sqrt(p(7) * p(7) + kFootprintVar) + 2.0;
-  const double L = options.flank_length_px;
-  const double reach = L * std::sin(options.initial_lean_rad) + band + 2.0;
-  std::vector<Sample> samples;
-  {
-    const double xs[2] = {l0.x() - reach, h0.x() + reach}, ys[2] = {p(0) - L, p(0) + band};
-    Eigen::Vector2d lo(1e30, 1e30), hi(-1e30, -1e30);
-    for (double xv : xs)
-      for (double yv : ys) {
-        const Eigen::Vector2d q = origin + xv * ex + yv * ey;
-        lo = lo.cwiseMin(q);
-        hi = hi.cwiseMax(q);
-      }
-    const int x0 = std::max(0, static_cast<int>(std::floor(lo.x())));
-    const int y0 = std::max(0, static_cast<int>(std::floor(lo.y())));
-    const int x1 = std::min(image.cols - 1, static_cast<int>(std::ceil(hi.x())));
-    const int y1 = std::min(image.rows - 1, static_cast<int>(std::ceil(hi.y())));
-    for (int y = y0; y <= y1; ++y)
-      for (int x = x0; x <= x1; ++x) {
-        const Eigen::Vector2d q = local(Eigen::Vector2d(x, y));
-        if (q.x() < xs[0] || q.x() > xs[1] || q.y() < ys[0] || q.y() > ys[1]) continue;
-        samples.push_back({q.x(), q.y(), PixelValue(image, x, y)});
-      }
-  }
-  if (samples.size() < 40) {
-    fit.reason = "too few pixels around the tooth tip";
+  // The patch must hold the blur's reach along its widest direction.
+  const double reach_sigma = std::sqrt(initial_sigma_px * initial_sigma_px + excess_qr.norm());
+  const std::string why = BuildPatch(image, low, high, outward, curvature, initial_sigma_px,
+                                     reach_sigma, options, &patch, &p);
+  if (!why.empty()) {
+    ToothTipFit fit;
+    fit.reason = why;
     return fit;
   }
-  // Levels: above the land is background, deep inside between the corners is part.
-  double bg = 0, part = 0;
-  int nbg = 0, npart = 0;
-  for (const Sample& q : samples) {
-    if (q.y > p(0) + 0.6 * band) bg += q.value, ++nbg;
-    if (q.y < p(0) - 0.6 * band && q.x > l0.x() && q.x < h0.x()) part += q.value, ++npart;
-  }
-  if (nbg < 3 || npart < 3) {
-    fit.reason = "no clear background and part levels around the tooth tip";
-    return fit;
-  }
-  p(5) = bg / nbg;
-  p(6) = part / npart - p(5);
-  if (std::abs(p(6)) < options.min_contrast) {
-    fit.reason = "too little contrast at the tooth tip";
-    return fit;
-  }
-  auto cost_of = [&](const Params& q) {
-    double c = 0;
-    for (const Sample& s : samples) {
-      const double r = s.value - Model(q, kappa, s.x, s.y, nullptr);
-      c += r * r;
-    }
-    return c;
-  };
-  double cost = cost_of(p), lambda = 1e-3;
-  for (int it = 0; it < options.max_iterations; ++it) {
-    Eigen::Matrix<double, 8, 8> JtJ = Eigen::Matrix<double, 8, 8>::Zero();
-    Eigen::Matrix<double, 8, 1> Jtr = Eigen::Matrix<double, 8, 1>::Zero();
-    for (const Sample& s : samples) {
-      Eigen::Matrix<double, 8, 1> g;
-      const double r = s.value - Model(p, kappa, s.x, s.y, &g);
-      JtJ.noalias() += g * g.transpose();
-      Jtr.noalias() += g * r;
-    }
-    bool improved = false;
-    for (int attempt = 0; attempt < 8 && !improved; ++attempt) {
-      Eigen::Matrix<double, 8, 8> A = JtJ;
-      for (int i = 0; i < 8; ++i) A(i, i) *= 1 + lambda;
-      const Params delta = A.ldlt().solve(Jtr);
-      if (!delta.allFinite()) break;
-      Params next = p + delta;
-      next(3) = std::clamp(next(3), -0.6, 1.2);
-      next(4) = std::clamp(next(4), -0.6, 1.2);
-      next(7) = std::clamp(next(7), 0.05, 10.0);
-      const double c = cost_of(next);
-      if (c < cost) {
-        const double step = std::max({std::abs(delta(0)), std::abs(delta(1)), std::abs(delta(2))});
-        p = next;
-        cost = c;
-        lambda = std::max(1e-7, lambda / 10);
-        improved = true;
-        if (step < 1e-5) it = options.max_iterations;
-      } else {
-        lambda *= 10;
-      }
-    }
-    if (!improved) break;
-  }
-  {
-    Eigen::Matrix<double, 8, 8> JtJ = Eigen::Matrix<double, 8, 8>::Zero();
-    for (const Sample& s : samples) {
-      Eigen::Matrix<double, 8, 1> g;
-      Model(p, kappa, s.x, s.y, &g);
-      JtJ.noalias() += g * g.transpose();
-    }
-    const Eigen::Matrix<double, 8, 8> C = JtJ.ldlt().solve(Eigen::Matrix<double, 8, 8>::Identity());
-    fit.radial_sigma_px = std::sqrt(std::max(0.0, C(0, 0)) * cost / std::max<size_t>(1, samples.size() - 8));
-  }
-  auto corner = [&](double xc) {
-    return Eigen::Vector2d(origin + xc * ex + (p(0) - 0.5 * kappa * xc * xc) * ey);
-  };
-  fit.low_corner = corner(p(1));
-  fit.high_corner = corner(p(2));
-  fit.sigma_px = p(7);
-  fit.contrast = p(6);
-  fit.rms = std::sqrt(cost / samples.size());
-  fit.pixels = static_cast<int>(samples.size());
-  if (!(fit.low_corner - low).allFinite() || (fit.low_corner - low).norm() > options.max_corner_shift_px ||
-      (fit.high_corner - high).norm() > options.max_corner_shift_px) {
-    fit.reason = "the tooth-tip model moved a corner too far";
-    return fit;
-  }
-  if (!(p(2) > p(1))) {
-    fit.reason = "the fitted tip land has no width";
-    return fit;
-  }
-  fit.ok = true;
-  return fit;
+  const double cost = FitPatch(patch, excess_qr, options, &p);
+  return Finish(patch, p, excess_qr, cost, low, high, options);
 }
 
 std::vector<TipCorner> RefineTipCornersByToothModel(const cv::Mat& image,
                                                     const std::vector<TipCorner>& corners,
                                                     const EllipseParams& tip, double tip_land_px,
                                                     double sigma_px,
-                                                    const ToothTipFitOptions& options) {
+                                                    const ToothTipFitOptions& options,
+                                                    ToothTipBlur* blur_out) {
   // Under heavy blur CSS often finds one corner per tooth (the two ends of a short land merge),
   // so teeth are found from each corner's guess of its tooth centre — half a land along the land
   // from it — and corners whose guesses agree are one tooth.
@@ -263,19 +422,151 @@ std::vector<TipCorner> RefineTipCornersByToothModel(const cv::Mat& image,
     teeth.push_back({sum / static_cast<double>(j - i), i});
     i = j;
   }
-  // The teeth's fits are independent: each writes its own slot and the corners are gathered in
-  // tooth order below, so they are the serial loop's, bit for bit, whatever the thread count.
-  std::vector<ToothTipFit> fits(teeth.size());
-  ParallelFor(0, static_cast<int>(teeth.size()), [&](int k) {
+  // The teeth's fits are independent: each writes its own slot and everything summed over teeth
+  // is summed in tooth order below, so the result is the serial loop's, bit for bit, whatever
+  // the thread count.
+  const int n = static_cast<int>(teeth.size());
+  std::vector<Patch> patches(n);
+  std::vector<Params> params(n);
+  std::vector<double> costs(n, 0.0);
+  std::vector<Eigen::Vector2d> lows(n), highs(n);
+  std::vector<ToothTipFit> fits(n);
+  ParallelFor(0, n, [&](int k) {
     const Eigen::Vector2d& centre = teeth[k].centre;
     const Eigen::Vector2d t = tangent_ccw(centre);
-    const Eigen::Vector2d low = centre - 0.5 * tip_land_px * t, high = centre + 0.5 * tip_land_px * t;
+    lows[k] = centre - 0.5 * tip_land_px * t;
+    highs[k] = centre + 0.5 * tip_land_px * t;
     const Eigen::Vector2d outward = RadialDirection(tip, centre);
     const double kappa = EllipseCurvatureAt(tip, centre);
-    fits[k] = FitToothTip(image, low, high, outward, kappa, sigma_px, options);
+    const std::string why = BuildPatch(image, lows[k], highs[k], outward, kappa, sigma_px,
+                                       sigma_px, options, &patches[k], &params[k]);
+    if (!why.empty()) {
+      fits[k].reason = why;
+      return;
+    }
+    costs[k] = FitPatch(patches[k], Eigen::Vector2d::Zero(), options, &params[k]);
+    fits[k] = Finish(patches[k], params[k], Eigen::Vector2d::Zero(), costs[k], lows[k], highs[k],
+                     options);
   }, options.threads);
+
+  // The frame's W. Teeth enter weighted by their own residual variance (contrast and noise differ
+  // around the turn); teeth fitting far worse than the median (a glint, an occluder's edge) stay
+  // out, since W is shared and one of them would bend it for all.
+  ToothTipBlur blur;
+  Eigen::Vector2d qr = Eigen::Vector2d::Zero();
+  std::vector<double> var(n, 0.0);
+  std::vector<int> used;
+  {
+    std::vector<double> rms;
+    for (int k = 0; k < n; ++k)
+      if (fits[k].ok) rms.push_back(fits[k].rms);
+    if (!rms.empty()) {
+      std::nth_element(rms.begin(), rms.begin() + rms.size() / 2, rms.end());
+      const double med = rms[rms.size() / 2];
+      for (int k = 0; k < n; ++k)
+        if (fits[k].ok && fits[k].rms <= 2.0 * med) {
+          used.push_back(k);
+          var[k] = std::max(fits[k].rms * fits[k].rms, 1e-6);
+        }
+    }
+  }
+  std::vector<ToothTipFit> iso_fits;
+  if (options.fit_anisotropy && used.size() >= 8) {
+    iso_fits = fits;
+    std::vector<Params> p_iso = params;
+    std::vector<Eigen::Matrix2d> Sk(n);
+    std::vector<Eigen::Vector2d> tk(n);
+    Eigen::Matrix2d S = Eigen::Matrix2d::Zero();
+    auto normal_equations = [&]() {
+      ParallelFor(0, static_cast<int>(used.size()), [&](int i) {
+        const int k = used[i];
+        ReducedNormalEquations(patches[k], params[k], qr, &Sk[k], &tk[k]);
+      }, options.threads);
+      S.setZero();
+      Eigen::Vector2d t = Eigen::Vector2d::Zero();
+      for (int k : used) {
+        S += Sk[k] / var[k];
+        t += tk[k] / var[k];
+      }
+      return t;
+    };
+    auto median_v = [&]() {
+      std::vector<double> v;
+      for (int k : used) v.push_back(params[k](7) * params[k](7) + kFootprintVar);
+      std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+      return v[v.size() / 2];
+    };
+    bool converged = false;
+    for (int round = 0; round < options.anisotropy_rounds; ++round) {
+      const Eigen::Vector2d t = normal_equations();
+      if (!(S.determinant() > 0) || !(S.trace() > 0)) break;
+      Eigen::Vector2d step = S.ldlt().solve(t);
+      // From W = 0 the first step is the estimate itself: where it is neither significant nor
+      // sizeable the PSF is isotropic and the refits are not worth their time (a Gaussian frame
+      // then costs one normal-equation pass more than the isotropic model alone).
+      if (round == 0 && (step.dot(S * step) < options.min_anisotropy_chi2 ||
+                         step.norm() < 0.5 * options.min_relative_anisotropy * median_v()))
+        break;
+      // Gauss–Newton on W is steep near a rank-one Σ (a pure smear: the minor variance is the
+      // pixel's 1/12 alone, |W| ≈ 0.98 of the isotropic variance), so the step is capped. W is
+      // not capped by the teeth's current σ: the step already counts on their σ growing with it
+      // (the Schur complement), and FitPatch holds each σ where Σ stays positive definite.
+      const double v = median_v(), cap = 0.5 * v;
+      if (step.norm() > cap) step *= cap / step.norm();
+      qr += step;
+      ParallelFor(0, static_cast<int>(used.size()), [&](int i) {
+        const int k = used[i];
+        costs[k] = FitPatch(patches[k], qr, options, &params[k]);
+      }, options.threads);
+      if (step.norm() < 1e-3 * v) {
+        converged = true;
+        break;
+      }
+    }
+    normal_equations();  // S at the final W: its information, for the significance
+    blur.chi2 = qr.dot(S * qr);
+    blur.teeth = static_cast<int>(used.size());
+    const double v = median_v();
+    blur.anisotropic = converged && blur.chi2 > options.min_anisotropy_chi2 &&
+                       qr.norm() > options.min_relative_anisotropy * v;
+    if (blur.anisotropic) {
+      // Every tooth again with W, the teeth left out of W's estimate included.
+      ParallelFor(0, n, [&](int k) {
+        if (patches[k].samples.empty() || !iso_fits[k].ok) return;
+        if (std::find(used.begin(), used.end(), k) == used.end())
+          costs[k] = FitPatch(patches[k], qr, options, &params[k]);
+        fits[k] = Finish(patches[k], params[k], qr, costs[k], lows[k], highs[k], options);
+      }, options.threads);
+    } else {
+      qr.setZero();
+      params = p_iso;
+      fits = iso_fits;
+    }
+  }
+  {
+    std::vector<double> s;
+    for (int k = 0; k < n; ++k)
+      if (fits[k].ok) s.push_back(fits[k].sigma_px);
+    double sigma = 0;
+    if (!s.empty()) {
+      std::nth_element(s.begin(), s.begin() + s.size() / 2, s.end());
+      sigma = s[s.size() / 2];
+    }
+    const double w = qr.norm();
+    blur.q = qr(0);
+    blur.r = qr(1);
+    blur.major_px = std::sqrt(sigma * sigma + w);
+    blur.minor_px = std::sqrt(std::max(0.0, sigma * sigma - w));
+    // W = |W|·[[cos 2θ, sin 2θ], [sin 2θ, −cos 2θ]]: its major axis is at θ.
+    double dir = w > 0 ? 0.5 * std::atan2(qr(1), qr(0)) * 180.0 / kPi : 0.0;
+    if (dir < 0) dir += 180.0;
+    blur.direction_deg = dir;
+    blur.motion_length_px = std::sqrt(24.0 * w);
+  }
+  if (blur_out) *blur_out = blur;
+
   std::vector<TipCorner> out;
-  for (size_t k = 0; k < teeth.size(); ++k) {
+  for (int k = 0; k < n; ++k) {
     const ToothTipFit& fit = fits[k];
     if (!fit.ok) continue;
     for (const auto& [side, pos] : {std::pair<int, Eigen::Vector2d>{+1, fit.low_corner},

@@ -155,6 +155,33 @@ TEST(GearIntegrity, HeavyBlurIsMeasuredByTheWholeTipModelAndBeyondTheEnvelopeRef
   EXPECT_FALSE(m5.error.empty());
 }
 
+// A 10 px linear smear (inside the envelope): the isotropic whole-tip model's σ swung by ~30 %
+// between teeth and blur_isotropy refused every such frame. With the frame's anisotropic PSF
+// fitted the frame is measured within its σ, the smear's direction and length are reported, and
+// what is left of the teeth's σ spread is small. The smear runs at 125° here, not the bench's 20°.
+TEST(GearIntegrity, TenPixelMotionIsMeasuredWithTheAnisotropicPsf) {
+  QuarterScene sc;
+  sc.render.imaging.psf = synth::PsfKind::kMotion;
+  sc.render.imaging.motion_length_px = 10.0;
+  sc.render.imaging.motion_angle_deg = 125.0;
+  const synth::GearFrame f = sc.Render(sc.gear);
+  const GearMeasurement m = sc.Measure(f, sc.gear);
+  ASSERT_TRUE(m.ok) << m.error;
+  EXPECT_TRUE(m.whole_tooth_tip_model);
+  ASSERT_TRUE(m.blur_anisotropic);
+  EXPECT_NEAR(m.blur_direction_deg, 125.0, 3.0);
+  // The Gaussian that fits a box profile best is wider than the box's variance: 10 px reads as
+  // ~11.5 px of smear (major σ ~3.3 px against the box's 2.9).
+  const double length = std::sqrt(12 * (m.blur_major_px * m.blur_major_px -
+                                        m.blur_minor_px * m.blur_minor_px));
+  EXPECT_NEAR(length, 10.0, 2.0);
+  EXPECT_LT(m.blur_minor_px, 1.0);
+  EXPECT_LT(m.blur_anisotropy_px / m.blur_px, 0.1);  // was 0.3 with the isotropic model
+  EXPECT_LT(CentreError(m, f), std::max(3 * CentreSigma(m), 0.003));
+  // The bench's 4° frames of this smear: 0.02–0.06 mm (the isotropic model's bias: 0.2–0.5 mm).
+  EXPECT_LT(CentreError(m, f), 0.08);
+}
+
 TEST(GearIntegrity, TwelveBitDataGiveTheEightBitResultWithinSigma) {
   QuarterScene sc;
   const synth::GearFrame f8 = sc.Render(sc.gear);

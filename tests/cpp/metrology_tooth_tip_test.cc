@@ -4,8 +4,10 @@
 // the per-tooth refinement of a rendered gear is the same on any number of threads.
 #include <gtest/gtest.h>
 
+#include <Eigen/Eigenvalues>
 #include <Eigen/Geometry>
 #include <cmath>
+#include <cstdio>
 #include <opencv2/imgproc.hpp>
 
 #include "circlemetry/metrology/gear_measurement.h"
@@ -29,37 +31,149 @@ TEST(ToothTip, BivariateNormalCdfMatchesClosedForms) {
   EXPECT_NEAR(BivariateNormalCdf(0.3, -0.8, 0.45), BivariateNormalCdf(-0.8, 0.3, 0.45), 1e-12);
 }
 
-// A straight-flanked tooth tip rendered by supersampling the exact region and blurring it with a
-// Gaussian: the model's own assumptions, so the fit must return the corners to noise level.
-TEST(ToothTip, RecoversTheSharpCornersOfABlurredTipItWasNotToldAbout) {
-  const int W = 96, S = 8;  // supersampling
-  const Eigen::Vector2d cl(40.3, 40.6), cr(52.1, 40.1);  // corners (y down = inwards here)
-  const double lean = 0.3;
-  cv::Mat hi(W * S, W * S, CV_32F);
-  for (int y = 0; y < W * S; ++y)
-    for (int x = 0; x < W * S; ++x) {
-      const Eigen::Vector2d q((x + 0.5) / S - 0.5, (y + 0.5) / S - 0.5);
-      // Part: below the land line through cl, cr (y larger), right of the left flank, left of the
-      // right flank (flanks leaning outwards going down).
-      const Eigen::Vector2d t = (cr - cl).normalized(), n(-t.y(), t.x());  // n points +y (inwards)
-      const bool below = (q - cl).dot(n) > 0;
-      const Eigen::Vector2d fl = Eigen::Rotation2Dd(lean) * n, fr = Eigen::Rotation2Dd(-lean) * n;
-      const bool in_l = (q - cl).x() * fl.y() - (q - cl).y() * fl.x() > 0;
-      const bool in_r = (q - cr).x() * fr.y() - (q - cr).y() * fr.x() < 0;
-      hi.at<float>(y, x) = below && in_l && in_r ? 20.f : 220.f;
+// A straight-flanked tooth tip (corners cl, cr, flanks leaning 0.3 rad), rendered by
+// supersampling the exact region S× and convolving it with `psf` (a kernel on the supersampled
+// grid, normalised here), then averaged down to pixels.
+struct TipScene {
+  static constexpr int W = 96, S = 8;
+  Eigen::Vector2d cl{40.3, 40.6}, cr{52.1, 40.1};  // y down = inwards here
+  double lean = 0.3;
+  cv::Mat Render(const cv::Mat& psf) const {
+    cv::Mat hi(W * S, W * S, CV_32F);
+    const Eigen::Vector2d t = (cr - cl).normalized(), n(-t.y(), t.x());  // n points +y (inwards)
+    const Eigen::Vector2d fl = Eigen::Rotation2Dd(lean) * n, fr = Eigen::Rotation2Dd(-lean) * n;
+    for (int y = 0; y < W * S; ++y)
+      for (int x = 0; x < W * S; ++x) {
+        const Eigen::Vector2d q((x + 0.5) / S - 0.5, (y + 0.5) / S - 0.5);
+        const bool below = (q - cl).dot(n) > 0;
+        const bool in_l = (q - cl).x() * fl.y() - (q - cl).y() * fl.x() > 0;
+        const bool in_r = (q - cr).x() * fr.y() - (q - cr).y() * fr.x() < 0;
+        hi.at<float>(y, x) = below && in_l && in_r ? 20.f : 220.f;
+      }
+    cv::Mat k = psf / cv::sum(psf)[0], blurred, img;
+    cv::filter2D(hi, blurred, CV_32F, k, cv::Point(-1, -1), 0, cv::BORDER_REPLICATE);
+    cv::resize(blurred, img, cv::Size(W, W), 0, 0, cv::INTER_AREA);
+    img.convertTo(img, CV_8U);
+    return img;
+  }
+  ToothTipFit Fit(const cv::Mat& img, const Eigen::Vector2d& excess_qr = Eigen::Vector2d::Zero(),
+                  double sigma0 = 1.0) const {
+    const Eigen::Vector2d t = (cr - cl).normalized();
+    const Eigen::Vector2d outward = -Eigen::Vector2d(-t.y(), t.x());
+    return FitToothTip(img, cl + Eigen::Vector2d(1.2, 1.5), cr + Eigen::Vector2d(-1.0, 1.4),
+                       outward, 0.0, sigma0, {}, excess_qr);
+  }
+  double CornerError(const ToothTipFit& fit) const {
+    return std::max((fit.low_corner - cl).norm(), (fit.high_corner - cr).norm());
+  }
+};
+
+// A Gaussian of covariance Σ (px², image axes) sampled on the S× grid.
+cv::Mat GaussianKernel(const Eigen::Matrix2d& cov, int S) {
+  const Eigen::Matrix2d inv = (cov * S * S).inverse();
+  const int r = static_cast<int>(std::ceil(4.5 * std::sqrt(cov.eigenvalues().real().maxCoeff()) * S));
+  cv::Mat k(2 * r + 1, 2 * r + 1, CV_32F);
+  for (int y = -r; y <= r; ++y)
+    for (int x = -r; x <= r; ++x) {
+      const Eigen::Vector2d d(x, y);
+      k.at<float>(y + r, x + r) = static_cast<float>(std::exp(-0.5 * d.dot(inv * d)));
     }
-  cv::Mat blurred;
-  cv::GaussianBlur(hi, blurred, cv::Size(0, 0), 2.0 * S);
-  cv::Mat img;
-  cv::resize(blurred, img, cv::Size(W, W), 0, 0, cv::INTER_AREA);
-  img.convertTo(img, CV_8U);
-  const Eigen::Vector2d outward = -Eigen::Vector2d(-(cr - cl).normalized().y(), (cr - cl).normalized().x());
-  const ToothTipFit fit = FitToothTip(img, cl + Eigen::Vector2d(1.2, 1.5), cr + Eigen::Vector2d(-1.0, 1.4),
-                                      outward, 0.0, 1.0);
+  return k;
+}
+
+// Σ = λ₁ddᵀ + λ₂d⊥d⊥ᵀ as its isotropic σ² and the traceless excess (q, r) of ToothTipBlur.
+Eigen::Matrix2d Covariance(double major, double minor, double angle_rad) {
+  const Eigen::Vector2d d(std::cos(angle_rad), std::sin(angle_rad)), e(-d.y(), d.x());
+  return major * major * d * d.transpose() + minor * minor * e * e.transpose();
+}
+Eigen::Vector2d Excess(const Eigen::Matrix2d& cov) {
+  return Eigen::Vector2d(0.5 * (cov(0, 0) - cov(1, 1)), cov(0, 1));
+}
+
+// The model's own assumptions: the fit must return the corners to noise level.
+TEST(ToothTip, RecoversTheSharpCornersOfABlurredTipItWasNotToldAbout) {
+  const TipScene sc;
+  const cv::Mat img = sc.Render(GaussianKernel(Eigen::Matrix2d::Identity() * 4.0, TipScene::S));
+  const ToothTipFit fit = sc.Fit(img);
   ASSERT_TRUE(fit.ok) << fit.reason;
   EXPECT_NEAR(fit.sigma_px, 2.0, 0.1);
-  EXPECT_LT((fit.low_corner - cl).norm(), 0.05) << fit.low_corner.transpose();
-  EXPECT_LT((fit.high_corner - cr).norm(), 0.05) << fit.high_corner.transpose();
+  EXPECT_LT((fit.low_corner - sc.cl).norm(), 0.05) << fit.low_corner.transpose();
+  EXPECT_LT((fit.high_corner - sc.cr).norm(), 0.05) << fit.high_corner.transpose();
+}
+
+// Φ₂ near |ρ| = 1, where a strongly anisotropic PSF puts the wedges: against the one-dimensional
+// integral Φ₂ = ∫_{−∞}^h φ(x)Φ((k − ρx)/√(1−ρ²)) dx by Simpson's rule on a fine grid.
+TEST(ToothTip, BivariateNormalCdfHoldsNearPerfectCorrelation) {
+  const auto Phi = [](double z) { return 0.5 * std::erfc(-z / std::sqrt(2.0)); };
+  auto reference = [&](double h, double k, double rho) {
+    const double q = std::sqrt(1 - rho * rho), lo = -12, hi = std::min(h, 12.0);
+    const int n = 60000;
+    const double dx = (hi - lo) / n;
+    double sum = 0;
+    for (int i = 0; i <= n; ++i) {
+      const double x = lo + i * dx;
+      const double f = std::exp(-0.5 * x * x) / std::sqrt(2 * kPi) * Phi((k - rho * x) / q);
+      sum += f * (i == 0 || i == n ? 1 : (i % 2 ? 4 : 2));
+    }
+    return sum * dx / 3;
+  };
+  double worst = 0;
+  for (double rho : {0.951, 0.99, 0.999, -0.97, -0.995})
+    for (double h : {-2.0, -0.3, 0.0, 0.8, 2.5})
+      for (double dk : {-1.5, -0.05, 0.0, 0.01, 0.3})
+        worst = std::max(worst, std::abs(BivariateNormalCdf(h, h + dk, rho) - reference(h, h + dk, rho)));
+  EXPECT_LT(worst, 1e-7);
+  // Far pixels under a thin PSF: finite, and the limits.
+  EXPECT_NEAR(BivariateNormalCdf(60, -60, 0.999), 0.0, 1e-12);
+  EXPECT_NEAR(BivariateNormalCdf(60, 60, -0.999), 1.0, 1e-12);
+}
+
+// An anisotropic Gaussian PSF (σ 2.6 px along 30°, 0.6 px across: a smear plus a sharp lens).
+// Told the PSF's shape, the model returns the sharp corners; the isotropic model, which has to
+// blend the three edges' different widths into one σ, puts them tenths of a pixel off.
+TEST(ToothTip, AnisotropicPsfGivesTheSharpCornersWhereTheIsotropicModelIsOff) {
+  const TipScene sc;
+  const Eigen::Matrix2d cov = Covariance(2.6, 0.6, 30 * kPi / 180);
+  const cv::Mat img = sc.Render(GaussianKernel(cov, TipScene::S));
+  const ToothTipFit aniso = sc.Fit(img, Excess(cov), 1.5);
+  ASSERT_TRUE(aniso.ok) << aniso.reason;
+  EXPECT_NEAR(aniso.sigma_px, std::sqrt(0.5 * cov.trace()), 0.05);
+  EXPECT_LT(sc.CornerError(aniso), 0.03);
+  const ToothTipFit iso = sc.Fit(img, Eigen::Vector2d::Zero(), 1.5);
+  ASSERT_TRUE(iso.ok) << iso.reason;
+  EXPECT_GT(sc.CornerError(iso), 0.15);
+  std::printf("anisotropic Gaussian PSF: corners off by %.3f px (anisotropic model), %.3f px "
+              "(isotropic)\n", sc.CornerError(aniso), sc.CornerError(iso));
+}
+
+// A 10 px linear smear is a line segment, not a Gaussian. With a Gaussian of the segment's
+// variance (L²/12 along it) the corners carry the shapes' difference — measured here, for three
+// directions of the smear against the tooth; the bound is what the bench's model-error term
+// for an anisotropic PSF covers.
+TEST(ToothTip, BoxSmearAgainstItsMatchedGaussianBiasesCornersLittle) {
+  const TipScene sc;
+  const int S = TipScene::S;
+  for (double angle_deg : {0.0, 20.0, 70.0}) {
+    const double a = angle_deg * kPi / 180, L = 10.0;
+    const int r = static_cast<int>(std::ceil(0.5 * L * S)) + 1;
+    cv::Mat box = cv::Mat::zeros(2 * r + 1, 2 * r + 1, CV_32F);
+    for (int i = 0; i <= 400; ++i) {  // the segment, sampled densely on the S× grid
+      const double u = (i / 400.0 - 0.5) * L * S;
+      const int x = static_cast<int>(std::lround(r + u * std::cos(a)));
+      const int y = static_cast<int>(std::lround(r + u * std::sin(a)));
+      box.at<float>(y, x) += 1.f;
+    }
+    const cv::Mat img = sc.Render(box);
+    const Eigen::Matrix2d cov = Covariance(L / std::sqrt(12.0), 0.0, a);
+    const ToothTipFit iso = sc.Fit(img, Eigen::Vector2d::Zero(), 1.5);
+    const ToothTipFit fit = sc.Fit(img, Excess(cov), 1.5);
+    ASSERT_TRUE(fit.ok) << fit.reason;
+    ASSERT_TRUE(iso.ok) << iso.reason;
+    std::printf("box smear %.0f px at %.0f deg: corners off by %.3f px with the matched Gaussian "
+                "(σ %.2f px), %.3f px with the isotropic model\n",
+                L, angle_deg, sc.CornerError(fit), fit.sigma_px, sc.CornerError(iso));
+    EXPECT_LT(sc.CornerError(fit), 0.15) << angle_deg;
+  }
 }
 
 // The per-tooth fits run on the thread pool; each tooth writes its own slot, so the refined

@@ -14,9 +14,11 @@
 //                    plane that shows the teeth best: a spec one tooth off is refused;
 //  * tip_land      — the tip land's angular width measured from the corner pairs against the
 //                    spec's (pressure angle, profile shift, module); a mismatch is reported;
-//  * blur, contrast — the measured edge spread and contrast-to-noise against the supported
-//                    envelope; with the whole-tooth-tip model (isotropic PSF) also its spread
-//                    between teeth (`blur_isotropy`: a motion smear is not a Gaussian);
+//  * blur, contrast — the measured edge spread (its widest direction) and contrast-to-noise
+//                    against the supported envelope; with the whole-tooth-tip model also the
+//                    spread of the teeth's fitted σ (`blur_isotropy`): the model fits the frame's
+//                    PSF, anisotropic where the frame shows it (a motion smear), so what is left
+//                    varying between teeth is a blur it does not describe;
 //  * residual_structure — neighbouring corners' residuals to the fitted conic that move together
 //                    (a periodic or one-sided pattern: mixed faces, a deformed part, an unmodelled
 //                    blur) mean fewer independent corners than the σ assumed: σ is widened by the
@@ -60,8 +62,14 @@ struct GearIntegrityOptions {
   // A direction-dependent blur (motion, astigmatism) biases corners differently around the turn:
   // the spread of the flanks' fitted widths (10th to 90th percentile, px) times this.
   double model_sigma_per_anisotropy = 0.06;
-  // The whole-tooth-tip model assumes an isotropic PSF: with it, a spread of the teeth's fitted σ
-  // beyond this fraction of their median (a motion smear) is refused.
+  // With the anisotropic whole-tooth-tip model: its Gaussian stands for a PSF of any shape (a
+  // smear is a line segment, not a Gaussian), and the shapes' difference biases corners by their
+  // edges' direction relative to the smear — a pattern around the turn, not noise. Per px of
+  // major − minor σ, calibrated on bench_gear_trust's 10 px motion row (error/σ ≤ 2 there).
+  double model_sigma_per_psf_anisotropy = 0.04;
+  // The whole-tooth-tip model fits one Gaussian PSF shape for the frame (isotropic or, where the
+  // teeth show it, anisotropic) with a σ per tooth: a spread of the teeth's σ beyond this fraction
+  // of their median is a blur the model does not describe, and is refused.
   double max_relative_anisotropy = 0.15;
 };
 
@@ -116,6 +124,11 @@ struct GearIntegrityInput {
   double tip_land_px = 0.0;            // the tip land the detector used, in pixels
   double blur_anisotropy_px = 0.0;     // 90th − 10th percentile of the fitted edge widths
   bool isotropic_blur_model = false;   // corners from the whole-tooth-tip model
+  // ... fitted with the frame's anisotropic PSF (a motion smear); blur_px and the widths' spread
+  // are then the teeth's isotropic parts, what the anisotropic PSF leaves unexplained.
+  bool anisotropic_blur_model = false;
+  double blur_major_px = 0.0;          // the PSF's widest σ (0: blur_px is all there is)
+  double blur_minor_px = 0.0;          // and its narrowest (with anisotropic_blur_model)
   double contrast_to_noise = 0.0;
   double residual_sigma_px = 0.0;
   double predicted_sigma_px = 0.0;     // median predicted corner σ (0: the corners carry none)

@@ -137,6 +137,15 @@ struct GearMeasurement {
   double blur_anisotropy_px = 0.0;
   // The tip corners come from the whole-tooth-tip model (heavy blur), not the edge fits.
   bool whole_tooth_tip_model = false;
+  // The PSF the whole-tooth-tip model found (tooth_tip_fit.h, ToothTipBlur): principal σ (px,
+  // without the pixel footprint) and the major axis' direction (deg from +x towards +y, [0, 180)).
+  // A linear motion smear of length L along the major axis adds L²/12 to major² − minor². Without
+  // that model, or when the frame's blur showed no significant anisotropy, major = minor =
+  // blur_px and blur_anisotropic is false.
+  double blur_major_px = 0.0;
+  double blur_minor_px = 0.0;
+  double blur_direction_deg = 0.0;
+  bool blur_anisotropic = false;
   AddendumDetection detection;
   // The gear was measured on its crop resampled this many times (teeth finer than
   // GearMeasurementOptions::min_tooth_pitch_px); every pixel field is in the frame's pixels.

@@ -16,6 +16,21 @@
 // Levenberg–Marquardt with analytic derivatives (∂Φ₂/∂h = φ(h)·Φ((k − ρh)/√(1 − ρ²)),
 // ∂Φ₂/∂ρ = φ₂(h, k; ρ)). The corners are the intersections of land and flanks — the virtual sharp
 // corners, on the addendum circle — and need no part of the land to be free of blur.
+//
+// Anisotropic PSF (motion smear, astigmatism). A Gaussian of covariance Σ turns a half-plane
+// with (unnormalised) normal g into Φ(d/σ_g), σ_g² = gᵀΣg, and a wedge into Φ₂ with the
+// correlation −g0ᵀΣg1/(σ_g0 σ_g1): in coordinates whitened by Σ^{-1/2} the PSF is isotropic and
+// lines stay lines, so the formula above holds there. Any 2×2 covariance is an isotropic part
+// plus a traceless one, Σ = (σ² + 1/12) I + W, W = [[q, r], [r, −q]]. A smear (camera or part
+// motion) is the same for every tooth while defocus may change across a tilted gear, so σ stays
+// per tooth and W (two numbers) is the frame's: it is estimated jointly over all teeth — whose
+// edges face every direction around the turn, while one tooth's three short edges pin its own Σ
+// down only loosely — by Gauss–Newton on the normal equations of W with every tooth's own
+// parameters eliminated (Schur complement), the teeth refitted after each step. A linear smear
+// of length L is a segment of variance L²/12 along its direction, not a Gaussian; W is fitted,
+// not derived from L (the least-squares Gaussian of a 10 px segment is ~15 % wider in σ than its
+// variance says). A segment is symmetric, so straight edges stay unbiased; the corners' bias
+// from its shape is measured in tests/cpp/metrology_tooth_tip_test.cc (0.04–0.06 px at 10 px).
 #pragma once
 
 #include <Eigen/Core>
@@ -27,8 +42,26 @@
 
 namespace circlemetry {
 
-// Φ₂(h, k; ρ) = P(X < h, Y < k) for standard normals of correlation ρ, |ρ| ≤ 0.95.
+// Φ₂(h, k; ρ) = P(X < h, Y < k) for standard normals of correlation ρ, |ρ| ≤ 0.9995 (clamped
+// there). A strongly anisotropic PSF whitens a tooth into a sliver whose edges are nearly
+// parallel, so |ρ| close to 1 is needed; error < 1e-7 throughout.
 double BivariateNormalCdf(double h, double k, double rho);
+
+// The frame's PSF as the whole-tooth-tip model found it.
+struct ToothTipBlur {
+  // Traceless excess W = [[q, r], [r, −q]] of the PSF covariance (px², image axes); every tooth's
+  // covariance is (σ_k² + 1/12) I + W.
+  double q = 0.0, r = 0.0;
+  bool anisotropic = false;  // W was significant, and the returned corners were fitted with it
+  double chi2 = 0.0;         // W's significance: Wᵀ·(its information)·W, 2 degrees of freedom
+  // Principal σ of the PSF (px, without the pixel footprint) for the median tooth, and the major
+  // axis' direction (deg from +x towards +y, [0, 180)); major = minor and direction 0 when
+  // isotropic.
+  double major_px = 0.0, minor_px = 0.0, direction_deg = 0.0;
+  // √(12·(major² − minor²)): the length of a linear smear that would add this anisotropy.
+  double motion_length_px = 0.0;
+  int teeth = 0;  // teeth the estimate used
+};
 
 struct ToothTipFitOptions {
   double flank_length_px = 14.0;  // how far down the flanks the patch reaches
@@ -37,6 +70,15 @@ struct ToothTipFitOptions {
   double max_corner_shift_px = 6.0;  // from the starting corners
   double min_contrast = 10.0;        // |b| in raw grey levels
   int threads = 0;  // RefineTipCornersByToothModel: teeth on this many (0 = DefaultThreadCount())
+  // RefineTipCornersByToothModel: estimate the frame's anisotropic PSF excess W and refit with
+  // it when it is significant (χ² > min_anisotropy_chi2) and not negligible (|W| beyond
+  // min_relative_anisotropy of the isotropic variance). The isotropic model's corner bias grows
+  // about in proportion (0.42 px at 90 % in the unit test, so ~0.02 px at 5 %), and the Gaussian
+  // rows of bench_gear_trust, whose W is noise and model error, stay isotropic below it.
+  bool fit_anisotropy = true;
+  int anisotropy_rounds = 6;
+  double min_anisotropy_chi2 = 25.0;
+  double min_relative_anisotropy = 0.05;
 };
 
 struct ToothTipFit {
@@ -44,7 +86,7 @@ struct ToothTipFit {
   std::string reason;
   Eigen::Vector2d low_corner = Eigen::Vector2d::Zero();   // the corner the start called `low`
   Eigen::Vector2d high_corner = Eigen::Vector2d::Zero();
-  double sigma_px = 0.0;   // fitted PSF σ (without the pixel footprint)
+  double sigma_px = 0.0;   // fitted PSF σ (its isotropic part with an anisotropic W; no footprint)
   double rms = 0.0;        // grey-level residual RMS
   double contrast = 0.0;   // b: part minus background level (raw grey levels)
   // Predicted σ of the land's radial position (px) from the fit's covariance, rms²·(JᵀJ)⁻¹: the
@@ -56,10 +98,12 @@ struct ToothTipFit {
 // `low` and `high`: rough positions of the tooth's two tip corners (e.g. the edge-intersection
 // corners, biased by the blur); `outward`: unit radial direction at the tooth; `curvature`: of the
 // tip circle at the tooth (1/px); `initial_sigma_px`: a blur estimate (sizes the patch and starts
-// the fit). `image` CV_8UC1 or CV_16UC1.
+// the fit). `image` CV_8UC1 or CV_16UC1. `excess_qr`: a known anisotropic excess W (q, r of
+// ToothTipBlur, px²), fixed; zero is the isotropic model.
 ToothTipFit FitToothTip(const cv::Mat& image, const Eigen::Vector2d& low, const Eigen::Vector2d& high,
                         const Eigen::Vector2d& outward, double curvature, double initial_sigma_px,
-                        const ToothTipFitOptions& options = {});
+                        const ToothTipFitOptions& options = {},
+                        const Eigen::Vector2d& excess_qr = Eigen::Vector2d::Zero());
 
 // Both tip corners of every tooth that shows at least one detected corner, refined by FitToothTip.
 // Each corner guesses its tooth's centre half a land (`tip_land_px`) along the land from it (its
@@ -68,11 +112,14 @@ ToothTipFit FitToothTip(const cv::Mat& image, const Eigen::Vector2d& low, const 
 // one. Teeth the model cannot fit are dropped. `tip`: the tip ellipse (distorted pixels), which
 // gives each tooth's outward direction and land curvature; `sigma_px`: the blur the edge fits
 // measured. The corners get side +1 (low angle) and −1, their angle, the model's σ as
-// edge_width_px and its |b| as edge_contrast.
+// edge_width_px and its |b| as edge_contrast. With options.fit_anisotropy the frame's PSF is
+// estimated as well (see above) and returned in `blur` when given; edge_width_px is then each
+// tooth's isotropic part σ_k, whose spread is what W does not explain.
 std::vector<TipCorner> RefineTipCornersByToothModel(const cv::Mat& image,
                                                     const std::vector<TipCorner>& corners,
                                                     const EllipseParams& tip, double tip_land_px,
                                                     double sigma_px,
-                                                    const ToothTipFitOptions& options = {});
+                                                    const ToothTipFitOptions& options = {},
+                                                    ToothTipBlur* blur = nullptr);
 
 }  // namespace circlemetry
