@@ -17,7 +17,9 @@
 //    "largest_uncovered_arc_deg", "uncovered_arcs_deg" [[begin, end], ...] (on the measured
 //    plane), "residual_lag1", "residual_excess", "sigma_inflation", "teeth_off_circle",
 //    "corner_residuals_px", "noise_dn", "blur_anisotropy_px", "whole_tooth_tip_model",
-//    and with a link "tracker" {"center_mm", "normal", "center_sigma_mm"}}.
+//    "blur_major_px" / "blur_minor_px" / "blur_direction_deg" (the frame's blur as an ellipse:
+//    σ along and across its major axis, the axis from +x towards +y) and "blur_anisotropic"
+//    (whether the whole-tooth-tip model used the directional part), and with a link "tracker" {"center_mm", "normal", "center_sigma_mm"}}.
 #pragma once
 
 #include <opencv2/core.hpp>
