@@ -672,9 +672,41 @@ void MapMeasurementToFrame(const Resampling& r, GearMeasurement* m) {
 
 }  // namespace
 
+void GearMeasurementOptions::Validate() const {
+  detector.Validate();
+  const std::string what = "gear measurement options: ";
+  auto within = [&](double v, double lo, double hi, const char* name) {
+    if (!(v >= lo && v <= hi)) {
+      throw InputError(what + name + " must be in [" + std::to_string(lo) + ", " +
+                       std::to_string(hi) + "]");
+    }
+  };
+  if (min_corners < 6) throw InputError(what + "min_corners must be at least 6 (a conic needs 5)");
+  within(min_inlier_fraction, 0.0, 1.0, "min_inlier_fraction");
+  if (!(min_distance_mm > 0.0) || !(max_distance_mm > min_distance_mm) ||
+      !std::isfinite(max_distance_mm)) {
+    throw InputError(what + "min_distance_mm .. max_distance_mm must be a range of positive "
+                     "distances");
+  }
+  within(min_teeth_coherence_ratio, 0.0, 1.0, "min_teeth_coherence_ratio");
+  within(min_teeth_coherence, 0.0, 1.0, "min_teeth_coherence");
+  if (prior_normal && (!prior_normal->allFinite() || !(prior_normal->norm() > 0.0))) {
+    throw InputError(what + "prior_normal must be a finite, non-zero vector");
+  }
+  if (root_max_sectors < 0) throw InputError(what + "root_max_sectors must be >= 0 (0 = all)");
+  if (!(root_max_arm_px > 0.0) || !std::isfinite(root_max_arm_px)) {
+    throw InputError(what + "root_max_arm_px must be a positive number");
+  }
+  within(min_tooth_pitch_px, 0.0, 1e4, "min_tooth_pitch_px");
+  within(max_resampling, 1.0, 16.0, "max_resampling");
+  within(min_blur_support_px, 0.0, 100.0, "min_blur_support_px");
+  within(remeasure_tip_land_mismatch, 0.0, 10.0, "remeasure_tip_land_mismatch");
+}
+
 GearMeasurement MeasureGear(const cv::Mat& image, const Camera& camera, const GearSpec& gear,
                             const GearMeasurementOptions& options) {
   const auto t_start = std::chrono::steady_clock::now();
+  options.Validate();
   GearMeasurement m = MeasureGearAtSampling(image, camera, gear, options);
   // Teeth finer than min_tooth_pitch_px leave tip lands too short for the edge fits' arms: the
   // gear is measured again on its crop resampled (bicubic) until the pitch reaches it, with the

@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
+#include <functional>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -70,6 +71,38 @@ std::vector<double> CornerErrors(const std::vector<Eigen::Vector2d>& corners,
   }
   std::sort(e.begin(), e.end());
   return e;
+}
+
+// Options no measurement can use are refused before any work, naming the field.
+TEST(GearMeasurementOptions, ValidateNamesTheField) {
+  auto message = [](const std::function<void(GearMeasurementOptions&)>& set) -> std::string {
+    GearMeasurementOptions o;
+    set(o);
+    try {
+      o.Validate();
+    } catch (const InputError& e) {
+      return e.what();
+    }
+    return "valid";
+  };
+  EXPECT_EQ(message([](GearMeasurementOptions&) {}), "valid");
+  EXPECT_EQ(message([](GearMeasurementOptions& o) { o.min_corners = 4; }),
+            "gear measurement options: min_corners must be at least 6 (a conic needs 5)");
+  EXPECT_NE(message([](GearMeasurementOptions& o) { o.min_inlier_fraction = 1.5; })
+                .find("min_inlier_fraction must be in [0"), std::string::npos);
+  EXPECT_NE(message([](GearMeasurementOptions& o) { o.max_distance_mm = 50; })
+                .find("min_distance_mm .. max_distance_mm"), std::string::npos);
+  EXPECT_EQ(message([](GearMeasurementOptions& o) { o.prior_normal = Eigen::Vector3d::Zero(); }),
+            "gear measurement options: prior_normal must be a finite, non-zero vector");
+  EXPECT_NE(message([](GearMeasurementOptions& o) { o.max_resampling = 0.5; })
+                .find("max_resampling"), std::string::npos);
+  // The detector's own options are checked with them.
+  EXPECT_EQ(message([](GearMeasurementOptions& o) { o.detector.decimation = 40; }),
+            "addendum detector options: decimation must be in [0, 16]");
+  EXPECT_EQ(message([](GearMeasurementOptions& o) { o.detector.threads = -2; }),
+            "addendum detector options: threads must be in [0, 1024]");
+  EXPECT_EQ(message([](GearMeasurementOptions& o) { o.detector.sector_length_px = 0; }),
+            "addendum detector options: sector_length_px must be a positive number");
 }
 
 TEST(AddendumDetector, CoarseLocalisationFindsTheTipEllipse) {

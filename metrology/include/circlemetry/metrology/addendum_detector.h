@@ -123,6 +123,11 @@ struct AddendumDetectorOptions {
   // Half angle of the tip land (rad) measured on the frame (gear_integrity.h, FitToothPhase),
   // used instead of the spec's tooth where they disagree.
   std::optional<double> tip_half_angle_rad;
+
+  // Throws InputError naming the field ("addendum detector options: <field> ...") for a value
+  // the detector cannot use (a decimation outside 0..16, a non-positive sector or arm length, a
+  // window or ratio outside its range, a negative thread count). DetectAddendumCorners calls it.
+  void Validate() const;
 };
 
 // The gear's sizes in pixels at the tip circle of this frame, from the spec's proportions and

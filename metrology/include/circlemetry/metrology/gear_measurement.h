@@ -85,6 +85,12 @@ struct GearMeasurementOptions {
   // than this fraction (the arms of the edge fits are sized from it).
   double remeasure_tip_land_mismatch = 0.1;
   int tip_land_round = 0;  // internal: how many times the land was re-measured
+
+  // Throws InputError naming the field ("gear measurement options: <field> ...") for a value no
+  // measurement can use (counts, fractions outside [0, 1], a distance range that is empty, a
+  // prior normal that is not a finite non-zero vector, a resampling below 1), and validates the
+  // detector's options. MeasureGear calls it first, so CLIs and bindings get the same message.
+  void Validate() const;
 };
 
 struct GearMeasurementTimings {
