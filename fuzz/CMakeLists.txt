@@ -16,7 +16,8 @@ target_link_options(circlemetry_flags INTERFACE -fsanitize=address,undefined)
 
 add_library(circlemetry_fuzz_util STATIC fuzz_util.cc)
 target_include_directories(circlemetry_fuzz_util PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(circlemetry_fuzz_util PUBLIC circlemetry_metrology PRIVATE circlemetry_flags)
+target_link_libraries(circlemetry_fuzz_util PUBLIC circlemetry_calib circlemetry_metrology
+                      PRIVATE circlemetry_flags)
 
 # One executable per fuzz/<name>_fuzzer.cc, with its seed corpus in fuzz/corpus/<name>/ and its
 # dictionary (if any) in fuzz/dict/<name>.dict.
