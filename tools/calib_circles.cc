@@ -1,6 +1,7 @@
 // calib_circles: calibrate a camera from circle-grid board images (docs/design.md#calib_circles).
 // Detection, calibration, reporting and drawing are library code; this file only wires them.
 #include <algorithm>
+#include <exception>
 #include <filesystem>
 #include <iostream>
 #include <sstream>
@@ -12,6 +13,7 @@
 #include "circlemetry/core/camera_io.h"
 #include "circlemetry/calib/circle_grid_detector.h"
 #include "circlemetry/core/file_util.h"
+#include "circlemetry/core/frame_pipeline.h"
 #include "circlemetry/core/limits.h"
 #include "circlemetry/calib/mrcal_optimization_inputs.h"
 #include "cli_common.h"
@@ -68,6 +70,7 @@ int Main(int argc, char** argv) {
   parser.AddOption("tolerance", "PX", "iterate: stop when offsets change less").Double().Default(
       "1e-4");
   parser.AddFlag("no-export", "do not write <out>.yml and <out>.cameramodel");
+  cli::AddPrefetchOption(parser);
   parser.AddFlag("board-warp",
                  "iterate/exact/mrcal: also fit mrcal's two-parameter board bend (sag in mm)");
   parser.AddPositional("IMAGE|DIR", "board images or folders of them", 1, cli::kUnlimited);
@@ -130,10 +133,16 @@ int Main(int argc, char** argv) {
   std::vector<ViewDetectionRecord> detection;
   Eigen::Vector2i image_size(0, 0);
   std::string first_image;
-  for (size_t i = 0; i < images.size(); ++i) {
+  FramePipelineOptions pipeline;
+  pipeline.prefetch = cli::PrefetchModeOption(args);
+  ForEachFrame(images, [&](PipelineFrame& frame) {
+    const size_t i = static_cast<size_t>(frame.index);
     cli::Progress(kTool, static_cast<int>(i) + 1, static_cast<int>(images.size()),
                   "detecting " + images[i]);
-    const cv::Mat image = cli::LoadImageGray(images[i]);
+    // An unreadable image ends the run, as it did before the prefetch: a calibration is not
+    // made of whichever views happened to load.
+    if (frame.error) std::rethrow_exception(frame.error);
+    const cv::Mat& image = frame.image;
     if (first_image.empty()) {
       image_size = {image.cols, image.rows};
       first_image = images[i];
@@ -162,7 +171,7 @@ int Main(int argc, char** argv) {
     for (const auto& c : obs.circles) rec.mean_fit_rms_px += c.fit_rms_px / rec.circles;
     detection.push_back(rec);
     views.push_back(std::move(obs));
-  }
+  }, pipeline);
   auto detection_summary = [&] {
     std::ostringstream s;
     for (const auto& d : detection) {
@@ -235,6 +244,10 @@ int Main(int argc, char** argv) {
   if (args.Has("overlay")) {
     const std::string dir = args.String("overlay");
     cli::EnsureDirectory(dir);
+    // The views that get an overlay, decoded again (the detection kept no images) with the same
+    // prefetch.
+    std::vector<size_t> drawn;
+    std::vector<std::string> drawn_images;
     for (size_t v = 0; v < views.size(); ++v) {
       if (!results[0].views[v].used) continue;
       const std::string path = (fs::path(dir) / (Stem(images[v]) + "_overlay.png")).string();
@@ -243,15 +256,22 @@ int Main(int argc, char** argv) {
         cli::Status(kTool, "warning: overlay " + path + " not written: it is " + input);
         continue;
       }
+      drawn.push_back(v);
+      drawn_images.push_back(images[v]);
+    }
+    ForEachFrame(drawn_images, [&](PipelineFrame& frame) {
+      const size_t v = drawn[static_cast<size_t>(frame.index)];
+      const std::string path = (fs::path(dir) / (Stem(images[v]) + "_overlay.png")).string();
       cli::Progress(kTool, static_cast<int>(v) + 1, static_cast<int>(views.size()),
                     "overlay " + images[v]);
+      if (frame.error) std::rethrow_exception(frame.error);
       const double scale = args.Double("overlay-scale") > 0
                                ? args.Double("overlay-scale")
                                : 20.0 / std::max(results[0].views[v].rms_px, 1e-6);
-      const cv::Mat overlay = DrawCalibrationOverlay(cli::LoadImageGray(images[v]), views[v],
-                                                     results[0].views[v], scale);
+      const cv::Mat overlay =
+          DrawCalibrationOverlay(frame.image, views[v], results[0].views[v], scale);
       cli::WritePngAtomic(path, overlay);
-    }
+    }, pipeline);
   }
   CameraFile camera_file = CameraFileFromCalibration(results[0]);
   std::string command_line;

@@ -567,6 +567,18 @@ bool HasImageExtension(const std::string& path) {
   return std::find(all.begin(), all.end(), ext) != all.end();
 }
 
+void AddPrefetchOption(ArgParser& parser) {
+  parser.AddOption("prefetch", "MODE",
+                   "decode the next frame while this one is worked on: auto (when that measured "
+                   "faster), on, off")
+      .Choices({"auto", "on", "off"})
+      .Default("auto");
+}
+
+PrefetchMode PrefetchModeOption(const Args& args) {
+  return PrefetchModeFromString(args.String("prefetch"));
+}
+
 bool NaturalLess(const std::string& a, const std::string& b) {
   size_t i = 0, j = 0;
   while (i < a.size() && j < b.size()) {
@@ -718,18 +730,17 @@ void EnsureDirectory(const std::string& dir) {
 void SetQuiet(bool quiet) { g_quiet = quiet; }
 bool IsQuiet() { return g_quiet; }
 
+// Each line goes out in one write: with a batch's prefetch, the process step and the feed run on
+// two threads, and a line must not be interleaved with another.
 void Progress(const std::string& tool, int i, int n, const std::string& what) {
   if (g_quiet) return;
-  if (n > 0) {
-    std::cerr << tool << ": [" << i << '/' << n << "] " << what << '\n';
-  } else {
-    std::cerr << tool << ": [" << i << "] " << what << '\n';
-  }
+  const std::string count = n > 0 ? std::to_string(i) + '/' + std::to_string(n) : std::to_string(i);
+  std::cerr << (tool + ": [" + count + "] " + what + '\n') << std::flush;
 }
 
 void Status(const std::string& tool, const std::string& message) {
   if (g_quiet) return;
-  std::cerr << tool << ": " << message << '\n';
+  std::cerr << (tool + ": " + message + '\n') << std::flush;
 }
 
 }  // namespace circlemetry::cli

@@ -35,6 +35,7 @@
 
 #include "circlemetry/core/errors.h"
 #include "circlemetry/core/file_util.h"  // WriteFileAtomic for text outputs
+#include "circlemetry/core/frame_pipeline.h"
 #include "circlemetry/core/image_io.h"
 
 namespace circlemetry::cli {
@@ -231,6 +232,11 @@ class FrameFeed {
   std::istream* list_ = nullptr;  // stdin or list_file_
   std::string list_name_;
 };
+
+// --prefetch MODE for the tools that read a batch of frames: whether the next frame is decoded
+// while the current one is worked on (core/frame_pipeline.h; the default "auto" times both ways).
+void AddPrefetchOption(ArgParser& parser);
+PrefetchMode PrefetchModeOption(const Args& args);
 
 // "Natural" ordering: digit runs compare as numbers, the rest byte-wise.
 bool NaturalLess(const std::string& a, const std::string& b);

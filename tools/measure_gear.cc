@@ -1,6 +1,7 @@
 // measure_gear: addendum-circle centre and axis of a gear in each frame (docs/measure_gear.md).
 #include <cmath>
 #include <cstdio>
+#include <exception>
 #include <filesystem>
 #include <optional>
 #include <string>
@@ -8,6 +9,7 @@
 
 #include "circlemetry/core/camera_io.h"
 #include "circlemetry/core/file_util.h"
+#include "circlemetry/core/frame_pipeline.h"
 #include "circlemetry/metrology/gear_measurement.h"
 #include "circlemetry/metrology/gear_report.h"
 #include "circlemetry/metrology/gear_spec.h"
@@ -69,6 +71,7 @@ int main(int argc, char** argv) {
     parser.AddOption("range-mm", "MIN,MAX", "plausible camera-to-gear distance").DoubleList()
         .Default("100,5000");
     parser.AddFlag("no-covariance", "skip the first-order uncertainty (faster)");
+    cli::AddPrefetchOption(parser);
     parser.AddPositional("FRAME|DIR", "gear frames or folders of frames; '-' reads paths from stdin",
                          0, cli::kUnlimited);
     parser.AddExample("measure_gear --camera camera.json --gear gear.yaml --out results.jsonl "
@@ -123,16 +126,24 @@ int main(int argc, char** argv) {
     // leaves valid JSON Lines with every finished frame.
     LineWriter results(out);
     int failed = 0, done = 0;
-    std::string path;
-    while (feed.Next(&path)) {
+    // Fixed before the first frame: the feed is read on the prefetch's thread meanwhile.
+    const int total = feed.known_total();
+    FramePipelineOptions pipeline;
+    pipeline.prefetch = cli::PrefetchModeOption(args);
+    pipeline.load = [&](const std::string& path) {
+      if (out != "-" && SameFile(path, out)) {
+        throw InputError(path + ": is the --out file of this run, not a frame");
+      }
+      return cli::LoadImageGray(path);
+    };
+    ForEachFrame([&](std::string* path) { return feed.Next(path); },
+                 [&](PipelineFrame& frame) {
       ++done;
-      const int total = feed.known_total();
+      const std::string& path = frame.path;
       std::string line;
       try {
-        if (out != "-" && SameFile(path, out)) {
-          throw InputError(path + ": is the --out file of this run, not a frame");
-        }
-        const cv::Mat image = cli::LoadImageGray(path);
+        if (frame.error) std::rethrow_exception(frame.error);
+        const cv::Mat& image = frame.image;
         const GearMeasurement m = MeasureGear(image, camera, gear, options);
         line = GearMeasurementJsonLine(path, m, link ? &*link : nullptr);
         if (overlay_dir) WriteOverlay(files, *overlay_dir, path, image, camera, m);
@@ -153,7 +164,7 @@ int main(int argc, char** argv) {
         cli::Progress("measure_gear", done, total, path + ": FAILED: " + e.what());
       }
       results.Append(line);
-    }
+    }, pipeline);
     if (out != "-") {
       cli::Status("measure_gear", "wrote " + out + " (" + std::to_string(done - failed) +
                                       " ok, " + std::to_string(failed) + " failed)");
