@@ -95,9 +95,12 @@ int RssBatchProbe(const std::string& dir, bool full, PrefetchMode mode) {
   std::sort(paths.begin(), paths.end());
   FramePipelineOptions o;
   o.prefetch = mode;
-  ForEachFrame(paths, [&](PipelineFrame& f) {
-    if (!f.error) MeasureGear(f.image, camera, gear, BenchOptions());
-  }, o);
+  ForEachFrame(
+      paths,
+      [&](PipelineFrame& f) {
+        if (!f.error) MeasureGear(f.image, camera, gear, BenchOptions());
+      },
+      o);
   std::printf("%.1f\n", PeakRssMb());
   return 0;
 }
@@ -134,9 +137,12 @@ BatchRun RunBatch(const std::vector<std::string>& paths, const Camera& camera, c
   o.prefetch = mode;
   const double cpu0 = CpuMs();
   const auto t0 = SteadyClock::now();
-  run.stats = ForEachFrame(paths, [&](PipelineFrame& f) {
-    if (f.error || !MeasureGear(f.image, camera, gear, BenchOptions()).ok) ++run.failed;
-  }, o);
+  run.stats = ForEachFrame(
+      paths,
+      [&](PipelineFrame& f) {
+        if (f.error || !MeasureGear(f.image, camera, gear, BenchOptions()).ok) ++run.failed;
+      },
+      o);
   run.wall_ms = MsSince(t0);
   run.cpu_ms = CpuMs() - cpu0;
   return run;
@@ -150,12 +156,18 @@ int main(int argc, char** argv) {
   std::string format = "png";
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
-    if (a == "--frames" && i + 1 < argc) frames = std::max(2, std::atoi(argv[++i]));
-    else if (a == "--runs" && i + 1 < argc) runs = std::max(1, std::atoi(argv[++i]));
-    else if (a == "--threads" && i + 1 < argc) threads = std::max(1, std::atoi(argv[++i]));
-    else if (a == "--format" && i + 1 < argc) format = argv[++i];
-    else if (a == "--full") full = true;
-    else if (a == "--rss-probe" && i + 1 < argc) return RssProbe(argv[i + 1], full);
+    if (a == "--frames" && i + 1 < argc)
+      frames = std::max(2, std::atoi(argv[++i]));
+    else if (a == "--runs" && i + 1 < argc)
+      runs = std::max(1, std::atoi(argv[++i]));
+    else if (a == "--threads" && i + 1 < argc)
+      threads = std::max(1, std::atoi(argv[++i]));
+    else if (a == "--format" && i + 1 < argc)
+      format = argv[++i];
+    else if (a == "--full")
+      full = true;
+    else if (a == "--rss-probe" && i + 1 < argc)
+      return RssProbe(argv[i + 1], full);
     else if (a == "--rss-batch" && i + 2 < argc)
       return RssBatchProbe(argv[i + 1], full, PrefetchModeFromString(argv[i + 2]));
     else {
@@ -224,11 +236,14 @@ int main(int argc, char** argv) {
       compute_ms.push_back(MsSince(t1));
       if (!ok) ++failed;
       // The measurement as it runs under the overlap: inside a loop body, on one thread.
-      ParallelFor(0, 1, [&](int) {
-        const auto t2 = SteadyClock::now();
-        MeasureGear(image, camera, gear, BenchOptions());
-        compute_1t_ms.push_back(MsSince(t2));
-      }, 1);
+      ParallelFor(
+          0, 1,
+          [&](int) {
+            const auto t2 = SteadyClock::now();
+            MeasureGear(image, camera, gear, BenchOptions());
+            compute_1t_ms.push_back(MsSince(t2));
+          },
+          1);
     }
   }
   if (failed > 0) std::fprintf(stderr, "warning: %d measurements failed\n", failed);
@@ -254,20 +269,21 @@ int main(int argc, char** argv) {
   int probe_ok = 0;
   std::sscanf(RunChild("'" + self + "'" + scale + " --rss-probe '" + paths[0] + "'").c_str(),
               "%lf %lf %lf %d", &baseline, &decoded, &measured, &probe_ok);
-  const double batch_off =
-      std::atof(RunChild("'" + self + "'" + scale + " --rss-batch '" + dir.string() + "' off").c_str());
-  const double batch_on =
-      std::atof(RunChild("'" + self + "'" + scale + " --rss-batch '" + dir.string() + "' on").c_str());
+  const double batch_off = std::atof(
+      RunChild("'" + self + "'" + scale + " --rss-batch '" + dir.string() + "' off").c_str());
+  const double batch_on = std::atof(
+      RunChild("'" + self + "'" + scale + " --rss-batch '" + dir.string() + "' on").c_str());
 
   const double d = Median(decode_ms), c = Median(compute_ms), c1 = Median(compute_1t_ms);
   const double bound_fps = 1000.0 / std::max(d, c);
   auto fps = [&](const BatchRun& b) { return 1000.0 * frames / b.wall_ms; };
   auto per_frame = [](double sum, int n) { return n > 0 ? sum / n : 0.0; };
-  std::printf("batch_throughput: %d %s frames %dx%d (%.1f Mpx, %.1f MB in memory, %.1f MB on disk), "
-              "%d threads, best of %d rounds\n\n",
-              frames, format.c_str(), camera.width(), camera.height(),
-              camera.width() * static_cast<double>(camera.height()) / 1e6, frame_mb, file_mb,
-              threads, runs);
+  std::printf(
+      "batch_throughput: %d %s frames %dx%d (%.1f Mpx, %.1f MB in memory, %.1f MB on disk), "
+      "%d threads, best of %d rounds\n\n",
+      frames, format.c_str(), camera.width(), camera.height(),
+      camera.width() * static_cast<double>(camera.height()) / 1e6, frame_mb, file_mb, threads,
+      runs);
   std::printf("%-34s %10.1f\n", "read file bytes ms (the floor)", Median(read_ms));
   std::printf("%-34s %10.1f\n", "decode ms (LoadImageGray)", d);
   std::printf("%-34s %10.1f\n", "compute ms (MeasureGear, pool)", c);
@@ -296,11 +312,10 @@ int main(int argc, char** argv) {
   const double cpu_fps = 1000.0 * std::min(threads, bench::Cores()) / (d + c1);
   std::printf("%-34s %10.2f  (overlapped / it %.2f)\n", "cores bound (threads/(decode+1t))",
               cpu_fps, fps(best_overlapped) / std::min(cpu_fps, bound_fps));
-  std::printf("%-34s %10.1f / %.1f\n", "in batch: decode / compute ms",
-              per_frame(best_overlapped.stats.load_ms_overlapped,
-                        best_overlapped.stats.loads_overlapped),
-              per_frame(best_overlapped.stats.process_ms_overlapped,
-                        best_overlapped.stats.overlapped));
+  std::printf(
+      "%-34s %10.1f / %.1f\n", "in batch: decode / compute ms",
+      per_frame(best_overlapped.stats.load_ms_overlapped, best_overlapped.stats.loads_overlapped),
+      per_frame(best_overlapped.stats.process_ms_overlapped, best_overlapped.stats.overlapped));
   std::printf("\n%-34s %10.1f\n", "frame MB (8-bit: 1 byte/px)", frame_mb);
   std::printf("%-34s %10.1f\n", "RSS before the frame MB", baseline);
   std::printf("%-34s %10.1f\n", "peak RSS after decode MB", decoded);
@@ -313,7 +328,9 @@ int main(int argc, char** argv) {
   std::printf("\nmachine: %d cores, load average %.2f before, %.2f after%s\n", bench::Cores(),
               load_before, load_after, busy ? " -- busy: no verdict" : "");
   std::printf("verdict: throughput %s, memory %s\n",
-              busy ? "none" : ratio >= 0.9 ? "pass" : "FAIL",
+              busy           ? "none"
+              : ratio >= 0.9 ? "pass"
+                             : "FAIL",
               measured <= 2.0 * frame_mb ? "pass" : "FAIL");
   std::error_code ec;
   fs::remove_all(dir, ec);

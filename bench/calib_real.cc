@@ -19,14 +19,14 @@ int main(int argc, char** argv) {
     return 2;
   }
   if (dir.empty() || !std::filesystem::is_directory(dir)) {
-    std::fprintf(stderr, "error: datasets directory not found (give DATASETS_DIR, set "
+    std::fprintf(stderr,
+                 "error: datasets directory not found (give DATASETS_DIR, set "
                  "CIRCLEMETRY_DATA or place shared/datasets beside the checkout)\n");
     return 2;
   }
-  const std::vector<CalibrationMethod> methods = {CalibrationMethod::kZhang,
-                                                  CalibrationMethod::kIterate,
-                                                  CalibrationMethod::kExact,
-                                                  CalibrationMethod::kMrcal};
+  const std::vector<CalibrationMethod> methods = {
+      CalibrationMethod::kZhang, CalibrationMethod::kIterate, CalibrationMethod::kExact,
+      CalibrationMethod::kMrcal};
   std::printf("%-22s %5s %5s %4s %5s %6s | %9s %9s %9s %9s | %7s %7s %7s | %10s %10s %10s %10s\n",
               "set", "views", "ours", "part", "other", "opencv", "rms_zhang", "rms_iter",
               "rms_exact", "rms_mrcal", "it/zh", "ex/zh", "mr/zh", "fx_zhang", "fx_iter",
@@ -52,8 +52,9 @@ int main(int argc, char** argv) {
       }
     }
   }
-  std::printf("(ours: complete grids found; part: partial views with certain labels, also "
-              "calibrated; other: found but of another image size (camera), not calibrated;\n"
-              " ratios < 1 mean a lower RMS than Zhang's on the same detections)\n");
+  std::printf(
+      "(ours: complete grids found; part: partial views with certain labels, also "
+      "calibrated; other: found but of another image size (camera), not calibrated;\n"
+      " ratios < 1 mean a lower RMS than Zhang's on the same detections)\n");
   return all_ok ? 0 : 1;
 }

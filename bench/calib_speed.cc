@@ -34,9 +34,9 @@
 #include "circlemetry/calib/circle_grid_detector.h"
 #include "circlemetry/calib/grid_ordering.h"
 #include "circlemetry/core/robust_statistics.h"
-#include "machine_load.h"
 #include "circlemetry/synth/board_scene.h"
 #include "circlemetry/synth/presets.h"
+#include "machine_load.h"
 
 using namespace circlemetry;
 using Clock = std::chrono::steady_clock;
@@ -66,7 +66,8 @@ std::vector<Eigen::Vector2d> LeanBoardSketch(const cv::Mat& img, const BoardSpec
     if (area < 20) continue;
     cv::Rect box = cv::boundingRect(c);
     box = cv::Rect(box.x * kReduce - 2 * kReduce, box.y * kReduce - 2 * kReduce,
-                   (box.width + 4) * kReduce, (box.height + 4) * kReduce) & frame;
+                   (box.width + 4) * kReduce, (box.height + 4) * kReduce) &
+          frame;
     // Darkness below the Otsu level weighs each pixel: the centroid of the circle's ink.
     double sw = 0, sx = 0, sy = 0;
     for (int y = box.y; y < box.br().y; ++y) {
@@ -105,7 +106,8 @@ bool DetectionSpeed(int repeats) {
   const testing::BoardPose pose = testing::CenteredPose(board, 30, -12, 4, 600);
   auto t0 = Clock::now();
   const cv::Mat img = testing::RenderDiscBoard(cam, board, pose);
-  std::printf("== detection: rendered %dx%d view in %.0f ms\n", img.cols, img.rows, Ms(t0, Clock::now()));
+  std::printf("== detection: rendered %dx%d view in %.0f ms\n", img.cols, img.rows,
+              Ms(t0, Clock::now()));
 
   std::vector<double> ours_ms, ours_cpu;
   DetectionResult r;
@@ -132,9 +134,9 @@ bool DetectionSpeed(int repeats) {
   const double opencv_plain = Ms(a, Clock::now());
   a = Clock::now();
   const double c_cv = CpuMs();
-  const bool cv_found = cv::findCirclesGrid(
-      img, cv::Size(board.cols, board.rows), cv_pts,
-      cv::CALIB_CB_SYMMETRIC_GRID | cv::CALIB_CB_CLUSTERING, blobs);
+  const bool cv_found =
+      cv::findCirclesGrid(img, cv::Size(board.cols, board.rows), cv_pts,
+                          cv::CALIB_CB_SYMMETRIC_GRID | cv::CALIB_CB_CLUSTERING, blobs);
   const double opencv = Ms(a, Clock::now());
   const double opencv_cpu_ms = CpuMs() - c_cv;
 
@@ -171,23 +173,27 @@ bool DetectionSpeed(int repeats) {
   std::printf("%-36s %10.1f %10s %8s %12.4f\n", "lean OpenCV sketch (reference)", sketch, "",
               sketch_pts.size() == static_cast<size_t>(board.NumCircles()) ? "yes" : "NO",
               sketch_err);
-  std::printf("%-36s %10.1f %10s %8s %12s\n", "cv::findCirclesGrid (maxArea 1e6)", opencv_plain,
-              "", cv_plain ? "yes" : "NO", "");
+  std::printf("%-36s %10.1f %10s %8s %12s\n", "cv::findCirclesGrid (maxArea 1e6)", opencv_plain, "",
+              cv_plain ? "yes" : "NO", "");
   std::printf("%-36s %10.1f %10.1f %8s %12.4f\n", "  ... + CALIB_CB_CLUSTERING (tuned)", opencv,
               opencv_cpu_ms, cv_found ? "yes" : "NO", cv_err);
-  std::printf("speed-up vs tuned: %.1fx wall, %.1fx cpu   (stages of ours: candidates %.1f ms, "
-              "refine %.1f ms, ordering %.1f ms; coarse 1/%d, %d candidates, %d threads)\n",
-              opencv / ours, opencv_cpu_ms / ours_cpu_ms, r.stats.time_candidates_ms,
-              r.stats.time_refine_ms, r.stats.time_ordering_ms, r.stats.downscale,
-              r.stats.candidates, cv::getNumThreads());
+  std::printf(
+      "speed-up vs tuned: %.1fx wall, %.1fx cpu   (stages of ours: candidates %.1f ms, "
+      "refine %.1f ms, ordering %.1f ms; coarse 1/%d, %d candidates, %d threads)\n",
+      opencv / ours, opencv_cpu_ms / ours_cpu_ms, r.stats.time_candidates_ms,
+      r.stats.time_refine_ms, r.stats.time_ordering_ms, r.stats.downscale, r.stats.candidates,
+      cv::getNumThreads());
   const double load = bench::LoadAverage();
   const int cores = bench::Cores();
   const bool busy = bench::Busy(load);
   const bool pass = r.ok() && ours <= 0.5 * sketch && ours_err <= sketch_err;
   std::printf("machine: %d cores, load average %.2f\n", cores, load);
-  std::printf("verdict: ours / lean sketch = %.2f (target <= 0.5), max error %.4f vs %.4f px: %s\n\n",
-              ours / sketch, ours_err, sketch_err,
-              busy ? "none (machine busy; rerun on a quiet machine)" : pass ? "PASS" : "FAIL");
+  std::printf(
+      "verdict: ours / lean sketch = %.2f (target <= 0.5), max error %.4f vs %.4f px: %s\n\n",
+      ours / sketch, ours_err, sketch_err,
+      busy   ? "none (machine busy; rerun on a quiet machine)"
+      : pass ? "PASS"
+             : "FAIL");
   return busy || pass;
 }
 
@@ -251,10 +257,9 @@ bool SolveSpeed(int num_views, int repeats) {
     cv::Mat K, dist;
     std::vector<cv::Mat> rvecs, tvecs;
     const auto t0 = Clock::now();
-    cv::calibrateCamera(object_points, image_points, cv::Size(truth.width(), truth.height()), K,
-                        dist, rvecs, tvecs, 0,
-                        cv::TermCriteria(cv::TermCriteria::COUNT + cv::TermCriteria::EPS, 100,
-                                         DBL_EPSILON));
+    cv::calibrateCamera(
+        object_points, image_points, cv::Size(truth.width(), truth.height()), K, dist, rvecs, tvecs,
+        0, cv::TermCriteria(cv::TermCriteria::COUNT + cv::TermCriteria::EPS, 100, DBL_EPSILON));
     old_start_times.push_back(Ms(t0, Clock::now()));
     old_start_fx = K.at<double>(0, 0);
   }
@@ -280,17 +285,19 @@ bool SolveSpeed(int num_views, int repeats) {
   std::printf("%-34s %10.1f %10.2f %12.4f %10.5f\n", "start, new: closed form + staged BA",
               new_start, new_start / mrcal, rows[2].last.start_params[0] - truth.fx(),
               rows[2].last.start_rms_px);
-  std::printf("(fx errors here are mostly the 0.02 px noise: at this focal length one noisy set moves fx\n"
-              " by ~0.5 px; accuracy is bench_table2's subject, this bench times the solvers)\n");
+  std::printf(
+      "(fx errors here are mostly the 0.02 px noise: at this focal length one noisy set moves fx\n"
+      " by ~0.5 px; accuracy is bench_table2's subject, this bench times the solvers)\n");
   const double exact = Median(rows[2].times), iterate = Median(rows[1].times);
   const double exact_alone = exact - new_start;
   std::printf("%-34s %10.1f %10.2f\n", "exact without its start", exact_alone, exact_alone / mrcal);
-  std::printf("issue 13 target (not enforced): exact <= 1x mrcal: %.2fx, iterate <= 1.5x mrcal: %.2fx\n",
-              exact / mrcal, iterate / mrcal);
+  std::printf(
+      "issue 13 target (not enforced): exact <= 1x mrcal: %.2fx, iterate <= 1.5x mrcal: %.2fx\n",
+      exact / mrcal, iterate / mrcal);
   std::printf("new start / old start: %.3f\n", new_start / old_start);
   const bool pass = exact <= 2 * old_start;
-  std::printf("acceptance: exact <= 2x cv::calibrateCamera alone: %.2fx: %s\n\n",
-              exact / old_start, pass ? "PASS" : "FAIL");
+  std::printf("acceptance: exact <= 2x cv::calibrateCamera alone: %.2fx: %s\n\n", exact / old_start,
+              pass ? "PASS" : "FAIL");
   return pass;
 }
 
@@ -301,9 +308,12 @@ int main(int argc, char** argv) {
   int repeats = 5, views = 20;
   for (int i = 1; i < argc; ++i) {
     const std::string k = argv[i];
-    if (i + 1 < argc && k == "--part") part = argv[++i];
-    else if (i + 1 < argc && k == "--repeats") repeats = std::max(1, std::atoi(argv[++i]));
-    else if (i + 1 < argc && k == "--views") views = std::max(3, std::atoi(argv[++i]));
+    if (i + 1 < argc && k == "--part")
+      part = argv[++i];
+    else if (i + 1 < argc && k == "--repeats")
+      repeats = std::max(1, std::atoi(argv[++i]));
+    else if (i + 1 < argc && k == "--views")
+      views = std::max(3, std::atoi(argv[++i]));
     else {
       std::fprintf(stderr,
                    "usage: bench_calib_speed [--part detect|solve|all] [--repeats N] [--views N]\n"

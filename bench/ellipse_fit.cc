@@ -10,6 +10,8 @@
 // Error measure (docs/algorithms.md#accuracy-of-the-fitters): θ in the f0 = 600 convention of the
 // bench's coordinates (origin at the true centre), Δ⊥θ = (I − θ̄θ̄ᵀ)θ̂, RMS = √mean‖Δ⊥θ‖²,
 // bias = ‖mean Δ⊥θ‖; centre RMS in px.
+#include "circlemetry/core/ellipse_fit.h"
+
 #include <Eigen/Dense>
 #include <chrono>
 #include <cmath>
@@ -23,7 +25,6 @@
 #include <vector>
 
 #include "circlemetry/core/conic.h"
-#include "circlemetry/core/ellipse_fit.h"
 
 namespace {
 
@@ -70,21 +71,22 @@ std::vector<Method> Methods() {
   // case's (the points' origin = true centre, f0 = 600) to compare with the table of
   // docs/algorithms.md#accuracy-of-the-fitters.
   for (double f0 : {0.0, kF0})
-  for (auto id : {EllipseFitMethod::kLeastSquares, EllipseFitMethod::kTaubin,
-                  EllipseFitMethod::kHyperLS, EllipseFitMethod::kFitzgibbon,
-                  EllipseFitMethod::kHyperRenormalization}) {
-    const std::string name = circlemetry::ToString(id) + (f0 > 0 ? " [ref conv]" : "");
-    m.push_back({name, [id, f0](const std::vector<Eigen::Vector2d>& p, Conic* Q) {
-                   circlemetry::EllipseFitOptions o;
-                   o.method = id;
-                   o.f0 = f0;
-                   const auto r = circlemetry::FitEllipse(p, o);
-                   *Q = r.conic;
-                   // Keep hyperbolas etc. in the statistics (their θ is well defined), like the
-                   // reference.
-                   return r.conic.norm() > 0.0 && r.status != circlemetry::EllipseFitStatus::kDegenerate;
-                 }});
-  }
+    for (auto id :
+         {EllipseFitMethod::kLeastSquares, EllipseFitMethod::kTaubin, EllipseFitMethod::kHyperLS,
+          EllipseFitMethod::kFitzgibbon, EllipseFitMethod::kHyperRenormalization}) {
+      const std::string name = circlemetry::ToString(id) + (f0 > 0 ? " [ref conv]" : "");
+      m.push_back({name, [id, f0](const std::vector<Eigen::Vector2d>& p, Conic* Q) {
+                     circlemetry::EllipseFitOptions o;
+                     o.method = id;
+                     o.f0 = f0;
+                     const auto r = circlemetry::FitEllipse(p, o);
+                     *Q = r.conic;
+                     // Keep hyperbolas etc. in the statistics (their θ is well defined), like the
+                     // reference.
+                     return r.conic.norm() > 0.0 &&
+                            r.status != circlemetry::EllipseFitStatus::kDegenerate;
+                   }});
+    }
   using CvFit = cv::RotatedRect (*)(cv::InputArray);
   const std::pair<const char*, CvFit> cv_fits[] = {
       {"cv::fitEllipse", [](cv::InputArray a) { return cv::fitEllipse(a); }},
@@ -121,11 +123,12 @@ void RunCase(const char* title, double arc_deg, int trials, unsigned seed, bool 
     true_pts[k] = {truth.a * std::cos(t), truth.b * std::sin(t)};
   }
   const Vec6 th_true = ThetaF0(circlemetry::ConicFromEllipse(truth));
-  const Eigen::Matrix<double, 6, 6> P = Eigen::Matrix<double, 6, 6>::Identity() - th_true * th_true.transpose();
+  const Eigen::Matrix<double, 6, 6> P =
+      Eigen::Matrix<double, 6, 6>::Identity() - th_true * th_true.transpose();
   const std::vector<Method> methods = Methods();
 
-  std::printf("\n== %s: semi-axes 100, 50; N = %d over 0-%.0f deg; f0 = %.0f; %d trials ==\n", title,
-              N, arc_deg, kF0, trials);
+  std::printf("\n== %s: semi-axes 100, 50; N = %d over 0-%.0f deg; f0 = %.0f; %d trials ==\n",
+              title, N, arc_deg, kF0, trials);
   std::printf("%-5s %-23s %9s %9s %8s %9s %9s %10s %8s %5s\n", "sigma", "method", "RMS", "bias",
               "RMS/KCR", "bias/LS", "ctr RMS", "ctr/KCRc", "MCfloor", "fail");
   for (double sigma : {0.5, 1.0, 1.5}) {
@@ -169,10 +172,11 @@ void RunCase(const char* title, double arc_deg, int trials, unsigned seed, bool 
                   crms / kcr.center_rms_px, rms / std::sqrt(double(s.n)), s.fails);
       if (check && methods[m].name == "hyper" && sigma <= 1.0) {
         const bool ok_rms = rms <= 1.10 * kcr.theta_rms, ok_bias = bias <= 0.1 * ls_bias;
-        std::printf("      acceptance (sigma %.1f): HyperLS RMS/KCR = %.3f <= 1.10 %s; "
-                    "bias/LS bias = %.3f <= 0.10 %s\n",
-                    sigma, rms / kcr.theta_rms, ok_rms ? "PASS" : "FAIL", bias / ls_bias,
-                    ok_bias ? "PASS" : "FAIL");
+        std::printf(
+            "      acceptance (sigma %.1f): HyperLS RMS/KCR = %.3f <= 1.10 %s; "
+            "bias/LS bias = %.3f <= 0.10 %s\n",
+            sigma, rms / kcr.theta_rms, ok_rms ? "PASS" : "FAIL", bias / ls_bias,
+            ok_bias ? "PASS" : "FAIL");
       }
     }
   }
@@ -228,14 +232,15 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "error: --trials must be >= 10\n");
     return 2;
   }
-  std::printf("Reference (docs/algorithms.md#accuracy-of-the-fitters, numpy, 1000 trials), "
-              "RMS / bias:\n"
-              "  sigma 0.5: KCR 0.00735 LS 0.00868/0.00431 Taubin 0.00767/0.00035 "
-              "HyperLS 0.00765/0.00015 HyperRenorm 0.00724/0.00008 Fitzgibbon 0.00766/0.00135\n"
-              "  sigma 1.0: KCR 0.01469 LS 0.02279/0.01738 Taubin 0.01639/0.00063 "
-              "HyperLS 0.01624/0.00033 HyperRenorm 0.01524/0.00024 Fitzgibbon 0.01631/0.00600\n"
-              "  sigma 1.5: KCR 0.02204 LS 0.04101/0.03588 Taubin 0.02550/0.00307 "
-              "HyperLS 0.02481/0.00132 HyperRenorm 0.02286/0.00111 Fitzgibbon 0.02402/0.01148\n");
+  std::printf(
+      "Reference (docs/algorithms.md#accuracy-of-the-fitters, numpy, 1000 trials), "
+      "RMS / bias:\n"
+      "  sigma 0.5: KCR 0.00735 LS 0.00868/0.00431 Taubin 0.00767/0.00035 "
+      "HyperLS 0.00765/0.00015 HyperRenorm 0.00724/0.00008 Fitzgibbon 0.00766/0.00135\n"
+      "  sigma 1.0: KCR 0.01469 LS 0.02279/0.01738 Taubin 0.01639/0.00063 "
+      "HyperLS 0.01624/0.00033 HyperRenorm 0.01524/0.00024 Fitzgibbon 0.01631/0.00600\n"
+      "  sigma 1.5: KCR 0.02204 LS 0.04101/0.03588 Taubin 0.02550/0.00307 "
+      "HyperLS 0.02481/0.00132 HyperRenorm 0.02286/0.00111 Fitzgibbon 0.02402/0.01148\n");
   RunCase("half ellipse", 180.0, trials, seed, true);
   RunCase("quarter arc", 90.0, trials, seed, false);
   Throughput(seed);

@@ -148,19 +148,25 @@ int main(int argc, char** argv) {
   int frames = 4, seeds = 10;
   double only_tilt = -1, only_hide = -1;
   for (int i = 1; i < argc; ++i) {
-    if (!std::strcmp(argv[i], "--quick")) quick = true;
-    else if (!std::strcmp(argv[i], "--quarter")) quarter = true;
-    else if (!std::strcmp(argv[i], "--verbose")) verbose = true;
-    else if (!std::strcmp(argv[i], "--no-prior-only")) no_prior_only = true;
-    else if (!std::strcmp(argv[i], "--frames") && i + 1 < argc) frames = std::atoi(argv[++i]);
-    else if (!std::strcmp(argv[i], "--seeds") && i + 1 < argc) seeds = std::atoi(argv[++i]);
+    if (!std::strcmp(argv[i], "--quick"))
+      quick = true;
+    else if (!std::strcmp(argv[i], "--quarter"))
+      quarter = true;
+    else if (!std::strcmp(argv[i], "--verbose"))
+      verbose = true;
+    else if (!std::strcmp(argv[i], "--no-prior-only"))
+      no_prior_only = true;
+    else if (!std::strcmp(argv[i], "--frames") && i + 1 < argc)
+      frames = std::atoi(argv[++i]);
+    else if (!std::strcmp(argv[i], "--seeds") && i + 1 < argc)
+      seeds = std::atoi(argv[++i]);
     else if (!std::strcmp(argv[i], "--only") && i + 2 < argc) {
       only_tilt = std::atof(argv[++i]);
       only_hide = std::atof(argv[++i]);
-    }
-    else {
-      std::fprintf(stderr, "usage: bench_gear_accuracy [--quick] [--quarter] [--verbose] "
-                           "[--frames N] [--seeds N] [--no-prior-only]\n");
+    } else {
+      std::fprintf(stderr,
+                   "usage: bench_gear_accuracy [--quick] [--quarter] [--verbose] "
+                   "[--frames N] [--seeds N] [--no-prior-only]\n");
       return 2;
     }
   }
@@ -177,15 +183,17 @@ int main(int argc, char** argv) {
   render.imaging.blur_sigma_px = quarter ? 0.5 : 0.7;
   render.imaging.read_noise_dn = 2.0;
 
-  std::printf("gear_accuracy: camera %s, gear Ø%.1f mm × %d teeth at ~800 mm, blur %.1f px, "
-              "noise %.0f DN, %d frames per row\n",
-              quarter ? "paper_mild_quarter" : "paper_mild", gear.addendum_diameter_mm, gear.teeth,
-              render.imaging.blur_sigma_px, render.imaging.read_noise_dn, frames);
+  std::printf(
+      "gear_accuracy: camera %s, gear Ø%.1f mm × %d teeth at ~800 mm, blur %.1f px, "
+      "noise %.0f DN, %d frames per row\n",
+      quarter ? "paper_mild_quarter" : "paper_mild", gear.addendum_diameter_mm, gear.teeth,
+      render.imaging.blur_sigma_px, render.imaging.read_noise_dn, frames);
   // The image alone (no prior), tilts 1–6°: the root-circle cue against the occlusion cues alone.
   {
-    std::printf("\nno prior: decided / wrong (normal > 1° off) of %d frames, median errors of the "
-                "decided ones; \"before\" = occlusion cues only (use_root_circle = false)\n",
-                frames);
+    std::printf(
+        "\nno prior: decided / wrong (normal > 1° off) of %d frames, median errors of the "
+        "decided ones; \"before\" = occlusion cues only (use_root_circle = false)\n",
+        frames);
     std::printf("%-6s %-5s %-7s %9s %6s %11s %11s %7s %9s %9s\n", "tilt", "hide", "cue", "decided",
                 "wrong", "centre mm", "normal deg", "ms", "cand. mm", "sep σ");
     for (double hide : {0.0, 0.4}) {
@@ -208,8 +216,8 @@ int main(int argc, char** argv) {
           std::vector<double> ce, ne, ms, sep, gap;
           for (const auto& fr : rendered) {
             std::string why;
-            const FrameScore s = Score(fr, camera, gear, SubpixelMethod::kEdgeIntersection,
-                                       verbose, false, root, &why);
+            const FrameScore s = Score(fr, camera, gear, SubpixelMethod::kEdgeIntersection, verbose,
+                                       false, root, &why);
             if (verbose) std::fprintf(stderr, "  %s\n", why.c_str());
             if (!s.ok) {
               std::fprintf(stderr, "  frame failed: %s\n", s.error.c_str());
@@ -240,10 +248,10 @@ int main(int argc, char** argv) {
   if (no_prior_only) return 0;
 
   std::printf("\n%-6s %-5s %-10s %4s %6s %11s %11s %11s %10s %9s %9s %6s\n", "tilt", "hide",
-              "method", "ok", "amb", "centre mm", "normal deg", "naive mm", "corner px",
-              "σc mm", "σn deg", "ms");
-  const std::vector<double> tilts = quick ? std::vector<double>{0.5, 2.0, 10.0}
-                                          : std::vector<double>{0.5, 1.0, 2.0, 5.0, 10.0};
+              "method", "ok", "amb", "centre mm", "normal deg", "naive mm", "corner px", "σc mm",
+              "σn deg", "ms");
+  const std::vector<double> tilts =
+      quick ? std::vector<double>{0.5, 2.0, 10.0} : std::vector<double>{0.5, 1.0, 2.0, 5.0, 10.0};
   const SubpixelMethod methods[] = {SubpixelMethod::kEdgeIntersection, SubpixelMethod::kQuadratic};
   for (double hide : {0.0, 0.4}) {
     for (double tilt : tilts) {
@@ -287,8 +295,8 @@ int main(int argc, char** argv) {
         const char* name = method == SubpixelMethod::kEdgeIntersection ? "ours" : "paper-quad";
         std::printf(
             "%-6.1f %-5.0f %-10s %2d/%-2d %4d %11.5f %11.5f %11.4f %10.3f %9.5f %9.5f %6.0f\n",
-                    tilt, 100 * hide, name, ok, frames, amb, Median(ce), Median(ne), Median(nce),
-                    Median(cr), Median(sc), Median(sn), Median(ms));
+            tilt, 100 * hide, name, ok, frames, amb, Median(ce), Median(ne), Median(nce),
+            Median(cr), Median(sc), Median(sn), Median(ms));
         std::fflush(stdout);
       }
     }
@@ -333,10 +341,11 @@ int main(int argc, char** argv) {
       sigmas.push_back(sc.sigma_center);
       errs.push_back(sc.center_err);
     }
-    std::printf("\nrepeatability (tilt 5°, %zu/%d seeds): σ(centre) observed %.5f mm, reported "
-                "median %.5f mm, ratio observed/reported %.2f; median error %.5f mm\n",
-                centers.size(), seeds, StdDev(centers), Median(sigmas),
-                StdDev(centers) / Median(sigmas), Median(errs));
+    std::printf(
+        "\nrepeatability (tilt 5°, %zu/%d seeds): σ(centre) observed %.5f mm, reported "
+        "median %.5f mm, ratio observed/reported %.2f; median error %.5f mm\n",
+        centers.size(), seeds, StdDev(centers), Median(sigmas), StdDev(centers) / Median(sigmas),
+        Median(errs));
   }
   return 0;
 }

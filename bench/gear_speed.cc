@@ -31,10 +31,10 @@
 #include <vector>
 
 #include "circlemetry/core/robust_statistics.h"
-#include "machine_load.h"
 #include "circlemetry/metrology/gear_measurement.h"
 #include "circlemetry/synth/gear_scene.h"
 #include "circlemetry/synth/presets.h"
+#include "machine_load.h"
 
 using namespace circlemetry;
 
@@ -68,8 +68,9 @@ SketchResult LeanOpenCvSketch(const cv::Mat& image, int teeth) {
   std::vector<std::vector<cv::Point>> contours;
   cv::findContours(binary, contours, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_NONE);
   if (contours.empty()) return out;
-  const auto largest = std::max_element(contours.begin(), contours.end(),
-                                        [](const auto& a, const auto& b) { return a.size() < b.size(); });
+  const auto largest =
+      std::max_element(contours.begin(), contours.end(),
+                       [](const auto& a, const auto& b) { return a.size() < b.size(); });
   if (largest->size() < 5) return out;
   cv::RotatedRect coarse = cv::fitEllipse(*largest);
   coarse.center = {(coarse.center.x + 0.5f) * kDecimation - 0.5f,
@@ -146,8 +147,10 @@ SketchResult LeanOpenCvSketch(const cv::Mat& image, int teeth) {
 int main(int argc, char** argv) {
   int runs = 7, threads = 2;
   for (int i = 1; i < argc; ++i) {
-    if (!std::strcmp(argv[i], "--runs") && i + 1 < argc) runs = std::max(1, std::atoi(argv[++i]));
-    else if (!std::strcmp(argv[i], "--threads") && i + 1 < argc) threads = std::atoi(argv[++i]);
+    if (!std::strcmp(argv[i], "--runs") && i + 1 < argc)
+      runs = std::max(1, std::atoi(argv[++i]));
+    else if (!std::strcmp(argv[i], "--threads") && i + 1 < argc)
+      threads = std::atoi(argv[++i]);
     else {
       std::fprintf(stderr, "usage: bench_gear_speed [--runs N] [--threads N]\n");
       return 2;
@@ -166,8 +169,8 @@ int main(int argc, char** argv) {
   const synth::GearFrame frame = synth::RenderGearFrame(camera, gear, pose, {}, render);
   const cv::Mat& image = frame.image;
 
-  std::printf("gear_speed: %dx%d (%.1f Mpx) frame, %d threads, median of %d runs\n\n",
-              image.cols, image.rows, image.total() / 1e6, threads, runs);
+  std::printf("gear_speed: %dx%d (%.1f Mpx) frame, %d threads, median of %d runs\n\n", image.cols,
+              image.rows, image.total() / 1e6, threads, runs);
 
   // Decoding per format (not part of the measurement time).
   std::printf("%-6s %12s %12s\n", "format", "size MB", "decode ms");
@@ -199,8 +202,7 @@ int main(int argc, char** argv) {
   base_options.detector.threads = threads;
   const Eigen::Vector3d& n = frame.truth.normal;
   const Eigen::Vector3d prior =
-      Eigen::AngleAxisd(0.3 * ps.tilt_deg * 3.14159265358979323846 / 180.0,
-                        n.unitOrthogonal()) * n;
+      Eigen::AngleAxisd(0.3 * ps.tilt_deg * 3.14159265358979323846 / 180.0, n.unitOrthogonal()) * n;
   std::vector<Variant> variants;
   auto add = [&](const char* name) -> GearMeasurementOptions& {
     variants.emplace_back();
@@ -274,7 +276,8 @@ int main(int argc, char** argv) {
               Median(nop.root_gradient));
   std::printf("%-44s %10.1f\n", "    root ring: Canny + chains + CSS + sub-px",
               Median(nop.root_corners));
-  std::printf("%-44s %10.1f\n", "    cue: undistort + robust ellipse + costs", Median(nop.root_cue));
+  std::printf("%-44s %10.1f\n", "    cue: undistort + robust ellipse + costs",
+              Median(nop.root_cue));
   std::printf("%-44s %10.1f / %.1f / %.1f / %.1f / %.1f\n",
               "    thread ms: Sobel/Canny/chains/CSS/sub-px", nop.root_cpu.sobel_cpu_ms,
               nop.root_cpu.canny_cpu_ms, nop.root_cpu.chains_cpu_ms, nop.root_cpu.css_cpu_ms,
@@ -296,7 +299,10 @@ int main(int argc, char** argv) {
     std::string verdict;
     if (target > 0) {
       char buf[48];
-      std::snprintf(buf, sizeof buf, "%s (<= %.1fx)", busy ? "none" : ratio <= target ? "pass" : "FAIL",
+      std::snprintf(buf, sizeof buf, "%s (<= %.1fx)",
+                    busy              ? "none"
+                    : ratio <= target ? "pass"
+                                      : "FAIL",
                     target);
       verdict = buf;
     }
@@ -310,19 +316,21 @@ int main(int argc, char** argv) {
   row("lean OpenCV sketch (reference)", sketch_ms, nullptr, 0.0);
   row("OpenCV full frame (Canny+contours+fit)", base, nullptr, 0.0);
   for (const Variant& v : variants) {
-    std::printf("\n%s: %s, %d corners used, centre error %.4f mm, normal error %.4f deg", v.name,
-                v.m.ambiguous ? "ambiguous" : "decided", v.m.corners_used,
-                (v.m.center_mm - frame.truth.center_mm).norm(),
-                std::acos(std::clamp(v.m.normal.dot(n), -1.0, 1.0)) * 180.0 /
-                    3.14159265358979323846);
+    std::printf(
+        "\n%s: %s, %d corners used, centre error %.4f mm, normal error %.4f deg", v.name,
+        v.m.ambiguous ? "ambiguous" : "decided", v.m.corners_used,
+        (v.m.center_mm - frame.truth.center_mm).norm(),
+        std::acos(std::clamp(v.m.normal.dot(n), -1.0, 1.0)) * 180.0 / 3.14159265358979323846);
   }
-  std::printf("\nfull-frame chain: ellipse centre (%.2f, %.2f); lean sketch: ellipse centre "
-              "(%.2f, %.2f) from %d tip points; true centre image (%.2f, %.2f)\n",
-              base_ellipse.center.x, base_ellipse.center.y, sketch.ellipse.center.x,
-              sketch.ellipse.center.y, sketch.tip_points, frame.truth.center_px.x(),
-              frame.truth.center_px.y());
-  std::printf("(the sketches give an ellipse centre in distorted pixels, no pose: its offset from "
-              "the true centre's image is what undistortion and the eccentricity correction "
-              "remove)\n");
+  std::printf(
+      "\nfull-frame chain: ellipse centre (%.2f, %.2f); lean sketch: ellipse centre "
+      "(%.2f, %.2f) from %d tip points; true centre image (%.2f, %.2f)\n",
+      base_ellipse.center.x, base_ellipse.center.y, sketch.ellipse.center.x,
+      sketch.ellipse.center.y, sketch.tip_points, frame.truth.center_px.x(),
+      frame.truth.center_px.y());
+  std::printf(
+      "(the sketches give an ellipse centre in distorted pixels, no pose: its offset from "
+      "the true centre's image is what undistortion and the eccentricity correction "
+      "remove)\n");
   return 0;
 }

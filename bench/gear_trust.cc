@@ -29,10 +29,9 @@
 #include <cstring>
 #include <functional>
 #include <map>
+#include <opencv2/imgcodecs.hpp>
 #include <string>
 #include <vector>
-
-#include <opencv2/imgcodecs.hpp>
 
 #include "circlemetry/metrology/gear_measurement.h"
 #include "circlemetry/metrology/gear_report.h"
@@ -121,9 +120,8 @@ std::vector<Variant> Variants(bool full) {
                  c->render.imaging.disc_radius_px = 1.5;
                }});
   v.push_back({"motion 5 px", true, motion(5.0)});
-  v.push_back({"straight flanks", true, [](Scenario* c) {
-                 c->render.flank_shape = synth::FlankShape::kStraight;
-               }});
+  v.push_back({"straight flanks", true,
+               [](Scenario* c) { c->render.flank_shape = synth::FlankShape::kStraight; }});
   v.push_back({"ramp+vignetting", true, [](Scenario* c) {
                  c->render.backlight_ramp = 0.3;
                  c->render.backlight_ramp_angle_deg = 30.0;
@@ -139,15 +137,12 @@ std::vector<Variant> Variants(bool full) {
   v.push_back({"PA 14.5° (spec)", true, [](Scenario* c) {
                  c->part.pressure_angle_deg = c->spec.pressure_angle_deg = 14.5;
                }});
-  v.push_back({"shift x=0.4 (spec)", true, [](Scenario* c) {
-                 c->part.profile_shift = c->spec.profile_shift = 0.4;
-               }});
-  v.push_back({"tip round 0.2 mm", true, [](Scenario* c) {
-                 c->part.tip_round_mm = c->spec.tip_round_mm = 0.2;
-               }});
-  v.push_back({"chamfer 0.2 mm", true, [](Scenario* c) {
-                 c->part.tip_chamfer_mm = c->spec.tip_chamfer_mm = 0.2;
-               }});
+  v.push_back({"shift x=0.4 (spec)", true,
+               [](Scenario* c) { c->part.profile_shift = c->spec.profile_shift = 0.4; }});
+  v.push_back({"tip round 0.2 mm", true,
+               [](Scenario* c) { c->part.tip_round_mm = c->spec.tip_round_mm = 0.2; }});
+  v.push_back({"chamfer 0.2 mm", true,
+               [](Scenario* c) { c->part.tip_chamfer_mm = c->spec.tip_chamfer_mm = 0.2; }});
   // Finer teeth on the same gear: the pitch in pixels, not the gear, sets the detector's scales.
   auto pitch = [](int teeth) {
     return [teeth](Scenario* c) { c->part.teeth = c->spec.teeth = teeth; };
@@ -175,14 +170,21 @@ int main(int argc, char** argv) {
   int frames = 2;
   std::string only, dump_dir;
   for (int i = 1; i < argc; ++i) {
-    if (!std::strcmp(argv[i], "--full")) full = true;
-    else if (!std::strcmp(argv[i], "--verbose")) verbose = true;
-    else if (!std::strcmp(argv[i], "--whole-tip")) whole_tip = true;
-    else if (!std::strcmp(argv[i], "--frames") && i + 1 < argc) frames = std::atoi(argv[++i]);
-    else if (!std::strcmp(argv[i], "--only") && i + 1 < argc) only = argv[++i];
-    else if (!std::strcmp(argv[i], "--dump") && i + 1 < argc) dump_dir = argv[++i];
+    if (!std::strcmp(argv[i], "--full"))
+      full = true;
+    else if (!std::strcmp(argv[i], "--verbose"))
+      verbose = true;
+    else if (!std::strcmp(argv[i], "--whole-tip"))
+      whole_tip = true;
+    else if (!std::strcmp(argv[i], "--frames") && i + 1 < argc)
+      frames = std::atoi(argv[++i]);
+    else if (!std::strcmp(argv[i], "--only") && i + 1 < argc)
+      only = argv[++i];
+    else if (!std::strcmp(argv[i], "--dump") && i + 1 < argc)
+      dump_dir = argv[++i];
     else {
-      std::fprintf(stderr, "usage: bench_gear_trust [--full] [--frames N] [--only NAME] [--verbose] "
+      std::fprintf(stderr,
+                   "usage: bench_gear_trust [--full] [--frames N] [--only NAME] [--verbose] "
                    "[--dump DIR] [--whole-tip]\n");
       return 2;
     }
@@ -192,12 +194,13 @@ int main(int argc, char** argv) {
   GearSpec base;
   base.boss_diameter_mm = 150.0;
   base.boss_height_mm = 15.0;
-  const std::vector<double> tilts = full ? std::vector<double>{2.0, 6.0}
-                                         : std::vector<double>{1.0, 4.0, 10.0};
-  std::printf("gear_trust: %s, Ø%.1f mm × %d teeth at ~800 mm, %d frames per tilt × {%s} tilts × "
-              "{0, 40 %%} hidden, fixture prior\n",
-              full ? "9216×7000" : "1/4 scale 2304×1750", base.addendum_diameter_mm, base.teeth,
-              frames, full ? "2, 6" : "1, 4, 10");
+  const std::vector<double> tilts =
+      full ? std::vector<double>{2.0, 6.0} : std::vector<double>{1.0, 4.0, 10.0};
+  std::printf(
+      "gear_trust: %s, Ø%.1f mm × %d teeth at ~800 mm, %d frames per tilt × {%s} tilts × "
+      "{0, 40 %%} hidden, fixture prior\n",
+      full ? "9216×7000" : "1/4 scale 2304×1750", base.addendum_diameter_mm, base.teeth, frames,
+      full ? "2, 6" : "1, 4, 10");
   std::printf("%-20s %-4s %8s %7s %10s %10s %9s %8s %7s %10s %10s  %s\n", "variant", "env",
               "measured", "silent", "centre mm", "normal °", "err/σ rms", "err/σ max", "σ mm",
               "naive mm", "quad mm", "refused by");
@@ -248,7 +251,8 @@ int main(int argc, char** argv) {
             char name[64];
             std::snprintf(name, sizeof name, "/frame_%03d", frame_seed);
             cv::imwrite(dump_dir + name + ".png", frame.image);
-            cv::imwrite(dump_dir + name + "_overlay.png", RenderGearOverlay(frame.image, camera, m));
+            cv::imwrite(dump_dir + name + "_overlay.png",
+                        RenderGearOverlay(frame.image, camera, m));
           }
           GearMeasurementOptions quad = options;
           quad.detector.subpixel = SubpixelMethod::kQuadratic;
@@ -260,12 +264,13 @@ int main(int argc, char** argv) {
             auto truth_distance = [&](const std::vector<Eigen::Vector2d>& px) {
               std::vector<double> d;
               for (const auto& p : px)
-                d.push_back(SampsonDistance(frame.truth.addendum_conic_ideal,
-                                            camera.UndistortPixel(p)));
+                d.push_back(
+                    SampsonDistance(frame.truth.addendum_conic_ideal, camera.UndistortPixel(p)));
               return Median(d);
             };
             const EllipseParams& te = frame.truth.addendum_ellipse_ideal;
-            std::fprintf(stderr, "    truth conic distance: used %.3f px, rejected %.3f px (%zu); "
+            std::fprintf(stderr,
+                         "    truth conic distance: used %.3f px, rejected %.3f px (%zu); "
                          "ellipse centre off %.3f px, a %+.3f b %+.3f px\n",
                          truth_distance(m.used_corners_px), truth_distance(m.rejected_corners_px),
                          m.rejected_corners_px.size(),
@@ -273,7 +278,8 @@ int main(int argc, char** argv) {
                          m.ellipse_ideal.b - te.b);
           }
           if (verbose)
-            std::fprintf(stderr, "  %s tilt %.0f hide %.0f%% frame %d: %s err %.4f mm σ %.4f "
+            std::fprintf(stderr,
+                         "  %s tilt %.0f hide %.0f%% frame %d: %s err %.4f mm σ %.4f "
                          "normal %.4f° blur %.2f px (spread %.2f; PSF %.2f × %.2f px at %.0f°), "
                          "corners %d/%d, fit rms %.3f px, gap %.0f°, "
                          "lag1 %.2f, excess %.1f, tip land %.3f°, refine failures %d, other CSS "
@@ -313,7 +319,8 @@ int main(int argc, char** argv) {
     for (double x : z) zrms += x * x, zmax = std::max(zmax, x);
     zrms = z.empty() ? std::nan("") : std::sqrt(zrms / z.size());
     std::string why;
-    for (const auto& [k, n] : refused) why += (why.empty() ? "" : "; ") + std::to_string(n) + "× " + k;
+    for (const auto& [k, n] : refused)
+      why += (why.empty() ? "" : "; ") + std::to_string(n) + "× " + k;
     const int n = static_cast<int>(outcomes.size());
     total += n;
     silent_total += silent;
@@ -329,10 +336,12 @@ int main(int argc, char** argv) {
   double zr = 0;
   for (double x : z_all) zr += x * x;
   zr = z_all.empty() ? std::nan("") : std::sqrt(zr / z_all.size());
-  std::printf("\n%d frames; inside the envelope %d/%d measured; silently wrong %d; RMS err/σ over "
-              "all measured %.2f (target 0.5–2)\n", total, measured_inside, total_inside,
-              silent_total, zr);
-  std::printf("centre mm / normal ° columns are the worst measured frame; naive and quad are "
-              "medians on the same frames\n");
+  std::printf(
+      "\n%d frames; inside the envelope %d/%d measured; silently wrong %d; RMS err/σ over "
+      "all measured %.2f (target 0.5–2)\n",
+      total, measured_inside, total_inside, silent_total, zr);
+  std::printf(
+      "centre mm / normal ° columns are the worst measured frame; naive and quad are "
+      "medians on the same frames\n");
   return silent_total == 0 ? 0 : 1;
 }

@@ -24,7 +24,8 @@ double Seconds(const std::function<void()>& f, int repeats) {
   for (int i = 0; i < repeats; ++i) {
     const auto t0 = std::chrono::steady_clock::now();
     f();
-    best = std::min(best, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+    best = std::min(best,
+                    std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
   }
   return best;
 }
@@ -47,7 +48,9 @@ int main(int argc, char** argv) {
   const double t_board_ideal =
       Seconds([&] { RenderBoardIdeal(camera, board, board_pose, bopt); }, repeats);
   const double t_board = Seconds(
-      [&] { board_circles = RenderBoardView(camera, board, board_pose, bopt).truth.centers_px.size(); },
+      [&] {
+        board_circles = RenderBoardView(camera, board, board_pose, bopt).truth.centers_px.size();
+      },
       repeats);
 
   GearSpec gear;  // 188.8 mm, 116 teeth
@@ -63,7 +66,9 @@ int main(int argc, char** argv) {
   const double t_gear_ideal =
       Seconds([&] { RenderGearIdeal(camera, gear, gear_pose, none, gopt); }, repeats);
   const double t_gear = Seconds(
-      [&] { visible = RenderGearFrame(camera, gear, gear_pose, none, gopt).truth.visible_corners(); },
+      [&] {
+        visible = RenderGearFrame(camera, gear, gear_pose, none, gopt).truth.visible_corners();
+      },
       repeats);
   // The baseline: what a full-frame pass costs anyway (blur + noise + quantise of a flat frame).
   cv::Mat flat(camera.height(), camera.width(), CV_32F, cv::Scalar(200.0));
@@ -71,14 +76,16 @@ int main(int argc, char** argv) {
   iopt.read_noise_dn = 2.0;
   const double t_flat = Seconds([&] { FormImage(flat, iopt); }, repeats);
 
-  std::printf("synthetic rendering, 9216x7000, paper camera (mild), noise 2 DN, blur 0.7 px, best of %d\n",
-              repeats);
+  std::printf(
+      "synthetic rendering, 9216x7000, paper camera (mild), noise 2 DN, blur 0.7 px, best of %d\n",
+      repeats);
   std::printf("%-34s %10s %10s %12s\n", "scene", "ideal [s]", "total [s]", "total/5s");
-  std::printf("%-34s %10.3f %10.3f %12.3f\n", ("board view (" + std::to_string(board_circles) + " circles)").c_str(),
-              t_board_ideal, t_board, t_board / kTargetSeconds);
   std::printf("%-34s %10.3f %10.3f %12.3f\n",
-              ("gear frame (12 deg, " + std::to_string(visible) + " corners vis.)").c_str(), t_gear_ideal,
-              t_gear, t_gear / kTargetSeconds);
+              ("board view (" + std::to_string(board_circles) + " circles)").c_str(), t_board_ideal,
+              t_board, t_board / kTargetSeconds);
+  std::printf("%-34s %10.3f %10.3f %12.3f\n",
+              ("gear frame (12 deg, " + std::to_string(visible) + " corners vis.)").c_str(),
+              t_gear_ideal, t_gear, t_gear / kTargetSeconds);
   std::printf("%-34s %10s %10.3f %12.3f\n", "flat frame: noise+quantise only", "-", t_flat,
               t_flat / kTargetSeconds);
   std::printf("target: <= %.1f s per full-size image: %s\n", kTargetSeconds,

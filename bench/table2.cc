@@ -87,21 +87,36 @@ Args Parse(int argc, char** argv) {
       }
       return argv[++i];
     };
-    if (k == "--mode") a.mode = next();
-    else if (k == "--preset") a.preset = next();
-    else if (k == "--views") a.views = std::atoi(next().c_str());
-    else if (k == "--min-tilt") a.min_tilt = std::atof(next().c_str());
-    else if (k == "--max-tilt") a.max_tilt = std::atof(next().c_str());
-    else if (k == "--seed") a.seed = std::strtoull(next().c_str(), nullptr, 10);
-    else if (k == "--seeds") a.seeds = std::atoi(next().c_str());
-    else if (k == "--noise-dn") a.noise_dn = std::atof(next().c_str());
-    else if (k == "--quarter") a.quarter = true;
-    else if (k == "--rows") a.board.rows = std::atoi(next().c_str());
-    else if (k == "--cols") a.board.cols = std::atoi(next().c_str());
-    else if (k == "--spacing-mm") a.board.spacing_mm = std::atof(next().c_str());
-    else if (k == "--diameter-mm") a.board.diameter_mm = std::atof(next().c_str());
-    else if (k == "--fill") a.fill = std::atof(next().c_str());
-    else if (k == "--help" || k == "-h") Usage(0);
+    if (k == "--mode")
+      a.mode = next();
+    else if (k == "--preset")
+      a.preset = next();
+    else if (k == "--views")
+      a.views = std::atoi(next().c_str());
+    else if (k == "--min-tilt")
+      a.min_tilt = std::atof(next().c_str());
+    else if (k == "--max-tilt")
+      a.max_tilt = std::atof(next().c_str());
+    else if (k == "--seed")
+      a.seed = std::strtoull(next().c_str(), nullptr, 10);
+    else if (k == "--seeds")
+      a.seeds = std::atoi(next().c_str());
+    else if (k == "--noise-dn")
+      a.noise_dn = std::atof(next().c_str());
+    else if (k == "--quarter")
+      a.quarter = true;
+    else if (k == "--rows")
+      a.board.rows = std::atoi(next().c_str());
+    else if (k == "--cols")
+      a.board.cols = std::atoi(next().c_str());
+    else if (k == "--spacing-mm")
+      a.board.spacing_mm = std::atof(next().c_str());
+    else if (k == "--diameter-mm")
+      a.board.diameter_mm = std::atof(next().c_str());
+    else if (k == "--fill")
+      a.fill = std::atof(next().c_str());
+    else if (k == "--help" || k == "-h")
+      Usage(0);
     else {
       std::fprintf(stderr, "error: unknown argument '%s'\n", k.c_str());
       Usage(2);
@@ -133,10 +148,9 @@ double Seconds() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
 }
 
-const std::vector<CalibrationMethod> kAllMethods = {CalibrationMethod::kZhang,
-                                                    CalibrationMethod::kIterate,
-                                                    CalibrationMethod::kExact,
-                                                    CalibrationMethod::kMrcal};
+const std::vector<CalibrationMethod> kAllMethods = {
+    CalibrationMethod::kZhang, CalibrationMethod::kIterate, CalibrationMethod::kExact,
+    CalibrationMethod::kMrcal};
 
 std::vector<synth::RigidPose> Poses(const Camera& truth, const Args& args) {
   synth::BoardPoseSamplingOptions po;
@@ -233,12 +247,13 @@ bool RunModeA(const std::string& name, const Camera& truth, const Args& args) {
   }
   const auto results = CalibrateAll(kAllMethods, board, views, truth, false, name);
 
-  std::printf("\n## Table 2 mode (a), %s distortion (camera %dx%d, %d views, tilt %.0f-%.0f deg, "
-              "board %dx%d, %.0f/%.0f mm spacing/diameter, mean distance %.0f mm; eccentricity "
-              "mean %.3f px, max %.3f px)\n",
-              name.c_str(), truth.width(), truth.height(), args.views, args.min_tilt,
-              args.max_tilt, board.rows, board.cols, board.spacing_mm, board.diameter_mm,
-              sum_z / poses.size(), sum_ecc / n, max_ecc);
+  std::printf(
+      "\n## Table 2 mode (a), %s distortion (camera %dx%d, %d views, tilt %.0f-%.0f deg, "
+      "board %dx%d, %.0f/%.0f mm spacing/diameter, mean distance %.0f mm; eccentricity "
+      "mean %.3f px, max %.3f px)\n",
+      name.c_str(), truth.width(), truth.height(), args.views, args.min_tilt, args.max_tilt,
+      board.rows, board.cols, board.spacing_mm, board.diameter_mm, sum_z / poses.size(),
+      sum_ecc / n, max_ecc);
   PrintTable(truth, kAllMethods, results, false);
 
   // Acceptance of mode (a): iterate and exact within 0.005 px (fx, fy, cx, cy) and 1e-5 (k1).
@@ -333,17 +348,20 @@ bool RunModeB(const std::string& name, const Camera& truth, const Args& args) {
     std::fprintf(stderr, "  [%zu/%zu] rendered and detected\n", v + 1, poses.size());
   }
 
-  std::printf("\n## Table 2 mode (b), %s distortion, end to end (camera %dx%d, %d views, tilt "
-              "%.0f-%.0f deg, board %dx%d, %.0f/%.0f mm; render σ 0.7 px blur, 8 bit)\n",
-              name.c_str(), truth.width(), truth.height(), args.views, args.min_tilt,
-              args.max_tilt, board.rows, board.cols, board.spacing_mm, board.diameter_mm);
+  std::printf(
+      "\n## Table 2 mode (b), %s distortion, end to end (camera %dx%d, %d views, tilt "
+      "%.0f-%.0f deg, board %dx%d, %.0f/%.0f mm; render σ 0.7 px blur, 8 bit)\n",
+      name.c_str(), truth.width(), truth.height(), args.views, args.min_tilt, args.max_tilt,
+      board.rows, board.cols, board.spacing_mm, board.diameter_mm);
   std::printf("time: render %.1f s, noise %.1f s, detection %.1f s (%.3f s per image)\n", t_render,
               t_noise, t_detect, t_detect / std::max<size_t>(1, poses.size() * (1 + args.seeds)));
   auto print_err = [](const char* what, const DetectionErrorStats& s) {
     if (s.circles == 0) return;
-    std::printf("detector vs truth (%s): %d circles, mean (%+.5f, %+.5f) px, RMS %.5f px, max "
-                "%.5f px\n", what, s.circles, s.sum.x() / s.circles, s.sum.y() / s.circles,
-                std::sqrt(s.sum_sq / s.circles), s.max);
+    std::printf(
+        "detector vs truth (%s): %d circles, mean (%+.5f, %+.5f) px, RMS %.5f px, max "
+        "%.5f px\n",
+        what, s.circles, s.sum.x() / s.circles, s.sum.y() / s.circles,
+        std::sqrt(s.sum_sq / s.circles), s.max);
   };
   print_err("noise-free", clean_err);
   print_err("noisy", noisy_err);
@@ -373,16 +391,17 @@ bool RunModeB(const std::string& name, const Camera& truth, const Args& args) {
                 ok ? "PASS" : "FAIL");
     pass = pass && ok;
   }
-  std::printf("(zhang |d_fx| %.4f px; limits: |d_fx|, |d_fy| <= 0.25 x zhang, |d_cx|, |d_cy| <= "
-              "%.3f px)\n", zhang_fx, 0.3 * scale);
+  std::printf(
+      "(zhang |d_fx| %.4f px; limits: |d_fx|, |d_fy| <= 0.25 x zhang, |d_cx|, |d_cy| <= "
+      "%.3f px)\n",
+      zhang_fx, 0.3 * scale);
 
   // Noisy ----------------------------------------------------------------------------------------
   if (args.seeds == 0) return pass;
   std::printf("\n### %.1f DN noise, %d seeds: error / reported sigma (z) per seed\n", args.noise_dn,
               args.seeds);
-  const std::vector<CalibrationMethod> methods = {CalibrationMethod::kZhang,
-                                                  CalibrationMethod::kIterate,
-                                                  CalibrationMethod::kExact};
+  const std::vector<CalibrationMethod> methods = {
+      CalibrationMethod::kZhang, CalibrationMethod::kIterate, CalibrationMethod::kExact};
   const char* names[4] = {"fx", "fy", "cx", "cy"};
   std::printf("%-5s %-5s", "seed", "views");
   for (auto m : methods) {

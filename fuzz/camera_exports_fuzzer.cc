@@ -85,8 +85,7 @@ void CheckExports(const CameraFile& file, CameraFileFormat read_as) {
     // From here on the file is stable. Only in its own format must it be so at once: Kalibr
     // keeps no camera name, so a ROS camera_name that became the rostopic is gone on reading.
     fuzz::CheckRoundTrip(
-        f.label,
-        [&] { return read_as == f.format ? text : CameraFileString(back, f.format); },
+        f.label, [&] { return read_as == f.format ? text : CameraFileString(back, f.format); },
         [&f](const std::string& s) {
           return CameraFileString(ParseCameraFile(s, f.format, "written"), f.format);
         });

@@ -147,8 +147,8 @@ bool ImageHeaderSize(const uint8_t* data, size_t size, int* width, int* height) 
 
 cv::Mat DecodeSmallImage(const uint8_t* data, size_t size) {
   static const bool single_threaded = [] {
-    cv::setNumThreads(0);       // OpenCV's parallel_for_ runs on the calling thread
-    SetDefaultThreadCount(1);   // and so does every ParallelFor of ours (core/parallel.h)
+    cv::setNumThreads(0);      // OpenCV's parallel_for_ runs on the calling thread
+    SetDefaultThreadCount(1);  // and so does every ParallelFor of ours (core/parallel.h)
     return true;
   }();
   (void)single_threaded;

@@ -29,8 +29,9 @@ Circles are numbered row-major.
 Traceback (most recent call last):
 circlemetry.InputError: BoardSpec: rows must be >= 2, got 1
 )doc");
-  DefKeywordInit(board, [](const BoardSpec& b) { b.Validate("BoardSpec"); },
-                 "BoardSpec(**fields): the defaults of board.h, overridden by keyword; validated.");
+  DefKeywordInit(
+      board, [](const BoardSpec& b) { b.Validate("BoardSpec"); },
+      "BoardSpec(**fields): the defaults of board.h, overridden by keyword; validated.");
   board.def_readwrite("rows", &BoardSpec::rows)
       .def_readwrite("cols", &BoardSpec::cols)
       .def_readwrite("spacing_mm", &BoardSpec::spacing_mm)
@@ -57,9 +58,10 @@ circlemetry.InputError: BoardSpec: rows must be >= 2, got 1
       "Board-frame centres (N, 3), z = 0, row-major.\n\n"
       ">>> BoardSpec(rows=2, cols=2, spacing_mm=10, diameter_mm=5).circle_centers()[3]\n"
       "array([10., 10.,  0.])");
-  board.def("validate", [](const BoardSpec& b) { b.Validate("BoardSpec"); },
-            "Raise ValueError naming the field when the board is unusable.\n\n"
-            ">>> BoardSpec().validate()");
+  board.def(
+      "validate", [](const BoardSpec& b) { b.Validate("BoardSpec"); },
+      "Raise ValueError naming the field when the board is unusable.\n\n"
+      ">>> BoardSpec().validate()");
   board.def_static("load", &ReadBoardYaml, py::arg("path"),
                    "Read board.yaml; ValueError naming the file and field when invalid.\n\n"
                    ">>> board = BoardSpec.load('board.yaml')  # doctest: +SKIP");
@@ -67,10 +69,13 @@ circlemetry.InputError: BoardSpec: rows must be >= 2, got 1
                    "Parse board.yaml text.\n\n"
                    ">>> BoardSpec.from_yaml(BoardSpec(rows=4, cols=5).to_yaml()).cols\n"
                    "5");
-  board.def("to_yaml", [](const BoardSpec& b) { return BoardToYaml(b); },
-            "board.yaml text.\n\n>>> 'rows: 9' in BoardSpec().to_yaml()\nTrue");
-  board.def("save", [](const BoardSpec& b, const std::string& path) { WriteBoardYaml(path, b); },
-            py::arg("path"), "Write board.yaml atomically.\n\n>>> BoardSpec().save('board.yaml')  # doctest: +SKIP");
+  board.def(
+      "to_yaml", [](const BoardSpec& b) { return BoardToYaml(b); },
+      "board.yaml text.\n\n>>> 'rows: 9' in BoardSpec().to_yaml()\nTrue");
+  board.def(
+      "save", [](const BoardSpec& b, const std::string& path) { WriteBoardYaml(path, b); },
+      py::arg("path"),
+      "Write board.yaml atomically.\n\n>>> BoardSpec().save('board.yaml')  # doctest: +SKIP");
   SetFields(board, {"pattern", "rows", "cols", "spacing_mm", "diameter_mm", "polarity"});
 }
 

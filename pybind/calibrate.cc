@@ -3,8 +3,8 @@
 
 #include "bindings.h"
 #include "circlemetry/calib/calibration_report.h"
-#include "circlemetry/core/camera_io.h"
 #include "circlemetry/calib/uncertainty.h"
+#include "circlemetry/core/camera_io.h"
 #include "helpers.h"
 
 namespace circlemetry::python {
@@ -45,12 +45,14 @@ intrinsics alone. ``ok`` is False (with ``reason``) when the pixel has no ray.
   proj.def_readonly("ok", &ProjectionUncertainty::ok)
       .def_readonly("reason", &ProjectionUncertainty::reason)
       .def_readonly("where", &ProjectionUncertainty::where)
-      .def_property_readonly("pixel", [](const ProjectionUncertainty& p) { return ToArray(p.pixel); })
+      .def_property_readonly("pixel",
+                             [](const ProjectionUncertainty& p) { return ToArray(p.pixel); })
       .def_readonly("depth_mm", &ProjectionUncertainty::depth_mm)
       .def_readonly("covariance", &ProjectionUncertainty::covariance)
       .def_readonly("worst_direction_stddev_px", &ProjectionUncertainty::worst_direction_stddev_px)
       .def_readonly("rms_stddev_px", &ProjectionUncertainty::rms_stddev_px)
-      .def_readonly("intrinsics_only_covariance", &ProjectionUncertainty::intrinsics_only_covariance)
+      .def_readonly("intrinsics_only_covariance",
+                    &ProjectionUncertainty::intrinsics_only_covariance)
       .def_readonly("intrinsics_only_worst_direction_stddev_px",
                     &ProjectionUncertainty::intrinsics_only_worst_direction_stddev_px)
       .def_readonly("intrinsics_only_rms_stddev_px",
@@ -72,10 +74,12 @@ ProjectionUncertainty). ``full_parameter_covariance``: σ² (JᵀJ)⁻¹ over th
       .def_readonly("num_residuals", &CalibrationUncertainty::num_residuals)
       .def_readonly("num_free_parameters", &CalibrationUncertainty::num_free_parameters)
       .def_readonly("intrinsics_covariance", &CalibrationUncertainty::intrinsics_covariance)
-      .def_property_readonly("intrinsics_stddev", [](const CalibrationUncertainty& u) {
-        return py::array_t<double>(static_cast<py::ssize_t>(u.intrinsics_stddev.size()),
+      .def_property_readonly("intrinsics_stddev",
+                             [](const CalibrationUncertainty& u) {
+                               return py::array_t<double>(
+                                   static_cast<py::ssize_t>(u.intrinsics_stddev.size()),
                                    u.intrinsics_stddev.data());
-      })
+                             })
       .def_readonly("projection", &CalibrationUncertainty::projection)
       .def_property_readonly("full_parameter_covariance", [](const CalibrationUncertainty& u) {
         return u.views.empty() ? Eigen::MatrixXd(0, 0) : FullParameterCovariance(u);
@@ -103,15 +107,18 @@ predicted_px, residual_px (observed − predicted) and eccentricity_px (what ite
                              })
       .def_property_readonly("observed_px",
                              [](const ViewResult& v) {
-                               return Column2(v, [](const CircleResidual& c) { return c.observed_px; });
+                               return Column2(
+                                   v, [](const CircleResidual& c) { return c.observed_px; });
                              })
       .def_property_readonly("predicted_px",
                              [](const ViewResult& v) {
-                               return Column2(v, [](const CircleResidual& c) { return c.predicted_px; });
+                               return Column2(
+                                   v, [](const CircleResidual& c) { return c.predicted_px; });
                              })
       .def_property_readonly("residual_px",
                              [](const ViewResult& v) {
-                               return Column2(v, [](const CircleResidual& c) { return c.residual_px; });
+                               return Column2(
+                                   v, [](const CircleResidual& c) { return c.residual_px; });
                              })
       .def_property_readonly("eccentricity_px", [](const ViewResult& v) {
         return Column2(v, [](const CircleResidual& c) { return c.eccentricity_px; });
@@ -121,9 +128,11 @@ predicted_px, residual_px (observed − predicted) and eccentricity_px (what ite
   py::class_<IterationRecord> iter(m, "CalibrationIteration",
                                    "One outer iteration of method 'iterate' (0 = the start).");
   iter.def_readonly("iteration", &IterationRecord::iteration)
-      .def_property_readonly("params", [](const IterationRecord& r) {
-        return py::array_t<double>(static_cast<py::ssize_t>(r.params.size()), r.params.data());
-      })
+      .def_property_readonly("params",
+                             [](const IterationRecord& r) {
+                               return py::array_t<double>(static_cast<py::ssize_t>(r.params.size()),
+                                                          r.params.data());
+                             })
       .def_readonly("rms_px", &IterationRecord::rms_px)
       .def_readonly("max_offset_change_px", &IterationRecord::max_offset_change_px)
       .def_readonly("mean_offset_px", &IterationRecord::mean_offset_px);
@@ -136,7 +145,8 @@ why); ``camera``; OpenCV's ``rms_px``; ``views`` (one CalibrationView per input 
 .cameramodel by extension) with this metadata.
 )doc");
   res.def_property_readonly("method", [](const CalibrationResult& r) { return ToString(r.method); })
-      .def_property_readonly("status", [](const CalibrationResult& r) { return ToString(r.status); })
+      .def_property_readonly("status",
+                             [](const CalibrationResult& r) { return ToString(r.status); })
       .def_readonly("message", &CalibrationResult::message)
       .def_readonly("camera", &CalibrationResult::camera)
       .def_readonly("views", &CalibrationResult::views)
@@ -146,10 +156,12 @@ why); ``camera``; OpenCV's ``rms_px``; ``views`` (one CalibrationView per input 
       .def_readonly("history", &CalibrationResult::history)
       .def_readonly("uncertainty", &CalibrationResult::uncertainty)
       .def_readonly("solve_time_s", &CalibrationResult::solve_time_s)
-      .def_property_readonly("start_params", [](const CalibrationResult& r) {
-        return py::array_t<double>(static_cast<py::ssize_t>(r.start_params.size()),
+      .def_property_readonly("start_params",
+                             [](const CalibrationResult& r) {
+                               return py::array_t<double>(
+                                   static_cast<py::ssize_t>(r.start_params.size()),
                                    r.start_params.data());
-      })
+                             })
       .def_readonly("start_rms_px", &CalibrationResult::start_rms_px)
       .def_readonly("start_time_s", &CalibrationResult::start_time_s)
       .def_property_readonly("views_used", &CalibrationResult::views_used)
@@ -157,7 +169,9 @@ why); ``camera``; OpenCV's ``rms_px``; ``views`` (one CalibrationView per input 
       .def_property_readonly("ok", &CalibrationResult::ok);
   res.def(
       "save",
-      [](const CalibrationResult& r, const std::string& path) { WriteCameraAny(path, ToCameraFile(r)); },
+      [](const CalibrationResult& r, const std::string& path) {
+        WriteCameraAny(path, ToCameraFile(r));
+      },
       py::arg("path"),
       "Write the calibrated camera with its metadata (format by extension).\n\n"
       ">>> result.save('camera.json')  # doctest: +SKIP");
@@ -175,9 +189,10 @@ why); ``camera``; OpenCV's ``rms_px``; ``views`` (one CalibrationView per input 
       "for the point at ``depth_mm`` (default: the mean board distance) on each pixel's ray.\n\n"
       ">>> result.projection_uncertainty([[100.0, 80.0]])[0].worst_direction_stddev_px"
       "  # doctest: +SKIP");
-  res.def("to_json", [](const CalibrationResult& r) { return CameraJsonString(ToCameraFile(r)); },
-          "camera.json text of this calibration, as save() writes it.\n\n"
-          ">>> Camera.from_json(result.to_json()) == result.camera  # doctest: +SKIP");
+  res.def(
+      "to_json", [](const CalibrationResult& r) { return CameraJsonString(ToCameraFile(r)); },
+      "camera.json text of this calibration, as save() writes it.\n\n"
+      ">>> Camera.from_json(result.to_json()) == result.camera  # doctest: +SKIP");
   SetFields(res, {"method", "status", "message", "camera", "rms_px", "num_observations",
                   "views_used", "uncertainty", "views", "history", "solve_time_s"});
 
@@ -193,7 +208,8 @@ why); ``camera``; OpenCV's ``rms_px``; ``views`` (one CalibrationView per input 
         o.method = CalibrationMethodFromString(method);
         o.lens_model = LensModelFromName(lens_model);
         for (const auto& g : fixed) o.fixed_groups.push_back(ParamGroupFromString(g));
-        if (!initial_params.is_none()) o.initial_params = ToDoubleVector(initial_params, "initial_params");
+        if (!initial_params.is_none())
+          o.initial_params = ToDoubleVector(initial_params, "initial_params");
         if (max_iterations < 1) ThrowValueError("max_iterations: must be >= 1");
         if (!(tolerance_px > 0.0)) ThrowValueError("tolerance_px: must be positive");
         if (samples_per_circle < 8) ThrowValueError("samples_per_circle: must be >= 8");

@@ -1,4 +1,5 @@
-// circlemetry.LensModel (generated from the CIRCLEMETRY_LENS_MODELS registry) and circlemetry.Camera.
+// circlemetry.LensModel (generated from the CIRCLEMETRY_LENS_MODELS registry) and
+// circlemetry.Camera.
 #include "circlemetry/core/camera.h"
 
 #include <algorithm>
@@ -43,8 +44,8 @@ py::array_t<double> MapRows(py::object input, int k_in, int k_out, const char* n
     }
   }
   if (failed >= 0) {
-    ThrowValueError(std::string(name) + (single ? "" : "[" + std::to_string(failed) + "]") +
-                    ": " + reason);
+    ThrowValueError(std::string(name) + (single ? "" : "[" + std::to_string(failed) + "]") + ": " +
+                    reason);
   }
   return out;
 }
@@ -64,29 +65,31 @@ void BindCamera(py::module_& m) {
                               "Lens models of the registry (camera_models.h). Parameters are "
                               "fx, fy, cx, cy, then OpenCV's distCoeffs order.");
   // The registry generates the enum: a model added in C++ appears here without touching Python.
-#define CIRCLEMETRY_PY_LENS_VALUE(M)                                                 \
-  {                                                                                  \
-    static const std::string upper = [] {                                            \
-      std::string s = M::kName;                                                      \
-      std::transform(s.begin(), s.end(), s.begin(), [](unsigned char c) { return std::toupper(c); }); \
-      return s;                                                                      \
-    }();                                                                             \
-    lens.value(upper.c_str(), M::kId, M::kParamsInfo);                               \
+#define CIRCLEMETRY_PY_LENS_VALUE(M)                                   \
+  {                                                                    \
+    static const std::string upper = [] {                              \
+      std::string s = M::kName;                                        \
+      std::transform(s.begin(), s.end(), s.begin(),                    \
+                     [](unsigned char c) { return std::toupper(c); }); \
+      return s;                                                        \
+    }();                                                               \
+    lens.value(upper.c_str(), M::kId, M::kParamsInfo);                 \
   }
   CIRCLEMETRY_LENS_MODELS(CIRCLEMETRY_PY_LENS_VALUE)
 #undef CIRCLEMETRY_PY_LENS_VALUE
-  lens.def_property_readonly("model_name", [](LensModelId id) { return GetLensModelInfo(id).name; },
-                             "Our name, as in camera.json (\"opencv5\").");
-  lens.def_property_readonly("mrcal_name",
-                             [](LensModelId id) { return GetLensModelInfo(id).mrcal_name; },
-                             "mrcal's lensmodel string (\"LENSMODEL_OPENCV5\").");
+  lens.def_property_readonly(
+      "model_name", [](LensModelId id) { return GetLensModelInfo(id).name; },
+      "Our name, as in camera.json (\"opencv5\").");
+  lens.def_property_readonly(
+      "mrcal_name", [](LensModelId id) { return GetLensModelInfo(id).mrcal_name; },
+      "mrcal's lensmodel string (\"LENSMODEL_OPENCV5\").");
   lens.def_property_readonly("num_params",
                              [](LensModelId id) { return GetLensModelInfo(id).num_params; });
   lens.def_property_readonly("param_names", [](LensModelId id) { return ParamNames(id); });
-  lens.def_static("from_name", [](const std::string& name) { return LensModelFromName(name); },
-                  py::arg("name"),
-                  "Model from our name or mrcal's.\n\n"
-                  ">>> LensModel.from_name('LENSMODEL_OPENCV5')\n<LensModel.OPENCV5: 1>");
+  lens.def_static(
+      "from_name", [](const std::string& name) { return LensModelFromName(name); }, py::arg("name"),
+      "Model from our name or mrcal's.\n\n"
+      ">>> LensModel.from_name('LENSMODEL_OPENCV5')\n<LensModel.OPENCV5: 1>");
 
   py::class_<Camera> cam(m, "Camera", R"doc(
 A calibrated camera: lens model, parameters (fx, fy, cx, cy, distortion...) and image size.
@@ -99,7 +102,8 @@ Pixels follow OpenCV (centre of the top-left pixel is (0, 0)); points are in the
 (1, 2)
 )doc");
   cam.def(py::init([](py::object model, int width, int height, py::object params) {
-            return Camera(ToLensModel(model, "model"), width, height, ToDoubleVector(params, "params"));
+            return Camera(ToLensModel(model, "model"), width, height,
+                          ToDoubleVector(params, "params"));
           }),
           py::arg("model"), py::arg("width"), py::arg("height"), py::arg("params"),
           "Camera(model, width, height, params). ValueError if params has the wrong length for "
@@ -109,7 +113,8 @@ Pixels follow OpenCV (centre of the top-left pixel is (0, 0)); points are in the
       [](py::object K, py::object dist, std::pair<int, int> image_size) {
         std::vector<double> d;
         if (!dist.is_none()) d = ToDoubleVector(dist, "dist");
-        return Camera::FromKAndDistortion(image_size.first, image_size.second, ToMatrix3(K, "K"), d);
+        return Camera::FromKAndDistortion(image_size.first, image_size.second, ToMatrix3(K, "K"),
+                                          d);
       },
       py::arg("K"), py::arg("dist"), py::arg("image_size"),
       R"doc(Camera from OpenCV's cameraMatrix, distCoeffs and image size (width, height).
@@ -155,17 +160,18 @@ Pixels follow OpenCV (centre of the top-left pixel is (0, 0)); points are in the
   cam.def(
       "project",
       [](const Camera& c, py::object points) {
-        return MapRows(points, 3, 2, "points", [&c](const double* p, double* out, std::string* why) {
-          const auto px = c.Project(Eigen::Vector3d(p[0], p[1], p[2]));
-          if (!px) {
-            *why = "point (" + std::to_string(p[0]) + ", " + std::to_string(p[1]) + ", " +
-                   std::to_string(p[2]) + ") is behind the camera (z <= 0)";
-            return false;
-          }
-          out[0] = px->x();
-          out[1] = px->y();
-          return true;
-        });
+        return MapRows(points, 3, 2, "points",
+                       [&c](const double* p, double* out, std::string* why) {
+                         const auto px = c.Project(Eigen::Vector3d(p[0], p[1], p[2]));
+                         if (!px) {
+                           *why = "point (" + std::to_string(p[0]) + ", " + std::to_string(p[1]) +
+                                  ", " + std::to_string(p[2]) + ") is behind the camera (z <= 0)";
+                           return false;
+                         }
+                         out[0] = px->x();
+                         out[1] = px->y();
+                         return true;
+                       });
       },
       py::arg("points"),
       R"doc(Pixels (N, 2) of camera-frame points (N, 3) (or one point (3,) → (2,)).
@@ -206,16 +212,17 @@ array([0., 0., 1.])
   cam.def(
       "undistort_points",
       [](const Camera& c, py::object pixels) {
-        return MapRows(pixels, 2, 2, "pixels", [&c](const double* p, double* out, std::string* why) {
-          const UnprojectResult r = c.Unproject(Eigen::Vector2d(p[0], p[1]));
-          if (!r.ok) {
-            *why = r.reason;
-            return false;
-          }
-          out[0] = c.fx() * r.normalized.x() + c.cx();
-          out[1] = c.fy() * r.normalized.y() + c.cy();
-          return true;
-        });
+        return MapRows(pixels, 2, 2, "pixels",
+                       [&c](const double* p, double* out, std::string* why) {
+                         const UnprojectResult r = c.Unproject(Eigen::Vector2d(p[0], p[1]));
+                         if (!r.ok) {
+                           *why = r.reason;
+                           return false;
+                         }
+                         out[0] = c.fx() * r.normalized.x() + c.cx();
+                         out[1] = c.fy() * r.normalized.y() + c.cy();
+                         return true;
+                       });
       },
       py::arg("pixels"),
       R"doc(Ideal (undistorted) pixels (N, 2) of distorted pixels (N, 2): K · unproject(pixel).
@@ -228,12 +235,13 @@ Equals cv2.undistortPoints(pixels, K, dist, P=K), but converged to 1e-11 px.
   cam.def(
       "distort_points",
       [](const Camera& c, py::object ideal) {
-        return MapRows(ideal, 2, 2, "ideal_pixels", [&c](const double* p, double* out, std::string*) {
-          const Eigen::Vector2d d = c.DistortPixel(Eigen::Vector2d(p[0], p[1]));
-          out[0] = d.x();
-          out[1] = d.y();
-          return true;
-        });
+        return MapRows(ideal, 2, 2, "ideal_pixels",
+                       [&c](const double* p, double* out, std::string*) {
+                         const Eigen::Vector2d d = c.DistortPixel(Eigen::Vector2d(p[0], p[1]));
+                         out[0] = d.x();
+                         out[1] = d.y();
+                         return true;
+                       });
       },
       py::arg("ideal_pixels"),
       R"doc(Distorted pixels (N, 2) of ideal pixels (N, 2); the inverse of undistort_points.
@@ -254,7 +262,8 @@ True
            a.params() == b.params();
   });
   cam.def("__copy__", [](const Camera& c) { return Camera(c); });
-  cam.def("__deepcopy__", [](const Camera& c, py::dict) { return Camera(c); }, py::arg("memo"));
+  cam.def(
+      "__deepcopy__", [](const Camera& c, py::dict) { return Camera(c); }, py::arg("memo"));
   cam.def(py::pickle(
       [](const Camera& c) {
         return py::make_tuple(c.info().name, c.width(), c.height(), c.params());

@@ -52,7 +52,8 @@ True
         file.camera = c;
         return CameraJsonString(file);
       },
-      "camera.json text.\n\n>>> '\"lens_model\": \"opencv5\"' in preset_camera('paper_mild').to_json()\nTrue");
+      "camera.json text.\n\n>>> '\"lens_model\": \"opencv5\"' in "
+      "preset_camera('paper_mild').to_json()\nTrue");
 
   py::class_<CameraFile> file(m, "CameraFile", R"doc(
 A camera file with its calibration metadata (camera.json's rms_px, method, views_used,
@@ -65,14 +66,14 @@ views_rejected, uncertainty, per-view records, provenance).
       .def_readonly("rms_px", &CameraFile::rms_px)
       .def_readonly("method", &CameraFile::method)
       .def_readonly("views_used", &CameraFile::views_used)
-      .def_property_readonly("views_rejected",
-                             [](const CameraFile& f) {
-                               py::list out;
-                               for (const auto& r : f.views_rejected)
-                                 out.append(py::make_tuple(r.source, r.reason));
-                               return out;
-                             },
-                             "[(source, reason), ...]")
+      .def_property_readonly(
+          "views_rejected",
+          [](const CameraFile& f) {
+            py::list out;
+            for (const auto& r : f.views_rejected) out.append(py::make_tuple(r.source, r.reason));
+            return out;
+          },
+          "[(source, reason), ...]")
       .def_readonly("uncertainty", &CameraFile::uncertainty)
       .def_readonly("extra_json", &CameraFile::extra_json);
   file.def_static("load", &ReadCameraAny, py::arg("path"),

@@ -22,10 +22,13 @@ A circle in 3-D: centre (mm) and unit normal in the camera frame, radius (mm).
 >>> c.center
 array([  0.,   0., 500.])
 )doc");
-  DefKeywordInit(circle, [](const Circle3d& c) {
-    if (!(c.radius > 0.0)) ThrowValueError("Circle3d: radius must be positive");
-    if (c.normal.norm() < 1e-12) ThrowValueError("Circle3d: normal must be non-zero");
-  }, "Circle3d(center=, normal=, radius=)");
+  DefKeywordInit(
+      circle,
+      [](const Circle3d& c) {
+        if (!(c.radius > 0.0)) ThrowValueError("Circle3d: radius must be positive");
+        if (c.normal.norm() < 1e-12) ThrowValueError("Circle3d: normal must be non-zero");
+      },
+      "Circle3d(center=, normal=, radius=)");
   DefVectorField(circle, "center", &Circle3d::center, "Centre (3,) mm, camera frame.");
   DefVectorField(circle, "normal", &Circle3d::normal, "Unit normal (3,).");
   circle.def_readwrite("radius", &Circle3d::radius);
@@ -85,7 +88,8 @@ boundary samples) — the biased "ellipse centre".
       py::arg("camera"), py::arg("circle"), py::arg("n") = 4096,
       "Area centroid of the distorted image (the blob-moment estimator's answer).\n\n"
       ">>> cam = preset_camera('paper_mild_quarter')\n"
-      ">>> distorted_image_area_centroid(cam, Circle3d(center=[0, 0, 500], radius=2.5)).shape\n(2,)");
+      ">>> distorted_image_area_centroid(cam, Circle3d(center=[0, 0, 500], "
+      "radius=2.5)).shape\n(2,)");
   m.def(
       "projected_circle_center",
       [](const Camera& camera, const Circle3d& circle) {

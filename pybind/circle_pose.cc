@@ -31,7 +31,8 @@ Both solutions of a circle's pose from its conic. ``status`` is "ok", "non_finit
 "not_an_ellipse" or "bad_cone" (``message`` says why). ``candidates`` are the two poses that
 reproduce the conic exactly; ``fronto_parallel`` when they coincide.
 )doc");
-  result.def_property_readonly("status", [](const CirclePoseResult& r) { return ToString(r.status); })
+  result
+      .def_property_readonly("status", [](const CirclePoseResult& r) { return ToString(r.status); })
       .def_readonly("message", &CirclePoseResult::message)
       .def_property_readonly("candidates",
                              [](const CirclePoseResult& r) {

@@ -27,7 +27,8 @@ An ellipse: centre (cx, cy) px, semi-axes a ≥ b > 0 px, angle_rad of the major
 >>> e.center
 array([100.,  50.])
 )doc");
-  DefKeywordInit(ellipse, [](const EllipseParams&) {}, "EllipseParams(cx=, cy=, a=, b=, angle_rad=)");
+  DefKeywordInit(
+      ellipse, [](const EllipseParams&) {}, "EllipseParams(cx=, cy=, a=, b=, angle_rad=)");
   ellipse.def_readwrite("cx", &EllipseParams::cx)
       .def_readwrite("cy", &EllipseParams::cy)
       .def_readwrite("a", &EllipseParams::a)
@@ -62,17 +63,20 @@ array([10., 20.])
 >>> ellipse_from_conic(np.diag([1.0, 1.0, -4.0])).a
 2.0
 )doc");
-  m.def("normalize_conic", [](py::object Q) { return NormalizeConic(ToMatrix3(Q, "conic")); },
-        py::arg("conic"),
-        "Q scaled to ‖Q‖_F = 1 with Q[0,0] + Q[1,1] ≥ 0.\n\n"
-        ">>> normalize_conic(-np.diag([1.0, 1.0, -1.0]))[0, 0] > 0\nTrue");
-  m.def("is_ellipse", [](py::object Q) { return IsEllipse(ToMatrix3(Q, "conic")); },
-        py::arg("conic"), "True when Q is a real non-degenerate ellipse.\n\n"
-        ">>> is_ellipse(np.diag([1.0, -1.0, -1.0]))\nFalse");
-  m.def("conic_center", [](py::object Q) { return Vec(ConicCenter(ToMatrix3(Q, "conic"))); },
-        py::arg("conic"),
-        "Centre of the conic: the pole of the line at infinity, Q⁻¹(0,0,1)ᵀ.\n\n"
-        ">>> conic_center(np.diag([1.0, 1.0, -1.0]))\narray([0., 0.])");
+  m.def(
+      "normalize_conic", [](py::object Q) { return NormalizeConic(ToMatrix3(Q, "conic")); },
+      py::arg("conic"),
+      "Q scaled to ‖Q‖_F = 1 with Q[0,0] + Q[1,1] ≥ 0.\n\n"
+      ">>> normalize_conic(-np.diag([1.0, 1.0, -1.0]))[0, 0] > 0\nTrue");
+  m.def(
+      "is_ellipse", [](py::object Q) { return IsEllipse(ToMatrix3(Q, "conic")); }, py::arg("conic"),
+      "True when Q is a real non-degenerate ellipse.\n\n"
+      ">>> is_ellipse(np.diag([1.0, -1.0, -1.0]))\nFalse");
+  m.def(
+      "conic_center", [](py::object Q) { return Vec(ConicCenter(ToMatrix3(Q, "conic"))); },
+      py::arg("conic"),
+      "Centre of the conic: the pole of the line at infinity, Q⁻¹(0,0,1)ᵀ.\n\n"
+      ">>> conic_center(np.diag([1.0, 1.0, -1.0]))\narray([0., 0.])");
   m.def(
       "pole",
       [](py::object Q, py::object line) {

@@ -29,9 +29,11 @@ GearResult whose to_dict() is measure_gear's JSON line.
 )doc");
   gm.def_readonly("ok", &GearMeasurement::ok)
       .def_readonly("error", &GearMeasurement::error)
-      .def_property_readonly("center_mm", [](const GearMeasurement& g) { return ToArray(g.center_mm); })
+      .def_property_readonly("center_mm",
+                             [](const GearMeasurement& g) { return ToArray(g.center_mm); })
       .def_property_readonly("normal", [](const GearMeasurement& g) { return ToArray(g.normal); })
-      .def_property_readonly("center_px", [](const GearMeasurement& g) { return ToArray(g.center_px); })
+      .def_property_readonly("center_px",
+                             [](const GearMeasurement& g) { return ToArray(g.center_px); })
       .def_readonly("covariance", &GearMeasurement::covariance)
       .def_readonly("sigma_px", &GearMeasurement::sigma_px)
       .def_readonly("pose", &GearMeasurement::pose)
@@ -45,10 +47,12 @@ GearResult whose to_dict() is measure_gear's JSON line.
       .def_readonly("fit_rms_px", &GearMeasurement::fit_rms_px)
       .def_readonly("corners_detected", &GearMeasurement::corners_detected)
       .def_readonly("corners_used", &GearMeasurement::corners_used)
-      .def_property_readonly("used_corners_px",
-                             [](const GearMeasurement& g) { return FromPoints2(g.used_corners_px); })
-      .def_property_readonly("rejected_corners_px",
-                             [](const GearMeasurement& g) { return FromPoints2(g.rejected_corners_px); })
+      .def_property_readonly(
+          "used_corners_px",
+          [](const GearMeasurement& g) { return FromPoints2(g.used_corners_px); })
+      .def_property_readonly(
+          "rejected_corners_px",
+          [](const GearMeasurement& g) { return FromPoints2(g.rejected_corners_px); })
       .def_readonly("teeth_coherence", &GearMeasurement::teeth_coherence)
       .def_readonly("strongest_teeth", &GearMeasurement::strongest_teeth)
       .def_readonly("refused_by", &GearMeasurement::refused_by,
@@ -70,12 +74,33 @@ GearResult whose to_dict() is measure_gear's JSON line.
       .def_readonly("resampling", &GearMeasurement::resampling,
                     "How many times the gear's crop was resampled (fine teeth); pixel fields "
                     "are in the frame's pixels either way.")
-      .def_property_readonly("total_ms", [](const GearMeasurement& g) { return g.timings.total_ms; });
-  SetFields(gm, {"ok", "error", "center_mm", "normal", "center_px", "covariance", "sigma_px",
-                 "pose", "chosen", "ambiguous", "disambiguation", "ellipse_ideal",
-                 "ellipse_center_px", "fit_rms_px", "corners_detected", "corners_used",
-                 "teeth_coherence", "strongest_teeth", "refused_by", "blur_px", "blur_major_px",
-                 "blur_minor_px", "blur_direction_deg", "blur_anisotropic", "noise_dn",
+      .def_property_readonly("total_ms",
+                             [](const GearMeasurement& g) { return g.timings.total_ms; });
+  SetFields(gm, {"ok",
+                 "error",
+                 "center_mm",
+                 "normal",
+                 "center_px",
+                 "covariance",
+                 "sigma_px",
+                 "pose",
+                 "chosen",
+                 "ambiguous",
+                 "disambiguation",
+                 "ellipse_ideal",
+                 "ellipse_center_px",
+                 "fit_rms_px",
+                 "corners_detected",
+                 "corners_used",
+                 "teeth_coherence",
+                 "strongest_teeth",
+                 "refused_by",
+                 "blur_px",
+                 "blur_major_px",
+                 "blur_minor_px",
+                 "blur_direction_deg",
+                 "blur_anisotropic",
+                 "noise_dn",
                  "resampling"});
 
   m.def(
@@ -111,23 +136,32 @@ GearResult whose to_dict() is measure_gear's JSON line.
       ">>> naive_ellipse_center_mm(result.measurement, camera)  # doctest: +SKIP");
 
   // Tracker link ---------------------------------------------------------------------------------
-  py::class_<TrackerTarget> target(m, "TrackerTarget",
-                                   "A sphere target with its centre measured by the tracker.\n\n"
-                                   ">>> TrackerTarget(name='A', radius_mm=19.05, tracker_mm=[0, 0, 0]).name\n'A'");
-  DefKeywordInit(target, [](const TrackerTarget&) {}, "TrackerTarget(name=, radius_mm=, tracker_mm=)");
-  target.def_readwrite("name", &TrackerTarget::name).def_readwrite("radius_mm", &TrackerTarget::radius_mm);
-  DefVectorField(target, "tracker_mm", &TrackerTarget::tracker_mm, "Centre in the tracker frame (mm).");
+  py::class_<TrackerTarget> target(
+      m, "TrackerTarget",
+      "A sphere target with its centre measured by the tracker.\n\n"
+      ">>> TrackerTarget(name='A', radius_mm=19.05, tracker_mm=[0, 0, 0]).name\n'A'");
+  DefKeywordInit(
+      target, [](const TrackerTarget&) {}, "TrackerTarget(name=, radius_mm=, tracker_mm=)");
+  target.def_readwrite("name", &TrackerTarget::name)
+      .def_readwrite("radius_mm", &TrackerTarget::radius_mm);
+  DefVectorField(target, "tracker_mm", &TrackerTarget::tracker_mm,
+                 "Centre in the tracker frame (mm).");
   SetFields(target, {"name", "radius_mm", "tracker_mm"});
   m.def("load_targets", &ReadTargetsJson, py::arg("path"),
-        "Read targets.json (list of TrackerTarget).\n\n>>> load_targets('targets.json')  # doctest: +SKIP");
+        "Read targets.json (list of TrackerTarget).\n\n>>> load_targets('targets.json')  # "
+        "doctest: +SKIP");
 
   py::class_<LinkedTarget> linked(m, "LinkedTarget", "A target seen by camera and tracker.");
   linked.def_readonly("name", &LinkedTarget::name)
       .def_readonly("radius_mm", &LinkedTarget::radius_mm)
-      .def_property_readonly("tracker_mm", [](const LinkedTarget& t) { return ToArray(t.tracker_mm); })
-      .def_property_readonly("camera_mm", [](const LinkedTarget& t) { return ToArray(t.camera_mm); })
-      .def_property_readonly("center_px", [](const LinkedTarget& t) { return ToArray(t.center_px); })
-      .def_property_readonly("residual_mm", [](const LinkedTarget& t) { return ToArray(t.residual_mm); });
+      .def_property_readonly("tracker_mm",
+                             [](const LinkedTarget& t) { return ToArray(t.tracker_mm); })
+      .def_property_readonly("camera_mm",
+                             [](const LinkedTarget& t) { return ToArray(t.camera_mm); })
+      .def_property_readonly("center_px",
+                             [](const LinkedTarget& t) { return ToArray(t.center_px); })
+      .def_property_readonly("residual_mm",
+                             [](const LinkedTarget& t) { return ToArray(t.residual_mm); });
   SetFields(linked, {"name", "radius_mm", "tracker_mm", "camera_mm", "center_px", "residual_mm"});
 
   py::class_<TrackerLink> link(m, "TrackerLink", R"doc(
@@ -137,8 +171,10 @@ The rigid transform tracker_from_camera (R, t mm) with its covariance and residu
 >>> link.transform_point([0.0, 0.0, 800.0])  # doctest: +SKIP
 )doc");
   link.def_readonly("method", &TrackerLink::method)
-      .def_property_readonly("R", [](const TrackerLink& l) { return Mat3(l.tracker_from_camera.R); })
-      .def_property_readonly("t", [](const TrackerLink& l) { return ToArray(l.tracker_from_camera.t); })
+      .def_property_readonly("R",
+                             [](const TrackerLink& l) { return Mat3(l.tracker_from_camera.R); })
+      .def_property_readonly("t",
+                             [](const TrackerLink& l) { return ToArray(l.tracker_from_camera.t); })
       .def_readonly("covariance", &TrackerLink::covariance)
       .def_readonly("covariance_ok", &TrackerLink::covariance_ok)
       .def_readonly("rms_mm", &TrackerLink::rms_mm)
@@ -147,15 +183,17 @@ The rigid transform tracker_from_camera (R, t mm) with its covariance and residu
   link.def_static("load", &ReadLinkJson, py::arg("path"),
                   "Read link.json (as link_tracker writes it).\n\n"
                   ">>> TrackerLink.load('link.json').rms_mm  # doctest: +SKIP");
-  link.def_static("from_json", [](const std::string& text) { return ParseLinkJson(text); },
-                  py::arg("text"),
-                  "Parse link.json text.\n\n"
-                  ">>> TrackerLink.from_json(open('link.json').read())  # doctest: +SKIP");
+  link.def_static(
+      "from_json", [](const std::string& text) { return ParseLinkJson(text); }, py::arg("text"),
+      "Parse link.json text.\n\n"
+      ">>> TrackerLink.from_json(open('link.json').read())  # doctest: +SKIP");
   link.def("to_json", &LinkJsonString,
-           "link.json text.\n\n>>> TrackerLink.from_json(link.to_json()).rms_mm == link.rms_mm  # doctest: +SKIP");
-  link.def("save", [](const TrackerLink& l, const std::string& path) { WriteLinkJson(path, l); },
-           py::arg("path"),
-           "Write link.json atomically.\n\n>>> link.save('link.json')  # doctest: +SKIP");
+           "link.json text.\n\n>>> TrackerLink.from_json(link.to_json()).rms_mm == link.rms_mm  # "
+           "doctest: +SKIP");
+  link.def(
+      "save", [](const TrackerLink& l, const std::string& path) { WriteLinkJson(path, l); },
+      py::arg("path"),
+      "Write link.json atomically.\n\n>>> link.save('link.json')  # doctest: +SKIP");
   link.def(
       "transform_pose",
       [](const TrackerLink& l, py::object center_mm, py::object normal) {
@@ -167,8 +205,10 @@ The rigid transform tracker_from_camera (R, t mm) with its covariance and residu
       },
       py::arg("center_mm"), py::arg("normal"),
       "(centre, normal) of a circle pose in the tracker frame.\n\n"
-      ">>> center, normal = link.transform_pose([0.0, 0.0, 800.0], [0.0, 0.0, 1.0])  # doctest: +SKIP");
-  SetFields(link, {"method", "R", "t", "covariance", "covariance_ok", "rms_mm", "rms_px", "targets"});
+      ">>> center, normal = link.transform_pose([0.0, 0.0, 800.0], [0.0, 0.0, 1.0])  # doctest: "
+      "+SKIP");
+  SetFields(link,
+            {"method", "R", "t", "covariance", "covariance_ok", "rms_mm", "rms_px", "targets"});
 
   py::class_<LinkTrackerResult> ltr(m, "LinkTrackerResult",
                                     "link_tracker's result: ok, message, the link, and how many "

@@ -200,11 +200,16 @@ py::array MatToArray(const cv::Mat& mat) {
   cv::Mat m = mat.isContinuous() ? mat : mat.clone();
   std::vector<py::ssize_t> shape = {m.rows, m.cols};
   switch (m.depth()) {
-    case CV_8U: return py::array_t<uint8_t>(shape, m.ptr<uint8_t>());
-    case CV_16U: return py::array_t<uint16_t>(shape, m.ptr<uint16_t>());
-    case CV_32F: return py::array_t<float>(shape, m.ptr<float>());
-    case CV_64F: return py::array_t<double>(shape, m.ptr<double>());
-    default: throw std::invalid_argument("MatToArray: unsupported depth");
+    case CV_8U:
+      return py::array_t<uint8_t>(shape, m.ptr<uint8_t>());
+    case CV_16U:
+      return py::array_t<uint16_t>(shape, m.ptr<uint16_t>());
+    case CV_32F:
+      return py::array_t<float>(shape, m.ptr<float>());
+    case CV_64F:
+      return py::array_t<double>(shape, m.ptr<double>());
+    default:
+      throw std::invalid_argument("MatToArray: unsupported depth");
   }
 }
 

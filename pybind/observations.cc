@@ -31,7 +31,8 @@ Build one from any detector's output to calibrate with it.
   view.def(py::init([](py::object indices, py::object centers, std::pair<int, int> image_size,
                        const std::string& source) {
              const auto pts = ToPoints2(centers, "centers_px");
-             const auto idx = py::array_t<int, py::array::c_style | py::array::forcecast>::ensure(indices);
+             const auto idx =
+                 py::array_t<int, py::array::c_style | py::array::forcecast>::ensure(indices);
              if (!idx || idx.ndim() != 1) ThrowValueError("indices: expected a 1-D integer array");
              if (static_cast<size_t>(idx.size()) != pts.size()) {
                ThrowValueError("indices: " + std::to_string(idx.size()) + " indices for " +
@@ -47,7 +48,8 @@ Build one from any detector's output to calibrate with it.
              for (size_t i = 0; i < pts.size(); ++i) {
                CircleObservation c;
                c.index = idx.data()[i];
-               if (c.index < 0) ThrowValueError("indices: negative index " + std::to_string(c.index));
+               if (c.index < 0)
+                 ThrowValueError("indices: negative index " + std::to_string(c.index));
                if (i > 0 && c.index <= v.circles.back().index) {
                  ThrowValueError("indices: must be strictly increasing");
                }
@@ -59,10 +61,9 @@ Build one from any detector's output to calibrate with it.
            py::arg("indices"), py::arg("centers_px"), py::arg("image_size"),
            py::arg("source") = "view");
   view.def_readonly("source", &ViewObservations::source)
-      .def_property_readonly("image_size",
-                             [](const ViewObservations& v) {
-                               return py::make_tuple(v.image_width, v.image_height);
-                             })
+      .def_property_readonly(
+          "image_size",
+          [](const ViewObservations& v) { return py::make_tuple(v.image_width, v.image_height); })
       .def_readonly("circles", &ViewObservations::circles)
       .def_property_readonly("indices",
                              [](const ViewObservations& v) {
@@ -89,14 +90,12 @@ circles (ok and partial).
       .def_readonly("observations", &DetectionResult::observations)
       .def_readonly("orientation_by_rule", &DetectionResult::orientation_by_rule)
       .def_property_readonly(
-          "circles_recovered",
-          [](const DetectionResult& d) { return d.stats.circles_recovered; },
+          "circles_recovered", [](const DetectionResult& d) { return d.stats.circles_recovered; },
           "Circles the coarse stage missed and the lattice prediction found (docs/detection.md).")
       .def_property_readonly("time_ms",
                              [](const DetectionResult& d) { return d.stats.time_total_ms; })
       .def_property_readonly("ok", &DetectionResult::ok);
-  SetFields(det,
-            {"status", "message", "observations", "orientation_by_rule", "circles_recovered"});
+  SetFields(det, {"status", "message", "observations", "orientation_by_rule", "circles_recovered"});
 
   auto options_from = [](int downscale, bool parallel) {
     if (downscale < 0) ThrowValueError("downscale: must be >= 0 (0 = automatic)");
@@ -135,7 +134,8 @@ Failure is a status with a message; a bad image raises ValueError.
           views.push_back(ImageAsMat(images[i], ("images[" + std::to_string(i) + "]").c_str()));
         }
         if (sources.empty()) {
-          for (size_t i = 0; i < images.size(); ++i) sources.push_back("image " + std::to_string(i));
+          for (size_t i = 0; i < images.size(); ++i)
+            sources.push_back("image " + std::to_string(i));
         }
         if (sources.size() != images.size()) ThrowValueError("sources: one name per image");
         const DetectorOptions options = options_from(downscale, parallel);

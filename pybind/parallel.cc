@@ -1,15 +1,14 @@
 // The process-wide thread count of circlemetry's parallel stages (core/parallel.h).
-#include "bindings.h"
 #include "circlemetry/core/parallel.h"
+
+#include "bindings.h"
 #include "helpers.h"
 
 namespace circlemetry::python {
 
 void BindParallel(py::module_& m) {
   m.def(
-      "set_threads",
-      [](int n) { SetDefaultThreadCount(ToThreads(n, "n")); },
-      py::arg("n"),
+      "set_threads", [](int n) { SetDefaultThreadCount(ToThreads(n, "n")); }, py::arg("n"),
       R"doc(Set how many threads circlemetry's parallel stages use when a call does not say
 (``threads=0``, the default of measure_gear, calibrate_views and calibrate; rendering always):
 ``n`` ≥ 1, or 0 for all hardware threads (the initial setting). Process-wide, like the CLIs'

@@ -9,7 +9,9 @@ namespace circlemetry::python {
 void BindPresets(py::module_& m) {
   m.def(
       "preset_camera",
-      [](const std::string& name) { return synth::PresetCamera(synth::CameraPresetFromName(name)); },
+      [](const std::string& name) {
+        return synth::PresetCamera(synth::CameraPresetFromName(name));
+      },
       py::arg("name"),
       R"doc(A named synthetic camera: the paper's Table 2 camera (9216×7000, fx = 27890) with "mild"
 or "severe" distortion, or its 1/4-scale version for fast experiments.

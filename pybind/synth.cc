@@ -44,7 +44,8 @@ array([[  1.,   2., 500.]])
       },
       py::arg("rvec"), py::arg("tvec"),
       "From OpenCV's Rodrigues rvec and tvec.\n\n"
-      ">>> RigidPose.from_rvec_tvec([0, 0, np.pi / 2], [0, 0, 0]).apply([[1.0, 0, 0]]).round(12) + 0.0\n"
+      ">>> RigidPose.from_rvec_tvec([0, 0, np.pi / 2], [0, 0, 0]).apply([[1.0, 0, 0]]).round(12) + "
+      "0.0\n"
       "array([[0., 1., 0.]])");
   pose.def_property_readonly("R", [](const RigidPose& p) {
     py::array_t<double> out({py::ssize_t{3}, py::ssize_t{3}});
@@ -56,7 +57,8 @@ array([[  1.,   2., 500.]])
   pose.def_property_readonly("rvec", [](const RigidPose& p) { return ToArray(p.Rvec()); });
   pose.def("inverse", &RigidPose::Inverse,
            "b_from_a of a_from_b.\n\n"
-           ">>> RigidPose.from_rvec_tvec([0.1, 0.2, 0.3], [1, 2, 3]).inverse().apply([[1, 2, 3]]).round(12) + 0.0\n"
+           ">>> RigidPose.from_rvec_tvec([0.1, 0.2, 0.3], [1, 2, 3]).inverse().apply([[1, 2, "
+           "3]]).round(12) + 0.0\n"
            "array([[0., 0., 0.]])");
   pose.def(
       "apply",
@@ -76,10 +78,11 @@ centres (N, 2), the centres of the circles' distorted images (what a contour fit
 their area centroids.
 )doc");
   bt.def_readonly("camera_from_board", &synth::BoardViewTruth::camera_from_board)
-      .def_property_readonly("centers_px",
-                             [](const synth::BoardViewTruth& t) { return FromPoints2(t.centers_px); })
-      .def_property_readonly("ellipse_centers_px",
-                             [](const synth::BoardViewTruth& t) { return FromPoints2(t.ellipse_centers_px); })
+      .def_property_readonly(
+          "centers_px", [](const synth::BoardViewTruth& t) { return FromPoints2(t.centers_px); })
+      .def_property_readonly(
+          "ellipse_centers_px",
+          [](const synth::BoardViewTruth& t) { return FromPoints2(t.ellipse_centers_px); })
       .def_property_readonly("area_centroids_px", [](const synth::BoardViewTruth& t) {
         return FromPoints2(t.area_centroids_px);
       });
@@ -147,12 +150,17 @@ returns (image H×W uint8/uint16, BoardViewTruth).
 ((438, 576), dtype('uint8'), (20, 2))
 )doc");
 
-  py::class_<synth::GearOccluder> occ(m, "GearOccluder",
-                                      "A plate hiding a fraction of the gear's rim (synth).\n\n"
-                                      ">>> GearOccluder(fraction=0.2, start_deg=30.0).fraction\n0.2");
-  DefKeywordInit(occ, [](const synth::GearOccluder& o) {
-    if (!(o.fraction >= 0.0 && o.fraction < 1.0)) ThrowValueError("GearOccluder: fraction must be in [0, 1)");
-  }, "GearOccluder(fraction=, start_deg=, ...)");
+  py::class_<synth::GearOccluder> occ(
+      m, "GearOccluder",
+      "A plate hiding a fraction of the gear's rim (synth).\n\n"
+      ">>> GearOccluder(fraction=0.2, start_deg=30.0).fraction\n0.2");
+  DefKeywordInit(
+      occ,
+      [](const synth::GearOccluder& o) {
+        if (!(o.fraction >= 0.0 && o.fraction < 1.0))
+          ThrowValueError("GearOccluder: fraction must be in [0, 1)");
+      },
+      "GearOccluder(fraction=, start_deg=, ...)");
   occ.def_readwrite("fraction", &synth::GearOccluder::fraction)
       .def_readwrite("start_deg", &synth::GearOccluder::start_deg)
       .def_readwrite("inner_radius_factor", &synth::GearOccluder::inner_radius_factor)
@@ -166,18 +174,23 @@ Exact truth of a rendered gear frame: camera_from_gear, addendum-circle centre (
 visibility, the addendum conic/ellipse in ideal pixels, the tilt.
 )doc");
   gt.def_readonly("camera_from_gear", &synth::GearFrameTruth::camera_from_gear)
-      .def_property_readonly("center_mm", [](const synth::GearFrameTruth& t) { return ToArray(t.center_mm); })
-      .def_property_readonly("normal", [](const synth::GearFrameTruth& t) { return ToArray(t.normal); })
-      .def_property_readonly("center_px", [](const synth::GearFrameTruth& t) { return ToArray(t.center_px); })
-      .def_property_readonly("tip_corners_px",
-                             [](const synth::GearFrameTruth& t) { return FromPoints2(t.tip_corners_px); })
-      .def_property_readonly("tip_corner_visible",
-                             [](const synth::GearFrameTruth& t) {
-                               py::array_t<bool> out(static_cast<py::ssize_t>(t.tip_corner_visible.size()));
-                               for (size_t i = 0; i < t.tip_corner_visible.size(); ++i)
-                                 out.mutable_data()[i] = t.tip_corner_visible[i];
-                               return out;
-                             })
+      .def_property_readonly("center_mm",
+                             [](const synth::GearFrameTruth& t) { return ToArray(t.center_mm); })
+      .def_property_readonly("normal",
+                             [](const synth::GearFrameTruth& t) { return ToArray(t.normal); })
+      .def_property_readonly("center_px",
+                             [](const synth::GearFrameTruth& t) { return ToArray(t.center_px); })
+      .def_property_readonly(
+          "tip_corners_px",
+          [](const synth::GearFrameTruth& t) { return FromPoints2(t.tip_corners_px); })
+      .def_property_readonly(
+          "tip_corner_visible",
+          [](const synth::GearFrameTruth& t) {
+            py::array_t<bool> out(static_cast<py::ssize_t>(t.tip_corner_visible.size()));
+            for (size_t i = 0; i < t.tip_corner_visible.size(); ++i)
+              out.mutable_data()[i] = t.tip_corner_visible[i];
+            return out;
+          })
       .def_readonly("addendum_conic_ideal", &synth::GearFrameTruth::addendum_conic_ideal)
       .def_readonly("addendum_ellipse_ideal", &synth::GearFrameTruth::addendum_ellipse_ideal)
       .def_readonly("tilt_deg", &synth::GearFrameTruth::tilt_deg);

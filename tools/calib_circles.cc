@@ -10,12 +10,12 @@
 #include "circlemetry/calib/calibrate.h"
 #include "circlemetry/calib/calibration_report.h"
 #include "circlemetry/calib/calibration_report_html.h"
-#include "circlemetry/core/camera_io.h"
 #include "circlemetry/calib/circle_grid_detector.h"
+#include "circlemetry/calib/mrcal_optimization_inputs.h"
+#include "circlemetry/core/camera_io.h"
 #include "circlemetry/core/file_util.h"
 #include "circlemetry/core/frame_pipeline.h"
 #include "circlemetry/core/limits.h"
-#include "circlemetry/calib/mrcal_optimization_inputs.h"
 #include "cli_common.h"
 
 namespace fs = std::filesystem;
@@ -59,25 +59,29 @@ int Main(int argc, char** argv) {
   parser.AddOption("report", "FILE", "report.json with per-view, per-circle residuals");
   parser.AddOption("report-html", "DIR",
                    "write DIR/report.html: coverage, residuals, uncertainty map, warnings");
-  parser.AddOption("report-depth-mm", "MM",
-                   "distance of the report's uncertainty map (default: mean board distance)")
+  parser
+      .AddOption("report-depth-mm", "MM",
+                 "distance of the report's uncertainty map (default: mean board distance)")
       .Double();
   parser.AddOption("overlay", "DIR", "write <image>_overlay.png per view into DIR");
-  parser.AddOption("overlay-scale", "K",
-                   "residual vector magnification in overlays (0: auto, rms drawn as 20 px)")
+  parser
+      .AddOption("overlay-scale", "K",
+                 "residual vector magnification in overlays (0: auto, rms drawn as 20 px)")
       .Double()
       .Default("0");
   parser.AddOption("max-iterations", "N", "iterate: maximum outer iterations").Int().Default("20");
-  parser.AddOption("tolerance", "PX", "iterate: stop when offsets change less").Double().Default(
-      "1e-4");
+  parser.AddOption("tolerance", "PX", "iterate: stop when offsets change less")
+      .Double()
+      .Default("1e-4");
   parser.AddFlag("no-export", "do not write <out>.yml and <out>.cameramodel");
   cli::AddPrefetchOption(parser);
   parser.AddFlag("board-warp",
                  "iterate/exact/mrcal: also fit mrcal's two-parameter board bend (sag in mm)");
   parser.AddPositional("IMAGE|DIR", "board images or folders of them", 1, cli::kUnlimited);
-  parser.AddExample("calib_circles --board board.yaml --iterate --compare zhang,mrcal "
-                    "--out camera.json --report report.json shots/",
-                    "the paper's method, compared with Zhang and mrcal");
+  parser.AddExample(
+      "calib_circles --board board.yaml --iterate --compare zhang,mrcal "
+      "--out camera.json --report report.json shots/",
+      "the paper's method, compared with Zhang and mrcal");
   parser.AddExample("calib_circles --board board.yaml --method exact --out cam.json img*.png");
   const cli::Args args = parser.Parse(argc, argv);
 
@@ -136,43 +140,46 @@ int Main(int argc, char** argv) {
   std::string first_image;
   FramePipelineOptions pipeline;
   pipeline.prefetch = cli::PrefetchModeOption(args);
-  ForEachFrame(images, [&](PipelineFrame& frame) {
-    const size_t i = static_cast<size_t>(frame.index);
-    cli::Progress(kTool, static_cast<int>(i) + 1, static_cast<int>(images.size()),
-                  "detecting " + images[i]);
-    // An unreadable image ends the run, as it did before the prefetch: a calibration is not
-    // made of whichever views happened to load.
-    if (frame.error) std::rethrow_exception(frame.error);
-    const cv::Mat& image = frame.image;
-    if (first_image.empty()) {
-      image_size = {image.cols, image.rows};
-      first_image = images[i];
-    } else if (image.cols != image_size.x() || image.rows != image_size.y()) {
-      throw InputError(images[i] + ": image is " + std::to_string(image.cols) + "x" +
-                       std::to_string(image.rows) + " but " + first_image + " is " +
-                       std::to_string(image_size.x()) + "x" + std::to_string(image_size.y()) +
-                       " (all images must have the same size)");
-    }
-    const DetectionResult d = DetectCircleGrid(image, board, {}, images[i]);
-    ViewDetectionRecord rec;
-    rec.source = images[i];
-    rec.status = ToString(d.status);
-    rec.message = d.message;
-    rec.time_ms = d.stats.time_total_ms;
-    ViewObservations obs = d.observations;
-    obs.source = images[i];
-    obs.image_width = image.cols;
-    obs.image_height = image.rows;
-    if (d.status != DetectionStatus::kOk && d.status != DetectionStatus::kPartial) {
-      obs.circles.clear();
-      cli::Status(kTool, "no board in " + images[i] + ": " + d.message);
-    }
-    rec.circles = static_cast<int>(obs.circles.size());
-    rec.circles_recovered = obs.circles.empty() ? 0 : d.stats.circles_recovered;
-    for (const auto& c : obs.circles) rec.mean_fit_rms_px += c.fit_rms_px / rec.circles;
-    detection.push_back(rec);
-    views.push_back(std::move(obs));
-  }, pipeline);
+  ForEachFrame(
+      images,
+      [&](PipelineFrame& frame) {
+        const size_t i = static_cast<size_t>(frame.index);
+        cli::Progress(kTool, static_cast<int>(i) + 1, static_cast<int>(images.size()),
+                      "detecting " + images[i]);
+        // An unreadable image ends the run, as it did before the prefetch: a calibration is not
+        // made of whichever views happened to load.
+        if (frame.error) std::rethrow_exception(frame.error);
+        const cv::Mat& image = frame.image;
+        if (first_image.empty()) {
+          image_size = {image.cols, image.rows};
+          first_image = images[i];
+        } else if (image.cols != image_size.x() || image.rows != image_size.y()) {
+          throw InputError(images[i] + ": image is " + std::to_string(image.cols) + "x" +
+                           std::to_string(image.rows) + " but " + first_image + " is " +
+                           std::to_string(image_size.x()) + "x" + std::to_string(image_size.y()) +
+                           " (all images must have the same size)");
+        }
+        const DetectionResult d = DetectCircleGrid(image, board, {}, images[i]);
+        ViewDetectionRecord rec;
+        rec.source = images[i];
+        rec.status = ToString(d.status);
+        rec.message = d.message;
+        rec.time_ms = d.stats.time_total_ms;
+        ViewObservations obs = d.observations;
+        obs.source = images[i];
+        obs.image_width = image.cols;
+        obs.image_height = image.rows;
+        if (d.status != DetectionStatus::kOk && d.status != DetectionStatus::kPartial) {
+          obs.circles.clear();
+          cli::Status(kTool, "no board in " + images[i] + ": " + d.message);
+        }
+        rec.circles = static_cast<int>(obs.circles.size());
+        rec.circles_recovered = obs.circles.empty() ? 0 : d.stats.circles_recovered;
+        for (const auto& c : obs.circles) rec.mean_fit_rms_px += c.fit_rms_px / rec.circles;
+        detection.push_back(rec);
+        views.push_back(std::move(obs));
+      },
+      pipeline);
   auto detection_summary = [&] {
     std::ostringstream s;
     for (const auto& d : detection) {
@@ -260,19 +267,22 @@ int Main(int argc, char** argv) {
       drawn.push_back(v);
       drawn_images.push_back(images[v]);
     }
-    ForEachFrame(drawn_images, [&](PipelineFrame& frame) {
-      const size_t v = drawn[static_cast<size_t>(frame.index)];
-      const std::string path = (fs::path(dir) / (Stem(images[v]) + "_overlay.png")).string();
-      cli::Progress(kTool, static_cast<int>(v) + 1, static_cast<int>(views.size()),
-                    "overlay " + images[v]);
-      if (frame.error) std::rethrow_exception(frame.error);
-      const double scale = args.Double("overlay-scale") > 0
-                               ? args.Double("overlay-scale")
-                               : 20.0 / std::max(results[0].views[v].rms_px, 1e-6);
-      const cv::Mat overlay =
-          DrawCalibrationOverlay(frame.image, views[v], results[0].views[v], scale);
-      cli::WritePngAtomic(path, overlay);
-    }, pipeline);
+    ForEachFrame(
+        drawn_images,
+        [&](PipelineFrame& frame) {
+          const size_t v = drawn[static_cast<size_t>(frame.index)];
+          const std::string path = (fs::path(dir) / (Stem(images[v]) + "_overlay.png")).string();
+          cli::Progress(kTool, static_cast<int>(v) + 1, static_cast<int>(views.size()),
+                        "overlay " + images[v]);
+          if (frame.error) std::rethrow_exception(frame.error);
+          const double scale = args.Double("overlay-scale") > 0
+                                   ? args.Double("overlay-scale")
+                                   : 20.0 / std::max(results[0].views[v].rms_px, 1e-6);
+          const cv::Mat overlay =
+              DrawCalibrationOverlay(frame.image, views[v], results[0].views[v], scale);
+          cli::WritePngAtomic(path, overlay);
+        },
+        pipeline);
   }
   CameraFile camera_file = CameraFileFromCalibration(results[0]);
   std::string command_line;
@@ -292,11 +302,10 @@ int Main(int argc, char** argv) {
     outputs.Stage(Beside(out, ".yml"), OpenCVCameraString(camera_file));
     // Only the mrcal method's model carries optimization_inputs: they are mrcal's problem, whose
     // optimum is that method's camera and no other (mrcal_optimization_inputs.h).
-    outputs.Stage(Beside(out, ".cameramodel"),
-                  results[0].method == CalibrationMethod::kMrcal
-                      ? MrcalCameraModelWithOptimizationInputs(camera_file, results[0], board,
-                                                               options)
-                      : MrcalCameraModelString(camera_file));
+    outputs.Stage(Beside(out, ".cameramodel"), results[0].method == CalibrationMethod::kMrcal
+                                                   ? MrcalCameraModelWithOptimizationInputs(
+                                                         camera_file, results[0], board, options)
+                                                   : MrcalCameraModelString(camera_file));
   }
   outputs.Stage(out, CameraJsonString(camera_file));
   outputs.Commit();

@@ -31,12 +31,18 @@ std::string Dashed(const OptionSpec& spec) { return "--" + spec.name; }
 
 std::string TypeName(ValueType t) {
   switch (t) {
-    case ValueType::kString: return "a string";
-    case ValueType::kInt: return "an integer";
-    case ValueType::kDouble: return "a finite number";
-    case ValueType::kStringList: return "a comma-separated list";
-    case ValueType::kIntList: return "a comma-separated list of integers";
-    case ValueType::kDoubleList: return "a comma-separated list of numbers";
+    case ValueType::kString:
+      return "a string";
+    case ValueType::kInt:
+      return "an integer";
+    case ValueType::kDouble:
+      return "a finite number";
+    case ValueType::kStringList:
+      return "a comma-separated list";
+    case ValueType::kIntList:
+      return "a comma-separated list of integers";
+    case ValueType::kDoubleList:
+      return "a comma-separated list of numbers";
   }
   return "a value";
 }
@@ -287,10 +293,15 @@ void ArgParser::CheckValue(const OptionSpec& spec, const std::string& value) con
     bool ok = true;
     switch (spec.type) {
       case ValueType::kInt:
-      case ValueType::kIntList: ok = ParseInt(e).has_value(); break;
+      case ValueType::kIntList:
+        ok = ParseInt(e).has_value();
+        break;
       case ValueType::kDouble:
-      case ValueType::kDoubleList: ok = ParseDouble(e).has_value(); break;
-      default: break;
+      case ValueType::kDoubleList:
+        ok = ParseDouble(e).has_value();
+        break;
+      default:
+        break;
     }
     if (!ok) throw UsageError(where + "expected " + TypeName(spec.type) + ", got '" + value + "'");
     if (!spec.choices.empty() &&
@@ -409,9 +420,9 @@ Args ArgParser::Parse(const std::vector<std::string>& arguments) const {
     size_t take = remaining > later_min ? remaining - later_min : 0;
     if (p.max_count != kUnlimited) take = std::min(take, static_cast<size_t>(p.max_count));
     if (take < static_cast<size_t>(p.min_count)) {
-      throw UsageError(tool_ + ": missing argument " + p.name +
-                       (p.min_count > 1 ? " (need at least " + std::to_string(p.min_count) + ")"
-                                        : ""));
+      throw UsageError(
+          tool_ + ": missing argument " + p.name +
+          (p.min_count > 1 ? " (need at least " + std::to_string(p.min_count) + ")" : ""));
     }
     auto& slot = args.positional_slots_[p.name];
     slot.assign(positional.begin() + next, positional.begin() + next + take);
@@ -556,8 +567,8 @@ int RunCli(int argc, char** argv, const std::function<int()>& body) {
 // Inputs and images
 
 const std::vector<std::string>& ImageExtensions() {
-  static const std::vector<std::string> kExt = {".png", ".pgm", ".ppm", ".tif", ".tiff",
-                                                ".jpg", ".jpeg", ".bmp"};
+  static const std::vector<std::string> kExt = {".png",  ".pgm", ".ppm",  ".tif",
+                                                ".tiff", ".jpg", ".jpeg", ".bmp"};
   return kExt;
 }
 
@@ -568,9 +579,10 @@ bool HasImageExtension(const std::string& path) {
 }
 
 void AddPrefetchOption(ArgParser& parser) {
-  parser.AddOption("prefetch", "MODE",
-                   "decode the next frame while this one is worked on: auto (when that measured "
-                   "faster), on, off")
+  parser
+      .AddOption("prefetch", "MODE",
+                 "decode the next frame while this one is worked on: auto (when that measured "
+                 "faster), on, off")
       .Choices({"auto", "on", "off"})
       .Default("auto");
 }

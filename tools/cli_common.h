@@ -73,16 +73,46 @@ struct OptionSpec {
   std::optional<std::string> default_value;
   std::vector<std::string> choices;  // allowed values (for lists: allowed elements); empty: any
 
-  OptionSpec& Required() { required = true; return *this; }
-  OptionSpec& Default(std::string value) { default_value = std::move(value); return *this; }
-  OptionSpec& Repeated() { repeated = true; return *this; }
-  OptionSpec& Short(char c) { short_name = c; return *this; }
-  OptionSpec& Choices(std::vector<std::string> c) { choices = std::move(c); return *this; }
-  OptionSpec& Int() { type = ValueType::kInt; return *this; }
-  OptionSpec& Double() { type = ValueType::kDouble; return *this; }
-  OptionSpec& StringList() { type = ValueType::kStringList; return *this; }
-  OptionSpec& IntList() { type = ValueType::kIntList; return *this; }
-  OptionSpec& DoubleList() { type = ValueType::kDoubleList; return *this; }
+  OptionSpec& Required() {
+    required = true;
+    return *this;
+  }
+  OptionSpec& Default(std::string value) {
+    default_value = std::move(value);
+    return *this;
+  }
+  OptionSpec& Repeated() {
+    repeated = true;
+    return *this;
+  }
+  OptionSpec& Short(char c) {
+    short_name = c;
+    return *this;
+  }
+  OptionSpec& Choices(std::vector<std::string> c) {
+    choices = std::move(c);
+    return *this;
+  }
+  OptionSpec& Int() {
+    type = ValueType::kInt;
+    return *this;
+  }
+  OptionSpec& Double() {
+    type = ValueType::kDouble;
+    return *this;
+  }
+  OptionSpec& StringList() {
+    type = ValueType::kStringList;
+    return *this;
+  }
+  OptionSpec& IntList() {
+    type = ValueType::kIntList;
+    return *this;
+  }
+  OptionSpec& DoubleList() {
+    type = ValueType::kDoubleList;
+    return *this;
+  }
 };
 
 struct PositionalSpec {
@@ -250,8 +280,8 @@ using ::circlemetry::WritePngAtomic;
 // file.
 void EnsureDirectory(const std::string& dir);
 
-// Progress on stderr: "<tool>: [i/n] what" ("[i]" when n is 0: not known yet). i is 1-based. Silent after SetQuiet(true), which
-// Parse does for --quiet.
+// Progress on stderr: "<tool>: [i/n] what" ("[i]" when n is 0: not known yet). i is 1-based. Silent
+// after SetQuiet(true), which Parse does for --quiet.
 void Progress(const std::string& tool, int i, int n, const std::string& what);
 // A free-form status line on stderr ("<tool>: message"), also silenced by --quiet.
 void Status(const std::string& tool, const std::string& message);

@@ -1,11 +1,12 @@
-// link_tracker: camera ↔ laser-tracker link from one image of sphere targets (docs/tracker_link.md).
+// link_tracker: camera ↔ laser-tracker link from one image of sphere targets
+// (docs/tracker_link.md).
 #include <cstdio>
 #include <sstream>
 
-#include "cli_common.h"
 #include "circlemetry/core/camera_io.h"
 #include "circlemetry/core/file_util.h"
 #include "circlemetry/metrology/tracker_link.h"
+#include "cli_common.h"
 
 int main(int argc, char** argv) {
   using namespace circlemetry;
@@ -13,12 +14,15 @@ int main(int argc, char** argv) {
     cli::ArgParser parser("link_tracker",
                           "Solves tracker_from_camera from an image of >= 3 sphere targets.");
     parser.SetDescription(
-        "Detects the sphere targets (SMRs) in IMAGE, computes each sphere's exact 3-D centre in the\n"
-        "camera frame from its silhouette conic and radius, matches them to the tracker coordinates\n"
+        "Detects the sphere targets (SMRs) in IMAGE, computes each sphere's exact 3-D centre in "
+        "the\n"
+        "camera frame from its silhouette conic and radius, matches them to the tracker "
+        "coordinates\n"
         "in targets.json by their inter-sphere distances, and solves the 3-D/3-D absolute\n"
         "orientation (unique from 3 spheres, unlike P3P). Writes link.json with the transform,\n"
         "per-target residuals and the 6x6 covariance of (rvec, t).");
-    parser.AddOption("camera", "FILE", "calibrated camera (camera.json, OpenCV YAML or .cameramodel)")
+    parser
+        .AddOption("camera", "FILE", "calibrated camera (camera.json, OpenCV YAML or .cameramodel)")
         .Required();
     parser.AddOption("targets", "FILE", "targets.json: names, radii and tracker coordinates (mm)")
         .Required();
@@ -31,8 +35,9 @@ int main(int argc, char** argv) {
         .Double()
         .Default("0");
     parser.AddPositional("IMAGE", "image of the sphere targets");
-    parser.AddExample("link_tracker --camera camera.json --targets targets.json --out link.json "
-                      "targets.png");
+    parser.AddExample(
+        "link_tracker --camera camera.json --targets targets.json --out link.json "
+        "targets.png");
     const cli::Args args = parser.Parse(argc, argv);
 
     RunFiles files;

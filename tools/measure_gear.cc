@@ -20,8 +20,8 @@ namespace {
 
 // The overlay is a picture for people; failing to write it does not fail the measurement.
 void WriteOverlay(const circlemetry::RunFiles& files, const std::string& dir,
-                  const std::string& frame, const cv::Mat& image,
-                  const circlemetry::Camera& camera, const circlemetry::GearMeasurement& m) {
+                  const std::string& frame, const cv::Mat& image, const circlemetry::Camera& camera,
+                  const circlemetry::GearMeasurement& m) {
   namespace cli = circlemetry::cli;
   const std::string stem = std::filesystem::path(frame).stem().string();
   const std::string path = (std::filesystem::path(dir) / (stem + "_overlay.png")).string();
@@ -53,35 +53,42 @@ int main(int argc, char** argv) {
         "valid JSON Lines. A frame that fails is reported with its reason and the batch goes on;\n"
         "the exit code is 1 if any frame failed, 2 for bad usage or unreadable camera/gear/link\n"
         "files (checked, like every output, before the first frame). See docs/measure_gear.md.");
-    parser.AddOption("camera", "FILE",
-                     "calibrated camera (camera.json, OpenCV YAML or .cameramodel)")
+    parser
+        .AddOption("camera", "FILE", "calibrated camera (camera.json, OpenCV YAML or .cameramodel)")
         .Required();
     parser.AddOption("gear", "FILE", "gear.yaml (addendum_diameter_mm, teeth, ...)").Required();
     parser.AddOption("link", "FILE", "link.json from link_tracker: also report the tracker frame");
-    parser.AddOption("out", "FILE", "results.jsonl, one line per frame as it finishes (default: stdout)");
+    parser.AddOption("out", "FILE",
+                     "results.jsonl, one line per frame as it finishes (default: stdout)");
     parser.AddOption("frames-from", "FILE",
                      "read frame paths from FILE, one per line, as they arrive ('-': stdin)");
     parser.AddOption("overlay", "DIR", "write <frame>_overlay.png per frame into DIR");
-    parser.AddOption("subpixel", "METHOD",
-                     "corner refinement: edge (default) or the paper's quadratic")
+    parser
+        .AddOption("subpixel", "METHOD",
+                   "corner refinement: edge (default) or the paper's quadratic")
         .Choices(EnumNames<SubpixelMethod>())
         .Default("edge");
     parser.AddOption("prior-normal", "X,Y,Z", "nominal axis (camera frame) to pick the normal")
         .DoubleList();
-    parser.AddOption("range-mm", "MIN,MAX", "plausible camera-to-gear distance").DoubleList()
+    parser.AddOption("range-mm", "MIN,MAX", "plausible camera-to-gear distance")
+        .DoubleList()
         .Default("100,5000");
     parser.AddFlag("no-covariance", "skip the first-order uncertainty (faster)");
     cli::AddPrefetchOption(parser);
-    parser.AddPositional("FRAME|DIR", "gear frames or folders of frames; '-' reads paths from stdin",
-                         0, cli::kUnlimited);
-    parser.AddExample("measure_gear --camera camera.json --gear gear.yaml --out results.jsonl "
-                      "frames/");
-    parser.AddExample("measure_gear --camera camera.json --gear gear.yaml --link link.json "
-                      "--overlay check/ frame_0001.png",
-                      "also in the tracker frame, with overlay images");
-    parser.AddExample("ls /cell/frames/*.png | measure_gear --camera camera.json --gear gear.yaml "
-                      "--out results.jsonl -",
-                      "frame paths from stdin, results appended as each frame finishes");
+    parser.AddPositional("FRAME|DIR",
+                         "gear frames or folders of frames; '-' reads paths from stdin", 0,
+                         cli::kUnlimited);
+    parser.AddExample(
+        "measure_gear --camera camera.json --gear gear.yaml --out results.jsonl "
+        "frames/");
+    parser.AddExample(
+        "measure_gear --camera camera.json --gear gear.yaml --link link.json "
+        "--overlay check/ frame_0001.png",
+        "also in the tracker frame, with overlay images");
+    parser.AddExample(
+        "ls /cell/frames/*.png | measure_gear --camera camera.json --gear gear.yaml "
+        "--out results.jsonl -",
+        "frame paths from stdin, results appended as each frame finishes");
     const cli::Args args = parser.Parse(argc, argv);
 
     cli::FrameFeed feed(args.Positional("FRAME|DIR"), args.OptionalString("frames-from"));
@@ -138,36 +145,39 @@ int main(int argc, char** argv) {
     };
     ForEachFrame([&](std::string* path) { return feed.Next(path); },
                  [&](PipelineFrame& frame) {
-      ++done;
-      const std::string& path = frame.path;
-      std::string line;
-      try {
-        if (frame.error) std::rethrow_exception(frame.error);
-        const cv::Mat& image = frame.image;
-        const GearMeasurement m = MeasureGear(image, camera, gear, options);
-        line = GearMeasurementJsonLine(path, m, link ? &*link : nullptr);
-        if (overlay_dir) WriteOverlay(files, *overlay_dir, path, image, camera, m);
-        if (!m.ok) {
-          ++failed;
-          cli::Progress("measure_gear", done, total, path + ": FAILED: " + m.error);
-        } else {
-          char buf[256];
-          std::snprintf(buf, sizeof buf, "%s: centre (%.3f, %.3f, %.3f) mm, %d corners, %.0f ms",
-                        path.c_str(), m.center_mm.x(), m.center_mm.y(), m.center_mm.z(),
-                        m.corners_used, m.timings.total_ms);
-          cli::Progress("measure_gear", done, total, buf);
-        }
-      } catch (const std::exception& e) {
-        // A bad frame (unreadable, wrong size for the camera, ...) is reported; the batch goes on.
-        ++failed;
-        line = GearFailureJsonLine(path, e.what());
-        cli::Progress("measure_gear", done, total, path + ": FAILED: " + e.what());
-      }
-      results.Append(line);
-    }, pipeline);
+                   ++done;
+                   const std::string& path = frame.path;
+                   std::string line;
+                   try {
+                     if (frame.error) std::rethrow_exception(frame.error);
+                     const cv::Mat& image = frame.image;
+                     const GearMeasurement m = MeasureGear(image, camera, gear, options);
+                     line = GearMeasurementJsonLine(path, m, link ? &*link : nullptr);
+                     if (overlay_dir) WriteOverlay(files, *overlay_dir, path, image, camera, m);
+                     if (!m.ok) {
+                       ++failed;
+                       cli::Progress("measure_gear", done, total, path + ": FAILED: " + m.error);
+                     } else {
+                       char buf[256];
+                       std::snprintf(buf, sizeof buf,
+                                     "%s: centre (%.3f, %.3f, %.3f) mm, %d corners, %.0f ms",
+                                     path.c_str(), m.center_mm.x(), m.center_mm.y(),
+                                     m.center_mm.z(), m.corners_used, m.timings.total_ms);
+                       cli::Progress("measure_gear", done, total, buf);
+                     }
+                   } catch (const std::exception& e) {
+                     // A bad frame (unreadable, wrong size for the camera, ...) is reported; the
+                     // batch goes on.
+                     ++failed;
+                     line = GearFailureJsonLine(path, e.what());
+                     cli::Progress("measure_gear", done, total, path + ": FAILED: " + e.what());
+                   }
+                   results.Append(line);
+                 },
+                 pipeline);
     if (out != "-") {
-      cli::Status("measure_gear", "wrote " + out + " (" + std::to_string(done - failed) +
-                                      " ok, " + std::to_string(failed) + " failed)");
+      cli::Status("measure_gear", "wrote " + out + " (" + std::to_string(done - failed) + " ok, " +
+                                      std::to_string(failed) + " failed)");
     }
     return failed > 0 ? cli::kExitFailure : cli::kExitOk;
   });

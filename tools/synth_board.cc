@@ -20,7 +20,8 @@ using namespace circlemetry::synth;
 
 int main(int argc, char** argv) {
   return cli::RunCli(argc, argv, [&] {
-    cli::ArgParser parser("synth_board", "Renders circle-grid board views with exact ground truth.");
+    cli::ArgParser parser("synth_board",
+                          "Renders circle-grid board views with exact ground truth.");
     std::string presets;
     for (const auto& n : CameraPresetNames()) presets += (presets.empty() ? "" : ", ") + n;
     parser.SetDescription(
@@ -28,19 +29,24 @@ int main(int argc, char** argv) {
         "pose and camera model (distortion included), area coverage, Gaussian blur, noise and\n"
         "quantisation. DIR receives view_NNNN.png, truth.json (pose, images of the true centres,\n"
         "centres and area centroids of the distorted circle images), camera.json, board.yaml and\n"
-        "poses.json. Poses are sampled to cover the frame with tilts up to --max-tilt-deg, or read\n"
+        "poses.json. Poses are sampled to cover the frame with tilts up to --max-tilt-deg, or "
+        "read\n"
         "from --poses (a JSON list of {\"rvec\", \"tvec\"}, camera_from_board, mm).\n"
-        "Presets: " + presets + ".");
+        "Presets: " +
+        presets + ".");
     cli::AddSyntheticCameraOptions(parser);
     parser.AddOption("board", "FILE", "board.yaml").Required();
     parser.AddOption("views", "N", "number of views (ignored with --poses)").Int().Default("20");
     parser.AddOption("seed", "S", "random seed (poses and noise)").Int().Default("1");
     parser.AddOption("poses", "FILE", "poses.json to render instead of sampled poses");
-    parser.AddOption("max-tilt-deg", "DEG", "largest board tilt of sampled poses").Double().Default("45");
+    parser.AddOption("max-tilt-deg", "DEG", "largest board tilt of sampled poses")
+        .Double()
+        .Default("45");
     cli::AddImagingOptions(parser);
     parser.AddOption("out", "DIR", "output directory").Required();
-    parser.AddExample("synth_board --preset paper_mild_quarter --board datasets/default/board.yaml "
-                      "--views 20 --seed 1 --noise-dn 2 --out data/board");
+    parser.AddExample(
+        "synth_board --preset paper_mild_quarter --board datasets/default/board.yaml "
+        "--views 20 --seed 1 --noise-dn 2 --out data/board");
     const cli::Args args = parser.Parse(argc, argv);
 
     const Camera camera = cli::SyntheticCameraFromArgs(args, "synth_board");
@@ -102,7 +108,8 @@ int main(int argc, char** argv) {
     WriteFileAtomic((std::filesystem::path(out) / "poses.json").string(), PosesToJson(poses));
     WriteFileAtomic((std::filesystem::path(out) / "truth.json").string(),
                     BoardTruthJson(CameraJsonString(camera_file), board, options, truth));
-    cli::Status("synth_board", "wrote " + std::to_string(poses.size()) + " views and truth.json to " + out);
+    cli::Status("synth_board",
+                "wrote " + std::to_string(poses.size()) + " views and truth.json to " + out);
     return 0;
   });
 }

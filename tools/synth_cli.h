@@ -30,28 +30,36 @@ inline Camera SyntheticCameraFromArgs(const Args& args, const std::string& tool)
 }
 
 inline void AddImagingOptions(ArgParser& parser) {
-  parser.AddOption("noise-dn", "SIGMA", "Gaussian read noise (DN of --bit-depth)").Double().Default("0");
+  parser.AddOption("noise-dn", "SIGMA", "Gaussian read noise (DN of --bit-depth)")
+      .Double()
+      .Default("0");
   parser.AddOption("shot-electrons-per-dn", "G", "add shot noise with this gain (0: off)")
       .Double()
       .Default("0");
-  parser.AddOption("psf", "KIND", "point spread function: gaussian (--blur-px), disc (defocus, "
-                   "--disc-radius-px) or motion (--motion-length-px, --motion-angle-deg)")
+  parser
+      .AddOption("psf", "KIND",
+                 "point spread function: gaussian (--blur-px), disc (defocus, "
+                 "--disc-radius-px) or motion (--motion-length-px, --motion-angle-deg)")
       .Default("gaussian")
       .Choices(EnumNames<synth::PsfKind>());
   parser.AddOption("blur-px", "SIGMA", "Gaussian PSF sigma (px)").Double().Default("0.7");
   parser.AddOption("disc-radius-px", "R", "defocus disc radius (px), with --psf disc").Double();
   parser.AddOption("motion-length-px", "L", "motion smear length (px), with --psf motion").Double();
-  parser.AddOption("motion-angle-deg", "A", "motion direction from +x towards +y, with --psf motion")
+  parser
+      .AddOption("motion-angle-deg", "A", "motion direction from +x towards +y, with --psf motion")
       .Double();
   parser.AddOption("bit-depth", "B", "significant bits: 8, 10, 12, 14 or 16")
       .Int()
       .Default("8")
       .Choices({"8", "10", "12", "14", "16"});
-  parser.AddOption("container-bits", "C", "8- or 16-bit image (default: 8 for 8-bit depth, else 16)")
+  parser
+      .AddOption("container-bits", "C", "8- or 16-bit image (default: 8 for 8-bit depth, else 16)")
       .Int()
       .Choices({"8", "16"});
-  parser.AddOption("align", "SIDE", "where the bits sit in a wider container: right (0..2^B-1) or "
-                   "left (shifted to the top bits)")
+  parser
+      .AddOption("align", "SIDE",
+                 "where the bits sit in a wider container: right (0..2^B-1) or "
+                 "left (shifted to the top bits)")
       .Default("right")
       .Choices(EnumNames<synth::BitAlign>());
 }

@@ -30,8 +30,10 @@ constexpr const char* kTool = "synth_gear";
 constexpr double kMinGearRadiusPx = 20.0;
 
 void AddSceneOptions(cli::ArgParser& parser) {
-  parser.AddOption("flank", "SHAPE", "tooth flanks: involute (the spec's) or straight (root point "
-                   "to tip corner, a shape the spec does not describe)")
+  parser
+      .AddOption("flank", "SHAPE",
+                 "tooth flanks: involute (the spec's) or straight (root point "
+                 "to tip corner, a shape the spec does not describe)")
       .Default("involute")
       .Choices(EnumNames<synth::FlankShape>());
   parser.AddOption("backlight-ramp", "F", "backlight changes by F of its level across the frame")
@@ -43,27 +45,39 @@ void AddSceneOptions(cli::ArgParser& parser) {
   parser.AddOption("vignetting", "F", "fraction of the light lost in the frame corners (radial)")
       .Double()
       .Default("0");
-  parser.AddOption("glint-frac", "F", "fraction of the visible teeth with a specular glint on the tip")
+  parser
+      .AddOption("glint-frac", "F",
+                 "fraction of the visible teeth with a specular glint on the tip")
       .Double()
       .Default("0");
-  parser.AddOption("glint-level", "L", "glint level (fraction of full scale)").Double().Default("0.7");
+  parser.AddOption("glint-level", "L", "glint level (fraction of full scale)")
+      .Double()
+      .Default("0.7");
   parser.AddOption("glint-radius-px", "R", "glint disc radius (px)").Double().Default("1.5");
   parser.AddOption("glint-inset-px", "D", "gap between a glint and the tip circle (px)")
       .Double()
       .Default("1");
-  parser.AddOption("fixture", "X0,Y0,X1,Y1", "dark image-plane rectangle in front of the part (px; "
-                   "repeatable)")
+  parser
+      .AddOption("fixture", "X0,Y0,X1,Y1",
+                 "dark image-plane rectangle in front of the part (px; "
+                 "repeatable)")
       .Repeated();
   parser.AddOption("fixture-bands-px", "H", "dark bands H px high along the top and bottom edges")
       .Double()
       .Default("0");
-  parser.AddOption("fixture-level", "L", "level of --fixture and --fixture-bands-px").Double().Default("0.03");
-  parser.AddOption("surround-px", "W", "dark frame W px wide around the image border").Double().Default("0");
+  parser.AddOption("fixture-level", "L", "level of --fixture and --fixture-bands-px")
+      .Double()
+      .Default("0.03");
+  parser.AddOption("surround-px", "W", "dark frame W px wide around the image border")
+      .Double()
+      .Default("0");
   parser.AddOption("surround-level", "L", "level of --surround-px").Double().Default("0.03");
   parser.AddOption("format", "FMT", "image files: png (lossless) or jpeg (8-bit only)")
       .Default("png")
       .Choices({"png", "jpeg"});
-  parser.AddOption("jpeg-quality", "Q", "JPEG quality 1..100, with --format jpeg").Int().Default("95");
+  parser.AddOption("jpeg-quality", "Q", "JPEG quality 1..100, with --format jpeg")
+      .Int()
+      .Default("95");
 }
 
 DarkFixture ParseFixture(const std::string& text, double level) {
@@ -108,12 +122,14 @@ void SceneFromArgs(const cli::Args& args, const Camera& camera, GearRenderOption
     }
   }
   if (bands > 0.0) {
-    for (const DarkFixture& f : FixtureBands(camera.width(), camera.height(), bands, fixture_level)) {
+    for (const DarkFixture& f :
+         FixtureBands(camera.width(), camera.height(), bands, fixture_level)) {
       o->fixtures.push_back(f);
     }
   }
   if (surround > 0.0) {
-    for (const DarkFixture& f : FrameSurround(camera.width(), camera.height(), surround, surround_level)) {
+    for (const DarkFixture& f :
+         FrameSurround(camera.width(), camera.height(), surround, surround_level)) {
       o->fixtures.push_back(f);
     }
   }
@@ -123,7 +139,8 @@ void SceneFromArgs(const cli::Args& args, const Camera& camera, GearRenderOption
   }
   o->jpeg_quality = static_cast<int>(cli::DoubleInRange(args, "jpeg-quality", 1, 100));
   if (o->file_format == "jpeg" && ContainerBits(o->imaging) != 8) {
-    throw cli::UsageError(std::string(kTool) + ": --format jpeg writes 8-bit images only; use "
+    throw cli::UsageError(std::string(kTool) +
+                          ": --format jpeg writes 8-bit images only; use "
                           "--bit-depth 8 without --container-bits 16, or --format png");
   }
 }
@@ -156,7 +173,8 @@ int main(int argc, char** argv) {
         "The part is a 3-D involute spur gear with an end-face boss (gear.yaml), seen in\n"
         "silhouette; its image is the exact union of the images of its front-facing faces. DIR\n"
         "receives frame_NNNN.png and truth.json (addendum-circle centre and axis in the camera\n"
-        "frame, image of the true centre, every tip corner's image and visibility), camera.json and\n"
+        "frame, image of the true centre, every tip corner's image and visibility), camera.json "
+        "and\n"
         "gear.yaml. With --targets also targets_NNNN.png (the sphere targets, bright on dark) and\n"
         "targets_NNNN.json (tracker coordinates; targets.json is frame 0's).\n\n"
         "Beyond the defaults the frames can carry what a detector does not model (docs/synth.md):\n"
@@ -167,23 +185,32 @@ int main(int argc, char** argv) {
     cli::AddSyntheticCameraOptions(parser);
     parser.AddOption("gear", "FILE", "gear.yaml").Required();
     parser.AddOption("frames", "N", "number of frames (ignored with --poses)").Int().Default("5");
-    parser.AddOption("poses", "FILE", "poses.json (camera_from_gear: addendum centre, axis = local z)");
+    parser.AddOption("poses", "FILE",
+                     "poses.json (camera_from_gear: addendum centre, axis = local z)");
     parser.AddOption("seed", "S", "random seed (poses and noise)").Int().Default("1");
-    parser.AddOption("distance-mm", "D", "working distance of the addendum centre").Double().Default("800");
+    parser.AddOption("distance-mm", "D", "working distance of the addendum centre")
+        .Double()
+        .Default("800");
     parser.AddOption("tilt-deg", "A", "axis tilt from the optical axis").Double().Default("0");
     parser.AddOption("tilt-jitter-deg", "J", "extra uniform tilt in [0, J]").Double().Default("0");
-    parser.AddOption("occlude-frac", "F", "fraction of the turn hidden by an occluder plate").Double().Default("0");
+    parser.AddOption("occlude-frac", "F", "fraction of the turn hidden by an occluder plate")
+        .Double()
+        .Default("0");
     cli::AddImagingOptions(parser);
     AddSceneOptions(parser);
     parser.AddFlag("targets", "also render the sphere targets and write targets.json");
-    parser.AddOption("tracker-noise-mm", "SIGMA", "noise of the tracker coordinates").Double().Default("0");
+    parser.AddOption("tracker-noise-mm", "SIGMA", "noise of the tracker coordinates")
+        .Double()
+        .Default("0");
     parser.AddOption("out", "DIR", "output directory").Required();
-    parser.AddExample("synth_gear --preset paper_mild_quarter --gear datasets/default/gear.yaml "
-                      "--frames 3 --tilt-deg 4 --targets --out data/gear");
-    parser.AddExample("synth_gear --preset paper_mild_quarter --gear datasets/default/gear.yaml "
-                      "--psf disc --disc-radius-px 2 --bit-depth 12 --align left "
-                      "--fixture-bands-px 120 --surround-px 40 --backlight-ramp 0.2 --vignetting "
-                      "0.3 --glint-frac 0.1 --flank straight --out data/gear_hard");
+    parser.AddExample(
+        "synth_gear --preset paper_mild_quarter --gear datasets/default/gear.yaml "
+        "--frames 3 --tilt-deg 4 --targets --out data/gear");
+    parser.AddExample(
+        "synth_gear --preset paper_mild_quarter --gear datasets/default/gear.yaml "
+        "--psf disc --disc-radius-px 2 --bit-depth 12 --align left "
+        "--fixture-bands-px 120 --surround-px 40 --backlight-ramp 0.2 --vignetting "
+        "0.3 --glint-frac 0.1 --flank straight --out data/gear_hard");
     const cli::Args args = parser.Parse(argc, argv);
 
     const Camera camera = cli::SyntheticCameraFromArgs(args, "synth_gear");
@@ -277,8 +304,8 @@ int main(int argc, char** argv) {
           const std::string json = TargetsJson(tf.truth, tracker_from_camera, tname);
           WriteFileAtomic((fs::path(out) / tjson).string(), json);
           if (i == 0) WriteFileAtomic((fs::path(out) / "targets.json").string(), json);
-          t.extra_json = std::string("{\"targets_image\": \"") + tname + "\", \"targets_file\": \"" +
-                         tjson + "\"}";
+          t.extra_json = std::string("{\"targets_image\": \"") + tname +
+                         "\", \"targets_file\": \"" + tjson + "\"}";
         }
       } catch (const std::invalid_argument& e) {
         throw InputError(std::string("synth_gear: frame ") + std::to_string(i) + ": " + e.what());
@@ -290,7 +317,8 @@ int main(int argc, char** argv) {
     WriteFileAtomic((fs::path(out) / "truth.json").string(),
                     GearTruthJson(CameraJsonString(camera_file), spec, options, truth));
     WriteFileAtomic((fs::path(out) / "poses.json").string(), PosesToJson(poses));
-    cli::Status("synth_gear", "wrote " + std::to_string(frames_out) + " frames and truth.json to " + out);
+    cli::Status("synth_gear",
+                "wrote " + std::to_string(frames_out) + " frames and truth.json to " + out);
     return 0;
   });
 }

@@ -1,11 +1,12 @@
 #include "circlemetry/calib/blob_candidates.h"
-#include "circlemetry/core/parallel.h"
 
 #include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <array>
 #include <cmath>
 #include <opencv2/imgproc.hpp>
+
+#include "circlemetry/core/parallel.h"
 
 namespace circlemetry {
 namespace {
@@ -24,9 +25,9 @@ struct BlobGroup {
 
 // Offsets inside a block of `factor` source pixels that are averaged into one reduced pixel. Their
 // mean is exactly (factor − 1)/2, so that the reduced pixel sits at u_full = (u_s + 0.5)·f − 0.5 as
-// for a full box average. Beyond 4 only 3–4 evenly spread taps are read: the reduction reads a third
-// of the rows of a 64-Mpx frame instead of all of them (the image is memory-bound there), and the
-// candidates only need blobs, not the noise reduction of a full box.
+// for a full box average. Beyond 4 only 3–4 evenly spread taps are read: the reduction reads a
+// third of the rows of a 64-Mpx frame instead of all of them (the image is memory-bound there), and
+// the candidates only need blobs, not the noise reduction of a full box.
 std::vector<int> BlockTaps(int factor) {
   if (factor <= 4) {
     std::vector<int> all(factor);
@@ -81,11 +82,15 @@ cv::Mat ReducedEightBit(const cv::Mat& gray, int factor) {
   }
   // Partial blocks at the right and bottom edges are dropped: every reduced pixel is a whole block.
   cv::Mat reduced;
-  if (gray.depth() == CV_8U) SparseBoxReduce<uint8_t>(gray, factor, &reduced);
-  else SparseBoxReduce<uint16_t>(gray, factor, &reduced);
+  if (gray.depth() == CV_8U)
+    SparseBoxReduce<uint8_t>(gray, factor, &reduced);
+  else
+    SparseBoxReduce<uint16_t>(gray, factor, &reduced);
   cv::Mat eight;
-  if (gray.depth() == CV_8U) reduced.convertTo(eight, CV_8U);
-  else cv::normalize(reduced, eight, 0, 255, cv::NORM_MINMAX, CV_8U);
+  if (gray.depth() == CV_8U)
+    reduced.convertTo(eight, CV_8U);
+  else
+    cv::normalize(reduced, eight, 0, 255, cv::NORM_MINMAX, CV_8U);
   return eight;
 }
 
@@ -117,14 +122,18 @@ void BlobsAtLevel(const cv::Mat& bright, int level, const BlobCandidateOptions& 
       const int* row = labels.ptr<int>(y0 + y) + x0;
       for (int x = 0; x < w; ++x) {
         if (row[x] != l) continue;
-        sx += x; sy += y; sxx += double(x) * x; sxy += double(x) * y; syy += double(y) * y;
+        sx += x;
+        sy += y;
+        sxx += double(x) * x;
+        sxy += double(x) * y;
+        syy += double(y) * y;
       }
     }
     const double mx = sx / area, my = sy / area;
     Eigen::Matrix2d cov;
     // + 1/12: each pixel is a unit square, not a point.
-    cov << sxx / area - mx * mx + 1.0 / 12, sxy / area - mx * my,
-           sxy / area - mx * my, syy / area - my * my + 1.0 / 12;
+    cov << sxx / area - mx * mx + 1.0 / 12, sxy / area - mx * my, sxy / area - mx * my,
+        syy / area - my * my + 1.0 / 12;
     const double det = cov.determinant();
     if (!(det > 0)) continue;
     const double ratio = area / (4 * M_PI * std::sqrt(det));
@@ -140,11 +149,13 @@ void BlobsAtLevel(const cv::Mat& bright, int level, const BlobCandidateOptions& 
 }  // namespace
 
 double BlobCandidate::semi_major() const {
-  return 2.0 * std::sqrt(Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d>(covariance).eigenvalues()(1));
+  return 2.0 *
+         std::sqrt(Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d>(covariance).eigenvalues()(1));
 }
 double BlobCandidate::semi_minor() const {
-  return 2.0 * std::sqrt(std::max(
-      0.0, Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d>(covariance).eigenvalues()(0)));
+  return 2.0 *
+         std::sqrt(std::max(
+             0.0, Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d>(covariance).eigenvalues()(0)));
 }
 double BlobCandidate::angle_rad() const {
   Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig(covariance);
@@ -160,11 +171,12 @@ std::vector<BlobCandidate> FindBlobCandidates(const cv::Mat& gray, Polarity pola
                                               BlobCandidateStats* stats) {
   CV_Assert(gray.type() == CV_8UC1 || gray.type() == CV_16UC1);
   const int long_side = std::max(gray.cols, gray.rows);
-  const int factor =
-      opt.downscale > 0 ? opt.downscale : std::max(1, long_side / std::max(1, opt.coarse_target_size));
+  const int factor = opt.downscale > 0
+                         ? opt.downscale
+                         : std::max(1, long_side / std::max(1, opt.coarse_target_size));
   cv::Mat bright = ReducedEightBit(gray, factor);
   if (polarity == Polarity::kDarkOnLight) {  // objects bright from here on
-    cv::Mat inverted;  // a new buffer: `bright` may share the caller's pixels
+    cv::Mat inverted;                        // a new buffer: `bright` may share the caller's pixels
     cv::bitwise_not(bright, inverted);
     bright = inverted;
   }
@@ -197,10 +209,9 @@ std::vector<BlobCandidate> FindBlobCandidates(const cv::Mat& gray, Polarity pola
     std::vector<BlobGroup> fresh;
     for (const LevelBlob& blob : blobs) {
       const double r = blob.radius();
-      auto it = std::lower_bound(groups.begin(), groups.end(), blob.center.x() - 2 * r,
-                                 [](const BlobGroup& g, double x) {
-                                   return g.members.back().center.x() < x;
-                                 });
+      auto it = std::lower_bound(
+          groups.begin(), groups.end(), blob.center.x() - 2 * r,
+          [](const BlobGroup& g, double x) { return g.members.back().center.x() < x; });
       BlobGroup* match = nullptr;
       for (; it != groups.end() && it->members.back().center.x() < blob.center.x() + 2 * r; ++it) {
         const LevelBlob& last = it->members.back();

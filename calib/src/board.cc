@@ -7,8 +7,8 @@
 #include <stdexcept>
 
 #include "circlemetry/core/errors.h"
-#include "circlemetry/core/limits.h"
 #include "circlemetry/core/file_util.h"
+#include "circlemetry/core/limits.h"
 
 namespace circlemetry {
 
@@ -106,7 +106,9 @@ BoardSpec ParseBoardYaml(const std::string& text, const std::string& source) {
   return b;
 }
 
-BoardSpec ReadBoardYaml(const std::string& path) { return ParseBoardYaml(ReadTextFile(path), path); }
+BoardSpec ReadBoardYaml(const std::string& path) {
+  return ParseBoardYaml(ReadTextFile(path), path);
+}
 
 std::string BoardToYaml(const BoardSpec& b) {
   std::ostringstream s;

@@ -24,13 +24,15 @@ using internal::PreparedViews;
 
 std::string ToString(CalibrationMethod m) { return EnumName(m); }
 
-CalibrationMethod CalibrationMethodFromString(const std::string& s) { return EnumFromName<CalibrationMethod>(s); }
+CalibrationMethod CalibrationMethodFromString(const std::string& s) {
+  return EnumFromName<CalibrationMethod>(s);
+}
 
 std::string ToString(CalibrationStatus s) { return EnumName(s); }
 
 int CalibrationResult::views_used() const {
-  return static_cast<int>(std::count_if(views.begin(), views.end(),
-                                        [](const ViewResult& v) { return v.used; }));
+  return static_cast<int>(
+      std::count_if(views.begin(), views.end(), [](const ViewResult& v) { return v.used; }));
 }
 
 double CalibrationResult::mean_board_distance_mm() const {
@@ -52,8 +54,8 @@ Eigen::Vector2d CircleEccentricity(const Camera& camera, const BoardSpec& board,
   if (!internal::PredictMeasurement(MeasurementModel::kDistortedImageCenter, camera, board,
                                     circle_index, pose, nullptr, samples_per_circle,
                                     &image_center) ||
-      !internal::PredictMeasurement(MeasurementModel::kProjectedCenter, camera, board,
-                                    circle_index, pose, nullptr, samples_per_circle, &projected)) {
+      !internal::PredictMeasurement(MeasurementModel::kProjectedCenter, camera, board, circle_index,
+                                    pose, nullptr, samples_per_circle, &projected)) {
     throw std::invalid_argument("CircleEccentricity: circle " + std::to_string(circle_index) +
                                 " is (partly) behind the camera");
   }
@@ -77,7 +79,8 @@ PreparedViews PrepareViews(const CalibrationOptions& options, const BoardSpec& b
   prepared.rejection.resize(views.size());
   for (size_t v = 0; v < views.size(); ++v) {
     const ViewObservations& view = views[v];
-    const std::string name = "view '" + (view.source.empty() ? std::to_string(v) : view.source) + "'";
+    const std::string name =
+        "view '" + (view.source.empty() ? std::to_string(v) : view.source) + "'";
     if (view.image_width != image_size.x() || view.image_height != image_size.y()) {
       throw InputError(name + ": image is " + SizeString(view.image_width, view.image_height) +
                        " but the calibration is for " + SizeString(image_size.x(), image_size.y()) +
@@ -101,8 +104,8 @@ PreparedViews PrepareViews(const CalibrationOptions& options, const BoardSpec& b
       bundle.observed.push_back(c.center_px);
     }
     if (static_cast<int>(bundle.indices.size()) < options.min_circles_per_view) {
-      prepared.rejection[v] = "only " + std::to_string(bundle.indices.size()) +
-                              " circles (need " + std::to_string(options.min_circles_per_view) + ")";
+      prepared.rejection[v] = "only " + std::to_string(bundle.indices.size()) + " circles (need " +
+                              std::to_string(options.min_circles_per_view) + ")";
       continue;
     }
     prepared.input_index.push_back(static_cast<int>(v));
@@ -256,19 +259,22 @@ bool ComputeEccentricities(const Camera& camera, const BoardSpec& board,
     for (int k = 0; k < static_cast<int>(views[v].indices.size()); ++k) terms.emplace_back(v, k);
   }
   std::vector<char> failed(terms.size(), 0);  // per term: no two bodies write one slot
-  ParallelFor(0, static_cast<int>(terms.size()), [&](int i) {
-    const auto [v, k] = terms[i];
-    Eigen::Vector2d center, projected;
-    const int idx = views[v].indices[k];
-    if (!internal::PredictMeasurement(MeasurementModel::kDistortedImageCenter, camera, board, idx,
-                                      views[v].pose, warp, samples, &center) ||
-        !internal::PredictMeasurement(MeasurementModel::kProjectedCenter, camera, board, idx,
-                                      views[v].pose, warp, samples, &projected)) {
-      failed[i] = 1;
-      return;
-    }
-    (*delta)[v][k] = center - projected;
-  }, num_threads);
+  ParallelFor(
+      0, static_cast<int>(terms.size()),
+      [&](int i) {
+        const auto [v, k] = terms[i];
+        Eigen::Vector2d center, projected;
+        const int idx = views[v].indices[k];
+        if (!internal::PredictMeasurement(MeasurementModel::kDistortedImageCenter, camera, board,
+                                          idx, views[v].pose, warp, samples, &center) ||
+            !internal::PredictMeasurement(MeasurementModel::kProjectedCenter, camera, board, idx,
+                                          views[v].pose, warp, samples, &projected)) {
+          failed[i] = 1;
+          return;
+        }
+        (*delta)[v][k] = center - projected;
+      },
+      num_threads);
   return std::none_of(failed.begin(), failed.end(), [](char c) { return c != 0; });
 }
 
@@ -298,11 +304,10 @@ void FillResiduals(const CalibrationOptions& options, const BoardSpec& board,
       c.observed_px = view.observed[k];
       Eigen::Vector2d projected, predicted;
       const bool ok = internal::PredictMeasurement(MeasurementModel::kProjectedCenter,
-                                                   result->camera, board, c.index, view.pose,
-                                                   warp, options.samples_per_circle, &projected) &&
-                      internal::PredictMeasurement(model, result->camera, board, c.index,
-                                                   view.pose, warp, options.samples_per_circle,
-                                                   &predicted);
+                                                   result->camera, board, c.index, view.pose, warp,
+                                                   options.samples_per_circle, &projected) &&
+                      internal::PredictMeasurement(model, result->camera, board, c.index, view.pose,
+                                                   warp, options.samples_per_circle, &predicted);
       if (!ok) {
         result->status = CalibrationStatus::kFailed;
         result->message = "circle " + std::to_string(c.index) + " of '" + out.source +
@@ -361,7 +366,8 @@ void CalibrationOptions::Validate() const {
                        std::to_string(info.num_params));
     }
     for (double v : *initial_params)
-      if (!std::isfinite(v)) throw InputError(what + "initial_params holds a value that is not finite");
+      if (!std::isfinite(v))
+        throw InputError(what + "initial_params holds a value that is not finite");
   } else if (IsFixed(*this, ParamGroup::kFocal)) {
     throw InputError(what + "a fixed focal length needs initial_params");
   }
@@ -420,9 +426,8 @@ CalibrationResult Calibrate(const CalibrationOptions& options, const BoardSpec& 
       throw InputError("calibration options: a fixed focal length needs initial_params");
     }
     const auto start_t0 = std::chrono::steady_clock::now();
-    const internal::StartSummary start =
-        internal::SolveStart(options, board, image_size, bundle_options.fixed_param_indices,
-                             &seed, &prepared.bundle);
+    const internal::StartSummary start = internal::SolveStart(
+        options, board, image_size, bundle_options.fixed_param_indices, &seed, &prepared.bundle);
     result.start_time_s =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start_t0).count();
     if (!start.ok) {
@@ -441,13 +446,12 @@ CalibrationResult Calibrate(const CalibrationOptions& options, const BoardSpec& 
   }
   if (options.method == CalibrationMethod::kZhang) {
     const ZhangOutput zhang = RunOpenCV(options, board, image_size, params, &prepared);
-    Progress(options, "zhang: " + ParamsString(zhang.params) + " rms " +
-                          std::to_string(zhang.opencv_rms));
+    Progress(options,
+             "zhang: " + ParamsString(zhang.params) + " rms " + std::to_string(zhang.opencv_rms));
     params = zhang.params;
   }
-  result.camera = options.method == CalibrationMethod::kMrcal
-                      ? Camera()
-                      : Camera(model, width, height, params);
+  result.camera =
+      options.method == CalibrationMethod::kMrcal ? Camera() : Camera(model, width, height, params);
   result.status = CalibrationStatus::kOk;
 
   switch (options.method) {
@@ -458,7 +462,8 @@ CalibrationResult Calibrate(const CalibrationOptions& options, const BoardSpec& 
       // corrected centres (measured − δ), δ predicted at the previous solution.
       const std::vector<BundleView> measured = prepared.bundle;
       std::vector<std::vector<Eigen::Vector2d>> previous_delta, delta;
-      for (const auto& v : measured) previous_delta.emplace_back(v.indices.size(), Eigen::Vector2d::Zero());
+      for (const auto& v : measured)
+        previous_delta.emplace_back(v.indices.size(), Eigen::Vector2d::Zero());
       IterationRecord first;
       first.iteration = 0;
       first.params = params;
@@ -506,7 +511,8 @@ CalibrationResult Calibrate(const CalibrationOptions& options, const BoardSpec& 
           break;
         }
       }
-      for (size_t v = 0; v < measured.size(); ++v) prepared.bundle[v].observed = measured[v].observed;
+      for (size_t v = 0; v < measured.size(); ++v)
+        prepared.bundle[v].observed = measured[v].observed;
       if (result.ok() && !converged) {
         result.status = CalibrationStatus::kNotConverged;
         result.message = "iterate: offsets still changed by more than " +
@@ -522,8 +528,7 @@ CalibrationResult Calibrate(const CalibrationOptions& options, const BoardSpec& 
       // evaluation of the exact model, so the exact solve needs only a few iterations.
       std::vector<std::vector<Eigen::Vector2d>> delta;
       if (ComputeEccentricities(Camera(model, width, height, params), board, prepared.bundle,
-                                nullptr, options.samples_per_circle, options.num_threads,
-                                &delta)) {
+                                nullptr, options.samples_per_circle, options.num_threads, &delta)) {
         std::vector<double> start = params;
         double start_warp[2] = {0.0, 0.0};
         std::vector<BundleView> corrected = prepared.bundle;
@@ -542,9 +547,8 @@ CalibrationResult Calibrate(const CalibrationOptions& options, const BoardSpec& 
       }
       BundleOptions exact = bundle_options;
       exact.model = MeasurementModel::kDistortedImageCenter;
-      const internal::BundleSummary s =
-          internal::SolveBundle(exact, board, model, width, height, &params, &prepared.bundle,
-                                warp);
+      const internal::BundleSummary s = internal::SolveBundle(exact, board, model, width, height,
+                                                              &params, &prepared.bundle, warp);
       result.solver_iterations = s.iterations;
       if (!s.converged) {
         result.status = CalibrationStatus::kFailed;
@@ -563,7 +567,8 @@ CalibrationResult Calibrate(const CalibrationOptions& options, const BoardSpec& 
         obj.emplace_back();
         img.emplace_back();
         for (size_t k = 0; k < v.indices.size(); ++k) {
-          const Eigen::Vector3d X = board.CircleCenter(v.indices[k] / board.cols, v.indices[k] % board.cols);
+          const Eigen::Vector3d X =
+              board.CircleCenter(v.indices[k] / board.cols, v.indices[k] % board.cols);
           obj.back().emplace_back(X.x(), X.y(), 0.0f);
           img.back().emplace_back(v.observed[k].x(), v.observed[k].y());
         }
@@ -585,8 +590,8 @@ CalibrationResult Calibrate(const CalibrationOptions& options, const BoardSpec& 
       break;
     }
   }
-  if (params.empty() || !std::all_of(params.begin(), params.end(),
-                                     [](double p) { return std::isfinite(p); })) {
+  if (params.empty() ||
+      !std::all_of(params.begin(), params.end(), [](double p) { return std::isfinite(p); })) {
     result.status = CalibrationStatus::kFailed;
     result.message = "the solution is not finite";
     return result;

@@ -124,8 +124,8 @@ bool EccentricityJacobian(LensModelId model, int width, int height, const double
     const bool ok_plus = Eccentricity(model, width, height, p.data(), num_params, board, index, rt,
                                       warp, samples, &plus);
     *value = saved - h;
-    const bool ok_minus = Eccentricity(model, width, height, p.data(), num_params, board, index,
-                                       rt, warp, samples, &minus);
+    const bool ok_minus = Eccentricity(model, width, height, p.data(), num_params, board, index, rt,
+                                       warp, samples, &minus);
     *value = saved;
     if (!ok_plus || !ok_minus) return false;
     jacobian->col(k) = (plus - minus) / (2.0 * h);
@@ -141,10 +141,9 @@ bool EccentricityJacobian(LensModelId model, int width, int height, const double
 // the exact residuals vanish on noise-free data, and on noisy data moves by ~1e-3 σ (tested).
 // kWarp: a third parameter block, the board warp; its Jacobian is that of the projected centre.
 template <typename Model, bool kWarp>
-class ExactCost
-    : public std::conditional_t<
-          kWarp, ceres::SizedCostFunction<2, Model::kNumParams, kPoseSize, kWarpSize>,
-          ceres::SizedCostFunction<2, Model::kNumParams, kPoseSize>> {
+class ExactCost : public std::conditional_t<
+                      kWarp, ceres::SizedCostFunction<2, Model::kNumParams, kPoseSize, kWarpSize>,
+                      ceres::SizedCostFunction<2, Model::kNumParams, kPoseSize>> {
  public:
   ExactCost(const BoardSpec* board, int index, const Eigen::Vector2d& observed, int width,
             int height, int samples, const OffsetJacobian* offset_jacobian)
@@ -155,9 +154,9 @@ class ExactCost
         height_(height),
         samples_(samples),
         offset_jacobian_(offset_jacobian),
-        point_cost_(new PointCost<Model>(
-            board->CircleCenter(index / board->cols, index % board->cols), observed,
-            BoardWarpBasis(*board, index))) {}
+        point_cost_(
+            new PointCost<Model>(board->CircleCenter(index / board->cols, index % board->cols),
+                                 observed, BoardWarpBasis(*board, index))) {}
 
   bool Evaluate(double const* const* parameters, double* residuals,
                 double** jacobians) const override {
@@ -221,21 +220,23 @@ std::vector<TermRef> AllTerms(const std::vector<BundleView>& views) {
 }
 
 // ∂δ/∂θ for every term at the current parameters; false if any circle cannot be evaluated.
-bool ComputeOffsetJacobians(const BundleOptions& options, const BoardSpec& board,
-                            LensModelId model, int width, int height,
-                            const std::vector<double>& params,
+bool ComputeOffsetJacobians(const BundleOptions& options, const BoardSpec& board, LensModelId model,
+                            int width, int height, const std::vector<double>& params,
                             const std::vector<BundleView>& views, const double* warp,
                             const std::vector<TermRef>& terms,
                             std::vector<OffsetJacobian>* jacobians) {
   jacobians->assign(terms.size(), OffsetJacobian());
   std::vector<char> ok(terms.size(), 0);
-  ParallelFor(0, static_cast<int>(terms.size()), [&](int i) {
-    const BundleView& view = views[terms[i].view];
-    ok[i] = EccentricityJacobian(model, width, height, params.data(),
-                                 static_cast<int>(params.size()), board,
-                                 view.indices[terms[i].k], view.pose, warp,
-                                 options.samples_per_circle, &(*jacobians)[i]);
-  }, options.num_threads);
+  ParallelFor(
+      0, static_cast<int>(terms.size()),
+      [&](int i) {
+        const BundleView& view = views[terms[i].view];
+        ok[i] =
+            EccentricityJacobian(model, width, height, params.data(),
+                                 static_cast<int>(params.size()), board, view.indices[terms[i].k],
+                                 view.pose, warp, options.samples_per_circle, &(*jacobians)[i]);
+      },
+      options.num_threads);
   return std::all_of(ok.begin(), ok.end(), [](char c) { return c != 0; });
 }
 
@@ -337,10 +338,11 @@ BundleSummary SolveBundle(const BundleOptions& options, const BoardSpec& board, 
   for (int round = 0; round < max_rounds; ++round) {
     std::vector<OffsetJacobian> offset_jacobians;
     if (with_offset_jacobian &&
-        !ComputeOffsetJacobians(options, board, model, width, height, *params, *views, warp,
-                                terms, &offset_jacobians)) {
-      summary.message = "a circle's distorted image cannot be evaluated at the start point "
-                        "(part of it behind the camera?)";
+        !ComputeOffsetJacobians(options, board, model, width, height, *params, *views, warp, terms,
+                                &offset_jacobians)) {
+      summary.message =
+          "a circle's distorted image cannot be evaluated at the start point "
+          "(part of it behind the camera?)";
       return summary;
     }
     const std::vector<double> start = *params;
@@ -386,8 +388,8 @@ bool EccentricityJacobianAt(const Camera& camera, const BoardSpec& board, int in
                             const double* pose, const double* board_warp, int samples_per_circle,
                             Eigen::Matrix<double, 2, Eigen::Dynamic, Eigen::RowMajor>* jacobian) {
   return EccentricityJacobian(camera.model(), camera.width(), camera.height(),
-                              camera.params().data(), camera.info().num_params, board, index,
-                              pose, board_warp, samples_per_circle, jacobian);
+                              camera.params().data(), camera.info().num_params, board, index, pose,
+                              board_warp, samples_per_circle, jacobian);
 }
 
 }  // namespace circlemetry::internal

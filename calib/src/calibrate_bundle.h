@@ -9,8 +9,8 @@
 #include <vector>
 
 #include "circlemetry/calib/board.h"
-#include "circlemetry/core/camera.h"
 #include "circlemetry/calib/uncertainty.h"
+#include "circlemetry/core/camera.h"
 
 namespace circlemetry::internal {
 
@@ -20,9 +20,9 @@ enum class MeasurementModel {
 };
 
 struct BundleView {
-  std::vector<int> indices;                // board circle indices
-  std::vector<Eigen::Vector2d> observed;   // measurement per circle (px)
-  double pose[6] = {0, 0, 0, 0, 0, 0};     // rvec, tvec (camera_from_board)
+  std::vector<int> indices;               // board circle indices
+  std::vector<Eigen::Vector2d> observed;  // measurement per circle (px)
+  double pose[6] = {0, 0, 0, 0, 0, 0};    // rvec, tvec (camera_from_board)
 };
 
 struct BundleOptions {

@@ -12,9 +12,9 @@ namespace circlemetry::internal {
 
 // The used views as bundle views (observations = measured centres, poses not yet set).
 struct PreparedViews {
-  std::vector<int> input_index;          // which input view each bundle view came from
+  std::vector<int> input_index;  // which input view each bundle view came from
   std::vector<BundleView> bundle;
-  std::vector<std::string> rejection;    // per input view; empty = used
+  std::vector<std::string> rejection;  // per input view; empty = used
 };
 
 // mrcal_optimize on the prepared views, seeded with a pinhole `seed_focal_px` and the image centre,

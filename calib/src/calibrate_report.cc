@@ -34,7 +34,8 @@ json UncertaintyJson(const CalibrationUncertainty& u, LensModelId model) {
   json cov = json::array();
   for (int r = 0; r < u.intrinsics_covariance.rows(); ++r) {
     json row = json::array();
-    for (int c = 0; c < u.intrinsics_covariance.cols(); ++c) row.push_back(u.intrinsics_covariance(r, c));
+    for (int c = 0; c < u.intrinsics_covariance.cols(); ++c)
+      row.push_back(u.intrinsics_covariance(r, c));
     cov.push_back(row);
   }
   j["covariance"] = cov;
@@ -50,8 +51,9 @@ json UncertaintyJson(const CalibrationUncertainty& u, LensModelId model) {
          {"intrinsics_only_rms_stddev_px", p.intrinsics_only_rms_stddev_px}});
   }
   // Which definition the unprefixed numbers follow (uncertainty.h, docs/calibration.md).
-  j["projection_rule"] = "mrcal: mean over the board frames, with the poses' and intrinsics' "
-                         "covariance; intrinsics_only_*: camera-frame point, intrinsics alone";
+  j["projection_rule"] =
+      "mrcal: mean over the board frames, with the poses' and intrinsics' "
+      "covariance; intrinsics_only_*: camera-frame point, intrinsics alone";
   j["projection"] = proj;
   return j;
 }
@@ -69,9 +71,8 @@ json ResultJson(const CalibrationResult& r) {
   if (!r.start_params.empty()) {
     // Where the solve began (docs/calibration.md, "The start"), so a report shows what the
     // method itself moved.
-    j["start"] = {{"params", r.start_params},
-                  {"rms_px", r.start_rms_px},
-                  {"time_s", r.start_time_s}};
+    j["start"] = {
+        {"params", r.start_params}, {"rms_px", r.start_rms_px}, {"time_s", r.start_time_s}};
   }
   if (r.board_warp_estimated) {
     // (k_x, k_y) of CalibrationOptions::estimate_board_warp: sags at the board's centre lines.
@@ -174,8 +175,10 @@ std::string FormatCalibrationComparison(const std::vector<CalibrationResult>& re
   out << buf;
   for (const auto& r : results) {
     const bool have = r.status != CalibrationStatus::kFailed;
-    if (have) std::snprintf(buf, sizeof buf, " %16.5f %10s", r.rms_px, "");
-    else std::snprintf(buf, sizeof buf, " %16s %10s", "n/a", "");
+    if (have)
+      std::snprintf(buf, sizeof buf, " %16.5f %10s", r.rms_px, "");
+    else
+      std::snprintf(buf, sizeof buf, " %16s %10s", "n/a", "");
     out << buf;
     if (&r != &ours) {
       if (have && ours.status != CalibrationStatus::kFailed) {
@@ -281,7 +284,8 @@ cv::Mat DrawCalibrationOverlay(const cv::Mat& image, const ViewObservations& obs
   } else {
     bgr = gray8.clone();
   }
-  const int thick = std::max(1, static_cast<int>(std::lround(std::max(bgr.cols, bgr.rows) / 1500.0)));
+  const int thick =
+      std::max(1, static_cast<int>(std::lround(std::max(bgr.cols, bgr.rows) / 1500.0)));
   constexpr int kShift = 4;  // sub-pixel drawing
   auto P = [](const Eigen::Vector2d& p) {
     return cv::Point(static_cast<int>(std::lround(p.x() * (1 << kShift))),
@@ -290,15 +294,18 @@ cv::Mat DrawCalibrationOverlay(const cv::Mat& image, const ViewObservations& obs
   for (const auto& c : observations.circles) {
     const EllipseParams& e = c.ellipse;
     if (e.a > 0 && e.b > 0) {
-      cv::ellipse(bgr, P(e.center()),
-                  cv::Size(static_cast<int>(e.a * (1 << kShift)), static_cast<int>(e.b * (1 << kShift))),
-                  e.angle_rad * 180.0 / M_PI, 0, 360, cv::Scalar(0, 200, 0), thick, cv::LINE_AA, kShift);
+      cv::ellipse(
+          bgr, P(e.center()),
+          cv::Size(static_cast<int>(e.a * (1 << kShift)), static_cast<int>(e.b * (1 << kShift))),
+          e.angle_rad * 180.0 / M_PI, 0, 360, cv::Scalar(0, 200, 0), thick, cv::LINE_AA, kShift);
     }
     const double arm = 4.0 * thick;
-    cv::line(bgr, P(c.center_px - Eigen::Vector2d(arm, 0)), P(c.center_px + Eigen::Vector2d(arm, 0)),
-             cv::Scalar(0, 0, 255), thick, cv::LINE_AA, kShift);
-    cv::line(bgr, P(c.center_px - Eigen::Vector2d(0, arm)), P(c.center_px + Eigen::Vector2d(0, arm)),
-             cv::Scalar(0, 0, 255), thick, cv::LINE_AA, kShift);
+    cv::line(bgr, P(c.center_px - Eigen::Vector2d(arm, 0)),
+             P(c.center_px + Eigen::Vector2d(arm, 0)), cv::Scalar(0, 0, 255), thick, cv::LINE_AA,
+             kShift);
+    cv::line(bgr, P(c.center_px - Eigen::Vector2d(0, arm)),
+             P(c.center_px + Eigen::Vector2d(0, arm)), cv::Scalar(0, 0, 255), thick, cv::LINE_AA,
+             kShift);
   }
   for (const auto& r : view.circles) {
     cv::line(bgr, P(r.observed_px), P(r.observed_px + residual_scale * r.residual_px),

@@ -7,8 +7,8 @@
 #include <cmath>
 
 #include "circlemetry/calib/calibrate.h"
-#include "circlemetry/core/errors.h"
 #include "circlemetry/calib/uncertainty.h"
+#include "circlemetry/core/errors.h"
 #include "circlemetry/core/parallel.h"
 
 namespace circlemetry {

@@ -35,7 +35,8 @@ std::vector<double> ClosedFormSeed(const LensModelInfo& info, const BoardSpec& b
     object.emplace_back();
     image.emplace_back();
     for (size_t k = 0; k < v.indices.size(); ++k) {
-      const Eigen::Vector3d X = board.CircleCenter(v.indices[k] / board.cols, v.indices[k] % board.cols);
+      const Eigen::Vector3d X =
+          board.CircleCenter(v.indices[k] / board.cols, v.indices[k] % board.cols);
       object.back().emplace_back(static_cast<float>(X.x()), static_cast<float>(X.y()), 0.0f);
       image.back().emplace_back(static_cast<float>(v.observed[k].x()),
                                 static_cast<float>(v.observed[k].y()));
@@ -43,8 +44,8 @@ std::vector<double> ClosedFormSeed(const LensModelInfo& info, const BoardSpec& b
   }
   double focal = 0.0;
   try {
-    const cv::Mat K = cv::initCameraMatrix2D(object, image, cv::Size(image_size.x(), image_size.y()),
-                                             1.0);
+    const cv::Mat K =
+        cv::initCameraMatrix2D(object, image, cv::Size(image_size.x(), image_size.y()), 1.0);
     focal = 0.5 * (K.at<double>(0, 0) + K.at<double>(1, 1));
   } catch (const cv::Exception&) {
     focal = 0.0;
@@ -133,8 +134,7 @@ StartSummary SolveStart(const CalibrationOptions& options, const BoardSpec& boar
     for (const auto* g : groups) s.insert(g->begin(), g->end());
     return s;
   };
-  for (const std::set<int>& fixed :
-       {with({&centre, &distortion}), with({&distortion}), with({})}) {
+  for (const std::set<int>& fixed : {with({&centre, &distortion}), with({&distortion}), with({})}) {
     // A stage that frees nothing new (a pinhole model, fixed groups) is left out.
     if (stage_fixed.empty() || stage_fixed.back() != fixed) stage_fixed.push_back(fixed);
   }
@@ -174,8 +174,8 @@ StartSummary SolveStart(const CalibrationOptions& options, const BoardSpec& boar
                          &core, views, nullptr);
       std::copy(core.begin(), core.end(), params->begin());
     } else {
-      last = SolveBundle(bundle, board, options.lens_model, image_size.x(), image_size.y(),
-                         params, views, nullptr);
+      last = SolveBundle(bundle, board, options.lens_model, image_size.x(), image_size.y(), params,
+                         views, nullptr);
     }
     const BundleSummary& b = last;
     ++summary.stages;

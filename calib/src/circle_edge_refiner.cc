@@ -76,16 +76,16 @@ CircleEdgeResult Refine(const cv::Mat& img, const EllipseParams& initial,
     const double w_out = first ? outer : std::min(inner, outer);
     // A coarse step only where the window is wide (≥ 64 samples across it remain); the short
     // windows of small circles keep the fine step, which their plateau estimates need.
-    const double step = coarse_pass ? std::max(opt.step_px, std::min(opt.initial_step_px,
-                                                                     (w_in + w_out) / 64.0))
-                                    : opt.step_px;
+    const double step =
+        coarse_pass ? std::max(opt.step_px, std::min(opt.initial_step_px, (w_in + w_out) / 64.0))
+                    : opt.step_px;
     const double ca = std::cos(e.angle_rad), sa = std::sin(e.angle_rad);
     // Every sample lies within a + max(w_in, w_out) of the centre (+1 for the bilinear neighbour);
     // with neighbours, the background is also read as far out as `outer`.
     const int reach = int(std::ceil(e.a + std::max(w_in, per_ray ? outer : w_out))) + 2;
-    const Patch<Pixel> patch(img, cv::Rect(int(std::floor(e.cx)) - reach,
-                                           int(std::floor(e.cy)) - reach, 2 * reach + 1,
-                                           2 * reach + 1));
+    const Patch<Pixel> patch(
+        img, cv::Rect(int(std::floor(e.cx)) - reach, int(std::floor(e.cy)) - reach, 2 * reach + 1,
+                      2 * reach + 1));
     std::vector<EdgeSample> samples;
     samples.reserve(rays);
     // Per ray: index into `samples` of a free profile, or into `truncated` (as −1 − index).
@@ -135,8 +135,7 @@ CircleEdgeResult Refine(const cv::Mat& img, const EllipseParams& initial,
           const double deep = std::max(w_in, std::min(2 * outer, 0.95 * e.b));
           const double t_step = std::min(step, (deep + end) / 32);
           // The neighbours' blur is predicted from the edge width the previous pass measured.
-          if (SampleTruncatedProfile(patch, p, n, deep, end, t_step, near, model_sigma,
-                                     &t)) {
+          if (SampleTruncatedProfile(patch, p, n, deep, end, t_step, near, model_sigma, &t)) {
             slot.push_back(-1 - int(truncated.size()));
             all_levels.push_back(t.end_level());
             truncated.push_back(std::move(t));
@@ -175,8 +174,9 @@ CircleEdgeResult Refine(const cv::Mat& img, const EllipseParams& initial,
       }
       // Whatever dark the free profiles meet (a circle that is no candidate) only lowers their
       // levels: the upper quartile, towards the background.
-      const double background = predicted.size() >= 6 ? QuantileAlong(predicted, 0.75, direction)
-                                : BackgroundLevel(free_levels, all_levels, direction);
+      const double background = predicted.size() >= 6
+                                    ? QuantileAlong(predicted, 0.75, direction)
+                                    : BackgroundLevel(free_levels, all_levels, direction);
       // Back into ray order, so that the point set keeps its opposite pairs in sequence.
       std::vector<EdgeSample> ordered;
       ordered.reserve(slot.size());
@@ -204,7 +204,8 @@ CircleEdgeResult Refine(const cv::Mat& img, const EllipseParams& initial,
     const double contrast = Median(contrasts);
     if (std::abs(contrast) < opt.min_contrast * contrast_scale) {
       std::ostringstream os;
-      os << "edge contrast " << std::abs(contrast) << " DN below " << opt.min_contrast * contrast_scale;
+      os << "edge contrast " << std::abs(contrast) << " DN below "
+         << opt.min_contrast * contrast_scale;
       res.reason = os.str();
       return res;
     }
@@ -240,8 +241,8 @@ CircleEdgeResult Refine(const cv::Mat& img, const EllipseParams& initial,
     res.edge_points = std::move(pts);
     res.contrast = std::abs(contrast);
     // A truncated profile misses its tail: its spread only counts when few profiles are free.
-    res.edge_spread_px = free_spreads.size() >= 8 && !truncated.empty() ? Median(free_spreads)
-                                                                         : Median(spreads);
+    res.edge_spread_px =
+        free_spreads.size() >= 8 && !truncated.empty() ? Median(free_spreads) : Median(spreads);
     // The width the next pass predicts the neighbours' blur with: the inner halves of the
     // truncated profiles see the same edge untouched.
     if (!inner_spreads.empty()) {

@@ -29,8 +29,9 @@ EllipseParams MomentEllipse(const BlobCandidate& c) {
 }
 
 // Board indices for the accepted fits `fits[kept[k]]` (ord.board_index[k] labels kept[k]).
-GridOrderingResult OrderFits(const std::vector<CircleEdgeResult>& fits, const std::vector<int>& kept,
-                             const BoardSpec& board, const GridOrderingOptions& options) {
+GridOrderingResult OrderFits(const std::vector<CircleEdgeResult>& fits,
+                             const std::vector<int>& kept, const BoardSpec& board,
+                             const GridOrderingOptions& options) {
   std::vector<Eigen::Vector2d> centers;
   std::vector<double> radii;
   for (int i : kept) {
@@ -60,7 +61,8 @@ std::vector<CircleEdgeResult> RecoverMissingCircles(const cv::Mat& gray, const B
     labelled.push_back(e.center());
   }
   std::vector<CircleEdgeResult> recovered;
-  for (const PredictedCircle& p : PredictMissingCircles(board, labels, labelled, gray.cols, gray.rows)) {
+  for (const PredictedCircle& p :
+       PredictMissingCircles(board, labels, labelled, gray.cols, gray.rows)) {
     const double r_pred = std::sqrt(p.ellipse.a * p.ellipse.b);
     CircleEdgeOptions eo = opt.edges;
     eo.outer_clearance_px = std::max(1.5, 0.5 * (p.spacing_px - 2 * r_pred));
@@ -96,7 +98,8 @@ std::vector<CircleEdgeResult> RecoverMissingCircles(const cv::Mat& gray, const B
 // √(ab) / √|step_u × step_v| is r / √|S_u × S_v| in every view, whatever the tilt or distortion.
 // Returns the measured-to-spec ratio of that number (median over the circles with both
 // neighbours), or 0 when too few circles have them.
-double CircleSizeToSpacingRatio(const BoardSpec& board, const std::vector<CircleObservation>& circles) {
+double CircleSizeToSpacingRatio(const BoardSpec& board,
+                                const std::vector<CircleObservation>& circles) {
   std::vector<const CircleObservation*> by_index(board.NumCircles(), nullptr);
   for (const CircleObservation& c : circles) {
     if (c.index >= 0 && c.index < board.NumCircles()) by_index[c.index] = &c;
@@ -159,15 +162,18 @@ Attempt DetectOnce(const cv::Mat& gray, const BoardSpec& board, const DetectorOp
     clearance[i] = std::isfinite(gap) ? std::max(1.5, 0.5 * gap) : 0.0;
   }
   std::vector<CircleEdgeResult> fits(n);
-  ParallelFor(0, n, [&](int i) {
-    CircleEdgeOptions eo = opt.edges;
-    eo.outer_clearance_px = clearance[i];
-    // The coarse boundary is off by up to about one reduced pixel.
-    if (eo.initial_half_window_px <= 0) {
-      eo.initial_half_window_px = std::max(eo.min_half_window_px, 1.5 * st.downscale + 2.0);
-    }
-    fits[i] = RefineCircleEdge(gray, MomentEllipse(cands[i]), eo);
-  }, opt.parallel ? 0 : 1);
+  ParallelFor(
+      0, n,
+      [&](int i) {
+        CircleEdgeOptions eo = opt.edges;
+        eo.outer_clearance_px = clearance[i];
+        // The coarse boundary is off by up to about one reduced pixel.
+        if (eo.initial_half_window_px <= 0) {
+          eo.initial_half_window_px = std::max(eo.min_half_window_px, 1.5 * st.downscale + 2.0);
+        }
+        fits[i] = RefineCircleEdge(gray, MomentEllipse(cands[i]), eo);
+      },
+      opt.parallel ? 0 : 1);
   // Tight gaps: circles whose neighbours come closer than a blurred edge is wide are measured
   // again between the neighbours' contours (tight_gap_refinement.h).
   std::vector<EllipseParams> coarse(n);
@@ -210,8 +216,8 @@ Attempt DetectOnce(const cv::Mat& gray, const BoardSpec& board, const DetectorOp
       }
       GridOrderingResult again = OrderFits(fits, kept_more, board, opt.ordering);
       // The recovered circles must only add labels: if the first labelling changes, keep it.
-      bool consistent = again.status == GridOrderingStatus::kOk ||
-                        again.status == GridOrderingStatus::kPartial;
+      bool consistent =
+          again.status == GridOrderingStatus::kOk || again.status == GridOrderingStatus::kPartial;
       for (size_t k = 0; consistent && k < ord.board_index.size(); ++k) {
         consistent = ord.board_index[k] < 0 || again.board_index[k] == ord.board_index[k];
       }
@@ -243,8 +249,9 @@ Attempt DetectOnce(const cv::Mat& gray, const BoardSpec& board, const DetectorOp
       c.num_edge_points = f.edge_points.size();
       obs.circles.push_back(c);
     }
-    std::sort(obs.circles.begin(), obs.circles.end(),
-              [](const CircleObservation& a, const CircleObservation& b) { return a.index < b.index; });
+    std::sort(
+        obs.circles.begin(), obs.circles.end(),
+        [](const CircleObservation& a, const CircleObservation& b) { return a.index < b.index; });
   }
   // A lattice that fits the board's rows and columns can still come from another board: the
   // circles' size relative to their spacing tells (the iterate and exact methods need the true
@@ -339,8 +346,8 @@ DetectionResult DetectCircleGrid(const cv::Mat& image, const BoardSpec& board,
     Attempt finer = DetectOnce(gray, board, options, source, scale);
     ++attempts;
     if (rank(finer) > rank(at) ||
-        (rank(finer) == rank(at) && finer.result.observations.circles.size() >
-                                        at.result.observations.circles.size())) {
+        (rank(finer) == rank(at) &&
+         finer.result.observations.circles.size() > at.result.observations.circles.size())) {
       at = std::move(finer);
     }
   }

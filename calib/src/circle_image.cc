@@ -43,7 +43,8 @@ void InPlaneAxes(const Circle3d& c, Eigen::Vector3d* u, Eigen::Vector3d* v) {
 // which is several times cheaper than n calls of cos and sin.
 class UnitCircleWalk {
  public:
-  explicit UnitCircleWalk(int n) : n_(n), step_c_(std::cos(kTwoPi / n)), step_s_(std::sin(kTwoPi / n)) {}
+  explicit UnitCircleWalk(int n)
+      : n_(n), step_c_(std::cos(kTwoPi / n)), step_s_(std::sin(kTwoPi / n)) {}
   // Angle k; must be called with k = 0, 1, 2, ... in order.
   void At(int k, double* c, double* s) {
     if (k % 32 == 0) {
@@ -83,7 +84,8 @@ Circle3d CircleOnPlane(const Eigen::Matrix3d& R_camera_from_plane,
   return c;
 }
 
-std::vector<Eigen::Vector2d> SampleCircleImage(const Camera& camera, const Circle3d& circle, int n) {
+std::vector<Eigen::Vector2d> SampleCircleImage(const Camera& camera, const Circle3d& circle,
+                                               int n) {
   CheckCircle(circle, n, 1, "SampleCircleImage");
   Eigen::Vector3d u, v;
   InPlaneAxes(circle, &u, &v);
@@ -112,8 +114,10 @@ Eigen::Vector2d DistortedImageCenter(const Camera& camera, const Circle3d& circl
   opt.method = EllipseFitMethod::kHyperLS;
   const EllipseFitResult fit = FitEllipse(samples, opt);
   if (!fit.ok()) {
-    throw std::runtime_error("DistortedImageCenter: the circle's image is not an ellipse-like "
-                             "curve (" + fit.message + ")");
+    throw std::runtime_error(
+        "DistortedImageCenter: the circle's image is not an ellipse-like "
+        "curve (" +
+        fit.message + ")");
   }
   return fit.ellipse.center();
 }

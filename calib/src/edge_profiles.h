@@ -18,8 +18,9 @@
 namespace circlemetry::edge_profiles {
 
 // A copy of the image rectangle one pass samples. Profiles run radially, so consecutive samples hit
-// different rows; in a 9216-px-wide frame every row is another page, and sampling the frame directly
-// spent most of its time on cache and TLB misses. The copy is read row by row and stays in cache.
+// different rows; in a 9216-px-wide frame every row is another page, and sampling the frame
+// directly spent most of its time on cache and TLB misses. The copy is read row by row and stays in
+// cache.
 template <typename Pixel>
 struct Patch {
   cv::Mat pixels;
@@ -106,8 +107,12 @@ struct Neighbour {
   Eigen::Vector2d center;
   double c, s, inv_a, inv_b, min_axis;
   explicit Neighbour(const EllipseParams& q)
-      : center(q.center()), c(std::cos(q.angle_rad)), s(std::sin(q.angle_rad)), inv_a(1 / q.a),
-        inv_b(1 / q.b), min_axis(std::min(q.a, q.b)) {}
+      : center(q.center()),
+        c(std::cos(q.angle_rad)),
+        s(std::sin(q.angle_rad)),
+        inv_a(1 / q.a),
+        inv_b(1 / q.b),
+        min_axis(std::min(q.a, q.b)) {}
   // x in the frame where the ellipse is the unit circle.
   Eigen::Vector2d Local(const Eigen::Vector2d& x) const {
     return {(c * x.x() + s * x.y()) * inv_a, (-s * x.x() + c * x.y()) * inv_b};

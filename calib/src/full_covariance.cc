@@ -45,8 +45,7 @@ template <typename Model>
 bool ProjectedPointJacobian(const std::vector<double>& params, const double* pose,
                             const Eigen::Vector3d& X, const Eigen::Vector2d& basis,
                             const Eigen::Vector2d& warp, Eigen::Vector2d* projected,
-                            Eigen::MatrixXd* J_intr, Matrix26* J_pose,
-                            Eigen::Matrix2d* J_warp) {
+                            Eigen::MatrixXd* J_intr, Matrix26* J_pose, Eigen::Matrix2d* J_warp) {
   constexpr int kN = Model::kNumParams;
   using Jet = ceres::Jet<double, kN + kPoseSize + kWarpSize>;
   Jet intr[kN];
@@ -88,8 +87,8 @@ ViewBlocks AccumulateView(const BundleOptions& options, const BoardSpec& board,
   out.A = Eigen::MatrixXd::Zero(ng, ng);
   out.B = Eigen::Matrix<double, Eigen::Dynamic, 6>::Zero(ng, 6);
   const bool exact = options.model == MeasurementModel::kDistortedImageCenter;
-  const Eigen::Vector2d w = warp != nullptr ? Eigen::Vector2d(warp[0], warp[1])
-                                            : Eigen::Vector2d::Zero();
+  const Eigen::Vector2d w =
+      warp != nullptr ? Eigen::Vector2d(warp[0], warp[1]) : Eigen::Vector2d::Zero();
   Eigen::MatrixXd J_global(2, ng);
   for (size_t k = 0; k < view.indices.size(); ++k) {
     const int index = view.indices[k];

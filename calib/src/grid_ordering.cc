@@ -23,7 +23,8 @@ double Cross(const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
 class PointIndex {
  public:
   PointIndex(const std::vector<Eigen::Vector2d>& pts, double cell) : pts_(pts), cell_(cell) {
-    for (size_t i = 0; i < pts.size(); ++i) buckets_[Key(Cell(pts[i].x()), Cell(pts[i].y()))].push_back(i);
+    for (size_t i = 0; i < pts.size(); ++i)
+      buckets_[Key(Cell(pts[i].x()), Cell(pts[i].y()))].push_back(i);
   }
   // Nearest point within `radius` of q, or −1.
   int Nearest(const Eigen::Vector2d& q, double radius) const {
@@ -46,7 +47,8 @@ class PointIndex {
   // The k nearest other points of point i (brute force is fine for seeds).
   std::vector<int> Neighbours(int i, int k) const {
     std::vector<int> idx;
-    for (size_t j = 0; j < pts_.size(); ++j) if (int(j) != i) idx.push_back(j);
+    for (size_t j = 0; j < pts_.size(); ++j)
+      if (int(j) != i) idx.push_back(j);
     k = std::min<int>(k, idx.size());
     std::partial_sort(idx.begin(), idx.begin() + k, idx.end(), [&](int a, int b) {
       return (pts_[a] - pts_[i]).squaredNorm() < (pts_[b] - pts_[i]).squaredNorm();
@@ -110,11 +112,12 @@ bool MakeSquareSeed(const std::vector<Eigen::Vector2d>& pts, const PointIndex& i
   if (Cross(v1, v2) < 0) v2 = -v2;
   Eigen::Vector2d e1 = 0.5 * (v1 - (pts[opp1] - p));
   Eigen::Vector2d e2 = Cross(v1, pts[j2] - p) > 0 ? 0.5 * ((pts[j2] - p) - (pts[opp2] - p))
-                                                   : 0.5 * ((pts[opp2] - p) - (pts[j2] - p));
+                                                  : 0.5 * ((pts[opp2] - p) - (pts[j2] - p));
   // Under strong foreshortening an asymmetric grid's second neighbours can be nearer than the
   // diagonal ones; then the true lattice steps are the half-diagonals of this cross.
   const double tol = 0.2 * std::min(e1.norm(), e2.norm());
-  if (index.Nearest(p + 0.5 * (e1 + e2), tol) >= 0 && index.Nearest(p + 0.5 * (e1 - e2), tol) >= 0) {
+  if (index.Nearest(p + 0.5 * (e1 + e2), tol) >= 0 &&
+      index.Nearest(p + 0.5 * (e1 - e2), tol) >= 0) {
     const Eigen::Vector2d f1 = 0.5 * (e1 - e2), f2 = 0.5 * (e1 + e2);
     e1 = f1;
     e2 = f2;
@@ -237,11 +240,11 @@ Cell2 RotateSixth(const Cell2& c) {
 // grown node (a, b) = centre + a·e1 + b·e2 maps to a cell, and the lattice's proper rotations.
 struct LatticeGeometry {
   bool (*make_seed)(const std::vector<Eigen::Vector2d>&, const PointIndex&, int, Seed*);
-  bool diagonal_nodes;          // node (a, b) → cell (a − b, a + b), else (a, b)
-  int num_rotations;            // 4 (square lattice) or 6 (triangular)
+  bool diagonal_nodes;  // node (a, b) → cell (a − b, a + b), else (a, b)
+  int num_rotations;    // 4 (square lattice) or 6 (triangular)
   Cell2 (*rotate_step)(const Cell2&);
-  std::vector<Node> node_steps;  // growth directions between lattice neighbours
-  int max_x;                    // largest board cell x (placement shifts span 0 … max_x)
+  std::vector<Node> node_steps;      // growth directions between lattice neighbours
+  int max_x;                         // largest board cell x (placement shifts span 0 … max_x)
   std::map<Cell2, int> board_cells;  // cell → board index
 
   Cell2 ToCell(const Node& n) const {
@@ -327,9 +330,8 @@ GridOrderingResult OrderCircleGrid(const std::vector<Eigen::Vector2d>& pts,
     if (geometry.make_seed(pts, index, i, &s)) seeds.push_back(s);
   }
   if (seeds.empty()) {
-    res.message = std::string("no circle has ") +
-                  (geometry.num_rotations == 6 ? "six" : "four") + " lattice neighbours among " +
-                  std::to_string(pts.size()) + " candidates";
+    res.message = std::string("no circle has ") + (geometry.num_rotations == 6 ? "six" : "four") +
+                  " lattice neighbours among " + std::to_string(pts.size()) + " candidates";
     return res;
   }
   // Prefer clean crosses near the middle of all seeds (board circles outnumber clutter).
@@ -362,7 +364,10 @@ GridOrderingResult OrderCircleGrid(const std::vector<Eigen::Vector2d>& pts,
     for (const auto& [cell, idx] : board_cells) {
       const Cell2 r = geometry.Rotate(cell, k);
       auto it = board_cells.find({r.first - minx + board_minx, r.second - miny + board_miny});
-      if (it == board_cells.end()) { ok = false; break; }
+      if (it == board_cells.end()) {
+        ok = false;
+        break;
+      }
       perm[idx] = it->second;
     }
     if (ok) symmetries.push_back(perm);
@@ -402,8 +407,10 @@ GridOrderingResult OrderCircleGrid(const std::vector<Eigen::Vector2d>& pts,
           bool fits = true;
           for (int m = 0; m < n && fits; ++m) {
             auto it = board_cells.find({rc[m].first + tx, rc[m].second + ty});
-            if (it == board_cells.end()) fits = false;
-            else pl.index[m] = it->second;
+            if (it == board_cells.end())
+              fits = false;
+            else
+              pl.index[m] = it->second;
           }
           if (fits) placements.push_back(std::move(pl));
         }
@@ -432,9 +439,15 @@ GridOrderingResult OrderCircleGrid(const std::vector<Eigen::Vector2d>& pts,
       for (const std::vector<int>& g : symmetries) {
         bool same = true;
         for (int m = 0; m < n && same; ++m) same = g[placements[0].index[m]] == pl.index[m];
-        if (same) { equivalent = true; break; }
+        if (same) {
+          equivalent = true;
+          break;
+        }
       }
-      if (!equivalent) { certain = false; break; }
+      if (!equivalent) {
+        certain = false;
+        break;
+      }
     }
     if (!certain) {
       r.status = GridOrderingStatus::kPartialAmbiguous;

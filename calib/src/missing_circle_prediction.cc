@@ -9,11 +9,10 @@
 
 namespace circlemetry {
 
-std::vector<PredictedCircle> PredictMissingCircles(const BoardSpec& board,
-                                                   const std::vector<int>& labelled_index,
-                                                   const std::vector<Eigen::Vector2d>& labelled_center,
-                                                   int image_width, int image_height,
-                                                   int neighbours) {
+std::vector<PredictedCircle> PredictMissingCircles(
+    const BoardSpec& board, const std::vector<int>& labelled_index,
+    const std::vector<Eigen::Vector2d>& labelled_center, int image_width, int image_height,
+    int neighbours) {
   std::vector<PredictedCircle> out;
   const int total = board.NumCircles();
   std::vector<bool> found(total, false);
@@ -24,7 +23,8 @@ std::vector<PredictedCircle> PredictMissingCircles(const BoardSpec& board,
   // Nearest-neighbour distance on the board (the lattice step); neighbours farther than three
   // steps describe a different part of a curved (distorted) grid.
   double step = std::numeric_limits<double>::infinity();
-  for (int j = 1; j < total; ++j) step = std::min(step, (board_xy[j] - board_xy[0]).head<2>().norm());
+  for (int j = 1; j < total; ++j)
+    step = std::min(step, (board_xy[j] - board_xy[0]).head<2>().norm());
 
   for (int missing = 0; missing < total; ++missing) {
     if (found[missing]) continue;

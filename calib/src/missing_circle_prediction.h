@@ -13,9 +13,9 @@
 namespace circlemetry {
 
 struct PredictedCircle {
-  int index = -1;          // board index
-  EllipseParams ellipse;   // predicted image of the circle's outline, px
-  double spacing_px = 0;   // local distance to the nearest board neighbour in the image
+  int index = -1;         // board index
+  EllipseParams ellipse;  // predicted image of the circle's outline, px
+  double spacing_px = 0;  // local distance to the nearest board neighbour in the image
 };
 
 // `labelled_index[k]` is the board index of the circle centred at `labelled_center[k]`. For every
@@ -23,10 +23,9 @@ struct PredictedCircle {
 // circles nearest to it on the board (perspective and, locally, lens distortion follow), and the
 // circle's outline is carried through it. Circles whose prediction leaves the image (by more than
 // its radius) or has fewer than 4 labelled circles around it (within 3 spacings) are not predicted.
-std::vector<PredictedCircle> PredictMissingCircles(const BoardSpec& board,
-                                                   const std::vector<int>& labelled_index,
-                                                   const std::vector<Eigen::Vector2d>& labelled_center,
-                                                   int image_width, int image_height,
-                                                   int neighbours = 8);
+std::vector<PredictedCircle> PredictMissingCircles(
+    const BoardSpec& board, const std::vector<int>& labelled_index,
+    const std::vector<Eigen::Vector2d>& labelled_center, int image_width, int image_height,
+    int neighbours = 8);
 
 }  // namespace circlemetry

@@ -2,17 +2,17 @@
 // docs/algorithms.md#mrcal).
 //
 // The board maps onto mrcal's single-spacing W×H grid directly: symmetric (i, j) → (row i, col j);
-// asymmetric (i, j) at ((2j + i mod 2)·s, i·s) → dense (2·cols)×rows grid, col 2j + i mod 2, with the
-// other half of the grid missing. Missing points get weight −1 and x = y = NaN, which both the C
-// optimiser and mrcal 2.2's (buggy) seeding respect; we seed poses with our own solvePnP on the
+// asymmetric (i, j) at ((2j + i mod 2)·s, i·s) → dense (2·cols)×rows grid, col 2j + i mod 2, with
+// the other half of the grid missing. Missing points get weight −1 and x = y = NaN, which both the
+// C optimiser and mrcal 2.2's (buggy) seeding respect; we seed poses with our own solvePnP on the
 // valid points anyway, so that the seeding cannot matter. A hexagonal board (rows s·√3/2 apart,
 // columns s/2) is no single-spacing grid: mrcal cannot model it, and the run says so (kFailed with
 // that reason, so a comparison table shows mrcal as not applicable).
 #include <algorithm>
 #include <cmath>
 #include <limits>
-#include <stdexcept>
 #include <opencv2/calib3d.hpp>
+#include <stdexcept>
 
 #include "calibrate_internal.h"
 #include "circlemetry/core/errors.h"
@@ -33,8 +33,10 @@ MrcalRunSummary RunMrcal(const CalibrationOptions& options, const BoardSpec& boa
   MrcalRunSummary summary;
   if (board.pattern == BoardPattern::kHexagonalCircles) {
     // Prefixed "mrcal: " by the caller.
-    summary.message = "its board model is a grid with one spacing for rows and columns, so it "
-                      "cannot calibrate a " + ToString(board.pattern) + " board";
+    summary.message =
+        "its board model is a grid with one spacing for rows and columns, so it "
+        "cannot calibrate a " +
+        ToString(board.pattern) + " board";
     return summary;
   }
   const LensModelInfo& info = GetLensModelInfo(options.lens_model);
@@ -47,8 +49,9 @@ MrcalRunSummary RunMrcal(const CalibrationOptions& options, const BoardSpec& boa
   const bool fix_focal = Has(options.fixed_groups, ParamGroup::kFocal);
   const bool fix_center = Has(options.fixed_groups, ParamGroup::kPrincipalPoint);
   if (fix_focal != fix_center) {
-    throw InputError("calibration options: mrcal can hold only the whole core (focal length and "
-                     "principal point) fixed, not one of them");
+    throw InputError(
+        "calibration options: mrcal can hold only the whole core (focal length and "
+        "principal point) fixed, not one of them");
   }
   const bool fix_core = fix_focal && fix_center;
   const bool fix_distortion = Has(options.fixed_groups, ParamGroup::kDistortion);
@@ -150,13 +153,14 @@ MrcalRunSummary RunMrcal(const CalibrationOptions& options, const BoardSpec& boa
     selections.do_apply_outlier_rejection = stage >= 1 && options.mrcal_outlier_rejection;
     if (stage == 1 && !selections.do_optimize_intrinsics_distortions) continue;
     if (stage == 2 && !with_warp) continue;
-    stats = mrcal_optimize(nullptr, -1, nullptr, -1, intrinsics.data(), nullptr, frames.data(),
-                           nullptr, with_warp ? &warp : nullptr, 1, 0, num_frames, 0, 0,
-                           observations.data(), nullptr,
-                           num_frames, 0, pool.data(), &lensmodel, imagersize, selections,
-                           &constants, board.spacing_mm, W, H, false, false);
+    stats =
+        mrcal_optimize(nullptr, -1, nullptr, -1, intrinsics.data(), nullptr, frames.data(), nullptr,
+                       with_warp ? &warp : nullptr, 1, 0, num_frames, 0, 0, observations.data(),
+                       nullptr, num_frames, 0, pool.data(), &lensmodel, imagersize, selections,
+                       &constants, board.spacing_mm, W, H, false, false);
     if (!(stats.rms_reproj_error__pixels >= 0.0) ||
-        !std::all_of(intrinsics.begin(), intrinsics.end(), [](double v) { return std::isfinite(v); })) {
+        !std::all_of(intrinsics.begin(), intrinsics.end(),
+                     [](double v) { return std::isfinite(v); })) {
       summary.message = "mrcal_optimize failed in stage " + std::to_string(stage + 1);
       return summary;
     }

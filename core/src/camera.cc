@@ -138,8 +138,8 @@ UnprojectResult Camera::Unproject(const Eigen::Vector2d& pixel, double tolerance
     x -= step;
   }
   std::ostringstream msg;
-  msg << "undistortion of pixel " << FormatPixel(pixel) << " did not converge in "
-      << max_iterations << " iterations (residual " << result.residual_px << " px)";
+  msg << "undistortion of pixel " << FormatPixel(pixel) << " did not converge in " << max_iterations
+      << " iterations (residual " << result.residual_px << " px)";
   result.reason = msg.str();
   return result;
 }
@@ -151,8 +151,7 @@ Eigen::Vector2d Camera::UndistortPixel(const Eigen::Vector2d& pixel) const {
 }
 
 Eigen::Vector2d Camera::DistortPixel(const Eigen::Vector2d& ideal_pixel) const {
-  return ProjectNormalized(
-      {(ideal_pixel.x() - cx()) / fx(), (ideal_pixel.y() - cy()) / fy()});
+  return ProjectNormalized({(ideal_pixel.x() - cx()) / fx(), (ideal_pixel.y() - cy()) / fy()});
 }
 
 Camera Camera::Rescaled(double scale) const {

@@ -30,18 +30,22 @@ struct CameraKeys {
 
   const char* Of(CameraPart part) const {
     switch (part) {
-      case CameraPart::kImageSize: return image_size;
-      case CameraPart::kFocalLength: return focal;
-      case CameraPart::kPrincipalPoint: return principal;
-      case CameraPart::kDistortion: return distortion;
+      case CameraPart::kImageSize:
+        return image_size;
+      case CameraPart::kFocalLength:
+        return focal;
+      case CameraPart::kPrincipalPoint:
+        return principal;
+      case CameraPart::kDistortion:
+        return distortion;
     }
     return image_size;
   }
 };
 
 // The Camera, refused (InputError naming `source` and the key) when no lens could have it.
-Camera MakeCamera(const std::string& source, const CameraKeys& keys, LensModelId model,
-                  int width, int height, std::vector<double> params);
+Camera MakeCamera(const std::string& source, const CameraKeys& keys, LensModelId model, int width,
+                  int height, std::vector<double> params);
 // K must be [[fx,0,cx],[0,fy,cy],[0,0,1]] with positive focal lengths (no skew in our models).
 void CheckK(const Eigen::Matrix3d& K, const std::string& source, const std::string& key);
 // Our parameter vector: fx, fy, cx, cy, then the distortion.

@@ -34,7 +34,6 @@ std::string FormatList(const std::vector<double>& v, const std::string& sep) {
   return s;
 }
 
-
 namespace {
 std::string Lower(std::string s) {
   for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
@@ -53,8 +52,8 @@ std::string Extension(const std::string& path) {
 
 // Builds the Camera and refuses one no lens could have (camera_plausibility.h), turning every
 // complaint into an InputError that names the file and the key.
-Camera MakeCamera(const std::string& source, const CameraKeys& keys, LensModelId model,
-                  int width, int height, std::vector<double> params) {
+Camera MakeCamera(const std::string& source, const CameraKeys& keys, LensModelId model, int width,
+                  int height, std::vector<double> params) {
   Camera camera;
   try {
     camera = Camera(model, width, height, std::move(params));
@@ -94,7 +93,6 @@ std::vector<double> ParamsFromK(const Eigen::Matrix3d& K, const std::vector<doub
   p.insert(p.end(), dist.begin(), dist.end());
   return p;
 }
-
 
 }  // namespace camera_codec
 
@@ -136,13 +134,15 @@ CameraFile ReadCameraAny(const std::string& path) { return ReadCameraFile(path);
 
 void WriteCameraAny(const std::string& path, const CameraFile& file) {
   switch (FormatFromPath(path)) {
-    case CameraFormat::kJson: return WriteCameraJson(path, file);
-    case CameraFormat::kOpenCV: return WriteOpenCVCamera(path, file);
-    case CameraFormat::kMrcal: return WriteMrcalCameraModel(path, file);
+    case CameraFormat::kJson:
+      return WriteCameraJson(path, file);
+    case CameraFormat::kOpenCV:
+      return WriteOpenCVCamera(path, file);
+    case CameraFormat::kMrcal:
+      return WriteMrcalCameraModel(path, file);
   }
 }
 
 Camera ReadCamera(const std::string& path) { return ReadCameraAny(path).camera; }
-
 
 }  // namespace circlemetry

@@ -1,8 +1,7 @@
 // camera.json: circlemetry's own camera file (docs/design.md, "Camera files").
-#include <nlohmann/json.hpp>
-
 #include <algorithm>
 #include <cmath>
+#include <nlohmann/json.hpp>
 #include <set>
 #include <sstream>
 #include <string>
@@ -138,13 +137,20 @@ class JsonReader {
 
   static std::string Describe(const json& v) {
     switch (v.type()) {
-      case json::value_t::null: return "null";
-      case json::value_t::boolean: return "a boolean";
-      case json::value_t::string: return "a string";
-      case json::value_t::array: return "an array";
-      case json::value_t::object: return "an object";
-      case json::value_t::number_float: return "a fractional number";
-      default: return "a number";
+      case json::value_t::null:
+        return "null";
+      case json::value_t::boolean:
+        return "a boolean";
+      case json::value_t::string:
+        return "a string";
+      case json::value_t::array:
+        return "an array";
+      case json::value_t::object:
+        return "an object";
+      case json::value_t::number_float:
+        return "a fractional number";
+      default:
+        return "a number";
     }
   }
 
@@ -156,8 +162,8 @@ class JsonReader {
 
 const std::set<std::string>& KnownJsonKeys() {
   static const std::set<std::string> keys = {
-      "format", "image_size", "lens_model", "K", "distortion", "rms_px", "method",
-      "views_used", "views_rejected", "uncertainty", "views", "provenance"};
+      "format", "image_size", "lens_model",     "K",           "distortion", "rms_px",
+      "method", "views_used", "views_rejected", "uncertainty", "views",      "provenance"};
   return keys;
 }
 
@@ -177,8 +183,8 @@ void ReadUncertainty(const JsonReader& rd, const json& u, const Camera& camera,
   const std::string why = std::string(camera.info().name) + " has " + std::to_string(n) +
                           " parameters: " + camera.info().params_info;
   const std::string cov_key = base + ".intrinsics_covariance";
-  out->intrinsics_covariance = rd.Matrix(rd.Require(u, "intrinsics_covariance", cov_key), cov_key,
-                                         n, n);
+  out->intrinsics_covariance =
+      rd.Matrix(rd.Require(u, "intrinsics_covariance", cov_key), cov_key, n, n);
   const std::string sd_key = base + ".intrinsics_stddev";
   out->intrinsics_stddev = rd.Numbers(rd.Require(u, "intrinsics_stddev", sd_key), sd_key, n, why);
   out->projection.clear();
@@ -193,13 +199,13 @@ void ReadUncertainty(const JsonReader& rd, const json& u, const Camera& camera,
       const auto px = rd.Numbers(rd.Require(p, "pixel", k + ".pixel"), k + ".pixel", 2);
       pu.pixel = {px[0], px[1]};
       pu.depth_mm = rd.Number(rd.Require(p, "depth_mm", k + ".depth_mm"), k + ".depth_mm");
-      pu.covariance = rd.Matrix(rd.Require(p, "covariance", k + ".covariance"), k + ".covariance",
-                                2, 2);
+      pu.covariance =
+          rd.Matrix(rd.Require(p, "covariance", k + ".covariance"), k + ".covariance", 2, 2);
       pu.worst_direction_stddev_px =
           rd.Number(rd.Require(p, "worst_direction_stddev_px", k + ".worst_direction_stddev_px"),
                     k + ".worst_direction_stddev_px");
-      pu.rms_stddev_px = rd.Number(rd.Require(p, "rms_stddev_px", k + ".rms_stddev_px"),
-                                   k + ".rms_stddev_px");
+      pu.rms_stddev_px =
+          rd.Number(rd.Require(p, "rms_stddev_px", k + ".rms_stddev_px"), k + ".rms_stddev_px");
       out->projection.push_back(pu);
     }
   }
@@ -220,8 +226,8 @@ CameraFile FromJson(const json& root, const JsonReader& rd) {
   const int height = rd.Integer(size[1], "image_size[1]");
   if (width <= 0 || height <= 0) rd.Fail("image_size", "width and height must be positive");
 
-  const std::string model_name = rd.String(rd.Require(root, "lens_model", "lens_model"),
-                                           "lens_model");
+  const std::string model_name =
+      rd.String(rd.Require(root, "lens_model", "lens_model"), "lens_model");
   LensModelId model;
   try {
     model = LensModelFromName(model_name);
@@ -344,7 +350,6 @@ nlohmann::json ParseExtra(const std::string& extra_json) {
 
 // -----------------------------------------------------------------------------------------------
 // camera.json
-
 
 CameraFile ParseCameraJson(const std::string& text, const std::string& source) {
   json root;

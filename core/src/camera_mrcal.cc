@@ -37,8 +37,9 @@ CameraFile ParseMrcalCameraModel(const std::string& text, const std::string& sou
   if (padded.size() > static_cast<size_t>(INT_MAX)) throw InputError(source + ": file too large");
   MrcalModelPtr m(mrcal_read_cameramodel_string(padded.c_str(), static_cast<int>(padded.size())));
   if (!m) {
-    throw InputError(source + ": libmrcal cannot parse this .cameramodel (its reason is printed "
-                              "above; it needs lensmodel, intrinsics, extrinsics, imagersize)");
+    throw InputError(source +
+                     ": libmrcal cannot parse this .cameramodel (its reason is printed "
+                     "above; it needs lensmodel, intrinsics, extrinsics, imagersize)");
   }
   char name_buf[1024];
   if (!mrcal_lensmodel_name(name_buf, sizeof(name_buf), &m->lensmodel)) {
@@ -48,15 +49,21 @@ CameraFile ParseMrcalCameraModel(const std::string& text, const std::string& sou
   const std::string mrcal_name = name_buf;
   LensModelId model;
   switch (m->lensmodel.type) {
-    case MRCAL_LENSMODEL_PINHOLE: model = LensModelId::kPinhole; break;
+    case MRCAL_LENSMODEL_PINHOLE:
+      model = LensModelId::kPinhole;
+      break;
     case MRCAL_LENSMODEL_OPENCV4:
-    case MRCAL_LENSMODEL_OPENCV5: model = LensModelId::kOpenCV5; break;
-    case MRCAL_LENSMODEL_OPENCV8: model = LensModelId::kOpenCV8; break;
+    case MRCAL_LENSMODEL_OPENCV5:
+      model = LensModelId::kOpenCV5;
+      break;
+    case MRCAL_LENSMODEL_OPENCV8:
+      model = LensModelId::kOpenCV8;
+      break;
     default: {
       std::string supported;
       for (const auto& i : AllLensModels()) supported += std::string(i.mrcal_name) + ", ";
-      throw InputError(source + ": lens model " + mrcal_name + " is not supported (supported: " +
-                       supported + "LENSMODEL_OPENCV4)");
+      throw InputError(source + ": lens model " + mrcal_name +
+                       " is not supported (supported: " + supported + "LENSMODEL_OPENCV4)");
     }
   }
   const int n = mrcal_lensmodel_num_params(&m->lensmodel);
@@ -68,8 +75,8 @@ CameraFile ParseMrcalCameraModel(const std::string& text, const std::string& sou
   }
   CameraFile f;
   f.camera = MakeCamera(source, {"imagersize", "intrinsics", "intrinsics", "intrinsics"}, model,
-                        static_cast<int>(m->imagersize[0]),
-                        static_cast<int>(m->imagersize[1]), std::move(params));
+                        static_cast<int>(m->imagersize[0]), static_cast<int>(m->imagersize[1]),
+                        std::move(params));
   if (std::any_of(m->rt_cam_ref, m->rt_cam_ref + 6, [](double v) { return v != 0.0; })) {
     json extra;
     extra["mrcal_rt_cam_ref"] = std::vector<double>(m->rt_cam_ref, m->rt_cam_ref + 6);

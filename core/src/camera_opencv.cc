@@ -181,8 +181,8 @@ CameraFile ParseOpenCVCamera(const std::string& text, const std::string& path) {
   const int height = read_int("image_height");
   const cv::Mat Kcv = read_matrix("camera_matrix", require("camera_matrix"), false);
   if (Kcv.rows != 3 || Kcv.cols != 3) {
-    fail("camera_matrix", "expected 3x3, got " + std::to_string(Kcv.rows) + "x" +
-                              std::to_string(Kcv.cols));
+    fail("camera_matrix",
+         "expected 3x3, got " + std::to_string(Kcv.rows) + "x" + std::to_string(Kcv.cols));
   }
   Eigen::Matrix3d K;
   for (int r = 0; r < 3; ++r)
@@ -219,8 +219,9 @@ CameraFile ParseOpenCVCamera(const std::string& text, const std::string& path) {
       model = LensModelId::kOpenCV8;
     } else {
       fail("distortion_coefficients",
-           std::to_string(n) + " coefficients are not supported (4 or 5: opencv5, 8: opencv8; "
-                               "OpenCV's 12/14-coefficient thin-prism/tilt models are not)");
+           std::to_string(n) +
+               " coefficients are not supported (4 or 5: opencv5, 8: opencv8; "
+               "OpenCV's 12/14-coefficient thin-prism/tilt models are not)");
     }
   }
   const LensModelInfo& info = GetLensModelInfo(*model);
@@ -236,9 +237,9 @@ CameraFile ParseOpenCVCamera(const std::string& text, const std::string& path) {
                                         std::to_string(info.num_distortion) + " coefficients (" +
                                         info.params_info + "), got " + std::to_string(n));
   }
-  f.camera = MakeCamera(path,
-                        {"image_width", "camera_matrix", "camera_matrix", "distortion_coefficients"},
-                        *model, width, height, ParamsFromK(K, dist));
+  f.camera =
+      MakeCamera(path, {"image_width", "camera_matrix", "camera_matrix", "distortion_coefficients"},
+                 *model, width, height, ParamsFromK(K, dist));
 
   cv::FileNode rms = fs["avg_reprojection_error"];
   if (!rms.empty() && !rms.isNone()) {

@@ -29,16 +29,20 @@ std::string DistortionFoldTowards(const Camera& camera, double u, double v) {
   for (int k = 1; k <= kSteps; ++k) {
     const double r = r_max * k / kSteps;
     const Eigen::Vector2d px = camera.ProjectNormalized(r * dir);
-    const double rho = std::hypot((px.x() - camera.cx()) / camera.fx(),
-                                  (px.y() - camera.cy()) / camera.fy());
+    const double rho =
+        std::hypot((px.x() - camera.cx()) / camera.fx(), (px.y() - camera.cy()) / camera.fy());
     if (!std::isfinite(rho)) {
-      return Fmt("the distortion is not finite at normalised radius %.3g towards the image "
-                 "corner (%.1f, %.1f)", r, u, v);
+      return Fmt(
+          "the distortion is not finite at normalised radius %.3g towards the image "
+          "corner (%.1f, %.1f)",
+          r, u, v);
     }
     if (rho <= previous) {
-      return Fmt("the distortion folds back at distorted radius %.3g of the %.3g that the image "
-                 "corner (%.1f, %.1f) needs: the model is not monotonic over the image, so "
-                 "pixels there have two rays", previous, rho_corner, u, v);
+      return Fmt(
+          "the distortion folds back at distorted radius %.3g of the %.3g that the image "
+          "corner (%.1f, %.1f) needs: the model is not monotonic over the image, so "
+          "pixels there have two rays",
+          previous, rho_corner, u, v);
     }
     if (rho >= rho_corner) {
       // Barrel distortion may pull a wide lens' corner in a long way (mrcal's real opencv8
@@ -55,8 +59,10 @@ std::string DistortionFoldTowards(const Camera& camera, double u, double v) {
     }
     previous = rho;
   }
-  return Fmt("the distortion never reaches the image corner (%.1f, %.1f): it compresses the "
-             "field so much that the corner has no ray", u, v);
+  return Fmt(
+      "the distortion never reaches the image corner (%.1f, %.1f): it compresses the "
+      "field so much that the corner has no ray",
+      u, v);
 }
 
 }  // namespace
@@ -98,8 +104,10 @@ std::optional<CameraImplausibility> FindImplausibility(const Camera& camera) {
       return CameraImplausibility{CameraPart::kDistortion, "a coefficient is not finite"};
     }
   }
-  for (const auto& [u, v] : {std::pair<double, double>{-0.5, -0.5}, {w - 0.5, -0.5},
-                             {-0.5, h - 0.5}, {w - 0.5, h - 0.5}}) {
+  for (const auto& [u, v] : {std::pair<double, double>{-0.5, -0.5},
+                             {w - 0.5, -0.5},
+                             {-0.5, h - 0.5},
+                             {w - 0.5, h - 0.5}}) {
     const std::string fold = DistortionFoldTowards(camera, u, v);
     if (!fold.empty()) return CameraImplausibility{CameraPart::kDistortion, fold};
   }

@@ -1,10 +1,11 @@
 #include "circlemetry/core/conic.h"
-#include "circlemetry/core/math_constants.h"
 
 #include <Eigen/Dense>
 #include <cmath>
 #include <sstream>
 #include <stdexcept>
+
+#include "circlemetry/core/math_constants.h"
 
 namespace circlemetry {
 namespace {
@@ -40,8 +41,7 @@ Conic ConicFromEllipse(const EllipseParams& e) {
   const double ca = std::cos(e.angle_rad), sa = std::sin(e.angle_rad);
   Eigen::Matrix2d R;
   R << ca, -sa, sa, ca;
-  const Eigen::Matrix2d A =
-      R * Eigen::Vector2d(e.b / e.a, e.a / e.b).asDiagonal() * R.transpose();
+  const Eigen::Matrix2d A = R * Eigen::Vector2d(e.b / e.a, e.a / e.b).asDiagonal() * R.transpose();
   const Eigen::Vector2d c = e.center();
   Conic Q;
   Q.topLeftCorner<2, 2>() = A;
@@ -193,7 +193,8 @@ Eigen::Vector2d ImageOfCircleEllipseCenter(const Eigen::Matrix3d& H, double radi
   return c.hnormalized();
 }
 
-Eigen::Matrix3d PlaneHomography(const Eigen::Matrix3d& K, const Eigen::Matrix3d& R_camera_from_plane,
+Eigen::Matrix3d PlaneHomography(const Eigen::Matrix3d& K,
+                                const Eigen::Matrix3d& R_camera_from_plane,
                                 const Eigen::Vector3d& t_camera_from_plane) {
   Eigen::Matrix3d M;
   M.col(0) = R_camera_from_plane.col(0);

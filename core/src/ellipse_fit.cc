@@ -2,8 +2,8 @@
 //
 // Every fitter works in normalised coordinates x_n = (x − centroid)/s, s = RMS distance to the
 // centroid, with f0 = 1 there (equivalently: origin at the centroid and f0 = s in pixels). V0, the
-// e-vector terms and M₅⁻ are all evaluated in those coordinates, and θ is mapped back to pixels at the
-// end.
+// e-vector terms and M₅⁻ are all evaluated in those coordinates, and θ is mapped back to pixels at
+// the end.
 //
 // The non-iterative fitters never touch the points after one pass: every matrix they need (M, the
 // Taubin N, the HyperLS N including its M₅⁻ terms, the Halíř–Flusser scatter blocks) is a fixed
@@ -214,7 +214,8 @@ bool FitzgibbonTheta(const Moments& mo, Vec6* theta) {
   int best = -1;
   double best_abs_eval = 0.0;
   for (int k = 0; k < 3; ++k) {
-    if (std::abs(es.eigenvalues()(k).imag()) > 1e-12 * (1.0 + std::abs(es.eigenvalues()(k)))) continue;
+    if (std::abs(es.eigenvalues()(k).imag()) > 1e-12 * (1.0 + std::abs(es.eigenvalues()(k))))
+      continue;
     const Eigen::Vector3d a1 = es.eigenvectors().col(k).real().normalized();
     const double cond = 4.0 * a1(0) * a1(2) - a1(1) * a1(1);
     if (!(cond > 0.0)) continue;
@@ -252,8 +253,8 @@ std::string Fmt(double v) {
 }
 
 // Validates the points and computes the normalisation; sets status/message on failure.
-bool ValidateAndNormalize(const std::vector<Eigen::Vector2d>& pts, double f0,
-                          EllipseFitResult* res, Normalization* nz) {
+bool ValidateAndNormalize(const std::vector<Eigen::Vector2d>& pts, double f0, EllipseFitResult* res,
+                          Normalization* nz) {
   const size_t n = pts.size();
   res->num_points = static_cast<int>(n);
   if (n < 5) {
@@ -269,8 +270,8 @@ bool ValidateAndNormalize(const std::vector<Eigen::Vector2d>& pts, double f0,
     const Eigen::Vector2d& p = pts[k];
     if (!std::isfinite(p.x()) || !std::isfinite(p.y())) {
       res->status = EllipseFitStatus::kNonFinite;
-      res->message = "point " + std::to_string(k) + " is not finite (" + Fmt(p.x()) + ", " +
-                     Fmt(p.y()) + ")";
+      res->message =
+          "point " + std::to_string(k) + " is not finite (" + Fmt(p.x()) + ", " + Fmt(p.y()) + ")";
       return false;
     }
     sum += p;
@@ -282,8 +283,8 @@ bool ValidateAndNormalize(const std::vector<Eigen::Vector2d>& pts, double f0,
   }
   if (num_distinct < 5) {
     res->status = EllipseFitStatus::kDegenerate;
-    res->message = "only " + std::to_string(num_distinct) +
-                   " distinct points among " + std::to_string(n) + " (an ellipse needs 5)";
+    res->message = "only " + std::to_string(num_distinct) + " distinct points among " +
+                   std::to_string(n) + " (an ellipse needs 5)";
     return false;
   }
   nz->centroid = sum / static_cast<double>(n);
@@ -394,7 +395,9 @@ EllipseFitStatus HyperRenorm(const std::vector<Eigen::Vector2d>& pn, const Ellip
 
 std::string ToString(EllipseFitMethod m) { return EnumName(m); }
 
-EllipseFitMethod EllipseFitMethodFromString(const std::string& s) { return EnumFromName<EllipseFitMethod>(s); }
+EllipseFitMethod EllipseFitMethodFromString(const std::string& s) {
+  return EnumFromName<EllipseFitMethod>(s);
+}
 
 std::string ToString(EllipseFitStatus s) { return EnumName(s); }
 
@@ -441,8 +444,8 @@ EllipseFitResult FitEllipse(const std::vector<Eigen::Vector2d>& points,
       break;
     case EllipseFitMethod::kHyperLS:
       theta = exact ? Vec6(eig.eigenvectors().col(0))
-                    : SolveGeneralized(eig, HyperN(mo, PseudoInverse5(eig),
-                                                   static_cast<double>(points.size())));
+                    : SolveGeneralized(
+                          eig, HyperN(mo, PseudoInverse5(eig), static_cast<double>(points.size())));
       break;
     case EllipseFitMethod::kFitzgibbon:
       if (!FitzgibbonTheta(mo, &theta)) {
@@ -487,8 +490,9 @@ EllipseFitResult FitEllipse(const std::vector<Eigen::Vector2d>& points,
   return res;
 }
 
-KcrBound ComputeKcrBound(const EllipseParams& truth, const std::vector<Eigen::Vector2d>& true_points,
-                         double sigma_px, double f0) {
+KcrBound ComputeKcrBound(const EllipseParams& truth,
+                         const std::vector<Eigen::Vector2d>& true_points, double sigma_px,
+                         double f0) {
   if (!(sigma_px >= 0.0) || !std::isfinite(sigma_px)) {
     throw std::invalid_argument("ComputeKcrBound: sigma_px must be finite and >= 0");
   }

@@ -110,8 +110,7 @@ void WriteTemporary(const std::string& shown, const std::string& tmp, const Clas
   }
 }
 
-void MoveIntoPlace(const std::string& shown, const std::string& tmp,
-                   const std::string& resolved) {
+void MoveIntoPlace(const std::string& shown, const std::string& tmp, const std::string& resolved) {
   if (::rename(tmp.c_str(), resolved.c_str()) != 0) {
     const int err = errno;
     ::unlink(tmp.c_str());
@@ -174,7 +173,8 @@ std::string ResolveOutputPath(const std::string& path) {
 }
 
 bool SameFile(const std::string& a, const std::string& b) {
-  struct stat sa {}, sb {};
+  struct stat sa {
+  }, sb{};
   if (!StatFollow(a, &sa) || !StatFollow(b, &sb)) return false;
   return sa.st_dev == sb.st_dev && sa.st_ino == sb.st_ino;
 }

@@ -14,7 +14,9 @@ namespace {
 
 // Smoothed so that one disturbed step (a neighbour's job, a page-cache miss) does not flip the
 // mode back and forth; < 0 until measured.
-void Update(double* estimate, double ms) { *estimate = *estimate < 0 ? ms : 0.5 * (*estimate + ms); }
+void Update(double* estimate, double ms) {
+  *estimate = *estimate < 0 ? ms : 0.5 * (*estimate + ms);
+}
 
 class Fetcher {
  public:
@@ -61,9 +63,12 @@ PrefetchMode PrefetchModeFromString(const std::string& name) {
 
 std::string ToString(PrefetchMode mode) {
   switch (mode) {
-    case PrefetchMode::kAuto: return "auto";
-    case PrefetchMode::kOn: return "on";
-    case PrefetchMode::kOff: return "off";
+    case PrefetchMode::kAuto:
+      return "auto";
+    case PrefetchMode::kOn:
+      return "on";
+    case PrefetchMode::kOff:
+      return "off";
   }
   return "?";
 }
@@ -90,8 +95,7 @@ FramePipelineStats ForEachFrame(const std::function<bool(std::string*)>& next_pa
   // On one thread (--threads 1, or inside another loop's body) the two indices would run one
   // after the other anyway, and fetching first would make a lock-step feed wait for a result it
   // has not been given.
-  const bool can_overlap =
-      options.prefetch != PrefetchMode::kOff && EffectiveThreadCount() > 1;
+  const bool can_overlap = options.prefetch != PrefetchMode::kOff && EffectiveThreadCount() > 1;
   double load_alone = have && !current.error ? current.load_ms : -1.0;
   double process_alone = -1.0, load_overlapped = -1.0, process_overlapped = -1.0;
   for (int step = 0; have; ++step) {

@@ -78,7 +78,8 @@ struct PointPairCost {
     ceres::AngleAxisRotatePoint(rvec, p, q);
     T d[3];
     for (int i = 0; i < 3; ++i) d[i] = q[i] + t[i] - T(to_[i]);
-    for (int i = 0; i < 3; ++i) residual[i] = T(L_(i, 0)) * d[0] + T(L_(i, 1)) * d[1] + T(L_(i, 2)) * d[2];
+    for (int i = 0; i < 3; ++i)
+      residual[i] = T(L_(i, 0)) * d[0] + T(L_(i, 1)) * d[1] + T(L_(i, 2)) * d[2];
     return true;
   }
   Eigen::Vector3d from_, to_;
@@ -125,8 +126,8 @@ bool PoseCovariance(ceres::Problem* problem, double* rvec, double* t, double sca
 RigidTransform SolveAbsoluteOrientation(const std::vector<Eigen::Vector3d>& from,
                                         const std::vector<Eigen::Vector3d>& to) {
   if (from.size() != to.size()) {
-    throw InputError("absolute orientation: " + std::to_string(from.size()) + " source points but " +
-                     std::to_string(to.size()) + " target points");
+    throw InputError("absolute orientation: " + std::to_string(from.size()) +
+                     " source points but " + std::to_string(to.size()) + " target points");
   }
   if (from.size() < 3) {
     throw InputError("absolute orientation: need at least 3 point pairs, got " +
@@ -135,8 +136,9 @@ RigidTransform SolveAbsoluteOrientation(const std::vector<Eigen::Vector3d>& from
   CheckPoints(from, "absolute orientation (source)");
   CheckPoints(to, "absolute orientation (target)");
   if (Spread(from) < kMinSpread || Spread(to) < kMinSpread) {
-    throw InputError("absolute orientation: the points are collinear, so the rotation about their "
-                     "line is undetermined; use at least 3 non-collinear points");
+    throw InputError(
+        "absolute orientation: the points are collinear, so the rotation about their "
+        "line is undetermined; use at least 3 non-collinear points");
   }
   const double n = static_cast<double>(from.size());
   Eigen::Vector3d mf = Eigen::Vector3d::Zero(), mt = Eigen::Vector3d::Zero();
@@ -188,9 +190,9 @@ AbsoluteOrientationSummary FitAbsoluteOrientation(const std::vector<Eigen::Vecto
       // Whitening: L Σ Lᵀ = I with L = chol(Σ)⁻¹.
       L = llt.matrixL().solve(Eigen::Matrix3d::Identity());
     }
-    problem.AddResidualBlock(
-        new ceres::AutoDiffCostFunction<PointPairCost, 3, 3, 3>(new PointPairCost(from[i], to[i], L)),
-        nullptr, rvec.data(), t.data());
+    problem.AddResidualBlock(new ceres::AutoDiffCostFunction<PointPairCost, 3, 3, 3>(
+                                 new PointPairCost(from[i], to[i], L)),
+                             nullptr, rvec.data(), t.data());
   }
   ceres::Solver::Options solver_options;
   solver_options.max_num_iterations = options.max_iterations;
@@ -210,8 +212,8 @@ AbsoluteOrientationSummary FitAbsoluteOrientation(const std::vector<Eigen::Vecto
   }
   out.rms_mm = std::sqrt(ss / n);
   const double scale = weighted ? 1.0 : ss / (3.0 * n - 6.0);
-  out.covariance_ok = PoseCovariance(&problem, rvec.data(), t.data(), scale, &out.covariance,
-                                     &out.message);
+  out.covariance_ok =
+      PoseCovariance(&problem, rvec.data(), t.data(), scale, &out.covariance, &out.message);
   return out;
 }
 
@@ -281,8 +283,9 @@ PointMatch MatchPointsToTargets(
   std::ostringstream msg;
   msg.precision(4);
   if (best.target_of_detection.empty()) {
-    throw InputError("target matching: every assignment is collinear; the targets must not lie on "
-                     "one line");
+    throw InputError(
+        "target matching: every assignment is collinear; the targets must not lie on "
+        "one line");
   }
   best.second_best_rms_mm = std::isfinite(second) ? second : -1.0;
   msg << "best assignment RMS " << best.rms_mm << " mm";
@@ -291,9 +294,8 @@ PointMatch MatchPointsToTargets(
     best.ambiguous = true;
     msg << ": no assignment fits the targets within " << options.max_rms_mm
         << " mm (wrong radius, wrong camera or a target missing from the file?)";
-  } else if (std::isfinite(second) &&
-             (second < options.min_rms_ratio * best.rms_mm ||
-              second - best.rms_mm < options.min_rms_gap_mm)) {
+  } else if (std::isfinite(second) && (second < options.min_rms_ratio * best.rms_mm ||
+                                       second - best.rms_mm < options.min_rms_gap_mm)) {
     best.ambiguous = true;
     msg << ": two assignments fit comparably — the target layout is (nearly) symmetric, e.g. an "
            "isosceles or equilateral triangle; make the inter-target distances distinct";

@@ -21,8 +21,10 @@ Eigen::Vector2d ChainArm(const EdgeChain& c, int i, int dir, int len) {
   Eigen::Vector2d sum = Eigen::Vector2d::Zero();
   for (int s = 2; s <= len; ++s) {
     int j = i + dir * s;
-    if (c.closed) j = ((j % n) + n) % n;
-    else if (j < 0 || j >= n) break;
+    if (c.closed)
+      j = ((j % n) + n) % n;
+    else if (j < 0 || j >= n)
+      break;
     const Eigen::Vector2d d = c.points[j] - c.points[i];
     if (d.norm() > 1e-9) sum += d.normalized();
   }
@@ -40,8 +42,10 @@ ArmLine ChainArmLine(const EdgeChain& c, int i, int dir, int skip, int len) {
   std::vector<Eigen::Vector2d> pts;
   for (int s = skip; s <= len; ++s) {
     int j = i + dir * s;
-    if (c.closed) j = ((j % n) + n) % n;
-    else if (j < 0 || j >= n) break;
+    if (c.closed)
+      j = ((j % n) + n) % n;
+    else if (j < 0 || j >= n)
+      break;
     pts.push_back(c.points[j] - c.points[i]);
   }
   if (pts.size() < 3) return {};
@@ -52,8 +56,10 @@ ArmLine ChainArmLine(const EdgeChain& c, int i, int dir, int skip, int len) {
   for (const auto& p : pts) cov += (p - mean) * (p - mean).transpose();
   const double tr = cov.trace(), det = cov.determinant();
   const double l1 = 0.5 * tr + std::sqrt(std::max(0.0, 0.25 * tr * tr - det));
-  Eigen::Vector2d axis = std::abs(cov(0, 1)) > 1e-12 ? Eigen::Vector2d(cov(0, 1), l1 - cov(0, 0))
-                         : (cov(0, 0) >= cov(1, 1) ? Eigen::Vector2d(1, 0) : Eigen::Vector2d(0, 1));
+  Eigen::Vector2d axis =
+      std::abs(cov(0, 1)) > 1e-12
+          ? Eigen::Vector2d(cov(0, 1), l1 - cov(0, 0))
+          : (cov(0, 0) >= cov(1, 1) ? Eigen::Vector2d(1, 0) : Eigen::Vector2d(0, 1));
   axis.normalize();
   if (axis.dot(mean) < 0) axis = -axis;
   return {axis, mean + c.points[i]};
@@ -81,7 +87,8 @@ const Eigen::Vector2d& ChainAt(const EdgeChain& c, int i) {
 
 CornerPassSettings PlanCornerPass(const cv::Mat& image, const GearSpec& gear,
                                   const EllipseParams& tip, const ToothScalePx& scale,
-                                  const GrayLevels& levels, const AddendumDetectorOptions& options) {
+                                  const GrayLevels& levels,
+                                  const AddendumDetectorOptions& options) {
   const bool root = options.corner_kind == GearCornerKind::kRoot;
   const double spec_root_ratio = gear.EffectiveRootDiameter() / gear.addendum_diameter_mm;
   const double depth_rho = 1.0 - spec_root_ratio;
@@ -92,7 +99,8 @@ CornerPassSettings PlanCornerPass(const cv::Mat& image, const GearSpec& gear,
   // fillet.
   // For root corners the "land" is the root land between two teeth, arc length at the root.
   const double tip_land_px =
-      root ? (2 * kPi / gear.teeth - 2.0 * gear.ToothHalfAngleAt(0.5 * gear.EffectiveRootDiameter())) *
+      root ? (2 * kPi / gear.teeth -
+              2.0 * gear.ToothHalfAngleAt(0.5 * gear.EffectiveRootDiameter())) *
                  spec_root_ratio * tip.a
            : scale.tip_land;
   // The chain line that gives the tip land's direction stays on this corner's half of the land
@@ -125,12 +133,10 @@ CornerPassSettings PlanCornerPass(const cv::Mat& image, const GearSpec& gear,
   // distance and the round's small pull on the corner is accepted.
   const double tip_cut_px =
       root ? 0.0
-           : std::max(gear.tip_chamfer_mm, gear.tip_round_mm) * tip.a /
-                 gear.addendum_radius_mm();
+           : std::max(gear.tip_chamfer_mm, gear.tip_round_mm) * tip.a / gear.addendum_radius_mm();
   const double cut_start = tip_cut_px + edge_options.blur_support_px;
-  const bool free_land_beyond_cut =
-      tip_cut_px > 0.0 &&
-      tip_land_px - 2.0 * (cut_start + 0.5) >= 2.0 * edge_options.min_arm_length_px;
+  const bool free_land_beyond_cut = tip_cut_px > 0.0 && tip_land_px - 2.0 * (cut_start + 0.5) >=
+                                                            2.0 * edge_options.min_arm_length_px;
   const bool known_land_beyond_cut =
       tip_cut_px > 0.0 && !free_land_beyond_cut &&
       tip_land_px - 2.0 * cut_start >= edge_options.min_known_direction_arm_px;
@@ -181,8 +187,7 @@ void FindSectorCorners(const cv::Mat& image, const EllipseParams& tip,
   edges &= s.mask;
   s.canny_ms = MsSince(t_stage);
   t_stage = std::chrono::steady_clock::now();
-  const EdgeChains chains =
-      TraceEdgeChains(edges, trace, Eigen::Vector2d(s.rect.x, s.rect.y));
+  const EdgeChains chains = TraceEdgeChains(edges, trace, Eigen::Vector2d(s.rect.x, s.rect.y));
   s.chains_ms = MsSince(t_stage);
   t_stage = std::chrono::steady_clock::now();
   for (const EdgeChain& chain : chains.chains) {
@@ -194,7 +199,10 @@ void FindSectorCorners(const cv::Mat& image, const EllipseParams& tip,
       EllipticalCoordinates(tip, c.position, &rho, &theta);
       if (!AngleInRange(theta, s.theta_begin, s.theta_end)) continue;
       auto reject = [&] { s.others.push_back(c.position); };
-      if (rho < rho_lo || rho > rho_hi) { reject(); continue; }
+      if (rho < rho_lo || rho > rho_hi) {
+        reject();
+        continue;
+      }
       // Convex (outward) corner: the vertex lies outside the chord of its neighbours; a root
       // corner is concave, inside it.
       const int kk = chord_samples;
@@ -202,19 +210,25 @@ void FindSectorCorners(const cv::Mat& image, const EllipseParams& tip,
           0.5 * (ChainAt(chain, c.index - kk) + ChainAt(chain, c.index + kk));
       double rho_mid, theta_mid;
       EllipticalCoordinates(tip, mid, &rho_mid, &theta_mid);
-      if (root ? !(rho < rho_mid) : !(rho > rho_mid)) { reject(); continue; }
+      if (root ? !(rho < rho_mid) : !(rho > rho_mid)) {
+        reject();
+        continue;
+      }
       const Eigen::Vector2d er = RadialDirection(tip, c.position);
       const Eigen::Vector2d arm_m = ChainArm(chain, c.index, -1, probe_samples);
       const Eigen::Vector2d arm_p = ChainArm(chain, c.index, +1, probe_samples);
-      if (arm_m.isZero() || arm_p.isZero()) { reject(); continue; }
+      if (arm_m.isZero() || arm_p.isZero()) {
+        reject();
+        continue;
+      }
       const double dm = arm_m.dot(er), dp = arm_p.dot(er);
       const bool tip_is_m = std::abs(dm) < std::abs(dp);
       // Better arm directions from lines through the chain past the rounded vertex.
       const int tip_dir = tip_is_m ? -1 : +1;
-      const ArmLine tip_line = ChainArmLine(chain, c.index, tip_dir, 4,
-                                            static_cast<int>(chain_tip_arm_px));
-      const ArmLine flank_line = ChainArmLine(chain, c.index, -tip_dir, 4,
-                                              static_cast<int>(flank_arm_px));
+      const ArmLine tip_line =
+          ChainArmLine(chain, c.index, tip_dir, 4, static_cast<int>(chain_tip_arm_px));
+      const ArmLine flank_line =
+          ChainArmLine(chain, c.index, -tip_dir, 4, static_cast<int>(flank_arm_px));
       Eigen::Vector2d tip_arm = tip_line.direction, flank_arm = flank_line.direction;
       if (tip_arm.isZero()) tip_arm = tip_is_m ? arm_m : arm_p;
       if (flank_arm.isZero()) flank_arm = tip_is_m ? arm_p : arm_m;
@@ -250,8 +264,7 @@ void FindSectorCorners(const cv::Mat& image, const EllipseParams& tip,
         ~AddTime() { *sum += MsSince(t0); }
       } add_time{&s.subpixel_ms, t_refine};
       if (options.subpixel == SubpixelMethod::kQuadratic) {
-        const QuadraticRefineResult q =
-            RefineCornerQuadratic(image, c.position, options.quadratic);
+        const QuadraticRefineResult q = RefineCornerQuadratic(image, c.position, options.quadratic);
         corner.refined = q.ok;
         if (q.ok) corner.position = q.position;
       } else if (options.subpixel == SubpixelMethod::kEdgeIntersection) {
@@ -263,8 +276,9 @@ void FindSectorCorners(const cv::Mat& image, const EllipseParams& tip,
         const double kappa = EllipseCurvatureAt(tip, c.position);
         a.curvature = (tip.center() - c.position).dot(n) > 0 ? kappa : -kappa;
         if (known_land_beyond_cut) {
-          const Eigen::Vector2d tangent = (EllipsePoint(tip, rho, theta + 1e-3) -
-                                           EllipsePoint(tip, rho, theta - 1e-3)).normalized();
+          const Eigen::Vector2d tangent =
+              (EllipsePoint(tip, rho, theta + 1e-3) - EllipsePoint(tip, rho, theta - 1e-3))
+                  .normalized();
           a.direction = tangent.dot(tip_arm) > 0 ? tangent : Eigen::Vector2d(-tangent);
           a.known_direction = true;
           const Eigen::Vector2d na(-a.direction.y(), a.direction.x());
@@ -278,10 +292,9 @@ void FindSectorCorners(const cv::Mat& image, const EllipseParams& tip,
         if (r.ok) {
           corner.position = r.position;
           corner.edge_width_px = r.arm_b.width;
-          corner.edge_contrast = 0.5 * (std::abs(r.arm_a.hi - r.arm_a.lo) +
-                                        std::abs(r.arm_b.hi - r.arm_b.lo));
+          corner.edge_contrast =
+              0.5 * (std::abs(r.arm_a.hi - r.arm_a.lo) + std::abs(r.arm_b.hi - r.arm_b.lo));
         }
-
       }
       if (options.subpixel != SubpixelMethod::kNone && !corner.refined) {
         // The edge fit fails where the two arms are not a tip land and a flank (a CSS corner

@@ -4,16 +4,16 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <opencv2/imgproc.hpp>
 #include <cstdio>
 #include <cstring>
+#include <opencv2/imgproc.hpp>
 
 #include "addendum_stages.h"
 #include "circlemetry/core/errors.h"
 #include "circlemetry/core/gray_levels.h"
-#include "circlemetry/core/robust_statistics.h"
 #include "circlemetry/core/math_constants.h"
 #include "circlemetry/core/parallel.h"
+#include "circlemetry/core/robust_statistics.h"
 #include "circlemetry/core/timing.h"
 #include "circlemetry/metrology/robust_ellipse.h"
 
@@ -40,7 +40,9 @@ ToothScalePx ToothScaleAt(const GearSpec& gear, double tip_semi_major_px) {
 
 std::string ToString(SubpixelMethod m) { return EnumName(m); }
 
-SubpixelMethod SubpixelMethodFromString(const std::string& s) { return EnumFromName<SubpixelMethod>(s); }
+SubpixelMethod SubpixelMethodFromString(const std::string& s) {
+  return EnumFromName<SubpixelMethod>(s);
+}
 
 void EllipticalCoordinates(const EllipseParams& e, const Eigen::Vector2d& p, double* rho,
                            double* theta) {
@@ -104,7 +106,8 @@ using addendum::Sector;
 void AddendumDetectorOptions::Validate() const {
   const std::string what = "addendum detector options: ";
   auto positive = [&](double v, const char* name) {
-    if (!(v > 0.0) || !std::isfinite(v)) throw InputError(what + name + " must be a positive number");
+    if (!(v > 0.0) || !std::isfinite(v))
+      throw InputError(what + name + " must be a positive number");
   };
   auto within = [&](double v, double lo, double hi, const char* name) {
     if (!(v >= lo && v <= hi)) {
@@ -173,8 +176,8 @@ AddendumDetection DetectAddendumCorners(const cv::Mat& image, const GearSpec& ge
   // The root corners' ring mirrors the tip corners' one about the tooth: from just inside the
   // root circle up the lower flanks.
   Ring ring;
-  ring.rho_in = root ? spec_root_ratio - margin_rho
-                     : 1.0 - options.ring_inner_depth * depth_rho - margin_rho;
+  ring.rho_in =
+      root ? spec_root_ratio - margin_rho : 1.0 - options.ring_inner_depth * depth_rho - margin_rho;
   ring.rho_out = root ? spec_root_ratio + options.ring_inner_depth * depth_rho + margin_rho
                       : 1.0 + margin_rho + 0.5 * DecimationFactor(image, options) / tip.b;
 
@@ -185,17 +188,20 @@ AddendumDetection DetectAddendumCorners(const cv::Mat& image, const GearSpec& ge
 
   // Pass 1: gradients and the ring's gradient histogram.
   const auto t_grad = std::chrono::steady_clock::now();
-  ParallelFor(0, n_sectors, [&](int k) {
-    ComputeSectorGradients(image, tip, ring, coarse.levels, !options.canny_thresholds,
-                           &sectors[k]);
-  }, options.threads);
+  ParallelFor(
+      0, n_sectors,
+      [&](int k) {
+        ComputeSectorGradients(image, tip, ring, coarse.levels, !options.canny_thresholds,
+                               &sectors[k]);
+      },
+      options.threads);
   GradientHistogram histogram;
   for (auto& s : sectors) {
     histogram.Merge(s.histogram);
     det.ring_pixels += s.ring_pixels;
   }
   det.canny = options.canny_thresholds ? *options.canny_thresholds
-                                        : histogram.OtsuThresholds(options.canny_low_ratio);
+                                       : histogram.OtsuThresholds(options.canny_low_ratio);
   det.timings.gradient_ms = MsSince(t_grad);
   if (det.ring_pixels == 0) {
     det.reason = "the ring around the gear lies outside the frame";
@@ -206,9 +212,10 @@ AddendumDetection DetectAddendumCorners(const cv::Mat& image, const GearSpec& ge
   const auto t_corners = std::chrono::steady_clock::now();
   const CornerPassSettings settings =
       PlanCornerPass(image, gear, tip, scale, coarse.levels, options);
-  ParallelFor(0, n_sectors, [&](int k) {
-    FindSectorCorners(image, tip, settings, det.canny, options, &sectors[k]);
-  }, options.threads);
+  ParallelFor(
+      0, n_sectors,
+      [&](int k) { FindSectorCorners(image, tip, settings, det.canny, options, &sectors[k]); },
+      options.threads);
   for (auto& s : sectors) {
     det.corners.insert(det.corners.end(), s.corners.begin(), s.corners.end());
     det.other_css_corners.insert(det.other_css_corners.end(), s.others.begin(), s.others.end());
@@ -226,15 +233,14 @@ AddendumDetection DetectAddendumCorners(const cv::Mat& image, const GearSpec& ge
 
   det.timings.total_ms = MsSince(t_start);
   if (det.corners.size() < 6) {
-    det.reason = "only " + std::to_string(det.corners.size()) +
-                 (options.corner_kind == GearCornerKind::kRoot ? " root corners"
-                                                               : " tooth-tip corners") +
-                 " found (need at least 6)";
+    det.reason =
+        "only " + std::to_string(det.corners.size()) +
+        (options.corner_kind == GearCornerKind::kRoot ? " root corners" : " tooth-tip corners") +
+        " found (need at least 6)";
     // A blob without teeth (a disc, a sphere target, a round fixture): its outline's radial
     // spread is at the decimation's resolution, far below the spec's tooth depth.
     const int D = DecimationFactor(image, options);
-    if (!options.tip_ellipse_hint &&
-        depth_px_measured < std::max(0.5 * depth_px, 1.5 * D)) {
+    if (!options.tip_ellipse_hint && depth_px_measured < std::max(0.5 * depth_px, 1.5 * D)) {
       char buf[256];
       std::snprintf(buf, sizeof buf,
                     "no gear found: the largest blob (%.0f×%.0f px) has a smooth outline, no "

@@ -16,8 +16,8 @@ std::vector<Sector> PlanSectors(const EllipseParams& tip, const Ring& ring, cons
                                 const AddendumDetectorOptions& options) {
   // Sectors of the ring with overlap, each with the bounding box of its extended arc.
   const double circumference = 2 * kPi * std::sqrt(0.5 * (tip.a * tip.a + tip.b * tip.b));
-  const int n_sectors = std::clamp(
-      static_cast<int>(std::ceil(circumference / options.sector_length_px)), 4, 1024);
+  const int n_sectors =
+      std::clamp(static_cast<int>(std::ceil(circumference / options.sector_length_px)), 4, 1024);
   const double overlap = options.sector_overlap_px / tip.b;
   std::vector<Sector> sectors(n_sectors);
   const cv::Rect frame_rect(0, 0, frame.width, frame.height);

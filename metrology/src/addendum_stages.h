@@ -57,8 +57,8 @@ void ComputeSectorGradients(const cv::Mat& image, const EllipseParams& tip, cons
 // Everything pass 2 sizes from the tooth scale in pixels and the spec (arms, CSS scales, chain
 // probes, the edge fit's options and the radial window that keeps a corner).
 struct CornerPassSettings {
-  bool root = false;            // root corners instead of tip corners
-  double tip_land_px = 0.0;     // the land the corner's tip arm lies on
+  bool root = false;         // root corners instead of tip corners
+  double tip_land_px = 0.0;  // the land the corner's tip arm lies on
   double chain_tip_arm_px = 0.0;
   double flank_arm_px = 0.0;
   CssOptions css;

@@ -59,8 +59,9 @@ CirclePoseResult CirclePoseFromConic(const Conic& Q_ideal_px, const Eigen::Matri
     const double mu_large = mean + std::copysign(radius, mean);
     // mu_small / mu_large ≤ 0: not definite; below (1e-6)²: a parabola within rounding.
     if (!(mu_large != 0.0) || !(mu_small / mu_large > 1e-12)) {
-      return Failure(CirclePoseStatus::kNotAnEllipse,
-                     "conic is not an ellipse (quadratic part not definite: hyperbola or parabola)");
+      return Failure(
+          CirclePoseStatus::kNotAnEllipse,
+          "conic is not an ellipse (quadratic part not definite: hyperbola or parabola)");
     }
   }
 
@@ -77,7 +78,8 @@ CirclePoseResult CirclePoseFromConic(const Conic& Q_ideal_px, const Eigen::Matri
   Qn /= std::cbrt(-det);
 
   const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(Qn);
-  const double lam3 = eig.eigenvalues()(0), lam1 = eig.eigenvalues()(1), lam2 = eig.eigenvalues()(2);
+  const double lam3 = eig.eigenvalues()(0), lam1 = eig.eigenvalues()(1),
+               lam2 = eig.eigenvalues()(2);
   if (!(lam1 > 0.0) || !(lam3 < 0.0)) {
     return Failure(CirclePoseStatus::kBadCone,
                    "back-projected cone does not have signature (+, +, -): the conic is imaginary");
@@ -101,8 +103,7 @@ CirclePoseResult CirclePoseFromConic(const Conic& Q_ideal_px, const Eigen::Matri
     const Eigen::Vector3d p = K * c.center_mm;
     c.center_px = p.head<2>() / p.z();
   }
-  result.normal_separation_deg =
-      AngleDeg(result.candidates[0].normal, result.candidates[1].normal);
+  result.normal_separation_deg = AngleDeg(result.candidates[0].normal, result.candidates[1].normal);
   result.fronto_parallel = result.normal_separation_deg < options.merged_separation_deg;
   return result;
 }
@@ -133,7 +134,8 @@ std::vector<Eigen::Vector2d> SampleCircle3dImage(const Eigen::Matrix3d& K,
   for (int i = 0; i < n; ++i) {
     const double t = 2.0 * M_PI * i / n;
     const Eigen::Vector3d X = center_mm + radius_mm * (std::cos(t) * e1 + std::sin(t) * e2);
-    if (!(X.z() > 0.0)) throw InputError("sample circle image: part of the circle is behind the camera");
+    if (!(X.z() > 0.0))
+      throw InputError("sample circle image: part of the circle is behind the camera");
     const Eigen::Vector3d p = K * X;
     pts.emplace_back(p.head<2>() / p.z());
   }
@@ -175,8 +177,8 @@ std::string FormatCosts(const CandidateChoice& c, const char* unit) {
 
 }  // namespace
 
-CandidateChoice ChooseByPriorNormal(const CirclePoseResult& pose, const Eigen::Vector3d& prior_normal,
-                                    double min_margin_deg) {
+CandidateChoice ChooseByPriorNormal(const CirclePoseResult& pose,
+                                    const Eigen::Vector3d& prior_normal, double min_margin_deg) {
   CandidateChoice c;
   if (!prior_normal.allFinite() || !(prior_normal.norm() > 0.0)) {
     throw InputError("prior normal must be a finite non-zero vector");
@@ -285,15 +287,14 @@ CandidateChoice ChooseByBossOcclusion(const CirclePoseResult& pose, const Eigen:
       if (cue.rim_radius_mm > 0.0 && radial.norm() > 0.0) {
         X = p.center_mm + radial.normalized() * cue.rim_radius_mm;
       }
-      const bool predicted_visible =
-          !BossHidesPoint(p, cue.boss_radius_mm, cue.boss_height_mm, X);
+      const bool predicted_visible = !BossHidesPoint(p, cue.boss_radius_mm, cue.boss_height_mm, X);
       mismatches += predicted_visible == cue.visible[i] ? 0 : 1;
     }
     c.cost[k] = mismatches;
   }
   Decide(c.cost[0] != c.cost[1], &c);
-  c.reason = FormatCosts(c, "visibility disagreements") + " (" + std::to_string(hidden) +
-             " of " + std::to_string(cue.visible.size()) + " points hidden)" +
+  c.reason = FormatCosts(c, "visibility disagreements") + " (" + std::to_string(hidden) + " of " +
+             std::to_string(cue.visible.size()) + " points hidden)" +
              (c.ambiguous ? ": visibility does not separate the candidates" : "");
   return c;
 }
@@ -389,8 +390,10 @@ CirclePoseEstimate EstimateCirclePose(const std::vector<Eigen::Vector2d>& points
   internal::ValidateRadius(radius_mm, "circle pose estimate");
   const int n = static_cast<int>(points_ideal_px.size());
   if (n < 6) {
-    throw InputError("circle pose estimate: need at least 6 points (5 for the conic + 1 for the "
-                     "noise level), got " + std::to_string(n));
+    throw InputError(
+        "circle pose estimate: need at least 6 points (5 for the conic + 1 for the "
+        "noise level), got " +
+        std::to_string(n));
   }
   CirclePoseEstimate est;
   est.num_points = n;
@@ -422,8 +425,8 @@ CirclePoseEstimate EstimateCirclePose(const std::vector<Eigen::Vector2d>& points
   }
   const std::array<CirclePose, 2> nominal = est.pose.candidates;
   auto pose_of = [&](const Vector6d& theta, Eigen::Matrix<double, 16, 1>* out) {
-    const CirclePoseResult r = CirclePoseFromConic(ConicFromTheta(theta, nc.T), K, radius_mm,
-                                                   options);
+    const CirclePoseResult r =
+        CirclePoseFromConic(ConicFromTheta(theta, nc.T), K, radius_mm, options);
     if (!r.ok()) return false;
     const bool swap = std::abs(r.candidates[0].normal.dot(nominal[1].normal)) +
                           std::abs(r.candidates[1].normal.dot(nominal[0].normal)) >
@@ -442,8 +445,9 @@ CirclePoseEstimate EstimateCirclePose(const std::vector<Eigen::Vector2d>& points
     d(i) = kStep;
     if (!pose_of(nc.theta + d, &plus) || !pose_of(nc.theta - d, &minus)) {
       est.pose.status = CirclePoseStatus::kNotAnEllipse;
-      est.pose.message = "covariance: the pose fails under a tiny change of the conic "
-                         "(conic on the edge of degeneracy)";
+      est.pose.message =
+          "covariance: the pose fails under a tiny change of the conic "
+          "(conic on the edge of degeneracy)";
       return est;
     }
     J.col(i) = (plus - minus) / (2 * kStep);

@@ -39,17 +39,20 @@ cv::Mat DecimateRaw(const cv::Mat& image, int D, int threads, int out_type) {
   const int w = image.cols / D, h = image.rows / D;
   cv::Mat small(h, w, out_type);
   const int c0 = D % 2 ? D / 2 : D / 2 - 1, c1 = D / 2;
-  ParallelFor(0, h / 64 + 1, [&](int chunk) {
-    for (int y = chunk * 64; y < std::min(h, (chunk + 1) * 64); ++y) {
-      T* out = small.ptr<T>(y);
-      const T* r0 = image.ptr<T>(y * D + c0);
-      const T* r1 = image.ptr<T>(y * D + c1);
-      for (int x = 0; x < w; ++x) {
-        const int xa = x * D + c0, xb = x * D + c1;
-        out[x] = static_cast<T>((r0[xa] + r0[xb] + r1[xa] + r1[xb] + 2) / 4);
-      }
-    }
-  }, threads);
+  ParallelFor(
+      0, h / 64 + 1,
+      [&](int chunk) {
+        for (int y = chunk * 64; y < std::min(h, (chunk + 1) * 64); ++y) {
+          T* out = small.ptr<T>(y);
+          const T* r0 = image.ptr<T>(y * D + c0);
+          const T* r1 = image.ptr<T>(y * D + c1);
+          for (int x = 0; x < w; ++x) {
+            const int xa = x * D + c0, xb = x * D + c1;
+            out[x] = static_cast<T>((r0[xa] + r0[xb] + r1[xa] + r1[xb] + 2) / 4);
+          }
+        }
+      },
+      threads);
   return small;
 }
 
@@ -148,16 +151,15 @@ CoarseGearLocation LocateGearCoarse(const cv::Mat& image, const GearSpec& gear,
   const bool border_says_dark = border_count(dark) <= border_count(bright);
   CoarseGearLocation first;
   for (const bool dark_gear : {border_says_dark, !border_says_dark}) {
-    CoarseGearLocation attempt = LocateWithPolarity(image, small, D, dark_gear ? dark : bright,
-                                                    dark_gear, gear, loc.levels);
+    CoarseGearLocation attempt =
+        LocateWithPolarity(image, small, D, dark_gear ? dark : bright, dark_gear, gear, loc.levels);
     if (attempt.ok) return attempt;
     if (dark_gear == border_says_dark) first = attempt;
   }
   // No gear in either polarity as thresholded: the part may be joined to a surround or frame of
   // its own polarity (through an occluder or fixture). Thin bridges are cut at growing widths,
   // up to a tenth of the frame; a clean frame never gets here.
-  const double spec_depth_rho =
-      1.0 - gear.EffectiveRootDiameter() / gear.addendum_diameter_mm;
+  const double spec_depth_rho = 1.0 - gear.EffectiveRootDiameter() / gear.addendum_diameter_mm;
   for (int radius = 2; radius <= std::max(small.cols, small.rows) / 20; radius *= 2) {
     for (const bool dark_gear : {border_says_dark, !border_says_dark}) {
       const cv::Mat& fg = dark_gear ? dark : bright;
@@ -263,8 +265,8 @@ CoarseGearLocation LocateWithPolarity(const cv::Mat& image, const cv::Mat& small
     // before fitting. The swing is local, so the rough ellipse is good enough to measure it.
     const int n = static_cast<int>(full.size());
     const double depth_rho = 1.0 - spec_root_ratio;
-    const int half_window = std::max(
-        2, static_cast<int>(std::ceil(2 * kPi * loc.outline.a / gear.teeth / D)));
+    const int half_window =
+        std::max(2, static_cast<int>(std::ceil(2 * kPi * loc.outline.a / gear.teeth / D)));
     std::vector<double> rho(n);
     for (int i = 0; i < n; ++i) {
       double theta;
@@ -312,8 +314,10 @@ CoarseGearLocation LocateWithPolarity(const cv::Mat& image, const cv::Mat& small
         if (std::abs(rho - 1.0) <= band) near.push_back(p);
       }
       std::vector<cv::Point2f> kept2 = band_refit(near.size() >= 20 ? near : seed);
-      if (kept2.size() > kept.size()) kept.swap(kept2);
-      else loc.outline = FromRotatedRect(cv::fitEllipse(kept));
+      if (kept2.size() > kept.size())
+        kept.swap(kept2);
+      else
+        loc.outline = FromRotatedRect(cv::fitEllipse(kept));
     }
   }
   // Boundary pixel centres sit half a (small) pixel inside the blob edge.

@@ -1,9 +1,10 @@
 #include "circlemetry/metrology/css_corners.h"
-#include "circlemetry/core/math_constants.h"
 
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
+
+#include "circlemetry/core/math_constants.h"
 
 namespace circlemetry {
 namespace {
@@ -163,10 +164,14 @@ std::vector<CssCorner> DetectCssCorners(const std::vector<Eigen::Vector2d>& curv
       const int i = candidates[c];
       int prev_gap = options.max_arm_samples, next_gap = options.max_arm_samples;
       if (m > 1 || closed) {
-        if (c > 0) prev_gap = std::min(prev_gap, i - candidates[c - 1]);
-        else if (closed && m > 1) prev_gap = std::min(prev_gap, i + n - candidates[m - 1]);
-        if (c + 1 < m) next_gap = std::min(next_gap, candidates[c + 1] - i);
-        else if (closed && m > 1) next_gap = std::min(next_gap, candidates[0] + n - i);
+        if (c > 0)
+          prev_gap = std::min(prev_gap, i - candidates[c - 1]);
+        else if (closed && m > 1)
+          prev_gap = std::min(prev_gap, i + n - candidates[m - 1]);
+        if (c + 1 < m)
+          next_gap = std::min(next_gap, candidates[c + 1] - i);
+        else if (closed && m > 1)
+          next_gap = std::min(next_gap, candidates[0] + n - i);
       }
       const Eigen::Vector2d a = ArmDirection(curve, closed, i, -1, std::max(prev_gap, 3));
       const Eigen::Vector2d b = ArmDirection(curve, closed, i, +1, std::max(next_gap, 3));

@@ -168,7 +168,7 @@ EdgeChains TraceEdgeChains(const cv::Mat& edges, const EdgeTraceOptions& options
     }
     auto& A = raw[bi];
     auto& B = raw[bj];
-    if (bi_front) std::reverse(A.begin(), A.end());  // joined end at A's back
+    if (bi_front) std::reverse(A.begin(), A.end());   // joined end at A's back
     if (!bj_front) std::reverse(B.begin(), B.end());  // joined end at B's front
     A.insert(A.end(), B.begin(), B.end());
     alive[bj] = false;

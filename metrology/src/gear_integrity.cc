@@ -6,8 +6,8 @@
 #include <complex>
 #include <cstdio>
 
-#include "circlemetry/core/robust_statistics.h"
 #include "circlemetry/core/math_constants.h"
+#include "circlemetry/core/robust_statistics.h"
 
 namespace circlemetry {
 namespace {
@@ -45,8 +45,8 @@ double ModelSigma(const GearIntegrityInput& in, const GearIntegrityOptions& o,
 
 }  // namespace
 
-ToothPhaseFit FitToothPhase(const std::vector<double>& phi, const std::vector<int>& side,
-                            int teeth, int orientation) {
+ToothPhaseFit FitToothPhase(const std::vector<double>& phi, const std::vector<int>& side, int teeth,
+                            int orientation) {
   ToothPhaseFit best;
   best.orientation = orientation;
   if (phi.empty() || teeth < 1) return best;
@@ -135,8 +135,8 @@ std::vector<double> AnglesOnPlane(const CirclePose& pose, const Eigen::Matrix3d&
   phi.reserve(ideal.size());
   for (const auto& p : ideal) {
     const Eigen::Vector3d d = K_inv * Eigen::Vector3d(p.x(), p.y(), 1.0);
-    const Eigen::Vector3d X = d * (pose.normal.dot(pose.center_mm) / pose.normal.dot(d)) -
-                              pose.center_mm;
+    const Eigen::Vector3d X =
+        d * (pose.normal.dot(pose.center_mm) / pose.normal.dot(d)) - pose.center_mm;
     phi.push_back(std::atan2(X.dot(e2), X.dot(e1)));
   }
   return phi;
@@ -144,7 +144,8 @@ std::vector<double> AnglesOnPlane(const CirclePose& pose, const Eigen::Matrix3d&
 
 std::string GearIntegrity::message() const {
   for (const IntegrityCheck& c : checks)
-    if (c.name == refused_by) return "integrity check '" + c.name + "' refused the frame: " + c.detail;
+    if (c.name == refused_by)
+      return "integrity check '" + c.name + "' refused the frame: " + c.detail;
   return "";
 }
 
@@ -173,8 +174,12 @@ GearIntegrity AssessGearIntegrity(const GearIntegrityInput& in, const GearIntegr
   }
   if (in.isotropic_blur_model) {
     const double rel = in.blur_px > 0 ? in.blur_anisotropy_px / in.blur_px : 0.0;
-    IntegrityCheck c{"blur_isotropy", rel <= o.max_relative_anisotropy, true, rel,
-                     o.max_relative_anisotropy, ""};
+    IntegrityCheck c{"blur_isotropy",
+                     rel <= o.max_relative_anisotropy,
+                     true,
+                     rel,
+                     o.max_relative_anisotropy,
+                     ""};
     c.detail = in.anisotropic_blur_model
                    ? Fmt("with the frame's anisotropic PSF fitted, the teeth's blur still varies "
                          "by %.0f %% of its %.2f px around the turn: a blur the whole-tooth-tip "
@@ -187,8 +192,12 @@ GearIntegrity AssessGearIntegrity(const GearIntegrityInput& in, const GearIntegr
     add(c);
   }
   {
-    IntegrityCheck c{"contrast", in.contrast_to_noise >= o.min_contrast_to_noise, true,
-                     in.contrast_to_noise, o.min_contrast_to_noise, ""};
+    IntegrityCheck c{"contrast",
+                     in.contrast_to_noise >= o.min_contrast_to_noise,
+                     true,
+                     in.contrast_to_noise,
+                     o.min_contrast_to_noise,
+                     ""};
     c.detail = Fmt("edge contrast is %.1f times the grey-level noise (need %.0f)",
                    in.contrast_to_noise, o.min_contrast_to_noise);
     add(c);
@@ -200,17 +209,23 @@ GearIntegrity AssessGearIntegrity(const GearIntegrityInput& in, const GearIntegr
   {
     const AngularCoverage cov = AngularCoverageOf(phi, 1.5 * pitch);
     out.largest_gap_deg = cov.largest_gap_rad * kDeg;
-    for (const auto& arc : cov.uncovered) out.uncovered_arcs_deg.push_back({arc[0] * kDeg, arc[1] * kDeg});
-    IntegrityCheck c{"coverage", out.largest_gap_deg <= o.max_uncovered_arc_deg, true,
-                     out.largest_gap_deg, o.max_uncovered_arc_deg, ""};
-    c.detail = Fmt("the used corners leave %.0f deg of the addendum circle uncovered (at most %.0f "
-                   "deg allowed: a frame cut, an occluder or a fixture)",
-                   out.largest_gap_deg, o.max_uncovered_arc_deg);
+    for (const auto& arc : cov.uncovered)
+      out.uncovered_arcs_deg.push_back({arc[0] * kDeg, arc[1] * kDeg});
+    IntegrityCheck c{"coverage",
+                     out.largest_gap_deg <= o.max_uncovered_arc_deg,
+                     true,
+                     out.largest_gap_deg,
+                     o.max_uncovered_arc_deg,
+                     ""};
+    c.detail =
+        Fmt("the used corners leave %.0f deg of the addendum circle uncovered (at most %.0f "
+            "deg allowed: a frame cut, an occluder or a fixture)",
+            out.largest_gap_deg, o.max_uncovered_arc_deg);
     add(c);
   }
   {
-    IntegrityCheck c{"frame_border", in.ellipse_outside_frame <= 0.0, false,
-                     in.ellipse_outside_frame, 0.0, ""};
+    IntegrityCheck c{
+        "frame_border", in.ellipse_outside_frame <= 0.0, false, in.ellipse_outside_frame, 0.0, ""};
     c.detail = Fmt("%.0f %% of the addendum ellipse lies outside the frame",
                    100 * in.ellipse_outside_frame);
     add(c);
@@ -240,8 +255,8 @@ GearIntegrity AssessGearIntegrity(const GearIntegrityInput& in, const GearIntegr
         }
       }
       const double ratio = neighbour > 0 ? at_z.coherence / neighbour : 1e9;
-      const double score = std::min(ratio / o.teeth_neighbour_margin,
-                                    at_z.coherence / o.min_teeth_coherence);
+      const double score =
+          std::min(ratio / o.teeth_neighbour_margin, at_z.coherence / o.min_teeth_coherence);
       if (score > best_score) {
         best_score = score;
         worst_ratio = ratio;
@@ -257,10 +272,14 @@ GearIntegrity AssessGearIntegrity(const GearIntegrityInput& in, const GearIntegr
     out.tip_half_angle_rad = psi_measured;
     IntegrityCheck c{"teeth_count",
                      worst_at_z >= o.min_teeth_coherence && worst_ratio >= o.teeth_neighbour_margin,
-                     true, worst_at_z, o.min_teeth_coherence, ""};
-    c.detail = "gear spec does not match the image: the tip corners repeat with coherence " + Fmt("%.2f", worst_at_z) + " at the spec's " +
-               std::to_string(z) + " teeth and " + Fmt("%.2f", worst_neighbour) + " at " +
-               std::to_string(worst_neighbour_z) + " (need >= " +
+                     true,
+                     worst_at_z,
+                     o.min_teeth_coherence,
+                     ""};
+    c.detail = "gear spec does not match the image: the tip corners repeat with coherence " +
+               Fmt("%.2f", worst_at_z) + " at the spec's " + std::to_string(z) + " teeth and " +
+               Fmt("%.2f", worst_neighbour) + " at " + std::to_string(worst_neighbour_z) +
+               " (need >= " +
                Fmt("%.2f and %.2fx the best neighbouring count)", o.min_teeth_coherence,
                    o.teeth_neighbour_margin);
     add(c);
@@ -268,11 +287,16 @@ GearIntegrity AssessGearIntegrity(const GearIntegrityInput& in, const GearIntegr
   {
     const double spec_psi = gear.TipHalfAngle();
     const double mismatch = spec_psi > 0 ? out.tip_half_angle_rad / spec_psi - 1.0 : 0.0;
-    IntegrityCheck c{"tip_land", std::abs(mismatch) <= o.max_tip_land_mismatch, false,
-                     std::abs(mismatch), o.max_tip_land_mismatch, ""};
-    c.detail = Fmt("tip land measured %.3f deg wide, the spec's tooth gives %.3f deg (%+.0f %%: "
-                   "check pressure_angle_deg, profile_shift, module_mm)",
-                   2 * out.tip_half_angle_rad * kDeg, 2 * spec_psi * kDeg, 100 * mismatch);
+    IntegrityCheck c{"tip_land",
+                     std::abs(mismatch) <= o.max_tip_land_mismatch,
+                     false,
+                     std::abs(mismatch),
+                     o.max_tip_land_mismatch,
+                     ""};
+    c.detail =
+        Fmt("tip land measured %.3f deg wide, the spec's tooth gives %.3f deg (%+.0f %%: "
+            "check pressure_angle_deg, profile_shift, module_mm)",
+            2 * out.tip_half_angle_rad * kDeg, 2 * spec_psi * kDeg, 100 * mismatch);
     add(c);
   }
 
@@ -290,11 +314,16 @@ GearIntegrity AssessGearIntegrity(const GearIntegrityInput& in, const GearIntegr
     // model's ~0.01 px) show the smallest systematic ripple as correlation.
     const double model_sigma = ModelSigma(in, o, /*with_psf_shape=*/false);
     const bool significant = in.residual_sigma_px > model_sigma;
-    IntegrityCheck c{"residual_structure", out.residual_lag1 <= o.max_residual_lag1 || !significant,
-                     true, out.residual_lag1, o.max_residual_lag1, ""};
-    c.detail = Fmt("neighbouring corners' residuals correlate %.2f (a pattern, not noise: mixed "
-                   "faces, a deformed part or unmodelled blur; sigma widened %.2fx)",
-                   out.residual_lag1, out.sigma_inflation);
+    IntegrityCheck c{"residual_structure",
+                     out.residual_lag1 <= o.max_residual_lag1 || !significant,
+                     true,
+                     out.residual_lag1,
+                     o.max_residual_lag1,
+                     ""};
+    c.detail =
+        Fmt("neighbouring corners' residuals correlate %.2f (a pattern, not noise: mixed "
+            "faces, a deformed part or unmodelled blur; sigma widened %.2fx)",
+            out.residual_lag1, out.sigma_inflation);
     add(c);
   }
   if (in.predicted_sigma_px > 0) {
@@ -302,26 +331,35 @@ GearIntegrity AssessGearIntegrity(const GearIntegrityInput& in, const GearIntegr
     // Scatter beyond the corners' precision is an error the model does not describe (a face
     // partly mixed in): below the refusal it widens σ, by half the excess.
     out.sigma_inflation = std::max(out.sigma_inflation, 0.5 * out.residual_excess);
-    IntegrityCheck c{"corner_agreement", out.residual_excess <= o.max_residual_excess, true,
-                     out.residual_excess, o.max_residual_excess, ""};
-    c.detail = Fmt("the corners scatter %.1f times their own precision about the fitted ellipse "
-                   "(%.3f vs %.3f px: not one gear face?)",
-                   out.residual_excess, in.residual_sigma_px, in.predicted_sigma_px);
+    IntegrityCheck c{"corner_agreement",
+                     out.residual_excess <= o.max_residual_excess,
+                     true,
+                     out.residual_excess,
+                     o.max_residual_excess,
+                     ""};
+    c.detail =
+        Fmt("the corners scatter %.1f times their own precision about the fitted ellipse "
+            "(%.3f vs %.3f px: not one gear face?)",
+            out.residual_excess, in.residual_sigma_px, in.predicted_sigma_px);
     add(c);
   }
   {
     // Rejected corners well inside the fitted conic, within the tooth depth: teeth that do not
     // reach the addendum circle.
-    const double depth_px = (1.0 - gear.EffectiveRootDiameter() / gear.addendum_diameter_mm) *
-                            in.ellipse_ideal.a;
+    const double depth_px =
+        (1.0 - gear.EffectiveRootDiameter() / gear.addendum_diameter_mm) * in.ellipse_ideal.a;
     const double tol = std::max(6.0 * in.residual_sigma_px, 0.5);
     for (const double r : in.rejected_residual_px) {
       const double inside_px = -r;
       if (inside_px > tol && inside_px < 0.8 * depth_px) ++out.teeth_off_circle;
     }
     const double limit = std::max(3.0, 0.1 * in.used_ideal.size());
-    IntegrityCheck c{"teeth_off_circle", out.teeth_off_circle <= limit, false,
-                     static_cast<double>(out.teeth_off_circle), limit, ""};
+    IntegrityCheck c{"teeth_off_circle",
+                     out.teeth_off_circle <= limit,
+                     false,
+                     static_cast<double>(out.teeth_off_circle),
+                     limit,
+                     ""};
     c.detail = std::to_string(out.teeth_off_circle) +
                " tip corners lie inside the fitted addendum circle (worn, deformed or foreign "
                "teeth?)";

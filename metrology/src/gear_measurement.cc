@@ -4,14 +4,13 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-
 #include <opencv2/imgproc.hpp>
 
 #include "circlemetry/core/conic.h"
 #include "circlemetry/core/ellipse_fit.h"
 #include "circlemetry/core/errors.h"
-#include "circlemetry/core/robust_statistics.h"
 #include "circlemetry/core/math_constants.h"
+#include "circlemetry/core/robust_statistics.h"
 #include "circlemetry/core/timing.h"
 #include "circlemetry/metrology/gear_integrity.h"
 #include "circlemetry/metrology/tooth_tip_fit.h"
@@ -30,7 +29,8 @@ void IdealCorners(const Camera& camera, const std::vector<TipCorner>& corners,
   for (size_t i = 0; i < corners.size(); ++i) {
     const TipCorner& c = corners[i];
     if (c.position.x() < border || c.position.y() < border ||
-        c.position.x() > camera.width() - 1 - border || c.position.y() > camera.height() - 1 - border)
+        c.position.x() > camera.width() - 1 - border ||
+        c.position.y() > camera.height() - 1 - border)
       continue;
     const UnprojectResult u = camera.Unproject(c.position);
     if (!u.ok) continue;
@@ -48,8 +48,8 @@ double OutsideFrameFraction(const Camera& camera, const EllipseParams& e) {
   for (int k = 0; k < n; ++k) {
     const double t = 2 * kPi * k / n;
     const Eigen::Vector2d p = camera.DistortPixel(EllipsePoint(e, 1.0, t));
-    outside += !(p.x() >= 0 && p.y() >= 0 && p.x() <= camera.width() - 1 &&
-                 p.y() <= camera.height() - 1);
+    outside +=
+        !(p.x() >= 0 && p.y() >= 0 && p.x() <= camera.width() - 1 && p.y() <= camera.height() - 1);
   }
   return static_cast<double>(outside) / n;
 }
@@ -70,11 +70,14 @@ double EstimateNoiseRaw(const cv::Mat& image, const EllipseParams& e) {
     using T = decltype(pixel_type);
     for (int k = 0; k < rows; ++k) {
       const T* row = image.ptr<T>(y0 + (y1 - y0) * k / (rows - 1));
-      for (int x = x0; x < x1; x += step) d.push_back(std::abs(double(row[x]) - double(row[x + 1])));
+      for (int x = x0; x < x1; x += step)
+        d.push_back(std::abs(double(row[x]) - double(row[x + 1])));
     }
   };
-  if (image.depth() == CV_16U) collect(uint16_t{});
-  else collect(uchar{});
+  if (image.depth() == CV_16U)
+    collect(uint16_t{});
+  else
+    collect(uchar{});
   // A quantised noise-free frame has MAD 0: one quantisation step /√12 is the floor.
   return std::max(1.4826 * Median(d) / std::sqrt(2.0), 1.0 / std::sqrt(12.0));
 }
@@ -134,8 +137,9 @@ void AppendRootDetection(const AddendumDetection& more, AddendumDetection* det) 
   t.css_cpu_ms += u.css_cpu_ms;
   t.subpixel_cpu_ms += u.subpixel_cpu_ms;
   det->ok = det->corners.size() >= 6;
-  det->reason = det->ok ? "" : "only " + std::to_string(det->corners.size()) +
-                                   " root corners found (need at least 6)";
+  det->reason = det->ok ? ""
+                        : "only " + std::to_string(det->corners.size()) +
+                              " root corners found (need at least 6)";
 }
 
 // The blur the edge fits measured: the median fitted width (σ, px) of the refined corners.
@@ -179,8 +183,8 @@ GearMeasurement MeasureGearAtSampling(const cv::Mat& image, const Camera& camera
   // again. (A wider support than the default, for a wider blur, was tried and measured worse on
   // bench_gear_trust's σ 1–1.3 px rows: the band model already absorbs the other edge's tail.)
   if (m.detection.ok && det_options.subpixel == SubpixelMethod::kEdgeIntersection) {
-    const double support = std::max(options.min_blur_support_px,
-                                     3.0 * MedianEdgeWidth(m.detection.corners) + 0.5);
+    const double support =
+        std::max(options.min_blur_support_px, 3.0 * MedianEdgeWidth(m.detection.corners) + 0.5);
     const double used = det_options.edge.blur_support_px;
     const int tried = static_cast<int>(m.detection.corners.size()) + m.detection.refine_failures;
     if (support < used - 0.4 && m.detection.refine_failures > 0.25 * tried) {
@@ -202,12 +206,14 @@ GearMeasurement MeasureGearAtSampling(const cv::Mat& image, const Camera& camera
     if (blur > limit || WideEdgeWidth(m.detection.corners) > 1.25 * limit) {
       ToothTipFitOptions tip_options = options.tooth_tip;
       tip_options.min_contrast = det_options.edge.min_contrast / m.detection.coarse.levels.to8();
-      tip_options.flank_length_px = std::min(tip_options.flank_length_px, 0.45 * m.detection.scale.depth);
-      if (tip_options.threads == 0) tip_options.threads = det_options.threads;  // one bound for both
+      tip_options.flank_length_px =
+          std::min(tip_options.flank_length_px, 0.45 * m.detection.scale.depth);
+      if (tip_options.threads == 0)
+        tip_options.threads = det_options.threads;  // one bound for both
       ToothTipBlur psf;
-      m.detection.corners = RefineTipCornersByToothModel(
-          image, m.detection.corners, m.detection.coarse.tip, m.detection.scale.tip_land, blur,
-          tip_options, &psf);
+      m.detection.corners =
+          RefineTipCornersByToothModel(image, m.detection.corners, m.detection.coarse.tip,
+                                       m.detection.scale.tip_land, blur, tip_options, &psf);
       m.whole_tooth_tip_model = true;
       m.blur_anisotropic = psf.anisotropic;
       if (psf.anisotropic) {
@@ -394,7 +400,10 @@ GearMeasurement MeasureGearAtSampling(const cv::Mat& image, const Camera& camera
       bool seen = false;
       for (double f : phis) {
         double d = std::remainder(f - phi, 2 * kPi);
-        if (std::abs(d) < 0.75 * px_per_tooth) { seen = true; break; }
+        if (std::abs(d) < 0.75 * px_per_tooth) {
+          seen = true;
+          break;
+        }
       }
       cue.visible.push_back(seen);
     }
@@ -421,8 +430,8 @@ GearMeasurement MeasureGearAtSampling(const cv::Mat& image, const Camera& camera
       std::array<int, 2> explained;
       for (int k = 0; k < 2; ++k) {
         const CirclePose& c = m.pose.candidates[k];
-        const Conic far = ImageOfCircle3d(K, c.center_mm + gear.face_width_mm * c.normal,
-                                          c.normal, radius);
+        const Conic far =
+            ImageOfCircle3d(K, c.center_mm + gear.face_width_mm * c.normal, c.normal, radius);
         std::vector<double> d;
         explained[k] = 0;
         for (const auto& q : rejected_ideal) {
@@ -524,7 +533,8 @@ GearMeasurement MeasureGearAtSampling(const cv::Mat& image, const Camera& camera
       if (used[i]->predicted_sigma_px > 0) predicted.push_back(used[i]->predicted_sigma_px);
     }
     for (size_t i = 0; i < ideal.size(); ++i)
-      if (!fit.inlier[i]) in.rejected_residual_px.push_back(SignedEllipseResidual(fit.ellipse, ideal[i]));
+      if (!fit.inlier[i])
+        in.rejected_residual_px.push_back(SignedEllipseResidual(fit.ellipse, ideal[i]));
     in.conic_ideal = fit.conic;
     in.ellipse_ideal = fit.ellipse;
     in.ellipse_outside_frame = OutsideFrameFraction(camera, fit.ellipse);
@@ -558,9 +568,9 @@ GearMeasurement MeasureGearAtSampling(const cv::Mat& image, const Camera& camera
     const double tolerance = round == 0 ? options.remeasure_tip_land_mismatch : 0.03;
     // Only a land measured at the right tooth count means anything.
     bool count_ok = false;
-    for (const IntegrityCheck& c : m.integrity.checks) count_ok |= c.name == "teeth_count" && c.passed;
-    if (round < 3 && psi > 0 && count_ok &&
-        std::abs(psi / used_psi - 1.0) > tolerance) {
+    for (const IntegrityCheck& c : m.integrity.checks)
+      count_ok |= c.name == "teeth_count" && c.passed;
+    if (round < 3 && psi > 0 && count_ok && std::abs(psi / used_psi - 1.0) > tolerance) {
       GearMeasurementOptions again = options;
       again.detector.tip_half_angle_rad = psi;
       again.tip_land_round = round + 1;
@@ -574,8 +584,8 @@ GearMeasurement MeasureGearAtSampling(const cv::Mat& image, const Camera& camera
       return m;
     }
     if (options.compute_covariance) {
-      const double s = std::hypot(m.sigma_px * m.integrity.sigma_inflation,
-                                  m.integrity.model_sigma_px);
+      const double s =
+          std::hypot(m.sigma_px * m.integrity.sigma_inflation, m.integrity.model_sigma_px);
       const CirclePoseEstimate est = EstimateCirclePose(inliers, K, radius, s);
       if (est.ok()) {
         m.covariance = est.covariance[m.chosen];
@@ -685,7 +695,8 @@ void GearMeasurementOptions::Validate() const {
   within(min_inlier_fraction, 0.0, 1.0, "min_inlier_fraction");
   if (!(min_distance_mm > 0.0) || !(max_distance_mm > min_distance_mm) ||
       !std::isfinite(max_distance_mm)) {
-    throw InputError(what + "min_distance_mm .. max_distance_mm must be a range of positive "
+    throw InputError(what +
+                     "min_distance_mm .. max_distance_mm must be a range of positive "
                      "distances");
   }
   within(min_teeth_coherence_ratio, 0.0, 1.0, "min_teeth_coherence_ratio");
@@ -712,19 +723,18 @@ GearMeasurement MeasureGear(const cv::Mat& image, const Camera& camera, const Ge
   // gear is measured again on its crop resampled (bicubic) until the pitch reaches it, with the
   // camera's pixel map resampled alike, and every pixel quantity mapped back.
   const CoarseGearLocation& coarse = m.detection.coarse;
-  if (options.min_tooth_pitch_px <= 0 || options.detector.tip_ellipse_hint || !coarse.ok)
-    return m;
+  if (options.min_tooth_pitch_px <= 0 || options.detector.tip_ellipse_hint || !coarse.ok) return m;
   const double pitch = 2 * kPi * coarse.tip.b / gear.teeth;
   if (!(pitch > 0) || pitch >= options.min_tooth_pitch_px) return m;
   Resampling r;
   r.s = std::min(options.max_resampling, std::ceil(options.min_tooth_pitch_px / pitch));
   if (r.s < 2) return m;
   const double reach = coarse.tip.a * 1.05 + 16.0;
-  const cv::Rect crop = cv::Rect(static_cast<int>(std::floor(coarse.tip.cx - reach)),
-                                 static_cast<int>(std::floor(coarse.tip.cy - reach)),
-                                 static_cast<int>(std::ceil(2 * reach)),
-                                 static_cast<int>(std::ceil(2 * reach))) &
-                        cv::Rect(0, 0, image.cols, image.rows);
+  const cv::Rect crop =
+      cv::Rect(static_cast<int>(std::floor(coarse.tip.cx - reach)),
+               static_cast<int>(std::floor(coarse.tip.cy - reach)),
+               static_cast<int>(std::ceil(2 * reach)), static_cast<int>(std::ceil(2 * reach))) &
+      cv::Rect(0, 0, image.cols, image.rows);
   // A quarter of a gigapixel of resampled crop (a 16-bit copy of 0.5 GB) is the most this
   // spends; beyond it the frame keeps its own sampling's result.
   constexpr double kMaxResampledPixels = 2.5e8;
@@ -739,8 +749,8 @@ GearMeasurement MeasureGear(const cv::Mat& image, const Camera& camera, const Ge
   // bench_gear_trust's 15 px pitch row (error/σ ≤ 2 there needs it; s alone left 3.4σ).
   GearMeasurementOptions fine_options = options;
   fine_options.integrity.model_sigma_px *= r.s * r.s;
-  GearMeasurement resampled = MeasureGearAtSampling(
-      fine, r.CameraOfCrop(camera, fine.cols, fine.rows), gear, fine_options);
+  GearMeasurement resampled =
+      MeasureGearAtSampling(fine, r.CameraOfCrop(camera, fine.cols, fine.rows), gear, fine_options);
   MapMeasurementToFrame(r, &resampled);
   resampled.resampling = static_cast<int>(r.s);
   resampled.timings.total_ms = MsSince(t_start);

@@ -34,10 +34,14 @@ void AddIntegrity(const GearMeasurement& m, nlohmann::json* j) {
   if (g.checks.empty()) return;
   nlohmann::json checks = nlohmann::json::object();
   for (const IntegrityCheck& c : g.checks)
-    checks[c.name] = {{"passed", c.passed}, {"refuses", c.refuses}, {"value", c.value},
-                      {"limit", c.limit}, {"detail", c.detail}};
+    checks[c.name] = {{"passed", c.passed},
+                      {"refuses", c.refuses},
+                      {"value", c.value},
+                      {"limit", c.limit},
+                      {"detail", c.detail}};
   (*j)["checks"] = checks;
-  (*j)["refused_by"] = m.refused_by.empty() ? nlohmann::json(nullptr) : nlohmann::json(m.refused_by);
+  (*j)["refused_by"] =
+      m.refused_by.empty() ? nlohmann::json(nullptr) : nlohmann::json(m.refused_by);
   nlohmann::json warnings = nlohmann::json::array();
   for (const IntegrityCheck& c : g.checks)
     if (!c.passed && !c.refuses) warnings.push_back(c.name + ": " + c.detail);
@@ -113,8 +117,10 @@ std::string GearMeasurementJsonLine(const std::string& frame, const GearMeasurem
                                Vec(m.pose.candidates[1].center_mm)};
   // The root-circle cue (only run when no prior and no occlusion cue decided).
   j["root_corners_used"] = m.root_corners_used;
-  if (m.root_diameter_mm > 0) j["root_diameter_mm"] = m.root_diameter_mm;
-  else j["root_diameter_mm"] = nullptr;
+  if (m.root_diameter_mm > 0)
+    j["root_diameter_mm"] = m.root_diameter_mm;
+  else
+    j["root_diameter_mm"] = nullptr;
   j["fit_rms_px"] = m.fit_rms_px;
   j["teeth_coherence"] = m.teeth_coherence;
   AddIntegrity(m, &j);
@@ -150,13 +156,14 @@ std::string GearMeasurementJsonLine(const std::string& frame, const GearMeasurem
 
 cv::Mat RenderGearOverlay(const cv::Mat& image, const Camera& camera, const GearMeasurement& m,
                           int max_side) {
-  const double scale = std::max(1.0, std::ceil(std::max(image.cols, image.rows) /
-                                               static_cast<double>(max_side)));
+  const double scale =
+      std::max(1.0, std::ceil(std::max(image.cols, image.rows) / static_cast<double>(max_side)));
   // In the data's real range: a 12-bit frame in a 16-bit container divided by 257 is black.
   const cv::Mat gray = ToWorking8(image, MeasureGrayLevels(image));
   cv::Mat small;
-  cv::resize(gray, small, cv::Size(static_cast<int>(image.cols / scale),
-                                   static_cast<int>(image.rows / scale)), 0, 0, cv::INTER_AREA);
+  cv::resize(gray, small,
+             cv::Size(static_cast<int>(image.cols / scale), static_cast<int>(image.rows / scale)),
+             0, 0, cv::INTER_AREA);
   cv::Mat out;
   cv::cvtColor(small, out, cv::COLOR_GRAY2BGR);
   // Full-resolution pixel → overlay pixel (OpenCV convention, u_s = (u + 0.5)/s − 0.5), with
@@ -196,9 +203,9 @@ cv::Mat RenderGearOverlay(const cv::Mat& image, const Camera& camera, const Gear
     cross(m.ellipse_center_px, cv::Scalar(255, 0, 255));
     cross(m.center_px, cv::Scalar(0, 255, 0));
   }
-  const std::string text = m.ok ? "corners " + std::to_string(m.corners_used) + "/" +
-                                      std::to_string(m.corners_detected)
-                                : "FAILED: " + m.error;
+  const std::string text =
+      m.ok ? "corners " + std::to_string(m.corners_used) + "/" + std::to_string(m.corners_detected)
+           : "FAILED: " + m.error;
   cv::putText(out, text, cv::Point(10, 30), cv::FONT_HERSHEY_SIMPLEX, 0.8,
               m.ok ? cv::Scalar(0, 200, 0) : cv::Scalar(0, 0, 255), 2, cv::LINE_AA);
   return out;

@@ -32,10 +32,9 @@ double GearSpec::EffectiveModule() const {
 }
 
 double GearSpec::EffectiveRootDiameter() const {
-  return root_diameter_mm > 0.0
-             ? root_diameter_mm
-             : EffectiveModule() *
-                   (teeth - 2.0 * (addendum_coefficient + 0.25) + 2.0 * profile_shift);
+  return root_diameter_mm > 0.0 ? root_diameter_mm
+                                : EffectiveModule() * (teeth - 2.0 * (addendum_coefficient + 0.25) +
+                                                       2.0 * profile_shift);
 }
 
 double GearSpec::BaseRadius() const {
@@ -53,13 +52,17 @@ double GearSpec::ToothHalfAngleAt(double r_mm) const {
 void GearSpec::Validate(const std::string& source) const {
   auto fail = [&](const std::string& what) { throw InputError(source + ": " + what); };
   // YAML reads .inf and .nan as numbers; none of them is a size or a coefficient.
-  const std::pair<const char*, double> numbers[] = {
-      {"addendum_diameter_mm", addendum_diameter_mm}, {"module_mm", module_mm},
-      {"root_diameter_mm", root_diameter_mm},         {"pressure_angle_deg", pressure_angle_deg},
-      {"profile_shift", profile_shift},               {"addendum_coefficient", addendum_coefficient},
-      {"face_width_mm", face_width_mm},               {"tip_chamfer_mm", tip_chamfer_mm},
-      {"tip_round_mm", tip_round_mm},                 {"boss_diameter_mm", boss_diameter_mm},
-      {"boss_height_mm", boss_height_mm}};
+  const std::pair<const char*, double> numbers[] = {{"addendum_diameter_mm", addendum_diameter_mm},
+                                                    {"module_mm", module_mm},
+                                                    {"root_diameter_mm", root_diameter_mm},
+                                                    {"pressure_angle_deg", pressure_angle_deg},
+                                                    {"profile_shift", profile_shift},
+                                                    {"addendum_coefficient", addendum_coefficient},
+                                                    {"face_width_mm", face_width_mm},
+                                                    {"tip_chamfer_mm", tip_chamfer_mm},
+                                                    {"tip_round_mm", tip_round_mm},
+                                                    {"boss_diameter_mm", boss_diameter_mm},
+                                                    {"boss_height_mm", boss_height_mm}};
   for (const auto& [name, value] : numbers) {
     if (!std::isfinite(value)) fail(std::string(name) + " must be a finite number");
   }
@@ -91,11 +94,11 @@ void GearSpec::Validate(const std::string& source) const {
   if (!(profile_shift >= -1.0 && profile_shift <= 1.5))
     fail("profile_shift must be in [-1, 1.5], got " + std::to_string(profile_shift));
   if (!(addendum_coefficient >= 0.5 && addendum_coefficient <= 1.5))
-    fail("addendum_coefficient must be in [0.5, 1.5], got " +
-         std::to_string(addendum_coefficient));
+    fail("addendum_coefficient must be in [0.5, 1.5], got " + std::to_string(addendum_coefficient));
   if (!(TipHalfAngle() > 0.0))
-    fail("the teeth come to a point below the addendum circle (no tip land): check "
-         "pressure_angle_deg, profile_shift and module_mm");
+    fail(
+        "the teeth come to a point below the addendum circle (no tip land): check "
+        "pressure_angle_deg, profile_shift and module_mm");
   if (!(face_width_mm >= 0.0)) fail("face_width_mm must be >= 0");
   if (tip_chamfer_mm < 0.0 || tip_chamfer_mm > EffectiveModule())
     fail("tip_chamfer_mm must be in [0, module]");
@@ -166,17 +169,20 @@ std::string GearToYaml(const GearSpec& g) {
   s << "addendum_diameter_mm: " << g.addendum_diameter_mm << "\nteeth: " << g.teeth
     << "\nmodule_mm: " << g.EffectiveModule() << "\nroot_diameter_mm: " << g.EffectiveRootDiameter()
     << "\npressure_angle_deg: " << g.pressure_angle_deg << "\nprofile_shift: " << g.profile_shift
-    << "\naddendum_coefficient: " << g.addendum_coefficient << "\nface_width_mm: " << g.face_width_mm
-    << "\ntip_chamfer_mm: " << g.tip_chamfer_mm << "\ntip_round_mm: " << g.tip_round_mm
-    << "\nboss_diameter_mm: " << g.boss_diameter_mm
+    << "\naddendum_coefficient: " << g.addendum_coefficient
+    << "\nface_width_mm: " << g.face_width_mm << "\ntip_chamfer_mm: " << g.tip_chamfer_mm
+    << "\ntip_round_mm: " << g.tip_round_mm << "\nboss_diameter_mm: " << g.boss_diameter_mm
     << "\nboss_height_mm: " << g.boss_height_mm << "\n";
   if (!g.targets.empty()) {
     s << "targets:\n";
-    for (const auto& t : g.targets) s << "  - {name: " << YamlQuoted(t.name) << ", radius_mm: " << t.radius_mm << "}\n";
+    for (const auto& t : g.targets)
+      s << "  - {name: " << YamlQuoted(t.name) << ", radius_mm: " << t.radius_mm << "}\n";
   }
   return s.str();
 }
 
-void WriteGearYaml(const std::string& path, const GearSpec& g) { WriteFileAtomic(path, GearToYaml(g)); }
+void WriteGearYaml(const std::string& path, const GearSpec& g) {
+  WriteFileAtomic(path, GearToYaml(g));
+}
 
 }  // namespace circlemetry

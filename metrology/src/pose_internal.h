@@ -21,7 +21,8 @@ inline void ValidateK(const Eigen::Matrix3d& K, const std::string& what) {
 
 inline void ValidateRadius(double radius_mm, const std::string& what) {
   if (!std::isfinite(radius_mm) || !(radius_mm > 0.0)) {
-    throw InputError(what + ": radius must be positive and finite, got " + std::to_string(radius_mm));
+    throw InputError(what + ": radius must be positive and finite, got " +
+                     std::to_string(radius_mm));
   }
 }
 

@@ -1,11 +1,10 @@
 #include "circlemetry/metrology/robust_ellipse.h"
 
+#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
 #include <limits>
 #include <random>
-
-#include <Eigen/Eigenvalues>
 
 #include "circlemetry/core/ellipse_fit.h"
 #include "circlemetry/core/robust_statistics.h"
@@ -157,9 +156,9 @@ RobustEllipseResult FitEllipseRobust(const std::vector<Eigen::Vector2d>& points,
       if (res.inlier[i]) in_leverage[i] = leverage[k++];
     bool changed = false;
     for (int i = 0; i < n; ++i) {
-      const double studentised =
-          res.inlier[i] ? residual[i] / std::sqrt(std::max(1e-6, 1.0 - in_leverage[i]))
-                        : residual[i];
+      const double studentised = res.inlier[i]
+                                     ? residual[i] / std::sqrt(std::max(1e-6, 1.0 - in_leverage[i]))
+                                     : residual[i];
       // A point that alone decides part of the conic is not checked by any other: its error,
       // whatever it is, goes into the result unseen, so it is not relied on.
       const bool unchecked = res.inlier[i] && in_leverage[i] > max_leverage;

@@ -102,13 +102,14 @@ RootCircleChoice ChooseByRootCircle(const CirclePoseResult& pose, const Eigen::M
   const double n = out.num_points;
   out.sigma_px = std::max(fit.rms_px * std::sqrt(n / (n - 5.0)), 1e-4);
   for (int k = 0; k < 2; ++k)
-    c.cost[k] = ConcentricCircleCost(pose.candidates[k], K, used, root_radius_mm, &out.radius_mm[k]);
+    c.cost[k] =
+        ConcentricCircleCost(pose.candidates[k], K, used, root_radius_mm, &out.radius_mm[k]);
   const int best = c.cost[0] <= c.cost[1] ? 0 : 1;
   const double lo = c.cost[best], hi = c.cost[1 - best];
   const double gap = std::sqrt(std::max(0.0, hi * hi - lo * lo));
   out.separation_sigma = std::sqrt(n) * gap / (2.0 * out.sigma_px);
-  const bool separated = out.separation_sigma >= options.min_separation_sigma &&
-                         hi >= options.min_cost_ratio * lo;
+  const bool separated =
+      out.separation_sigma >= options.min_separation_sigma && hi >= options.min_cost_ratio * lo;
   const bool consistent =
       lo <= options.max_cost_over_sigma * out.sigma_px + options.max_cost_floor_px;
   const double radius_error = std::abs(out.radius_mm[best] - root_radius_mm);

@@ -34,8 +34,9 @@ SphereCenterResult SphereCenterFromConic(const Conic& Q_ideal_px, const Eigen::M
   const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(Qn);
   const Eigen::Vector3d w = eig.eigenvalues();
   if (!(w(0) < 0.0) || !(w(1) > 0.0)) {
-    r.reason = "conic is not the image of a sphere in front of the camera (cone signature is not "
-               "(+, +, -))";
+    r.reason =
+        "conic is not the image of a sphere in front of the camera (cone signature is not "
+        "(+, +, -))";
     return r;
   }
   const double lambda = 0.5 * (w(1) + w(2));
@@ -90,8 +91,8 @@ SphereCenterEstimate EstimateSphereCenter(const std::vector<Eigen::Vector2d>& ed
   est.fit_rms_px = fit.rms_residual_px;
   est.center = SphereCenterFromConic(fit.conic, K, radius_mm);
   if (!est.center.ok) return est;
-  est.sigma_px = sigma_px > 0.0 ? sigma_px
-                                : fit.rms_residual_px * std::sqrt(static_cast<double>(n) / (n - 5));
+  est.sigma_px =
+      sigma_px > 0.0 ? sigma_px : fit.rms_residual_px * std::sqrt(static_cast<double>(n) / (n - 5));
   auto chain = [&](const std::vector<Eigen::Vector2d>& pts, Eigen::VectorXd* out) {
     const EllipseFitResult f = FitEllipse(pts);
     if (!f.ok()) return false;
@@ -118,12 +119,14 @@ namespace {
 
 // Bilinear sample of a CV_64F image; false outside the valid interpolation area.
 bool Sample(const cv::Mat& img, double x, double y, double* value) {
-  if (!(x >= 0.0) || !(y >= 0.0) || x > img.cols - 1.000001 || y > img.rows - 1.000001) return false;
+  if (!(x >= 0.0) || !(y >= 0.0) || x > img.cols - 1.000001 || y > img.rows - 1.000001)
+    return false;
   const int x0 = static_cast<int>(x), y0 = static_cast<int>(y);
   const double fx = x - x0, fy = y - y0;
   const double* r0 = img.ptr<double>(y0);
   const double* r1 = img.ptr<double>(y0 + 1);
-  *value = (1 - fy) * ((1 - fx) * r0[x0] + fx * r0[x0 + 1]) + fy * ((1 - fx) * r1[x0] + fx * r1[x0 + 1]);
+  *value =
+      (1 - fy) * ((1 - fx) * r0[x0] + fx * r0[x0 + 1]) + fy * ((1 - fx) * r1[x0] + fx * r1[x0 + 1]);
   return true;
 }
 
@@ -193,7 +196,8 @@ std::vector<DetectedSphere> DetectSpheres(const cv::Mat& image, const Camera& ca
       const double a = 2.0 * M_PI * k / o.num_rays, c = std::cos(a), s = std::sin(a);
       double v;
       for (double r : {blob.radius - 1.5 * half, blob.radius - 1.2 * half}) {
-        if (r > 0 && Sample(img, blob.center.x() + r * c, blob.center.y() + r * s, &v)) inner.push_back(v);
+        if (r > 0 && Sample(img, blob.center.x() + r * c, blob.center.y() + r * s, &v))
+          inner.push_back(v);
       }
       for (double r : {blob.radius + 1.2 * half, blob.radius + 1.5 * half}) {
         if (Sample(img, blob.center.x() + r * c, blob.center.y() + r * s, &v)) outer.push_back(v);
@@ -238,8 +242,8 @@ std::vector<DetectedSphere> DetectSpheres(const cv::Mat& image, const Camera& ca
     if (static_cast<int>(ray_radius.size()) < o.num_rays / 2) continue;
 
     if (o.correct_blur_curvature) {
-      // Edge spread from the ray-averaged profile aligned on each ray's crossing: for a Gaussian-like
-      // spread the maximum slope is contrast / (√(2π) σ).
+      // Edge spread from the ray-averaged profile aligned on each ray's crossing: for a
+      // Gaussian-like spread the maximum slope is contrast / (√(2π) σ).
       const int half_n = static_cast<int>(std::ceil(std::min(half, 6.0) / kStep));
       std::vector<double> profile(2 * half_n + 1, 0.0);
       std::vector<int> count(profile.size(), 0);
@@ -256,7 +260,8 @@ std::vector<DetectedSphere> DetectSpheres(const cv::Mat& image, const Camera& ca
       double max_slope = 0.0;
       for (size_t j = 1; j + 1 < profile.size(); ++j) {
         if (!count[j - 1] || !count[j + 1]) continue;
-        const double slope = (profile[j + 1] / count[j + 1] - profile[j - 1] / count[j - 1]) / (2 * kStep);
+        const double slope =
+            (profile[j + 1] / count[j + 1] - profile[j - 1] / count[j - 1]) / (2 * kStep);
         max_slope = std::max(max_slope, std::abs(slope));
       }
       if (max_slope > 0.0) {

@@ -51,8 +51,16 @@ class NormalTable {
   }
   // Φ(z) and φ(z) together.
   void Eval(double z, double* cdf, double* pdf) const {
-    if (z <= -kRange) { *cdf = 0; *pdf = 0; return; }
-    if (z >= kRange) { *cdf = 1; *pdf = 0; return; }
+    if (z <= -kRange) {
+      *cdf = 0;
+      *pdf = 0;
+      return;
+    }
+    if (z >= kRange) {
+      *cdf = 1;
+      *pdf = 0;
+      return;
+    }
     const double x = (z + kRange) / kStep;
     const int i = static_cast<int>(x);
     const double t = x - i, h = kStep;
@@ -78,8 +86,7 @@ const NormalTable& Normal() {
 // wrong by a phase-dependent amount, which for an axis-aligned edge (every pixel at the same
 // phase) becomes a location bias of a few hundredths of a pixel. Returns the value in [0, 1] and
 // its derivative with respect to d.
-void PixelEsf(double d, double w, double c, double s, double* value, double* d_dd,
-              double* d_dw) {
+void PixelEsf(double d, double w, double c, double s, double* value, double* d_dd, double* d_dw) {
   if (c < s) std::swap(c, s);  // c ≥ s, c ≥ 1/√2
   if (s < 0.02) {
     // One box (width c): (w/c)[Ψ1((d + c/2)/w) − Ψ1((d − c/2)/w)].
@@ -298,9 +305,9 @@ double EdgeFitArmStart(const EdgeIntersectionOptions& options, const Eigen::Vect
   const Eigen::Vector2d a = dir_a.normalized(), b = dir_b.normalized();
   const double cos_phi = a.dot(b);
   const double sin_phi = std::max(std::abs(a.x() * b.y() - a.y() * b.x()), 1e-3);
-  return std::max(options.arm_start_px,
-                  (options.blur_support_px + options.band_half_width_px * std::max(0.0, cos_phi)) /
-                      sin_phi);
+  return std::max(
+      options.arm_start_px,
+      (options.blur_support_px + options.band_half_width_px * std::max(0.0, cos_phi)) / sin_phi);
 }
 
 EdgeIntersectionResult RefineCornerByEdgeIntersection(const cv::Mat& image,
@@ -335,8 +342,8 @@ EdgeIntersectionResult RefineCornerByEdgeIntersection(const cv::Mat& image,
     arms[k].s0 = s0;
     arms[k].s1 = specs[k]->length_px;
     // An arm whose direction is known needs only enough pixels to place it.
-    const double min_length = specs[k]->known_direction ? options.min_known_direction_arm_px
-                                                        : options.min_arm_length_px;
+    const double min_length =
+        specs[k]->known_direction ? options.min_known_direction_arm_px : options.min_arm_length_px;
     if (arms[k].s1 - arms[k].s0 < min_length) {
       result.reason = "arm too short for an edge fit";
       return result;

@@ -1,8 +1,9 @@
 #include "circlemetry/metrology/tooth_tip_fit.h"
 
+#include <ceres/jet.h>
+
 #include <Eigen/Dense>
 #include <algorithm>
-#include <ceres/jet.h>
 #include <cmath>
 #include <vector>
 
@@ -107,15 +108,15 @@ double Model(const Params& p, const Eigen::Vector2d& qr, const Patch& patch, con
   }
   auto jet = [](double value, int i) { return Jet(value, i); };
   Jet u0, u1, u2, r1, r2;
-  Geometry<Jet>(jet(p(0), 0), jet(p(1), 1), jet(p(2), 2), jet(p(3), 3), jet(p(4), 4),
-                jet(p(7), 7), jet(qr(0), 8), jet(qr(1), 9), patch, smp.x, smp.y, &u0, &u1, &u2,
-                &r1, &r2);
+  Geometry<Jet>(jet(p(0), 0), jet(p(1), 1), jet(p(2), 2), jet(p(3), 3), jet(p(4), 4), jet(p(7), 7),
+                jet(qr(0), 8), jet(qr(1), 9), patch, smp.x, smp.y, &u0, &u1, &u2, &r1, &r2);
   const double v0 = u0.a, v1 = u1.a, v2 = u2.a, p1 = Rho(r1.a), p2 = Rho(r2.a);
   const double B1 = BivariateNormalCdf(v0, v1, p1), B2 = BivariateNormalCdf(v0, v2, p2);
   const double P = Cdf(v0) - B1 - B2;
   const double q1 = std::sqrt(1 - p1 * p1), q2 = std::sqrt(1 - p2 * p2);
   // ∂Φ₂(h, k; ρ)/∂h = φ(h)Φ((k − ρh)/√(1−ρ²)), symmetrically in k; ∂Φ₂/∂ρ = φ₂.
-  const double P_u0 = Pdf(v0) - Pdf(v0) * Cdf((v1 - p1 * v0) / q1) - Pdf(v0) * Cdf((v2 - p2 * v0) / q2);
+  const double P_u0 =
+      Pdf(v0) - Pdf(v0) * Cdf((v1 - p1 * v0) / q1) - Pdf(v0) * Cdf((v2 - p2 * v0) / q2);
   const double P_u1 = -Pdf(v1) * Cdf((v0 - p1 * v1) / q1);
   const double P_u2 = -Pdf(v2) * Cdf((v0 - p2 * v2) / q2);
   // A clamped correlation does not move with the parameters.
@@ -294,7 +295,8 @@ ToothTipFit Finish(const Patch& patch, const Params& p, const Eigen::Vector2d& q
   }
   const double kappa = patch.kappa;
   auto corner = [&](double xc) {
-    return Eigen::Vector2d(patch.origin + xc * patch.ex + (p(0) - 0.5 * kappa * xc * xc) * patch.ey);
+    return Eigen::Vector2d(patch.origin + xc * patch.ex +
+                           (p(0) - 0.5 * kappa * xc * xc) * patch.ey);
   };
   fit.low_corner = corner(p(1));
   fit.high_corner = corner(p(2));
@@ -302,7 +304,8 @@ ToothTipFit Finish(const Patch& patch, const Params& p, const Eigen::Vector2d& q
   fit.contrast = p(6);
   fit.rms = std::sqrt(cost / patch.samples.size());
   fit.pixels = static_cast<int>(patch.samples.size());
-  if (!(fit.low_corner - low).allFinite() || (fit.low_corner - low).norm() > options.max_corner_shift_px ||
+  if (!(fit.low_corner - low).allFinite() ||
+      (fit.low_corner - low).norm() > options.max_corner_shift_px ||
       (fit.high_corner - high).norm() > options.max_corner_shift_px) {
     fit.reason = "the tooth-tip model moved a corner too far";
     return fit;
@@ -418,7 +421,8 @@ std::vector<TipCorner> RefineTipCornersByToothModel(const cv::Mat& image,
   for (size_t i = 0; i < corners.size();) {
     Eigen::Vector2d sum = centres[i];
     size_t j = i + 1;
-    while (j < corners.size() && (centres[j] - centres[i]).norm() < 0.5 * tip_land_px) sum += centres[j++];
+    while (j < corners.size() && (centres[j] - centres[i]).norm() < 0.5 * tip_land_px)
+      sum += centres[j++];
     teeth.push_back({sum / static_cast<double>(j - i), i});
     i = j;
   }
@@ -431,23 +435,26 @@ std::vector<TipCorner> RefineTipCornersByToothModel(const cv::Mat& image,
   std::vector<double> costs(n, 0.0);
   std::vector<Eigen::Vector2d> lows(n), highs(n);
   std::vector<ToothTipFit> fits(n);
-  ParallelFor(0, n, [&](int k) {
-    const Eigen::Vector2d& centre = teeth[k].centre;
-    const Eigen::Vector2d t = tangent_ccw(centre);
-    lows[k] = centre - 0.5 * tip_land_px * t;
-    highs[k] = centre + 0.5 * tip_land_px * t;
-    const Eigen::Vector2d outward = RadialDirection(tip, centre);
-    const double kappa = EllipseCurvatureAt(tip, centre);
-    const std::string why = BuildPatch(image, lows[k], highs[k], outward, kappa, sigma_px,
-                                       sigma_px, options, &patches[k], &params[k]);
-    if (!why.empty()) {
-      fits[k].reason = why;
-      return;
-    }
-    costs[k] = FitPatch(patches[k], Eigen::Vector2d::Zero(), options, &params[k]);
-    fits[k] = Finish(patches[k], params[k], Eigen::Vector2d::Zero(), costs[k], lows[k], highs[k],
-                     options);
-  }, options.threads);
+  ParallelFor(
+      0, n,
+      [&](int k) {
+        const Eigen::Vector2d& centre = teeth[k].centre;
+        const Eigen::Vector2d t = tangent_ccw(centre);
+        lows[k] = centre - 0.5 * tip_land_px * t;
+        highs[k] = centre + 0.5 * tip_land_px * t;
+        const Eigen::Vector2d outward = RadialDirection(tip, centre);
+        const double kappa = EllipseCurvatureAt(tip, centre);
+        const std::string why = BuildPatch(image, lows[k], highs[k], outward, kappa, sigma_px,
+                                           sigma_px, options, &patches[k], &params[k]);
+        if (!why.empty()) {
+          fits[k].reason = why;
+          return;
+        }
+        costs[k] = FitPatch(patches[k], Eigen::Vector2d::Zero(), options, &params[k]);
+        fits[k] = Finish(patches[k], params[k], Eigen::Vector2d::Zero(), costs[k], lows[k],
+                         highs[k], options);
+      },
+      options.threads);
 
   // The frame's W. Teeth enter weighted by their own residual variance (contrast and noise differ
   // around the turn); teeth fitting far worse than the median (a glint, an occluder's edge) stay
@@ -478,10 +485,13 @@ std::vector<TipCorner> RefineTipCornersByToothModel(const cv::Mat& image,
     std::vector<Eigen::Vector2d> tk(n);
     Eigen::Matrix2d S = Eigen::Matrix2d::Zero();
     auto normal_equations = [&]() {
-      ParallelFor(0, static_cast<int>(used.size()), [&](int i) {
-        const int k = used[i];
-        ReducedNormalEquations(patches[k], params[k], qr, &Sk[k], &tk[k]);
-      }, options.threads);
+      ParallelFor(
+          0, static_cast<int>(used.size()),
+          [&](int i) {
+            const int k = used[i];
+            ReducedNormalEquations(patches[k], params[k], qr, &Sk[k], &tk[k]);
+          },
+          options.threads);
       S.setZero();
       Eigen::Vector2d t = Eigen::Vector2d::Zero();
       for (int k : used) {
@@ -514,10 +524,13 @@ std::vector<TipCorner> RefineTipCornersByToothModel(const cv::Mat& image,
       const double v = median_v(), cap = 0.5 * v;
       if (step.norm() > cap) step *= cap / step.norm();
       qr += step;
-      ParallelFor(0, static_cast<int>(used.size()), [&](int i) {
-        const int k = used[i];
-        costs[k] = FitPatch(patches[k], qr, options, &params[k]);
-      }, options.threads);
+      ParallelFor(
+          0, static_cast<int>(used.size()),
+          [&](int i) {
+            const int k = used[i];
+            costs[k] = FitPatch(patches[k], qr, options, &params[k]);
+          },
+          options.threads);
       if (step.norm() < 1e-3 * v) {
         converged = true;
         break;
@@ -531,12 +544,15 @@ std::vector<TipCorner> RefineTipCornersByToothModel(const cv::Mat& image,
                        qr.norm() > options.min_relative_anisotropy * v;
     if (blur.anisotropic) {
       // Every tooth again with W, the teeth left out of W's estimate included.
-      ParallelFor(0, n, [&](int k) {
-        if (patches[k].samples.empty() || !iso_fits[k].ok) return;
-        if (std::find(used.begin(), used.end(), k) == used.end())
-          costs[k] = FitPatch(patches[k], qr, options, &params[k]);
-        fits[k] = Finish(patches[k], params[k], qr, costs[k], lows[k], highs[k], options);
-      }, options.threads);
+      ParallelFor(
+          0, n,
+          [&](int k) {
+            if (patches[k].samples.empty() || !iso_fits[k].ok) return;
+            if (std::find(used.begin(), used.end(), k) == used.end())
+              costs[k] = FitPatch(patches[k], qr, options, &params[k]);
+            fits[k] = Finish(patches[k], params[k], qr, costs[k], lows[k], highs[k], options);
+          },
+          options.threads);
     } else {
       qr.setZero();
       params = p_iso;
@@ -569,8 +585,8 @@ std::vector<TipCorner> RefineTipCornersByToothModel(const cv::Mat& image,
   for (int k = 0; k < n; ++k) {
     const ToothTipFit& fit = fits[k];
     if (!fit.ok) continue;
-    for (const auto& [side, pos] : {std::pair<int, Eigen::Vector2d>{+1, fit.low_corner},
-                                    {-1, fit.high_corner}}) {
+    for (const auto& [side, pos] :
+         {std::pair<int, Eigen::Vector2d>{+1, fit.low_corner}, {-1, fit.high_corner}}) {
       TipCorner c = corners[teeth[k].first];
       c.position = pos;
       c.side = side;

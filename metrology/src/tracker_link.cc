@@ -113,7 +113,8 @@ std::vector<TrackerTarget> ParseTargetsJson(const std::string& text, const std::
       throw InputError(where + ".name: expected a non-empty string");
     }
     t.name = name.get<std::string>();
-    if (!names.insert(t.name).second) throw InputError(where + ": duplicate name \"" + t.name + "\"");
+    if (!names.insert(t.name).second)
+      throw InputError(where + ": duplicate name \"" + t.name + "\"");
     t.radius_mm = Number(Field(arr[i], "radius_mm", where), where + ".radius_mm");
     if (!(t.radius_mm > 0.0)) throw InputError(where + ".radius_mm: must be positive");
     t.tracker_mm = ReadVec(Field(arr[i], "tracker_mm", where), 3, where + ".tracker_mm");
@@ -133,7 +134,8 @@ std::vector<TrackerTarget> ReadTargetsJson(const std::string& path) {
 std::string TargetsJsonString(const std::vector<TrackerTarget>& targets) {
   json arr = json::array();
   for (const auto& t : targets) {
-    arr.push_back({{"name", t.name}, {"radius_mm", t.radius_mm}, {"tracker_mm", Vec(t.tracker_mm)}});
+    arr.push_back(
+        {{"name", t.name}, {"radius_mm", t.radius_mm}, {"tracker_mm", Vec(t.tracker_mm)}});
   }
   return json{{"format", kTargetsFormat}, {"targets", arr}}.dump(2) + "\n";
 }
@@ -158,8 +160,8 @@ std::string LinkJsonString(const TrackerLink& link) {
   }
   json j = {{"format", kLinkFormat},
             {"method", link.method},
-            {"tracker_from_camera", {{"R", Mat(link.tracker_from_camera.R)},
-                                     {"t", Vec(link.tracker_from_camera.t)}}},
+            {"tracker_from_camera",
+             {{"R", Mat(link.tracker_from_camera.R)}, {"t", Vec(link.tracker_from_camera.t)}}},
             {"rvec", Vec(link.tracker_from_camera.rvec())},
             {"covariance", link.covariance_ok ? Mat(link.covariance) : json(nullptr)},
             {"residuals_mm", residuals},
@@ -200,10 +202,12 @@ TrackerLink ParseLinkJson(const std::string& text, const std::string& source) {
       LinkedTarget lt;
       if (t.contains("name") && t["name"].is_string()) lt.name = t["name"].get<std::string>();
       if (t.contains("radius_mm")) lt.radius_mm = Number(t["radius_mm"], where + ".radius_mm");
-      if (t.contains("tracker_mm")) lt.tracker_mm = ReadVec(t["tracker_mm"], 3, where + ".tracker_mm");
+      if (t.contains("tracker_mm"))
+        lt.tracker_mm = ReadVec(t["tracker_mm"], 3, where + ".tracker_mm");
       if (t.contains("camera_mm")) lt.camera_mm = ReadVec(t["camera_mm"], 3, where + ".camera_mm");
       if (t.contains("center_px")) lt.center_px = ReadVec(t["center_px"], 2, where + ".center_px");
-      if (t.contains("residual_mm")) lt.residual_mm = ReadVec(t["residual_mm"], 3, where + ".residual_mm");
+      if (t.contains("residual_mm"))
+        lt.residual_mm = ReadVec(t["residual_mm"], 3, where + ".residual_mm");
       if (t.contains("camera_cov_mm2")) {
         lt.camera_cov_mm2 = ReadMat(t["camera_cov_mm2"], 3, 3, where + ".camera_cov_mm2");
       }
@@ -213,7 +217,9 @@ TrackerLink ParseLinkJson(const std::string& text, const std::string& source) {
   return link;
 }
 
-TrackerLink ReadLinkJson(const std::string& path) { return ParseLinkJson(ReadTextFile(path), path); }
+TrackerLink ReadLinkJson(const std::string& path) {
+  return ParseLinkJson(ReadTextFile(path), path);
+}
 
 // --- Solving the link ---------------------------------------------------------------------------
 
@@ -222,7 +228,8 @@ LinkTrackerResult LinkTrackerFromSilhouettes(
     const std::vector<TrackerTarget>& targets, const LinkTrackerOptions& options) {
   LinkTrackerResult result;
   if (targets.size() < 3) {
-    throw InputError("tracker link: need at least 3 targets, got " + std::to_string(targets.size()));
+    throw InputError("tracker link: need at least 3 targets, got " +
+                     std::to_string(targets.size()));
   }
   const int D = static_cast<int>(silhouettes.size());
   if (D < 3) {
@@ -258,7 +265,8 @@ LinkTrackerResult LinkTrackerFromSilhouettes(
     }
   }
   result.match = MatchPointsToTargets(
-      D, [&] {
+      D,
+      [&] {
         std::vector<Eigen::Vector3d> p;
         for (const auto& t : targets) p.push_back(t.tracker_mm);
         return p;
@@ -349,8 +357,7 @@ TrackerLink LinkTrackerByPnP(const std::vector<Eigen::Vector2d>& pixels, const C
   // differentiating the inversion numerically in (rvec, t).
   if (s.covariance_ok) {
     auto invert = [](const Eigen::Matrix<double, 6, 1>& x) {
-      const RigidTransform inv =
-          RigidTransform::FromRvecT(x.head<3>(), x.tail<3>()).Inverse();
+      const RigidTransform inv = RigidTransform::FromRvecT(x.head<3>(), x.tail<3>()).Inverse();
       Eigen::Matrix<double, 6, 1> y;
       y << inv.rvec(), inv.t;
       return y;
@@ -380,8 +387,7 @@ TrackerLink LinkTrackerByPnP(const std::vector<Eigen::Vector2d>& pixels, const C
   return link;
 }
 
-TrackerCirclePose TransformCirclePoseToTracker(const TrackerLink& link,
-                                               const CirclePose& pose,
+TrackerCirclePose TransformCirclePoseToTracker(const TrackerLink& link, const CirclePose& pose,
                                                const CirclePoseCovariance& cov) {
   const RigidTransform& T = link.tracker_from_camera;
   TrackerCirclePose out;

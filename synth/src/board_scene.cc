@@ -1,10 +1,9 @@
 #include "circlemetry/synth/board_scene.h"
 
-#include <nlohmann/json.hpp>
-
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
+#include <nlohmann/json.hpp>
 #include <numeric>
 #include <stdexcept>
 #include <string>
@@ -91,8 +90,9 @@ cv::Mat RenderBoardIdeal(const Camera& camera, const BoardSpec& board, const Rig
   for (size_t i = 0; i < corners.size(); ++i) {
     const Eigen::Vector3d a = pose * corners[i];
     const Eigen::Vector3d b = pose * corners[(i + 1) % corners.size()];
-    AppendProjectedCurve(camera, [&](double s) { return Eigen::Vector3d(a + s * (b - a)); },
-                         options.sampling, &outline);
+    AppendProjectedCurve(
+        camera, [&](double s) { return Eigen::Vector3d(a + s * (b - a)); }, options.sampling,
+        &outline);
   }
   CoverageLayer plate_layer{{outline}, (plate - options.levels.background) * fs};
   CoverageLayer circle_layer{{}, (circles - plate) * fs};
@@ -165,7 +165,8 @@ std::vector<RigidPose> SampleBoardPoses(const Camera& camera, const BoardSpec& b
   std::vector<RigidPose> poses;
   for (int i = 0; i < n; ++i) {
     const double tilt =
-        (o.min_tilt_deg + (o.max_tilt_deg - o.min_tilt_deg) * (strata[i] + rng.Uniform()) / n) * kDeg;
+        (o.min_tilt_deg + (o.max_tilt_deg - o.min_tilt_deg) * (strata[i] + rng.Uniform()) / n) *
+        kDeg;
     const double azimuth = i * golden + (rng.Uniform() - 0.5) * 0.3;
     bool found = false;
     for (int attempt = 0; attempt < o.max_attempts_per_view && !found; ++attempt) {
@@ -174,14 +175,15 @@ std::vector<RigidPose> SampleBoardPoses(const Camera& camera, const BoardSpec& b
       const double spread = 0.3 * (1.0 - relax);
       const double u = camera.cx() + (rng.Uniform() * 2.0 - 1.0) * spread * camera.width();
       const double v = camera.cy() + (rng.Uniform() * 2.0 - 1.0) * spread * camera.height();
-      const double dist = d_fit * (1.0 + relax) *
-                          (o.min_distance_factor +
-                           (o.max_distance_factor - o.min_distance_factor) * rng.Uniform());
+      const double dist =
+          d_fit * (1.0 + relax) *
+          (o.min_distance_factor + (o.max_distance_factor - o.min_distance_factor) * rng.Uniform());
       const double inplane = (rng.Uniform() * 2.0 - 1.0) * o.max_inplane_deg * kDeg;
       const Eigen::Vector3d axis(std::cos(azimuth), std::sin(azimuth), 0.0);
       RigidPose pose;
-      pose.R = (Eigen::AngleAxisd(tilt, axis) * Eigen::AngleAxisd(inplane, Eigen::Vector3d::UnitZ()))
-                   .toRotationMatrix();
+      pose.R =
+          (Eigen::AngleAxisd(tilt, axis) * Eigen::AngleAxisd(inplane, Eigen::Vector3d::UnitZ()))
+              .toRotationMatrix();
       const UnprojectResult ray = camera.Unproject({u, v});
       if (!ray.ok) continue;
       const Eigen::Vector3d target(ray.normalized.x() * dist, ray.normalized.y() * dist, dist);
@@ -193,7 +195,8 @@ std::vector<RigidPose> SampleBoardPoses(const Camera& camera, const BoardSpec& b
     }
     if (!found) {
       throw std::invalid_argument("board pose sampling: could not fit the board in the image at " +
-                                  std::to_string(tilt / kDeg) + " deg tilt; use a smaller board "
+                                  std::to_string(tilt / kDeg) +
+                                  " deg tilt; use a smaller board "
                                   "or a lower max tilt");
     }
   }
@@ -241,18 +244,22 @@ std::string BoardTruthJson(const std::string& camera_json, const BoardSpec& boar
   nlohmann::json j;
   j["format"] = "circlemetry.synth_board_truth/1";
   j["camera"] = nlohmann::json::parse(camera_json);
-  j["board"] = {{"pattern", ToString(board.pattern)}, {"rows", board.rows},
-                {"cols", board.cols},                 {"spacing_mm", board.spacing_mm},
-                {"diameter_mm", board.diameter_mm},   {"polarity", ToString(board.polarity)}};
+  j["board"] = {{"pattern", ToString(board.pattern)},
+                {"rows", board.rows},
+                {"cols", board.cols},
+                {"spacing_mm", board.spacing_mm},
+                {"diameter_mm", board.diameter_mm},
+                {"polarity", ToString(board.polarity)}};
   j["render"] = {{"blur_sigma_px", options.imaging.blur_sigma_px},
                  {"read_noise_dn", options.imaging.read_noise_dn},
                  {"electrons_per_dn", options.imaging.electrons_per_dn},
                  {"bit_depth", options.imaging.bit_depth},
                  {"seed", options.imaging.seed},
                  {"outline_margin_mm", OutlineMargin(board, options)},
-                 {"levels", {{"background", options.levels.background},
-                             {"light", options.levels.light},
-                             {"dark", options.levels.dark}}},
+                 {"levels",
+                  {{"background", options.levels.background},
+                   {"light", options.levels.light},
+                   {"dark", options.levels.dark}}},
                  {"max_chord_error_px", options.sampling.max_chord_error_px},
                  {"subrows_per_pixel", options.raster.subrows_per_pixel}};
   j["views"] = nlohmann::json::array();

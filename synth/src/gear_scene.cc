@@ -1,10 +1,9 @@
 #include "circlemetry/synth/gear_scene.h"
 
-#include <nlohmann/json.hpp>
-
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
+#include <nlohmann/json.hpp>
 #include <stdexcept>
 #include <string>
 
@@ -163,21 +162,24 @@ GearGeometry MakeGearGeometry(const GearSpec& spec, FlankShape flank_shape) {
   // A profile shift moves the pitch circle towards either end, so only the involute's own limit
   // is checked: it must exist at the tip.
   if (!(g.addendum_radius > g.base_radius)) {
-    throw InputError("gear: the addendum circle must lie outside the base circle (module·teeth·"
-                     "cos(pressure angle)/2); check module_mm, addendum_diameter_mm and "
-                     "profile_shift");
+    throw InputError(
+        "gear: the addendum circle must lie outside the base circle (module·teeth·"
+        "cos(pressure angle)/2); check module_mm, addendum_diameter_mm and "
+        "profile_shift");
   }
   if (flank_shape == FlankShape::kStraight) {
     const Eigen::Vector2d a = StraightFlankRoot(g), d = StraightFlankTip(g) - a;
     if (!(a.dot(d) > 0.0)) {
-      throw InputError("gear: a straight flank from the root point to the tip corner would pass "
-                       "inside the root circle; use the involute flank for this gear");
+      throw InputError(
+          "gear: a straight flank from the root point to the tip corner would pass "
+          "inside the root circle; use the involute flank for this gear");
     }
   }
   g.sharp_tip_half_angle = g.ToothHalfAngle(g.addendum_radius);
   if (g.tip_round > 0.0) {
-    const double r_flank_lo =
-        flank_shape == FlankShape::kStraight ? g.root_radius : std::max(g.base_radius, g.root_radius);
+    const double r_flank_lo = flank_shape == FlankShape::kStraight
+                                  ? g.root_radius
+                                  : std::max(g.base_radius, g.root_radius);
     const double r_lo = std::max(r_flank_lo, g.addendum_radius - 2.0 * g.tip_round);
     g.flank_end_radius = SolveRoundTangentRadius(g, g.tip_round, r_lo);
     const Eigen::Vector2d centre = UpperFlank(g, g.flank_end_radius) -
@@ -192,8 +194,9 @@ GearGeometry MakeGearGeometry(const GearSpec& spec, FlankShape flank_shape) {
     g.tip_half_angle = g.sharp_tip_half_angle - g.tip_chamfer / g.addendum_radius;
   }
   if (!(g.tip_half_angle > 0.0)) {
-    throw InputError("gear: the teeth come to a point before the addendum circle (no tip land); "
-                     "reduce addendum_diameter_mm or tip_chamfer_mm");
+    throw InputError(
+        "gear: the teeth come to a point before the addendum circle (no tip land); "
+        "reduce addendum_diameter_mm or tip_chamfer_mm");
   }
   if (!(g.ToothHalfAngle(g.root_radius) < 0.5 * g.PitchAngle())) {
     throw InputError("gear: neighbouring teeth overlap at the root circle");
@@ -401,8 +404,8 @@ GearFrameTruth ComputeTruth(const Camera& camera, const GearSpec& spec, const Ri
     return ProjectPoint(camera, pose * Eigen::Vector3d(q.x(), q.y(), 0.0), what);
   };
   // Probe distance along the two edges that meet at a corner: 3 px, at most half the tip land.
-  const double probe_mm = std::min(3.0 * pose.t.z() / camera.fx(),
-                                   0.5 * g.tip_half_angle * g.addendum_radius);
+  const double probe_mm =
+      std::min(3.0 * pose.t.z() / camera.fx(), 0.5 * g.tip_half_angle * g.addendum_radius);
   for (size_t i = 0; i < corners.size(); ++i) {
     const Eigen::Vector2d& c = corners[i];
     const Eigen::Vector2d px = project_local(c, "tip corner");
@@ -443,7 +446,8 @@ GearFrameTruth ComputeTruth(const Camera& camera, const GearSpec& spec, const Ri
 
 GearFrameTruth ComputeGearTruth(const Camera& camera, const GearSpec& spec, const RigidPose& pose,
                                 const GearOccluder& occluder, double visibility_margin_px) {
-  return ComputeTruth(camera, spec, pose, occluder, visibility_margin_px, FlankShape::kInvolute, {});
+  return ComputeTruth(camera, spec, pose, occluder, visibility_margin_px, FlankShape::kInvolute,
+                      {});
 }
 
 GearFrameTruth ComputeGearTruth(const Camera& camera, const GearSpec& spec, const RigidPose& pose,
@@ -457,17 +461,18 @@ std::vector<Polygon> GearSilhouettePolygons(const Camera& camera, const GearSpec
                                             const CurveSamplingOptions& sampling,
                                             FlankShape flank_shape) {
   const GearGeometry g = MakeGearGeometry(spec, flank_shape);
-  std::vector<Polygon> polygons = ProjectPrism(camera, pose, GearProfile(g), 0.0, g.face_width, sampling);
+  std::vector<Polygon> polygons =
+      ProjectPrism(camera, pose, GearProfile(g), 0.0, g.face_width, sampling);
   if (g.boss_radius > 0.0 && g.boss_height > 0.0) {
-    auto boss = ProjectPrism(camera, pose, DiscProfile(g.boss_radius), -g.boss_height, 0.0, sampling);
+    auto boss =
+        ProjectPrism(camera, pose, DiscProfile(g.boss_radius), -g.boss_height, 0.0, sampling);
     polygons.insert(polygons.end(), boss.begin(), boss.end());
   }
   if (occluder.fraction > 0.0) {
     const double a0 = occluder.start_deg * kDeg;
     const double a1 = a0 + 2.0 * M_PI * std::min(occluder.fraction, 0.999);
-    const Profile2d sector =
-        SectorProfile(a0, a1, occluder.inner_radius_factor * g.root_radius,
-                      g.addendum_radius + occluder.outer_margin_mm);
+    const Profile2d sector = SectorProfile(a0, a1, occluder.inner_radius_factor * g.root_radius,
+                                           g.addendum_radius + occluder.outer_margin_mm);
     const double z = OccluderZ(g, occluder);
     auto plate = ProjectPrism(camera, pose, sector, z, z, sampling);
     polygons.insert(polygons.end(), plate.begin(), plate.end());
@@ -477,7 +482,8 @@ std::vector<Polygon> GearSilhouettePolygons(const Camera& camera, const GearSpec
 
 std::vector<DarkFixture> FixtureBands(int width, int height, double band_px, double level) {
   const double x0 = -0.5, x1 = width - 0.5;
-  return {{x0, -0.5, x1, -0.5 + band_px, level}, {x0, height - 0.5 - band_px, x1, height - 0.5, level}};
+  return {{x0, -0.5, x1, -0.5 + band_px, level},
+          {x0, height - 0.5 - band_px, x1, height - 0.5, level}};
 }
 
 std::vector<DarkFixture> FrameSurround(int width, int height, double border_px, double level) {
@@ -507,7 +513,8 @@ void ValidateGearRenderOptions(const GearRenderOptions& o) {
   in_unit(o.glints.fraction, "glints.fraction");
   in_unit(o.glints.level, "glints.level");
   if (!(o.glints.radius_px > 0.0 && o.glints.radius_px <= 50.0)) {
-    throw InputError("glints.radius_px must be in (0, 50], got " + std::to_string(o.glints.radius_px));
+    throw InputError("glints.radius_px must be in (0, 50], got " +
+                     std::to_string(o.glints.radius_px));
   }
   if (!(o.glints.inset_px >= 0.0 && std::isfinite(o.glints.inset_px))) {
     throw InputError("glints.inset_px must be finite and >= 0");
@@ -563,9 +570,11 @@ std::vector<Polygon> GlintPolygons(const Camera& camera, const GearGeometry& g,
   std::vector<Polygon> polygons;
   for (int k : teeth) {
     const Eigen::Vector2d q = Polar(r_local, k * g.PitchAngle());
-    const Eigen::Vector2d c = ProjectPoint(camera, pose * Eigen::Vector3d(q.x(), q.y(), 0.0), "glint");
+    const Eigen::Vector2d c =
+        ProjectPoint(camera, pose * Eigen::Vector3d(q.x(), q.y(), 0.0), "glint");
     Polygon disc;
-    for (int i = 0; i < kVertices; ++i) disc.push_back(c + Polar(glints.radius_px, 2.0 * M_PI * i / kVertices));
+    for (int i = 0; i < kVertices; ++i)
+      disc.push_back(c + Polar(glints.radius_px, 2.0 * M_PI * i / kVertices));
     polygons.push_back(disc);
   }
   return polygons;
@@ -576,8 +585,9 @@ Polygon FixtureRectangle(const DarkFixture& f) {
 }
 
 // image ← image·(1 − F) + level·F for each fixture's coverage F, in order.
-void CompositeFixtures(const std::vector<cv::Mat>& coverages, const std::vector<DarkFixture>& fixtures,
-                       double full_scale, cv::Mat* image) {
+void CompositeFixtures(const std::vector<cv::Mat>& coverages,
+                       const std::vector<DarkFixture>& fixtures, double full_scale,
+                       cv::Mat* image) {
   for (size_t i = 0; i < fixtures.size(); ++i) {
     const cv::Mat& f = coverages[i];
     *image = *image - image->mul(f) + f * (fixtures[i].level * full_scale);
@@ -630,8 +640,8 @@ cv::Mat RenderGearIdeal(const Camera& camera, const GearSpec& spec, const RigidP
                         int frame_index) {
   std::vector<int> glint_teeth;
   if (options.glints.fraction > 0.0) {
-    glint_teeth = GlintTeeth(ComputeGearTruth(camera, spec, pose, occluder, options), options,
-                             frame_index);
+    glint_teeth =
+        GlintTeeth(ComputeGearTruth(camera, spec, pose, occluder, options), options, frame_index);
   }
   cv::Mat structure;
   return RenderIrradiance(camera, spec, pose, occluder, options, glint_teeth, &structure);
@@ -677,7 +687,8 @@ std::vector<RigidPose> SampleGearPoses(const Camera& camera, const GearSpec& spe
       bool inside = true;
       for (const auto& [radius, z] : rims) {
         for (int k = 0; k < 180 && inside; ++k) {
-          const Eigen::Vector3d p(radius * std::cos(k * 2 * kDeg), radius * std::sin(k * 2 * kDeg), z);
+          const Eigen::Vector3d p(radius * std::cos(k * 2 * kDeg), radius * std::sin(k * 2 * kDeg),
+                                  z);
           const auto px = camera.Project(pose * p);
           inside = px && px->x() >= o.margin_px && px->y() >= o.margin_px &&
                    px->x() <= camera.width() - 1 - o.margin_px &&
@@ -703,7 +714,8 @@ nlohmann::json RenderOptionsJson(const GearRenderOptions& o) {
   const ImagingOptions& im = o.imaging;
   nlohmann::json fixtures = nlohmann::json::array();
   for (const DarkFixture& f : o.fixtures) {
-    fixtures.push_back({{"x0", f.x0}, {"y0", f.y0}, {"x1", f.x1}, {"y1", f.y1}, {"level", f.level}});
+    fixtures.push_back(
+        {{"x0", f.x0}, {"y0", f.y0}, {"x1", f.x1}, {"y1", f.y1}, {"level", f.level}});
   }
   return {{"psf", PsfKindName(im.psf)},
           {"blur_sigma_px", im.blur_sigma_px},
@@ -739,7 +751,8 @@ nlohmann::json RenderOptionsJson(const GearRenderOptions& o) {
 }  // namespace
 
 std::string GearTruthJson(const std::string& camera_json, const GearSpec& spec,
-                          const GearRenderOptions& options, const std::vector<GearTruthFrame>& frames) {
+                          const GearRenderOptions& options,
+                          const std::vector<GearTruthFrame>& frames) {
   nlohmann::json j;
   j["format"] = "circlemetry.synth_gear_truth/1";
   j["camera"] = nlohmann::json::parse(camera_json);

@@ -34,7 +34,6 @@ bool TileIsFlat(const cv::Mat& img, int x0, int y0, int x1, int y1) {
   return true;
 }
 
-
 // ∫ √(R² − x²) dx, an antiderivative valid on [−R, R] (x is clamped there).
 double HalfChordIntegral(double x, double r) {
   x = std::clamp(x, -r, r);
@@ -62,7 +61,7 @@ double DiscRectangleArea(double r, double x0, double x1, double y0, double y1) {
     const double s = cuts[i], t = cuts[i + 1];
     if (!(t > s)) continue;
     const double m = 0.5 * (s + t), h = std::sqrt(std::max(0.0, r * r - m * m));
-    const bool top_is_side = y1 < h, bottom_is_side = y0 > -h;
+    const bool top_is_side = y1<h, bottom_is_side = y0> - h;
     if ((top_is_side ? y1 : h) <= (bottom_is_side ? y0 : -h)) continue;
     const double arc = HalfChordIntegral(t, r) - HalfChordIntegral(s, r);
     area += (top_is_side ? y1 * (t - s) : arc) - (bottom_is_side ? y0 * (t - s) : -arc);
@@ -298,9 +297,12 @@ cv::Mat GaussianKernel1d(double sigma_px, double radius_sigmas, int* radius) {
 cv::Mat PsfKernel(const ImagingOptions& o) {
   ValidateImagingOptions(o);
   switch (o.psf) {
-    case PsfKind::kDisc: return DiscPsfKernel(o.disc_radius_px);
-    case PsfKind::kMotion: return MotionPsfKernel(o.motion_length_px, o.motion_angle_deg);
-    case PsfKind::kGaussian: break;
+    case PsfKind::kDisc:
+      return DiscPsfKernel(o.disc_radius_px);
+    case PsfKind::kMotion:
+      return MotionPsfKernel(o.motion_length_px, o.motion_angle_deg);
+    case PsfKind::kGaussian:
+      break;
   }
   if (o.blur_sigma_px == 0.0) return cv::Mat(1, 1, CV_32F, cv::Scalar(1.0f));
   int radius = 0;
@@ -364,24 +366,27 @@ cv::Mat FormImage(const cv::Mat& ideal, const ImagingOptions& options, uint64_t 
   const double read_var = options.read_noise_dn * options.read_noise_dn;
   const double inv_gain = options.electrons_per_dn > 0.0 ? 1.0 / options.electrons_per_dn : 0.0;
   // One row per index: each row draws from its own stream, so no row depends on another.
-  ParallelFor(0, ideal.rows, [&](int y) {
-    const float* in = blurred.ptr<float>(y);
-    NormalStream rng(MixKeys(options.seed, stream, static_cast<uint64_t>(y)));
-    for (int x = 0; x < ideal.cols; ++x) {
-      double v = in[x];
-      if (noisy) {
-        const double sigma = inv_gain > 0.0 ? std::sqrt(read_var + std::max(0.0, v) * inv_gain)
-                                            : options.read_noise_dn;
-        v += sigma * rng.Next();
-      }
-      v = std::clamp(std::floor(v + 0.5), 0.0, full_scale);
-      if (container == 8) {
-        StoreValue(v, shift, out.ptr<uint8_t>(y) + x);
-      } else {
-        StoreValue(v, shift, out.ptr<uint16_t>(y) + x);
-      }
-    }
-  }, options.threads);
+  ParallelFor(
+      0, ideal.rows,
+      [&](int y) {
+        const float* in = blurred.ptr<float>(y);
+        NormalStream rng(MixKeys(options.seed, stream, static_cast<uint64_t>(y)));
+        for (int x = 0; x < ideal.cols; ++x) {
+          double v = in[x];
+          if (noisy) {
+            const double sigma = inv_gain > 0.0 ? std::sqrt(read_var + std::max(0.0, v) * inv_gain)
+                                                : options.read_noise_dn;
+            v += sigma * rng.Next();
+          }
+          v = std::clamp(std::floor(v + 0.5), 0.0, full_scale);
+          if (container == 8) {
+            StoreValue(v, shift, out.ptr<uint8_t>(y) + x);
+          } else {
+            StoreValue(v, shift, out.ptr<uint16_t>(y) + x);
+          }
+        }
+      },
+      options.threads);
   return out;
 }
 

@@ -11,7 +11,8 @@
 namespace circlemetry::synth {
 namespace {
 
-double DistanceToChord(const Eigen::Vector2d& p, const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
+double DistanceToChord(const Eigen::Vector2d& p, const Eigen::Vector2d& a,
+                       const Eigen::Vector2d& b) {
   const Eigen::Vector2d d = b - a;
   const double len2 = d.squaredNorm();
   if (len2 == 0.0) return (p - a).norm();
@@ -152,7 +153,8 @@ std::vector<Polygon> ProjectPrism(const Camera& camera, const RigidPose& pose,
   std::vector<Polygon> polygons;
   std::vector<Eigen::Vector2d> image_begin(n), image_end(n);
   for (size_t i = 0; i < n; ++i) {
-    image_begin[i] = ProjectPoint(camera, pose * Eigen::Vector3d(local[i].x(), local[i].y(), z_begin));
+    image_begin[i] =
+        ProjectPoint(camera, pose * Eigen::Vector3d(local[i].x(), local[i].y(), z_begin));
     image_end[i] = ProjectPoint(camera, pose * Eigen::Vector3d(local[i].x(), local[i].y(), z_end));
   }
   const double dz = z_end - z_begin;
@@ -169,8 +171,8 @@ std::vector<Polygon> ProjectPrism(const Camera& camera, const RigidPose& pose,
     CurveSamplingOptions o = options;
     o.min_segments = 1;
     Polygon pts;
-    AppendProjectedCurve(camera, [&](double s) { return Eigen::Vector3d(pose * (a + s * (b - a))); },
-                         o, &pts);
+    AppendProjectedCurve(
+        camera, [&](double s) { return Eigen::Vector3d(pose * (a + s * (b - a))); }, o, &pts);
     out->insert(out->end(), pts.begin() + 1, pts.end());
   };
   std::vector<char> front(n);

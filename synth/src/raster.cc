@@ -42,8 +42,8 @@ std::vector<Edge> BuildEdges(const std::vector<Polygon>& polygons) {
       if (a.y() == b.y()) continue;  // horizontal edges never cross a scanline
       const Eigen::Vector2d& lo = a.y() < b.y() ? a : b;
       const Eigen::Vector2d& hi = a.y() < b.y() ? b : a;
-      edges.push_back({lo.y(), hi.y(), lo.x(), (hi.x() - lo.x()) / (hi.y() - lo.y()),
-                       static_cast<int>(k)});
+      edges.push_back(
+          {lo.y(), hi.y(), lo.x(), (hi.x() - lo.x()) / (hi.y() - lo.y()), static_cast<int>(k)});
     }
   }
   std::sort(edges.begin(), edges.end(),
@@ -62,7 +62,7 @@ void AccumulateLayer(const CoverageLayer& layer, int subrows, cv::Mat* image) {
   const int row_end = std::min(height - 1, static_cast<int>(std::floor(y_max + 0.5)));
 
   std::vector<double> partial(width + 1, 0.0);  // covered length of boundary pixels, per subrow
-  std::vector<int> full_diff(width + 2, 0);      // difference array of fully covered pixels
+  std::vector<int> full_diff(width + 2, 0);     // difference array of fully covered pixels
   std::vector<const Edge*> active;
   std::vector<Crossing> crossings;
   std::vector<std::pair<double, double>> intervals;
@@ -99,7 +99,8 @@ void AccumulateLayer(const CoverageLayer& layer, int subrows, cv::Mat* image) {
       while (i < intervals.size()) {
         double a = intervals[i].first, b = intervals[i].second;
         ++i;
-        while (i < intervals.size() && intervals[i].first <= b) b = std::max(b, intervals[i++].second);
+        while (i < intervals.size() && intervals[i].first <= b)
+          b = std::max(b, intervals[i++].second);
         a = std::max(a, x_left);
         b = std::min(b, x_right);
         if (!(b > a)) continue;

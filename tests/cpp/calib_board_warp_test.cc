@@ -12,8 +12,8 @@
 
 #include "circlemetry/calib/calibrate.h"
 #include "circlemetry/calib/calibration_report.h"
-#include "circlemetry/core/camera_io.h"
 #include "circlemetry/calib/circle_image.h"
+#include "circlemetry/core/camera_io.h"
 #include "circlemetry/synth/board_scene.h"
 #include "circlemetry/synth/presets.h"
 #include "synthetic_board_scene.h"
@@ -69,8 +69,7 @@ std::vector<ViewObservations> Observe(const Scene& s, const Eigen::Vector2d& war
 }
 
 CalibrationResult RunCalibration(CalibrationMethod m, const Scene& s,
-                                 const std::vector<ViewObservations>& v,
-                                 bool warp) {
+                                 const std::vector<ViewObservations>& v, bool warp) {
   CalibrationOptions o;
   o.method = m;
   o.estimate_board_warp = warp;

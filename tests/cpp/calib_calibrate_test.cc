@@ -75,8 +75,8 @@ std::vector<ViewObservations> Observe(const Scene& s, Measure what, double noise
   return views;
 }
 
-CalibrationResult RunMethod(CalibrationMethod m, const Scene& s, const std::vector<ViewObservations>& v,
-                      bool uncertainty = false) {
+CalibrationResult RunMethod(CalibrationMethod m, const Scene& s,
+                            const std::vector<ViewObservations>& v, bool uncertainty = false) {
   CalibrationOptions o;
   o.method = m;
   o.compute_uncertainty = uncertainty;
@@ -98,8 +98,9 @@ TEST(CalibrateTest, BoundarySamplesConverge) {
   for (const auto& pose : s.poses) {
     for (const auto& X : s.board.CircleCenters()) {
       const Circle3d c = CircleOnPlane(pose.R, pose.t, X, s.board.radius_mm());
-      worst = std::max(worst, (DistortedImageCenter(s.camera, c, 16) -
-                               DistortedImageCenter(s.camera, c, 1024)).norm());
+      worst = std::max(
+          worst,
+          (DistortedImageCenter(s.camera, c, 16) - DistortedImageCenter(s.camera, c, 1024)).norm());
     }
   }
   EXPECT_LT(worst, 1e-8);  // justifies CalibrationOptions::samples_per_circle = 16
@@ -175,7 +176,8 @@ TEST(CalibrateTest, CovarianceMatchesMonteCarloSpread) {
     ASSERT_TRUE(r.uncertainty.ok) << r.uncertainty.reason;
     sigma_ratio.push_back(r.uncertainty.sigma_px / noise);
     for (int k = 0; k < 4; ++k) {
-      const double z = (r.camera.params()[k] - s.camera.params()[k]) / r.uncertainty.intrinsics_stddev[k];
+      const double z =
+          (r.camera.params()[k] - s.camera.params()[k]) / r.uncertainty.intrinsics_stddev[k];
       z2[k] += z * z;
     }
     ASSERT_EQ(r.uncertainty.projection.size(), 5u);
@@ -232,7 +234,8 @@ std::vector<double> OldZhangStart(const Scene& s, const std::vector<ViewObservat
     object.emplace_back();
     image.emplace_back();
     for (const CircleObservation& c : v.circles) {
-      const Eigen::Vector3d X = s.board.CircleCenter(c.index / s.board.cols, c.index % s.board.cols);
+      const Eigen::Vector3d X =
+          s.board.CircleCenter(c.index / s.board.cols, c.index % s.board.cols);
       object.back().emplace_back(static_cast<float>(X.x()), static_cast<float>(X.y()), 0.0f);
       image.back().emplace_back(static_cast<float>(c.center_px.x()),
                                 static_cast<float>(c.center_px.y()));
@@ -240,10 +243,9 @@ std::vector<double> OldZhangStart(const Scene& s, const std::vector<ViewObservat
   }
   cv::Mat K, dist;
   std::vector<cv::Mat> rvecs, tvecs;
-  cv::calibrateCamera(object, image, cv::Size(s.camera.width(), s.camera.height()), K, dist, rvecs,
-                      tvecs, 0,
-                      cv::TermCriteria(cv::TermCriteria::COUNT + cv::TermCriteria::EPS, 100,
-                                       DBL_EPSILON));
+  cv::calibrateCamera(
+      object, image, cv::Size(s.camera.width(), s.camera.height()), K, dist, rvecs, tvecs, 0,
+      cv::TermCriteria(cv::TermCriteria::COUNT + cv::TermCriteria::EPS, 100, DBL_EPSILON));
   std::vector<double> p = {K.at<double>(0, 0), K.at<double>(1, 1), K.at<double>(0, 2),
                            K.at<double>(1, 2)};
   for (int k = 0; k < 5; ++k) p.push_back(dist.at<double>(0, k));
@@ -262,14 +264,16 @@ TEST(CalibrateTest, StartMatchesTheOldZhangStart) {
     std::vector<double> zhang, iterate, exact;  // final params from the old start
   };
   const std::vector<Case> cases = {
-      {synth::CameraPreset::kPaperMildQuarter, 11,
+      {synth::CameraPreset::kPaperMildQuarter,
+       11,
        {6972.4210605541, 6972.4209778103, 1167.12419832242, 880.122675723607, -0.0899861540270696,
         0.0693553794402616, -0.000500023101171256, -0.000499968650343242, 0.0632005419218792},
        {6972.50000021959, 6972.50000020718, 1167.12500145613, 880.125000534331, -0.0899999993364786,
         0.0699999741371273, -0.000499999978968006, -0.000499999943212041, 0.0450007188113767},
        {6972.50000027216, 6972.50000025778, 1167.12500145613, 880.125000534224, -0.0899999997138437,
         0.0699999766199719, -0.000499999980233899, -0.000499999943456385, 0.045000544185403}},
-      {synth::CameraPreset::kPaperSevereQuarter, 5,
+      {synth::CameraPreset::kPaperSevereQuarter,
+       5,
        {6972.49402752098, 6972.4943915474, 1167.11610990904, 880.128867900659, -0.349984287954432,
         0.319914488097513, -0.00199998970972716, -0.00200021870900047, 0.900519636893943},
        {6972.50000068497, 6972.50000065891, 1167.12499775364, 880.12500042833, -0.349999999839246,
@@ -306,8 +310,10 @@ TEST(CalibrateTest, StartMatchesTheOldZhangStart) {
     // the start in fx with a slightly higher RMS: the start is the better minimum of the two, and
     // zhang, seeded there, ends where OpenCV alone ended (to 3e-8 px).
     EXPECT_LE(zhang32.start_rms_px, zhang32.rms_px * (1 + 1e-9)) << name;
-    expect_params(zhang32.start_params, old_start, {1e-3, 2e-4, 5e-3}, name + " start vs old start");
-    expect_params(zhang32.camera.params(), old_start, {1e-6, 1e-9, 1e-7}, name + " zhang vs old start");
+    expect_params(zhang32.start_params, old_start, {1e-3, 2e-4, 5e-3},
+                  name + " start vs old start");
+    expect_params(zhang32.camera.params(), old_start, {1e-6, 1e-9, 1e-7},
+                  name + " zhang vs old start");
     const CalibrationResult exact = RunMethod(CalibrationMethod::kExact, s, views);
     ASSERT_TRUE(exact.ok()) << exact.message;
     EXPECT_GT(exact.start_time_s, 0.0);
@@ -340,7 +346,11 @@ TEST(CalibrateTest, BadInputIsRejectedWithAReason) {
   CalibrationOptions o;
   o.method = CalibrationMethod::kZhang;
 
-  ExpectInputError([&] { Calibrate(o, s.board, {views[0], views[1]}, size); }, "too few usable views");
+  ExpectInputError(
+      [&] {
+        Calibrate(o, s.board, {views[0], views[1]}, size);
+      },
+      "too few usable views");
 
   auto sparse = views;
   for (size_t v = 2; v < sparse.size(); ++v) sparse[v].circles.resize(5);
@@ -360,8 +370,9 @@ TEST(CalibrateTest, BadInputIsRejectedWithAReason) {
   for (size_t v = 0; v < parallel.poses.size(); ++v) {
     parallel.poses[v].t += Eigen::Vector3d(3.0 * v - 8.0, 2.0 * v - 5.0, 20.0 * v);
   }
-  ExpectInputError([&] { Calibrate(o, s.board, Observe(parallel, Measure::kProjectedCenter), size); },
-                   "degenerate views");
+  ExpectInputError(
+      [&] { Calibrate(o, s.board, Observe(parallel, Measure::kProjectedCenter), size); },
+      "degenerate views");
 
   EXPECT_THROW(CalibrationMethodFromString("bogus"), InputError);
 }
@@ -382,12 +393,17 @@ TEST(CalibrateTest, OptionsValidateNamesTheField) {
   expect([](CalibrationOptions& o) { o.min_circles_per_view = 3; }, "min_circles_per_view");
   expect([](CalibrationOptions& o) { o.min_views = 0; }, "min_views");
   expect([](CalibrationOptions& o) { o.min_pose_diversity = -1; }, "min_pose_diversity");
-  expect([](CalibrationOptions& o) { o.initial_params = std::vector<double>{1, 2, 3}; },
-         "initial_params has 3 values, lens model opencv5 needs 9");
-  expect([](CalibrationOptions& o) {
-    o.initial_params = std::vector<double>(9, 1.0);
-    (*o.initial_params)[5] = INFINITY;
-  }, "initial_params holds a value that is not finite");
+  expect(
+      [](CalibrationOptions& o) {
+        o.initial_params = std::vector<double>{1, 2, 3};
+      },
+      "initial_params has 3 values, lens model opencv5 needs 9");
+  expect(
+      [](CalibrationOptions& o) {
+        o.initial_params = std::vector<double>(9, 1.0);
+        (*o.initial_params)[5] = INFINITY;
+      },
+      "initial_params holds a value that is not finite");
   expect([](CalibrationOptions& o) { o.fixed_groups = {ParamGroup::kFocal}; },
          "a fixed focal length needs initial_params");
 }
@@ -406,8 +422,8 @@ TEST(CalibrateTest, NonParallelViewsPassTheDegeneracyGuardWithNoise) {
 // like a perfect fit.
 TEST(CalibrationReport, FailedMethodIsNotApplicableInEveryRow) {
   const Scene s = MakeScene(synth::CameraPreset::kPaperMildQuarter, 6, 3);
-  const CalibrationResult ours = RunMethod(CalibrationMethod::kIterate, s,
-                                           Observe(s, Measure::kImageCenter, 0.01));
+  const CalibrationResult ours =
+      RunMethod(CalibrationMethod::kIterate, s, Observe(s, Measure::kImageCenter, 0.01));
   ASSERT_TRUE(ours.ok()) << ours.message;
   CalibrationResult failed;
   failed.method = CalibrationMethod::kMrcal;
@@ -422,7 +438,8 @@ TEST(CalibrationReport, FailedMethodIsNotApplicableInEveryRow) {
     ++rows;
     // ours: value; mrcal: value "n/a", its difference "n/a".
     size_t count = 0;
-    for (size_t at = line.find("n/a"); at != std::string::npos; at = line.find("n/a", at + 1)) ++count;
+    for (size_t at = line.find("n/a"); at != std::string::npos; at = line.find("n/a", at + 1))
+      ++count;
     EXPECT_EQ(count, 2u) << line;
   }
   EXPECT_EQ(rows, 2) << table;

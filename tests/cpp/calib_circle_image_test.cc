@@ -37,8 +37,8 @@ struct Pose {
 };
 
 std::vector<Pose> Poses() {
-  return {{Rot(0, 0, 0), {0, 0, 500}, {0, 0, 0}, 5.0},           // on-axis, fronto-parallel
-          {Rot(40, 0, 10), {-30, 20, 480}, {12, -8, 0}, 5.0},   // tilted, off-axis
+  return {{Rot(0, 0, 0), {0, 0, 500}, {0, 0, 0}, 5.0},         // on-axis, fronto-parallel
+          {Rot(40, 0, 10), {-30, 20, 480}, {12, -8, 0}, 5.0},  // tilted, off-axis
           {Rot(-30, 45, 70), {40, 25, 600}, {-20, 30, 0}, 2.5},
           {Rot(50, -20, 0), {-60, -45, 450}, {50, 40, 0}, 10.0}};  // near the corner
 }
@@ -119,7 +119,8 @@ TEST(CircleImage, DistortionAddsQuasiEccentricity) {
     const Eigen::Vector2d projected = ProjectedCircleCenter(cam, c);
     // Distorting the pinhole ellipse centre misses the distorted image's centre: the
     // quasi-eccentricity, beyond the perspective part.
-    const Eigen::Vector2d distorted_ellipse_center = cam.DistortPixel(DistortedImageCenter(pinhole, c));
+    const Eigen::Vector2d distorted_ellipse_center =
+        cam.DistortPixel(DistortedImageCenter(pinhole, c));
     const double quasi = (contour - distorted_ellipse_center).norm();
     SCOPED_TRACE("pose t = " + std::to_string(p.t.x()) + ", quasi = " + std::to_string(quasi));
     // Contour-fit and area centroid agree to second order
@@ -149,7 +150,8 @@ TEST(CircleImage, BadInputThrows) {
   EXPECT_THROW(SampleCircleImage(cam, ok, 64), std::invalid_argument);
   ok.radius = 1;
   ok.normal.setZero();
-  EXPECT_THROW(ProjectedCircleCenter(cam, Circle3d{{0, 0, -5}, {0, 0, 1}, 1}), std::invalid_argument);
+  EXPECT_THROW(ProjectedCircleCenter(cam, Circle3d{{0, 0, -5}, {0, 0, 1}, 1}),
+               std::invalid_argument);
   EXPECT_THROW(SampleCircleImage(cam, ok, 64), std::invalid_argument);
 }
 

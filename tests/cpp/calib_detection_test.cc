@@ -22,7 +22,9 @@ using testing::DiscRenderSettings;
 using testing::RenderDiscBoard;
 using testing::TrueEllipseCenters;
 
-Camera SmallPinhole() { return Camera(LensModelId::kPinhole, 1024, 768, {1400, 1400, 515.3, 380.7}); }
+Camera SmallPinhole() {
+  return Camera(LensModelId::kPinhole, 1024, 768, {1400, 1400, 515.3, 380.7});
+}
 
 BoardSpec Symmetric(int rows, int cols, double spacing, double diameter) {
   return testing::MakeBoard(BoardPattern::kSymmetricCircles, rows, cols, spacing, diameter);
@@ -55,10 +57,9 @@ TEST(CircleGridDetection, SymmetricPinholeIsUnbiasedToAThousandthPixel) {
   const Camera cam = SmallPinhole();
   const BoardSpec board = Symmetric(7, 9, 10.0, 5.0);
   // Frontal, tilted about both axes and rotated in-plane; circles ≈ 20–30 px across.
-  const std::vector<BoardPose> poses = {CenteredPose(board, 0, 0, 0, 300),
-                                        CenteredPose(board, 35, 0, 5, 320),
-                                        CenteredPose(board, -20, 30, -8, 300, {6, -4}),
-                                        CenteredPose(board, 10, -40, 12, 330)};
+  const std::vector<BoardPose> poses = {
+      CenteredPose(board, 0, 0, 0, 300), CenteredPose(board, 35, 0, 5, 320),
+      CenteredPose(board, -20, 30, -8, 300, {6, -4}), CenteredPose(board, 10, -40, 12, 330)};
   Eigen::Vector2d sum(0, 0);
   int n = 0;
   double worst_rms = 0;
@@ -82,7 +83,8 @@ TEST(CircleGridDetection, SymmetricPinholeIsUnbiasedToAThousandthPixel) {
 }
 
 // A circle printed (or lit) at a fraction of the others' contrast shows at one threshold level at
-// most, so the coarse stage misses it; the lattice predicts where it is and the contour fit finds it.
+// most, so the coarse stage misses it; the lattice predicts where it is and the contour fit finds
+// it.
 TEST(CircleGridDetection, FadedCircleIsRecoveredWhereTheLatticePredictsIt) {
   const Camera cam = SmallPinhole();
   const BoardSpec board = Symmetric(7, 9, 10.0, 5.0);
@@ -95,7 +97,8 @@ TEST(CircleGridDetection, FadedCircleIsRecoveredWhereTheLatticePredictsIt) {
   // Blend towards the background within half the gap around the circle: 12 % of its contrast.
   const double bg = 257 * rs.background;
   const int half = 18;  // px; the circles are ≈ 23 px across at ≈ 47 px spacing
-  const cv::Rect box(int(truth[faded].x()) - half, int(truth[faded].y()) - half, 2 * half, 2 * half);
+  const cv::Rect box(int(truth[faded].x()) - half, int(truth[faded].y()) - half, 2 * half,
+                     2 * half);
   cv::Mat roi = img(box);
   roi.convertTo(roi, CV_16U, 0.12, 0.88 * bg);
 
@@ -176,7 +179,8 @@ TEST(CircleGridDetection, AsymmetricGridIsLabelledLikeOpenCv) {
     EXPECT_LT(e.max, 0.02) << "rz " << rz;
     // Same labels as OpenCV's own grid finder fed with our centres.
     std::vector<cv::Point2f> ours, theirs;
-    for (const auto& c : r.observations.circles) ours.emplace_back(c.center_px.x(), c.center_px.y());
+    for (const auto& c : r.observations.circles)
+      ours.emplace_back(c.center_px.x(), c.center_px.y());
     ASSERT_TRUE(cv::findCirclesGrid(ours, cv::Size(board.cols, board.rows), theirs,
                                     cv::CALIB_CB_ASYMMETRIC_GRID, cv::Ptr<cv::FeatureDetector>()));
     for (size_t i = 0; i < ours.size(); ++i) EXPECT_LT(cv::norm(ours[i] - theirs[i]), 1e-3) << i;
@@ -185,7 +189,8 @@ TEST(CircleGridDetection, AsymmetricGridIsLabelledLikeOpenCv) {
 
 TEST(CircleGridDetection, StrongDistortionAndTiltKeepLabels) {
   // Barrel distortion that bends rows by several pixels across the board.
-  const Camera cam(LensModelId::kOpenCV5, 800, 600, {700, 700, 401.2, 298.9, -0.35, 0.12, 0.001, -0.0005, 0});
+  const Camera cam(LensModelId::kOpenCV5, 800, 600,
+                   {700, 700, 401.2, 298.9, -0.35, 0.12, 0.001, -0.0005, 0});
   const BoardSpec board = Symmetric(8, 11, 10.0, 5.0);
   const BoardPose pose = CenteredPose(board, -35, 25, 8, 190);
   const cv::Mat img = RenderDiscBoard(cam, board, pose);
@@ -286,7 +291,8 @@ TEST(CircleGridDetection, ABoardSpecWithAnotherDiameterIsAMismatchNotAMeasuremen
   // the methods that need the true radius would be biased without a word.
   const Camera cam = SmallPinhole();
   const BoardSpec board = Symmetric(7, 9, 10.0, 5.0);
-  for (const BoardPose& pose : {CenteredPose(board, 0, 0, 0, 300), CenteredPose(board, 40, 15, 7, 320)}) {
+  for (const BoardPose& pose :
+       {CenteredPose(board, 0, 0, 0, 300), CenteredPose(board, 40, 15, 7, 320)}) {
     const cv::Mat img = RenderDiscBoard(cam, board, pose);
     EXPECT_EQ(DetectCircleGrid(img, board, {}, "right.png").status, DetectionStatus::kOk);
     // 4.7 mm (6 % off, within what printing does) is still this board.
@@ -320,8 +326,9 @@ TEST(CircleGridDetection, TenAndTwelveBitDataInSixteenBitContainersDetectLikeEig
     ASSERT_EQ(r.observations.circles.size(), reference.observations.circles.size());
     double worst = 0.0;
     for (size_t i = 0; i < r.observations.circles.size(); ++i) {
-      worst = std::max(worst, (r.observations.circles[i].center_px -
-                               reference.observations.circles[i].center_px).norm());
+      worst = std::max(
+          worst, (r.observations.circles[i].center_px - reference.observations.circles[i].center_px)
+                     .norm());
     }
     // Quantisation to 10 bits moves a centre by far less than the noise floor of a real view.
     EXPECT_LT(worst, 0.01) << bits << " bit";

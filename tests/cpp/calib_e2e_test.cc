@@ -10,8 +10,8 @@
 #include "circlemetry/calib/circle_grid_detector.h"
 #include "circlemetry/synth/board_scene.h"
 #include "circlemetry/synth/imaging.h"
-#include "circlemetry/synth/raster.h"
 #include "circlemetry/synth/presets.h"
+#include "circlemetry/synth/raster.h"
 #include "real_set_calibration.h"
 #include "test_support.h"
 
@@ -93,7 +93,7 @@ TEST_F(EndToEndQuarterScale, DetectorCentresHaveNoSystematicErrorAgainstTruth) {
   }
   const double rms = std::sqrt(sum_sq / n);
   EXPECT_LT(rms, 0.0015);  // measured 0.0007 px: 8-bit quantisation of the noise-free render
-  EXPECT_GT(std::sqrt(delta_sq / n), 0.05);  // the eccentricity the test is sensitive to
+  EXPECT_GT(std::sqrt(delta_sq / n), 0.05);             // the eccentricity the test is sensitive to
   EXPECT_LT(std::abs(err_dot_delta / delta_sq), 0.01);  // measured -0.0002 (δ RMS 0.09 px)
   EXPECT_LT(std::abs(radial / n), 0.0003);              // mean outward component, measured 7e-6
 }
@@ -169,10 +169,9 @@ TEST(CircleEdgeRefinerSchedule, CheapEarlyPassesLeaveTheCentreUnchanged) {
 // the same observations, with sane intrinsics.
 TEST(RealSetsCalibration, OurRmsIsNotAboveZhangsOnTheSameDetections) {
   CIRCLEMETRY_REQUIRE_DATASETS(dir);
-  const std::vector<CalibrationMethod> methods = {CalibrationMethod::kZhang,
-                                                  CalibrationMethod::kIterate,
-                                                  CalibrationMethod::kExact,
-                                                  CalibrationMethod::kMrcal};
+  const std::vector<CalibrationMethod> methods = {
+      CalibrationMethod::kZhang, CalibrationMethod::kIterate, CalibrationMethod::kExact,
+      CalibrationMethod::kMrcal};
   for (const auto& set : testing::RealCircleSets()) {
     SCOPED_TRACE(set.name);
     const testing::SetCalibration sc = testing::CalibrateRealSet(dir, set, methods, false);

@@ -1,6 +1,6 @@
 // Hexagonal (BoofCV CIRCLE_HEXAGONAL) boards: the board geometry and board.yaml, lattice ordering
-// of the triangular lattice under tilt, distortion, clutter, gaps and every in-image rotation, exact
-// detection on a rendered board, and BoofCV's real hexagonal views.
+// of the triangular lattice under tilt, distortion, clutter, gaps and every in-image rotation,
+// exact detection on a rendered board, and BoofCV's real hexagonal views.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -8,8 +8,8 @@
 
 #include "circlemetry/calib/board.h"
 #include "circlemetry/calib/circle_grid_detector.h"
-#include "circlemetry/core/errors.h"
 #include "circlemetry/calib/grid_ordering.h"
+#include "circlemetry/core/errors.h"
 #include "disc_board_renderer.h"
 #include "real_circle_sets.h"
 #include "real_set_calibration.h"
@@ -83,8 +83,9 @@ TEST(HexagonalBoard, YamlRoundTripAndValidation) {
             BoardPattern::kHexagonalCircles);
 
   // Circles as large as the centre distance touch: rejected, naming the file and the field.
-  const std::string touching = "pattern: hexagonal_circles\nrows: 4\ncols: 5\nspacing_mm: 10\n"
-                               "diameter_mm: 10\n";
+  const std::string touching =
+      "pattern: hexagonal_circles\nrows: 4\ncols: 5\nspacing_mm: 10\n"
+      "diameter_mm: 10\n";
   try {
     ParseBoardYaml(touching, "touching.yaml");
     FAIL() << "no exception";
@@ -93,8 +94,9 @@ TEST(HexagonalBoard, YamlRoundTripAndValidation) {
     EXPECT_NE(std::string(e.what()).find("diameter_mm"), std::string::npos) << e.what();
   }
   // The same numbers are fine for an asymmetric board, whose nearest circles are s·√2 apart.
-  EXPECT_NO_THROW(ParseBoardYaml("pattern: asymmetric_circles\nrows: 4\ncols: 5\nspacing_mm: 10\n"
-                                 "diameter_mm: 10\n"));
+  EXPECT_NO_THROW(
+      ParseBoardYaml("pattern: asymmetric_circles\nrows: 4\ncols: 5\nspacing_mm: 10\n"
+                     "diameter_mm: 10\n"));
   EXPECT_NO_THROW(Hexagonal(4, 5, 10.0, 9.99).Validate());
   // An unknown pattern names every choice.
   try {
@@ -102,8 +104,8 @@ TEST(HexagonalBoard, YamlRoundTripAndValidation) {
     FAIL() << "no exception";
   } catch (const InputError& e) {
     const std::string m = e.what();
-    for (const char* name : {"'hexagonal'", "symmetric_circles", "asymmetric_circles",
-                             "hexagonal_circles"}) {
+    for (const char* name :
+         {"'hexagonal'", "symmetric_circles", "asymmetric_circles", "hexagonal_circles"}) {
       EXPECT_NE(m.find(name), std::string::npos) << m;
     }
   }
@@ -132,9 +134,7 @@ double ImageAngleOfBoardX(const Camera& cam, const BoardSpec& board, const Board
 }
 
 // Board index of circle k after the board's 180° rotation.
-int Rotated180(const BoardSpec& board, int k) {
-  return board.NumCircles() - 1 - k;
-}
+int Rotated180(const BoardSpec& board, int k) { return board.NumCircles() - 1 - k; }
 
 struct Scene {
   std::vector<Eigen::Vector2d> points;
@@ -173,9 +173,9 @@ TEST(HexagonalGridOrdering, TiltedDistortedShuffledWithClutterAndGaps) {
   // Step between neighbours in the image, to place clutter between and beyond the circles.
   const double step = (c[1] - c[0]).norm();
   const Eigen::Vector2d tri = (c[22] + c[23] + c[32]) / 3;  // centre of a lattice triangle
-  const std::vector<Eigen::Vector2d> clutter = {
-      tri, c[0] - Eigen::Vector2d(2.5 * step, 0), c[89] + Eigen::Vector2d(0, 3 * step),
-      Eigen::Vector2d(5, 5), Eigen::Vector2d(790, 20)};
+  const std::vector<Eigen::Vector2d> clutter = {tri, c[0] - Eigen::Vector2d(2.5 * step, 0),
+                                                c[89] + Eigen::Vector2d(0, 3 * step),
+                                                Eigen::Vector2d(5, 5), Eigen::Vector2d(790, 20)};
   {  // complete board among clutter
     const Scene s = MakeScene(c, {}, clutter, 1);
     const GridOrderingResult r = OrderCircleGrid(s.points, {}, board);
@@ -216,12 +216,14 @@ TEST(HexagonalGridOrdering, EveryInPlaneRotationGivesTheSameLabels) {
       std::vector<int> expected = s.truth;
       const double angle = ImageAngleOfBoardX(cam, board, pose);
       if (symmetric && std::abs(angle) > 90) {
-        for (int& k : expected) if (k >= 0) k = Rotated180(board, k);
+        for (int& k : expected)
+          if (k >= 0) k = Rotated180(board, k);
       }
       if (symmetric && std::abs(std::abs(angle) - 90) < 10) {
         // Near a tie the rule may pick either of the two equivalent labellings.
         std::vector<int> other = expected;
-        for (int& k : other) if (k >= 0) k = Rotated180(board, k);
+        for (int& k : other)
+          if (k >= 0) k = Rotated180(board, k);
         EXPECT_TRUE(r.board_index == expected || r.board_index == other);
       } else {
         EXPECT_EQ(r.board_index, expected) << "board +x at " << angle << " deg in the image";
@@ -273,9 +275,8 @@ TEST(HexagonalGridDetectionReal, BoofCvHexagonalViewsAreFoundAndCalibrate) {
     ++sets;
     // Every view complete: 336 dots with gaps of 2-3 px, which cv::findCirclesGrid cannot do at
     // all (it has no hexagonal pattern).
-    const std::vector<CalibrationMethod> methods = {CalibrationMethod::kZhang,
-                                                    CalibrationMethod::kExact,
-                                                    CalibrationMethod::kMrcal};
+    const std::vector<CalibrationMethod> methods = {
+        CalibrationMethod::kZhang, CalibrationMethod::kExact, CalibrationMethod::kMrcal};
     const testing::SetCalibration sc = testing::CalibrateRealSet(dir, set, methods, false);
     std::printf("%s: %d of %zu views complete, %d partial\n", set.name.c_str(), sc.views_found,
                 set.files.size(), sc.views_partial);

@@ -8,9 +8,9 @@
 #include <cstring>
 #include <map>
 
+#include "circlemetry/calib/mrcal_optimization_inputs.h"
 #include "circlemetry/core/camera_io.h"
 #include "circlemetry/core/errors.h"
-#include "circlemetry/calib/mrcal_optimization_inputs.h"
 
 namespace circlemetry {
 namespace {

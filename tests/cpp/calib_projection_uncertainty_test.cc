@@ -11,8 +11,8 @@
 
 #include "circlemetry/calib/calibrate.h"
 #include "circlemetry/calib/circle_image.h"
-#include "circlemetry/core/errors.h"
 #include "circlemetry/calib/uncertainty.h"
+#include "circlemetry/core/errors.h"
 #include "circlemetry/synth/board_scene.h"
 #include "circlemetry/synth/presets.h"
 #include "synthetic_board_scene.h"

@@ -69,8 +69,8 @@ bool ReadFigueroa(const std::string& path, Figueroa* out) {
 }
 
 // The minimum of this problem (unit weights, flat board, opencv8), from the dataset's README and
-// reproduced by our mrcal method (docs/calibration.md "mrcal's figueroa corners"): cv::calibrateCamera
-// alone stops at RMS 11.96 px, fx 2298.8 after ~600 s.
+// reproduced by our mrcal method (docs/calibration.md "mrcal's figueroa corners"):
+// cv::calibrateCamera alone stops at RMS 11.96 px, fx 2298.8 after ~600 s.
 constexpr double kMinimumRms = 1.3638;
 constexpr double kMinimumFx = 2070.7227;
 constexpr double kMinimumFy = 2075.2434;
@@ -98,9 +98,8 @@ TEST(CalibrationStart, ConvergesOnMrcalsFigueroaCorners) {
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   ASSERT_TRUE(s.ok) << s.message;
   std::cout << "figueroa start: " << s.stages << " stages, " << s.iterations
-            << " Ceres iterations, " << seconds << " s, rms " << s.rms_px << " px, fx "
-            << params[0] << " fy " << params[1] << " cx " << params[2] << " cy " << params[3]
-            << "\n";
+            << " Ceres iterations, " << seconds << " s, rms " << s.rms_px << " px, fx " << params[0]
+            << " fy " << params[1] << " cx " << params[2] << " cy " << params[3] << "\n";
   EXPECT_NEAR(s.rms_px, kMinimumRms, 0.01 * kMinimumRms);
   EXPECT_NEAR(params[0], kMinimumFx, 0.1);
   EXPECT_NEAR(params[1], kMinimumFy, 0.1);

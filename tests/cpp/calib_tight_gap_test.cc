@@ -104,10 +104,11 @@ ErrorSplit Measure(const Camera& cam, const BoardSpec& board, const testing::Boa
     s.border_rms = std::sqrt(s.border_rms / s.border_n);
     s.border_mean /= s.border_n;
   }
-  std::printf("%-10s blur %.1f: inner %3d rms %.4f max %.4f | border %3d rms %.4f max %.4f "
-              "mean (%+.4f, %+.4f) px, detection %.0f ms\n",
-              label, blur, s.inner_n, s.inner_rms, s.inner_max, s.border_n, s.border_rms,
-              s.border_max, s.border_mean.x(), s.border_mean.y(), r.stats.time_total_ms);
+  std::printf(
+      "%-10s blur %.1f: inner %3d rms %.4f max %.4f | border %3d rms %.4f max %.4f "
+      "mean (%+.4f, %+.4f) px, detection %.0f ms\n",
+      label, blur, s.inner_n, s.inner_rms, s.inner_max, s.border_n, s.border_rms, s.border_max,
+      s.border_mean.x(), s.border_mean.y(), r.stats.time_total_ms);
   return s;
 }
 
@@ -143,8 +144,8 @@ TEST(TightGapDetection, TightBoardsOverTheBlurRange) {
     }
   }
   // 8 bit, 1.5 DN noise: the noise floor of the contour, not a bias.
-  const ErrorSplit s = Measure(cam, hex, testing::CenteredPose(hex, 30, 0, 10, 820), 1.0, CV_8U,
-                               "hex 8 bit", 1.5);
+  const ErrorSplit s =
+      Measure(cam, hex, testing::CenteredPose(hex, 30, 0, 10, 820), 1.0, CV_8U, "hex 8 bit", 1.5);
   EXPECT_LT(s.inner_rms, 0.03);
   EXPECT_LT(s.border_rms, 0.03);
 }

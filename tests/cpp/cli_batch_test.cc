@@ -124,7 +124,7 @@ TEST(BatchCli, CalibCirclesGivesTheSameCameraWithAndWithoutPrefetch) {
   const std::string dir = testing::ScratchDir("batch_calib_circles");
   const std::string data = std::string(CIRCLEMETRY_SOURCE_DIR) + "/datasets/default";
   ASSERT_EQ(RunCommand(synth + " -q --camera " + data + "/camera.json --board " + data +
-                "/board.yaml --views 6 --seed 1 --noise-dn 1 --out " + dir + "/boards"),
+                       "/board.yaml --views 6 --seed 1 --noise-dn 1 --out " + dir + "/boards"),
             0);
   for (const std::string mode : {"off", "on"}) {
     const std::string cmd = calib + " -q --threads 2 --prefetch " + mode + " --method zhang " +
@@ -161,8 +161,8 @@ TEST(BatchCli, CalibCirclesGivesTheSameCameraWithAndWithoutPrefetch) {
   std::ofstream(broken) << "not a png";
   const std::string err = dir + "/stderr.txt";
   EXPECT_EQ(RunCommand(calib + " -q --prefetch on --method zhang --no-export --board " + data +
-                "/board.yaml --out " + dir + "/camera_broken.json " + views[0] + " " + broken +
-                " " + views[1] + " 2>" + err),
+                       "/board.yaml --out " + dir + "/camera_broken.json " + views[0] + " " +
+                       broken + " " + views[1] + " 2>" + err),
             2);
   std::ifstream in(err);
   const std::string message((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
@@ -173,8 +173,9 @@ TEST(BatchCli, CalibCirclesGivesTheSameCameraWithAndWithoutPrefetch) {
 TEST(BatchCli, PrefetchOptionIsValidated) {
   const std::string exe = Tool("measure_gear");
   if (!fs::exists(exe)) GTEST_SKIP() << exe << " not built";
-  EXPECT_EQ(RunCommand(exe + " -q --prefetch sometimes --camera c.json --gear g.yaml x.png 2>/dev/null"),
-            2);
+  EXPECT_EQ(
+      RunCommand(exe + " -q --prefetch sometimes --camera c.json --gear g.yaml x.png 2>/dev/null"),
+      2);
 }
 
 }  // namespace

@@ -42,9 +42,9 @@ std::string ExpectUsageError(const ArgParser& p, const std::vector<std::string>&
 }
 
 TEST(ArgParser, ParsesTypedValuesDefaultsFlagsAndPositionals) {
-  const Args a = MakeParser().Parse({"--camera", "cam.json", "--views=7", "--tilts", "-10,0,12.5",
-                                     "a.png", "--iterate", "--define", "x=1", "--define", "y=2",
-                                     "-o", "out", "dir/"});
+  const Args a =
+      MakeParser().Parse({"--camera", "cam.json", "--views=7", "--tilts", "-10,0,12.5", "a.png",
+                          "--iterate", "--define", "x=1", "--define", "y=2", "-o", "out", "dir/"});
   EXPECT_EQ(a.String("camera"), "cam.json");
   EXPECT_EQ(a.Int("views"), 7);
   EXPECT_TRUE(a.Given("views"));
@@ -75,7 +75,8 @@ TEST(ArgParser, ErrorsNameToolAndOption) {
   const ArgParser p = MakeParser();
   EXPECT_EQ(ExpectUsageError(p, {"--camera", "c", "--bogus", "x.png"}),
             "synth_board: unknown option --bogus");
-  EXPECT_EQ(ExpectUsageError(p, {"--camera", "c", "-z", "x.png"}), "synth_board: unknown option -z");
+  EXPECT_EQ(ExpectUsageError(p, {"--camera", "c", "-z", "x.png"}),
+            "synth_board: unknown option -z");
   EXPECT_EQ(ExpectUsageError(p, {"--camera", "c", "--views", "many", "x.png"}),
             "synth_board: --views: expected an integer, got 'many'");
   EXPECT_EQ(ExpectUsageError(p, {"--camera", "c", "--views", "2.5", "x.png"}),
@@ -124,9 +125,9 @@ TEST(ArgParser, HelpListsOptionsDefaultsAndExamples) {
   EXPECT_EQ(help.rfind("usage: synth_board --camera FILE [options] IMAGE|DIR ...", 0), 0u) << help;
   for (const char* needle :
        {"Renders circle-grid board images.", "--views N", "[default: 20]", "[required]",
-        "(one of: zhang, mrcal)", "[may be repeated]", "-o, --out DIR", "-q, --quiet",
-        "EXAMPLES", "# thirty views", "synth_board --camera cam.json --views 30 shots/",
-        "ARGUMENTS", "IMAGE|DIR"}) {
+        "(one of: zhang, mrcal)", "[may be repeated]", "-o, --out DIR", "-q, --quiet", "EXAMPLES",
+        "# thirty views", "synth_board --camera cam.json --views 30 shots/", "ARGUMENTS",
+        "IMAGE|DIR"}) {
     EXPECT_NE(help.find(needle), std::string::npos) << "missing '" << needle << "' in\n" << help;
   }
 }
@@ -141,7 +142,8 @@ TEST(ArgParser, QuietFlagSilencesProgress) {
   EXPECT_FALSE(IsQuiet());
   ::testing::internal::CaptureStderr();
   Progress("synth_board", 2, 3, "rendering view_002.png");
-  EXPECT_EQ(::testing::internal::GetCapturedStderr(), "synth_board: [2/3] rendering view_002.png\n");
+  EXPECT_EQ(::testing::internal::GetCapturedStderr(),
+            "synth_board: [2/3] rendering view_002.png\n");
 }
 
 TEST(RunCli, MapsOutcomesToExitCodesAndMessages) {
@@ -176,10 +178,11 @@ TEST(RunCli, MapsOutcomesToExitCodesAndMessages) {
   EXPECT_NE(err.find("--help"), std::string::npos);
 
   ::testing::internal::CaptureStdout();
-  EXPECT_EQ(RunCli(1, argv, [] {
-              MakeParser().Parse({"--help"});
-              return 5;
-            }),
+  EXPECT_EQ(RunCli(1, argv,
+                   [] {
+                     MakeParser().Parse({"--help"});
+                     return 5;
+                   }),
             kExitOk);
   EXPECT_NE(::testing::internal::GetCapturedStdout().find("EXAMPLES"), std::string::npos);
 }
@@ -189,8 +192,8 @@ void Touch(const fs::path& p, const std::string& contents = "x") { std::ofstream
 TEST(ExpandInputs, SortsDirectoriesNaturallyAndKeepsArgumentOrder) {
   const fs::path dir = circlemetry::testing::ScratchDir("cli_expand");
   fs::create_directories(dir / "shots");
-  for (const char* n : {"img10.png", "img2.png", "img1.PNG", "notes.txt", ".hidden.png",
-                        "b.tiff", "a.jpeg"}) {
+  for (const char* n :
+       {"img10.png", "img2.png", "img1.PNG", "notes.txt", ".hidden.png", "b.tiff", "a.jpeg"}) {
     Touch(dir / "shots" / n);
   }
   fs::create_directories(dir / "shots" / "sub.png");  // a directory, not an image

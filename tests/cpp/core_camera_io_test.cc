@@ -1,6 +1,4 @@
 // Camera file I/O: camera.json, OpenCV FileStorage and mrcal .cameramodel.
-#include "circlemetry/core/camera_io.h"
-
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -9,6 +7,7 @@
 #include <fstream>
 #include <limits>
 
+#include "circlemetry/core/camera_io.h"
 #include "circlemetry/core/errors.h"
 #include "circlemetry/core/file_util.h"
 #include "circlemetry/core/mrcal_c.h"
@@ -23,8 +22,14 @@ namespace fs = std::filesystem;
 std::vector<double> HardParams(LensModelId id) {
   std::vector<double> p = {27890.123456789012, 27891.987654321098, 4607.5000000000009,
                            3499.4999999999995};
-  const std::vector<double> d = {-0.12345678901234567, 1.0 / 3.0, 1.234567890123456e-7,
-                                 -0.0, 0.052631578947368418, 1e-300, -2.5e-17, 0.1};
+  const std::vector<double> d = {-0.12345678901234567,
+                                 1.0 / 3.0,
+                                 1.234567890123456e-7,
+                                 -0.0,
+                                 0.052631578947368418,
+                                 1e-300,
+                                 -2.5e-17,
+                                 0.1};
   p.insert(p.end(), d.begin(), d.begin() + GetLensModelInfo(id).num_distortion);
   return p;
 }
@@ -61,11 +66,11 @@ void ExpectNoTempFiles(const std::string& dir) {
 class EveryModel : public ::testing::TestWithParam<LensModelId> {};
 
 TEST_P(EveryModel, LosslessRoundTripInEveryFormat) {
-  const std::string dir = testing::ScratchDir("camera_io_roundtrip_" +
-                                              std::string(GetLensModelInfo(GetParam()).name));
+  const std::string dir =
+      testing::ScratchDir("camera_io_roundtrip_" + std::string(GetLensModelInfo(GetParam()).name));
   const CameraFile original = HardCamera(GetParam());
-  for (const char* name : {"camera.json", "camera.yml", "camera.yaml", "camera.xml",
-                           "camera.cameramodel"}) {
+  for (const char* name :
+       {"camera.json", "camera.yml", "camera.yaml", "camera.xml", "camera.cameramodel"}) {
     SCOPED_TRACE(name);
     const std::string path = dir + "/" + name;
     WriteCameraAny(path, original);
@@ -80,8 +85,8 @@ TEST_P(EveryModel, LosslessRoundTripInEveryFormat) {
 }
 
 TEST_P(EveryModel, LibmrcalReadsOurCameramodelBitExactly) {
-  const std::string dir = testing::ScratchDir("camera_io_mrcal_" +
-                                              std::string(GetLensModelInfo(GetParam()).name));
+  const std::string dir =
+      testing::ScratchDir("camera_io_mrcal_" + std::string(GetLensModelInfo(GetParam()).name));
   const CameraFile original = HardCamera(GetParam());
   const std::string path = dir + "/model.cameramodel";
   WriteMrcalCameraModel(path, original);
@@ -89,8 +94,9 @@ TEST_P(EveryModel, LibmrcalReadsOurCameramodelBitExactly) {
   ASSERT_NE(m, nullptr) << ReadTextFile(path);
   EXPECT_STREQ(mrcal_lensmodel_name_unconfigured(&m->lensmodel), original.camera.info().mrcal_name);
   ASSERT_EQ(mrcal_lensmodel_num_params(&m->lensmodel), original.camera.info().num_params);
-  ExpectBitExact(original.camera.params(),
-                 std::vector<double>(m->intrinsics, m->intrinsics + original.camera.info().num_params));
+  ExpectBitExact(
+      original.camera.params(),
+      std::vector<double>(m->intrinsics, m->intrinsics + original.camera.info().num_params));
   EXPECT_EQ(m->imagersize[0], 9216u);
   EXPECT_EQ(m->imagersize[1], 7000u);
   for (int i = 0; i < 6; ++i) EXPECT_EQ(m->rt_cam_ref[i], 0.0);
@@ -100,7 +106,9 @@ TEST_P(EveryModel, LibmrcalReadsOurCameramodelBitExactly) {
 INSTANTIATE_TEST_SUITE_P(CameraIo, EveryModel,
                          ::testing::Values(LensModelId::kPinhole, LensModelId::kOpenCV5,
                                            LensModelId::kOpenCV8),
-                         [](const auto& info) { return std::string(GetLensModelInfo(info.param).name); });
+                         [](const auto& info) {
+                           return std::string(GetLensModelInfo(info.param).name);
+                         });
 
 TEST(CameraJson, MetadataUncertaintyViewsProvenanceAndExtraKeysRoundTrip) {
   CameraFile f = HardCamera(LensModelId::kOpenCV5);
@@ -165,10 +173,11 @@ TEST(CameraJson, MetadataUncertaintyViewsProvenanceAndExtraKeysRoundTrip) {
 
   // The file reads like the example in docs/design.md#camera.
   const std::string text = ReadTextFile(path);
-  EXPECT_EQ(text.rfind("{\n  \"format\": \"circlemetry.camera/1\",\n  \"image_size\": [9216, 7000],\n"
-                       "  \"lens_model\": \"opencv5\",\n  \"K\": [[",
-                       0),
-            0u)
+  EXPECT_EQ(
+      text.rfind("{\n  \"format\": \"circlemetry.camera/1\",\n  \"image_size\": [9216, 7000],\n"
+                 "  \"lens_model\": \"opencv5\",\n  \"K\": [[",
+                 0),
+      0u)
       << text;
 }
 
@@ -189,8 +198,8 @@ TEST(CameraJson, MinimalHandWrittenFileIsEnough) {
 // A valid camera.json with one substitution applied; the error must name the file and the key.
 struct BadJsonCase {
   std::string name;
-  std::string from, to;    // textual substitution in the valid file ("" from: replace all)
-  std::string expected;    // substring of the error message
+  std::string from, to;  // textual substitution in the valid file ("" from: replace all)
+  std::string expected;  // substring of the error message
 };
 
 const char* kValidJson =
@@ -253,7 +262,8 @@ INSTANTIATE_TEST_SUITE_P(
         BadJsonCase{"dist_for_opencv8", "\"opencv5\"", "\"opencv8\"",
                     "key 'distortion': expected 8 numbers"},
         BadJsonCase{"unknown_model", "\"opencv5\"", "\"fisheye\"", "key 'lens_model'"},
-        BadJsonCase{"size_float", "[640, 480]", "[640.5, 480]", "key 'image_size[0]': expected an integer"},
+        BadJsonCase{"size_float", "[640, 480]", "[640.5, 480]",
+                    "key 'image_size[0]': expected an integer"},
         BadJsonCase{"size_zero", "[640, 480]", "[0, 480]", "key 'image_size'"},
         BadJsonCase{"size_three", "[640, 480]", "[640, 480, 3]", "key 'image_size'"},
         BadJsonCase{"negative_rms", "0.05", "-0.05", "key 'rms_px'"},
@@ -332,15 +342,13 @@ TEST(OpenCVCamera, BadFilesNameFileAndKey) {
                                     "0., 0., 0., 0., 0., 0. ]\n")
                 .find("key 'distortion_coefficients': 12 coefficients are not supported"),
             std::string::npos);
-  EXPECT_NE(error_of("nan.yml", head +
-                                    "camera_matrix: !!opencv-matrix\n   rows: 3\n   cols: 3\n"
-                                    "   dt: d\n   data: [ .Nan, 0., 320., 0., 500., 240., 0., "
-                                    "0., 1. ]\n")
+  EXPECT_NE(error_of("nan.yml", head + "camera_matrix: !!opencv-matrix\n   rows: 3\n   cols: 3\n"
+                                       "   dt: d\n   data: [ .Nan, 0., 320., 0., 500., 240., 0., "
+                                       "0., 1. ]\n")
                 .find("key 'camera_matrix'"),
             std::string::npos);
-  EXPECT_NE(error_of("k2x3.yml", head +
-                                     "camera_matrix: !!opencv-matrix\n   rows: 2\n   cols: 3\n"
-                                     "   dt: d\n   data: [ 500., 0., 320., 0., 500., 240. ]\n")
+  EXPECT_NE(error_of("k2x3.yml", head + "camera_matrix: !!opencv-matrix\n   rows: 2\n   cols: 3\n"
+                                        "   dt: d\n   data: [ 500., 0., 320., 0., 500., 240. ]\n")
                 .find("key 'camera_matrix': expected 3x3, got 2x3"),
             std::string::npos);
   EXPECT_NE(error_of("garbage.yml", "%YAML:1.0\n{[: nope").find("OpenCV"), std::string::npos);
@@ -358,16 +366,18 @@ TEST(MrcalCameraModel, MalformedAndIncompleteFiles) {
   EXPECT_THROW(ParseMrcalCameraModel("not a model at all", "junk.cameramodel"), InputError);
   // Parses, but the focal length is not usable.
   try {
-    ParseMrcalCameraModel("{ 'lensmodel': 'LENSMODEL_PINHOLE', 'intrinsics': [0, 1, 0, 0],"
-                          " 'extrinsics': [0,0,0,0,0,0], 'imagersize': [10, 10] }",
-                          "zero_f.cameramodel");
+    ParseMrcalCameraModel(
+        "{ 'lensmodel': 'LENSMODEL_PINHOLE', 'intrinsics': [0, 1, 0, 0],"
+        " 'extrinsics': [0,0,0,0,0,0], 'imagersize': [10, 10] }",
+        "zero_f.cameramodel");
     FAIL();
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("zero_f.cameramodel: "), std::string::npos);
   }
   // LENSMODEL_OPENCV4 is read as opencv5 with k3 = 0.
   const CameraFile f = ParseMrcalCameraModel(
-      "{ 'lensmodel': 'LENSMODEL_OPENCV4', 'intrinsics': [100, 101, 50, 40, -0.1, 0.01, 1e-3, 2e-3],"
+      "{ 'lensmodel': 'LENSMODEL_OPENCV4', 'intrinsics': [100, 101, 50, 40, -0.1, 0.01, 1e-3, "
+      "2e-3],"
       " 'extrinsics': [0,0,0,0,0,0], 'imagersize': [100, 80] }",
       "cv4.cameramodel");
   EXPECT_EQ(f.camera.model(), LensModelId::kOpenCV5);
@@ -386,11 +396,10 @@ TEST(RealFiles, OpenCVCalibrationSampleYaml) {
   EXPECT_EQ(f.camera.height(), 480);
   // The file's "%.16e" values, exactly.
   EXPECT_EQ(f.camera.params(),
-            (std::vector<double>{5.3591573396163199e+02, 5.3591573396163199e+02,
-                                 3.4228315473308373e+02, 2.3557082909788173e+02,
-                                 -2.6637260909660682e-01, -3.8588898922304653e-02,
-                                 1.7831947042852964e-03, -2.8122100441115472e-04,
-                                 2.3839153080878486e-01}));
+            (std::vector<double>{
+                5.3591573396163199e+02, 5.3591573396163199e+02, 3.4228315473308373e+02,
+                2.3557082909788173e+02, -2.6637260909660682e-01, -3.8588898922304653e-02,
+                1.7831947042852964e-03, -2.8122100441115472e-04, 2.3839153080878486e-01}));
   ASSERT_TRUE(f.rms_px.has_value());
   EXPECT_EQ(*f.rms_px, 3.9259098975581364e-01);
 
@@ -425,12 +434,12 @@ TEST(RealFiles, MrcalOpencv8AndPinholeModels) {
   EXPECT_EQ(cv8.camera.fx(), 2073.872915);
   EXPECT_EQ(cv8.camera.cy(), 1997.377253);
   EXPECT_EQ(cv8.camera.params()[6], 4.398264387e-05);  // p1
-  EXPECT_EQ(cv8.extra_json, "");  // extrinsics are zero
+  EXPECT_EQ(cv8.extra_json, "");                       // extrinsics are zero
 
   const CameraFile pin = ReadCameraAny(dir + "/pinhole-narrow-yawed-left.cameramodel");
   EXPECT_EQ(pin.camera.model(), LensModelId::kPinhole);
-  EXPECT_EQ(pin.camera.params(), (std::vector<double>{2405.678127, 2453.362582, 1508.569804,
-                                                      978.395964}));
+  EXPECT_EQ(pin.camera.params(),
+            (std::vector<double>{2405.678127, 2453.362582, 1508.569804, 978.395964}));
   // Its yaw (rt_cam_ref = [-0, 0.785..., ...]) is kept and written back to mrcal format.
   EXPECT_NE(pin.extra_json.find("mrcal_rt_cam_ref"), std::string::npos);
   const std::string out = testing::ScratchDir("camera_io_real_mrcal") + "/pin.cameramodel";
@@ -452,8 +461,8 @@ TEST(RealFiles, MrcalSplinedModelIsAClearError) {
     FAIL();
   } catch (const InputError& e) {
     const std::string msg = e.what();
-    EXPECT_EQ(msg.rfind(path + ": lens model LENSMODEL_SPLINED_STEREOGRAPHIC_order=3_Nx=30_Ny=20", 0),
-              0u)
+    EXPECT_EQ(
+        msg.rfind(path + ": lens model LENSMODEL_SPLINED_STEREOGRAPHIC_order=3_Nx=30_Ny=20", 0), 0u)
         << msg;
     EXPECT_NE(msg.find("not supported"), std::string::npos);
   }

@@ -1,11 +1,10 @@
 // Camera files with values no lens could have are refused when read, naming the file and key.
-#include "circlemetry/core/camera_plausibility.h"
-
 #include <gtest/gtest.h>
 
 #include <string>
 
 #include "circlemetry/core/camera_io.h"
+#include "circlemetry/core/camera_plausibility.h"
 #include "circlemetry/core/errors.h"
 
 namespace circlemetry {

@@ -1,4 +1,5 @@
-// Conic relations against direct computation: points on the curve, pole vs closed form, round trips.
+// Conic relations against direct computation: points on the curve, pole vs closed form, round
+// trips.
 #include <gtest/gtest.h>
 
 #include <Eigen/Dense>
@@ -113,7 +114,8 @@ TEST_P(ImageOfCircleTest, PoleAndClosedFormAgreeWithDirectProjection) {
 
   // Direct: project points of the 3-D circle with K, they lie on Q (Sampson-like normalisation).
   for (double a = 0; a < 2 * kPi; a += 0.2) {
-    const Eigen::Vector3d P = R * Eigen::Vector3d(radius * std::cos(a), radius * std::sin(a), 0) + t;
+    const Eigen::Vector3d P =
+        R * Eigen::Vector3d(radius * std::cos(a), radius * std::sin(a), 0) + t;
     const Eigen::Vector2d px = (K * P).hnormalized();
     const Eigen::Vector3d g = Q * px.homogeneous();
     EXPECT_NEAR(ConicValue(Q, px) / (2 * g.head<2>().norm()), 0.0, 1e-9);  // px
@@ -136,7 +138,8 @@ TEST_P(ImageOfCircleTest, PoleAndClosedFormAgreeWithDirectProjection) {
   const double rho = radius / t.z();
   const Eigen::Vector3d n = R.col(2);
   const double sin2w = 1.0 - n.z() * n.z();
-  const Eigen::Vector2d approx_norm = rho * rho * (sin2w * t.head<2>() / t.z() + n.z() * n.head<2>());
+  const Eigen::Vector2d approx_norm =
+      rho * rho * (sin2w * t.head<2>() / t.z() + n.z() * n.head<2>());
   const Eigen::Vector2d exact_norm((c_closed.x() - c_img.x()) / K(0, 0),
                                    (c_closed.y() - c_img.y()) / K(1, 1));
   if (tilt_x == 0.0 && tilt_y == 0.0) {

@@ -18,9 +18,9 @@ constexpr double kPi = 3.14159265358979323846;
 using Vec6 = Eigen::Matrix<double, 6, 1>;
 using Mat6 = Eigen::Matrix<double, 6, 6>;
 
-const EllipseFitMethod kAllMethods[] = {
-    EllipseFitMethod::kLeastSquares, EllipseFitMethod::kTaubin, EllipseFitMethod::kHyperLS,
-    EllipseFitMethod::kFitzgibbon, EllipseFitMethod::kHyperRenormalization};
+const EllipseFitMethod kAllMethods[] = {EllipseFitMethod::kLeastSquares, EllipseFitMethod::kTaubin,
+                                        EllipseFitMethod::kHyperLS, EllipseFitMethod::kFitzgibbon,
+                                        EllipseFitMethod::kHyperRenormalization};
 
 Eigen::Vector2d PointOnEllipse(const EllipseParams& e, double t) {
   const double c = std::cos(e.angle_rad), s = std::sin(e.angle_rad);
@@ -58,11 +58,11 @@ TEST(EllipseFit, EveryMethodRecoversExactEllipses) {
   const std::vector<EllipseParams> ellipses = {
       {4608.3, 3499.7, 3300.0, 3100.0, 0.2},  // the gear addendum on a 64 Mpx frame
       {120.0, -40.0, 100.0, 50.0, -1.1},
-      {2000.0, 1500.0, 12.0, 4.0, 1.5},       // a small, thin board-circle image far from 0
+      {2000.0, 1500.0, 12.0, 4.0, 1.5},  // a small, thin board-circle image far from 0
       {0.0, 0.0, 7.0, 7.0, 0.0}};
   for (const auto& e : ellipses) {
-    for (const auto& [n, arc] : std::vector<std::pair<int, double>>{{5, 2 * kPi}, {31, kPi},
-                                                                      {400, 2 * kPi}, {50, 1.5}}) {
+    for (const auto& [n, arc] :
+         std::vector<std::pair<int, double>>{{5, 2 * kPi}, {31, kPi}, {400, 2 * kPi}, {50, 1.5}}) {
       const auto pts = Arc(e, n, 0.3, 0.3 + arc * (n == 5 || arc == 2 * kPi ? (n - 1.0) / n : 1.0));
       const Conic truth = ConicFromEllipse(e);
       for (auto m : kAllMethods) {
@@ -220,10 +220,9 @@ std::vector<McStats> MonteCarlo(double sigma, int trials, const std::vector<Elli
 }
 
 TEST(EllipseFit, NoisyBiasOrderingAndKcrEfficiency) {
-  const std::vector<EllipseFitMethod> ms = {EllipseFitMethod::kLeastSquares,
-                                            EllipseFitMethod::kHyperLS,
-                                            EllipseFitMethod::kHyperRenormalization,
-                                            EllipseFitMethod::kFitzgibbon};
+  const std::vector<EllipseFitMethod> ms = {
+      EllipseFitMethod::kLeastSquares, EllipseFitMethod::kHyperLS,
+      EllipseFitMethod::kHyperRenormalization, EllipseFitMethod::kFitzgibbon};
   KcrBound kcr;
   const auto st = MonteCarlo(1.0, 400, ms, &kcr);
   const McStats &ls = st[0], &hyper = st[1], &renorm = st[2], &fitz = st[3];
@@ -314,7 +313,8 @@ TEST(EllipseFit, BadInputsGetAStatusWithReason) {
   expect_status(near_dup, EllipseFitStatus::kDegenerate, "unique conic");
   // Points on a hyperbola x²/a² − y²/b² = 1.
   std::vector<Eigen::Vector2d> hyp;
-  for (int k = -10; k <= 10; ++k) hyp.emplace_back(30 * std::cosh(0.1 * k), 20 * std::sinh(0.1 * k));
+  for (int k = -10; k <= 10; ++k)
+    hyp.emplace_back(30 * std::cosh(0.1 * k), 20 * std::sinh(0.1 * k));
   for (auto m : {EllipseFitMethod::kLeastSquares, EllipseFitMethod::kTaubin,
                  EllipseFitMethod::kHyperLS, EllipseFitMethod::kHyperRenormalization}) {
     const auto r = Fit(hyp, m);

@@ -1,13 +1,12 @@
 // core/enum_names.h: one table per enum gives its names, the parser and the choices, in the
 // table's order, and the parser's error lists every name.
-#include "circlemetry/core/enum_names.h"
-
 #include <gtest/gtest.h>
 
 #include <string>
 #include <vector>
 
 #include "circlemetry/core/ellipse_fit.h"
+#include "circlemetry/core/enum_names.h"
 #include "circlemetry/core/errors.h"
 
 namespace circlemetry {

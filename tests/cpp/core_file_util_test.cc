@@ -1,9 +1,7 @@
 // The output rules (file_util.h): inputs never replaced, symlinks written through, FIFOs and
 // devices written in place, directories refused, any legal name, outputs replaced together.
-#include "circlemetry/core/file_util.h"
-
-#include <gtest/gtest.h>
 #include <fcntl.h>
+#include <gtest/gtest.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -13,6 +11,7 @@
 #include <sstream>
 
 #include "circlemetry/core/errors.h"
+#include "circlemetry/core/file_util.h"
 
 namespace circlemetry {
 namespace {
@@ -123,8 +122,8 @@ TEST_F(FileUtilTest, RunFilesRefusesAnOutputThatIsAnInputWhateverItsSpelling) {
   Write(Path("frame.png"), "pixels");
   fs::create_symlink("frame.png", Path("alias.png"));
   fs::create_hard_link(Path("frame.png"), Path("hard.png"));
-  for (const std::string out :
-       {Path("frame.png"), Path("alias.png"), Path("hard.png"), (dir_ / "." / "frame.png").string()}) {
+  for (const std::string out : {Path("frame.png"), Path("alias.png"), Path("hard.png"),
+                                (dir_ / "." / "frame.png").string()}) {
     RunFiles files;
     files.AddInput(Path("frame.png"), "frame");
     files.AddOutput(out, "--out");

@@ -1,8 +1,6 @@
 // core/frame_pipeline.h: every frame comes through once, in order, with LoadImageGray's pixels
 // whatever the prefetch mode; a bad frame is that frame's error only; the overlap really runs the
 // decode beside the processing, and kAuto keeps whichever way is faster.
-#include "circlemetry/core/frame_pipeline.h"
-
 #include <gtest/gtest.h>
 
 #include <atomic>
@@ -17,6 +15,7 @@
 #include <vector>
 
 #include "circlemetry/core/errors.h"
+#include "circlemetry/core/frame_pipeline.h"
 #include "circlemetry/core/image_io.h"
 #include "circlemetry/core/parallel.h"
 #include "circlemetry/core/timing.h"
@@ -61,17 +60,20 @@ TEST(FramePipeline, EveryFrameInOrderWithLoadImageGrayPixels) {
     FramePipelineOptions o;
     o.prefetch = mode;
     std::vector<int> seen;
-    const FramePipelineStats stats = ForEachFrame(paths, [&](PipelineFrame& f) {
-      seen.push_back(f.index);
-      ASSERT_LT(f.index, static_cast<int>(paths.size()));
-      EXPECT_EQ(f.path, paths[f.index]);
-      ASSERT_FALSE(f.error);
-      const cv::Mat direct = LoadImageGray(paths[f.index]);
-      ASSERT_EQ(f.image.type(), direct.type()) << f.path;
-      EXPECT_EQ(f.image.type(), f.index % 2 ? CV_16UC1 : CV_8UC1);
-      ASSERT_EQ(f.image.size(), direct.size());
-      EXPECT_EQ(cv::norm(f.image, direct, cv::NORM_INF), 0.0) << f.path;
-    }, o);
+    const FramePipelineStats stats = ForEachFrame(
+        paths,
+        [&](PipelineFrame& f) {
+          seen.push_back(f.index);
+          ASSERT_LT(f.index, static_cast<int>(paths.size()));
+          EXPECT_EQ(f.path, paths[f.index]);
+          ASSERT_FALSE(f.error);
+          const cv::Mat direct = LoadImageGray(paths[f.index]);
+          ASSERT_EQ(f.image.type(), direct.type()) << f.path;
+          EXPECT_EQ(f.image.type(), f.index % 2 ? CV_16UC1 : CV_8UC1);
+          ASSERT_EQ(f.image.size(), direct.size());
+          EXPECT_EQ(cv::norm(f.image, direct, cv::NORM_INF), 0.0) << f.path;
+        },
+        o);
     EXPECT_EQ(seen, (std::vector<int>{0, 1, 2, 3, 4, 5, 6})) << ToString(mode);
     EXPECT_EQ(stats.frames, 7);
     if (mode == PrefetchMode::kOff) {
@@ -84,7 +86,11 @@ TEST(FramePipeline, EveryFrameInOrderWithLoadImageGrayPixels) {
   // An empty batch asks the feed once and processes nothing.
   int asked = 0;
   const FramePipelineStats none = ForEachFrame(
-      [&](std::string*) { ++asked; return false; }, [](PipelineFrame&) { FAIL(); });
+      [&](std::string*) {
+        ++asked;
+        return false;
+      },
+      [](PipelineFrame&) { FAIL(); });
   EXPECT_EQ(asked, 1);
   EXPECT_EQ(none.frames, 0);
 }
@@ -101,20 +107,23 @@ TEST(FramePipeline, UnreadableFrameIsThatFramesErrorNamingTheFile) {
     FramePipelineOptions o;
     o.prefetch = mode;
     std::vector<std::string> ok, failed;
-    ForEachFrame(paths, [&](PipelineFrame& f) {
-      if (!f.error) {
-        EXPECT_FALSE(f.image.empty());
-        ok.push_back(f.path);
-        return;
-      }
-      EXPECT_TRUE(f.image.empty());
-      try {
-        std::rethrow_exception(f.error);
-      } catch (const InputError& e) {
-        EXPECT_NE(std::string(e.what()).find(f.path), std::string::npos) << e.what();
-        failed.push_back(f.path);
-      }
-    }, o);
+    ForEachFrame(
+        paths,
+        [&](PipelineFrame& f) {
+          if (!f.error) {
+            EXPECT_FALSE(f.image.empty());
+            ok.push_back(f.path);
+            return;
+          }
+          EXPECT_TRUE(f.image.empty());
+          try {
+            std::rethrow_exception(f.error);
+          } catch (const InputError& e) {
+            EXPECT_NE(std::string(e.what()).find(f.path), std::string::npos) << e.what();
+            failed.push_back(f.path);
+          }
+        },
+        o);
     EXPECT_EQ(failed, (std::vector<std::string>{bad, missing})) << ToString(mode);
     EXPECT_EQ(ok, (std::vector<std::string>{paths[0], paths[2], paths[4], paths[5]}))
         << ToString(mode);
@@ -128,25 +137,34 @@ TEST(FramePipeline, ErrorsFromTheFeedOrTheProcessStepEndTheBatch) {
     FramePipelineOptions o;
     o.prefetch = mode;
     int processed = 0;
-    EXPECT_THROW(ForEachFrame(paths, [&](PipelineFrame& f) {
-      ++processed;
-      if (f.index == 1) throw std::runtime_error("stop");
-    }, o), std::runtime_error);
+    EXPECT_THROW(ForEachFrame(
+                     paths,
+                     [&](PipelineFrame& f) {
+                       ++processed;
+                       if (f.index == 1) throw std::runtime_error("stop");
+                     },
+                     o),
+                 std::runtime_error);
     EXPECT_EQ(processed, 2) << ToString(mode);
 
     size_t next = 0;
     processed = 0;
-    EXPECT_THROW(ForEachFrame([&](std::string* p) {
-      if (next == 2) throw std::runtime_error("feed broke");
-      *p = paths[next++];
-      return true;
-    }, [&](PipelineFrame&) { ++processed; }, o), std::runtime_error);
+    EXPECT_THROW(ForEachFrame(
+                     [&](std::string* p) {
+                       if (next == 2) throw std::runtime_error("feed broke");
+                       *p = paths[next++];
+                       return true;
+                     },
+                     [&](PipelineFrame&) { ++processed; }, o),
+                 std::runtime_error);
     EXPECT_GE(processed, 1) << ToString(mode);
     EXPECT_LE(processed, 2) << ToString(mode);
   }
   FramePipelineOptions bad;
   bad.retry_every = 1;
-  EXPECT_THROW(ForEachFrame(paths, [](PipelineFrame&) {}, bad), std::invalid_argument);
+  EXPECT_THROW(ForEachFrame(
+                   paths, [](PipelineFrame&) {}, bad),
+               std::invalid_argument);
   EXPECT_EQ(PrefetchModeFromString("on"), PrefetchMode::kOn);
   EXPECT_THROW(PrefetchModeFromString("maybe"), std::invalid_argument);
 }
@@ -168,10 +186,10 @@ TEST(FramePipeline, OverlapDecodesTheNextFrameWhileThisOneIsProcessed) {
   const ThreadCount threads(2);
   // 40 ms decode, 40 ms process, 8 frames: 640 ms one after the other, ~360 ms overlapped.
   Timed on(40, PrefetchMode::kOn), off(40, PrefetchMode::kOff);
-  const FramePipelineStats s_on = ForEachFrame(on.paths, [](PipelineFrame&) { Sleep(40); },
-                                               on.options);
-  const FramePipelineStats s_off = ForEachFrame(off.paths, [](PipelineFrame&) { Sleep(40); },
-                                                off.options);
+  const FramePipelineStats s_on = ForEachFrame(
+      on.paths, [](PipelineFrame&) { Sleep(40); }, on.options);
+  const FramePipelineStats s_off = ForEachFrame(
+      off.paths, [](PipelineFrame&) { Sleep(40); }, off.options);
   EXPECT_EQ(s_on.overlapped, 8);
   EXPECT_EQ(s_off.overlapped, 0);
   EXPECT_GE(s_off.wall_ms, 8 * 80 * 0.99);
@@ -200,7 +218,7 @@ TEST(FramePipeline, AutoKeepsTheFasterWay) {
   slow_decode.paths.resize(20, "frame");
   const FramePipelineStats s2 =
       ForEachFrame(slow_decode.paths, two_index_process(10), slow_decode.options);
-  EXPECT_GE(s2.overlapped, 17);  // all but the serial trial and its retry
+  EXPECT_GE(s2.overlapped, 17);    // all but the serial trial and its retry
   EXPECT_LT(s2.wall_ms, 20 * 50);  // the serial cost
 }
 
@@ -212,15 +230,17 @@ TEST(FramePipeline, OneThreadProcessesBeforeAskingTheFeedForMore) {
     Timed t(0, mode);
     std::vector<std::string> log;
     size_t next = 0;
-    const FramePipelineStats s = ForEachFrame([&](std::string* p) {
-      if (next == 3) return false;
-      log.push_back("next " + std::to_string(next));
-      *p = t.paths[next++];
-      return true;
-    }, [&](PipelineFrame& f) { log.push_back("process " + std::to_string(f.index)); }, t.options);
+    const FramePipelineStats s = ForEachFrame(
+        [&](std::string* p) {
+          if (next == 3) return false;
+          log.push_back("next " + std::to_string(next));
+          *p = t.paths[next++];
+          return true;
+        },
+        [&](PipelineFrame& f) { log.push_back("process " + std::to_string(f.index)); }, t.options);
     EXPECT_EQ(s.overlapped, 0);
-    EXPECT_EQ(log, (std::vector<std::string>{"next 0", "process 0", "next 1", "process 1",
-                                             "next 2", "process 2"}))
+    EXPECT_EQ(log, (std::vector<std::string>{"next 0", "process 0", "next 1", "process 1", "next 2",
+                                             "process 2"}))
         << ToString(mode);
   }
 }

@@ -1,7 +1,5 @@
 // core/image_io.h: frames keep their bit depth, colour becomes gray, every failure names the
 // file, and writers leave no partial file behind.
-#include "circlemetry/core/image_io.h"
-
 #include <gtest/gtest.h>
 
 #include <filesystem>
@@ -9,6 +7,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "circlemetry/core/errors.h"
+#include "circlemetry/core/image_io.h"
 #include "test_support.h"
 
 namespace circlemetry {
@@ -22,7 +21,8 @@ TEST(LoadImageGray, KeepsDepthAndConvertsColour) {
   const fs::path dir = circlemetry::testing::ScratchDir("cli_images");
   cv::Mat img16(5, 7, CV_16UC1);
   for (int r = 0; r < img16.rows; ++r)
-    for (int c = 0; c < img16.cols; ++c) img16.at<uint16_t>(r, c) = static_cast<uint16_t>(r * 9000 + c);
+    for (int c = 0; c < img16.cols; ++c)
+      img16.at<uint16_t>(r, c) = static_cast<uint16_t>(r * 9000 + c);
   const std::string p16 = (dir / "deep.png").string();
   WritePngAtomic(p16, img16);
   const cv::Mat back16 = LoadImageGray(p16);
@@ -50,7 +50,8 @@ TEST(LoadImageGray, CorruptMissingAndEmptyImagesNameTheFile) {
   ASSERT_TRUE(cv::imencode(".png", img, bytes));
   const std::string truncated = (dir / "truncated.png").string();
   std::ofstream(truncated, std::ios::binary)
-      .write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size() / 2));
+      .write(reinterpret_cast<const char*>(bytes.data()),
+             static_cast<std::streamsize>(bytes.size() / 2));
   const std::string garbage = (dir / "garbage.png").string();
   WriteText(garbage, "this is not a png");
   const std::string empty = (dir / "empty.png").string();

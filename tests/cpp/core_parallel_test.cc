@@ -11,14 +11,13 @@
 #include <fstream>
 #include <limits>
 #include <mutex>
+#include <opencv2/core/utility.hpp>
 #include <set>
 #include <sstream>
 #include <stdexcept>
 #include <string>
 #include <thread>
 #include <vector>
-
-#include <opencv2/core/utility.hpp>
 
 #include "circlemetry/core/parallel.h"
 
@@ -33,18 +32,21 @@ class DefaultThreadsGuard {
 };
 
 TEST(Parallel, EveryIndexRunsExactlyOnceForAnyThreadCountAndRange) {
-  const std::vector<std::pair<int, int>> ranges = {{0, 0}, {5, 5}, {7, 3}, {0, 1},  {4, 5},
+  const std::vector<std::pair<int, int>> ranges = {{0, 0}, {5, 5}, {7, 3},    {0, 1},   {4, 5},
                                                    {0, 2}, {0, 3}, {-50, 50}, {0, 1000}};
   for (int threads : {0, 1, 2, 3, 4, 8, 17}) {
     for (const auto& [begin, end] : ranges) {
       const int lo = std::min(begin, end) - 2, hi = std::max(begin, end) + 2;
       std::vector<std::atomic<int>> count(hi - lo);
       for (auto& c : count) c = 0;
-      ParallelFor(begin, end, [&](int i) {
-        ASSERT_GE(i, lo);
-        ASSERT_LT(i, hi);
-        ++count[i - lo];
-      }, threads);
+      ParallelFor(
+          begin, end,
+          [&](int i) {
+            ASSERT_GE(i, lo);
+            ASSERT_LT(i, hi);
+            ++count[i - lo];
+          },
+          threads);
       for (int i = lo; i < hi; ++i) {
         EXPECT_EQ(count[i - lo].load(), begin <= i && i < end ? 1 : 0)
             << "index " << i << " of [" << begin << ", " << end << ") on " << threads << " threads";
@@ -57,19 +59,24 @@ TEST(Parallel, RangesAtTheEndsOfIntRunOnce) {
   const int top = std::numeric_limits<int>::max(), bottom = std::numeric_limits<int>::min();
   std::vector<std::atomic<int>> count(6);
   for (auto& c : count) c = 0;
-  ParallelFor(top - 3, top, [&](int i) { ++count[i - (top - 3)]; }, 8);
-  ParallelFor(bottom, bottom + 3, [&](int i) { ++count[3 + i - bottom]; }, 8);
+  ParallelFor(
+      top - 3, top, [&](int i) { ++count[i - (top - 3)]; }, 8);
+  ParallelFor(
+      bottom, bottom + 3, [&](int i) { ++count[3 + i - bottom]; }, 8);
   for (auto& c : count) EXPECT_EQ(c.load(), 1);
 }
 
 TEST(Parallel, PerIndexResultsDoNotDependOnTheThreadCount) {
   auto run = [](int threads) {
     std::vector<double> out(2000);
-    ParallelFor(0, static_cast<int>(out.size()), [&](int i) {
-      double x = 0;
-      for (int k = 1; k <= 50 + i % 17; ++k) x += std::sin(i * 0.001 * k) / k;
-      out[i] = x;
-    }, threads);
+    ParallelFor(
+        0, static_cast<int>(out.size()),
+        [&](int i) {
+          double x = 0;
+          for (int k = 1; k <= 50 + i % 17; ++k) x += std::sin(i * 0.001 * k) / k;
+          out[i] = x;
+        },
+        threads);
     return out;
   };
   const std::vector<double> serial = run(1);
@@ -81,10 +88,13 @@ TEST(Parallel, AnExceptionInAWorkerReachesTheCallerWithItsMessage) {
     for (int failing : {0, 1, 37, 999}) {
       std::atomic<int> ran{0};
       try {
-        ParallelFor(0, 1000, [&](int i) {
-          ++ran;
-          if (i == failing) throw std::runtime_error("index " + std::to_string(i) + " failed");
-        }, threads);
+        ParallelFor(
+            0, 1000,
+            [&](int i) {
+              ++ran;
+              if (i == failing) throw std::runtime_error("index " + std::to_string(i) + " failed");
+            },
+            threads);
         ADD_FAILURE() << "no exception on " << threads << " threads";
       } catch (const std::runtime_error& e) {
         EXPECT_EQ(std::string(e.what()), "index " + std::to_string(failing) + " failed");
@@ -94,9 +104,16 @@ TEST(Parallel, AnExceptionInAWorkerReachesTheCallerWithItsMessage) {
     }
   }
   // Exceptions of any type, and the pool stays usable afterwards.
-  EXPECT_THROW(ParallelFor(0, 100, [](int i) { if (i == 50) throw 42; }, 4), int);
+  EXPECT_THROW(ParallelFor(
+                   0, 100,
+                   [](int i) {
+                     if (i == 50) throw 42;
+                   },
+                   4),
+               int);
   std::atomic<int> sum{0};
-  ParallelFor(0, 100, [&](int i) { sum += i; }, 4);
+  ParallelFor(
+      0, 100, [&](int i) { sum += i; }, 4);
   EXPECT_EQ(sum.load(), 4950);
 }
 
@@ -104,11 +121,14 @@ TEST(Parallel, AfterAnExceptionTheRemainingIndicesAreSkipped) {
   // Index 0 throws at once; the others take a millisecond each, so finishing all of them would
   // take ~0.5 s per thread.
   std::atomic<int> ran{0};
-  EXPECT_THROW(ParallelFor(0, 1000, [&](int i) {
-                 if (i == 0) throw std::runtime_error("stop");
-                 std::this_thread::sleep_for(std::chrono::milliseconds(1));
-                 ++ran;
-               }, 2),
+  EXPECT_THROW(ParallelFor(
+                   0, 1000,
+                   [&](int i) {
+                     if (i == 0) throw std::runtime_error("stop");
+                     std::this_thread::sleep_for(std::chrono::milliseconds(1));
+                     ++ran;
+                   },
+                   2),
                std::runtime_error);
   EXPECT_LT(ran.load(), 500);
 }
@@ -116,7 +136,8 @@ TEST(Parallel, AfterAnExceptionTheRemainingIndicesAreSkipped) {
 TEST(Parallel, SeveralFailingIndicesRethrowOneOfThem) {
   for (int repeat = 0; repeat < 50; ++repeat) {
     try {
-      ParallelFor(0, 64, [](int i) { throw std::runtime_error("failed " + std::to_string(i)); }, 4);
+      ParallelFor(
+          0, 64, [](int i) { throw std::runtime_error("failed " + std::to_string(i)); }, 4);
       ADD_FAILURE() << "no exception";
     } catch (const std::runtime_error& e) {
       EXPECT_EQ(std::string(e.what()).rfind("failed ", 0), 0u) << e.what();
@@ -127,31 +148,48 @@ TEST(Parallel, SeveralFailingIndicesRethrowOneOfThem) {
 TEST(Parallel, NestedLoopsRunInlineOnTheOuterBodysThread) {
   std::vector<long> sums(16, 0);
   std::atomic<int> foreign{0};
-  ParallelFor(0, 16, [&](int o) {
-    const auto outer_thread = std::this_thread::get_id();
-    EXPECT_EQ(EffectiveThreadCount(8), 1);
-    ParallelFor(0, 100, [&](int i) {
-      if (std::this_thread::get_id() != outer_thread) ++foreign;
-      sums[o] += i * (o + 1);  // unsynchronised on purpose: the inner loop is serial
-    }, 8);
-  }, 4);
+  ParallelFor(
+      0, 16,
+      [&](int o) {
+        const auto outer_thread = std::this_thread::get_id();
+        EXPECT_EQ(EffectiveThreadCount(8), 1);
+        ParallelFor(
+            0, 100,
+            [&](int i) {
+              if (std::this_thread::get_id() != outer_thread) ++foreign;
+              sums[o] += i * (o + 1);  // unsynchronised on purpose: the inner loop is serial
+            },
+            8);
+      },
+      4);
   EXPECT_EQ(foreign.load(), 0);
   for (int o = 0; o < 16; ++o) EXPECT_EQ(sums[o], 4950L * (o + 1));
   // An inner exception still reaches the outermost caller.
-  EXPECT_THROW(ParallelFor(0, 8, [](int) {
-                 ParallelFor(0, 8, [](int i) { if (i == 5) throw std::logic_error("inner"); });
-               }, 4),
+  EXPECT_THROW(ParallelFor(
+                   0, 8,
+                   [](int) {
+                     ParallelFor(0, 8, [](int i) {
+                       if (i == 5) throw std::logic_error("inner");
+                     });
+                   },
+                   4),
                std::logic_error);
 }
 
 TEST(Parallel, ALoopOnOneThreadKeepsItsNestedLoopsOnIt) {
   const auto caller = std::this_thread::get_id();
   std::atomic<int> foreign{0};
-  ParallelFor(0, 4, [&](int) {
-    ParallelFor(0, 50, [&](int) {
-      if (std::this_thread::get_id() != caller) ++foreign;
-    }, 4);
-  }, 1);
+  ParallelFor(
+      0, 4,
+      [&](int) {
+        ParallelFor(
+            0, 50,
+            [&](int) {
+              if (std::this_thread::get_id() != caller) ++foreign;
+            },
+            4);
+      },
+      1);
   EXPECT_EQ(foreign.load(), 0);
 }
 
@@ -200,7 +238,9 @@ TEST(Parallel, DefaultThreadCountIsHonoured) {
   EXPECT_EQ(DefaultThreadCount(), HardwareThreads());
   EXPECT_THROW(SetDefaultThreadCount(-1), std::invalid_argument);
   EXPECT_THROW(SetDefaultThreadCount(kMaxThreads + 1), std::invalid_argument);
-  EXPECT_THROW(ParallelFor(0, 3, [](int) {}, -2), std::invalid_argument);
+  EXPECT_THROW(ParallelFor(
+                   0, 3, [](int) {}, -2),
+               std::invalid_argument);
 }
 
 TEST(Parallel, ConcurrentCallersShareThePool) {
@@ -212,7 +252,8 @@ TEST(Parallel, ConcurrentCallersShareThePool) {
     callers.emplace_back([&, c] {
       for (int l = 0; l < kLoops; ++l) {
         std::vector<int> out(97, 0);
-        ParallelFor(0, 97, [&](int i) { out[i] = i + c; }, 3);
+        ParallelFor(
+            0, 97, [&](int i) { out[i] = i + c; }, 3);
         for (int v : out) totals[c] += v;
       }
     });
@@ -224,7 +265,8 @@ TEST(Parallel, ConcurrentCallersShareThePool) {
 TEST(Parallel, ManyMoreThreadsThanCores) {
   std::vector<std::atomic<int>> count(300);
   for (auto& c : count) c = 0;
-  ParallelFor(0, 300, [&](int i) { ++count[i]; }, 64);
+  ParallelFor(
+      0, 300, [&](int i) { ++count[i]; }, 64);
   for (auto& c : count) EXPECT_EQ(c.load(), 1);
 }
 

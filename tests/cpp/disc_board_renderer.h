@@ -13,8 +13,8 @@
 #include <random>
 
 #include "circlemetry/calib/board.h"
-#include "circlemetry/core/camera.h"
 #include "circlemetry/calib/circle_image.h"
+#include "circlemetry/core/camera.h"
 #include "circlemetry/core/conic.h"
 
 namespace circlemetry::testing {
@@ -22,8 +22,8 @@ namespace circlemetry::testing {
 struct DiscRenderSettings {
   double background = 200, foreground = 40;  // 8-bit DN (×257 for 16 bit)
   double blur_sigma_px = 0.8;
-  double noise_sigma = 0.0;                  // DN, before quantisation
-  int depth = CV_8U;                         // CV_8U or CV_16U
+  double noise_sigma = 0.0;  // DN, before quantisation
+  int depth = CV_8U;         // CV_8U or CV_16U
   int supersample = 8;
   unsigned seed = 1;
 };
@@ -39,7 +39,8 @@ inline BoardPose MakePose(double rx_deg, double ry_deg, double rz_deg, const Eig
   BoardPose p;
   p.R = (Eigen::AngleAxisd(rz_deg * d, Eigen::Vector3d::UnitZ()) *
          Eigen::AngleAxisd(ry_deg * d, Eigen::Vector3d::UnitY()) *
-         Eigen::AngleAxisd(rx_deg * d, Eigen::Vector3d::UnitX())).toRotationMatrix();
+         Eigen::AngleAxisd(rx_deg * d, Eigen::Vector3d::UnitX()))
+            .toRotationMatrix();
   p.t = t;
   return p;
 }
@@ -134,12 +135,16 @@ inline cv::Mat RenderDiscBoard(const Camera& cam, const BoardSpec& board, const 
         J.col(1) = pv - mv;
         const double px_size = std::sqrt(std::abs(J.determinant()));
         if (d > 1.5 * px_size) continue;
-        if (d < -1.5 * px_size) { out[x] = 1; continue; }
+        if (d < -1.5 * px_size) {
+          out[x] = 1;
+          continue;
+        }
         double acc = 0;
         for (int sy = 0; sy < S; ++sy) {
           for (int sx = 0; sx < S; ++sx) {
             const double du = (sx + 0.5) / S - 0.5, dv = (sy + 0.5) / S - 0.5;
-            const Eigen::Vector2d q = pinhole ? to_board(x + du, y + dv) : p + J * Eigen::Vector2d(du, dv);
+            const Eigen::Vector2d q =
+                pinhole ? to_board(x + du, y + dv) : p + J * Eigen::Vector2d(du, dv);
             const double ds = distance(q);
             // Pixels from board mm with the mean scale: the ramp is centred on the edge whatever
             // its width, so the anisotropy of a tilted board only changes the ramp's width.
@@ -154,7 +159,8 @@ inline cv::Mat RenderDiscBoard(const Camera& cam, const BoardSpec& board, const 
   cv::Mat img = s.background + (s.foreground - s.background) * cover;
   if (s.blur_sigma_px > 0) {
     const int k = 2 * int(std::ceil(4 * s.blur_sigma_px)) + 1;
-    cv::GaussianBlur(img, img, cv::Size(k, k), s.blur_sigma_px, s.blur_sigma_px, cv::BORDER_REPLICATE);
+    cv::GaussianBlur(img, img, cv::Size(k, k), s.blur_sigma_px, s.blur_sigma_px,
+                     cv::BORDER_REPLICATE);
   }
   const double scale = s.depth == CV_16U ? 257.0 : 1.0;
   img *= scale;

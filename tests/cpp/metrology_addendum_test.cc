@@ -4,11 +4,11 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
-#include <functional>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 
@@ -88,14 +88,19 @@ TEST(GearMeasurementOptions, ValidateNamesTheField) {
   EXPECT_EQ(message([](GearMeasurementOptions&) {}), "valid");
   EXPECT_EQ(message([](GearMeasurementOptions& o) { o.min_corners = 4; }),
             "gear measurement options: min_corners must be at least 6 (a conic needs 5)");
-  EXPECT_NE(message([](GearMeasurementOptions& o) { o.min_inlier_fraction = 1.5; })
-                .find("min_inlier_fraction must be in [0"), std::string::npos);
-  EXPECT_NE(message([](GearMeasurementOptions& o) { o.max_distance_mm = 50; })
-                .find("min_distance_mm .. max_distance_mm"), std::string::npos);
+  EXPECT_NE(message([](GearMeasurementOptions& o) {
+              o.min_inlier_fraction = 1.5;
+            }).find("min_inlier_fraction must be in [0"),
+            std::string::npos);
+  EXPECT_NE(message([](GearMeasurementOptions& o) {
+              o.max_distance_mm = 50;
+            }).find("min_distance_mm .. max_distance_mm"),
+            std::string::npos);
   EXPECT_EQ(message([](GearMeasurementOptions& o) { o.prior_normal = Eigen::Vector3d::Zero(); }),
             "gear measurement options: prior_normal must be a finite, non-zero vector");
-  EXPECT_NE(message([](GearMeasurementOptions& o) { o.max_resampling = 0.5; })
-                .find("max_resampling"), std::string::npos);
+  EXPECT_NE(
+      message([](GearMeasurementOptions& o) { o.max_resampling = 0.5; }).find("max_resampling"),
+      std::string::npos);
   // The detector's own options are checked with them.
   EXPECT_EQ(message([](GearMeasurementOptions& o) { o.detector.decimation = 40; }),
             "addendum detector options: decimation must be in [0, 16]");
@@ -177,8 +182,9 @@ TEST(FitEllipseRobust, ALonePointAcrossAGapIsNotReliedOn) {
   const EllipseParams truth{1200.0, 900.0, 700.0, 650.0, 0.3};
   auto at = [&](double t) {
     const double x = truth.a * std::cos(t), y = truth.b * std::sin(t);
-    return Eigen::Vector2d(truth.cx + std::cos(truth.angle_rad) * x - std::sin(truth.angle_rad) * y,
-                           truth.cy + std::sin(truth.angle_rad) * x + std::cos(truth.angle_rad) * y);
+    return Eigen::Vector2d(
+        truth.cx + std::cos(truth.angle_rad) * x - std::sin(truth.angle_rad) * y,
+        truth.cy + std::sin(truth.angle_rad) * x + std::cos(truth.angle_rad) * y);
   };
   std::vector<Eigen::Vector2d> pts;
   uint64_t state = 7;
@@ -319,7 +325,9 @@ TEST(MeasureGearCli, WritesOneLinePerFrameAndReportsFailures) {
   const auto j1 = nlohmann::json::parse(l1), j2 = nlohmann::json::parse(l2);
   EXPECT_TRUE(j1["ok"].get<bool>()) << l1;
   EXPECT_LT((Eigen::Vector3d(j1["center_mm"][0], j1["center_mm"][1], j1["center_mm"][2]) -
-             f.truth.center_mm).norm(), 2.5);  // no prior: either candidate centre
+             f.truth.center_mm)
+                .norm(),
+            2.5);  // no prior: either candidate centre
   EXPECT_FALSE(j2["ok"].get<bool>());
   EXPECT_NE(j2["error"].get<std::string>().find("b_corrupt.png"), std::string::npos) << l2;
   EXPECT_TRUE(std::filesystem::exists(dir + "/overlay/a_good_overlay.png"));

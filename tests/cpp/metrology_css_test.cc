@@ -72,7 +72,7 @@ TEST(CssCorners, FindsTheFourCornersOfADigitalRectangleAndNoneOnACircle) {
   const std::vector<CssCorner> corners = DetectCssCorners(rect, true);
   ASSERT_EQ(corners.size(), 4u);
   for (const Eigen::Vector2d& v : {Eigen::Vector2d(10, 10), Eigen::Vector2d(90, 10),
-                                  Eigen::Vector2d(90, 60), Eigen::Vector2d(10, 60)}) {
+                                   Eigen::Vector2d(90, 60), Eigen::Vector2d(10, 60)}) {
     double best = 1e9;
     for (const auto& c : corners) best = std::min(best, (c.position - v).norm());
     EXPECT_LE(best, 1.5) << "vertex " << v.transpose();
@@ -94,8 +94,9 @@ TEST(CssCorners, FlatAnglesAndGapFillingJointsAreRejected) {
   std::vector<Eigen::Vector2d> open(pts.begin(), pts.end() - 59);  // drop the closing edge
   std::vector<Eigen::Vector2d> bent;
   for (int i = 0; i <= 60; ++i) bent.emplace_back(i, 0);
-  for (int i = 1; i <= 60; ++i) bent.emplace_back(std::round(60 + i * std::cos(10 * kPi / 180)),
-                                                   std::round(i * std::sin(10 * kPi / 180)));
+  for (int i = 1; i <= 60; ++i)
+    bent.emplace_back(std::round(60 + i * std::cos(10 * kPi / 180)),
+                      std::round(i * std::sin(10 * kPi / 180)));
   const auto sharp = DetectCssCorners(open, false);
   ASSERT_EQ(sharp.size(), 1u);
   EXPECT_LE((sharp[0].position - Eigen::Vector2d(60, 0)).norm(), 1.5);
@@ -172,9 +173,10 @@ Wedge RenderWedge(double angle_a_deg, double angle_b_deg, double noise, uint64_t
   w.vertex = {60.37, 55.81};
   w.a = {std::cos(angle_a_deg * kPi / 180), std::sin(angle_a_deg * kPi / 180)};
   w.b = {std::cos(angle_b_deg * kPi / 180), std::sin(angle_b_deg * kPi / 180)};
-  w.image = RenderPolygon(120, 120, {w.vertex, w.vertex + 200 * w.a, w.vertex + 200 * (w.a + w.b),
-                                     w.vertex + 200 * w.b},
-                          0.7, noise, seed);
+  w.image = RenderPolygon(
+      120, 120,
+      {w.vertex, w.vertex + 200 * w.a, w.vertex + 200 * (w.a + w.b), w.vertex + 200 * w.b}, 0.7,
+      noise, seed);
   return w;
 }
 

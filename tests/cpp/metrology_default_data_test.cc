@@ -8,13 +8,13 @@
 
 #include <Eigen/Geometry>
 #include <cmath>
+#include <opencv2/imgproc.hpp>
 #include <string>
 
 #include "circlemetry/core/camera_io.h"
 #include "circlemetry/metrology/gear_measurement.h"
 #include "circlemetry/metrology/gear_spec.h"
 #include "circlemetry/synth/gear_scene.h"
-#include <opencv2/imgproc.hpp>
 
 namespace circlemetry {
 namespace {

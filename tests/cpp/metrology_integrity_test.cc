@@ -113,7 +113,8 @@ TEST(GearIntegrity, NominalFramePassesEveryCheckAndReportsTheImaging) {
   const synth::GearFrame f = sc.Render(sc.gear);
   const GearMeasurement m = sc.Measure(f, sc.gear);
   ASSERT_TRUE(m.ok) << m.error;
-  for (const IntegrityCheck& c : m.integrity.checks) EXPECT_TRUE(c.passed) << c.name << ": " << c.detail;
+  for (const IntegrityCheck& c : m.integrity.checks)
+    EXPECT_TRUE(c.passed) << c.name << ": " << c.detail;
   // The rendered PSF is σ 0.5 px; the edge model measures it (the pixel footprint is separate).
   EXPECT_NEAR(m.blur_px, 0.5, 0.15);
   EXPECT_NEAR(m.noise_dn, 2.0, 0.5);
@@ -172,8 +173,8 @@ TEST(GearIntegrity, TenPixelMotionIsMeasuredWithTheAnisotropicPsf) {
   EXPECT_NEAR(m.blur_direction_deg, 125.0, 3.0);
   // The Gaussian that fits a box profile best is wider than the box's variance: 10 px reads as
   // ~11.5 px of smear (major σ ~3.3 px against the box's 2.9).
-  const double length = std::sqrt(12 * (m.blur_major_px * m.blur_major_px -
-                                        m.blur_minor_px * m.blur_minor_px));
+  const double length =
+      std::sqrt(12 * (m.blur_major_px * m.blur_major_px - m.blur_minor_px * m.blur_minor_px));
   EXPECT_NEAR(length, 10.0, 2.0);
   EXPECT_LT(m.blur_minor_px, 1.0);
   EXPECT_LT(m.blur_anisotropy_px / m.blur_px, 0.1);  // was 0.3 with the isotropic model
@@ -198,7 +199,8 @@ TEST(GearIntegrity, TwelveBitDataGiveTheEightBitResultWithinSigma) {
     const GearMeasurement m12 = s12.Measure(f12, sc.gear);
     ASSERT_TRUE(m12.ok) << m12.error;
     EXPECT_EQ(m12.detection.coarse.levels.data_bits, align == synth::BitAlign::kRight ? 12 : 16);
-    EXPECT_LT((m12.center_mm - m8.center_mm).norm(), 3 * std::hypot(CentreSigma(m8), CentreSigma(m12)));
+    EXPECT_LT((m12.center_mm - m8.center_mm).norm(),
+              3 * std::hypot(CentreSigma(m8), CentreSigma(m12)));
     EXPECT_LT(CentreError(m12, f12), std::max(3 * CentreSigma(m12), 0.003));
   }
 }
@@ -248,8 +250,8 @@ TEST(GearIntegrity, ChamferedAndRoundedTipsYieldTheSharpCornersOnTheAddendumCirc
     // The used corners lie on the true addendum conic to the noise, not a chamfer leg inside it.
     std::vector<double> d;
     for (const Eigen::Vector2d& p : m.used_corners_px)
-      d.push_back(std::abs(SampsonDistance(f.truth.addendum_conic_ideal,
-                                           sc.camera.UndistortPixel(p))));
+      d.push_back(
+          std::abs(SampsonDistance(f.truth.addendum_conic_ideal, sc.camera.UndistortPixel(p))));
     std::nth_element(d.begin(), d.begin() + d.size() / 2, d.end());
     EXPECT_LT(d[d.size() / 2], 0.08) << chamfer;
   }
@@ -274,15 +276,15 @@ TEST(GearIntegrity, FineTeethAreMeasuredOnAResampledCropInFramePixels) {
   EXPECT_NEAR(m.blur_px, 0.5, 0.15);
   std::vector<double> d;
   for (const Eigen::Vector2d& p : m.used_corners_px)
-    d.push_back(std::abs(SampsonDistance(f.truth.addendum_conic_ideal,
-                                         sc.camera.UndistortPixel(p))));
+    d.push_back(
+        std::abs(SampsonDistance(f.truth.addendum_conic_ideal, sc.camera.UndistortPixel(p))));
   std::nth_element(d.begin(), d.begin() + d.size() / 2, d.end());
   EXPECT_LT(d[d.size() / 2], 0.05);
   const EllipseParams& te = f.truth.addendum_ellipse_ideal;
   EXPECT_LT((m.ellipse_ideal.center() - te.center()).norm(), 0.2);
   EXPECT_NEAR(m.ellipse_ideal.a, te.a, 0.2);
-  const Eigen::Vector2d on_truth = te.center() + te.a * Eigen::Vector2d(std::cos(te.angle_rad),
-                                                                         std::sin(te.angle_rad));
+  const Eigen::Vector2d on_truth =
+      te.center() + te.a * Eigen::Vector2d(std::cos(te.angle_rad), std::sin(te.angle_rad));
   EXPECT_LT(std::abs(SampsonDistance(m.conic_ideal, on_truth)), 0.2);
 }
 

@@ -99,7 +99,8 @@ TEST(SphereTarget, EllipseCentreIsEccentric) {
   const SphereCenterResult s = SphereCenterFromConic(Q, K, R);
   ASSERT_TRUE(s.ok);
   const double shift = ellipse_center.x() - s.center_px.x();
-  const double predicted = 2000.0 * (R / D) * (R / D) * std::tan(alpha) / std::pow(std::cos(alpha), 2);
+  const double predicted =
+      2000.0 * (R / D) * (R / D) * std::tan(alpha) / std::pow(std::cos(alpha), 2);
   EXPECT_NEAR(shift, predicted, 0.01 * predicted);  // 0.30 px, outwards (+x)
   EXPECT_GT(shift, 0.29);
 }
@@ -175,7 +176,8 @@ TEST(AbsoluteOrientation, BadInputs) {
 // spread of refits on noisy tracker coordinates.
 TEST(AbsoluteOrientation, CovarianceMatchesMonteCarlo) {
   const RigidTransform truth = SomeTrackerFromCamera();
-  const std::vector<Eigen::Vector3d> cam = {{-120, -80, 520}, {130, -70, 560}, {-30, 110, 610}, {90, 120, 500}};
+  const std::vector<Eigen::Vector3d> cam = {
+      {-120, -80, 520}, {130, -70, 560}, {-30, 110, 610}, {90, 120, 500}};
   const double sigma = 0.05;
   AbsoluteOrientationOptions o;
   o.to_covariance.assign(cam.size(), sigma * sigma * Eigen::Matrix3d::Identity());
@@ -207,18 +209,20 @@ TEST(AbsoluteOrientation, CovarianceMatchesMonteCarlo) {
 
 TEST(TargetMatching, ShuffledDetectionsAndAnExtraTarget) {
   const RigidTransform truth = SomeTrackerFromCamera();
-  const std::vector<Eigen::Vector3d> cam = {{-120, -80, 520}, {130, -70, 560}, {-30, 110, 610}, {90, 120, 500}};
+  const std::vector<Eigen::Vector3d> cam = {
+      {-120, -80, 520}, {130, -70, 560}, {-30, 110, 610}, {90, 120, 500}};
   std::vector<Eigen::Vector3d> trk;
   for (const auto& p : cam) trk.push_back(truth * p);
   trk.push_back(truth * Eigen::Vector3d(0, 0, 900));  // listed but not seen
-  const std::vector<int> order = {2, 0, 3, 1};       // detection d is target order[d]
+  const std::vector<int> order = {2, 0, 3, 1};        // detection d is target order[d]
   const PointMatch m = MatchPointsToTargets(4, trk, [&](int d, int) { return cam[order[d]]; });
   EXPECT_FALSE(m.ambiguous) << m.message;
   EXPECT_EQ(m.target_of_detection, order);
   EXPECT_LT(m.rms_mm, 1e-9);
   EXPECT_THROW(MatchPointsToTargets(2, trk, [&](int d, int) { return cam[d]; }), InputError);
-  EXPECT_THROW(MatchPointsToTargets(4, {trk[0], trk[1], trk[2]}, [&](int d, int) { return cam[d]; }),
-               InputError);
+  EXPECT_THROW(
+      MatchPointsToTargets(4, {trk[0], trk[1], trk[2]}, [&](int d, int) { return cam[d]; }),
+      InputError);
 }
 
 TEST(TargetMatching, EquilateralLayoutIsAmbiguous) {
@@ -270,7 +274,8 @@ TEST(TrackerLinkFiles, TargetsAndLinkRoundTrip) {
   link.covariance = Eigen::Matrix<double, 6, 6>::Identity() * 1e-6;
   link.covariance_ok = true;
   link.rms_mm = 0.004;
-  link.targets.push_back({"A", 19.05, {1, 2, 3}, {4, 5, 600}, {10, 20}, {0.001, 0, 0}, Eigen::Matrix3d::Identity()});
+  link.targets.push_back(
+      {"A", 19.05, {1, 2, 3}, {4, 5, 600}, {10, 20}, {0.001, 0, 0}, Eigen::Matrix3d::Identity()});
   WriteLinkJson(dir + "/link.json", link);
   const TrackerLink l2 = ReadLinkJson(dir + "/link.json");
   EXPECT_LT((l2.tracker_from_camera.R - link.tracker_from_camera.R).norm(), 1e-12);
@@ -291,7 +296,8 @@ TEST(TrackerLinkFiles, TargetsAndLinkRoundTrip) {
       {"name": "A", "radius_mm": -1, "tracker_mm": [0, 0, 0]}]})"),
                InputError);
   try {
-    ParseTargetsJson(R"({"format": "circlemetry.targets/1", "targets": [{"name": "A"}]})", "t.json");
+    ParseTargetsJson(R"({"format": "circlemetry.targets/1", "targets": [{"name": "A"}]})",
+                     "t.json");
     ADD_FAILURE();
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("t.json: targets[0]"), std::string::npos) << e.what();
@@ -330,7 +336,8 @@ cv::Mat RenderSpheres(const Camera& camera, const std::vector<Sphere>& spheres, 
         } else if (dist < 1.5) {
           int in = 0;
           for (int j = 0; j < 8; ++j) {
-            for (int i = 0; i < 8; ++i) in += inside(u + (i + 0.5) / 8 - 0.5, v + (j + 0.5) / 8 - 0.5);
+            for (int i = 0; i < 8; ++i)
+              in += inside(u + (i + 0.5) / 8 - 0.5, v + (j + 0.5) / 8 - 0.5);
           }
           img.at<double>(v, u) = 40.0 + 160.0 * in / 64.0;
         }
@@ -350,7 +357,8 @@ Camera TestCamera() {
 
 TEST(SphereDetection, FindsRenderedSpheresAndRecoversCentres) {
   const Camera camera = TestCamera();
-  const std::vector<Sphere> spheres = {{{-60, -40, 520}, 12.7}, {{70, -35, 560}, 12.7}, {{-15, 55, 610}, 12.7}};
+  const std::vector<Sphere> spheres = {
+      {{-60, -40, 520}, 12.7}, {{70, -35, 560}, 12.7}, {{-15, 55, 610}, 12.7}};
   const cv::Mat img = RenderSpheres(camera, spheres, 0.8);
   // Signed distance error (mm) of every found sphere, with and without the blur-curvature
   // correction of the edge points.
@@ -369,7 +377,8 @@ TEST(SphereDetection, FindsRenderedSpheresAndRecoversCentres) {
       EXPECT_TRUE(e.ok()) << e.center.reason;
       const Sphere* nearest = &spheres[0];
       for (const Sphere& s : spheres) {
-        if ((e.center.center_mm - s.center).norm() < (e.center.center_mm - nearest->center).norm()) {
+        if ((e.center.center_mm - s.center).norm() <
+            (e.center.center_mm - nearest->center).norm()) {
           nearest = &s;
         }
       }
@@ -402,11 +411,12 @@ TEST(SphereDetection, FindsRenderedSpheresAndRecoversCentres) {
 TEST(TrackerLinkAcceptance, GearPoseInTrackerFrameFromRenderedSpheres) {
   const Camera camera = TestCamera();
   const RigidTransform truth = SomeTrackerFromCamera();
-  const std::vector<Sphere> spheres = {{{-55, -30, 540}, 19.05}, {{60, -28, 580}, 19.05},
-                                       {{-20, 45, 620}, 19.05}};
+  const std::vector<Sphere> spheres = {
+      {{-55, -30, 540}, 19.05}, {{60, -28, 580}, 19.05}, {{-20, 45, 620}, 19.05}};
   std::vector<TrackerTarget> targets;
   for (size_t i = 0; i < spheres.size(); ++i) {
-    targets.push_back({std::string(1, char('A' + i)), spheres[i].radius, truth * spheres[i].center});
+    targets.push_back(
+        {std::string(1, char('A' + i)), spheres[i].radius, truth * spheres[i].center});
   }
   const cv::Mat img = RenderSpheres(camera, spheres, 0.8);
   const LinkTrackerResult r = LinkTrackerFromImage(img, camera, targets);
@@ -422,9 +432,11 @@ TEST(TrackerLinkAcceptance, GearPoseInTrackerFrameFromRenderedSpheres) {
 
   // A gear between the spheres, its pose from the exact conic.
   const Eigen::Vector3d C(5, 0, 580), n = Eigen::Vector3d(0.2, -0.25, 1).normalized();
-  const CirclePoseResult pose = CirclePoseFromConic(ImageOfCircle3d(camera.K(), C, n, 40), camera.K(), 40);
+  const CirclePoseResult pose =
+      CirclePoseFromConic(ImageOfCircle3d(camera.K(), C, n, 40), camera.K(), 40);
   ASSERT_TRUE(pose.ok());
-  const CirclePose& p = pose.candidates[pose.candidates[0].normal.dot(n) > pose.candidates[1].normal.dot(n) ? 0 : 1];
+  const CirclePose& p =
+      pose.candidates[pose.candidates[0].normal.dot(n) > pose.candidates[1].normal.dot(n) ? 0 : 1];
   const TrackerCirclePose tp = TransformCirclePoseToTracker(r.link, p);
   const double center_err = (tp.center_mm - truth * C).norm();
   const double normal_err_deg = std::acos(std::min(1.0, tp.normal.dot(truth.R * n))) / kDeg;
@@ -442,8 +454,8 @@ TEST(TrackerLinkCli, WritesLinkJson) {
   const std::string dir = testing::ScratchDir("link_cli");
   const Camera camera = TestCamera();
   const RigidTransform truth = SomeTrackerFromCamera();
-  const std::vector<Sphere> spheres = {{{-55, -30, 540}, 19.05}, {{60, -28, 580}, 19.05},
-                                       {{-20, 45, 620}, 19.05}};
+  const std::vector<Sphere> spheres = {
+      {{-55, -30, 540}, 19.05}, {{60, -28, 580}, 19.05}, {{-20, 45, 620}, 19.05}};
   std::vector<TrackerTarget> targets;
   for (size_t i = 0; i < spheres.size(); ++i) {
     targets.push_back({"T" + std::to_string(i), spheres[i].radius, truth * spheres[i].center});
@@ -488,7 +500,8 @@ TEST(TrackerLink, ExactLinkMapsPoseExactly) {
   // With a link covariance the mapped uncertainty grows.
   link.covariance = Eigen::Matrix<double, 6, 6>::Identity() * 1e-8;
   link.covariance_ok = true;
-  EXPECT_GT(TransformCirclePoseToTracker(link, p, cov).center_cov_mm2.trace(), cov.center_cov_mm2.trace());
+  EXPECT_GT(TransformCirclePoseToTracker(link, p, cov).center_cov_mm2.trace(),
+            cov.center_cov_mm2.trace());
 }
 
 }  // namespace

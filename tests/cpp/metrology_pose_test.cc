@@ -155,7 +155,8 @@ TEST(CirclePose, CentrePixelIsNotTheEllipseCentre) {
 TEST(CirclePose, FrontoParallelCandidatesMerge) {
   const Eigen::Matrix3d K = QuarterPaperK();
   const Eigen::Vector3d C(0, 0, 500);
-  const CirclePoseResult res = CirclePoseFromConic(ImageOfCircle3d(K, C, Eigen::Vector3d::UnitZ(), 50), K, 50);
+  const CirclePoseResult res =
+      CirclePoseFromConic(ImageOfCircle3d(K, C, Eigen::Vector3d::UnitZ(), 50), K, 50);
   ASSERT_TRUE(res.ok());
   EXPECT_TRUE(res.fronto_parallel);
   EXPECT_LT(res.normal_separation_deg, 1e-3);
@@ -277,7 +278,7 @@ TEST(CirclePoseDisambiguation, BossHidesOnlyTheFarSide) {
   const Eigen::Vector3d n(0, std::sin(tilt), std::cos(tilt));
   const CirclePose pose{{0, 0, 600}, n, {0, 0}};
   const Eigen::Vector3d in_plane_y = Eigen::Vector3d(0, std::cos(tilt), -std::sin(tilt));
-  const Eigen::Vector3d far = pose.center_mm - 94.4 * in_plane_y;   // larger z: recedes
+  const Eigen::Vector3d far = pose.center_mm - 94.4 * in_plane_y;  // larger z: recedes
   const Eigen::Vector3d near = pose.center_mm + 94.4 * in_plane_y;
   ASSERT_GT(far.z(), near.z());
   EXPECT_TRUE(BossHidesPoint(pose, 60, 40, far));

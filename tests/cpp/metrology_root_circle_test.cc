@@ -6,9 +6,8 @@
 // tests.
 #include <gtest/gtest.h>
 
-#include <algorithm>
-
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <cmath>
 #include <nlohmann/json.hpp>
 #include <random>
@@ -106,8 +105,7 @@ void ExpectResolvedWithoutPrior(double hide_fraction, const std::vector<double>&
 // Measured: normal error 0.0025–0.0089°, centre error 0.001–0.004 mm, the wrong candidate 10–37×
 // worse than the right one (separation 75–150 σ) at 2–6°.
 TEST(RootCircle, ResolvesTwoToSixDegreesWithoutAPrior) {
-  ExpectResolvedWithoutPrior(0.0, {2.0, 3.0, 4.0, 6.0}, {20.0, 140.0, 260.0}, 0.03, 0.015,
-                             50);
+  ExpectResolvedWithoutPrior(0.0, {2.0, 3.0, 4.0, 6.0}, {20.0, 140.0, 260.0}, 0.03, 0.015, 50);
 }
 
 // 40 % of the turn behind an occluder plate: fewer root corners (19–36 at 5°: the tilt hides

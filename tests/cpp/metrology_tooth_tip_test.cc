@@ -71,7 +71,8 @@ struct TipScene {
 // A Gaussian of covariance Σ (px², image axes) sampled on the S× grid.
 cv::Mat GaussianKernel(const Eigen::Matrix2d& cov, int S) {
   const Eigen::Matrix2d inv = (cov * S * S).inverse();
-  const int r = static_cast<int>(std::ceil(4.5 * std::sqrt(cov.eigenvalues().real().maxCoeff()) * S));
+  const int r =
+      static_cast<int>(std::ceil(4.5 * std::sqrt(cov.eigenvalues().real().maxCoeff()) * S));
   cv::Mat k(2 * r + 1, 2 * r + 1, CV_32F);
   for (int y = -r; y <= r; ++y)
     for (int x = -r; x <= r; ++x) {
@@ -121,7 +122,8 @@ TEST(ToothTip, BivariateNormalCdfHoldsNearPerfectCorrelation) {
   for (double rho : {0.951, 0.99, 0.999, -0.97, -0.995})
     for (double h : {-2.0, -0.3, 0.0, 0.8, 2.5})
       for (double dk : {-1.5, -0.05, 0.0, 0.01, 0.3})
-        worst = std::max(worst, std::abs(BivariateNormalCdf(h, h + dk, rho) - reference(h, h + dk, rho)));
+        worst = std::max(worst,
+                         std::abs(BivariateNormalCdf(h, h + dk, rho) - reference(h, h + dk, rho)));
   EXPECT_LT(worst, 1e-7);
   // Far pixels under a thin PSF: finite, and the limits.
   EXPECT_NEAR(BivariateNormalCdf(60, -60, 0.999), 0.0, 1e-12);
@@ -142,8 +144,10 @@ TEST(ToothTip, AnisotropicPsfGivesTheSharpCornersWhereTheIsotropicModelIsOff) {
   const ToothTipFit iso = sc.Fit(img, Eigen::Vector2d::Zero(), 1.5);
   ASSERT_TRUE(iso.ok) << iso.reason;
   EXPECT_GT(sc.CornerError(iso), 0.15);
-  std::printf("anisotropic Gaussian PSF: corners off by %.3f px (anisotropic model), %.3f px "
-              "(isotropic)\n", sc.CornerError(aniso), sc.CornerError(iso));
+  std::printf(
+      "anisotropic Gaussian PSF: corners off by %.3f px (anisotropic model), %.3f px "
+      "(isotropic)\n",
+      sc.CornerError(aniso), sc.CornerError(iso));
 }
 
 // A 10 px linear smear is a line segment, not a Gaussian. With a Gaussian of the segment's
@@ -169,9 +173,10 @@ TEST(ToothTip, BoxSmearAgainstItsMatchedGaussianBiasesCornersLittle) {
     const ToothTipFit fit = sc.Fit(img, Excess(cov), 1.5);
     ASSERT_TRUE(fit.ok) << fit.reason;
     ASSERT_TRUE(iso.ok) << iso.reason;
-    std::printf("box smear %.0f px at %.0f deg: corners off by %.3f px with the matched Gaussian "
-                "(σ %.2f px), %.3f px with the isotropic model\n",
-                L, angle_deg, sc.CornerError(fit), fit.sigma_px, sc.CornerError(iso));
+    std::printf(
+        "box smear %.0f px at %.0f deg: corners off by %.3f px with the matched Gaussian "
+        "(σ %.2f px), %.3f px with the isotropic model\n",
+        L, angle_deg, sc.CornerError(fit), fit.sigma_px, sc.CornerError(iso));
     EXPECT_LT(sc.CornerError(fit), 0.15) << angle_deg;
   }
 }
@@ -213,8 +218,8 @@ TEST(ToothTip, RefinementOfARenderedGearIsBitIdenticalForAnyThreadCount) {
       EXPECT_TRUE(a.position == b.position && a.side == b.side && a.theta == b.theta &&
                   a.edge_width_px == b.edge_width_px && a.edge_contrast == b.edge_contrast &&
                   a.predicted_sigma_px == b.predicted_sigma_px && a.pixel == b.pixel)
-          << "corner " << i << " on " << threads << " threads: " << a.position.transpose()
-          << " vs " << b.position.transpose();
+          << "corner " << i << " on " << threads << " threads: " << a.position.transpose() << " vs "
+          << b.position.transpose();
     }
   }
 

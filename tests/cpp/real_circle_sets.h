@@ -21,7 +21,8 @@ namespace circlemetry::testing {
 // For benches (tests use test_support.h's DatasetsDir()): $CIRCLEMETRY_DATA, else
 // ../shared/datasets beside the checkout; empty when neither is a directory.
 inline std::string BenchDatasetsDir() {
-  if (const char* env = std::getenv("CIRCLEMETRY_DATA"); env && std::filesystem::is_directory(env)) {
+  if (const char* env = std::getenv("CIRCLEMETRY_DATA");
+      env && std::filesystem::is_directory(env)) {
     return env;
   }
   const std::filesystem::path beside =
@@ -76,7 +77,8 @@ inline std::vector<RealCircleSet> RealCircleSets() {
       // shapeSize 1.0 cm: the dots nearly touch (gap 0.2 of the centre distance, 2-3 px here).
       {"boofcv hexagonal 24x14", "boofcv_data_calibration/mono/Sony_DSC-HX5V_CircleHexagonal",
        Numbered("image0", 1, 7, ".jpg"), MakeBoard(H, 24, 14, 12, 10)},
-      {"industrial 10x10", "industrial_calibration_modified_circle_grid_10x10/test_set_10x10/images",
+      {"industrial 10x10",
+       "industrial_calibration_modified_circle_grid_10x10/test_set_10x10/images",
        Numbered("", 0, 14, ".png"), MakeBoard(S, 10, 10, 25.4, 12)},
   };
   return sets;
@@ -84,7 +86,8 @@ inline std::vector<RealCircleSet> RealCircleSets() {
 
 // cv::findCirclesGrid at its best: default blob detector, then with the area cap lifted to 2% of
 // the image (the "tuned" baseline), each plain and then with CALIB_CB_CLUSTERING.
-inline bool OpenCvFindGrid(const cv::Mat& gray, const BoardSpec& board, std::vector<cv::Point2f>* out) {
+inline bool OpenCvFindGrid(const cv::Mat& gray, const BoardSpec& board,
+                           std::vector<cv::Point2f>* out) {
   // OpenCV has no hexagonal (triangular-lattice) pattern: its asymmetric grid is a square lattice
   // turned by 45°, so it finds none of these boards.
   if (board.pattern == BoardPattern::kHexagonalCircles) return false;

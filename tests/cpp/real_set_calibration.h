@@ -17,10 +17,10 @@ namespace circlemetry::testing {
 
 struct SetCalibration {
   RealCircleSet set;
-  int views_found = 0;         // complete grids (DetectionStatus::kOk) by our detector
-  int views_partial = 0;       // kPartial views, which are calibrated too (certain labels only)
-  int views_other_size = 0;    // detected but left out: not of the set's most common image size
-  int opencv_found = -1;       // tuned cv::findCirclesGrid; -1 when not run
+  int views_found = 0;       // complete grids (DetectionStatus::kOk) by our detector
+  int views_partial = 0;     // kPartial views, which are calibrated too (certain labels only)
+  int views_other_size = 0;  // detected but left out: not of the set's most common image size
+  int opencv_found = -1;     // tuned cv::findCirclesGrid; -1 when not run
   Eigen::Vector2i image_size{0, 0};            // of the calibrated views
   std::vector<ViewObservations> observations;  // what every method calibrated
   std::vector<CalibrationResult> results;      // in the order of `methods`

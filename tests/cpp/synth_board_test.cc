@@ -82,7 +82,8 @@ TEST(SynthBoard, PolarityAndOutlineAreRendered) {
   const Eigen::Vector2d mid = 0.5 * (truth.centers_px[0] + truth.centers_px[1]);
   EXPECT_EQ(dark.at<uint8_t>(std::lround(mid.y()), std::lround(mid.x())), std::lround(0.85 * 255));
   const Eigen::Vector2d outside = *cam.Project(pose * Eigen::Vector3d(-15, -15, 0));
-  EXPECT_NEAR(dark.at<uint8_t>(std::lround(outside.y()), std::lround(outside.x())), 0.30 * 255, 0.5);
+  EXPECT_NEAR(dark.at<uint8_t>(std::lround(outside.y()), std::lround(outside.x())), 0.30 * 255,
+              0.5);
 }
 
 TEST(SynthBoard, PoseFilesRoundTripAndBadOnesNameTheProblem) {

@@ -6,8 +6,8 @@
 #include <opencv2/imgproc.hpp>
 
 #include "circlemetry/core/conic.h"
-#include "circlemetry/core/errors.h"
 #include "circlemetry/core/ellipse_fit.h"
+#include "circlemetry/core/errors.h"
 #include "circlemetry/synth/gear_scene.h"
 #include "circlemetry/synth/presets.h"
 #include "circlemetry/synth/targets.h"
@@ -37,9 +37,10 @@ TEST(SynthGear, InvoluteProfileHasTheRightDimensions) {
   EXPECT_NEAR((corners[1] - corners[0]).norm(), 1.3, 0.1);
   EXPECT_TRUE(InsideGearProfile(g, {50, 0}, 0.01));
   EXPECT_TRUE(InsideGearProfile(g, {94.0, 0}, 0.01));  // tooth 0 is centred on +x
-  EXPECT_FALSE(InsideGearProfile(g, Eigen::Vector2d(94.0, 0).norm() *
-                                        Eigen::Vector2d(std::cos(M_PI / 116), std::sin(M_PI / 116)),
-                                 0.01));  // mid-gap
+  EXPECT_FALSE(InsideGearProfile(
+      g,
+      Eigen::Vector2d(94.0, 0).norm() * Eigen::Vector2d(std::cos(M_PI / 116), std::sin(M_PI / 116)),
+      0.01));  // mid-gap
 }
 
 TEST(SynthGear, TipCornersLieOnTheAddendumCircleImage) {
@@ -53,7 +54,8 @@ TEST(SynthGear, TipCornersLieOnTheAddendumCircleImage) {
     EXPECT_GT(t.normal.z(), 0.0);
     double worst = 0;
     for (const auto& px : t.tip_corners_px) {
-      worst = std::max(worst, std::abs(SampsonDistance(t.addendum_conic_ideal, cam.UndistortPixel(px))));
+      worst = std::max(worst,
+                       std::abs(SampsonDistance(t.addendum_conic_ideal, cam.UndistortPixel(px))));
     }
     EXPECT_LT(worst, 1e-6);
     // The ellipse centre is not the image of the centre: several px at this scale and tilt.
@@ -73,7 +75,8 @@ TEST(SynthGear, BossHidesARunOfTeethWhenTilted) {
   int run = 0, best = 0;
   for (int k = 0; k < 2 * 116; ++k) {
     const int tooth = k % 116;
-    const bool hidden = !tilted.tip_corner_visible[2 * tooth] && !tilted.tip_corner_visible[2 * tooth + 1];
+    const bool hidden =
+        !tilted.tip_corner_visible[2 * tooth] && !tilted.tip_corner_visible[2 * tooth + 1];
     run = hidden ? run + 1 : 0;
     best = std::max(best, std::min(run, 116));
   }
@@ -139,7 +142,8 @@ TEST(SynthGear, RenderedSilhouetteMatchesCornerVisibility) {
   EXPECT_GT(checked_visible, 80);
   EXPECT_GT(checked_hidden, 10);
   // The silhouette area is between the images of the root and addendum discs.
-  const double area = cv::sum(o.background_level * fs - ideal)[0] / ((o.background_level - o.part_level) * fs);
+  const double area =
+      cv::sum(o.background_level * fs - ideal)[0] / ((o.background_level - o.part_level) * fs);
   const double scale = cam.fx() / 805.0;
   EXPECT_GT(area, M_PI * std::pow(90.8 * scale, 2));
   EXPECT_LT(area, M_PI * std::pow(94.4 * scale, 2) * 1.1);
@@ -167,7 +171,8 @@ TEST(SynthGear, SampledPosesKeepThePartInsideAndTiltExactly) {
     EXPECT_GE(p.t.z(), 800.0);
     const GearFrameTruth t = ComputeGearTruth(cam, PaperGear(), p, {});
     for (const auto& c : t.tip_corners_px) {
-      EXPECT_TRUE(c.x() > 10 && c.y() > 10 && c.x() < cam.width() - 11 && c.y() < cam.height() - 11);
+      EXPECT_TRUE(c.x() > 10 && c.y() > 10 && c.x() < cam.width() - 11 &&
+                  c.y() < cam.height() - 11);
     }
   }
   o.distance_mm = 500.0;  // the 188.8 mm part cannot fit the ~165 × 125 mm field there
@@ -544,7 +549,6 @@ TEST(SynthGearTipRound, BadRoundsAreRejectedNamingTheField) {
   }
 }
 
-
 // ---- The generator's envelope (docs/synth.md): exact geometry by area and radius ---------------
 
 // A gear with wide tip lands (≈ 15 px at 7 px/mm) and no boss: a fronto-parallel pinhole view
@@ -558,7 +562,9 @@ GearSpec EnvelopeGear() {
   return g;
 }
 
-Camera EnvelopeCamera() { return Camera(LensModelId::kPinhole, 540, 540, {5600.0, 5600.0, 269.3, 270.1}); }
+Camera EnvelopeCamera() {
+  return Camera(LensModelId::kPinhole, 540, 540, {5600.0, 5600.0, 269.3, 270.1});
+}
 constexpr double kEnvelopeScale = 5600.0 / 800.0;  // px per mm
 
 // Σ(background − image) / contrast: the silhouette's area in px² whatever the PSF (it keeps mass),
@@ -590,8 +596,8 @@ TEST(SynthGearEnvelope, DarknessSumIsTheExactSilhouetteAreaForEveryPsf) {
   const Camera cam = EnvelopeCamera();
   const RigidPose pose = GearPose(0, 0, 4.3, {0, 0, 800});
   for (FlankShape shape : {FlankShape::kInvolute, FlankShape::kStraight}) {
-    const double exact = ProfileArea(MakeGearGeometry(EnvelopeGear(), shape)) *
-                         kEnvelopeScale * kEnvelopeScale;
+    const double exact =
+        ProfileArea(MakeGearGeometry(EnvelopeGear(), shape)) * kEnvelopeScale * kEnvelopeScale;
     for (const ImagingOptions& imaging : EveryPsf()) {
       GearRenderOptions o;
       o.imaging = imaging;
@@ -795,7 +801,8 @@ TEST(SynthGearEnvelope, IlluminationAndGlintsRenderWhereTheySayAndAreRecorded) {
   const double r_glint = g.addendum_radius * kEnvelopeScale - 3.0;  // inset 1 + radius 2
   for (int k = 0; k < g.teeth; ++k) {
     const double a = k * g.PitchAngle() + 4.3 * M_PI / 180;
-    const Eigen::Vector2d p = Eigen::Vector2d(269.3, 270.1) + r_glint * Eigen::Vector2d(std::cos(a), std::sin(a));
+    const Eigen::Vector2d p =
+        Eigen::Vector2d(269.3, 270.1) + r_glint * Eigen::Vector2d(std::cos(a), std::sin(a));
     const double v = Bilinear(f.image, p);
     const bool has = std::count(f.truth.glint_teeth.begin(), f.truth.glint_teeth.end(), k) > 0;
     if (has) {

@@ -65,7 +65,8 @@ TEST(SynthRender, FrontoParallelDiscCentroidAndEllipseCentreWithin2mpx) {
   const double fs = FullScaleDn(16);
   const cv::Mat img = RenderDisc(cam, c, o, false);
   const Eigen::Vector2d centroid = DarkCentroid(img, std::round(o.levels.light * fs));
-  EXPECT_LT((centroid - truth).norm(), 0.002) << centroid.transpose() << " vs " << truth.transpose();
+  EXPECT_LT((centroid - truth).norm(), 0.002)
+      << centroid.transpose() << " vs " << truth.transpose();
   // The fitted-ellipse centre, with the project's own sub-pixel contour estimator at the default
   // blur: the renderer must be right to the accuracy the detector can see.
   EllipseParams guess;
@@ -78,19 +79,21 @@ TEST(SynthRender, FrontoParallelDiscCentroidAndEllipseCentreWithin2mpx) {
       << edge.fit.ellipse.center().transpose() << " vs " << truth.transpose();
   // The area is right too: π r² to the rasteriser's accuracy (not just a symmetric blob).
   const double r_px = 6972.5 * 4.0 / 400.0;
-  const double area = cv::sum(o.levels.light * fs - [&] {
-                        cv::Mat f;
-                        img.convertTo(f, CV_64F);
-                        return f;
-                      }())[0] /
+  const double area = cv::sum(o.levels.light * fs -
+                              [&] {
+                                cv::Mat f;
+                                img.convertTo(f, CV_64F);
+                                return f;
+                              }())[0] /
                       ((o.levels.light - o.levels.dark) * fs);
   EXPECT_NEAR(area, M_PI * r_px * r_px, 1e-4 * M_PI * r_px * r_px);
 }
 
 TEST(SynthRender, TiltedCircleEccentricityMatchesClosedForm) {
   const Camera cam = SmallPinhole(240, 240, 60.2, 180.9);
-  const Eigen::Matrix3d R = Eigen::AngleAxisd(40.0 * M_PI / 180, Eigen::Vector3d(0.6, 0.8, 0).normalized())
-                                .toRotationMatrix();
+  const Eigen::Matrix3d R =
+      Eigen::AngleAxisd(40.0 * M_PI / 180, Eigen::Vector3d(0.6, 0.8, 0).normalized())
+          .toRotationMatrix();
   const Eigen::Vector3d t(2.3, -3.1, 300.0);
   const double r = 5.0;
   Circle3d c = CircleOnPlane(R, t, Eigen::Vector3d::Zero(), r);
@@ -98,13 +101,15 @@ TEST(SynthRender, TiltedCircleEccentricityMatchesClosedForm) {
   // c_e ≅ r²(h31 h1 + h32 h2) − h33 h3, c_p = h3.
   Eigen::Matrix3d H;
   H << cam.K() * R.col(0), cam.K() * R.col(1), cam.K() * t;
-  const Eigen::Vector3d ce_h = r * r * (H(2, 0) * H.col(0) + H(2, 1) * H.col(1)) - H(2, 2) * H.col(2);
+  const Eigen::Vector3d ce_h =
+      r * r * (H(2, 0) * H.col(0) + H(2, 1) * H.col(1)) - H(2, 2) * H.col(2);
   const Eigen::Vector2d ce = ce_h.hnormalized(), cp = H.col(2).hnormalized();
   const Eigen::Vector2d ecc = ce - cp;
   ASSERT_GT(ecc.norm(), 0.3);  // a real eccentricity to measure
   const BoardRenderOptions o = ExactOptions();
   const cv::Mat img = RenderDisc(cam, c, o, false);
-  const Eigen::Vector2d rendered = DarkCentroid(img, std::round(o.levels.light * FullScaleDn(16))) - cp;
+  const Eigen::Vector2d rendered =
+      DarkCentroid(img, std::round(o.levels.light * FullScaleDn(16))) - cp;
   EXPECT_LT((rendered - ecc).norm(), 0.002)
       << "rendered " << rendered.transpose() << " closed form " << ecc.transpose();
 }
@@ -181,7 +186,7 @@ TEST(SynthRender, RasterizerCoverageIsExactForAnAxisAlignedSquare) {
   const Polygon square = {{2.3, 3.125}, {7.9, 3.125}, {7.9, 6.875}, {2.3, 6.875}};
   const cv::Mat cov = RasterizeCoverage(12, 10, {square});
   EXPECT_NEAR(cv::sum(cov)[0], 5.6 * 3.75, 1e-5);
-  EXPECT_NEAR(cov.at<float>(4, 2), 0.2, 1e-6);   // pixel 2 covers [1.5, 2.5]: 0.2 of it
+  EXPECT_NEAR(cov.at<float>(4, 2), 0.2, 1e-6);    // pixel 2 covers [1.5, 2.5]: 0.2 of it
   EXPECT_NEAR(cov.at<float>(3, 4), 0.375, 1e-6);  // row 3 covers [2.5, 3.5]: 0.375
   EXPECT_EQ(cov.at<float>(5, 5), 1.0f);
   EXPECT_EQ(cov.at<float>(0, 0), 0.0f);
@@ -199,7 +204,6 @@ TEST(SynthRender, BlurKeepsFlatRegionsFlatAndEqualsFullBlurNearEdges) {
   EXPECT_LT(cv::norm(ours, full, cv::NORM_INF), 1e-3);
   EXPECT_EQ(ours.at<float>(47, 63), 200.0f);  // far from the triangle: untouched
 }
-
 
 // ---- PSF families and output containers -------------------------------------------------------
 

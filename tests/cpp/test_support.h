@@ -16,7 +16,8 @@ std::string ScratchDir(const std::string& name);
 
 }  // namespace circlemetry::testing
 
-#define CIRCLEMETRY_REQUIRE_DATASETS(var)                                                 \
-  const auto var##_opt = ::circlemetry::testing::DatasetsDir();                           \
-  if (!var##_opt) GTEST_SKIP() << "datasets absent: " << ::circlemetry::testing::DatasetsSearchDescription(); \
+#define CIRCLEMETRY_REQUIRE_DATASETS(var)                                                       \
+  const auto var##_opt = ::circlemetry::testing::DatasetsDir();                                 \
+  if (!var##_opt)                                                                               \
+    GTEST_SKIP() << "datasets absent: " << ::circlemetry::testing::DatasetsSearchDescription(); \
   const std::string var = *var##_opt

@@ -1,8 +1,8 @@
 // Camera calibration from circle-grid observations, by four methods (docs/calibration.md):
 //
 //   kZhang    cv::calibrateCamera on the measured centres, seeded from the start below
-//             (CALIB_USE_INTRINSIC_GUESS). The baseline: it treats the centre of a circle's image as
-//             the image of the circle's centre, so the perspective eccentricity and the
+//             (CALIB_USE_INTRINSIC_GUESS). The baseline: it treats the centre of a circle's image
+//             as the image of the circle's centre, so the perspective eccentricity and the
 //             distortion-induced quasi-eccentricity are absorbed into K, distortion, poses.
 //   kIterate  The paper's compensation (Shen 2018): calibrate, predict for every circle the offset
 //             δ = (estimator's centre of its distorted image) − (projection of its true centre),
@@ -36,10 +36,10 @@
 #include <vector>
 
 #include "circlemetry/calib/board.h"
-#include "circlemetry/core/camera.h"
-#include "circlemetry/core/camera_models.h"
 #include "circlemetry/calib/observations.h"
 #include "circlemetry/calib/uncertainty.h"
+#include "circlemetry/core/camera.h"
+#include "circlemetry/core/camera_models.h"
 #include "circlemetry/core/enum_names.h"
 
 namespace circlemetry {
@@ -55,7 +55,7 @@ struct EnumNameTable<CalibrationMethod> {
       {CalibrationMethod::kMrcal, "mrcal"},
   }};
 };
-std::string ToString(CalibrationMethod m);                       // "zhang", "iterate", "exact", "mrcal"
+std::string ToString(CalibrationMethod m);  // "zhang", "iterate", "exact", "mrcal"
 CalibrationMethod CalibrationMethodFromString(const std::string& s);  // throws InputError
 
 struct CalibrationOptions {
@@ -63,8 +63,8 @@ struct CalibrationOptions {
   LensModelId lens_model = LensModelId::kOpenCV5;
 
   // Parameter groups held at their initial value. The value comes from `initial_params` when given,
-  // else: distortion 0, principal point at the image centre ((w−1)/2, (h−1)/2); a fixed focal length
-  // needs `initial_params`.
+  // else: distortion 0, principal point at the image centre ((w−1)/2, (h−1)/2); a fixed focal
+  // length needs `initial_params`.
   std::vector<ParamGroup> fixed_groups;
   std::optional<std::vector<double>> initial_params;  // in the lens model's params order
 
@@ -138,7 +138,8 @@ struct EnumNameTable<CalibrationStatus> {
 std::string ToString(CalibrationStatus s);
 
 // One circle's fit. residual = observed − predicted, where predicted is the model's measurement:
-// the projected centre for kZhang / kMrcal, the centre of the distorted image for kIterate / kExact.
+// the projected centre for kZhang / kMrcal, the centre of the distorted image for kIterate /
+// kExact.
 struct CircleResidual {
   int index = -1;
   Eigen::Vector2d observed_px{0, 0};
@@ -152,7 +153,7 @@ struct CircleResidual {
 struct ViewResult {
   std::string source;
   bool used = false;
-  std::string rejection_reason;  // non-empty when !used
+  std::string rejection_reason;   // non-empty when !used
   Eigen::Vector3d rvec{0, 0, 0};  // camera_from_board, Rodrigues
   Eigen::Vector3d tvec{0, 0, 0};  // mm
   double rms_px = 0.0;            // OpenCV's per-point RMS of this view
@@ -207,7 +208,8 @@ CalibrationResult Calibrate(const CalibrationOptions& options, const BoardSpec& 
                             const Eigen::Vector2i& image_size);
 
 // The eccentricity δ of every used circle (centre of distorted image − projected centre) under
-// `camera` and the poses of `result` — what kIterate subtracts. Exposed for diagnostics and benches.
+// `camera` and the poses of `result` — what kIterate subtracts. Exposed for diagnostics and
+// benches.
 Eigen::Vector2d CircleEccentricity(const Camera& camera, const BoardSpec& board, int circle_index,
                                    const Eigen::Vector3d& rvec, const Eigen::Vector3d& tvec,
                                    int samples_per_circle);

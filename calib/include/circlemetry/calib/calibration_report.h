@@ -7,8 +7,8 @@
 #include <vector>
 
 #include "circlemetry/calib/calibrate.h"
-#include "circlemetry/core/camera_io.h"
 #include "circlemetry/calib/observations.h"
+#include "circlemetry/core/camera_io.h"
 
 namespace circlemetry {
 

@@ -1,10 +1,10 @@
 // Sub-pixel contour of one circle's image and its HyperLS ellipse.
 //
 // Starting from a rough ellipse (a blob's moment ellipse), the refiner samples the image along the
-// ellipse normals, locates the edge on every profile by the area (integral) rule — the step that has
-// the same integral as the normalised profile between its two plateaus — and fits the edge points
-// with HyperLS (ellipse_fit.h), dropping outliers by Sampson distance. It repeats this with windows
-// re-centred on the current ellipse. Why this is unbiased: docs/detection.md.
+// ellipse normals, locates the edge on every profile by the area (integral) rule — the step that
+// has the same integral as the normalised profile between its two plateaus — and fits the edge
+// points with HyperLS (ellipse_fit.h), dropping outliers by Sampson distance. It repeats this with
+// windows re-centred on the current ellipse. Why this is unbiased: docs/detection.md.
 #pragma once
 
 #include <Eigen/Core>
@@ -20,11 +20,11 @@
 namespace circlemetry {
 
 struct CircleEdgeOptions {
-  int passes = 3;                  // sampling + fit rounds; later rounds re-centre the windows
-  double rays_per_px = 1.0;        // normals per pixel of perimeter
+  int passes = 3;            // sampling + fit rounds; later rounds re-centre the windows
+  double rays_per_px = 1.0;  // normals per pixel of perimeter
   int min_rays = 48;
-  int max_rays = 400;  
-  double step_px = 0.25;           // sample spacing along a normal
+  int max_rays = 400;
+  double step_px = 0.25;  // sample spacing along a normal
   // Window half-width along the normal for the first pass, in px. 0: from the ellipse size.
   double initial_half_window_px = 0.0;
   // The first of several passes only has to bring the edge into the later, narrow windows: it uses
@@ -58,12 +58,12 @@ struct CircleEdgeOptions {
 
 struct CircleEdgeResult {
   bool ok = false;
-  std::string reason;              // why not, when !ok
-  EllipseFitResult fit;            // final HyperLS fit on the inlier points
+  std::string reason;                        // why not, when !ok
+  EllipseFitResult fit;                      // final HyperLS fit on the inlier points
   std::vector<Eigen::Vector2d> edge_points;  // inliers, full-resolution px
   int num_rays = 0;
-  double contrast = 0.0;           // |object − background| level, image DN
-  double edge_spread_px = 0.0;     // median RMS width of the edge profiles (≈ blur σ)
+  double contrast = 0.0;        // |object − background| level, image DN
+  double edge_spread_px = 0.0;  // median RMS width of the edge profiles (≈ blur σ)
 };
 
 // `image` is CV_8UC1 or CV_16UC1 at full resolution; `initial` must be within a few pixels of the

@@ -1,9 +1,10 @@
 // Circle-grid detection: every circle of a symmetric or asymmetric board in a full-resolution view,
-// measured as the centre of a HyperLS ellipse fitted to sub-pixel edge points, and labelled with its
-// board index.
+// measured as the centre of a HyperLS ellipse fitted to sub-pixel edge points, and labelled with
+// its board index.
 //
 // Pipeline (docs/detection.md):
-//   1. coarse candidates: elliptic blobs on a reduced image at several thresholds (blob_candidates.h);
+//   1. coarse candidates: elliptic blobs on a reduced image at several thresholds
+//   (blob_candidates.h);
 //   2. per candidate, in parallel: edge points along the ellipse normals by the area rule, HyperLS
 //      fit, outlier rejection (circle_edge_refiner.h);
 //   3. board indices by lattice growing and placement on the board (grid_ordering.h);
@@ -87,9 +88,9 @@ struct DetectionStats {
 
 struct DetectionResult {
   DetectionStatus status = DetectionStatus::kNotFound;
-  std::string message;              // empty when kOk; otherwise names the view and the reason
-  ViewObservations observations;    // labelled circles (kOk, kPartial)
-  bool orientation_by_rule = false; // grid_ordering.h's orientation rule chose among symmetries
+  std::string message;               // empty when kOk; otherwise names the view and the reason
+  ViewObservations observations;     // labelled circles (kOk, kPartial)
+  bool orientation_by_rule = false;  // grid_ordering.h's orientation rule chose among symmetries
   DetectionStats stats;
   bool ok() const { return status == DetectionStatus::kOk; }
 };

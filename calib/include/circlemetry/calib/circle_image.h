@@ -38,7 +38,8 @@ Eigen::Vector2d DistortedImageCenter(const Camera& camera, const Circle3d& circl
 // with the trapezoidal rule on `n` samples and the exact tangent (autodiff through the lens model).
 // For a smooth closed curve that rule converges exponentially (unlike the polygon's O(1/n²) error),
 // so n = 256 is exact to ≪ 1e-6 px even for the gear's 3300 px ellipses.
-Eigen::Vector2d DistortedImageAreaCentroid(const Camera& camera, const Circle3d& circle, int n = 256);
+Eigen::Vector2d DistortedImageAreaCentroid(const Camera& camera, const Circle3d& circle,
+                                           int n = 256);
 
 // Distorted projection of the true circle centre (what calibration should actually use).
 Eigen::Vector2d ProjectedCircleCenter(const Camera& camera, const Circle3d& circle);

@@ -12,12 +12,12 @@
 // seen from the front is not mirrored) and shift that maps the found points onto board circles is
 // a candidate.
 //
-// Orientation rule. Where the board's own symmetry leaves several placements (symmetric grids: 180°,
-// and 90° when rows == cols; asymmetric and hexagonal grids with an even number of rows: 180°), the
-// one whose column direction (+x on the board) points closest to the image +x axis wins, so index 0
-// is the top-left-most circle of a roughly upright board. This is consistent within a view, which
-// is all single-camera calibration needs; across cameras it is only consistent if the views agree
-// on "up".
+// Orientation rule. Where the board's own symmetry leaves several placements (symmetric grids:
+// 180°, and 90° when rows == cols; asymmetric and hexagonal grids with an even number of rows:
+// 180°), the one whose column direction (+x on the board) points closest to the image +x axis wins,
+// so index 0 is the top-left-most circle of a roughly upright board. This is consistent within a
+// view, which is all single-camera calibration needs; across cameras it is only consistent if the
+// views agree on "up".
 #pragma once
 
 #include <Eigen/Core>
@@ -30,11 +30,11 @@
 namespace circlemetry {
 
 enum class GridOrderingStatus {
-  kOk,             // every board circle found and labelled
-  kPartial,        // a certain labelling of a subset
+  kOk,                // every board circle found and labelled
+  kPartial,           // a certain labelling of a subset
   kPartialAmbiguous,  // a lattice that fits the board in several places: no labels
-  kNoLattice,      // no seed grew into a lattice of ≥ 4 points
-  kBoardMismatch,  // a lattice that fits the board nowhere (too large, other shape)
+  kNoLattice,         // no seed grew into a lattice of ≥ 4 points
+  kBoardMismatch,     // a lattice that fits the board nowhere (too large, other shape)
 };
 template <>
 struct EnumNameTable<GridOrderingStatus> {
@@ -51,16 +51,16 @@ std::string ToString(GridOrderingStatus s);
 
 struct GridOrderingOptions {
   double prediction_tolerance = 0.3;  // of the predicted step length
-  double max_radius_ratio = 2.5;      // neighbours' sizes may differ by this factor (big origin dots)
-  int max_seeds = 6;                  // seeds tried before giving up
+  double max_radius_ratio = 2.5;  // neighbours' sizes may differ by this factor (big origin dots)
+  int max_seeds = 6;              // seeds tried before giving up
 };
 
 struct GridOrderingResult {
   GridOrderingStatus status = GridOrderingStatus::kNoLattice;
   std::string message;
-  std::vector<int> board_index;   // per input point: row·cols + col, or −1
-  int lattice_size = 0;           // points in the grown lattice
-  int placements = 0;             // board positions the lattice fits (before the symmetry rule)
+  std::vector<int> board_index;      // per input point: row·cols + col, or −1
+  int lattice_size = 0;              // points in the grown lattice
+  int placements = 0;                // board positions the lattice fits (before the symmetry rule)
   bool orientation_by_rule = false;  // the orientation rule above had to choose
   bool ok() const { return status == GridOrderingStatus::kOk; }
 };

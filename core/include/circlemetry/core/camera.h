@@ -1,7 +1,7 @@
 // A calibrated camera: a lens model from the registry, its parameter vector and the image size.
 //
-// Pixels follow OpenCV (centre of the top-left pixel is (0,0), x right, y down); the camera frame is
-// x right, y down, z forward, in mm. "Normalised" coordinates are (x/z, y/z) before distortion;
+// Pixels follow OpenCV (centre of the top-left pixel is (0,0), x right, y down); the camera frame
+// is x right, y down, z forward, in mm. "Normalised" coordinates are (x/z, y/z) before distortion;
 // "ideal" pixels are normalised coordinates mapped through K alone (the undistorted image).
 #pragma once
 
@@ -53,9 +53,9 @@ class Camera {
   std::optional<Eigen::Vector2d> Project(const Eigen::Vector3d& p_cam) const;
   // Distorted pixel of a normalised point (x/z, y/z).
   Eigen::Vector2d ProjectNormalized(const Eigen::Vector2d& xy) const;
-  // The normalised ray (x/z, y/z) that projects onto `pixel`, by Newton iteration on the distortion,
-  // converged to `tolerance_px` in the image. Reports failure (e.g. outside the region where the
-  // distortion polynomial is invertible) rather than returning a wrong ray.
+  // The normalised ray (x/z, y/z) that projects onto `pixel`, by Newton iteration on the
+  // distortion, converged to `tolerance_px` in the image. Reports failure (e.g. outside the region
+  // where the distortion polynomial is invertible) rather than returning a wrong ray.
   UnprojectResult Unproject(const Eigen::Vector2d& pixel, double tolerance_px = 1e-11,
                             int max_iterations = 50) const;
   // Undistorted ("ideal") pixel: K · Unproject(pixel). Throws std::runtime_error if it cannot

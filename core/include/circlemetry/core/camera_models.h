@@ -6,9 +6,9 @@
 // (k1, k2, p1, p2, k3[, k4, k5, k6]). So params[4:] is exactly OpenCV's distCoeffs and the whole
 // vector is exactly mrcal's LENSMODEL_OPENCV5/8 intrinsics.
 //
-// `Project` is templated on the scalar so Ceres autodiff differentiates the very code that the rest of
-// the toolkit uses. Adding a model means one struct here and one line in the registry and in the typed
-// model test (tests/cpp/core_camera_models_test.cc).
+// `Project` is templated on the scalar so Ceres autodiff differentiates the very code that the rest
+// of the toolkit uses. Adding a model means one struct here and one line in the registry and in the
+// typed model test (tests/cpp/core_camera_models_test.cc).
 #pragma once
 
 #include <array>

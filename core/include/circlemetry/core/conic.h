@@ -1,9 +1,9 @@
 // Conics: the exact geometry of circles and their images (docs/design.md#the-physics,
 // docs/algorithms.md#conic-geometry).
 //
-// A conic is a symmetric 3×3 matrix Q with xᵀ Q x = 0 for homogeneous pixels x = (u, v, 1), pixels in
-// OpenCV's convention. Q is defined up to scale; functions here never assume a particular sign or
-// normalisation unless they say so.
+// A conic is a symmetric 3×3 matrix Q with xᵀ Q x = 0 for homogeneous pixels x = (u, v, 1), pixels
+// in OpenCV's convention. Q is defined up to scale; functions here never assume a particular sign
+// or normalisation unless they say so.
 #pragma once
 
 #include <Eigen/Core>
@@ -30,7 +30,8 @@ Conic ConicFromEllipse(const EllipseParams& e);
 // The same normalisation applied to any conic: ‖Q‖_F = 1 and Q(0,0) + Q(1,1) ≥ 0. Returns Q
 // unchanged when it is zero or not finite.
 Conic NormalizeConic(const Conic& Q);
-// Ellipse parameters of a conic; nullopt (with reason) when Q is not a real, non-degenerate ellipse.
+// Ellipse parameters of a conic; nullopt (with reason) when Q is not a real, non-degenerate
+// ellipse.
 struct EllipseFromConicResult {
   std::optional<EllipseParams> ellipse;
   std::string reason;  // why not, when ellipse is empty
@@ -54,8 +55,8 @@ Conic TransformConic(const Conic& Q, const Eigen::Matrix3d& H);
 double ConicAngle(const Conic& Q1, const Conic& Q2);
 
 // Image of a circle of radius r centred at the origin of a plane, under the plane→image homography
-// H (plane points (X, Y, 1) → pixels): Q = H⁻ᵀ diag(1, 1, −r²) H⁻¹, scaled to ‖Q‖_F = 1 by a positive
-// factor (inside the image of the disc xᵀQx < 0).
+// H (plane points (X, Y, 1) → pixels): Q = H⁻ᵀ diag(1, 1, −r²) H⁻¹, scaled to ‖Q‖_F = 1 by a
+// positive factor (inside the image of the disc xᵀQx < 0).
 Conic ImageOfCircle(const Eigen::Matrix3d& H, double radius);
 // The ellipse centre of that image in closed form
 // (docs/algorithms.md#ellipse-centre-versus-image-of-the-centre): with H = [h1 h2 h3] and h3j the
@@ -65,7 +66,8 @@ Eigen::Vector2d ImageOfCircleEllipseCenter(const Eigen::Matrix3d& H, double radi
 Eigen::Vector2d ImageOfCircleCenter(const Eigen::Matrix3d& H);
 // Plane→image homography K [r1 r2 t] of the plane z = 0 of a frame with pose camera_from_plane
 // (rotation R, translation t in mm).
-Eigen::Matrix3d PlaneHomography(const Eigen::Matrix3d& K, const Eigen::Matrix3d& R_camera_from_plane,
+Eigen::Matrix3d PlaneHomography(const Eigen::Matrix3d& K,
+                                const Eigen::Matrix3d& R_camera_from_plane,
                                 const Eigen::Vector3d& t_camera_from_plane);
 
 }  // namespace circlemetry

@@ -23,7 +23,13 @@
 
 namespace circlemetry {
 
-enum class EllipseFitMethod { kLeastSquares, kTaubin, kHyperLS, kFitzgibbon, kHyperRenormalization };
+enum class EllipseFitMethod {
+  kLeastSquares,
+  kTaubin,
+  kHyperLS,
+  kFitzgibbon,
+  kHyperRenormalization
+};
 template <>
 struct EnumNameTable<EllipseFitMethod> {
   static constexpr std::string_view kWhat = "ellipse fit method";
@@ -35,16 +41,16 @@ struct EnumNameTable<EllipseFitMethod> {
       {EllipseFitMethod::kHyperRenormalization, "hyper_renorm"},
   }};
 };
-std::string ToString(EllipseFitMethod m);               // "ls", "taubin", "hyper", "fitzgibbon", "hyper_renorm"
+std::string ToString(EllipseFitMethod m);  // "ls", "taubin", "hyper", "fitzgibbon", "hyper_renorm"
 EllipseFitMethod EllipseFitMethodFromString(const std::string& s);  // throws InputError
 
 enum class EllipseFitStatus {
   kOk,
-  kTooFewPoints,      // fewer than 5
-  kNonFinite,         // NaN or Inf among the points
-  kDegenerate,        // collinear / duplicate points: no unique conic
-  kNotAnEllipse,      // the best conic is a hyperbola, parabola or imaginary
-  kNotConverged,      // iterative methods only
+  kTooFewPoints,  // fewer than 5
+  kNonFinite,     // NaN or Inf among the points
+  kDegenerate,    // collinear / duplicate points: no unique conic
+  kNotAnEllipse,  // the best conic is a hyperbola, parabola or imaginary
+  kNotConverged,  // iterative methods only
 };
 template <>
 struct EnumNameTable<EllipseFitStatus> {
@@ -62,8 +68,8 @@ std::string ToString(EllipseFitStatus s);
 
 struct EllipseFitOptions {
   EllipseFitMethod method = EllipseFitMethod::kHyperLS;
-  int max_iterations = 20;        // hyper-renormalisation only
-  double convergence_tol = 1e-12; // on ‖Δθ‖ (hyper-renormalisation only)
+  int max_iterations = 20;         // hyper-renormalisation only
+  double convergence_tol = 1e-12;  // on ‖Δθ‖ (hyper-renormalisation only)
   // Coordinate convention of ξ. 0 (default): translate to the centroid and scale to unit RMS
   // distance (f0 = 1 there), which makes every fitter invariant to where the points are in the
   // image. > 0: Kanatani's convention, the points' own origin with this f0 (e.g. 600), used to
@@ -73,12 +79,13 @@ struct EllipseFitOptions {
 
 struct EllipseFitResult {
   EllipseFitStatus status = EllipseFitStatus::kTooFewPoints;
-  std::string message;   // human-readable reason when status != kOk
+  std::string message;  // human-readable reason when status != kOk
   // In pixel coordinates, ‖Q‖_F = 1, inside negative (NormalizeConic). Also filled for
   // kNotAnEllipse and kNotConverged (the conic that was found), zero for input errors.
   Conic conic = Conic::Zero();
-  EllipseParams ellipse;        // valid when ok()
-  double rms_residual_px = 0.0; // RMS of the first-order (Sampson) geometric distance of the points
+  EllipseParams ellipse;  // valid when ok()
+  double rms_residual_px =
+      0.0;  // RMS of the first-order (Sampson) geometric distance of the points
   int num_points = 0;
   bool ok() const { return status == EllipseFitStatus::kOk; }
 };
@@ -97,13 +104,14 @@ double SampsonDistance(const Conic& Q, const Eigen::Vector2d& p);
 // coordinates with the caller's origin, as docs/algorithms.md#accuracy-of-the-fitters uses them).
 // Throws std::invalid_argument for < 5 points or σ < 0.
 struct KcrBound {
-  double theta_rms = 0.0;          // √tr V[θ] for θ normalised to ‖θ‖ = 1 in the f0 convention
+  double theta_rms = 0.0;  // √tr V[θ] for θ normalised to ‖θ‖ = 1 in the f0 convention
   Eigen::Matrix2d center_cov = Eigen::Matrix2d::Zero();  // px², first-order propagation
-  double center_rms_px = 0.0;      // √tr center_cov
+  double center_rms_px = 0.0;                            // √tr center_cov
 };
 // f0 is the scale constant of the ξ vector used for theta_rms (the reference case of
 // docs/algorithms.md#accuracy-of-the-fitters uses 600); the centre bound does not depend on it.
-KcrBound ComputeKcrBound(const EllipseParams& truth, const std::vector<Eigen::Vector2d>& true_points,
-                         double sigma_px, double f0 = 600.0);
+KcrBound ComputeKcrBound(const EllipseParams& truth,
+                         const std::vector<Eigen::Vector2d>& true_points, double sigma_px,
+                         double f0 = 600.0);
 
 }  // namespace circlemetry

@@ -26,9 +26,9 @@
 namespace circlemetry {
 
 struct PipelineFrame {
-  int index = 0;      // 0-based position in the batch
+  int index = 0;  // 0-based position in the batch
   std::string path;
-  cv::Mat image;      // empty when the load failed
+  cv::Mat image;  // empty when the load failed
   // What the load threw (an InputError naming the file for LoadImageGray), or null. Only this
   // frame carries it: the batch goes on, and the process step decides what a failure means.
   std::exception_ptr error;

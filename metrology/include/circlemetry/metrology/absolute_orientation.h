@@ -20,7 +20,7 @@ struct RigidTransform {
   Eigen::Vector3d Rotate(const Eigen::Vector3d& v) const { return R * v; }
   RigidTransform Inverse() const;
   RigidTransform operator*(const RigidTransform& other) const;  // this ∘ other
-  Eigen::Vector3d rvec() const;  // Rodrigues vector (rad)
+  Eigen::Vector3d rvec() const;                                 // Rodrigues vector (rad)
   static RigidTransform FromRvecT(const Eigen::Vector3d& rvec, const Eigen::Vector3d& t);
 };
 
@@ -62,17 +62,17 @@ AbsoluteOrientationSummary FitAbsoluteOrientation(const std::vector<Eigen::Vecto
 struct PointMatch {
   // target index of every detection (size = number of detections); all distinct.
   std::vector<int> target_of_detection;
-  double rms_mm = 0.0;              // absolute-orientation RMS of the best assignment
-  double second_best_rms_mm = -1.0; // of the runner-up (−1 when there is none)
-  bool ambiguous = false;           // the runner-up is not clearly worse
+  double rms_mm = 0.0;               // absolute-orientation RMS of the best assignment
+  double second_best_rms_mm = -1.0;  // of the runner-up (−1 when there is none)
+  bool ambiguous = false;            // the runner-up is not clearly worse
   std::string message;
 };
 
 struct PointMatchOptions {
-  double max_rms_mm = 1.0;          // the best assignment must fit this well
-  double min_rms_ratio = 5.0;       // the runner-up must be at least this much worse...
-  double min_rms_gap_mm = 0.05;     // ...and worse by at least this
-  long max_assignments = 500000;    // refuse larger searches
+  double max_rms_mm = 1.0;        // the best assignment must fit this well
+  double min_rms_ratio = 5.0;     // the runner-up must be at least this much worse...
+  double min_rms_gap_mm = 0.05;   // ...and worse by at least this
+  long max_assignments = 500000;  // refuse larger searches
 };
 
 // Assigns each detected point (camera frame, ≥ 3) to a distinct target (tracker frame) by trying
@@ -105,6 +105,7 @@ struct PnpSummary {
 // 3-D/3-D absolute orientation of sphere centres instead), and throws for coplanar-collinear or
 // non-finite input.
 PnpSummary SolvePnPRefined(const std::vector<Eigen::Vector3d>& object_points,
-                           const std::vector<Eigen::Vector2d>& ideal_pixels, const Eigen::Matrix3d& K);
+                           const std::vector<Eigen::Vector2d>& ideal_pixels,
+                           const Eigen::Matrix3d& K);
 
 }  // namespace circlemetry

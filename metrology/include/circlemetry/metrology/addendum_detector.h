@@ -51,7 +51,7 @@ struct EnumNameTable<SubpixelMethod> {
       {SubpixelMethod::kNone, "none"},
   }};
 };
-std::string ToString(SubpixelMethod m);                    // "none", "quadratic", "edge"
+std::string ToString(SubpixelMethod m);                         // "none", "quadratic", "edge"
 SubpixelMethod SubpixelMethodFromString(const std::string& s);  // throws InputError
 
 // Which corners of the tooth profile to find. Tip corners (tip land meets flank; convex, on the
@@ -104,7 +104,7 @@ struct AddendumDetectorOptions {
   // Longest arm used by the edge-intersection fit (cost ceiling; the arms are otherwise the tip
   // land less the fit's start at both ends, and 0.45 of the tooth depth for the flank).
   double max_arm_px = 30.0;
-  int threads = 0;               // sectors on this many threads (0 = DefaultThreadCount())
+  int threads = 0;  // sectors on this many threads (0 = DefaultThreadCount())
   // A subset of the ring for a caller that needs a fixed number of well-spread corners rather
   // than all of them (the root-circle cue): at most this many sectors, every ⌈n / max⌉-th one
   // spread evenly around the turn (0 = all sectors). With `skipped_sectors_only` the sectors that
@@ -177,8 +177,7 @@ struct AddendumTimings {
   double coarse_ms = 0, gradient_ms = 0, corners_ms = 0, total_ms = 0;
   // Thread time summed over the sectors (ms; with T threads about T× the wall time they take):
   // Sobel + ring mask + histogram, Canny, chain tracing, CSS + selection, sub-pixel refinement.
-  double sobel_cpu_ms = 0, canny_cpu_ms = 0, chains_cpu_ms = 0, css_cpu_ms = 0,
-         subpixel_cpu_ms = 0;
+  double sobel_cpu_ms = 0, canny_cpu_ms = 0, chains_cpu_ms = 0, css_cpu_ms = 0, subpixel_cpu_ms = 0;
 };
 
 struct AddendumDetection {
@@ -189,7 +188,7 @@ struct AddendumDetection {
   std::vector<Eigen::Vector2d> other_css_corners;  // CSS corners that are not tip corners
   int refine_failures = 0;
   CannyThresholds canny;
-  ToothScalePx scale;  // of this frame
+  ToothScalePx scale;         // of this frame
   int sectors = 0;            // of the whole ring
   int sectors_processed = 0;  // fewer with max_sectors
   long long ring_pixels = 0;

@@ -26,7 +26,7 @@ namespace circlemetry {
 // One solution of the circle's pose in the camera frame (mm).
 struct CirclePose {
   Eigen::Vector3d center_mm = Eigen::Vector3d::Zero();
-  Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();  // unit, n·center_mm > 0
+  Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();    // unit, n·center_mm > 0
   Eigen::Vector2d center_px = Eigen::Vector2d::Zero();  // image of the true centre, ideal pixels
 };
 
@@ -34,7 +34,7 @@ enum class CirclePoseStatus {
   kOk,
   kNonFinite,     // NaN/Inf in the conic
   kNotAnEllipse,  // the conic is not a real ellipse (hyperbola, parabola, imaginary, degenerate)
-  kBadCone,       // the back-projected cone does not have the (+, +, −) signature of a real circle
+  kBadCone,  // the back-projected cone does not have the (+, +, −) signature of a real circle
 };
 template <>
 struct EnumNameTable<CirclePoseStatus> {
@@ -92,14 +92,15 @@ struct CandidateChoice {
   int index = -1;         // chosen candidate (0 or 1), −1 when unresolved
   bool ambiguous = true;  // the cue does not separate the candidates (report both)
   std::array<double, 2> cost = {0.0, 0.0};  // cue-specific cost per candidate, lower is better
-  std::string cue;        // "prior_normal", "concentric_circle", "boss_occlusion", "merged"
-  std::string reason;     // human-readable explanation
+  std::string cue;     // "prior_normal", "concentric_circle", "boss_occlusion", "merged"
+  std::string reason;  // human-readable explanation
 };
 
 // A prior on the axis direction (fixture, previous frame, tracker): cost = angle (deg) between the
 // candidate's normal and the prior, sign-insensitive. Ambiguous when the two costs differ by less
 // than min_margin_deg.
-CandidateChoice ChooseByPriorNormal(const CirclePoseResult& pose, const Eigen::Vector3d& prior_normal,
+CandidateChoice ChooseByPriorNormal(const CirclePoseResult& pose,
+                                    const Eigen::Vector3d& prior_normal,
                                     double min_margin_deg = 1.0);
 
 // A second circle concentric with the first and perpendicular to the same axis: the root circle
@@ -112,8 +113,8 @@ struct ConcentricCircleCue {
   double axial_offset_mm = 0.0;  // along the reported normal (away from the camera)
 };
 struct ConcentricChoiceOptions {
-  double min_cost_ratio = 3.0;     // the worse candidate must be this many times worse...
-  double min_cost_gap_px = 0.02;   // ...and worse by at least this much
+  double min_cost_ratio = 3.0;    // the worse candidate must be this many times worse...
+  double min_cost_gap_px = 0.02;  // ...and worse by at least this much
 };
 CandidateChoice ChooseByConcentricCircle(const CirclePoseResult& pose, const Eigen::Matrix3d& K,
                                          const ConcentricCircleCue& cue,
@@ -154,11 +155,11 @@ struct CirclePoseCovariance {
 };
 
 struct CirclePoseEstimate {
-  CirclePoseResult pose;                  // from the HyperLS conic of the points
+  CirclePoseResult pose;                           // from the HyperLS conic of the points
   std::array<CirclePoseCovariance, 2> covariance;  // per candidate, valid when pose.ok()
-  double sigma_px = 0.0;        // the σ used
-  bool sigma_estimated = false; // σ came from the fit residuals (RMS·√(N/(N−5)))
-  double fit_rms_px = 0.0;      // RMS Sampson distance of the points to the fitted conic
+  double sigma_px = 0.0;                           // the σ used
+  bool sigma_estimated = false;  // σ came from the fit residuals (RMS·√(N/(N−5)))
+  double fit_rms_px = 0.0;       // RMS Sampson distance of the points to the fitted conic
   int num_points = 0;
   bool ok() const { return pose.ok(); }
 };

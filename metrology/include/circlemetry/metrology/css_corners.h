@@ -23,23 +23,23 @@
 namespace circlemetry {
 
 struct CssOptions {
-  double sigma_high = 3.0;     // detection scale (samples)
-  double sigma_low = 1.0;      // localisation scale (samples)
-  double ros_ratio_c = 1.5;    // He & Yung's C: |κ| ≥ C · mean |κ| over the ROS
-  double minima_ratio_k = 2.0; // |κ| ≥ k · larger neighbouring minimum (Mokhtarian)
-  double min_curvature = 0.0;  // absolute floor on |κ(σ_high)| (1/px); 0 = none
+  double sigma_high = 3.0;       // detection scale (samples)
+  double sigma_low = 1.0;        // localisation scale (samples)
+  double ros_ratio_c = 1.5;      // He & Yung's C: |κ| ≥ C · mean |κ| over the ROS
+  double minima_ratio_k = 2.0;   // |κ| ≥ k · larger neighbouring minimum (Mokhtarian)
+  double min_curvature = 0.0;    // absolute floor on |κ(σ_high)| (1/px); 0 = none
   double max_angle_deg = 162.0;  // corners with a flatter angle are rejected
-  int max_arm_samples = 20;    // arm length used for the angle test
-  double t1_px = 2.0;          // max displacement between σ_high and σ_low localisation
-  double t2_px = 3.0;          // min distance to a gap-filling connection point
+  int max_arm_samples = 20;      // arm length used for the angle test
+  double t1_px = 2.0;            // max displacement between σ_high and σ_low localisation
+  double t2_px = 3.0;            // min distance to a gap-filling connection point
 };
 
 struct CssCorner {
-  int index = 0;                 // sample index on the curve (σ_low localisation)
-  Eigen::Vector2d position;      // the curve sample at `index` (pixels)
-  double curvature = 0.0;        // signed κ(σ_low) at index (1/px; sign depends on direction)
-  double curvature_high = 0.0;   // signed κ(σ_high) at the detection index
-  double angle_deg = 0.0;        // angle between the two arms (180 = straight)
+  int index = 0;                // sample index on the curve (σ_low localisation)
+  Eigen::Vector2d position;     // the curve sample at `index` (pixels)
+  double curvature = 0.0;       // signed κ(σ_low) at index (1/px; sign depends on direction)
+  double curvature_high = 0.0;  // signed κ(σ_high) at the detection index
+  double angle_deg = 0.0;       // angle between the two arms (180 = straight)
 };
 
 // Curvature κ(u, σ) of the smoothed curve at every sample (eq. 3). Curves shorter than 3 samples

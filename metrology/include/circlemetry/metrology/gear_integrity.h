@@ -50,11 +50,11 @@ struct GearIntegrityOptions {
   double max_blur_px = 3.5;              // measured Gaussian edge spread σ
   // The edge fits need the tip land clear of both corners' blur: σ ≤ tip land (px) / this.
   double min_land_per_blur = 7.0;
-  double min_contrast_to_noise = 8.0;    // edge contrast / grey-level residual RMS of the edge fits
+  double min_contrast_to_noise = 8.0;  // edge contrast / grey-level residual RMS of the edge fits
   // Residual σ of the conic over the corners' own predicted σ (where they carry one): corners that
   // agree on no single ellipse beyond their precision (mixed faces) are refused.
   double max_residual_excess = 5.0;
-  double max_residual_lag1 = 0.35;       // beyond: refused as structured (white noise: ~±2/√N)
+  double max_residual_lag1 = 0.35;  // beyond: refused as structured (white noise: ~±2/√N)
   // Per-corner systematic error of the edge model, added in quadrature to the residual σ (px):
   // a + b·blur, calibrated on bench_gear_trust so that error/σ stays ≤ 2 over the envelope.
   double model_sigma_px = 0.02;
@@ -115,7 +115,7 @@ struct GearIntegrityInput {
   std::vector<CirclePose> candidates;  // the chosen one first; both while ambiguous
   std::vector<Eigen::Vector2d> used_ideal;
   std::vector<int> used_side;
-  std::vector<double> used_residual_px;  // signed (outside > 0), in the order of used_ideal
+  std::vector<double> used_residual_px;      // signed (outside > 0), in the order of used_ideal
   std::vector<double> rejected_residual_px;  // signed, of the corners the robust fit rejected
   Conic conic_ideal = Conic::Zero();
   EllipseParams ellipse_ideal;
@@ -127,11 +127,11 @@ struct GearIntegrityInput {
   // ... fitted with the frame's anisotropic PSF (a motion smear); blur_px and the widths' spread
   // are then the teeth's isotropic parts, what the anisotropic PSF leaves unexplained.
   bool anisotropic_blur_model = false;
-  double blur_major_px = 0.0;          // the PSF's widest σ (0: blur_px is all there is)
-  double blur_minor_px = 0.0;          // and its narrowest (with anisotropic_blur_model)
+  double blur_major_px = 0.0;  // the PSF's widest σ (0: blur_px is all there is)
+  double blur_minor_px = 0.0;  // and its narrowest (with anisotropic_blur_model)
   double contrast_to_noise = 0.0;
   double residual_sigma_px = 0.0;
-  double predicted_sigma_px = 0.0;     // median predicted corner σ (0: the corners carry none)
+  double predicted_sigma_px = 0.0;  // median predicted corner σ (0: the corners carry none)
 };
 
 struct GearIntegrity {
@@ -140,7 +140,7 @@ struct GearIntegrity {
   double largest_gap_deg = 0.0;
   std::vector<std::array<double, 2>> uncovered_arcs_deg;
   double teeth_coherence = 0.0, neighbour_coherence = 0.0;
-  int strongest_teeth = 0;  // the count among z − 2 … z + 2 with the highest coherence
+  int strongest_teeth = 0;          // the count among z − 2 … z + 2 with the highest coherence
   double tip_half_angle_rad = 0.0;  // measured (0 when not measurable)
   double residual_lag1 = 0.0;
   double residual_excess = 0.0;  // residual σ / predicted corner σ (0 when not predicted)
@@ -151,7 +151,8 @@ struct GearIntegrity {
   std::string message() const;  // "check 'coverage': ..." for the refusing check
 };
 
-GearIntegrity AssessGearIntegrity(const GearIntegrityInput& in, const GearIntegrityOptions& options);
+GearIntegrity AssessGearIntegrity(const GearIntegrityInput& in,
+                                  const GearIntegrityOptions& options);
 
 // Angle of each ideal pixel's point on the candidate's plane, about its centre (rad), from
 // e1 = normal.unitOrthogonal() towards e2 = normal × e1.

@@ -21,8 +21,8 @@
 
 #include <Eigen/Core>
 #include <array>
-#include <optional>
 #include <opencv2/core.hpp>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -52,7 +52,7 @@ struct GearMeasurementOptions {
   // strongest periodicity found (and this absolute coherence).
   double min_teeth_coherence_ratio = 0.7;
   double min_teeth_coherence = 0.3;
-  bool compute_covariance = true;     // first-order σ (one pass over the corners + 12 poses)
+  bool compute_covariance = true;  // first-order σ (one pass over the corners + 12 poses)
   std::optional<Eigen::Vector3d> prior_normal;  // e.g. the fixture's nominal axis
   // Without a decisive prior: detect the root corners in a second ring at the root and let the
   // root circle pick the candidate (root_circle_cue.h); costs a second corner pass.
@@ -95,7 +95,7 @@ struct GearMeasurementOptions {
 
 struct GearMeasurementTimings {
   double detect_ms = 0, fit_ms = 0, pose_ms = 0, total_ms = 0;
-  double root_ms = 0;  // root-corner pass of the root-circle cue (part of pose_ms)
+  double root_ms = 0;              // root-corner pass of the root-circle cue (part of pose_ms)
   AddendumTimings root_detection;  // the root pass's detector stages, when it ran
 };
 
@@ -111,8 +111,8 @@ struct GearMeasurement {
   double sigma_px = 0.0;            // corner noise used for the covariance (from the residuals)
   CirclePoseResult pose;            // both candidates
   int chosen = 0;
-  bool ambiguous = false;           // no cue separated the two normals (both are reported)
-  std::string disambiguation;       // cue used and its reason
+  bool ambiguous = false;      // no cue separated the two normals (both are reported)
+  std::string disambiguation;  // cue used and its reason
   // The fitted addendum ellipse, in ideal (undistorted) pixels, and its centre mapped back to the
   // distorted frame: the naive "ellipse centre" estimate of center_px.
   Conic conic_ideal = Conic::Zero();
@@ -130,9 +130,9 @@ struct GearMeasurement {
   // them lie on one ellipse.
   std::vector<Eigen::Vector2d> root_corners_px;
   int root_corners_used = 0;
-  double root_diameter_mm = 0.0;    // fitted by the cue for the chosen candidate (0 if not run)
-  double teeth_coherence = 0.0;     // at the spec's tooth count (worst candidate in play)
-  int strongest_teeth = 0;          // strongest corner periodicity among teeth − 2 … teeth + 2
+  double root_diameter_mm = 0.0;  // fitted by the cue for the chosen candidate (0 if not run)
+  double teeth_coherence = 0.0;   // at the spec's tooth count (worst candidate in play)
+  int strongest_teeth = 0;        // strongest corner periodicity among teeth − 2 … teeth + 2
   // The integrity checks (gear_integrity.h); `refused_by` names the one that made ok = false.
   GearIntegrity integrity;
   std::string refused_by;

@@ -10,16 +10,17 @@
 //    "sigma" {"center_mm" [σx,σy,σz], "normal_deg", "corner_px"}, "center_cov_mm2" (3×3),
 //    "ambiguous", "disambiguation", "normal_candidates" [[..],[..]] and "center_candidates_mm"
 //    (both, always), "root_corners_used" (the root-circle cue's corners, 0 when it did not
-//    run), "root_diameter_mm" (its fitted root, null unless it decided), "fit_rms_px", "teeth_coherence", "timing_ms",
-//    the integrity checks (gear_integrity.h): "checks" {name: {passed, refuses, value, limit,
-//    detail}}, "refused_by" (the check that made ok false, or null), "warnings" (failed checks
-//    that do not refuse), "blur_px" (measured edge spread σ), "tip_land_deg" (measured),
-//    "largest_uncovered_arc_deg", "uncovered_arcs_deg" [[begin, end], ...] (on the measured
-//    plane), "residual_lag1", "residual_excess", "sigma_inflation", "teeth_off_circle",
-//    "corner_residuals_px", "noise_dn", "blur_anisotropy_px", "whole_tooth_tip_model",
-//    "blur_major_px" / "blur_minor_px" / "blur_direction_deg" (the frame's blur as an ellipse:
-//    σ along and across its major axis, the axis from +x towards +y) and "blur_anisotropic"
-//    (whether the whole-tooth-tip model used the directional part), and with a link "tracker" {"center_mm", "normal", "center_sigma_mm"}}.
+//    run), "root_diameter_mm" (its fitted root, null unless it decided), "fit_rms_px",
+//    "teeth_coherence", "timing_ms", the integrity checks (gear_integrity.h): "checks" {name:
+//    {passed, refuses, value, limit, detail}}, "refused_by" (the check that made ok false, or
+//    null), "warnings" (failed checks that do not refuse), "blur_px" (measured edge spread σ),
+//    "tip_land_deg" (measured), "largest_uncovered_arc_deg", "uncovered_arcs_deg" [[begin, end],
+//    ...] (on the measured plane), "residual_lag1", "residual_excess", "sigma_inflation",
+//    "teeth_off_circle", "corner_residuals_px", "noise_dn", "blur_anisotropy_px",
+//    "whole_tooth_tip_model", "blur_major_px" / "blur_minor_px" / "blur_direction_deg" (the frame's
+//    blur as an ellipse: σ along and across its major axis, the axis from +x towards +y) and
+//    "blur_anisotropic" (whether the whole-tooth-tip model used the directional part), and with a
+//    link "tracker" {"center_mm", "normal", "center_sigma_mm"}}.
 #pragma once
 
 #include <opencv2/core.hpp>

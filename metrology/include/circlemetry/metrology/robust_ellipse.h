@@ -7,8 +7,8 @@
 // arcs, as the near and far end faces of a tilted gear do, unmixed subsets exist and a conic
 // mixing both cannot win by default) — then HyperLS refits that drop points whose Sampson
 // distance, studentised by its leverage (r/√(1 − h)), exceeds k·1.4826·MAD, and points whose
-// leverage says no other point checks them, until the inlier set is stable; the result is the plain HyperLS fit of the final inliers, so it keeps HyperLS's
-// accuracy.
+// leverage says no other point checks them, until the inlier set is stable; the result is the plain
+// HyperLS fit of the final inliers, so it keeps HyperLS's accuracy.
 #pragma once
 
 #include <Eigen/Core>
@@ -21,18 +21,18 @@
 namespace circlemetry {
 
 struct RobustEllipseOptions {
-  int lmeds_trials = 300;        // 5-point subsets for the initial robust conic
+  int lmeds_trials = 300;  // 5-point subsets for the initial robust conic
   // The subsets are ranked by this quantile of the Sampson distances (0.5 = least median of
   // squares; lower tolerates more outliers: a tilted 3-D gear can show more corners of its far
   // face and swept flanks than of the near face).
   double rank_quantile = 0.5;
-  double outlier_k = 3.5;        // × 1.4826·MAD of the Sampson distances
+  double outlier_k = 3.5;          // × 1.4826·MAD of the Sampson distances
   double outlier_floor_px = 0.03;  // never reject points closer than this
   // Points with a leverage above this (or 2.5× the mean leverage 5/n, for few points) are dropped:
   // a corner alone across an occluder or a cut decides the conic there and nothing checks it.
   double max_leverage = 0.6;
   int max_rounds = 10;
-  uint64_t seed = 1;             // subsets are drawn deterministically
+  uint64_t seed = 1;  // subsets are drawn deterministically
 };
 
 struct RobustEllipseResult {
@@ -42,7 +42,7 @@ struct RobustEllipseResult {
   EllipseParams ellipse;
   std::vector<bool> inlier;  // per input point
   int num_inliers = 0;
-  double rms_px = 0.0;       // Sampson RMS of the inliers
+  double rms_px = 0.0;  // Sampson RMS of the inliers
   double robust_sigma_px = 0.0;
 };
 // Leverage h_i of each point in a geometric fit of the ellipse `e` to `points`: the diagonal of

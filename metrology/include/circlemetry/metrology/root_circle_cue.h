@@ -46,16 +46,16 @@ struct RootCircleCueOptions {
   double max_cost_over_sigma = 2.0;
   double max_cost_floor_px = 0.05;
   double max_radius_error_depth = 0.3;  // |fitted − spec root radius| / tooth depth
-  RobustEllipseOptions robust;        // outlier rejection among the root corners
+  RobustEllipseOptions robust;          // outlier rejection among the root corners
 };
 
 struct RootCircleChoice {
-  CandidateChoice choice;                          // cue "root_circle", costs in px RMS
-  std::array<double, 2> radius_mm = {0.0, 0.0};    // best-fitting root radius per candidate
-  double sigma_px = 0.0;      // root-corner noise about their own robust ellipse
-  double separation_sigma = 0.0;  // √N·D / (2σ)
-  int num_points = 0;         // inliers used
-  std::vector<bool> inlier;   // per input point
+  CandidateChoice choice;                        // cue "root_circle", costs in px RMS
+  std::array<double, 2> radius_mm = {0.0, 0.0};  // best-fitting root radius per candidate
+  double sigma_px = 0.0;                         // root-corner noise about their own robust ellipse
+  double separation_sigma = 0.0;                 // √N·D / (2σ)
+  int num_points = 0;                            // inliers used
+  std::vector<bool> inlier;                      // per input point
 };
 
 // `root_points_ideal_px`: undistorted root corners of the same end face as the addendum circle

@@ -3,8 +3,8 @@
 //
 // A sphere's image is the section of its tangent cone, a right circular cone around the ray to the
 // centre; the ellipse centre is pushed outwards from the image of the sphere centre by
-// ≈ f (R/D)² tan α / cos² α (0.3 px for a 1.5" SMR at 1 m, 20° off-axis, f = 2000), so the centre is
-// recovered from the cone, not from the ellipse centre.
+// ≈ f (R/D)² tan α / cos² α (0.3 px for a 1.5" SMR at 1 m, 20° off-axis, f = 2000), so the centre
+// is recovered from the cone, not from the ellipse centre.
 #pragma once
 
 #include <Eigen/Core>
@@ -21,10 +21,10 @@ namespace circlemetry {
 
 struct SphereCenterResult {
   bool ok = false;
-  std::string reason;  // why not, when !ok
+  std::string reason;                                   // why not, when !ok
   Eigen::Vector3d center_mm = Eigen::Vector3d::Zero();  // camera frame
   Eigen::Vector2d center_px = Eigen::Vector2d::Zero();  // image of the centre, ideal pixels
-  double half_angle_rad = 0.0;  // of the tangent cone: sin = R / D
+  double half_angle_rad = 0.0;                          // of the tangent cone: sin = R / D
   // |λ₁ − λ₂| / |λ₁ + λ₂| of the two eigenvalues that are equal for an exact sphere image: how far
   // the conic is from a right circular cone (noise, a wrong K, or not a sphere).
   double cone_asymmetry = 0.0;
@@ -70,16 +70,16 @@ struct EnumNameTable<SpherePolarity> {
 
 struct SphereDetectorOptions {
   SpherePolarity polarity = SpherePolarity::kAuto;  // auto: the minority class of Otsu's split
-  double min_radius_px = 4.0;        // blobs smaller than this are ignored
+  double min_radius_px = 4.0;                       // blobs smaller than this are ignored
   double max_radius_px = 1e9;
-  double min_circularity = 0.6;      // 4π·area/perimeter² of the coarse blob
-  int num_rays = 180;                // radial edge profiles per blob
+  double min_circularity = 0.6;  // 4π·area/perimeter² of the coarse blob
+  int num_rays = 180;            // radial edge profiles per blob
   // Edge search along each ray: ± this fraction of the coarse radius (and at least 4 px).
   double search_fraction = 0.25;
   // Inner/outer level difference required on a ray, in grey levels of the 8-bit working scale
   // (raw values scaled by the frame's real range, gray_levels.h).
   double min_contrast_dn = 10.0;
-  double max_fit_rms_px = 1.0;       // reject blobs whose edge points are not an ellipse
+  double max_fit_rms_px = 1.0;  // reject blobs whose edge points are not an ellipse
   // The mid-level contour of a blurred disc lies σ²/(2ρ) inside the true edge (σ² the variance of
   // the blur including the pixel's own integration, ρ the radius of curvature). With this on, σ is
   // measured from the averaged edge profile and every point is moved out by σ²/(2ρ): at ρ = 50 px

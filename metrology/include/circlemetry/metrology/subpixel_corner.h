@@ -65,7 +65,7 @@ struct EdgeIntersectionOptions {
   double arm_start_px = 2.5;
   double band_half_width_px = 2.5;  // pixels within this distance of the edge are fitted
   int max_iterations = 8;
-  int refits = 0;              // re-select the band around the fitted edge and fit again
+  int refits = 0;  // re-select the band around the fitted edge and fit again
   // |hi − lo| in grey levels of the image given (the addendum detector scales its 8-bit working
   // threshold to the frame's data range, gray_levels.h).
   double min_contrast = 10.0;
@@ -73,14 +73,14 @@ struct EdgeIntersectionOptions {
   int min_pixels = 12;
   double min_arm_length_px = 3.0;  // usable arm (length_px − start) shorter than this: no fit
   double min_known_direction_arm_px = 1.5;  // the same for an arm of known direction
-  double max_shift_px = 4.0;   // a vertex that moves farther from the start is rejected
+  double max_shift_px = 4.0;  // a vertex that moves farther from the start is rejected
 };
 
 struct EdgeFit {
   bool ok = false;
   double c0 = 0, c1 = 0, c2 = 0;  // u(s) in the arm frame
   double lo = 0, hi = 0, width = 0;
-  double rms = 0;                 // grey-level residual
+  double rms = 0;  // grey-level residual
   int pixels = 0;
 };
 

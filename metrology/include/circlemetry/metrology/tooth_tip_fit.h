@@ -64,7 +64,7 @@ struct ToothTipBlur {
 };
 
 struct ToothTipFitOptions {
-  double flank_length_px = 14.0;  // how far down the flanks the patch reaches
+  double flank_length_px = 14.0;   // how far down the flanks the patch reaches
   double initial_lean_rad = 0.35;  // β of both flanks at the start (the fit moves it)
   int max_iterations = 20;
   double max_corner_shift_px = 6.0;  // from the starting corners
@@ -84,11 +84,11 @@ struct ToothTipFitOptions {
 struct ToothTipFit {
   bool ok = false;
   std::string reason;
-  Eigen::Vector2d low_corner = Eigen::Vector2d::Zero();   // the corner the start called `low`
+  Eigen::Vector2d low_corner = Eigen::Vector2d::Zero();  // the corner the start called `low`
   Eigen::Vector2d high_corner = Eigen::Vector2d::Zero();
-  double sigma_px = 0.0;   // fitted PSF σ (its isotropic part with an anisotropic W; no footprint)
-  double rms = 0.0;        // grey-level residual RMS
-  double contrast = 0.0;   // b: part minus background level (raw grey levels)
+  double sigma_px = 0.0;  // fitted PSF σ (its isotropic part with an anisotropic W; no footprint)
+  double rms = 0.0;       // grey-level residual RMS
+  double contrast = 0.0;  // b: part minus background level (raw grey levels)
   // Predicted σ of the land's radial position (px) from the fit's covariance, rms²·(JᵀJ)⁻¹: the
   // precision the two corners should show on the fitted conic.
   double radial_sigma_px = 0.0;
@@ -100,8 +100,9 @@ struct ToothTipFit {
 // tip circle at the tooth (1/px); `initial_sigma_px`: a blur estimate (sizes the patch and starts
 // the fit). `image` CV_8UC1 or CV_16UC1. `excess_qr`: a known anisotropic excess W (q, r of
 // ToothTipBlur, px²), fixed; zero is the isotropic model.
-ToothTipFit FitToothTip(const cv::Mat& image, const Eigen::Vector2d& low, const Eigen::Vector2d& high,
-                        const Eigen::Vector2d& outward, double curvature, double initial_sigma_px,
+ToothTipFit FitToothTip(const cv::Mat& image, const Eigen::Vector2d& low,
+                        const Eigen::Vector2d& high, const Eigen::Vector2d& outward,
+                        double curvature, double initial_sigma_px,
                         const ToothTipFitOptions& options = {},
                         const Eigen::Vector2d& excess_qr = Eigen::Vector2d::Zero());
 

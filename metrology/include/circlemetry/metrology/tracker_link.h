@@ -38,14 +38,15 @@ std::vector<TrackerTarget> ParseTargetsJson(const std::string& text,
                                             const std::string& source = "targets.json");
 std::vector<TrackerTarget> ReadTargetsJson(const std::string& path);
 std::string TargetsJsonString(const std::vector<TrackerTarget>& targets);
-void WriteTargetsJson(const std::string& path, const std::vector<TrackerTarget>& targets);  // atomic
+void WriteTargetsJson(const std::string& path,
+                      const std::vector<TrackerTarget>& targets);  // atomic
 
 struct LinkedTarget {
   std::string name;
   double radius_mm = 0.0;
   Eigen::Vector3d tracker_mm = Eigen::Vector3d::Zero();
-  Eigen::Vector3d camera_mm = Eigen::Vector3d::Zero();  // measured centre in the camera frame
-  Eigen::Vector2d center_px = Eigen::Vector2d::Zero();  // image of the centre (distorted pixels)
+  Eigen::Vector3d camera_mm = Eigen::Vector3d::Zero();    // measured centre in the camera frame
+  Eigen::Vector2d center_px = Eigen::Vector2d::Zero();    // image of the centre (distorted pixels)
   Eigen::Vector3d residual_mm = Eigen::Vector3d::Zero();  // tracker_from_camera·camera − tracker
   Eigen::Matrix3d camera_cov_mm2 = Eigen::Matrix3d::Zero();
 };
@@ -55,8 +56,8 @@ struct TrackerLink {
   RigidTransform tracker_from_camera;
   Eigen::Matrix<double, 6, 6> covariance = Eigen::Matrix<double, 6, 6>::Zero();  // (rvec, t)
   bool covariance_ok = false;
-  double rms_mm = 0.0;   // of the 3-D residuals (absolute orientation) ...
-  double rms_px = 0.0;   // ... or of the reprojection (PnP)
+  double rms_mm = 0.0;  // of the 3-D residuals (absolute orientation) ...
+  double rms_px = 0.0;  // ... or of the reprojection (PnP)
   std::vector<LinkedTarget> targets;
 };
 

@@ -1,7 +1,7 @@
 // Synthetic circle-grid board views with exact ground truth (synth_board).
 //
-// The board is a plate (outline = circle extent plus `outline_margin_mm` on every side) carrying the
-// grid of BoardSpec. Every boundary — the circles and the plate outline — is a 3-D curve pushed
+// The board is a plate (outline = circle extent plus `outline_margin_mm` on every side) carrying
+// the grid of BoardSpec. Every boundary — the circles and the plate outline — is a 3-D curve pushed
 // through pose and full camera model and sampled to < 1e-4 px, rasterised by area coverage, then
 // blurred, noised and quantised (imaging.h). Truth per view is the pose and, per circle, the image
 // of its true centre and the centre of its distorted image (the quasi-eccentricity every detector
@@ -16,8 +16,8 @@
 #include <vector>
 
 #include "circlemetry/calib/board.h"
-#include "circlemetry/core/camera.h"
 #include "circlemetry/calib/observations.h"
+#include "circlemetry/core/camera.h"
 #include "circlemetry/synth/imaging.h"
 #include "circlemetry/synth/projection.h"
 #include "circlemetry/synth/raster.h"
@@ -33,7 +33,8 @@ struct BoardLevels {
 
 struct BoardRenderOptions {
   BoardLevels levels;
-  double outline_margin_mm = -1.0;  // plate border beyond the outer circle centres; < 0: one spacing
+  double outline_margin_mm =
+      -1.0;  // plate border beyond the outer circle centres; < 0: one spacing
   CurveSamplingOptions sampling;
   RasterOptions raster;
   ImagingOptions imaging;  // blur, noise, bit depth, seed
@@ -76,14 +77,14 @@ std::vector<Eigen::Vector3d> BoardOutline(const BoardSpec& board, double margin_
 
 // Pose sampling -------------------------------------------------------------------------------
 struct BoardPoseSamplingOptions {
-  double max_tilt_deg = 45.0;      // board normal vs optical axis
+  double max_tilt_deg = 45.0;  // board normal vs optical axis
   double min_tilt_deg = 0.0;
-  double max_inplane_deg = 15.0;   // rotation of the grid about its own normal
+  double max_inplane_deg = 15.0;  // rotation of the grid about its own normal
   // Working distance as a multiple of the distance at which the board spans `fill` of the frame.
   double fill = 0.6;
   double min_distance_factor = 0.9;
   double max_distance_factor = 1.3;
-  double margin_px = 8.0;          // every circle at least this far inside the image
+  double margin_px = 8.0;  // every circle at least this far inside the image
   int max_attempts_per_view = 2000;
 };
 
@@ -91,7 +92,8 @@ struct BoardPoseSamplingOptions {
 // board centres spread over the frame, each with every circle (its whole image) inside the image.
 // Deterministic in `seed`. Throws std::invalid_argument when the board cannot fit the frame.
 std::vector<RigidPose> SampleBoardPoses(const Camera& camera, const BoardSpec& board, int n,
-                                        uint64_t seed, const BoardPoseSamplingOptions& options = {});
+                                        uint64_t seed,
+                                        const BoardPoseSamplingOptions& options = {});
 
 // True when every circle's distorted image lies `margin_px` inside the image.
 bool BoardCirclesInside(const Camera& camera, const BoardSpec& board, const RigidPose& pose,

@@ -1,9 +1,9 @@
 // Synthetic backlit gear frames with exact ground truth (synth_gear), after the paper's Fig. 3.
 //
 // The part is a real 3-D spur gear: involute teeth (module, tooth count, pressure angle, addendum
-// and root circles, optional tip chamfer or tip round) extruded over the face width, with the upper end-face
-// disc (boss) on the side facing the camera. Gear frame ("local"): origin at the centre of the
-// addendum circle on the end face nearest the camera, z along the axis pointing away from the
+// and root circles, optional tip chamfer or tip round) extruded over the face width, with the upper
+// end-face disc (boss) on the side facing the camera. Gear frame ("local"): origin at the centre of
+// the addendum circle on the end face nearest the camera, z along the axis pointing away from the
 // camera (so the measured normal has n_z > 0), tooth 0 centred on +x. Teeth occupy
 // 0 ≤ z ≤ face_width, the boss −boss_height ≤ z ≤ 0.
 //
@@ -70,8 +70,8 @@ struct EnumNameTable<synth::FlankShape> {
 }  // namespace circlemetry
 
 namespace circlemetry::synth {
-std::string FlankShapeName(FlankShape shape);                // "involute", "straight"
-FlankShape FlankShapeFromName(const std::string& name);      // std::invalid_argument otherwise
+std::string FlankShapeName(FlankShape shape);            // "involute", "straight"
+FlankShape FlankShapeFromName(const std::string& name);  // std::invalid_argument otherwise
 
 // Dimensions derived from a GearSpec (mm, rad).
 struct GearGeometry {
@@ -182,7 +182,7 @@ struct GearFrameTruth {
   Eigen::Vector3d center_mm = Eigen::Vector3d::Zero();  // addendum-circle centre, camera frame
   Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();    // axis, n_z > 0
   Eigen::Vector2d center_px = Eigen::Vector2d::Zero();  // distorted image of the true centre
-  std::vector<Eigen::Vector2d> tip_corners_px;           // distorted images, see TipCornersLocal
+  std::vector<Eigen::Vector2d> tip_corners_px;          // distorted images, see TipCornersLocal
   std::vector<bool> tip_corner_visible;
   // Distorted images of TipCornerEndsLocal (land / flank ends; = tip_corners_px when sharp).
   std::vector<Eigen::Vector2d> tip_land_ends_px, tip_flank_ends_px;
@@ -216,9 +216,9 @@ std::vector<int> GlintTeeth(const GearFrameTruth& truth, const GearRenderOptions
                             int frame_index);
 // The ideal irradiance (CV_32F, DN of the bit depth) with every option of `options`; glints need
 // the frame index (and compute the truth's visibility).
-cv::Mat RenderGearIdeal(const Camera& camera, const GearSpec& spec, const RigidPose& camera_from_gear,
-                        const GearOccluder& occluder, const GearRenderOptions& options,
-                        int frame_index = 0);
+cv::Mat RenderGearIdeal(const Camera& camera, const GearSpec& spec,
+                        const RigidPose& camera_from_gear, const GearOccluder& occluder,
+                        const GearRenderOptions& options, int frame_index = 0);
 GearFrame RenderGearFrame(const Camera& camera, const GearSpec& spec,
                           const RigidPose& camera_from_gear, const GearOccluder& occluder,
                           const GearRenderOptions& options, int frame_index = 0);
@@ -253,6 +253,7 @@ struct GearTruthFrame {
   std::string extra_json;
 };
 std::string GearTruthJson(const std::string& camera_json, const GearSpec& spec,
-                          const GearRenderOptions& options, const std::vector<GearTruthFrame>& frames);
+                          const GearRenderOptions& options,
+                          const std::vector<GearTruthFrame>& frames);
 
 }  // namespace circlemetry::synth

@@ -61,21 +61,21 @@ namespace circlemetry::synth {
 
 struct ImagingOptions {
   PsfKind psf = PsfKind::kGaussian;
-  double blur_sigma_px = 0.7;      // kGaussian: σ; 0 = no blur
-  double blur_radius_sigmas = 5.0; // kGaussian: kernel truncated at this many σ (tail < 1e-6)
-  double disc_radius_px = 1.5;     // kDisc: pillbox radius R (> 0)
-  double motion_length_px = 3.0;   // kMotion: smear length L (> 0), centred on the pixel
-  double motion_angle_deg = 0.0;   // kMotion: direction from +x towards +y (image rows go down)
-  double read_noise_dn = 0.0;      // Gaussian σ in DN of bit_depth; 0 = noise-free
+  double blur_sigma_px = 0.7;       // kGaussian: σ; 0 = no blur
+  double blur_radius_sigmas = 5.0;  // kGaussian: kernel truncated at this many σ (tail < 1e-6)
+  double disc_radius_px = 1.5;      // kDisc: pillbox radius R (> 0)
+  double motion_length_px = 3.0;    // kMotion: smear length L (> 0), centred on the pixel
+  double motion_angle_deg = 0.0;    // kMotion: direction from +x towards +y (image rows go down)
+  double read_noise_dn = 0.0;       // Gaussian σ in DN of bit_depth; 0 = noise-free
   // Shot noise: variance (value / electrons_per_dn) DN², i.e. Poisson in electrons. 0 = off.
   double electrons_per_dn = 0.0;
-  int bit_depth = 8;               // significant bits: 8, 10, 12, 14 or 16
-  int container_bits = 0;          // 8 (CV_8U) or 16 (CV_16U); 0 = 8 for 8-bit depth, else 16
+  int bit_depth = 8;                  // significant bits: 8, 10, 12, 14 or 16
+  int container_bits = 0;             // 8 (CV_8U) or 16 (CV_16U); 0 = 8 for 8-bit depth, else 16
   BitAlign align = BitAlign::kRight;  // where the bit_depth bits sit in a wider container
   uint64_t seed = 0;
-  int tile_size = 32;              // granularity of the flat/non-flat decision for the blur
-  int threads = 0;                 // noise rows on this many threads (0 = DefaultThreadCount());
-                                   // results do not depend on it
+  int tile_size = 32;  // granularity of the flat/non-flat decision for the blur
+  int threads = 0;     // noise rows on this many threads (0 = DefaultThreadCount());
+                       // results do not depend on it
 };
 
 // Full scale of a depth: 2^bits − 1 (255, 1023, 4095, 16383, 65535). Throws std::invalid_argument
@@ -95,8 +95,8 @@ std::string BitAlignName(BitAlign align);
 BitAlign BitAlignFromName(const std::string& name);
 
 // Pixel-integrated PSF kernels (CV_32F, odd square size, centred, summing to 1 to float accuracy).
-// Disc: tap (i, j) = area of the disc of radius R inside pixel (i, j) / πR². Motion: tap = length of
-// the centred segment of length L at `angle_deg` inside the pixel / L.
+// Disc: tap (i, j) = area of the disc of radius R inside pixel (i, j) / πR². Motion: tap = length
+// of the centred segment of length L at `angle_deg` inside the pixel / L.
 cv::Mat DiscPsfKernel(double radius_px);
 cv::Mat MotionPsfKernel(double length_px, double angle_deg);
 // The 2-D kernel of any family (the Gaussian as the outer product of its separable 1-D kernel);

@@ -1,5 +1,6 @@
 // Named cameras for synthetic experiments: the paper's Table 2 camera (9216×7000, fx = fy = 27890,
-// cx = 4670, cy = 3522) with its "mild" and "severe" distortion, and 1/4-scale versions for fast tests.
+// cx = 4670, cy = 3522) with its "mild" and "severe" distortion, and 1/4-scale versions for fast
+// tests.
 #pragma once
 
 #include <string>

@@ -7,8 +7,8 @@
 // work is proportional to the length of the boundary (times the sub-row count), not to the area;
 // interiors are filled with a run-length difference array.
 //
-// Several layers add up linearly: value = base + Σ weight_k · coverage_k. That models nested regions
-// exactly (a dark circle on a light board on a background: weights board−background and
+// Several layers add up linearly: value = base + Σ weight_k · coverage_k. That models nested
+// regions exactly (a dark circle on a light board on a background: weights board−background and
 // circle−board, with circle ⊂ board).
 #pragma once
 
@@ -35,8 +35,8 @@ struct RasterOptions {
 // The image base + Σ weight·coverage (CV_32F, width × height). Throws std::invalid_argument for a
 // non-positive size or option, or a non-finite vertex.
 cv::Mat RasterizeLayers(int width, int height, double base_value,
-                             const std::vector<CoverageLayer>& layers,
-                             const RasterOptions& options = {});
+                        const std::vector<CoverageLayer>& layers,
+                        const RasterOptions& options = {});
 
 // Coverage of a single region, in [0, 1] (CV_32F): a convenience for tests and tools.
 cv::Mat RasterizeCoverage(int width, int height, const std::vector<Polygon>& polygons,

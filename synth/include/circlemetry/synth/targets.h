@@ -1,10 +1,10 @@
 // Laser-tracker sphere targets (SMRs) on the part, with exact images and truth (targets.json).
 //
 // A sphere's image is bounded by its tangent cone: the rays at angle β = asin(R/D) around the
-// direction of the centre. Its ideal (undistorted) image conic is Q = K⁻ᵀ (X Xᵀ − (|X|² − R²) I) K⁻¹
-// for centre X (camera frame, mm); the rendered boundary is the distorted image of the cone's rays.
-// Spheres are rendered bright on dark in their own image (the retro-reflectors lit by the camera's
-// ring light), separate from the backlit part.
+// direction of the centre. Its ideal (undistorted) image conic is Q = K⁻ᵀ (X Xᵀ − (|X|² − R²) I)
+// K⁻¹ for centre X (camera frame, mm); the rendered boundary is the distorted image of the cone's
+// rays. Spheres are rendered bright on dark in their own image (the retro-reflectors lit by the
+// camera's ring light), separate from the backlit part.
 #pragma once
 
 #include <Eigen/Core>
