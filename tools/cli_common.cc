@@ -97,11 +97,6 @@ std::string Join(const std::vector<std::string>& v, const std::string& sep) {
   return s;
 }
 
-std::string Lower(std::string s) {
-  for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  return s;
-}
-
 std::string Basename(const char* argv0) {
   if (argv0 == nullptr || *argv0 == '\0') return "circlemetry";
   return fs::path(argv0).filename().string();
@@ -573,7 +568,7 @@ const std::vector<std::string>& ImageExtensions() {
 }
 
 bool HasImageExtension(const std::string& path) {
-  const std::string ext = Lower(fs::path(path).extension().string());
+  const std::string ext = LowercaseExtension(path);
   const auto& all = ImageExtensions();
   return std::find(all.begin(), all.end(), ext) != all.end();
 }

@@ -5,6 +5,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <functional>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
@@ -17,9 +18,6 @@ namespace circlemetry::camera_codec {
 // The shortest decimal that reads back to the same double; negative zero keeps its sign.
 std::string FormatDouble(double v);
 std::string FormatList(const std::vector<double>& v, const std::string& sep = ", ");
-
-// The file's extension in lower case, with its dot ("" when none).
-std::string Extension(const std::string& path);
 
 // What each codec calls the parts of a camera, for messages that name the key to fix.
 struct CameraKeys {
@@ -43,7 +41,14 @@ struct CameraKeys {
   }
 };
 
-// The Camera, refused (InputError naming `source` and the key) when no lens could have it.
+// The Camera, or an InputError "<source>: <where(part)>: <why>" when its constructor refuses it or
+// no lens could have it (camera_plausibility.h); `where` names the offending part the way the
+// file's format does.
+Camera CheckedCamera(const std::string& source, LensModelId model, int width, int height,
+                     std::vector<double> params,
+                     const std::function<std::string(CameraPart)>& where);
+
+// CheckedCamera with the part named "key '<name>'" from `keys`.
 Camera MakeCamera(const std::string& source, const CameraKeys& keys, LensModelId model, int width,
                   int height, std::vector<double> params);
 // K must be [[fx,0,cx],[0,fy,cy],[0,0,1]] with positive focal lengths (no skew in our models).

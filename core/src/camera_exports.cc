@@ -11,6 +11,7 @@
 #include <nlohmann/json.hpp>
 #include <stdexcept>
 
+#include "camera_codec.h"
 #include "camera_exports_internal.h"
 #include "circlemetry/core/errors.h"
 #include "circlemetry/core/file_util.h"
@@ -92,31 +93,20 @@ Camera MakeCamera(const std::string& source, const PartKeys& keys, int width, in
   std::vector<double> d = dist;
   d.resize(GetLensModelInfo(model).num_distortion, 0.0);
   params.insert(params.end(), d.begin(), d.end());
-  Camera camera;
-  try {
-    camera = Camera(model, width, height, std::move(params));
-  } catch (const std::invalid_argument& e) {
-    throw InputError(source + ": " + e.what());
-  }
-  if (const auto bad = FindImplausibility(camera)) {
-    const std::string* key = &keys.image_size;
-    switch (bad->part) {
-      case CameraPart::kImageSize:
-        key = &keys.image_size;
-        break;
-      case CameraPart::kFocalLength:
-        key = &keys.focal;
-        break;
-      case CameraPart::kPrincipalPoint:
-        key = &keys.principal;
-        break;
-      case CameraPart::kDistortion:
-        key = &keys.distortion;
-        break;
-    }
-    throw InputError(source + ": " + *key + ": " + bad->reason);
-  }
-  return camera;
+  return camera_codec::CheckedCamera(source, model, width, height, std::move(params),
+                                     [&](CameraPart part) -> std::string {
+                                       switch (part) {
+                                         case CameraPart::kImageSize:
+                                           return keys.image_size;
+                                         case CameraPart::kFocalLength:
+                                           return keys.focal;
+                                         case CameraPart::kPrincipalPoint:
+                                           return keys.principal;
+                                         case CameraPart::kDistortion:
+                                           return keys.distortion;
+                                       }
+                                       return keys.image_size;
+                                     });
 }
 
 // YamlReader -----------------------------------------------------------------------------------
@@ -237,12 +227,6 @@ constexpr FormatName kFormatNames[] = {
     {CameraFileFormat::kMrcal, "mrcal"},   {CameraFileFormat::kRosCameraInfo, "ros"},
     {CameraFileFormat::kColmap, "colmap"}, {CameraFileFormat::kKalibr, "kalibr"}};
 
-std::string LowerExtension(const std::string& path) {
-  std::string ext = std::filesystem::path(path).extension().string();
-  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  return ext;
-}
-
 bool IsKalibrCameraKey(const std::string& key) {
   return key.size() > 3 && key.compare(0, 3, "cam") == 0 &&
          std::all_of(key.begin() + 3, key.end(),
@@ -267,7 +251,7 @@ CameraFileFormat CameraFileFormatFromName(std::string_view name) {
 }
 
 CameraFileFormat DetectCameraFileFormat(const std::string& path, const std::string& text) {
-  const std::string ext = LowerExtension(path);
+  const std::string ext = LowercaseExtension(path);
   if (ext == ".json") return CameraFileFormat::kJson;
   if (ext == ".cameramodel") return CameraFileFormat::kMrcal;
   if (ext == ".xml") return CameraFileFormat::kOpenCV;

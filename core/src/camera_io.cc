@@ -10,6 +10,7 @@
 #include "camera_codec.h"
 #include "circlemetry/core/camera_exports.h"
 #include "circlemetry/core/errors.h"
+#include "circlemetry/core/file_util.h"
 
 namespace circlemetry {
 namespace camera_codec {
@@ -34,26 +35,14 @@ std::string FormatList(const std::vector<double>& v, const std::string& sep) {
   return s;
 }
 
-namespace {
-std::string Lower(std::string s) {
-  for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  return s;
-}
-}  // namespace
-
-std::string Extension(const std::string& path) {
-  return Lower(std::filesystem::path(path).extension().string());
-}
-
 // ---------------------------------------------------------------------------------------------
 // Validation shared by the readers.
 
 // What each codec calls the parts of a camera, for messages that name the key to fix.
 
-// Builds the Camera and refuses one no lens could have (camera_plausibility.h), turning every
-// complaint into an InputError that names the file and the key.
-Camera MakeCamera(const std::string& source, const CameraKeys& keys, LensModelId model, int width,
-                  int height, std::vector<double> params) {
+Camera CheckedCamera(const std::string& source, LensModelId model, int width, int height,
+                     std::vector<double> params,
+                     const std::function<std::string(CameraPart)>& where) {
   Camera camera;
   try {
     camera = Camera(model, width, height, std::move(params));
@@ -61,9 +50,15 @@ Camera MakeCamera(const std::string& source, const CameraKeys& keys, LensModelId
     throw InputError(source + ": " + e.what());
   }
   if (const auto bad = FindImplausibility(camera)) {
-    throw InputError(source + ": key '" + keys.Of(bad->part) + "': " + bad->reason);
+    throw InputError(source + ": " + where(bad->part) + ": " + bad->reason);
   }
   return camera;
+}
+
+Camera MakeCamera(const std::string& source, const CameraKeys& keys, LensModelId model, int width,
+                  int height, std::vector<double> params) {
+  return CheckedCamera(source, model, width, height, std::move(params),
+                       [&](CameraPart part) { return "key '" + std::string(keys.Of(part)) + "'"; });
 }
 
 // K must be [[fx,0,cx],[0,fy,cy],[0,0,1]]: circlemetry's models have no skew.
@@ -96,8 +91,6 @@ std::vector<double> ParamsFromK(const Eigen::Matrix3d& K, const std::vector<doub
 
 }  // namespace camera_codec
 
-using camera_codec::Extension;
-
 Provenance MakeProvenance(const std::string& tool, const std::string& command_line) {
   Provenance p;
   p.tool = tool;
@@ -119,7 +112,7 @@ namespace {
 enum class CameraFormat { kJson, kOpenCV, kMrcal };
 
 CameraFormat FormatFromPath(const std::string& path) {
-  const std::string ext = Extension(path);
+  const std::string ext = LowercaseExtension(path);
   if (ext == ".json") return CameraFormat::kJson;
   if (ext == ".yml" || ext == ".yaml" || ext == ".xml") return CameraFormat::kOpenCV;
   if (ext == ".cameramodel") return CameraFormat::kMrcal;

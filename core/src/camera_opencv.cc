@@ -22,7 +22,7 @@ namespace {
 constexpr int kMaxOpenCVMatrixSide = 16;
 
 int FileStorageFormat(const std::string& path) {
-  const std::string ext = Extension(path);
+  const std::string ext = LowercaseExtension(path);
   if (ext == ".xml") return cv::FileStorage::FORMAT_XML;
   return cv::FileStorage::FORMAT_YAML;
 }

@@ -5,6 +5,7 @@
 #include <unistd.h>
 
 #include <atomic>
+#include <cctype>
 #include <cerrno>
 #include <cstring>
 #include <filesystem>
@@ -331,6 +332,12 @@ LineWriter::~LineWriter() {
 
 void LineWriter::Append(const std::string& line) {
   WriteAll(fd_, line + "\n", path_ == "-" ? "stdout" : path_);
+}
+
+std::string LowercaseExtension(const std::string& path) {
+  std::string ext = std::filesystem::path(path).extension().string();
+  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return ext;
 }
 
 }  // namespace circlemetry

@@ -15,12 +15,6 @@ namespace {
 
 namespace fs = std::filesystem;
 
-std::string LowerExtension(const std::string& path) {
-  std::string ext = fs::path(path).extension().string();
-  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  return ext;
-}
-
 }  // namespace
 
 cv::Mat LoadImageGray(const std::string& path, bool allow_16bit) {
@@ -48,7 +42,7 @@ cv::Mat LoadImageGray(const std::string& path, bool allow_16bit) {
 
 void WriteImageAtomic(const std::string& path, const cv::Mat& image) {
   if (image.empty()) throw InputError(path + ": refusing to write an empty image");
-  const std::string ext = LowerExtension(path);
+  const std::string ext = LowercaseExtension(path);
   if (ext.empty()) throw InputError(path + ": no file extension to choose the image format");
   std::vector<uchar> bytes;
   bool ok = false;
@@ -62,7 +56,7 @@ void WriteImageAtomic(const std::string& path, const cv::Mat& image) {
 }
 
 void WritePngAtomic(const std::string& path, const cv::Mat& image) {
-  if (LowerExtension(path) != ".png") {
+  if (LowercaseExtension(path) != ".png") {
     throw InputError(path + ": PNG output must end in .png");
   }
   WriteImageAtomic(path, image);

@@ -84,6 +84,10 @@ class OutputTransaction {
 // one write(2) as soon as Append returns, so a reader — or whatever is left after a kill — sees
 // only whole lines. Opens (truncating a regular file, writing a FIFO or device in place, through
 // symlinks) on construction; throws std::runtime_error naming the path and the reason.
+// The file's extension with its dot, in lower case ("a/B.PNG" -> ".png"; "" when none): what
+// every reader and writer dispatches on.
+std::string LowercaseExtension(const std::string& path);
+
 class LineWriter {
  public:
   explicit LineWriter(const std::string& path);
