@@ -133,21 +133,26 @@ TEST(BatchCli, CalibCirclesGivesTheSameCameraWithAndWithoutPrefetch) {
     ASSERT_EQ(RunCommand(cmd), 0) << cmd;
   }
   // calib_circles is not bit-identical from one run to the next even without the prefetch (the
-  // solve's reductions run on several threads: two serial runs differ in the 15th digit), so the
-  // camera is compared to far below its own uncertainty (fx sigma ~0.13 px here).
+  // solve's reductions run on several threads), and a poorly determined parameter moves most:
+  // k3 (σ ~0.6 here) was seen 8e-8 apart between two runs. So each parameter is compared to
+  // 1e-5 of its own σ from the file's uncertainty, far below anything a user could see.
   const nlohmann::json off = CameraWithoutProvenance(dir + "/camera_off.json");
   const nlohmann::json on = CameraWithoutProvenance(dir + "/camera_on.json");
   EXPECT_EQ(off["views_used"].get<int>(), 6) << off.dump();
   EXPECT_EQ(on["views_used"], off["views_used"]);
   EXPECT_EQ(on["lens_model"], off["lens_model"]);
-  for (int r = 0; r < 3; ++r) {
-    for (int c = 0; c < 3; ++c) {
-      EXPECT_NEAR(on["K"][r][c].get<double>(), off["K"][r][c].get<double>(), 1e-6);
-    }
-  }
-  ASSERT_EQ(on["distortion"].size(), off["distortion"].size());
-  for (size_t k = 0; k < off["distortion"].size(); ++k) {
-    EXPECT_NEAR(on["distortion"][k].get<double>(), off["distortion"][k].get<double>(), 1e-8);
+  auto params = [](const nlohmann::json& cam) {
+    std::vector<double> p = {cam["K"][0][0], cam["K"][1][1], cam["K"][0][2], cam["K"][1][2]};
+    for (const auto& d : cam["distortion"]) p.push_back(d.get<double>());
+    return p;
+  };
+  const std::vector<double> p_off = params(off), p_on = params(on);
+  const auto sigma = off["uncertainty"]["intrinsics_stddev"].get<std::vector<double>>();
+  ASSERT_EQ(p_on.size(), p_off.size());
+  ASSERT_EQ(sigma.size(), p_off.size());
+  for (size_t k = 0; k < p_off.size(); ++k) {
+    ASSERT_GT(sigma[k], 0.0) << k;
+    EXPECT_NEAR(p_on[k], p_off[k], 1e-5 * sigma[k]) << "parameter " << k;
   }
   EXPECT_NEAR(on["rms_px"].get<double>(), off["rms_px"].get<double>(), 1e-9);
 
