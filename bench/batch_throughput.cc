@@ -82,7 +82,7 @@ int RssProbe(const std::string& path, bool full) {
   const double decoded = PeakRssMb();
   const GearMeasurement m = MeasureGear(image, camera, gear, BenchOptions());
   const double measured = PeakRssMb();
-  std::printf("%.1f %.1f %.1f %d\n", baseline, decoded, measured, m.ok ? 1 : 0);
+  std::printf("%.1f %.1f %.1f %d\n", baseline, decoded, measured, m.ok() ? 1 : 0);
   return 0;
 }
 
@@ -140,7 +140,7 @@ BatchRun RunBatch(const std::vector<std::string>& paths, const Camera& camera, c
   run.stats = ForEachFrame(
       paths,
       [&](PipelineFrame& f) {
-        if (f.error || !MeasureGear(f.image, camera, gear, BenchOptions()).ok) ++run.failed;
+        if (f.error || !MeasureGear(f.image, camera, gear, BenchOptions()).ok()) ++run.failed;
       },
       o);
   run.wall_ms = MsSince(t0);
@@ -232,7 +232,7 @@ int main(int argc, char** argv) {
       const cv::Mat image = LoadImageGray(p);
       decode_ms.push_back(MsSince(t0));
       const auto t1 = SteadyClock::now();
-      const bool ok = MeasureGear(image, camera, gear, BenchOptions()).ok;
+      const bool ok = MeasureGear(image, camera, gear, BenchOptions()).ok();
       compute_ms.push_back(MsSince(t1));
       if (!ok) ++failed;
       // The measurement as it runs under the overlap: inside a loop body, on one thread.

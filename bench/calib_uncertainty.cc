@@ -156,7 +156,7 @@ bool RunMethod(const Args& args, const Scene& s, CalibrationMethod method) {
   for (int t = 0; t < args.trials; ++t) {
     const auto views = Observe(s, image_centres, args.noise, &rng);
     const CalibrationResult r = Calibrate(options, s.board, views, size);
-    if (!r.ok() || !r.uncertainty.ok || r.uncertainty.projection.size() != L) {
+    if (!r.ok() || !r.uncertainty.ok() || r.uncertainty.projection.size() != L) {
       ++failed;
       continue;
     }

@@ -98,8 +98,8 @@ FrameScore Score(const synth::GearFrame& frame, const Camera& camera, const Gear
   s.ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   const auto& truth = frame.truth;
   s.visible = truth.visible_corners();
-  if (!m.ok) {
-    s.error = m.error;
+  if (!m.ok()) {
+    s.error = m.message;
     return s;
   }
   s.ok = true;

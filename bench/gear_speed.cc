@@ -262,7 +262,8 @@ int main(int argc, char** argv) {
     }
   }
   for (const Variant& v : variants)
-    if (!v.m.ok) std::fprintf(stderr, "%s: measurement failed: %s\n", v.name, v.m.error.c_str());
+    if (!v.m.ok())
+      std::fprintf(stderr, "%s: measurement failed: %s\n", v.name, v.m.message.c_str());
 
   const Variant& nop = variants[0];
   std::printf("\n%-44s %10s\n", "stage (ours, no prior)", "ms");

@@ -238,9 +238,9 @@ int main(int argc, char** argv) {
           if (whole_tip) options.integrity.min_land_per_blur = 1e9;
           Outcome o;
           const GearMeasurement m = MeasureGear(frame.image, camera, sc.spec, options);
-          o.ok = m.ok;
-          if (!m.ok) {
-            o.refused = m.refused_by.empty() ? m.error : m.refused_by;
+          o.ok = m.ok();
+          if (!m.ok()) {
+            o.refused = m.refused_by.empty() ? m.message : m.refused_by;
           } else {
             o.center_err = (m.center_mm - frame.truth.center_mm).norm();
             o.normal_err = AngleDeg(m.normal, frame.truth.normal);
@@ -257,8 +257,8 @@ int main(int argc, char** argv) {
           GearMeasurementOptions quad = options;
           quad.detector.subpixel = SubpixelMethod::kQuadratic;
           const GearMeasurement q = MeasureGear(frame.image, camera, sc.spec, quad);
-          o.quad_ok = q.ok;
-          if (q.ok) o.quad_err = (q.center_mm - frame.truth.center_mm).norm();
+          o.quad_ok = q.ok();
+          if (q.ok()) o.quad_err = (q.center_mm - frame.truth.center_mm).norm();
           if (verbose) {
             // Against the true near-face conic: how far the used and the rejected corners are.
             auto truth_distance = [&](const std::vector<Eigen::Vector2d>& px) {
@@ -284,13 +284,13 @@ int main(int argc, char** argv) {
                          "corners %d/%d, fit rms %.3f px, gap %.0f°, "
                          "lag1 %.2f, excess %.1f, tip land %.3f°, refine failures %d, other CSS "
                          "corners %zu  %s\n",
-                         variant.name.c_str(), tilt, 100 * hide, f, m.ok ? "ok" : "refused",
+                         variant.name.c_str(), tilt, 100 * hide, f, m.ok() ? "ok" : "refused",
                          o.center_err, o.sigma, o.normal_err, m.blur_px, m.blur_anisotropy_px,
                          m.blur_major_px, m.blur_minor_px, m.blur_direction_deg, m.corners_used,
                          m.corners_detected, m.fit_rms_px, m.integrity.largest_gap_deg,
                          m.integrity.residual_lag1, m.integrity.residual_excess,
                          2 * m.integrity.tip_half_angle_rad / kDeg, m.detection.refine_failures,
-                         m.detection.other_css_corners.size(), m.error.c_str());
+                         m.detection.other_css_corners.size(), m.message.c_str());
           outcomes.push_back(o);
         }
       }

@@ -184,7 +184,7 @@ double Err(const CalibrationResult& r, const Camera& truth, int k) {
 }
 
 double Sigma(const CalibrationResult& r, int k) {
-  return r.uncertainty.ok ? r.uncertainty.intrinsics_stddev[k] : NAN;
+  return r.uncertainty.ok() ? r.uncertainty.intrinsics_stddev[k] : NAN;
 }
 
 // The Table-2 layout: truth, every method, and every method's error.
@@ -425,7 +425,7 @@ bool RunModeB(const std::string& name, const Camera& truth, const Args& args) {
                                  name + "/seed" + std::to_string(s));
     std::printf("%-5d %-5zu", s, noisy_views[s].size());
     for (size_t i = 0; i < methods.size(); ++i) {
-      all_ok = all_ok && rs[i].ok() && rs[i].uncertainty.ok;
+      all_ok = all_ok && rs[i].ok() && rs[i].uncertainty.ok();
       for (int k = 0; k < 4; ++k) {
         const double z = Err(rs[i], truth, k) / Sigma(rs[i], k);
         std::printf(" %+9.2f", z);

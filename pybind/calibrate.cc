@@ -40,10 +40,13 @@ Projection uncertainty (px) at one pixel, for the point at ``depth_mm`` on its r
 ``covariance``, ``worst_direction_stddev_px``, ``rms_stddev_px``: mrcal's rule (the point mapped
 through every board frame and back, averaged; intrinsics and poses with their covariance), as
 mrcal.projection_uncertainty. ``intrinsics_only_*``: the point fixed in the camera frame,
-intrinsics alone. ``ok`` is False (with ``reason``) when the pixel has no ray.
+intrinsics alone. ``status`` is "ok", "no_ray" or "behind_camera" (``message`` says why; ``ok``
+is False then).
 )doc");
-  proj.def_readonly("ok", &ProjectionUncertainty::ok)
-      .def_readonly("reason", &ProjectionUncertainty::reason)
+  proj.def_property_readonly("status",
+                             [](const ProjectionUncertainty& p) { return EnumName(p.status); })
+      .def_readonly("message", &ProjectionUncertainty::message)
+      .def_property_readonly("ok", &ProjectionUncertainty::ok)
       .def_readonly("where", &ProjectionUncertainty::where)
       .def_property_readonly("pixel",
                              [](const ProjectionUncertainty& p) { return ToArray(p.pixel); })
@@ -57,7 +60,7 @@ intrinsics alone. ``ok`` is False (with ``reason``) when the pixel has no ray.
                     &ProjectionUncertainty::intrinsics_only_worst_direction_stddev_px)
       .def_readonly("intrinsics_only_rms_stddev_px",
                     &ProjectionUncertainty::intrinsics_only_rms_stddev_px);
-  SetFields(proj, {"ok", "reason", "where", "pixel", "depth_mm", "covariance",
+  SetFields(proj, {"status", "message", "where", "pixel", "depth_mm", "covariance",
                    "worst_direction_stddev_px", "rms_stddev_px", "intrinsics_only_covariance",
                    "intrinsics_only_worst_direction_stddev_px", "intrinsics_only_rms_stddev_px"});
 
@@ -66,10 +69,13 @@ Uncertainty of a calibration: σ from the residuals, the intrinsics covariance (
 its standard deviations, and the projection uncertainty at the centre and corners (both rules, see
 ProjectionUncertainty). ``full_parameter_covariance``: σ² (JᵀJ)⁻¹ over the intrinsics and then
 (rvec, tvec) of every used view, dense (empty when read back from camera.json).
-``ok`` is False (with ``reason``) when it could not be computed.
+``status`` is "ok", "not_computed", "no_redundancy", "jacobian_failed" or "not_determined"
+(``message`` says why; ``ok`` is False then).
 )doc");
-  unc.def_readonly("ok", &CalibrationUncertainty::ok)
-      .def_readonly("reason", &CalibrationUncertainty::reason)
+  unc.def_property_readonly("status",
+                            [](const CalibrationUncertainty& u) { return EnumName(u.status); })
+      .def_readonly("message", &CalibrationUncertainty::message)
+      .def_property_readonly("ok", &CalibrationUncertainty::ok)
       .def_readonly("sigma_px", &CalibrationUncertainty::sigma_px)
       .def_readonly("num_residuals", &CalibrationUncertainty::num_residuals)
       .def_readonly("num_free_parameters", &CalibrationUncertainty::num_free_parameters)
@@ -84,7 +90,7 @@ ProjectionUncertainty). ``full_parameter_covariance``: σ² (JᵀJ)⁻¹ over th
       .def_property_readonly("full_parameter_covariance", [](const CalibrationUncertainty& u) {
         return u.views.empty() ? Eigen::MatrixXd(0, 0) : FullParameterCovariance(u);
       });
-  SetFields(unc, {"ok", "reason", "sigma_px", "num_residuals", "num_free_parameters",
+  SetFields(unc, {"status", "message", "sigma_px", "num_residuals", "num_free_parameters",
                   "intrinsics_covariance", "intrinsics_stddev", "projection"});
 
   py::class_<ViewResult> view(m, "CalibrationView", R"doc(

@@ -187,8 +187,8 @@ array([[1167.4,  880.4]])
         return MapRows(pixels, 2, 3, "pixels",
                        [&c, normalize](const double* p, double* out, std::string* why) {
                          const UnprojectResult r = c.Unproject(Eigen::Vector2d(p[0], p[1]));
-                         if (!r.ok) {
-                           *why = r.reason;
+                         if (!r.ok()) {
+                           *why = r.message;
                            return false;
                          }
                          Eigen::Vector3d v(r.normalized.x(), r.normalized.y(), 1.0);
@@ -215,8 +215,8 @@ array([0., 0., 1.])
         return MapRows(pixels, 2, 2, "pixels",
                        [&c](const double* p, double* out, std::string* why) {
                          const UnprojectResult r = c.Unproject(Eigen::Vector2d(p[0], p[1]));
-                         if (!r.ok) {
-                           *why = r.reason;
+                         if (!r.ok()) {
+                           *why = r.message;
                            return false;
                          }
                          out[0] = c.fx() * r.normalized.x() + c.cx();

@@ -54,7 +54,7 @@ array([10., 20.])
       "ellipse_from_conic",
       [](py::object Q) {
         const EllipseFromConicResult r = EllipseFromConic(ToMatrix3(Q, "conic"));
-        if (!r.ellipse) ThrowValueError("conic: not a real non-degenerate ellipse: " + r.reason);
+        if (!r.ok()) ThrowValueError("conic: not a real non-degenerate ellipse: " + r.message);
         return *r.ellipse;
       },
       py::arg("conic"),

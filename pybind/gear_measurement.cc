@@ -25,10 +25,13 @@ The C++ measurement of one frame (gear_measurement.h), every field: the chosen p
 normal with n_z > 0, center_px = image of the true centre in the distorted frame), its
 covariance, both pose candidates, the fitted addendum ellipse (ideal pixels) and the naive
 ellipse-centre estimate, the corners used and rejected, timings. measure_gear wraps it in a
-GearResult whose to_dict() is measure_gear's JSON line.
+GearResult whose to_dict() is measure_gear's JSON line. ``status`` is "ok" or why not ("no_gear",
+"gear_outside_frame", "spec_mismatch", "too_few_corners", "ellipse_fit_failed", "pose_failed",
+"refused" with ``refused_by`` naming the integrity check); ``message`` says it in words.
 )doc");
-  gm.def_readonly("ok", &GearMeasurement::ok)
-      .def_readonly("error", &GearMeasurement::error)
+  gm.def_property_readonly("status", [](const GearMeasurement& g) { return EnumName(g.status); })
+      .def_readonly("message", &GearMeasurement::message)
+      .def_property_readonly("ok", &GearMeasurement::ok)
       .def_property_readonly("center_mm",
                              [](const GearMeasurement& g) { return ToArray(g.center_mm); })
       .def_property_readonly("normal", [](const GearMeasurement& g) { return ToArray(g.normal); })
@@ -76,8 +79,8 @@ GearResult whose to_dict() is measure_gear's JSON line.
                     "are in the frame's pixels either way.")
       .def_property_readonly("total_ms",
                              [](const GearMeasurement& g) { return g.timings.total_ms; });
-  SetFields(gm, {"ok",
-                 "error",
+  SetFields(gm, {"status",
+                 "message",
                  "center_mm",
                  "normal",
                  "center_px",
@@ -211,14 +214,17 @@ The rigid transform tracker_from_camera (R, t mm) with its covariance and residu
             {"method", "R", "t", "covariance", "covariance_ok", "rms_mm", "rms_px", "targets"});
 
   py::class_<LinkTrackerResult> ltr(m, "LinkTrackerResult",
-                                    "link_tracker's result: ok, message, the link, and how many "
+                                    "link_tracker's result: status (\"ok\", \"too_few_spheres\", "
+                                    "\"too_many_spheres\", \"sphere_failed\" or "
+                                    "\"ambiguous_match\"), message, ok, the link, and how many "
                                     "spheres were detected.");
-  ltr.def_readonly("ok", &LinkTrackerResult::ok)
+  ltr.def_property_readonly("status", [](const LinkTrackerResult& r) { return EnumName(r.status); })
       .def_readonly("message", &LinkTrackerResult::message)
+      .def_property_readonly("ok", &LinkTrackerResult::ok)
       .def_readonly("link", &LinkTrackerResult::link)
       .def_property_readonly("num_detections",
                              [](const LinkTrackerResult& r) { return r.detections.size(); });
-  SetFields(ltr, {"ok", "message", "link", "num_detections"});
+  SetFields(ltr, {"status", "message", "link", "num_detections"});
 
   m.def(
       "link_tracker",

@@ -57,7 +57,7 @@ int main(int argc, char** argv) {
     if (options.tracker_sigma_mm < 0.0) throw InputError("--tracker-sigma-mm must be >= 0");
 
     const LinkTrackerResult result = LinkTrackerFromImage(image, camera, targets, options);
-    if (!result.ok) {
+    if (!result.ok()) {
       throw InputError(args.Positional("IMAGE").at(0) + ": " + result.message +
                        " (spheres detected: " + std::to_string(result.detections.size()) + ")");
     }

@@ -154,9 +154,9 @@ int main(int argc, char** argv) {
                      const GearMeasurement m = MeasureGear(image, camera, gear, options);
                      line = GearMeasurementJsonLine(path, m, link ? &*link : nullptr);
                      if (overlay_dir) WriteOverlay(files, *overlay_dir, path, image, camera, m);
-                     if (!m.ok) {
+                     if (!m.ok()) {
                        ++failed;
-                       cli::Progress("measure_gear", done, total, path + ": FAILED: " + m.error);
+                       cli::Progress("measure_gear", done, total, path + ": FAILED: " + m.message);
                      } else {
                        char buf[256];
                        std::snprintf(buf, sizeof buf,

@@ -223,7 +223,7 @@ int main(int argc, char** argv) {
     GearRenderOptions options;
     options.imaging = cli::ImagingFromArgs(args, "synth_gear", static_cast<uint64_t>(seed));
     SceneFromArgs(args, camera, &options);
-    ValidateGearRenderOptions(options);
+    options.Validate();
     GearPoseSamplingOptions po;
     po.distance_mm = cli::DoubleInRange(args, "distance-mm", 1.0, 1e6);
     po.tilt_deg = cli::DoubleInRange(args, "tilt-deg", 0.0, 85.0);

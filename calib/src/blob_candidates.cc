@@ -6,6 +6,7 @@
 #include <cmath>
 #include <opencv2/imgproc.hpp>
 
+#include "circlemetry/core/option_checks.h"
 #include "circlemetry/core/parallel.h"
 
 namespace circlemetry {
@@ -169,6 +170,7 @@ double BlobCandidate::angle_rad() const {
 std::vector<BlobCandidate> FindBlobCandidates(const cv::Mat& gray, Polarity polarity,
                                               const BlobCandidateOptions& opt,
                                               BlobCandidateStats* stats) {
+  opt.Validate();
   CV_Assert(gray.type() == CV_8UC1 || gray.type() == CV_16UC1);
   const int long_side = std::max(gray.cols, gray.rows);
   const int factor = opt.downscale > 0
@@ -250,6 +252,19 @@ std::vector<BlobCandidate> FindBlobCandidates(const cv::Mat& gray, Polarity pola
     stats->groups = groups.size();
   }
   return out;
+}
+
+void BlobCandidateOptions::Validate() const {
+  const OptionChecks check("blob candidate options");
+  check.IntWithin(downscale, 0, 64, "downscale");
+  check.IntWithin(coarse_target_size, 16, 100000, "coarse_target_size");
+  check.IntWithin(num_threshold_levels, 1, 255, "num_threshold_levels");
+  check.IntWithin(min_repeatability, 1, num_threshold_levels, "min_repeatability");
+  check.Positive(min_area_coarse_px, "min_area_coarse_px");
+  check.Within(max_area_fraction, 0.0, 1.0, "max_area_fraction");
+  check.Positive(min_ellipse_area_ratio, "min_ellipse_area_ratio");
+  check.Within(max_ellipse_area_ratio, min_ellipse_area_ratio, 1e3, "max_ellipse_area_ratio");
+  check.Within(max_axis_ratio, 1.0, 1e3, "max_axis_ratio");
 }
 
 }  // namespace circlemetry

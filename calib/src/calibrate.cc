@@ -621,7 +621,7 @@ CalibrationResult Calibrate(const CalibrationOptions& options, const BoardSpec& 
     u.estimate_board_warp = with_warp;
     result.uncertainty = internal::EstimateUncertainty(u, board, result.camera, prepared.bundle,
                                                        warp_or_flat, &warp_covariance);
-    if (with_warp && result.uncertainty.ok) {
+    if (with_warp && result.uncertainty.ok()) {
       result.board_warp_stddev_mm = warp_covariance.diagonal().cwiseMax(0.0).cwiseSqrt();
     }
   }

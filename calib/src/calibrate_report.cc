@@ -17,9 +17,10 @@ json Vec(const Eigen::Vector3d& v) { return json::array({v.x(), v.y(), v.z()}); 
 
 json UncertaintyJson(const CalibrationUncertainty& u, LensModelId model) {
   json j;
-  j["ok"] = u.ok;
-  if (!u.ok) {
-    j["reason"] = u.reason;
+  j["ok"] = u.ok();
+  j["status"] = EnumName(u.status);
+  if (!u.ok()) {
+    j["reason"] = u.message;
     return j;
   }
   j["sigma_px"] = u.sigma_px;
@@ -153,7 +154,7 @@ std::string FormatCalibrationComparison(const std::vector<CalibrationResult>& re
     for (const auto& r : results) {
       const bool have = r.status != CalibrationStatus::kFailed && r.camera.params().size() > k;
       out << (have ? cell(r.camera.params()[k], core) : std::string(17 - 3, ' ') + "n/a");
-      if (r.uncertainty.ok && k < r.uncertainty.intrinsics_stddev.size()) {
+      if (r.uncertainty.ok() && k < r.uncertainty.intrinsics_stddev.size()) {
         std::snprintf(buf, sizeof buf, " %10.2e", r.uncertainty.intrinsics_stddev[k]);
       } else {
         std::snprintf(buf, sizeof buf, " %10s", "-");
@@ -191,7 +192,7 @@ std::string FormatCalibrationComparison(const std::vector<CalibrationResult>& re
   }
   out << "\n";
   for (const auto& r : results) {
-    if (!r.uncertainty.ok) continue;
+    if (!r.uncertainty.ok()) continue;
     const long depth = std::lround(r.mean_board_distance_mm());
     out << ToString(r.method) << ": projection stddev (worst direction, mrcal's rule, at " << depth
         << " mm):";

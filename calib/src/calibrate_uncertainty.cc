@@ -71,9 +71,9 @@ ProjectionUncertainty AtPixel(const Camera& camera, const CalibrationUncertainty
   out.pixel = pixel;
   out.depth_mm = depth_mm;
   const UnprojectResult ray = camera.Unproject(pixel);
-  if (!ray.ok) {
-    out.ok = false;
-    out.reason = "no ray through the pixel: " + ray.reason;
+  if (!ray.ok()) {
+    out.status = ProjectionUncertaintyStatus::kNoRay;
+    out.message = "no ray through the pixel: " + ray.message;
     return out;
   }
   const Eigen::Vector3d p(ray.normalized.x() * depth_mm, ray.normalized.y() * depth_mm, depth_mm);
@@ -83,8 +83,8 @@ ProjectionUncertainty AtPixel(const Camera& camera, const CalibrationUncertainty
     return ProjectionJacobians<decltype(m)>(camera.params(), p, &g_intr, &g_point);
   });
   if (!ok) {
-    out.ok = false;
-    out.reason = "the point on the ray is not in front of the camera";
+    out.status = ProjectionUncertaintyStatus::kBehindCamera;
+    out.message = "the point on the ray is not in front of the camera";
     return out;
   }
   const Eigen::MatrixXd& cov_intr = u.intrinsics_covariance;
@@ -143,9 +143,9 @@ std::vector<ProjectionUncertainty> ProjectionUncertaintyAtPixels(
     const Camera& camera, const CalibrationUncertainty& u, const std::vector<Vector6>& poses,
     const std::vector<Eigen::Vector2d>& pixels, double depth_mm) {
   const std::string what = "projection uncertainty: ";
-  if (!u.ok) {
+  if (!u.ok()) {
     throw InputError(what + "the calibration has no uncertainty (" +
-                     (u.reason.empty() ? std::string("not computed") : u.reason) + ")");
+                     (u.message.empty() ? EnumName(u.status) : u.message) + ")");
   }
   const int n = camera.info().num_params;
   if (u.intrinsics_covariance.rows() != n || u.intrinsics_covariance.cols() != n) {

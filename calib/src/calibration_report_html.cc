@@ -9,6 +9,7 @@
 #include <sstream>
 
 #include "circlemetry/core/errors.h"
+#include "circlemetry/core/option_checks.h"
 #include "circlemetry/core/robust_statistics.h"
 #include "report_figures.h"
 
@@ -207,8 +208,8 @@ cv::Mat ResidualHistogram(const CalibrationResult& r) {
   }
   std::vector<double> magnitudes;
   for (double x : spec.values) magnitudes.push_back(std::abs(x));
-  const double sigma = r.uncertainty.ok && r.uncertainty.sigma_px > 0 ? r.uncertainty.sigma_px
-                                                                      : r.rms_px / std::sqrt(2.0);
+  const double sigma = r.uncertainty.ok() && r.uncertainty.sigma_px > 0 ? r.uncertainty.sigma_px
+                                                                        : r.rms_px / std::sqrt(2.0);
   // Every value when the largest is within 8 σ; else a few far outliers would squeeze the rest
   // into a handful of bins (the figure counts what it leaves out).
   const double largest = *std::max_element(magnitudes.begin(), magnitudes.end());
@@ -260,7 +261,7 @@ cv::Mat UncertaintyFigure(const CalibrationResult& r, const ProjectionUncertaint
   double lo = std::numeric_limits<double>::infinity(), hi = -lo;
   int lo_at = 0, hi_at = 0;
   auto valid = [&](int k) {
-    return map.values[k].ok && std::isfinite(map.values[k].worst_direction_stddev_px);
+    return map.values[k].ok() && std::isfinite(map.values[k].worst_direction_stddev_px);
   };
   for (int k = 0; k < map.rows * map.cols; ++k) {
     if (!valid(k)) continue;
@@ -339,7 +340,7 @@ cv::Mat UncertaintyFigure(const CalibrationResult& r, const ProjectionUncertaint
 std::string IntrinsicsOnlyRange(const ProjectionUncertaintyMap& map) {
   double lo = std::numeric_limits<double>::infinity(), hi = -lo;
   for (const auto& c : map.values) {
-    if (!c.ok) continue;
+    if (!c.ok()) continue;
     lo = std::min(lo, c.intrinsics_only_worst_direction_stddev_px);
     hi = std::max(hi, c.intrinsics_only_worst_direction_stddev_px);
   }
@@ -382,7 +383,7 @@ std::string ComparisonTable(const std::vector<CalibrationResult>& results,
                         undetermined[i].end();
       const std::string cls = flag ? " class=\"undetermined\" title=\"not determined\"" : "";
       t << "<td" << cls << ">" << (have ? ParamCell(r.camera.params()[k], core) : "n/a") << "</td>";
-      const bool sd = r.uncertainty.ok && k < r.uncertainty.intrinsics_stddev.size();
+      const bool sd = r.uncertainty.ok() && k < r.uncertainty.intrinsics_stddev.size();
       t << "<td" << cls << ">" << (sd ? Fmt("%.2e", r.uncertainty.intrinsics_stddev[k]) : "–")
         << "</td>";
       if (i > 0) {
@@ -416,7 +417,7 @@ std::string ComparisonTable(const std::vector<CalibrationResult>& results,
           v = std::max(v, pu.worst_direction_stddev_px);
         }
       }
-      t << "<td>" << (results[i].uncertainty.ok && v >= 0 ? Fmt("%.4f", v) : "–")
+      t << "<td>" << (results[i].uncertainty.ok() && v >= 0 ? Fmt("%.4f", v) : "–")
         << "</td><td></td>";
       if (i > 0) t << "<td></td>";
     }
@@ -549,6 +550,7 @@ ProjectionUncertaintyMap ProjectionUncertaintyOnGrid(const CalibrationResult& re
 std::string CalibrationReportHtml(const std::vector<CalibrationResult>& results,
                                   const std::vector<ViewDetectionRecord>& detection,
                                   const HtmlReportOptions& options) {
+  options.Validate();
   if (results.empty()) throw InputError("calibration report: no calibration result");
   const CalibrationResult& r = results[0];
   if (r.status == CalibrationStatus::kFailed) {
@@ -585,7 +587,7 @@ std::string CalibrationReportHtml(const std::vector<CalibrationResult>& results,
                 "mm; status %s.",
                 ToString(r.method).c_str(), r.camera.info().name, r.camera.width(),
                 r.camera.height(), r.views_used(), r.views.size(), circles, r.rms_px,
-                r.uncertainty.ok ? Fmt("%.5f", r.uncertainty.sigma_px).c_str() : "–",
+                r.uncertainty.ok() ? Fmt("%.5f", r.uncertainty.sigma_px).c_str() : "–",
                 r.mean_board_distance_mm(), ToString(r.status).c_str());
   h << "<p id=\"summary\">" << summary << "</p>\n";  // method and model names, numbers
   h << WarningsSection(warnings);
@@ -619,8 +621,8 @@ std::string CalibrationReportHtml(const std::vector<CalibrationResult>& results,
 
   h << "<section id=\"uncertainty-section\">\n<h2>4. Projection uncertainty over the image</h2>\n";
   // A result read back from a file has no pose covariance: the page says so instead of failing.
-  std::string no_map = r.uncertainty.ok ? "" : r.uncertainty.reason;
-  if (r.uncertainty.ok) {
+  std::string no_map = r.uncertainty.ok() ? "" : r.uncertainty.message;
+  if (r.uncertainty.ok()) {
     const double depth = options.uncertainty_depth_mm > 0 ? options.uncertainty_depth_mm
                                                           : r.mean_board_distance_mm();
     try {
@@ -640,7 +642,7 @@ std::string CalibrationReportHtml(const std::vector<CalibrationResult>& results,
       no_map = e.what();
     }
   }
-  if (!no_map.empty() || !r.uncertainty.ok) {
+  if (!no_map.empty() || !r.uncertainty.ok()) {
     h << "<p class=\"missing\">No uncertainty map: " << Escape(no_map) << "</p>\n";
   }
   h << "</section>\n";
@@ -659,6 +661,15 @@ std::string CalibrationReportHtml(const std::vector<CalibrationResult>& results,
        "</section>\n";
   h << "</body>\n</html>\n";
   return h.str();
+}
+
+void HtmlReportOptions::Validate() const {
+  warnings.Validate();
+  const OptionChecks check("report options");
+  check.NonNegative(uncertainty_depth_mm, "uncertainty_depth_mm");
+  check.IntWithin(uncertainty_grid_cols, 2, 1000, "uncertainty_grid_cols");
+  check.IntWithin(uncertainty_grid_rows, 2, 1000, "uncertainty_grid_rows");
+  check.NonNegative(residual_scale, "residual_scale");
 }
 
 }  // namespace circlemetry

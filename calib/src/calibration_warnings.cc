@@ -7,6 +7,7 @@
 #include <limits>
 
 #include "circlemetry/core/errors.h"
+#include "circlemetry/core/option_checks.h"
 #include "circlemetry/core/robust_statistics.h"
 
 namespace circlemetry {
@@ -246,17 +247,18 @@ double OutlierViewRmsLimit(const std::vector<double>& view_rms_px,
 
 std::vector<CalibrationWarning> CalibrationWarnings(const CalibrationResult& result,
                                                     const CalibrationWarningOptions& options) {
+  options.Validate();
   std::vector<CalibrationWarning> out;
   if (result.status == CalibrationStatus::kFailed) return out;
-  if (result.uncertainty.ok) {
+  if (result.uncertainty.ok()) {
     ParameterWarnings(result, options, &out);
   } else {
     CalibrationWarning w;
     w.kind = CalibrationWarningKind::kNoUncertainty;
     w.subject = "uncertainty";
     w.reason = "the calibration has no parameter covariance (" +
-               (result.uncertainty.reason.empty() ? std::string("not computed")
-                                                  : result.uncertainty.reason) +
+               (result.uncertainty.message.empty() ? EnumName(result.uncertainty.status)
+                                                   : result.uncertainty.message) +
                "), so no parameter can be judged";
     w.advice =
         "calibrate with a method that computes it (iterate, exact, zhang) and with more "
@@ -267,6 +269,19 @@ std::vector<CalibrationWarning> CalibrationWarnings(const CalibrationResult& res
   TiltWarnings(result, options, &out);
   OutlierWarnings(result, options, &out);
   return out;
+}
+
+void CalibrationWarningOptions::Validate() const {
+  const OptionChecks check("calibration warning options");
+  check.Positive(max_relative_stddev, "max_relative_stddev");
+  check.Positive(max_focal_relative_stddev, "max_focal_relative_stddev");
+  check.Positive(max_principal_point_stddev_fraction, "max_principal_point_stddev_fraction");
+  check.IntWithin(coverage_cols, 1, 1000, "coverage_cols");
+  check.Within(min_tilt_deg, 0.0, 90.0, "min_tilt_deg");
+  check.AtLeast(min_tilted_views, 0, "min_tilted_views");
+  check.Within(min_tilt_axis_spread_deg, 0.0, 180.0, "min_tilt_axis_spread_deg");
+  check.Positive(outlier_mad_factor, "outlier_mad_factor");
+  check.Within(outlier_min_ratio, 1.0, 1e6, "outlier_min_ratio");
 }
 
 }  // namespace circlemetry

@@ -5,6 +5,7 @@
 #include <limits>
 #include <sstream>
 
+#include "circlemetry/core/option_checks.h"
 #include "edge_profiles.h"
 
 namespace circlemetry {
@@ -53,7 +54,8 @@ CircleEdgeResult Refine(const cv::Mat& img, const EllipseParams& initial,
   const int passes = std::max(1, opt.passes);
   for (int pass = 0; pass < passes; ++pass) {
     if (!(e.a > 0 && e.b > 0) || !std::isfinite(e.cx) || !std::isfinite(e.cy)) {
-      res.reason = "contour fit diverged";
+      res.status = CircleEdgeStatus::kDiverged;
+      res.message = "contour fit diverged";
       return res;
     }
     int rays = int(std::lround(Perimeter(e.a, e.b) * opt.rays_per_px));
@@ -196,7 +198,8 @@ CircleEdgeResult Refine(const cv::Mat& img, const EllipseParams& initial,
     }
     res.num_rays = rays;
     if (samples.size() < 8) {
-      res.reason = "too few edge profiles inside the image";
+      res.status = CircleEdgeStatus::kTooFewProfiles;
+      res.message = "too few edge profiles inside the image";
       return res;
     }
     std::vector<double> contrasts, spreads;
@@ -206,7 +209,8 @@ CircleEdgeResult Refine(const cv::Mat& img, const EllipseParams& initial,
       std::ostringstream os;
       os << "edge contrast " << std::abs(contrast) << " DN below "
          << opt.min_contrast * contrast_scale;
-      res.reason = os.str();
+      res.status = CircleEdgeStatus::kLowContrast;
+      res.message = os.str();
       return res;
     }
     // A profile that crosses something else (a neighbour, glare) has plateaus unlike the others.
@@ -218,22 +222,26 @@ CircleEdgeResult Refine(const cv::Mat& img, const EllipseParams& initial,
       spreads.push_back(s.spread);
     }
     if (pts.size() < opt.min_inlier_fraction * samples.size() || pts.size() < 8) {
-      res.reason = "edge profiles inconsistent (contrast varies along the contour)";
+      res.status = CircleEdgeStatus::kInconsistentProfiles;
+      res.message = "edge profiles inconsistent (contrast varies along the contour)";
       return res;
     }
     const size_t measured = pts.size();
     EllipseFitResult fit = RobustFit(&pts, opt);
     if (!fit.ok()) {
-      res.reason = "ellipse fit failed: " + fit.message;
+      res.status = CircleEdgeStatus::kFitFailed;
+      res.message = "ellipse fit failed: " + fit.message;
       return res;
     }
     if (pts.size() < opt.min_inlier_fraction * measured) {
-      res.reason = "too many outlier edge points";
+      res.status = CircleEdgeStatus::kInconsistentProfiles;
+      res.message = "too many outlier edge points";
       return res;
     }
     const double moved = (fit.ellipse.center() - e.center()).norm();
     if (moved > std::max(half_window, 0.5 * e.a) + 2.0) {
-      res.reason = "contour fit moved away from the candidate";
+      res.status = CircleEdgeStatus::kDiverged;
+      res.message = "contour fit moved away from the candidate";
       return res;
     }
     e = fit.ellipse;
@@ -254,10 +262,11 @@ CircleEdgeResult Refine(const cv::Mat& img, const EllipseParams& initial,
   if (res.fit.rms_residual_px > rms_limit) {
     std::ostringstream os;
     os << "not elliptic: contour RMS " << res.fit.rms_residual_px << " px > " << rms_limit;
-    res.reason = os.str();
+    res.status = CircleEdgeStatus::kNotElliptic;
+    res.message = os.str();
     return res;
   }
-  res.ok = true;
+  res.status = CircleEdgeStatus::kOk;
   return res;
 }
 
@@ -265,6 +274,7 @@ CircleEdgeResult Refine(const cv::Mat& img, const EllipseParams& initial,
 
 CircleEdgeResult RefineCircleEdge(const cv::Mat& image, const EllipseParams& initial,
                                   const CircleEdgeOptions& options) {
+  options.Validate();
   CV_Assert(image.type() == CV_8UC1 || image.type() == CV_16UC1);
   return RefineCircleEdge(image, initial, options, {});
 }
@@ -276,6 +286,28 @@ CircleEdgeResult RefineCircleEdge(const cv::Mat& image, const EllipseParams& ini
   if (image.depth() == CV_8U) return Refine<uint8_t>(image, initial, options, 1.0, neighbours);
   const GrayLevels levels = options.gray_levels ? *options.gray_levels : MeasureGrayLevels(image);
   return Refine<uint16_t>(image, initial, options, 1.0 / levels.to8(), neighbours);
+}
+
+void CircleEdgeOptions::Validate() const {
+  const OptionChecks check("circle edge options");
+  check.IntWithin(passes, 1, 20, "passes");
+  check.Positive(rays_per_px, "rays_per_px");
+  check.AtLeast(min_rays, 8, "min_rays");
+  check.AtLeast(max_rays, min_rays, "max_rays");
+  check.Positive(step_px, "step_px");
+  check.NonNegative(initial_half_window_px, "initial_half_window_px");
+  check.Within(initial_ray_fraction, 1e-3, 1.0, "initial_ray_fraction");
+  check.Positive(initial_step_px, "initial_step_px");
+  check.Within(recentre_ray_fraction, 1e-3, 1.0, "recentre_ray_fraction");
+  check.Positive(min_half_window_px, "min_half_window_px");
+  check.Positive(window_per_edge_width, "window_per_edge_width");
+  check.Require(std::isfinite(outer_clearance_px), "outer_clearance_px must be finite");
+  check.NonNegative(min_contrast, "min_contrast");
+  check.NonNegative(outlier_factor, "outlier_factor");
+  check.NonNegative(outlier_floor_px, "outlier_floor_px");
+  check.Positive(max_fit_rms_px, "max_fit_rms_px");
+  check.Positive(max_fit_rms_rel, "max_fit_rms_rel");
+  check.Within(min_inlier_fraction, 0.0, 1.0, "min_inlier_fraction");
 }
 
 }  // namespace circlemetry

@@ -9,6 +9,7 @@
 #include "circlemetry/core/errors.h"
 #include "circlemetry/core/gray_levels.h"
 #include "circlemetry/core/image_io.h"
+#include "circlemetry/core/option_checks.h"
 #include "circlemetry/core/parallel.h"
 #include "circlemetry/core/timing.h"
 #include "missing_circle_prediction.h"
@@ -71,7 +72,7 @@ std::vector<CircleEdgeResult> RecoverMissingCircles(const cv::Mat& gray, const B
       eo.initial_half_window_px = std::max(eo.min_half_window_px, 0.25 * p.ellipse.b + 1.0);
     }
     CircleEdgeResult f = RefineCircleEdge(gray, p.ellipse, eo);
-    if (!f.ok) continue;
+    if (!f.ok()) continue;
     if (ClearanceBinds(eo, f)) {
       const double reach = 2 * FinalHalfWindow(eo, f.edge_spread_px) + 2;
       const std::vector<EllipseParams> neighbours = NeighboursWithin(f.fit.ellipse, known, reach);
@@ -183,7 +184,7 @@ Attempt DetectOnce(const cv::Mat& gray, const BoardSpec& board, const DetectorOp
   // Accepted fits; candidates that converged onto the same circle are merged.
   std::vector<int> kept;
   for (int i = 0; i < n; ++i) {
-    if (!fits[i].ok) {
+    if (!fits[i].ok()) {
       ++st.circles_rejected;
       continue;
     }
@@ -314,6 +315,7 @@ std::string ToString(DetectionStatus s) { return EnumName(s); }
 
 DetectionResult DetectCircleGrid(const cv::Mat& image, const BoardSpec& board,
                                  const DetectorOptions& opt, const std::string& source) {
+  opt.Validate();
   const auto t0 = Clock::now();
   if (image.empty()) throw InputError(source + ": empty image");
   board.Validate(source + " (board)");
@@ -359,6 +361,15 @@ DetectionResult DetectCircleGrid(const cv::Mat& image, const BoardSpec& board,
 DetectionResult DetectCircleGridInFile(const std::string& path, const BoardSpec& board,
                                        const DetectorOptions& options) {
   return DetectCircleGrid(LoadImageGray(path), board, options, path);
+}
+
+void DetectorOptions::Validate() const {
+  blobs.Validate();
+  edges.Validate();
+  ordering.Validate();
+  const OptionChecks check("detector options");
+  check.AtLeast(max_retry_coarse_size, 16, "max_retry_coarse_size");
+  check.Positive(max_circle_size_mismatch, "max_circle_size_mismatch");
 }
 
 }  // namespace circlemetry

@@ -172,8 +172,9 @@ CalibrationUncertainty EstimateUncertainty(const BundleOptions& options, const B
   out.num_residuals = m;
   out.num_free_parameters = n;
   if (m <= n) {
-    out.reason = "no redundancy: " + std::to_string(m) + " residuals for " + std::to_string(n) +
-                 " parameters";
+    out.status = CalibrationUncertaintyStatus::kNoRedundancy;
+    out.message = "no redundancy: " + std::to_string(m) + " residuals for " + std::to_string(n) +
+                  " parameters";
     return out;
   }
 
@@ -188,7 +189,8 @@ CalibrationUncertainty EstimateUncertainty(const BundleOptions& options, const B
   Eigen::MatrixXd A = Eigen::MatrixXd::Zero(nf, nf);
   for (int v = 0; v < num_views; ++v) {
     if (!blocks[v].ok) {
-      out.reason = "the Jacobian could not be evaluated at the solution";
+      out.status = CalibrationUncertaintyStatus::kJacobianFailed;
+      out.message = "the Jacobian could not be evaluated at the solution";
       return out;
     }
     sum_sq += blocks[v].sum_sq;
@@ -202,7 +204,8 @@ CalibrationUncertainty EstimateUncertainty(const BundleOptions& options, const B
   Eigen::VectorXd d_intr(nf);
   for (int a = 0; a < nf; ++a) {
     if (!(A(a, a) > 0.0)) {
-      out.reason = "parameter " + std::to_string(free[a]) + " does not affect any residual";
+      out.status = CalibrationUncertaintyStatus::kNotDetermined;
+      out.message = "parameter " + std::to_string(free[a]) + " does not affect any residual";
       return out;
     }
     d_intr(a) = 1.0 / std::sqrt(A(a, a));
@@ -215,8 +218,9 @@ CalibrationUncertainty EstimateUncertainty(const BundleOptions& options, const B
     const Matrix6& C = blocks[v].C;
     for (int j = 0; j < kPoseSize; ++j) {
       if (!(C(j, j) > 0.0)) {
-        out.reason = "view " + std::to_string(v) + ": pose parameter " + std::to_string(j) +
-                     " does not affect any residual";
+        out.status = CalibrationUncertaintyStatus::kNotDetermined;
+        out.message = "view " + std::to_string(v) + ": pose parameter " + std::to_string(j) +
+                      " does not affect any residual";
         return out;
       }
       d_pose[v](j) = 1.0 / std::sqrt(C(j, j));
@@ -224,8 +228,9 @@ CalibrationUncertainty EstimateUncertainty(const BundleOptions& options, const B
     double condition = 0.0;
     if (!InverseSpd(d_pose[v].asDiagonal() * C * d_pose[v].asDiagonal(), kRelativeEigenvalue,
                     &C_inv_s[v], &condition)) {
-      out.reason = "view " + std::to_string(v) + ": its pose is not determined (condition " +
-                   std::to_string(condition) + ")";
+      out.status = CalibrationUncertaintyStatus::kNotDetermined;
+      out.message = "view " + std::to_string(v) + ": its pose is not determined (condition " +
+                    std::to_string(condition) + ")";
       return out;
     }
     B_s[v].resize(nf, kPoseSize);
@@ -237,8 +242,9 @@ CalibrationUncertainty EstimateUncertainty(const BundleOptions& options, const B
   Eigen::MatrixXd S_inv;
   double condition = 0.0;
   if (!InverseSpd(S, kRelativeEigenvalue, &S_inv, &condition)) {
-    out.reason = "JᵀJ is singular (condition of the intrinsics' Schur complement " +
-                 std::to_string(condition) + "): the views do not determine all parameters";
+    out.status = CalibrationUncertaintyStatus::kNotDetermined;
+    out.message = "JᵀJ is singular (condition of the intrinsics' Schur complement " +
+                  std::to_string(condition) + "): the views do not determine all parameters";
     return out;
   }
 
@@ -284,7 +290,7 @@ CalibrationUncertainty EstimateUncertainty(const BundleOptions& options, const B
     }
     pc.conditional_covariance = var * d_pose[v].asDiagonal() * C_cond_s * d_pose[v].asDiagonal();
   }
-  out.ok = true;
+  out.status = CalibrationUncertaintyStatus::kOk;
 
   double depth = 0.0;
   std::vector<Eigen::Matrix<double, 6, 1>> poses(num_views);
@@ -299,7 +305,7 @@ CalibrationUncertainty EstimateUncertainty(const BundleOptions& options, const B
   const std::vector<ProjectionUncertainty> at =
       ProjectionUncertaintyAtPixels(camera, out, poses, pixels, depth);
   for (size_t i = 0; i < at.size(); ++i) {
-    if (!at[i].ok) continue;  // a corner whose ray cannot be found
+    if (!at[i].ok()) continue;  // a corner whose ray cannot be found
     out.projection.push_back(at[i]);
     out.projection.back().where = where[i].first;
   }

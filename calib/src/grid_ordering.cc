@@ -10,6 +10,8 @@
 #include <sstream>
 #include <unordered_map>
 
+#include "circlemetry/core/option_checks.h"
+
 namespace circlemetry {
 namespace {
 
@@ -300,6 +302,7 @@ std::string ToString(GridOrderingStatus s) { return EnumName(s); }
 GridOrderingResult OrderCircleGrid(const std::vector<Eigen::Vector2d>& pts,
                                    const std::vector<double>& radii, const BoardSpec& board,
                                    const GridOrderingOptions& opt) {
+  opt.Validate();
   GridOrderingResult res;
   res.board_index.assign(pts.size(), -1);
   if (!radii.empty() && radii.size() != pts.size()) {
@@ -493,6 +496,13 @@ GridOrderingResult OrderCircleGrid(const std::vector<Eigen::Vector2d>& pts,
                            std::to_string(pts.size()) + " candidates)";
   }
   return best_failure;
+}
+
+void GridOrderingOptions::Validate() const {
+  const OptionChecks check("grid ordering options");
+  check.Within(prediction_tolerance, 1e-3, 1.0, "prediction_tolerance");
+  check.Within(max_radius_ratio, 1.0, 100.0, "max_radius_ratio");
+  check.AtLeast(max_seeds, 1, "max_seeds");
 }
 
 }  // namespace circlemetry

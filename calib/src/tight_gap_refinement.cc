@@ -51,7 +51,7 @@ double FinalHalfWindow(const CircleEdgeOptions& eo, double spread_px) {
 }
 
 bool ClearanceBinds(const CircleEdgeOptions& eo, const CircleEdgeResult& fit) {
-  return fit.ok && eo.outer_clearance_px > 0 &&
+  return fit.ok() && eo.outer_clearance_px > 0 &&
          std::max(eo.outer_clearance_px, 1.5) < FinalHalfWindow(eo, fit.edge_spread_px);
 }
 
@@ -66,8 +66,8 @@ CircleEdgeResult RefineBetweenNeighbours(const cv::Mat& gray, CircleEdgeResult f
   CircleEdgeResult f = RefineCircleEdge(gray, first.fit.ellipse, again, neighbours);
   // The correction is a fraction of the blur width; a contour that jumps further is no circle
   // between neighbours (clutter, a merged blob).
-  const double moved = f.ok ? (f.fit.ellipse.center() - first.fit.ellipse.center()).norm() : 0.0;
-  return f.ok && moved <= 0.5 + 0.05 * first.fit.ellipse.b ? f : first;
+  const double moved = f.ok() ? (f.fit.ellipse.center() - first.fit.ellipse.center()).norm() : 0.0;
+  return f.ok() && moved <= 0.5 + 0.05 * first.fit.ellipse.b ? f : first;
 }
 
 std::vector<EllipseParams> NeighboursWithin(const EllipseParams& e,
@@ -113,7 +113,7 @@ void RemeasureBetweenNeighbours(const cv::Mat& gray, const std::vector<EllipsePa
     // them later): its coarse ellipse bounds the profiles that would run into it.
     current.clear();
     for (int i = 0; i < n; ++i) {
-      current.push_back(between[i].ok ? between[i].fit.ellipse : coarse[i]);
+      current.push_back(between[i].ok() ? between[i].fit.ellipse : coarse[i]);
     }
     current = SeparateContours(current);
     ParallelFor(0, static_cast<int>(tight.size()), refine_between, parallel ? 0 : 1);

@@ -99,7 +99,8 @@ UnprojectResult Camera::Unproject(const Eigen::Vector2d& pixel, double tolerance
                                   int max_iterations) const {
   UnprojectResult result;
   if (!pixel.allFinite()) {
-    result.reason = "pixel " + FormatPixel(pixel) + " is not finite";
+    result.status = UnprojectStatus::kNonFinite;
+    result.message = "pixel " + FormatPixel(pixel) + " is not finite";
     return result;
   }
   const Eigen::Vector2d target((pixel.x() - cx()) / fx(), (pixel.y() - cy()) / fy());
@@ -119,7 +120,7 @@ UnprojectResult Camera::Unproject(const Eigen::Vector2d& pixel, double tolerance
     result.iterations = it;
     if (!std::isfinite(result.residual_px)) break;
     if (result.residual_px <= tolerance_px) {
-      result.ok = true;
+      result.status = UnprojectStatus::kOk;
       result.normalized = x;
       return result;
     }
@@ -127,8 +128,9 @@ UnprojectResult Camera::Unproject(const Eigen::Vector2d& pixel, double tolerance
     J << xd.v[0], xd.v[1], yd.v[0], yd.v[1];
     const double det = J.determinant();
     if (!(std::abs(det) > 1e-12)) {
-      result.reason = "distortion is not invertible near pixel " + FormatPixel(pixel) +
-                      " (Jacobian determinant " + std::to_string(det) + ")";
+      result.status = UnprojectStatus::kNotInvertible;
+      result.message = "distortion is not invertible near pixel " + FormatPixel(pixel) +
+                       " (Jacobian determinant " + std::to_string(det) + ")";
       return result;
     }
     Eigen::Vector2d step = J.inverse() * f;
@@ -140,13 +142,14 @@ UnprojectResult Camera::Unproject(const Eigen::Vector2d& pixel, double tolerance
   std::ostringstream msg;
   msg << "undistortion of pixel " << FormatPixel(pixel) << " did not converge in " << max_iterations
       << " iterations (residual " << result.residual_px << " px)";
-  result.reason = msg.str();
+  result.status = UnprojectStatus::kNotConverged;
+  result.message = msg.str();
   return result;
 }
 
 Eigen::Vector2d Camera::UndistortPixel(const Eigen::Vector2d& pixel) const {
   const UnprojectResult r = Unproject(pixel);
-  if (!r.ok) throw std::runtime_error(r.reason);
+  if (!r.ok()) throw std::runtime_error(r.message);
   return {fx() * r.normalized.x() + cx(), fy() * r.normalized.y() + cy()};
 }
 

@@ -15,6 +15,7 @@
 #include "camera_exports_internal.h"
 #include "circlemetry/core/errors.h"
 #include "circlemetry/core/file_util.h"
+#include "circlemetry/core/option_checks.h"
 
 namespace circlemetry {
 namespace exports {
@@ -286,6 +287,7 @@ CameraFileFormat DetectCameraFileFormat(const std::string& path, const std::stri
 
 std::string CameraFileString(const CameraFile& file, CameraFileFormat format,
                              const CameraExportOptions& options) {
+  options.Validate();
   switch (format) {
     case CameraFileFormat::kJson:
       return CameraJsonString(file);
@@ -339,6 +341,12 @@ CameraFile ReadCameraFile(const std::string& path, const std::string& select) {
   DetectCameraFileFormat(path, "");
   const std::string text = ReadTextFile(path);
   return ParseCameraFile(text, DetectCameraFileFormat(path, text), path, select);
+}
+
+void CameraExportOptions::Validate() const {
+  // COLMAP numbers its cameras from 1 and reads the id as a 32-bit integer.
+  OptionChecks("camera export options")
+      .IntWithin(colmap_camera_id, 1, 2147483647LL, "colmap_camera_id");
 }
 
 }  // namespace circlemetry

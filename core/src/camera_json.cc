@@ -174,7 +174,7 @@ void ReadUncertainty(const JsonReader& rd, const json& u, const Camera& camera,
   const std::string base = "uncertainty";
   rd.Object(u, base);
   const int n = camera.info().num_params;
-  out->ok = true;
+  out->status = CalibrationUncertaintyStatus::kOk;
   out->sigma_px = rd.Number(rd.Require(u, "sigma_px", base + ".sigma_px"), base + ".sigma_px");
   if (u.contains("num_residuals"))
     out->num_residuals = rd.Integer(u["num_residuals"], base + ".num_residuals");
@@ -388,7 +388,7 @@ std::string CameraJsonString(const CameraFile& file) {
     s << (file.views_rejected.empty() ? "]" : "\n  ]");
   }
   const CalibrationUncertainty& u = file.uncertainty;
-  if (u.ok) {
+  if (u.ok()) {
     const int n = cam.info().num_params;
     if (u.intrinsics_covariance.rows() != n || u.intrinsics_covariance.cols() != n ||
         static_cast<int>(u.intrinsics_stddev.size()) != n) {

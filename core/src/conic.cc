@@ -55,11 +55,13 @@ Conic ConicFromEllipse(const EllipseParams& e) {
 EllipseFromConicResult EllipseFromConic(const Conic& Q_in) {
   EllipseFromConicResult result;
   if (!Q_in.allFinite()) {
-    result.reason = "conic has non-finite entries";
+    result.status = EllipseFromConicStatus::kNonFinite;
+    result.message = "conic has non-finite entries";
     return result;
   }
   if (!(Q_in.norm() > 0.0)) {
-    result.reason = "conic is zero";
+    result.status = EllipseFromConicStatus::kZero;
+    result.message = "conic is zero";
     return result;
   }
   const Conic Q = NormalizeConic(Q_in);  // now trace of the 2×2 block ≥ 0
@@ -69,16 +71,19 @@ EllipseFromConicResult EllipseFromConic(const Conic& Q_in) {
   // AC − B² relative to the size of the block: ≤ 0 is a hyperbola or parabola.
   const double block_scale = A.squaredNorm();
   if (!(det2 > 1e-14 * block_scale) || !(block_scale > 0.0)) {
-    result.reason = det2 < 0.0 ? "conic is a hyperbola (AC - B^2 < 0)"
-                               : "conic is a parabola or degenerate (AC - B^2 = 0)";
+    result.status = EllipseFromConicStatus::kNotAnEllipse;
+    result.message = det2 < 0.0 ? "conic is a hyperbola (AC - B^2 < 0)"
+                                : "conic is a parabola or degenerate (AC - B^2 = 0)";
     return result;
   }
   const Eigen::Vector2d c = -A.ldlt().solve(b);
   // Value of the conic at its centre: the ellipse is (x−c)ᵀ A (x−c) = −f_c.
   const double f_c = b.dot(c) + Q(2, 2);
   if (!(f_c < 0.0)) {
-    result.reason = f_c == 0.0 ? "conic is degenerate (a single point)"
-                               : "conic is an imaginary ellipse (no real points)";
+    result.status =
+        f_c == 0.0 ? EllipseFromConicStatus::kDegenerate : EllipseFromConicStatus::kImaginary;
+    result.message = f_c == 0.0 ? "conic is degenerate (a single point)"
+                                : "conic is an imaginary ellipse (no real points)";
     return result;
   }
   Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig(A);
@@ -97,9 +102,11 @@ EllipseFromConicResult EllipseFromConic(const Conic& Q_in) {
   while (angle <= -0.5 * kPi) angle += kPi;
   e.angle_rad = angle;
   if (!std::isfinite(e.a) || !std::isfinite(e.b)) {
-    result.reason = "ellipse axes are not finite";
+    result.status = EllipseFromConicStatus::kDegenerate;
+    result.message = "ellipse axes are not finite";
     return result;
   }
+  result.status = EllipseFromConicStatus::kOk;
   result.ellipse = e;
   return result;
 }

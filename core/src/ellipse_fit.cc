@@ -18,6 +18,7 @@
 #include <sstream>
 
 #include "circlemetry/core/errors.h"
+#include "circlemetry/core/option_checks.h"
 
 namespace circlemetry {
 namespace {
@@ -414,12 +415,7 @@ EllipseFitResult FitEllipse(const std::vector<Eigen::Vector2d>& points,
                             const EllipseFitOptions& options) {
   EllipseFitResult res;
   Normalization nz;
-  if (!(options.f0 >= 0.0) || !std::isfinite(options.f0)) {
-    throw InputError("EllipseFitOptions.f0 must be 0 (auto) or positive, got " + Fmt(options.f0));
-  }
-  if (options.max_iterations < 1) {
-    throw InputError("EllipseFitOptions.max_iterations must be >= 1");
-  }
+  options.Validate();
   if (!ValidateAndNormalize(points, options.f0, &res, &nz)) return res;
 
   const Moments mo = AccumulateMoments(points, nz);
@@ -483,7 +479,7 @@ EllipseFitResult FitEllipse(const std::vector<Eigen::Vector2d>& points,
   if (!ell.ellipse) {
     res.status = EllipseFitStatus::kNotAnEllipse;
     res.message = ToString(options.method) + " fit of " + std::to_string(points.size()) +
-                  " points: " + ell.reason;
+                  " points: " + ell.message;
     return res;
   }
   res.ellipse = *ell.ellipse;
@@ -536,6 +532,13 @@ KcrBound ComputeKcrBound(const EllipseParams& truth,
   b.center_cov = J * Vth * J.transpose();
   b.center_rms_px = std::sqrt(std::max(0.0, b.center_cov.trace()));
   return b;
+}
+
+void EllipseFitOptions::Validate() const {
+  const OptionChecks check("ellipse fit options");
+  check.NonNegative(f0, "f0 (0 = auto)");
+  check.AtLeast(max_iterations, 1, "max_iterations");
+  check.NonNegative(convergence_tol, "convergence_tol");
 }
 
 }  // namespace circlemetry

@@ -6,6 +6,7 @@
 #include <utility>
 
 #include "circlemetry/core/image_io.h"
+#include "circlemetry/core/option_checks.h"
 #include "circlemetry/core/parallel.h"
 #include "circlemetry/core/timing.h"
 
@@ -76,9 +77,7 @@ std::string ToString(PrefetchMode mode) {
 FramePipelineStats ForEachFrame(const std::function<bool(std::string*)>& next_path,
                                 const std::function<void(PipelineFrame&)>& process,
                                 const FramePipelineOptions& options) {
-  if (options.retry_every < 2) {
-    throw std::invalid_argument("FramePipelineOptions::retry_every must be >= 2");
-  }
+  options.Validate();
   const std::function<cv::Mat(const std::string&)> load =
       options.load ? options.load
                    : std::function<cv::Mat(const std::string&)>(
@@ -193,6 +192,10 @@ size_t PeakResidentBytes() {
     in.ignore(1 << 20, '\n');
   }
   return 0;
+}
+
+void FramePipelineOptions::Validate() const {
+  OptionChecks("frame pipeline options").AtLeast(retry_every, 2, "retry_every");
 }
 
 }  // namespace circlemetry

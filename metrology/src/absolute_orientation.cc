@@ -12,6 +12,7 @@
 #include <sstream>
 
 #include "circlemetry/core/errors.h"
+#include "circlemetry/core/option_checks.h"
 #include "pose_internal.h"
 
 namespace circlemetry {
@@ -163,6 +164,7 @@ RigidTransform SolveAbsoluteOrientation(const std::vector<Eigen::Vector3d>& from
 AbsoluteOrientationSummary FitAbsoluteOrientation(const std::vector<Eigen::Vector3d>& from,
                                                   const std::vector<Eigen::Vector3d>& to,
                                                   const AbsoluteOrientationOptions& options) {
+  options.Validate();
   const RigidTransform initial = SolveAbsoluteOrientation(from, to);
   const size_t n = from.size();
   const bool weighted = !options.from_covariance.empty() || !options.to_covariance.empty();
@@ -221,6 +223,7 @@ PointMatch MatchPointsToTargets(
     int num_detections, const std::vector<Eigen::Vector3d>& targets,
     const std::function<Eigen::Vector3d(int, int)>& detections_for_target,
     const PointMatchOptions& options) {
+  options.Validate();
   const int D = num_detections, T = static_cast<int>(targets.size());
   if (D < 3) {
     throw InputError("target matching: need at least 3 detected targets, got " + std::to_string(D));
@@ -372,6 +375,25 @@ PnpSummary SolvePnPRefined(const std::vector<Eigen::Vector3d>& object_points,
   out.covariance_ok = PoseCovariance(&problem, rvec.data(), t.data(), ss / (2.0 * n - 6.0),
                                      &out.covariance, &out.message);
   return out;
+}
+
+void PointMatchOptions::Validate() const {
+  const OptionChecks check("point match options");
+  check.Positive(max_rms_mm, "max_rms_mm");
+  check.Within(min_rms_ratio, 1.0, 1e9, "min_rms_ratio");
+  check.NonNegative(min_rms_gap_mm, "min_rms_gap_mm");
+  check.AtLeast(max_assignments, 1, "max_assignments");
+}
+
+void AbsoluteOrientationOptions::Validate() const {
+  const OptionChecks check("absolute orientation options");
+  check.AtLeast(max_iterations, 0, "max_iterations");
+  for (const auto* covariances : {&from_covariance, &to_covariance}) {
+    for (const Eigen::Matrix3d& c : *covariances) {
+      check.Require(c.allFinite() && (c - c.transpose()).norm() <= 1e-9 * (1.0 + c.norm()),
+                    "point covariances must be finite and symmetric");
+    }
+  }
 }
 
 }  // namespace circlemetry

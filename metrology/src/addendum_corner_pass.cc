@@ -265,8 +265,8 @@ void FindSectorCorners(const cv::Mat& image, const EllipseParams& tip,
       } add_time{&s.subpixel_ms, t_refine};
       if (options.subpixel == SubpixelMethod::kQuadratic) {
         const QuadraticRefineResult q = RefineCornerQuadratic(image, c.position, options.quadratic);
-        corner.refined = q.ok;
-        if (q.ok) corner.position = q.position;
+        corner.refined = q.ok();
+        if (q.ok()) corner.position = q.position;
       } else if (options.subpixel == SubpixelMethod::kEdgeIntersection) {
         CornerArm a, b;
         a.direction = tip_arm;
@@ -288,8 +288,8 @@ void FindSectorCorners(const cv::Mat& image, const EllipseParams& tip,
         b.length_px = flank_arm_px;
         const EdgeIntersectionResult r =
             RefineCornerByEdgeIntersection(image, start, a, b, edge_options);
-        corner.refined = r.ok;
-        if (r.ok) {
+        corner.refined = r.ok();
+        if (r.ok()) {
           corner.position = r.position;
           corner.edge_width_px = r.arm_b.width;
           corner.edge_contrast =

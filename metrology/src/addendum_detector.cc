@@ -104,6 +104,10 @@ using addendum::Ring;
 using addendum::Sector;
 
 void AddendumDetectorOptions::Validate() const {
+  css.Validate();
+  trace.Validate();
+  quadratic.Validate();
+  edge.Validate();
   const std::string what = "addendum detector options: ";
   auto positive = [&](double v, const char* name) {
     if (!(v > 0.0) || !std::isfinite(v))
@@ -138,7 +142,7 @@ AddendumDetection DetectAddendumCorners(const cv::Mat& image, const GearSpec& ge
   if (options.tip_ellipse_hint) {
     if (image.empty() || (image.type() != CV_8UC1 && image.type() != CV_16UC1))
       throw InputError("gear frame: expected a non-empty 8- or 16-bit single-channel image");
-    det.coarse.ok = true;
+    det.coarse.status = CoarseGearStatus::kOk;
     det.coarse.tip = det.coarse.outline = *options.tip_ellipse_hint;
     det.coarse.root_ratio = gear.EffectiveRootDiameter() / gear.addendum_diameter_mm;
     det.coarse.levels = options.gray_levels ? *options.gray_levels : MeasureGrayLevels(image);
@@ -146,8 +150,9 @@ AddendumDetection DetectAddendumCorners(const cv::Mat& image, const GearSpec& ge
     det.coarse = LocateGearCoarse(image, gear, options);
   }
   det.timings.coarse_ms = MsSince(t_start);
-  if (!det.coarse.ok) {
-    det.reason = det.coarse.reason;
+  if (!det.coarse.ok()) {
+    det.status = AddendumDetectionStatus::kNoGear;
+    det.message = det.coarse.message;
     return det;
   }
   const CoarseGearLocation& coarse = det.coarse;
@@ -160,9 +165,10 @@ AddendumDetection DetectAddendumCorners(const cv::Mat& image, const GearSpec& ge
   const double depth_px_measured = measured_depth * tip.a;
   if (depth_px_measured > 3.0 * DecimationFactor(image, options) &&
       (measured_depth > 2.5 * depth_rho || measured_depth < 0.4 * depth_rho)) {
-    det.reason = "gear spec does not match the image: tooth depth is " +
-                 std::to_string(100 * measured_depth) + " % of the tip radius, the spec implies " +
-                 std::to_string(100 * depth_rho) + " % (check teeth, root and addendum diameters)";
+    det.status = AddendumDetectionStatus::kSpecMismatch;
+    det.message = "gear spec does not match the image: tooth depth is " +
+                  std::to_string(100 * measured_depth) + " % of the tip radius, the spec implies " +
+                  std::to_string(100 * depth_rho) + " % (check teeth, root and addendum diameters)";
     return det;
   }
   det.scale = ToothScaleAt(gear, tip.a);
@@ -204,7 +210,8 @@ AddendumDetection DetectAddendumCorners(const cv::Mat& image, const GearSpec& ge
                                        : histogram.OtsuThresholds(options.canny_low_ratio);
   det.timings.gradient_ms = MsSince(t_grad);
   if (det.ring_pixels == 0) {
-    det.reason = "the ring around the gear lies outside the frame";
+    det.status = AddendumDetectionStatus::kRingOutsideFrame;
+    det.message = "the ring around the gear lies outside the frame";
     return det;
   }
 
@@ -233,7 +240,8 @@ AddendumDetection DetectAddendumCorners(const cv::Mat& image, const GearSpec& ge
 
   det.timings.total_ms = MsSince(t_start);
   if (det.corners.size() < 6) {
-    det.reason =
+    det.status = AddendumDetectionStatus::kTooFewCorners;
+    det.message =
         "only " + std::to_string(det.corners.size()) +
         (options.corner_kind == GearCornerKind::kRoot ? " root corners" : " tooth-tip corners") +
         " found (need at least 6)";
@@ -246,11 +254,12 @@ AddendumDetection DetectAddendumCorners(const cv::Mat& image, const GearSpec& ge
                     "no gear found: the largest blob (%.0f×%.0f px) has a smooth outline, no "
                     "teeth (radial spread %.1f px; the spec's teeth would be %.1f px deep)",
                     2 * tip.a, 2 * tip.b, depth_px_measured, depth_px);
-      det.reason = buf;
+      det.status = AddendumDetectionStatus::kNoGear;
+      det.message = buf;
     }
     return det;
   }
-  det.ok = true;
+  det.status = AddendumDetectionStatus::kOk;
   return det;
 }
 

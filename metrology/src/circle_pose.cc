@@ -7,6 +7,7 @@
 
 #include "circlemetry/core/ellipse_fit.h"
 #include "circlemetry/core/errors.h"
+#include "circlemetry/core/option_checks.h"
 #include "pose_internal.h"
 
 namespace circlemetry {
@@ -39,6 +40,7 @@ std::string ToString(CirclePoseStatus s) { return EnumName(s); }
 
 CirclePoseResult CirclePoseFromConic(const Conic& Q_ideal_px, const Eigen::Matrix3d& K,
                                      double radius_mm, const CirclePoseOptions& options) {
+  options.Validate();
   internal::ValidateK(K, "circle pose");
   internal::ValidateRadius(radius_mm, "circle pose");
   if (!Q_ideal_px.allFinite()) {
@@ -198,6 +200,7 @@ CandidateChoice ChooseByPriorNormal(const CirclePoseResult& pose,
 CandidateChoice ChooseByConcentricCircle(const CirclePoseResult& pose, const Eigen::Matrix3d& K,
                                          const ConcentricCircleCue& cue,
                                          const ConcentricChoiceOptions& options) {
+  options.Validate();
   internal::ValidateRadius(cue.radius_mm, "concentric circle cue");
   if (!cue.conic_ideal_px.allFinite() || !std::isfinite(cue.axial_offset_mm)) {
     throw InputError("concentric circle cue: conic and axial offset must be finite");
@@ -386,6 +389,7 @@ bool FirstOrderConicCovariance(const std::vector<Eigen::Vector2d>& points, const
 CirclePoseEstimate EstimateCirclePose(const std::vector<Eigen::Vector2d>& points_ideal_px,
                                       const Eigen::Matrix3d& K, double radius_mm, double sigma_px,
                                       const CirclePoseOptions& options) {
+  options.Validate();
   internal::ValidateK(K, "circle pose estimate");
   internal::ValidateRadius(radius_mm, "circle pose estimate");
   const int n = static_cast<int>(points_ideal_px.size());
@@ -460,6 +464,16 @@ CirclePoseEstimate EstimateCirclePose(const std::vector<Eigen::Vector2d>& points
     c.center_px_cov = S.block<2, 2>(8 * k + 6, 8 * k + 6);
   }
   return est;
+}
+
+void CirclePoseOptions::Validate() const {
+  OptionChecks("circle pose options").NonNegative(merged_separation_deg, "merged_separation_deg");
+}
+
+void ConcentricChoiceOptions::Validate() const {
+  const OptionChecks check("concentric choice options");
+  check.Within(min_cost_ratio, 1.0, 1e9, "min_cost_ratio");
+  check.NonNegative(min_cost_gap_px, "min_cost_gap_px");
 }
 
 }  // namespace circlemetry

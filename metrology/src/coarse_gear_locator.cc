@@ -127,14 +127,16 @@ CoarseGearLocation LocateGearCoarse(const cv::Mat& image, const GearSpec& gear,
   const int D = DecimationFactor(image, options);
   cv::Mat small = Decimate(image, D, options.threads, &loc.levels);
   if (small.cols < 16 || small.rows < 16) {
-    loc.reason = "frame too small for the coarse search";
+    loc.status = CoarseGearStatus::kFrameTooSmall;
+    loc.message = "frame too small for the coarse search";
     return loc;
   }
   double minv, maxv;
   cv::minMaxLoc(small, &minv, &maxv);
   if (maxv - minv < 20) {
-    loc.reason = "no gear found: the frame has no contrast (grey-level range " +
-                 std::to_string(static_cast<int>(maxv - minv)) + ")";
+    loc.status = CoarseGearStatus::kNoContrast;
+    loc.message = "no gear found: the frame has no contrast (grey-level range " +
+                  std::to_string(static_cast<int>(maxv - minv)) + ")";
     return loc;
   }
   cv::Mat dark;
@@ -153,7 +155,7 @@ CoarseGearLocation LocateGearCoarse(const cv::Mat& image, const GearSpec& gear,
   for (const bool dark_gear : {border_says_dark, !border_says_dark}) {
     CoarseGearLocation attempt =
         LocateWithPolarity(image, small, D, dark_gear ? dark : bright, dark_gear, gear, loc.levels);
-    if (attempt.ok) return attempt;
+    if (attempt.ok()) return attempt;
     if (dark_gear == border_says_dark) first = attempt;
   }
   // No gear in either polarity as thresholded: the part may be joined to a surround or frame of
@@ -169,7 +171,7 @@ CoarseGearLocation LocateGearCoarse(const cv::Mat& image, const GearSpec& gear,
       CoarseGearLocation attempt =
           LocateWithPolarity(image, small, D, WithoutThinBridges(fg, radius, depth_small),
                              dark_gear, gear, loc.levels);
-      if (attempt.ok) return attempt;
+      if (attempt.ok()) return attempt;
     }
   }
   return first;
@@ -202,8 +204,9 @@ CoarseGearLocation LocateWithPolarity(const cv::Mat& image, const cv::Mat& small
     if (best_label > 0) best_mask = labels == best_label;
   }
   if (best_area < 200) {
-    loc.reason = "no gear found: no blob in the frame (largest " + std::to_string(best_area) +
-                 " px at 1/" + std::to_string(D) + " scale)";
+    loc.status = CoarseGearStatus::kNoBlob;
+    loc.message = "no gear found: no blob in the frame (largest " + std::to_string(best_area) +
+                  " px at 1/" + std::to_string(D) + " scale)";
     return loc;
   }
   loc.blob_area_px = best_area;
@@ -213,7 +216,8 @@ CoarseGearLocation LocateWithPolarity(const cv::Mat& image, const cv::Mat& small
   for (size_t k = 1; k < contours.size(); ++k)
     if (contours[k].size() > contours[longest].size()) longest = k;
   if (contours.empty() || contours[longest].size() < 20) {
-    loc.reason = "no gear found: blob outline too short";
+    loc.status = CoarseGearStatus::kNotGearShaped;
+    loc.message = "no gear found: blob outline too short";
     return loc;
   }
   std::vector<cv::Point2f> full;
@@ -224,7 +228,8 @@ CoarseGearLocation LocateWithPolarity(const cv::Mat& image, const cv::Mat& small
     full.emplace_back((p.x + 0.5f) * D - 0.5f, (p.y + 0.5f) * D - 0.5f);
   }
   if (full.size() < 20) {
-    loc.reason = "no gear found: blob outline too short";
+    loc.status = CoarseGearStatus::kNotGearShaped;
+    loc.message = "no gear found: blob outline too short";
     return loc;
   }
   // Robust outline ellipse: refit on the outline points whose elliptical radius is within the
@@ -300,7 +305,7 @@ CoarseGearLocation LocateWithPolarity(const cv::Mat& image, const cv::Mat& small
     RobustEllipseOptions ro;
     ro.outlier_k = 3.0;
     const RobustEllipseResult r = FitEllipseRobust(sub, ro);
-    if (r.ok) {
+    if (r.ok()) {
       std::vector<cv::Point2f> seed;
       for (size_t i = 0; i < sub.size(); ++i)
         if (r.inlier[i])
@@ -324,7 +329,8 @@ CoarseGearLocation LocateWithPolarity(const cv::Mat& image, const cv::Mat& small
   loc.outline.a += 0.5 * D;
   loc.outline.b += 0.5 * D;
   if (!(loc.outline.b > 0) || loc.outline.b / loc.outline.a < 0.2 || kept.size() < 20) {
-    loc.reason = "no gear found: the blob is not elliptical";
+    loc.status = CoarseGearStatus::kNotGearShaped;
+    loc.message = "no gear found: the blob is not elliptical";
     return loc;
   }
   rhos.clear();
@@ -340,7 +346,8 @@ CoarseGearLocation LocateWithPolarity(const cv::Mat& image, const cv::Mat& small
   // Kept outline coverage: a gear's outline runs all around (minus occlusions); a blob of
   // another shape leaves few points in the band.
   if (kept.size() < 0.4 * outline_size) {
-    loc.reason = "no gear found: the largest blob is not gear-shaped";
+    loc.status = CoarseGearStatus::kNotGearShaped;
+    loc.message = "no gear found: the largest blob is not gear-shaped";
     return loc;
   }
   for (double t = 0; t < 2 * kPi; t += kPi / 90) {
@@ -348,7 +355,7 @@ CoarseGearLocation LocateWithPolarity(const cv::Mat& image, const cv::Mat& small
     if (p.x() < 2 || p.y() < 2 || p.x() > image.cols - 3 || p.y() > image.rows - 3)
       loc.touches_border = true;
   }
-  loc.ok = true;
+  loc.status = CoarseGearStatus::kOk;
   return loc;
 }
 

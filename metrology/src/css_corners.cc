@@ -5,6 +5,7 @@
 #include <stdexcept>
 
 #include "circlemetry/core/math_constants.h"
+#include "circlemetry/core/option_checks.h"
 
 namespace circlemetry {
 namespace {
@@ -112,6 +113,7 @@ std::vector<double> CurveCurvature(const std::vector<Eigen::Vector2d>& curve, bo
 std::vector<CssCorner> DetectCssCorners(const std::vector<Eigen::Vector2d>& curve, bool closed,
                                         const CssOptions& options,
                                         const std::vector<Eigen::Vector2d>& connection_points) {
+  options.Validate();
   const int n = static_cast<int>(curve.size());
   const int min_len = static_cast<int>(std::ceil(4 * options.sigma_high)) + 3;
   if (n < min_len) return {};
@@ -224,6 +226,20 @@ std::vector<CssCorner> DetectCssCorners(const std::vector<Eigen::Vector2d>& curv
     corners.push_back(corner);
   }
   return corners;
+}
+
+void CssOptions::Validate() const {
+  const OptionChecks check("CSS options");
+  check.Positive(sigma_high, "sigma_high");
+  check.Positive(sigma_low, "sigma_low");
+  check.Require(sigma_low <= sigma_high, "sigma_low must not exceed sigma_high");
+  check.Positive(ros_ratio_c, "ros_ratio_c");
+  check.Positive(minima_ratio_k, "minima_ratio_k");
+  check.NonNegative(min_curvature, "min_curvature");
+  check.Within(max_angle_deg, 0.0, 180.0, "max_angle_deg");
+  check.AtLeast(max_arm_samples, 2, "max_arm_samples");
+  check.NonNegative(t1_px, "t1_px");
+  check.NonNegative(t2_px, "t2_px");
 }
 
 }  // namespace circlemetry

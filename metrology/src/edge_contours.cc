@@ -4,6 +4,8 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "circlemetry/core/option_checks.h"
+
 namespace circlemetry {
 namespace {
 
@@ -75,6 +77,7 @@ CannyThresholds GradientHistogram::OtsuThresholds(double low_ratio, double noise
 
 EdgeChains TraceEdgeChains(const cv::Mat& edges, const EdgeTraceOptions& options,
                            const Eigen::Vector2d& offset) {
+  options.Validate();
   if (edges.empty()) return {};
   if (edges.type() != CV_8UC1) throw std::invalid_argument("TraceEdgeChains: need CV_8UC1 edges");
   cv::Mat todo = edges.clone();  // nonzero = not yet traced
@@ -182,6 +185,12 @@ EdgeChains TraceEdgeChains(const cv::Mat& edges, const EdgeTraceOptions& options
     out.chains.push_back(std::move(chain));
   }
   return out;
+}
+
+void EdgeTraceOptions::Validate() const {
+  const OptionChecks check("edge trace options");
+  check.NonNegative(max_gap_px, "max_gap_px");
+  check.AtLeast(min_length, 2, "min_length");
 }
 
 }  // namespace circlemetry

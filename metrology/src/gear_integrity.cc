@@ -7,6 +7,7 @@
 #include <cstdio>
 
 #include "circlemetry/core/math_constants.h"
+#include "circlemetry/core/option_checks.h"
 #include "circlemetry/core/robust_statistics.h"
 
 namespace circlemetry {
@@ -150,6 +151,7 @@ std::string GearIntegrity::message() const {
 }
 
 GearIntegrity AssessGearIntegrity(const GearIntegrityInput& in, const GearIntegrityOptions& o) {
+  o.Validate();
   GearIntegrity out;
   const GearSpec& gear = *in.gear;
   const int z = gear.teeth;
@@ -367,6 +369,24 @@ GearIntegrity AssessGearIntegrity(const GearIntegrityInput& in, const GearIntegr
   }
   out.model_sigma_px = ModelSigma(in, o, /*with_psf_shape=*/true);
   return out;
+}
+
+void GearIntegrityOptions::Validate() const {
+  const OptionChecks check("gear integrity options");
+  check.Within(max_uncovered_arc_deg, 0.0, 360.0, "max_uncovered_arc_deg");
+  check.Within(min_teeth_coherence, 0.0, 1.0, "min_teeth_coherence");
+  check.Within(teeth_neighbour_margin, 0.0, 1e3, "teeth_neighbour_margin");
+  check.Positive(max_tip_land_mismatch, "max_tip_land_mismatch");
+  check.Positive(max_blur_px, "max_blur_px");
+  check.NonNegative(min_land_per_blur, "min_land_per_blur");
+  check.NonNegative(min_contrast_to_noise, "min_contrast_to_noise");
+  check.Positive(max_residual_excess, "max_residual_excess");
+  check.Within(max_residual_lag1, 0.0, 1.0, "max_residual_lag1");
+  check.NonNegative(model_sigma_px, "model_sigma_px");
+  check.NonNegative(model_sigma_per_blur_px, "model_sigma_per_blur_px");
+  check.NonNegative(model_sigma_per_anisotropy, "model_sigma_per_anisotropy");
+  check.NonNegative(model_sigma_per_psf_anisotropy, "model_sigma_per_psf_anisotropy");
+  check.Positive(max_relative_anisotropy, "max_relative_anisotropy");
 }
 
 }  // namespace circlemetry

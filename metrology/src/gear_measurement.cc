@@ -33,7 +33,7 @@ void IdealCorners(const Camera& camera, const std::vector<TipCorner>& corners,
         c.position.y() > camera.height() - 1 - border)
       continue;
     const UnprojectResult u = camera.Unproject(c.position);
-    if (!u.ok) continue;
+    if (!u.ok()) continue;
     const Eigen::Vector3d p = K * Eigen::Vector3d(u.normalized.x(), u.normalized.y(), 1.0);
     ideal->push_back(p.head<2>() / p.z());
     distorted->push_back(c.position);
@@ -136,10 +136,14 @@ void AppendRootDetection(const AddendumDetection& more, AddendumDetection* det) 
   t.chains_cpu_ms += u.chains_cpu_ms;
   t.css_cpu_ms += u.css_cpu_ms;
   t.subpixel_cpu_ms += u.subpixel_cpu_ms;
-  det->ok = det->corners.size() >= 6;
-  det->reason = det->ok ? ""
-                        : "only " + std::to_string(det->corners.size()) +
-                              " root corners found (need at least 6)";
+  if (det->corners.size() >= 6) {
+    det->status = AddendumDetectionStatus::kOk;
+    det->message.clear();
+  } else {
+    det->status = AddendumDetectionStatus::kTooFewCorners;
+    det->message =
+        "only " + std::to_string(det->corners.size()) + " root corners found (need at least 6)";
+  }
 }
 
 // The blur the edge fits measured: the median fitted width (σ, px) of the refined corners.
@@ -156,6 +160,22 @@ double WideEdgeWidth(const std::vector<TipCorner>& corners) {
   for (const TipCorner& c : corners)
     if (c.edge_width_px > 0) widths.push_back(c.edge_width_px);
   return widths.size() < 10 ? 0.0 : Quantile(widths, 0.9);
+}
+
+GearMeasurementStatus FromDetection(AddendumDetectionStatus s) {
+  switch (s) {
+    case AddendumDetectionStatus::kOk:
+      return GearMeasurementStatus::kOk;
+    case AddendumDetectionStatus::kNoGear:
+      return GearMeasurementStatus::kNoGear;
+    case AddendumDetectionStatus::kSpecMismatch:
+      return GearMeasurementStatus::kSpecMismatch;
+    case AddendumDetectionStatus::kRingOutsideFrame:
+      return GearMeasurementStatus::kGearOutsideFrame;
+    case AddendumDetectionStatus::kTooFewCorners:
+      return GearMeasurementStatus::kTooFewCorners;
+  }
+  return GearMeasurementStatus::kNoGear;
 }
 
 }  // namespace
@@ -182,7 +202,7 @@ GearMeasurement MeasureGearAtSampling(const cv::Mat& image, const Camera& camera
   // instead (3σ + half a pixel, σ the corners' median fitted edge width) and the frame detected
   // again. (A wider support than the default, for a wider blur, was tried and measured worse on
   // bench_gear_trust's σ 1–1.3 px rows: the band model already absorbs the other edge's tail.)
-  if (m.detection.ok && det_options.subpixel == SubpixelMethod::kEdgeIntersection) {
+  if (m.detection.ok() && det_options.subpixel == SubpixelMethod::kEdgeIntersection) {
     const double support =
         std::max(options.min_blur_support_px, 3.0 * MedianEdgeWidth(m.detection.corners) + 0.5);
     const double used = det_options.edge.blur_support_px;
@@ -194,7 +214,7 @@ GearMeasurement MeasureGearAtSampling(const cv::Mat& image, const Camera& camera
   }
   // Blur too wide for the per-corner edge fits (they need the tip land clear of both corners'
   // blur): refine each tooth's corner pair with the model of the whole blurred tooth tip.
-  if (m.detection.ok && det_options.subpixel == SubpixelMethod::kEdgeIntersection) {
+  if (m.detection.ok() && det_options.subpixel == SubpixelMethod::kEdgeIntersection) {
     const double blur = MedianEdgeWidth(m.detection.corners);
     // A smear's edge widths run from the lens blur to the smear's, with a median that can sit at
     // the limit, so that one round of the tip-land loop took the edge fits and the next the
@@ -224,16 +244,18 @@ GearMeasurement MeasureGearAtSampling(const cv::Mat& image, const Camera& camera
     }
   }
   m.timings.detect_ms = MsSince(t_start);
-  if (!m.detection.ok) {
-    m.error = m.detection.reason;
+  if (!m.detection.ok()) {
+    m.status = FromDetection(m.detection.status);
+    m.message = m.detection.message;
     return m;
   }
   const AddendumDetection& det = m.detection;
   m.corners_detected = static_cast<int>(det.corners.size());
   if (m.corners_detected > 2.3 * gear.teeth) {
-    m.error = "gear spec does not match the image: " + std::to_string(m.corners_detected) +
-              " tooth-tip corners found, but " + std::to_string(gear.teeth) +
-              " teeth have at most " + std::to_string(2 * gear.teeth);
+    m.status = GearMeasurementStatus::kSpecMismatch;
+    m.message = "gear spec does not match the image: " + std::to_string(m.corners_detected) +
+                " tooth-tip corners found, but " + std::to_string(gear.teeth) +
+                " teeth have at most " + std::to_string(2 * gear.teeth);
     return m;
   }
 
@@ -243,12 +265,13 @@ GearMeasurement MeasureGearAtSampling(const cv::Mat& image, const Camera& camera
   std::vector<int> corner_index;
   IdealCorners(camera, det.corners, &ideal, &distorted, &corner_index);
   if (static_cast<int>(ideal.size()) < options.min_corners) {
-    m.error = "only " + std::to_string(ideal.size()) + " usable tooth-tip corners (need " +
-              std::to_string(options.min_corners) + ")";
+    m.status = GearMeasurementStatus::kTooFewCorners;
+    m.message = "only " + std::to_string(ideal.size()) + " usable tooth-tip corners (need " +
+                std::to_string(options.min_corners) + ")";
     return m;
   }
   RobustEllipseResult fit = FitEllipseRobust(ideal, options.robust);
-  if (fit.ok) {
+  if (fit.ok()) {
     // Near or far face? When the near face is largely hidden (tilt plus occluder), the tip
     // corners of the far end face can outnumber it. Both sets lie on ellipses; the near face is
     // nearer, so its ellipse is the larger one (by the factor (Z + face width)/Z).
@@ -262,8 +285,8 @@ GearMeasurement MeasureGearAtSampling(const cv::Mat& image, const Camera& camera
     if (rest.size() >= 12 && rest.size() >= 0.25 * fit.num_inliers) {
       const RobustEllipseResult other = FitEllipseRobust(rest, options.robust);
       const double area_ratio =
-          other.ok ? other.ellipse.a * other.ellipse.b / (fit.ellipse.a * fit.ellipse.b) : 0.0;
-      if (other.ok && other.num_inliers >= std::max(12.0, 0.3 * fit.num_inliers) &&
+          other.ok() ? other.ellipse.a * other.ellipse.b / (fit.ellipse.a * fit.ellipse.b) : 0.0;
+      if (other.ok() && other.num_inliers >= std::max(12.0, 0.3 * fit.num_inliers) &&
           area_ratio > 1.002 && area_ratio < 1.3 &&
           (other.ellipse.center() - fit.ellipse.center()).norm() < 0.1 * fit.ellipse.a) {
         RobustEllipseResult swapped = other;
@@ -274,8 +297,9 @@ GearMeasurement MeasureGearAtSampling(const cv::Mat& image, const Camera& camera
     }
   }
   m.timings.fit_ms = MsSince(t_fit);
-  if (!fit.ok) {
-    m.error = "addendum ellipse fit failed: " + fit.reason;
+  if (!fit.ok()) {
+    m.status = GearMeasurementStatus::kEllipseFitFailed;
+    m.message = "addendum ellipse fit failed: " + fit.message;
     return m;
   }
   // A ring placed far from the teeth (the coarse ellipse misled by an occluder merged with the
@@ -299,7 +323,7 @@ GearMeasurement MeasureGearAtSampling(const cv::Mat& image, const Camera& camera
       again.detector.tip_ellipse_hint = fitted;
       GearMeasurement m2 = MeasureGearAtSampling(image, camera, gear, again);
       m2.timings.total_ms = MsSince(t_start);
-      if (m2.ok || !m2.error.empty()) return m2;
+      if (m2.ok() || !m2.message.empty()) return m2;
     }
   }
   std::vector<Eigen::Vector2d> inliers;
@@ -326,11 +350,12 @@ GearMeasurement MeasureGearAtSampling(const cv::Mat& image, const Camera& camera
       wider.detector.tip_window_below *= 1.5;
       GearMeasurement m2 = MeasureGearAtSampling(image, camera, gear, wider);
       m2.timings.total_ms = MsSince(t_start);
-      if (m2.ok) return m2;
+      if (m2.ok()) return m2;
     }
-    m.error = "only " + std::to_string(m.corners_used) + " of " +
-              std::to_string(m.corners_detected) +
-              " tooth-tip corners agree on one ellipse (not a single gear face?)";
+    m.status = GearMeasurementStatus::kTooFewCorners;
+    m.message = "only " + std::to_string(m.corners_used) + " of " +
+                std::to_string(m.corners_detected) +
+                " tooth-tip corners agree on one ellipse (not a single gear face?)";
     return m;
   }
   m.conic_ideal = fit.conic;
@@ -353,16 +378,18 @@ GearMeasurement MeasureGearAtSampling(const cv::Mat& image, const Camera& camera
     m.sigma_px = fit.rms_px;
   }
   if (!m.pose.ok()) {
-    m.error = "circle pose failed: " + m.pose.message;
+    m.status = GearMeasurementStatus::kPoseFailed;
+    m.message = "circle pose failed: " + m.pose.message;
     return m;
   }
   const double distance = m.pose.candidates[0].center_mm.norm();
   if (distance < options.min_distance_mm || distance > options.max_distance_mm) {
-    m.error = "gear spec does not match the image: an addendum of " +
-              Fmt(gear.addendum_diameter_mm) + " mm puts the gear " + Fmt(distance) +
-              " mm from the camera, outside the plausible range [" +
-              Fmt(options.min_distance_mm, 0) + ", " + Fmt(options.max_distance_mm, 0) +
-              "] mm (wrong addendum_diameter_mm?)";
+    m.status = GearMeasurementStatus::kSpecMismatch;
+    m.message = "gear spec does not match the image: an addendum of " +
+                Fmt(gear.addendum_diameter_mm) + " mm puts the gear " + Fmt(distance) +
+                " mm from the camera, outside the plausible range [" +
+                Fmt(options.min_distance_mm, 0) + ", " + Fmt(options.max_distance_mm, 0) +
+                "] mm (wrong addendum_diameter_mm?)";
     return m;
   }
 
@@ -476,9 +503,9 @@ GearMeasurement MeasureGearAtSampling(const cv::Mat& image, const Camera& camera
       std::vector<Eigen::Vector2d> root_ideal;
       root_distorted.clear();
       IdealCorners(camera, d.corners, &root_ideal, &root_distorted);
-      return d.ok ? ChooseByRootCircle(m.pose, K, root_ideal, root_radius, radius - root_radius,
-                                       options.root_circle)
-                  : RootCircleChoice{};
+      return d.ok() ? ChooseByRootCircle(m.pose, K, root_ideal, root_radius, radius - root_radius,
+                                         options.root_circle)
+                    : RootCircleChoice{};
     };
     RootCircleChoice rc = choose(root_det);
     // A subset decides only with a wide margin (a quarter of the corners halve the separation);
@@ -503,7 +530,7 @@ GearMeasurement MeasureGearAtSampling(const cv::Mat& image, const Camera& camera
     } else {
       const std::string earlier = m.disambiguation == "none" ? "" : m.disambiguation + "; ";
       m.disambiguation =
-          earlier + "root_circle: " + (root_det.ok ? rc.choice.reason : root_det.reason);
+          earlier + "root_circle: " + (root_det.ok() ? rc.choice.reason : root_det.message);
     }
     m.timings.root_ms = MsSince(t_root);
     m.timings.root_detection = root_det.timings;
@@ -580,7 +607,8 @@ GearMeasurement MeasureGearAtSampling(const cv::Mat& image, const Camera& camera
     }
     if (!m.integrity.ok()) {
       m.refused_by = m.integrity.refused_by;
-      m.error = m.integrity.message();
+      m.status = GearMeasurementStatus::kRefused;
+      m.message = m.integrity.message();
       return m;
     }
     if (options.compute_covariance) {
@@ -595,7 +623,7 @@ GearMeasurement MeasureGearAtSampling(const cv::Mat& image, const Camera& camera
   }
   m.timings.pose_ms = MsSince(t_pose);
   m.timings.total_ms = MsSince(t_start);
-  m.ok = true;
+  m.status = GearMeasurementStatus::kOk;
   return m;
 }
 
@@ -684,6 +712,10 @@ void MapMeasurementToFrame(const Resampling& r, GearMeasurement* m) {
 
 void GearMeasurementOptions::Validate() const {
   detector.Validate();
+  robust.Validate();
+  root_circle.Validate();
+  integrity.Validate();
+  tooth_tip.Validate();
   const std::string what = "gear measurement options: ";
   auto within = [&](double v, double lo, double hi, const char* name) {
     if (!(v >= lo && v <= hi)) {
@@ -723,7 +755,8 @@ GearMeasurement MeasureGear(const cv::Mat& image, const Camera& camera, const Ge
   // gear is measured again on its crop resampled (bicubic) until the pitch reaches it, with the
   // camera's pixel map resampled alike, and every pixel quantity mapped back.
   const CoarseGearLocation& coarse = m.detection.coarse;
-  if (options.min_tooth_pitch_px <= 0 || options.detector.tip_ellipse_hint || !coarse.ok) return m;
+  if (options.min_tooth_pitch_px <= 0 || options.detector.tip_ellipse_hint || !coarse.ok())
+    return m;
   const double pitch = 2 * kPi * coarse.tip.b / gear.teeth;
   if (!(pitch > 0) || pitch >= options.min_tooth_pitch_px) return m;
   Resampling r;

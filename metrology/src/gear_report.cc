@@ -82,8 +82,8 @@ std::string GearFailureJsonLine(const std::string& frame, const std::string& err
 
 std::string GearMeasurementJsonLine(const std::string& frame, const GearMeasurement& m,
                                     const TrackerLink* link) {
-  if (!m.ok) {
-    nlohmann::json j = nlohmann::json::parse(GearFailureJsonLine(frame, m.error));
+  if (!m.ok()) {
+    nlohmann::json j = nlohmann::json::parse(GearFailureJsonLine(frame, m.message));
     j["corners_detected"] = m.corners_detected;
     AddIntegrity(m, &j);
     if (!j.contains("refused_by")) j["refused_by"] = nullptr;
@@ -182,7 +182,7 @@ cv::Mat RenderGearOverlay(const cv::Mat& image, const Camera& camera, const Gear
     cv::circle(out, P(q), r, cv::Scalar(0, 200, 0), 1, cv::LINE_AA, kShift);
   for (const auto& q : m.root_corners_px)
     cv::circle(out, P(q), r / 2 + (1 << kShift), cv::Scalar(0, 140, 255), 1, cv::LINE_AA, kShift);
-  if (m.ok) {
+  if (m.ok()) {
     // The fitted ellipse lives in ideal pixels: map samples of it back into the frame.
     std::vector<cv::Point> poly;
     const EllipseParams& e = m.ellipse_ideal;
@@ -203,11 +203,11 @@ cv::Mat RenderGearOverlay(const cv::Mat& image, const Camera& camera, const Gear
     cross(m.ellipse_center_px, cv::Scalar(255, 0, 255));
     cross(m.center_px, cv::Scalar(0, 255, 0));
   }
-  const std::string text =
-      m.ok ? "corners " + std::to_string(m.corners_used) + "/" + std::to_string(m.corners_detected)
-           : "FAILED: " + m.error;
+  const std::string text = m.ok() ? "corners " + std::to_string(m.corners_used) + "/" +
+                                        std::to_string(m.corners_detected)
+                                  : "FAILED: " + m.message;
   cv::putText(out, text, cv::Point(10, 30), cv::FONT_HERSHEY_SIMPLEX, 0.8,
-              m.ok ? cv::Scalar(0, 200, 0) : cv::Scalar(0, 0, 255), 2, cv::LINE_AA);
+              m.ok() ? cv::Scalar(0, 200, 0) : cv::Scalar(0, 0, 255), 2, cv::LINE_AA);
   return out;
 }
 

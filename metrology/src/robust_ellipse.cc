@@ -7,6 +7,7 @@
 #include <random>
 
 #include "circlemetry/core/ellipse_fit.h"
+#include "circlemetry/core/option_checks.h"
 #include "circlemetry/core/robust_statistics.h"
 
 namespace circlemetry {
@@ -65,10 +66,12 @@ std::vector<double> EllipseFitLeverages(const EllipseParams& e,
 
 RobustEllipseResult FitEllipseRobust(const std::vector<Eigen::Vector2d>& points,
                                      const RobustEllipseOptions& options) {
+  options.Validate();
   RobustEllipseResult res;
   const int n = static_cast<int>(points.size());
   if (n < 6) {
-    res.reason = "robust ellipse fit needs at least 6 points, got " + std::to_string(n);
+    res.status = RobustEllipseStatus::kTooFewPoints;
+    res.message = "robust ellipse fit needs at least 6 points, got " + std::to_string(n);
     return res;
   }
   // Subsets take one point from each of five angular groups around the centroid, so they span
@@ -113,7 +116,8 @@ RobustEllipseResult FitEllipseRobust(const std::vector<Eigen::Vector2d>& points,
     }
   }
   if (!std::isfinite(best_median)) {
-    res.reason = "no 5-point subset gave an ellipse (points degenerate or not elliptical)";
+    res.status = RobustEllipseStatus::kNoEllipse;
+    res.message = "no 5-point subset gave an ellipse (points degenerate or not elliptical)";
     return res;
   }
   // Inliers of the LMedS conic, then HyperLS refits with MAD-based rejection until stable.
@@ -129,12 +133,14 @@ RobustEllipseResult FitEllipseRobust(const std::vector<Eigen::Vector2d>& points,
     for (int i = 0; i < n; ++i)
       if (res.inlier[i]) in.push_back(points[i]);
     if (in.size() < 6) {
-      res.reason = "robust ellipse fit kept only " + std::to_string(in.size()) + " points";
+      res.status = RobustEllipseStatus::kTooFewInliers;
+      res.message = "robust ellipse fit kept only " + std::to_string(in.size()) + " points";
       return res;
     }
     fit = FitEllipse(in, fit_options);
     if (!fit.ok()) {
-      res.reason = "HyperLS fit failed: " + fit.message;
+      res.status = RobustEllipseStatus::kFitFailed;
+      res.message = "HyperLS fit failed: " + fit.message;
       return res;
     }
     std::vector<double> in_res;
@@ -170,7 +176,8 @@ RobustEllipseResult FitEllipseRobust(const std::vector<Eigen::Vector2d>& points,
   }
   res.num_inliers = static_cast<int>(std::count(res.inlier.begin(), res.inlier.end(), true));
   if (res.num_inliers < 6) {
-    res.reason = "robust ellipse fit kept only " + std::to_string(res.num_inliers) + " points";
+    res.status = RobustEllipseStatus::kTooFewInliers;
+    res.message = "robust ellipse fit kept only " + std::to_string(res.num_inliers) + " points";
     return res;
   }
   // The final conic is the HyperLS fit of the final inlier set.
@@ -179,14 +186,25 @@ RobustEllipseResult FitEllipseRobust(const std::vector<Eigen::Vector2d>& points,
     if (res.inlier[i]) in.push_back(points[i]);
   fit = FitEllipse(in, fit_options);
   if (!fit.ok()) {
-    res.reason = "HyperLS fit failed: " + fit.message;
+    res.status = RobustEllipseStatus::kFitFailed;
+    res.message = "HyperLS fit failed: " + fit.message;
     return res;
   }
-  res.ok = true;
+  res.status = RobustEllipseStatus::kOk;
   res.conic = fit.conic;
   res.ellipse = fit.ellipse;
   res.rms_px = fit.rms_residual_px;
   return res;
+}
+
+void RobustEllipseOptions::Validate() const {
+  const OptionChecks check("robust ellipse options");
+  check.AtLeast(lmeds_trials, 1, "lmeds_trials");
+  check.Within(rank_quantile, 0.05, 1.0, "rank_quantile");
+  check.Positive(outlier_k, "outlier_k");
+  check.NonNegative(outlier_floor_px, "outlier_floor_px");
+  check.Within(max_leverage, 0.0, 1.0, "max_leverage");
+  check.AtLeast(max_rounds, 0, "max_rounds");
 }
 
 }  // namespace circlemetry

@@ -5,6 +5,7 @@
 #include <sstream>
 
 #include "circlemetry/core/errors.h"
+#include "circlemetry/core/option_checks.h"
 #include "pose_internal.h"
 
 namespace circlemetry {
@@ -58,6 +59,7 @@ RootCircleChoice ChooseByRootCircle(const CirclePoseResult& pose, const Eigen::M
                                     const std::vector<Eigen::Vector2d>& points,
                                     double root_radius_mm, double tooth_depth_mm,
                                     const RootCircleCueOptions& options) {
+  options.Validate();
   internal::ValidateK(K, "root circle cue");
   internal::ValidateRadius(root_radius_mm, "root circle cue");
   if (!(tooth_depth_mm > 0.0) || !std::isfinite(tooth_depth_mm)) {
@@ -86,8 +88,8 @@ RootCircleChoice ChooseByRootCircle(const CirclePoseResult& pose, const Eigen::M
   }
   // The corners' own noise, and which of them lie on one ellipse (the root circle of one face).
   const RobustEllipseResult fit = FitEllipseRobust(points, options.robust);
-  if (!fit.ok) {
-    c.reason = "root corners fit no ellipse: " + fit.reason;
+  if (!fit.ok()) {
+    c.reason = "root corners fit no ellipse: " + fit.message;
     return out;
   }
   std::vector<Eigen::Vector2d> used;
@@ -132,6 +134,17 @@ RootCircleChoice ChooseByRootCircle(const CirclePoseResult& pose, const Eigen::M
   c.ambiguous = !(separated && consistent && on_root);
   c.index = c.ambiguous ? -1 : best;
   return out;
+}
+
+void RootCircleCueOptions::Validate() const {
+  robust.Validate();
+  const OptionChecks check("root circle cue options");
+  check.AtLeast(min_points, 6, "min_points");
+  check.NonNegative(min_separation_sigma, "min_separation_sigma");
+  check.Within(min_cost_ratio, 1.0, 1e9, "min_cost_ratio");
+  check.Positive(max_cost_over_sigma, "max_cost_over_sigma");
+  check.NonNegative(max_cost_floor_px, "max_cost_floor_px");
+  check.Positive(max_radius_error_depth, "max_radius_error_depth");
 }
 
 }  // namespace circlemetry

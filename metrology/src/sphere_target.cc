@@ -7,6 +7,7 @@
 
 #include "circlemetry/core/errors.h"
 #include "circlemetry/core/gray_levels.h"
+#include "circlemetry/core/option_checks.h"
 #include "circlemetry/core/robust_statistics.h"
 #include "pose_internal.h"
 
@@ -18,12 +19,15 @@ SphereCenterResult SphereCenterFromConic(const Conic& Q_ideal_px, const Eigen::M
   internal::ValidateRadius(radius_mm, "sphere centre");
   SphereCenterResult r;
   if (!Q_ideal_px.allFinite() || !(Q_ideal_px.norm() > 0.0)) {
-    r.reason = "conic is zero or not finite";
+    r.status = SphereCenterStatus::kBadConic;
+    r.message = "conic is zero or not finite";
     return r;
   }
   const Eigen::Matrix3d Qs = 0.5 * (Q_ideal_px + Q_ideal_px.transpose()) / Q_ideal_px.norm();
   if (!(Qs(0, 0) * Qs(1, 1) - Qs(0, 1) * Qs(0, 1) > 1e-14)) {
-    r.reason = "conic is not an ellipse (a sphere seen whole in front of the camera images as one)";
+    r.status = SphereCenterStatus::kNotAnEllipse;
+    r.message =
+        "conic is not an ellipse (a sphere seen whole in front of the camera images as one)";
     return r;
   }
   Eigen::Matrix3d Qn = K.transpose() * Qs * K;
@@ -34,7 +38,8 @@ SphereCenterResult SphereCenterFromConic(const Conic& Q_ideal_px, const Eigen::M
   const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(Qn);
   const Eigen::Vector3d w = eig.eigenvalues();
   if (!(w(0) < 0.0) || !(w(1) > 0.0)) {
-    r.reason =
+    r.status = SphereCenterStatus::kNotAnEllipse;
+    r.message =
         "conic is not the image of a sphere in front of the camera (cone signature is not "
         "(+, +, -))";
     return r;
@@ -46,14 +51,15 @@ SphereCenterResult SphereCenterFromConic(const Conic& Q_ideal_px, const Eigen::M
   Eigen::Vector3d axis = eig.eigenvectors().col(0);
   if (axis.z() < 0.0) axis = -axis;
   if (!(axis.z() > 0.0)) {
-    r.reason = "sphere centre direction is not in front of the camera";
+    r.status = SphereCenterStatus::kBehindCamera;
+    r.message = "sphere centre direction is not in front of the camera";
     return r;
   }
   r.half_angle_rad = std::asin(sin_beta);
   r.center_mm = (radius_mm / sin_beta) * axis;
   const Eigen::Vector3d p = K * r.center_mm;
   r.center_px = p.head<2>() / p.z();
-  r.ok = true;
+  r.status = SphereCenterStatus::kOk;
   return r;
 }
 
@@ -85,19 +91,20 @@ SphereCenterEstimate EstimateSphereCenter(const std::vector<Eigen::Vector2d>& ed
   est.num_points = n;
   const EllipseFitResult fit = FitEllipse(edge_ideal_px);
   if (!fit.ok()) {
-    est.center.reason = "ellipse fit failed: " + ToString(fit.status) + " " + fit.message;
+    est.center.status = SphereCenterStatus::kFitFailed;
+    est.center.message = "ellipse fit failed: " + ToString(fit.status) + " " + fit.message;
     return est;
   }
   est.fit_rms_px = fit.rms_residual_px;
   est.center = SphereCenterFromConic(fit.conic, K, radius_mm);
-  if (!est.center.ok) return est;
+  if (!est.center.ok()) return est;
   est.sigma_px =
       sigma_px > 0.0 ? sigma_px : fit.rms_residual_px * std::sqrt(static_cast<double>(n) / (n - 5));
   auto chain = [&](const std::vector<Eigen::Vector2d>& pts, Eigen::VectorXd* out) {
     const EllipseFitResult f = FitEllipse(pts);
     if (!f.ok()) return false;
     const SphereCenterResult c = SphereCenterFromConic(f.conic, K, radius_mm);
-    if (!c.ok) return false;
+    if (!c.ok()) return false;
     *out = c.center_mm;
     return true;
   };
@@ -105,8 +112,8 @@ SphereCenterEstimate EstimateSphereCenter(const std::vector<Eigen::Vector2d>& ed
   for (const auto& p : edge_ideal_px) extent = std::max(extent, (p - edge_ideal_px[0]).norm());
   Eigen::MatrixXd J;
   if (!internal::PointJacobian(edge_ideal_px, 3, std::max(1e-6, 1e-6 * extent), chain, &J)) {
-    est.center.ok = false;
-    est.center.reason = "covariance: the fit failed under a tiny perturbation of the points";
+    est.center.status = SphereCenterStatus::kCovarianceFailed;
+    est.center.message = "covariance: the fit failed under a tiny perturbation of the points";
     return est;
   }
   est.center_cov_mm2 = est.sigma_px * est.sigma_px * (J * J.transpose());
@@ -165,6 +172,7 @@ std::vector<Blob> CoarseBlobs(const cv::Mat& gray8, const SphereDetectorOptions&
 
 std::vector<DetectedSphere> DetectSpheres(const cv::Mat& image, const Camera& camera,
                                           const SphereDetectorOptions& o) {
+  o.Validate();
   if (image.empty() || image.channels() != 1) {
     throw InputError("sphere detection: need a non-empty single-channel image");
   }
@@ -275,7 +283,7 @@ std::vector<DetectedSphere> DetectSpheres(const cv::Mat& image, const Camera& ca
       const Eigen::Vector2d p = blob.center + ray_radius[k] * ray_dir[k];
       det.edge_px.push_back(p);
       const UnprojectResult u = camera.Unproject(p);
-      if (!u.ok) {
+      if (!u.ok()) {
         undistorted = false;
         break;
       }
@@ -288,6 +296,18 @@ std::vector<DetectedSphere> DetectSpheres(const cv::Mat& image, const Camera& ca
     found.push_back(std::move(det));
   }
   return found;
+}
+
+void SphereDetectorOptions::Validate() const {
+  const OptionChecks check("sphere detector options");
+  check.Positive(min_radius_px, "min_radius_px");
+  check.Require(max_radius_px > min_radius_px, "max_radius_px must be larger than min_radius_px");
+  check.Within(min_circularity, 0.0, 1.0, "min_circularity");
+  check.IntWithin(num_rays, 8, 100000, "num_rays");
+  check.Within(search_fraction, 1e-3, 1.0, "search_fraction");
+  check.NonNegative(min_contrast_dn, "min_contrast_dn");
+  check.Positive(max_fit_rms_px, "max_fit_rms_px");
+  check.AtLeast(max_targets, 1, "max_targets");
 }
 
 }  // namespace circlemetry

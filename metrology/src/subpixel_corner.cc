@@ -5,6 +5,8 @@
 #include <cmath>
 #include <opencv2/imgproc.hpp>
 
+#include "circlemetry/core/option_checks.h"
+
 namespace circlemetry {
 namespace {
 
@@ -216,9 +218,13 @@ bool FitArm(const std::vector<Sample>& samples, ArmModel* arm, const EdgeInterse
     f.pixels = static_cast<int>(samples.size());
     if (std::abs(delta[0]) < 2e-4 && std::abs(delta[1]) < 2e-5) break;
   }
-  f.ok = std::isfinite(f.c0) && std::isfinite(f.c1) && std::isfinite(f.c2) &&
-         std::abs(f.hi - f.lo) >= opt.min_contrast;
-  return f.ok;
+  if (!(std::isfinite(f.c0) && std::isfinite(f.c1) && std::isfinite(f.c2))) {
+    f.status = EdgeFitStatus::kNonFinite;
+  } else {
+    f.status = std::abs(f.hi - f.lo) >= opt.min_contrast ? EdgeFitStatus::kOk
+                                                         : EdgeFitStatus::kLowContrast;
+  }
+  return f.ok();
 }
 
 // Intersection of the two fitted arm edges by Newton's method on the arm parameters.
@@ -260,18 +266,22 @@ QuadraticPeak FitQuadraticPeak3x3(const double r[3][3], double max_offset) {
   QuadraticPeak peak;
   if (!(d < 0) || !(det > 0)) return peak;  // not a maximum
   peak.offset = {(c * e - 2 * b * f) / det, (b * e - 2 * c * d) / det};
-  peak.ok = std::abs(peak.offset.x()) <= max_offset && std::abs(peak.offset.y()) <= max_offset;
+  peak.status = std::abs(peak.offset.x()) <= max_offset && std::abs(peak.offset.y()) <= max_offset
+                    ? QuadraticPeakStatus::kOk
+                    : QuadraticPeakStatus::kOffsetTooLarge;
   return peak;
 }
 
 QuadraticRefineResult RefineCornerQuadratic(const cv::Mat& image, const Eigen::Vector2d& corner_px,
                                             const QuadraticRefineOptions& options) {
+  options.Validate();
   QuadraticRefineResult result;
   const int cx = static_cast<int>(std::lround(corner_px.x()));
   const int cy = static_cast<int>(std::lround(corner_px.y()));
   const int half = options.search_radius + options.block_size / 2 + 3;
   if (cx - half < 0 || cy - half < 0 || cx + half >= image.cols || cy + half >= image.rows) {
-    result.reason = "corner too close to the image border";
+    result.status = QuadraticRefineStatus::kNearBorder;
+    result.message = "corner too close to the image border";
     return result;
   }
   cv::Mat patch;
@@ -295,8 +305,8 @@ QuadraticRefineResult RefineCornerQuadratic(const cv::Mat& image, const Eigen::V
     for (int col = 0; col < 3; ++col) r[row][col] = response.at<float>(by + row - 1, bx + col - 1);
   const QuadraticPeak peak = FitQuadraticPeak3x3(r);
   result.position = Eigen::Vector2d(cx - half + bx, cy - half + by);
-  if (peak.ok) result.position += peak.offset;  // else: the paper keeps the integer position
-  result.ok = true;
+  if (peak.ok()) result.position += peak.offset;  // else: the paper keeps the integer position
+  result.status = QuadraticRefineStatus::kOk;
   return result;
 }
 
@@ -315,9 +325,11 @@ EdgeIntersectionResult RefineCornerByEdgeIntersection(const cv::Mat& image,
                                                       const CornerArm& arm_a,
                                                       const CornerArm& arm_b,
                                                       const EdgeIntersectionOptions& options) {
+  options.Validate();
   EdgeIntersectionResult result;
   if (image.type() != CV_8UC1 && image.type() != CV_16UC1) {
-    result.reason = "image must be CV_8UC1 or CV_16UC1";
+    result.status = EdgeIntersectionStatus::kBadImageType;
+    result.message = "image must be CV_8UC1 or CV_16UC1";
     return result;
   }
   ArmModel arms[2];
@@ -334,7 +346,8 @@ EdgeIntersectionResult RefineCornerByEdgeIntersection(const cv::Mat& image,
   // Start far enough along each arm that the band does not reach the other arm's edge.
   const double sin_angle = std::abs(arms[0].t.x() * arms[1].t.y() - arms[0].t.y() * arms[1].t.x());
   if (sin_angle < 0.2) {
-    result.reason = "arms nearly parallel: no well-defined vertex";
+    result.status = EdgeIntersectionStatus::kParallelArms;
+    result.message = "arms nearly parallel: no well-defined vertex";
     return result;
   }
   const double s0 = EdgeFitArmStart(options, arms[0].t, arms[1].t);
@@ -345,7 +358,8 @@ EdgeIntersectionResult RefineCornerByEdgeIntersection(const cv::Mat& image,
     const double min_length =
         specs[k]->known_direction ? options.min_known_direction_arm_px : options.min_arm_length_px;
     if (arms[k].s1 - arms[k].s0 < min_length) {
-      result.reason = "arm too short for an edge fit";
+      result.status = EdgeIntersectionStatus::kArmTooShort;
+      result.message = "arm too short for an edge fit";
       return result;
     }
   }
@@ -354,17 +368,20 @@ EdgeIntersectionResult RefineCornerByEdgeIntersection(const cv::Mat& image,
     for (int k = 0; k < 2; ++k) {
       const std::vector<Sample> band = CollectBand(image, arms[k], options.band_half_width_px);
       if (!FitArm(band, &arms[k], options)) {
-        result.reason = "edge fit failed on arm " + std::string(k == 0 ? "a" : "b") + " (" +
-                        std::to_string(band.size()) + " pixels)";
+        result.status = EdgeIntersectionStatus::kEdgeFitFailed;
+        result.message = "edge fit failed on arm " + std::string(k == 0 ? "a" : "b") + " (" +
+                         std::to_string(band.size()) + " pixels)";
         return result;
       }
     }
     if (!Intersect(arms[0], arms[1], &vertex)) {
-      result.reason = "fitted arms do not intersect";
+      result.status = EdgeIntersectionStatus::kNoIntersection;
+      result.message = "fitted arms do not intersect";
       return result;
     }
     if ((vertex - corner_px).norm() > options.max_shift_px) {
-      result.reason = "vertex moved too far from the pixel corner";
+      result.status = EdgeIntersectionStatus::kMovedTooFar;
+      result.message = "vertex moved too far from the pixel corner";
       return result;
     }
     if (round == options.refits) break;
@@ -384,11 +401,32 @@ EdgeIntersectionResult RefineCornerByEdgeIntersection(const cv::Mat& image,
       m.fit.c2 = m.fixed_c2 ? 0.5 * specs[k]->curvature : 0.5 * curvature;
     }
   }
-  result.ok = true;
+  result.status = EdgeIntersectionStatus::kOk;
   result.position = vertex;
   result.arm_a = arms[0].fit;
   result.arm_b = arms[1].fit;
   return result;
+}
+
+void QuadraticRefineOptions::Validate() const {
+  const OptionChecks check("quadratic refinement options");
+  check.IntWithin(block_size, 3, 31, "block_size");
+  check.Require(block_size % 2 == 1, "block_size must be odd");
+  check.IntWithin(search_radius, 0, 32, "search_radius");
+}
+
+void EdgeIntersectionOptions::Validate() const {
+  const OptionChecks check("edge intersection options");
+  check.NonNegative(blur_support_px, "blur_support_px");
+  check.NonNegative(arm_start_px, "arm_start_px");
+  check.Positive(band_half_width_px, "band_half_width_px");
+  check.AtLeast(max_iterations, 1, "max_iterations");
+  check.AtLeast(refits, 0, "refits");
+  check.NonNegative(min_contrast, "min_contrast");
+  check.AtLeast(min_pixels, 6, "min_pixels");
+  check.NonNegative(min_arm_length_px, "min_arm_length_px");
+  check.NonNegative(min_known_direction_arm_px, "min_known_direction_arm_px");
+  check.Positive(max_shift_px, "max_shift_px");
 }
 
 }  // namespace circlemetry

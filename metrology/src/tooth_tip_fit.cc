@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "circlemetry/core/math_constants.h"
+#include "circlemetry/core/option_checks.h"
 #include "circlemetry/core/parallel.h"
 
 namespace circlemetry {
@@ -307,14 +308,16 @@ ToothTipFit Finish(const Patch& patch, const Params& p, const Eigen::Vector2d& q
   if (!(fit.low_corner - low).allFinite() ||
       (fit.low_corner - low).norm() > options.max_corner_shift_px ||
       (fit.high_corner - high).norm() > options.max_corner_shift_px) {
-    fit.reason = "the tooth-tip model moved a corner too far";
+    fit.status = ToothTipFitStatus::kMovedTooFar;
+    fit.message = "the tooth-tip model moved a corner too far";
     return fit;
   }
   if (!(p(2) > p(1))) {
-    fit.reason = "the fitted tip land has no width";
+    fit.status = ToothTipFitStatus::kNoLandWidth;
+    fit.message = "the fitted tip land has no width";
     return fit;
   }
-  fit.ok = true;
+  fit.status = ToothTipFitStatus::kOk;
   return fit;
 }
 
@@ -380,6 +383,7 @@ ToothTipFit FitToothTip(const cv::Mat& image, const Eigen::Vector2d& low,
                         const Eigen::Vector2d& high, const Eigen::Vector2d& outward,
                         double curvature, double initial_sigma_px,
                         const ToothTipFitOptions& options, const Eigen::Vector2d& excess_qr) {
+  options.Validate();
   Patch patch;
   Params p;
   // The patch must hold the blur's reach along its widest direction.
@@ -388,7 +392,8 @@ ToothTipFit FitToothTip(const cv::Mat& image, const Eigen::Vector2d& low,
                                      reach_sigma, options, &patch, &p);
   if (!why.empty()) {
     ToothTipFit fit;
-    fit.reason = why;
+    fit.status = ToothTipFitStatus::kPatchUnusable;
+    fit.message = why;
     return fit;
   }
   const double cost = FitPatch(patch, excess_qr, options, &p);
@@ -401,6 +406,7 @@ std::vector<TipCorner> RefineTipCornersByToothModel(const cv::Mat& image,
                                                     double sigma_px,
                                                     const ToothTipFitOptions& options,
                                                     ToothTipBlur* blur_out) {
+  options.Validate();
   // Under heavy blur CSS often finds one corner per tooth (the two ends of a short land merge),
   // so teeth are found from each corner's guess of its tooth centre — half a land along the land
   // from it — and corners whose guesses agree are one tooth.
@@ -447,7 +453,8 @@ std::vector<TipCorner> RefineTipCornersByToothModel(const cv::Mat& image,
         const std::string why = BuildPatch(image, lows[k], highs[k], outward, kappa, sigma_px,
                                            sigma_px, options, &patches[k], &params[k]);
         if (!why.empty()) {
-          fits[k].reason = why;
+          fits[k].status = ToothTipFitStatus::kPatchUnusable;
+          fits[k].message = why;
           return;
         }
         costs[k] = FitPatch(patches[k], Eigen::Vector2d::Zero(), options, &params[k]);
@@ -466,12 +473,12 @@ std::vector<TipCorner> RefineTipCornersByToothModel(const cv::Mat& image,
   {
     std::vector<double> rms;
     for (int k = 0; k < n; ++k)
-      if (fits[k].ok) rms.push_back(fits[k].rms);
+      if (fits[k].ok()) rms.push_back(fits[k].rms);
     if (!rms.empty()) {
       std::nth_element(rms.begin(), rms.begin() + rms.size() / 2, rms.end());
       const double med = rms[rms.size() / 2];
       for (int k = 0; k < n; ++k)
-        if (fits[k].ok && fits[k].rms <= 2.0 * med) {
+        if (fits[k].ok() && fits[k].rms <= 2.0 * med) {
           used.push_back(k);
           var[k] = std::max(fits[k].rms * fits[k].rms, 1e-6);
         }
@@ -547,7 +554,7 @@ std::vector<TipCorner> RefineTipCornersByToothModel(const cv::Mat& image,
       ParallelFor(
           0, n,
           [&](int k) {
-            if (patches[k].samples.empty() || !iso_fits[k].ok) return;
+            if (patches[k].samples.empty() || !iso_fits[k].ok()) return;
             if (std::find(used.begin(), used.end(), k) == used.end())
               costs[k] = FitPatch(patches[k], qr, options, &params[k]);
             fits[k] = Finish(patches[k], params[k], qr, costs[k], lows[k], highs[k], options);
@@ -562,7 +569,7 @@ std::vector<TipCorner> RefineTipCornersByToothModel(const cv::Mat& image,
   {
     std::vector<double> s;
     for (int k = 0; k < n; ++k)
-      if (fits[k].ok) s.push_back(fits[k].sigma_px);
+      if (fits[k].ok()) s.push_back(fits[k].sigma_px);
     double sigma = 0;
     if (!s.empty()) {
       std::nth_element(s.begin(), s.begin() + s.size() / 2, s.end());
@@ -584,7 +591,7 @@ std::vector<TipCorner> RefineTipCornersByToothModel(const cv::Mat& image,
   std::vector<TipCorner> out;
   for (int k = 0; k < n; ++k) {
     const ToothTipFit& fit = fits[k];
-    if (!fit.ok) continue;
+    if (!fit.ok()) continue;
     for (const auto& [side, pos] :
          {std::pair<int, Eigen::Vector2d>{+1, fit.low_corner}, {-1, fit.high_corner}}) {
       TipCorner c = corners[teeth[k].first];
@@ -600,6 +607,19 @@ std::vector<TipCorner> RefineTipCornersByToothModel(const cv::Mat& image,
     }
   }
   return out;
+}
+
+void ToothTipFitOptions::Validate() const {
+  const OptionChecks check("tooth-tip fit options");
+  check.Positive(flank_length_px, "flank_length_px");
+  check.Within(initial_lean_rad, -1.5, 1.5, "initial_lean_rad");
+  check.AtLeast(max_iterations, 1, "max_iterations");
+  check.Positive(max_corner_shift_px, "max_corner_shift_px");
+  check.NonNegative(min_contrast, "min_contrast");
+  check.IntWithin(threads, 0, 1024, "threads");
+  check.AtLeast(anisotropy_rounds, 0, "anisotropy_rounds");
+  check.NonNegative(min_anisotropy_chi2, "min_anisotropy_chi2");
+  check.NonNegative(min_relative_anisotropy, "min_relative_anisotropy");
 }
 
 }  // namespace circlemetry

@@ -8,6 +8,7 @@
 
 #include "circlemetry/core/errors.h"
 #include "circlemetry/core/file_util.h"
+#include "circlemetry/core/option_checks.h"
 
 namespace circlemetry {
 namespace {
@@ -226,6 +227,7 @@ TrackerLink ReadLinkJson(const std::string& path) {
 LinkTrackerResult LinkTrackerFromSilhouettes(
     const std::vector<std::vector<Eigen::Vector2d>>& silhouettes, const Eigen::Matrix3d& K,
     const std::vector<TrackerTarget>& targets, const LinkTrackerOptions& options) {
+  options.Validate();
   LinkTrackerResult result;
   if (targets.size() < 3) {
     throw InputError("tracker link: need at least 3 targets, got " +
@@ -233,10 +235,12 @@ LinkTrackerResult LinkTrackerFromSilhouettes(
   }
   const int D = static_cast<int>(silhouettes.size());
   if (D < 3) {
+    result.status = LinkTrackerStatus::kTooFewSpheres;
     result.message = "found " + std::to_string(D) + " sphere(s); the link needs at least 3";
     return result;
   }
   if (D > static_cast<int>(targets.size())) {
+    result.status = LinkTrackerStatus::kTooManySpheres;
     result.message = "found " + std::to_string(D) + " spheres but targets lists only " +
                      std::to_string(targets.size());
     return result;
@@ -259,7 +263,8 @@ LinkTrackerResult LinkTrackerFromSilhouettes(
     for (double r : radii) {
       est[d].push_back(EstimateSphereCenter(silhouettes[d], K, r));
       if (!est[d].back().ok()) {
-        result.message = "sphere " + std::to_string(d) + ": " + est[d].back().center.reason;
+        result.status = LinkTrackerStatus::kSphereFailed;
+        result.message = "sphere " + std::to_string(d) + ": " + est[d].back().center.message;
         return result;
       }
     }
@@ -274,6 +279,7 @@ LinkTrackerResult LinkTrackerFromSilhouettes(
       [&](int d, int t) { return est[d][radius_index(targets[t].radius_mm)].center.center_mm; },
       options.matching);
   if (result.match.ambiguous) {
+    result.status = LinkTrackerStatus::kAmbiguousMatch;
     result.message = "matching spheres to targets: " + result.match.message;
     return result;
   }
@@ -314,7 +320,7 @@ LinkTrackerResult LinkTrackerFromSilhouettes(
   link.covariance_ok = s.covariance_ok;
   link.rms_mm = s.rms_mm;
   for (int d = 0; d < D; ++d) link.targets[d].residual_mm = s.residuals_mm[d];
-  result.ok = true;
+  result.status = LinkTrackerStatus::kOk;
   std::ostringstream msg;
   msg.precision(4);
   msg << D << " spheres linked, RMS " << s.rms_mm << " mm (" << result.match.message << ")";
@@ -325,11 +331,12 @@ LinkTrackerResult LinkTrackerFromSilhouettes(
 LinkTrackerResult LinkTrackerFromImage(const cv::Mat& image, const Camera& camera,
                                        const std::vector<TrackerTarget>& targets,
                                        const LinkTrackerOptions& options) {
+  options.Validate();
   std::vector<DetectedSphere> detections = DetectSpheres(image, camera, options.detector);
   std::vector<std::vector<Eigen::Vector2d>> silhouettes;
   for (const auto& d : detections) silhouettes.push_back(d.edge_ideal_px);
   LinkTrackerResult result = LinkTrackerFromSilhouettes(silhouettes, camera.K(), targets, options);
-  if (result.ok) {
+  if (result.ok()) {
     for (auto& t : result.link.targets) t.center_px = camera.DistortPixel(t.center_px);
   }
   result.detections = std::move(detections);
@@ -404,6 +411,14 @@ TrackerCirclePose TransformCirclePoseToTracker(const TrackerLink& link, const Ci
     out.normal_cov += Jn * link.covariance.topLeftCorner<3, 3>() * Jn.transpose();
   }
   return out;
+}
+
+void LinkTrackerOptions::Validate() const {
+  detector.Validate();
+  matching.Validate();
+  const OptionChecks check("tracker link options");
+  check.NonNegative(min_edge_sigma_px, "min_edge_sigma_px");
+  check.NonNegative(tracker_sigma_mm, "tracker_sigma_mm");
 }
 
 }  // namespace circlemetry

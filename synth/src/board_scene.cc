@@ -79,6 +79,7 @@ ViewObservations ObservationsFromTruth(const Camera& camera, const BoardViewTrut
 cv::Mat RenderBoardIdeal(const Camera& camera, const BoardSpec& board, const RigidPose& pose,
                          const BoardRenderOptions& options) {
   board.Validate("board");
+  options.Validate();
   const double fs = FullScaleDn(options.imaging.bit_depth);
   const bool dark_circles = board.polarity == Polarity::kDarkOnLight;
   const double plate = dark_circles ? options.levels.light : options.levels.dark;
@@ -144,9 +145,7 @@ std::vector<RigidPose> SampleBoardPoses(const Camera& camera, const BoardSpec& b
                                         uint64_t seed, const BoardPoseSamplingOptions& o) {
   board.Validate("board");
   if (n < 1) throw std::invalid_argument("number of views must be >= 1, got " + std::to_string(n));
-  if (!(o.min_tilt_deg >= 0.0 && o.max_tilt_deg >= o.min_tilt_deg && o.max_tilt_deg < 80.0)) {
-    throw std::invalid_argument("board pose sampling: need 0 <= min_tilt <= max_tilt < 80 deg");
-  }
+  o.Validate();
   const Eigen::Vector2d ext = board.Extent();
   const Eigen::Vector3d center_board(0.5 * ext.x(), 0.5 * ext.y(), 0.0);
   const double plate_w = ext.x() + 2.0 * board.spacing_mm;
@@ -185,7 +184,7 @@ std::vector<RigidPose> SampleBoardPoses(const Camera& camera, const BoardSpec& b
           (Eigen::AngleAxisd(tilt, axis) * Eigen::AngleAxisd(inplane, Eigen::Vector3d::UnitZ()))
               .toRotationMatrix();
       const UnprojectResult ray = camera.Unproject({u, v});
-      if (!ray.ok) continue;
+      if (!ray.ok()) continue;
       const Eigen::Vector3d target(ray.normalized.x() * dist, ray.normalized.y() * dist, dist);
       pose.t = target - pose.R * center_board;
       if (BoardCirclesInside(camera, board, pose, o.margin_px)) {
@@ -272,6 +271,43 @@ std::string BoardTruthJson(const std::string& camera_json, const BoardSpec& boar
                           {"area_centroids_px", Points(v.truth.area_centroids_px)}});
   }
   return j.dump(1) + "\n";
+}
+
+void BoardPoseSamplingOptions::Validate() const {
+  const std::string what = "board pose sampling: ";
+  if (!(min_tilt_deg >= 0.0 && max_tilt_deg >= min_tilt_deg && max_tilt_deg < 80.0)) {
+    throw std::invalid_argument(what + "need 0 <= min_tilt_deg <= max_tilt_deg < 80");
+  }
+  if (!(max_inplane_deg >= 0.0 && max_inplane_deg <= 180.0)) {
+    throw std::invalid_argument(what + "max_inplane_deg must be in [0, 180]");
+  }
+  if (!(fill > 0.0 && fill <= 1.0)) throw std::invalid_argument(what + "fill must be in (0, 1]");
+  if (!(min_distance_factor > 0.0 && max_distance_factor >= min_distance_factor &&
+        std::isfinite(max_distance_factor))) {
+    throw std::invalid_argument(what +
+                                "need 0 < min_distance_factor <= max_distance_factor (finite)");
+  }
+  if (!(margin_px >= 0.0 && std::isfinite(margin_px))) {
+    throw std::invalid_argument(what + "margin_px must be finite and >= 0");
+  }
+  if (max_attempts_per_view < 1) {
+    throw std::invalid_argument(what + "max_attempts_per_view must be >= 1");
+  }
+}
+
+void BoardRenderOptions::Validate() const {
+  for (const double v : {levels.background, levels.light, levels.dark}) {
+    if (!(v >= 0.0 && v <= 1.0)) {
+      throw std::invalid_argument("board render: levels must be in [0, 1], got " +
+                                  std::to_string(v));
+    }
+  }
+  if (!std::isfinite(outline_margin_mm)) {
+    throw std::invalid_argument("board render: outline_margin_mm must be finite");
+  }
+  sampling.Validate();
+  raster.Validate();
+  imaging.Validate();
 }
 
 }  // namespace circlemetry::synth

@@ -493,7 +493,8 @@ std::vector<DarkFixture> FrameSurround(int width, int height, double border_px, 
   return f;
 }
 
-void ValidateGearRenderOptions(const GearRenderOptions& o) {
+void GearRenderOptions::Validate() const {
+  const GearRenderOptions& o = *this;
   auto in_unit = [](double v, const std::string& name) {
     if (!(v >= 0.0 && v <= 1.0)) {
       throw InputError(name + " must be in [0, 1], got " + std::to_string(v));
@@ -537,7 +538,7 @@ void ValidateGearRenderOptions(const GearRenderOptions& o) {
     throw InputError("jpeg_quality must be in [1, 100], got " + std::to_string(o.jpeg_quality));
   }
   try {
-    ValidateImagingOptions(o.imaging);
+    o.imaging.Validate();
   } catch (const std::invalid_argument& e) {
     throw InputError(std::string("imaging: ") + e.what());
   }
@@ -600,7 +601,7 @@ void CompositeFixtures(const std::vector<cv::Mat>& coverages,
 cv::Mat RenderIrradiance(const Camera& camera, const GearSpec& spec, const RigidPose& pose,
                          const GearOccluder& occluder, const GearRenderOptions& o,
                          const std::vector<int>& glint_teeth, cv::Mat* structure) {
-  ValidateGearRenderOptions(o);
+  o.Validate();
   const double fs = FullScaleDn(o.imaging.bit_depth);
   const int w = camera.width(), h = camera.height();
   const std::vector<Polygon> silhouette =
@@ -663,9 +664,7 @@ GearFrame RenderGearFrame(const Camera& camera, const GearSpec& spec, const Rigi
 std::vector<RigidPose> SampleGearPoses(const Camera& camera, const GearSpec& spec, int n,
                                        uint64_t seed, const GearPoseSamplingOptions& o) {
   if (n < 1) throw std::invalid_argument("number of frames must be >= 1, got " + std::to_string(n));
-  if (!(o.tilt_deg >= 0.0 && o.tilt_deg + o.tilt_jitter_deg < 60.0)) {
-    throw std::invalid_argument("gear tilt must be in [0, 60) deg");
-  }
+  o.Validate();
   const GearGeometry g = MakeGearGeometry(spec);
   NormalStream rng(MixKeys(seed, 0x6EA2F2A3Eull));
   // Outermost circles of the solid: tips at both end faces and the boss top.
@@ -810,6 +809,21 @@ std::string GearTruthJson(const std::string& camera_json, const GearSpec& spec,
     j["frames"].push_back(frame);
   }
   return j.dump(1) + "\n";
+}
+
+void GearPoseSamplingOptions::Validate() const {
+  const std::string what = "gear pose sampling: ";
+  if (!(distance_mm > 0.0 && std::isfinite(distance_mm))) {
+    throw std::invalid_argument(what + "distance_mm must be a positive number");
+  }
+  if (!(depth_jitter_mm >= 0.0 && lateral_jitter_mm >= 0.0 && margin_px >= 0.0 &&
+        std::isfinite(depth_jitter_mm + lateral_jitter_mm + margin_px))) {
+    throw std::invalid_argument(what +
+                                "depth_jitter_mm, lateral_jitter_mm and margin_px must be >= 0");
+  }
+  if (!(tilt_deg >= 0.0 && tilt_jitter_deg >= 0.0 && tilt_deg + tilt_jitter_deg < 60.0)) {
+    throw std::invalid_argument(what + "tilt_deg + tilt_jitter_deg must be in [0, 60) deg");
+  }
 }
 
 }  // namespace circlemetry::synth

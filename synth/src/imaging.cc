@@ -234,7 +234,8 @@ int ContainerBits(const ImagingOptions& o) {
   return bits;
 }
 
-void ValidateImagingOptions(const ImagingOptions& o) {
+void ImagingOptions::Validate() const {
+  const ImagingOptions& o = *this;
   ContainerBits(o);
   RequireFiniteAtLeast(o.read_noise_dn, 0.0, false, "read_noise_dn");
   RequireFiniteAtLeast(o.electrons_per_dn, 0.0, false, "electrons_per_dn");
@@ -295,7 +296,7 @@ cv::Mat GaussianKernel1d(double sigma_px, double radius_sigmas, int* radius) {
 }  // namespace
 
 cv::Mat PsfKernel(const ImagingOptions& o) {
-  ValidateImagingOptions(o);
+  o.Validate();
   switch (o.psf) {
     case PsfKind::kDisc:
       return DiscPsfKernel(o.disc_radius_px);
@@ -343,7 +344,7 @@ cv::Mat FilterNearEdges(const cv::Mat& ideal, const cv::Mat& kernel, int tile_si
 }
 
 cv::Mat ApplyPsfNearEdges(const cv::Mat& ideal, const ImagingOptions& o, const cv::Mat& edge_map) {
-  ValidateImagingOptions(o);
+  o.Validate();
   if (o.psf == PsfKind::kGaussian) {
     return BlurNearEdges(ideal, o.blur_sigma_px, o.blur_radius_sigmas, o.tile_size, edge_map);
   }
@@ -352,7 +353,7 @@ cv::Mat ApplyPsfNearEdges(const cv::Mat& ideal, const ImagingOptions& o, const c
 
 cv::Mat FormImage(const cv::Mat& ideal, const ImagingOptions& options, uint64_t stream,
                   const cv::Mat& edge_map) {
-  ValidateImagingOptions(options);
+  options.Validate();
   const double full_scale = FullScaleDn(options.bit_depth);
   const int container = ContainerBits(options);
   const int shift = options.align == BitAlign::kLeft ? container - options.bit_depth : 0;

@@ -41,9 +41,7 @@ Eigen::Vector3d RigidPose::Rvec() const {
 
 std::vector<double> AdaptiveParameters(const std::vector<ImageCurve>& curves,
                                        const CurveSamplingOptions& options) {
-  if (!(options.max_chord_error_px > 0.0) || options.min_segments < 1) {
-    throw std::invalid_argument("curve sampling: tolerance and min_segments must be positive");
-  }
+  options.Validate();
   struct Node {
     double a, b;
     int depth;
@@ -212,6 +210,16 @@ std::vector<Polygon> ProjectPrism(const Camera& camera, const RigidPose& pose,
     k += len;
   }
   return polygons;
+}
+
+void CurveSamplingOptions::Validate() const {
+  if (!(max_chord_error_px > 0.0) || !std::isfinite(max_chord_error_px)) {
+    throw std::invalid_argument("curve sampling: max_chord_error_px must be a positive number");
+  }
+  if (min_segments < 1) throw std::invalid_argument("curve sampling: min_segments must be >= 1");
+  if (max_depth < 0 || max_depth > 60) {
+    throw std::invalid_argument("curve sampling: max_depth must be in [0, 60]");
+  }
 }
 
 }  // namespace circlemetry::synth

@@ -140,9 +140,7 @@ cv::Mat RasterizeLayers(int width, int height, double base_value,
     throw std::invalid_argument("rasterizer: image size must be positive, got " +
                                 std::to_string(width) + "x" + std::to_string(height));
   }
-  if (options.subrows_per_pixel < 1) {
-    throw std::invalid_argument("rasterizer: subrows_per_pixel must be >= 1");
-  }
+  options.Validate();
   cv::Mat image(height, width, CV_32F, cv::Scalar(base_value));
   for (const CoverageLayer& layer : layers) {
     AccumulateLayer(layer, options.subrows_per_pixel, &image);
@@ -153,6 +151,12 @@ cv::Mat RasterizeLayers(int width, int height, double base_value,
 cv::Mat RasterizeCoverage(int width, int height, const std::vector<Polygon>& polygons,
                           const RasterOptions& options) {
   return RasterizeLayers(width, height, 0.0, {CoverageLayer{polygons, 1.0}}, options);
+}
+
+void RasterOptions::Validate() const {
+  if (subrows_per_pixel < 1) {
+    throw std::invalid_argument("rasterizer: subrows_per_pixel must be >= 1");
+  }
 }
 
 }  // namespace circlemetry::synth

@@ -74,6 +74,7 @@ RigidPose DefaultTrackerFromCamera() {
 TargetFrame RenderTargets(const Camera& camera, const std::vector<SphereTarget>& targets,
                           const RigidPose& camera_from_part, const RigidPose& tracker_from_camera,
                           const TargetRenderOptions& options, int frame_index) {
+  options.Validate();
   TargetFrame frame;
   const double fs = FullScaleDn(options.imaging.bit_depth);
   CoverageLayer layer{{}, (options.target_level - options.background_level) * fs};
@@ -140,6 +141,21 @@ std::string TargetsJson(const std::vector<SphereTargetTruth>& truth,
                           {"rvec", Vec3(tracker_from_camera.Rvec())}}},
                         {"targets", exact}}}};
   return j.dump(1) + "\n";
+}
+
+void TargetRenderOptions::Validate() const {
+  for (const double v : {background_level, target_level}) {
+    if (!(v >= 0.0 && v <= 1.0)) {
+      throw std::invalid_argument("target render: levels must be in [0, 1], got " +
+                                  std::to_string(v));
+    }
+  }
+  if (!(tracker_noise_mm >= 0.0 && std::isfinite(tracker_noise_mm))) {
+    throw std::invalid_argument("target render: tracker_noise_mm must be finite and >= 0");
+  }
+  sampling.Validate();
+  raster.Validate();
+  imaging.Validate();
 }
 
 }  // namespace circlemetry::synth

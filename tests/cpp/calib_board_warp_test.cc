@@ -94,7 +94,7 @@ TEST_P(BoardWarpMethods, RecoversAKnownWarpAndTheIntrinsics) {
   const CalibrationResult on = RunCalibration(m, s, views, true);
   ASSERT_TRUE(on.ok()) << on.message;
   ASSERT_TRUE(on.board_warp_estimated);
-  ASSERT_TRUE(on.uncertainty.ok) << on.uncertainty.reason;
+  ASSERT_TRUE(on.uncertainty.ok()) << on.uncertainty.message;
   // Acceptance (issue 14): the sag within 5 %; and within 4 σ of its own uncertainty.
   for (int a = 0; a < 2; ++a) {
     EXPECT_NEAR(on.board_warp_mm(a), kTrueWarp(a), 0.05 * std::abs(kTrueWarp(a))) << a;

@@ -173,7 +173,7 @@ TEST(CalibrateTest, CovarianceMatchesMonteCarloSpread) {
     const auto views = Observe(s, Measure::kImageCenter, noise, 100 + t);
     const CalibrationResult r = RunMethod(CalibrationMethod::kExact, s, views, true);
     ASSERT_TRUE(r.ok()) << r.message;
-    ASSERT_TRUE(r.uncertainty.ok) << r.uncertainty.reason;
+    ASSERT_TRUE(r.uncertainty.ok()) << r.uncertainty.message;
     sigma_ratio.push_back(r.uncertainty.sigma_px / noise);
     for (int k = 0; k < 4; ++k) {
       const double z =

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <functional>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/features2d.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -51,6 +52,33 @@ ErrorStats Compare(const DetectionResult& r, const std::vector<Eigen::Vector2d>&
     s.rms = std::sqrt(s.rms / s.n);
   }
   return s;
+}
+
+TEST(CircleGridDetection, OptionsAreValidatedBeforeAnyWork) {
+  const cv::Mat image(64, 64, CV_8UC1, cv::Scalar(128));
+  const BoardSpec board = Symmetric(4, 5, 20.0, 10.0);
+  auto message = [&](const std::function<void(DetectorOptions&)>& set) -> std::string {
+    DetectorOptions o;
+    set(o);
+    try {
+      DetectCircleGrid(image, board, o, "view0");
+    } catch (const InputError& e) {
+      return e.what();
+    }
+    return "no error";
+  };
+  EXPECT_EQ(message([](DetectorOptions& o) { o.blobs.num_threshold_levels = 0; }),
+            "blob candidate options: num_threshold_levels must be in [1, 255], got 0");
+  EXPECT_EQ(message([](DetectorOptions& o) { o.edges.max_rays = 10; }),
+            "circle edge options: max_rays must be at least 48, got 10");
+  EXPECT_EQ(message([](DetectorOptions& o) { o.ordering.max_seeds = 0; }),
+            "grid ordering options: max_seeds must be at least 1, got 0");
+  EXPECT_EQ(message([](DetectorOptions& o) { o.max_circle_size_mismatch = 0; }),
+            "detector options: max_circle_size_mismatch must be a positive number, got 0");
+  // Valid options reach the image: a blank view is a status.
+  const DetectionResult r = DetectCircleGrid(image, board, DetectorOptions{}, "view0");
+  EXPECT_FALSE(r.ok());
+  EXPECT_EQ(r.status, DetectionStatus::kNotFound) << r.message;
 }
 
 TEST(CircleGridDetection, SymmetricPinholeIsUnbiasedToAThousandthPixel) {

@@ -114,7 +114,7 @@ TEST_F(EndToEndQuarterScale, IterateAndExactFocalLengthErrorIsAQuarterOfZhangs) 
     o.method = m;
     const CalibrationResult r = Calibrate(o, Table2Board(), *views_, size);
     ASSERT_TRUE(r.ok()) << ToString(m) << ": " << r.message;
-    ASSERT_TRUE(r.uncertainty.ok) << r.uncertainty.reason;
+    ASSERT_TRUE(r.uncertainty.ok()) << r.uncertainty.message;
     for (int k = 0; k < 4; ++k) {
       const double err = r.camera.params()[k] - camera_->params()[k];
       if (k < 2) {
@@ -159,8 +159,8 @@ TEST(CircleEdgeRefinerSchedule, CheapEarlyPassesLeaveTheCentreUnchanged) {
   exhaustive.recentre_ray_fraction = 1.0;
   const CircleEdgeResult a = RefineCircleEdge(image, seed, cheap);
   const CircleEdgeResult b = RefineCircleEdge(image, seed, exhaustive);
-  ASSERT_TRUE(a.ok) << a.reason;
-  ASSERT_TRUE(b.ok) << b.reason;
+  ASSERT_TRUE(a.ok()) << a.message;
+  ASSERT_TRUE(b.ok()) << b.message;
   EXPECT_LT((a.fit.ellipse.center() - b.fit.ellipse.center()).norm(), 2e-4);
   EXPECT_LT((a.fit.ellipse.center() - truth.center()).norm(), 0.01);  // noise: σ ≈ 0.003 px
 }

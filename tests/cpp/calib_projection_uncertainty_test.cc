@@ -59,7 +59,7 @@ CalibrationResult Solve(const Scene& s, const std::vector<ViewObservations>& vie
   o.method = method;
   CalibrationResult r = Calibrate(o, s.board, views, {s.camera.width(), s.camera.height()});
   EXPECT_TRUE(r.ok()) << r.message;
-  EXPECT_TRUE(r.uncertainty.ok) << r.uncertainty.reason;
+  EXPECT_TRUE(r.uncertainty.ok()) << r.uncertainty.message;
   return r;
 }
 
@@ -146,7 +146,7 @@ TEST(ProjectionUncertainty, BlockCovarianceAndMrcalRuleEqualTheDenseComputation)
   const Scene s = MakeScene(6, 3);
   const auto views = Observe(s, 0.1, 7);
   const CalibrationResult r = Solve(s, views);
-  ASSERT_TRUE(r.uncertainty.ok);
+  ASSERT_TRUE(r.uncertainty.ok());
   const int n = r.camera.info().num_params, V = 6, N = n + 6 * V;
   Eigen::VectorXd b0(N);
   for (int k = 0; k < n; ++k) b0(k) = r.camera.params()[k];
@@ -184,7 +184,7 @@ TEST(ProjectionUncertainty, BlockCovarianceAndMrcalRuleEqualTheDenseComputation)
   const auto ours = ProjectionUncertaintyAtPixels(r, pixels, depth);
   ASSERT_EQ(ours.size(), 5u);
   for (size_t i = 0; i < pixels.size(); ++i) {
-    ASSERT_TRUE(ours[i].ok) << ours[i].reason;
+    ASSERT_TRUE(ours[i].ok()) << ours[i].message;
     const Eigen::Vector2d ray = r.camera.Unproject(pixels[i]).normalized;
     const Eigen::Vector3d p(ray.x() * depth, ray.y() * depth, depth);
     const Eigen::MatrixXd G = Derivative(
@@ -258,7 +258,7 @@ TEST(ProjectionUncertainty, MonteCarloSpreadMatchesThePrediction) {
   std::vector<Eigen::Matrix2d> predicted(where.size(), Eigen::Matrix2d::Zero());
   for (int t = 0; t < trials; ++t) {
     const CalibrationResult r = Solve(s, Observe(s, noise, 1000 + t));
-    ASSERT_TRUE(r.uncertainty.ok);
+    ASSERT_TRUE(r.uncertainty.ok());
     const std::vector<Vector6> poses = UsedPoses(r);
     for (size_t i = 0; i < where.size(); ++i) {
       Eigen::Vector3d mean = Eigen::Vector3d::Zero();
@@ -309,13 +309,13 @@ TEST(ProjectionUncertainty, AtPixelsAgreesWithTheStoredRowsAndRefusesBadInput) {
     EXPECT_EQ(at[i].covariance, r.uncertainty.projection[i].covariance);
     EXPECT_EQ(at[i].where, "");
   }
-  EXPECT_FALSE(at[5].ok);
-  EXPECT_FALSE(at[5].reason.empty());
+  EXPECT_FALSE(at[5].ok());
+  EXPECT_FALSE(at[5].message.empty());
   EXPECT_THROW(ProjectionUncertaintyAtPixels(r, pixels, 0.0), InputError);
   CalibrationResult without = r;
   without.uncertainty.views.clear();  // as read back from camera.json
   EXPECT_THROW(ProjectionUncertaintyAtPixels(without, pixels, 500.0), InputError);
-  without.uncertainty.ok = false;
+  without.uncertainty.status = CalibrationUncertaintyStatus::kNotComputed;
   EXPECT_THROW(ProjectionUncertaintyAtPixels(without, pixels, 500.0), InputError);
 }
 

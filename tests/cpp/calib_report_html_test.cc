@@ -33,7 +33,7 @@ CalibrationResult DeterminedResult() {
   r.method = CalibrationMethod::kIterate;
   r.status = CalibrationStatus::kOk;
   r.camera = DefaultCamera();
-  r.uncertainty.ok = true;
+  r.uncertainty.status = CalibrationUncertaintyStatus::kOk;
   r.uncertainty.sigma_px = 0.01;
   //                            fx    fy    cx   cy   k1     k2    p1    p2    k3
   r.uncertainty.intrinsics_stddev = {1.2, 1.2, 0.9, 0.8, 0.002, 0.02, 2e-5, 2e-5, 0.01};
@@ -112,7 +112,7 @@ TEST(CalibrationReportWarnings, FocalAndPrincipalPointAreJudgedAgainstWhatTheySc
 TEST(CalibrationReportWarnings, NoCovarianceIsAWarningNotASilence) {
   CalibrationResult r = DeterminedResult();
   r.uncertainty = {};
-  r.uncertainty.reason = "singular JᵀJ";
+  r.uncertainty.message = "singular JᵀJ";
   const auto w = OfKind(CalibrationWarnings(r), CalibrationWarningKind::kNoUncertainty);
   ASSERT_EQ(w.size(), 1u);
   EXPECT_NE(w[0].reason.find("singular JᵀJ"), std::string::npos);
@@ -317,7 +317,7 @@ const CalibrationResult& NoisyZhangCalibration() {
 TEST(CalibrationReportUncertainty, TheGridHoldsTheLibrarysCentreAndCorners) {
   const CalibrationResult& r = NoisyZhangCalibration();
   ASSERT_TRUE(r.ok()) << r.message;
-  ASSERT_TRUE(r.uncertainty.ok) << r.uncertainty.reason;
+  ASSERT_TRUE(r.uncertainty.ok()) << r.uncertainty.message;
   // The grid runs from corner to corner; an odd size puts a node on the image centre too.
   const double depth = r.mean_board_distance_mm();
   const ProjectionUncertaintyMap map = ProjectionUncertaintyOnGrid(r, depth, 25, 19);
@@ -342,7 +342,7 @@ TEST(CalibrationReportUncertainty, TheGridHoldsTheLibrarysCentreAndCorners) {
   // Every pixel has a value, and the least certain are the corners, farthest from the data.
   double worst = 0;
   for (const auto& v : map.values) {
-    ASSERT_TRUE(v.ok);
+    ASSERT_TRUE(v.ok());
     EXPECT_GT(v.worst_direction_stddev_px, 0.0);
     worst = std::max(worst, v.worst_direction_stddev_px);
   }
@@ -361,7 +361,7 @@ TEST(CalibrationReportUncertainty, TheGridHoldsTheLibrarysCentreAndCorners) {
 TEST(CalibrationReportHtmlPage, EveryFigureIsThereAndTheWarningsNameTheirSubject) {
   const CalibrationResult& r = NoisyZhangCalibration();
   ASSERT_TRUE(r.ok()) << r.message;
-  ASSERT_TRUE(r.uncertainty.ok) << r.uncertainty.reason;
+  ASSERT_TRUE(r.uncertainty.ok()) << r.uncertainty.message;
 
   const auto warnings = CalibrationWarnings(r);
   const auto outliers = OfKind(warnings, CalibrationWarningKind::kOutlierView);

@@ -167,8 +167,8 @@ TEST(TightGapRefiner, NeighboursOutOfReachChangeNothing) {
   const CircleEdgeResult plain = RefineCircleEdge(img, start);
   const CircleEdgeResult empty = RefineCircleEdge(img, start, {}, std::vector<EllipseParams>{});
   const CircleEdgeResult far = RefineCircleEdge(img, start, {}, others);
-  ASSERT_TRUE(plain.ok) << plain.reason;
-  ASSERT_TRUE(far.ok) << far.reason;
+  ASSERT_TRUE(plain.ok()) << plain.message;
+  ASSERT_TRUE(far.ok()) << far.message;
   EXPECT_LT((plain.fit.ellipse.center() - truth[4].center()).norm(), 0.01);
   for (const CircleEdgeResult* r : {&empty, &far}) {
     EXPECT_EQ(r->fit.ellipse.cx, plain.fit.ellipse.cx);
@@ -198,8 +198,8 @@ TEST(TightGapRefiner, BorderCircleBetweenNeighboursIsNotPulledTowardsThem) {
   const CircleEdgeResult old_way = RefineCircleEdge(img, start, eo);
   const CircleEdgeResult between =
       RefineCircleEdge(img, start, eo, {truth[0], truth[2], truth[3], truth[4], truth[5]});
-  ASSERT_TRUE(old_way.ok) << old_way.reason;
-  ASSERT_TRUE(between.ok) << between.reason;
+  ASSERT_TRUE(old_way.ok()) << old_way.message;
+  ASSERT_TRUE(between.ok()) << between.message;
   const double old_error = (old_way.fit.ellipse.center() - truth[1].center()).norm();
   const double error = (between.fit.ellipse.center() - truth[1].center()).norm();
   std::printf("border circle: one clearance %.4f px, between neighbours %.4f px\n", old_error,

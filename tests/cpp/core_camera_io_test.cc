@@ -116,7 +116,7 @@ TEST(CameraJson, MetadataUncertaintyViewsProvenanceAndExtraKeysRoundTrip) {
   f.method = "iterate";
   f.views_used = 2;
   f.views_rejected = {{"shots/v3.png", "only 5 circles detected"}};
-  f.uncertainty.ok = true;
+  f.uncertainty.status = CalibrationUncertaintyStatus::kOk;
   f.uncertainty.sigma_px = 0.0123;
   f.uncertainty.num_residuals = 432;
   f.uncertainty.num_free_parameters = 21;
@@ -150,7 +150,7 @@ TEST(CameraJson, MetadataUncertaintyViewsProvenanceAndExtraKeysRoundTrip) {
   ASSERT_EQ(b.views_rejected.size(), 1u);
   EXPECT_EQ(b.views_rejected[0].source, "shots/v3.png");
   EXPECT_EQ(b.views_rejected[0].reason, "only 5 circles detected");
-  ASSERT_TRUE(b.uncertainty.ok);
+  ASSERT_TRUE(b.uncertainty.ok());
   EXPECT_EQ(b.uncertainty.num_residuals, 432);
   EXPECT_EQ(b.uncertainty.num_free_parameters, 21);
   EXPECT_EQ(b.uncertainty.intrinsics_covariance, f.uncertainty.intrinsics_covariance);
@@ -189,7 +189,7 @@ TEST(CameraJson, MinimalHandWrittenFileIsEnough) {
   EXPECT_EQ(f.camera.model(), LensModelId::kPinhole);
   EXPECT_EQ(f.camera.params(), (std::vector<double>{6972.5, 6972.5, 1151.5, 874.5}));
   EXPECT_FALSE(f.rms_px.has_value());
-  EXPECT_FALSE(f.uncertainty.ok);
+  EXPECT_FALSE(f.uncertainty.ok());
   EXPECT_EQ(f.extra_json, "");
   // Writing it back adds no calibration metadata that was not there.
   EXPECT_EQ(CameraJsonString(f).find("rms_px"), std::string::npos);
@@ -290,7 +290,7 @@ TEST(CameraJson, FailedWriteLeavesNoPartialFile) {
   bad.extra_json = R"({"K": 1})";  // would shadow a standard key
   EXPECT_THROW(WriteCameraJson(path, bad), std::invalid_argument);
   bad = good;
-  bad.uncertainty.ok = true;  // covariance of the wrong size
+  bad.uncertainty.status = CalibrationUncertaintyStatus::kOk;  // covariance of the wrong size
   EXPECT_THROW(WriteCameraJson(path, bad), std::invalid_argument);
   EXPECT_THROW(WriteCameraAny(dir + "/missing_dir/camera.json", good), std::runtime_error);
   EXPECT_THROW(WriteCameraAny(dir + "/camera.txt", good), InputError);

@@ -48,7 +48,7 @@ TYPED_TEST(LensModelTest, UnprojectRoundTripWholeImage) {
   double worst = 0.0;
   for (const auto& px : PixelGrid(cam, 40)) {
     const UnprojectResult r = cam.Unproject(px);
-    ASSERT_TRUE(r.ok) << r.reason;
+    ASSERT_TRUE(r.ok()) << r.message;
     const auto back = cam.Project(Eigen::Vector3d(r.normalized.x(), r.normalized.y(), 1.0) * 800.0);
     ASSERT_TRUE(back.has_value());
     worst = std::max(worst, (*back - px).norm());
@@ -148,9 +148,9 @@ TEST(Camera, UnprojectReportsFailureInsteadOfWrongRay) {
   // Strong barrel distortion folds over far outside the image: no ray maps there.
   const Camera cam(LensModelId::kOpenCV5, 1000, 1000, {500, 500, 500, 500, -0.6, 0.0, 0, 0, 0});
   const UnprojectResult r = cam.Unproject({5000.0, 5000.0});
-  EXPECT_FALSE(r.ok);
-  EXPECT_FALSE(r.reason.empty());
-  EXPECT_FALSE(cam.Unproject({NAN, 0.0}).ok);
+  EXPECT_FALSE(r.ok());
+  EXPECT_FALSE(r.message.empty());
+  EXPECT_FALSE(cam.Unproject({NAN, 0.0}).ok());
 }
 
 TEST(Camera, RescaleKeepsPixelCentreConvention) {

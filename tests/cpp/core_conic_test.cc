@@ -6,6 +6,8 @@
 #include <Eigen/Geometry>
 #include <cmath>
 #include <random>
+#include <utility>
+#include <vector>
 
 #include "circlemetry/core/conic.h"
 
@@ -46,7 +48,8 @@ TEST(Conic, EllipseParamsRoundTrip) {
     }
     EXPECT_LT(ConicValue(Q, e.center()), 0.0);
     const auto r = EllipseFromConic(-5.0 * Q);  // scale and sign must not matter
-    ASSERT_TRUE(r.ellipse) << r.reason;
+    ASSERT_TRUE(r.ok()) << r.message;
+    ASSERT_TRUE(r.ellipse);
     EXPECT_NEAR(r.ellipse->cx, e.cx, 1e-9);
     EXPECT_NEAR(r.ellipse->cy, e.cy, 1e-9);
     EXPECT_NEAR(r.ellipse->a, e.a, 1e-9);
@@ -73,14 +76,20 @@ TEST(Conic, RejectsNonEllipses) {
   Conic point = Eigen::Vector3d(1, 1, 0).asDiagonal();
   Conic nan = Conic::Identity();
   nan(1, 2) = nan(2, 1) = std::nan("");
-  for (const Conic& Q : {hyperbola, imaginary, parabola, point, nan, Conic(Conic::Zero())}) {
+  using S = EllipseFromConicStatus;
+  const std::vector<std::pair<Conic, S>> cases = {
+      {hyperbola, S::kNotAnEllipse}, {imaginary, S::kImaginary}, {parabola, S::kNotAnEllipse},
+      {point, S::kDegenerate},       {nan, S::kNonFinite},       {Conic::Zero(), S::kZero}};
+  for (const auto& [Q, status] : cases) {
     const auto r = EllipseFromConic(Q);
+    EXPECT_FALSE(r.ok());
+    EXPECT_EQ(r.status, status) << EnumName(r.status) << ": " << r.message;
     EXPECT_FALSE(r.ellipse);
-    EXPECT_FALSE(r.reason.empty());
+    EXPECT_FALSE(r.message.empty());
     EXPECT_FALSE(IsEllipse(Q));
   }
-  EXPECT_NE(EllipseFromConic(hyperbola).reason.find("hyperbola"), std::string::npos);
-  EXPECT_NE(EllipseFromConic(imaginary).reason.find("imaginary"), std::string::npos);
+  EXPECT_NE(EllipseFromConic(hyperbola).message.find("hyperbola"), std::string::npos);
+  EXPECT_NE(EllipseFromConic(imaginary).message.find("imaginary"), std::string::npos);
   EXPECT_THROW(ConicCenter(parabola), std::invalid_argument);
   EXPECT_THROW(ConicFromEllipse({0, 0, 1, 2, 0}), std::invalid_argument);  // a < b
   EXPECT_THROW(ConicFromEllipse({0, 0, 1, 0, 0}), std::invalid_argument);  // b = 0

@@ -97,7 +97,7 @@ inline cv::Mat RenderDiscBoard(const Camera& cam, const BoardSpec& board, const 
       x = K_inv * Eigen::Vector3d(u, v, 1);
     } else {
       const UnprojectResult un = cam.Unproject({u, v}, 1e-9, 30);
-      if (!un.ok) return Eigen::Vector2d::Constant(NAN);
+      if (!un.ok()) return Eigen::Vector2d::Constant(NAN);
       x << un.normalized, 1;
     }
     const Eigen::Vector3d b = Hn_inv * x;

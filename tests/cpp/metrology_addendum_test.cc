@@ -108,12 +108,31 @@ TEST(GearMeasurementOptions, ValidateNamesTheField) {
             "addendum detector options: threads must be in [0, 1024]");
   EXPECT_EQ(message([](GearMeasurementOptions& o) { o.detector.sector_length_px = 0; }),
             "addendum detector options: sector_length_px must be a positive number");
+  // … and every options struct inside them, each naming itself and the field.
+  EXPECT_EQ(message([](GearMeasurementOptions& o) { o.detector.css.sigma_low = 5.0; }),
+            "CSS options: sigma_low must not exceed sigma_high");
+  EXPECT_EQ(message([](GearMeasurementOptions& o) { o.detector.edge.band_half_width_px = 0; }),
+            "edge intersection options: band_half_width_px must be a positive number, got 0");
+  EXPECT_EQ(message([](GearMeasurementOptions& o) { o.detector.quadratic.block_size = 4; }),
+            "quadratic refinement options: block_size must be odd");
+  EXPECT_EQ(message([](GearMeasurementOptions& o) { o.detector.trace.min_length = 1; }),
+            "edge trace options: min_length must be at least 2, got 1");
+  EXPECT_EQ(message([](GearMeasurementOptions& o) { o.robust.max_leverage = 2.0; }),
+            "robust ellipse options: max_leverage must be in [0, 1], got 2");
+  EXPECT_EQ(message([](GearMeasurementOptions& o) { o.root_circle.min_points = 3; }),
+            "root circle cue options: min_points must be at least 6, got 3");
+  EXPECT_EQ(message([](GearMeasurementOptions& o) { o.root_circle.robust.lmeds_trials = 0; }),
+            "robust ellipse options: lmeds_trials must be at least 1, got 0");
+  EXPECT_EQ(message([](GearMeasurementOptions& o) { o.integrity.max_uncovered_arc_deg = 400; }),
+            "gear integrity options: max_uncovered_arc_deg must be in [0, 360], got 400");
+  EXPECT_EQ(message([](GearMeasurementOptions& o) { o.tooth_tip.max_iterations = 0; }),
+            "tooth-tip fit options: max_iterations must be at least 1, got 0");
 }
 
 TEST(AddendumDetector, CoarseLocalisationFindsTheTipEllipse) {
   const auto& f = Frame5deg();
   const CoarseGearLocation loc = LocateGearCoarse(f.image, TestGear());
-  ASSERT_TRUE(loc.ok) << loc.reason;
+  ASSERT_TRUE(loc.ok()) << loc.message;
   EXPECT_TRUE(loc.dark_gear);
   const EllipseParams& truth = f.truth.addendum_ellipse_ideal;
   EXPECT_LT((loc.tip.center() - truth.center()).norm(), 4.0);
@@ -124,7 +143,7 @@ TEST(AddendumDetector, CoarseLocalisationFindsTheTipEllipse) {
 TEST(AddendumDetector, FindsTwoSubpixelCornersPerVisibleTooth) {
   const auto& f = Frame5deg();
   const AddendumDetection det = DetectAddendumCorners(f.image, TestGear());
-  ASSERT_TRUE(det.ok) << det.reason;
+  ASSERT_TRUE(det.ok()) << det.message;
   const int visible = f.truth.visible_corners();
   ASSERT_GE(visible, 30);
   std::vector<Eigen::Vector2d> pos;
@@ -149,7 +168,7 @@ TEST(AddendumDetector, PaperQuadraticStepIsBiasedIntoTheCorner) {
   AddendumDetectorOptions o;
   o.subpixel = SubpixelMethod::kQuadratic;
   const AddendumDetection det = DetectAddendumCorners(f.image, TestGear(), o);
-  ASSERT_TRUE(det.ok) << det.reason;
+  ASSERT_TRUE(det.ok()) << det.message;
   std::vector<Eigen::Vector2d> pos;
   for (const auto& c : det.corners) pos.push_back(c.position);
   const std::vector<double> e = CornerErrors(pos, f.truth);
@@ -168,7 +187,7 @@ TEST(FitEllipseRobust, IgnoresAQuarterOfGrossOutliers) {
     pts.push_back(p);
   }
   const RobustEllipseResult r = FitEllipseRobust(pts);
-  ASSERT_TRUE(r.ok) << r.reason;
+  ASSERT_TRUE(r.ok()) << r.message;
   EXPECT_EQ(r.num_inliers, 90);
   EXPECT_LT((r.ellipse.center() - truth.center()).norm(), 1e-6);
   EXPECT_NEAR(r.ellipse.a, truth.a, 1e-6);
@@ -203,7 +222,7 @@ TEST(FitEllipseRobust, ALonePointAcrossAGapIsNotReliedOn) {
   EXPECT_NEAR(sum, 5.0, 1e-3);
   EXPECT_GT(h.back(), 0.9);
   const RobustEllipseResult r = FitEllipseRobust(pts);
-  ASSERT_TRUE(r.ok) << r.reason;
+  ASSERT_TRUE(r.ok()) << r.message;
   EXPECT_FALSE(r.inlier.back());
   EXPECT_EQ(r.num_inliers, 70);
   EXPECT_LT((r.ellipse.center() - truth.center()).norm(), 0.5);  // 150° of arc, 0.02 px noise
@@ -215,7 +234,7 @@ TEST(GearMeasurement, CentreAndAxisMatchTheTruthAndBeatTheEllipseCentre) {
   // A fixture prior 1.5° off resolves the two-fold normal ambiguity (candidates ~10° apart).
   o.prior_normal = Eigen::AngleAxisd(1.5 * kDeg, Eigen::Vector3d::UnitX()) * f.truth.normal;
   const GearMeasurement m = MeasureGear(f.image, TestCamera(), TestGear(), o);
-  ASSERT_TRUE(m.ok) << m.error;
+  ASSERT_TRUE(m.ok()) << m.message;
   EXPECT_FALSE(m.ambiguous);
   const double centre_err = (m.center_mm - f.truth.center_mm).norm();
   EXPECT_LT(centre_err, 0.01);
@@ -245,7 +264,7 @@ TEST(GearMeasurement, WorksWithFortyPercentOfTheTeethHidden) {
   GearMeasurementOptions o;
   o.prior_normal = f.truth.normal;
   const GearMeasurement m = MeasureGear(f.image, TestCamera(), TestGear(), o);
-  ASSERT_TRUE(m.ok) << m.error;
+  ASSERT_TRUE(m.ok()) << m.message;
   EXPECT_LT((m.center_mm - f.truth.center_mm).norm(), 0.03);
   EXPECT_LT(AngleDeg(m.normal, f.truth.normal), 0.1);
 }
@@ -264,7 +283,7 @@ TEST(GearMeasurement, ChamferedTipsStillGiveTheAddendumCircle) {
   GearMeasurementOptions mo;
   mo.prior_normal = f.truth.normal;
   const GearMeasurement m = MeasureGear(f.image, TestCamera(), gear, mo);
-  ASSERT_TRUE(m.ok) << m.error;
+  ASSERT_TRUE(m.ok()) << m.message;
   EXPECT_GE(m.corners_used, 40);
   EXPECT_LT((m.center_mm - f.truth.center_mm).norm(), 0.02);
   EXPECT_LT(AngleDeg(m.normal, f.truth.normal), 0.05);
@@ -277,21 +296,21 @@ TEST(GearMeasurement, BadInputGivesAClearErrorNotAWrongPose) {
   cv::Mat empty(f.image.size(), CV_8UC1, cv::Scalar(200));
   cv::randn(empty, 200, 2);
   GearMeasurement m = MeasureGear(empty, camera, TestGear());
-  EXPECT_FALSE(m.ok);
-  EXPECT_NE(m.error.find("no gear"), std::string::npos) << m.error;
+  EXPECT_FALSE(m.ok());
+  EXPECT_NE(m.message.find("no gear"), std::string::npos) << m.message;
   // Wrong tooth count.
   GearSpec wrong_teeth = TestGear();
   wrong_teeth.teeth = 31;
   m = MeasureGear(f.image, camera, wrong_teeth);
-  EXPECT_FALSE(m.ok);
-  EXPECT_NE(m.error.find("does not match"), std::string::npos) << m.error;
+  EXPECT_FALSE(m.ok());
+  EXPECT_NE(m.message.find("does not match"), std::string::npos) << m.message;
   // Wrong diameter: the gear would be 20× farther than it can be.
   GearSpec wrong_diameter = TestGear();
   wrong_diameter.addendum_diameter_mm *= 20;
   wrong_diameter.module_mm = TestGear().EffectiveModule() * 20;
   m = MeasureGear(f.image, camera, wrong_diameter);
-  EXPECT_FALSE(m.ok);
-  EXPECT_NE(m.error.find("diameter"), std::string::npos) << m.error;
+  EXPECT_FALSE(m.ok());
+  EXPECT_NE(m.message.find("diameter"), std::string::npos) << m.message;
   // A camera for another image size.
   const Camera full = synth::PresetCamera(synth::CameraPreset::kPaperMild);
   EXPECT_THROW(MeasureGear(f.image, full, TestGear()), InputError);

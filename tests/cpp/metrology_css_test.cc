@@ -154,13 +154,13 @@ TEST(SubpixelCorner, QuadraticPeakOfAnExactQuadraticIsItsMaximum) {
       r[row][col] = 5 - x * x - 2 * y * y + 0.5 * x * y;
     }
   const QuadraticPeak p = FitQuadraticPeak3x3(r);
-  ASSERT_TRUE(p.ok);
+  ASSERT_TRUE(p.ok());
   EXPECT_NEAR(p.offset.x(), 0.3, 1e-12);
   EXPECT_NEAR(p.offset.y(), -0.2, 1e-12);
   // A minimum is no peak.
   for (auto& row : r)
     for (double& v : row) v = -v;
-  EXPECT_FALSE(FitQuadraticPeak3x3(r).ok);
+  EXPECT_FALSE(FitQuadraticPeak3x3(r).ok());
 }
 
 // A dark wedge with its vertex at a sub-pixel position: tip land along `a`, flank along `b`.
@@ -192,10 +192,10 @@ TEST(SubpixelCorner, EdgeIntersectionRecoversTheVertexFarBetterThanTheQuadratic)
     b.length_px = 25;
     const Eigen::Vector2d start = w.vertex + Eigen::Vector2d(0.6, -0.7);  // CSS-like pixel error
     const EdgeIntersectionResult e = RefineCornerByEdgeIntersection(w.image, start, a, b);
-    ASSERT_TRUE(e.ok) << e.reason;
+    ASSERT_TRUE(e.ok()) << e.message;
     worst_edge = std::max(worst_edge, (e.position - w.vertex).norm());
     const QuadraticRefineResult q = RefineCornerQuadratic(w.image, start);
-    ASSERT_TRUE(q.ok);
+    ASSERT_TRUE(q.ok());
     sum_quad += (q.position - w.vertex).norm();
     ++n;
   }
@@ -224,7 +224,7 @@ TEST(SubpixelCorner, EdgeIntersectionUsesAKnownArmCurvature) {
   flank.length_px = 30;
   const EdgeIntersectionResult e =
       RefineCornerByEdgeIntersection(img, vertex + Eigen::Vector2d(0.5, 0.5), tip, flank);
-  ASSERT_TRUE(e.ok) << e.reason;
+  ASSERT_TRUE(e.ok()) << e.message;
   EXPECT_LT((e.position - vertex).norm(), 0.01);
 }
 

@@ -47,7 +47,7 @@ TEST(DefaultData, AllThreeQuarterScaleFramesMeasureToMicrometres) {
     // The README's job has no prior: every frame must still be measured (at 4° the two normals
     // stay ambiguous, so both are reported and one of them is the truth).
     const GearMeasurement no_prior = MeasureGear(f.image, camera, gear);
-    ASSERT_TRUE(no_prior.ok) << "frame " << i << ": " << no_prior.error;
+    ASSERT_TRUE(no_prior.ok()) << "frame " << i << ": " << no_prior.message;
     EXPECT_GT(no_prior.corners_used, 180) << "frame " << i;  // of 232 tip corners
     EXPECT_GT(no_prior.detection.scale.pitch, 40.0);
     EXPECT_LT(no_prior.detection.scale.pitch, 48.0);
@@ -61,7 +61,7 @@ TEST(DefaultData, AllThreeQuarterScaleFramesMeasureToMicrometres) {
     const Eigen::Vector3d side = f.truth.normal.unitOrthogonal();
     o.prior_normal = Eigen::AngleAxisd(0.3 * 4.0 * kDeg, side) * f.truth.normal;
     const GearMeasurement m = MeasureGear(f.image, camera, gear, o);
-    ASSERT_TRUE(m.ok) << "frame " << i << ": " << m.error;
+    ASSERT_TRUE(m.ok()) << "frame " << i << ": " << m.message;
     EXPECT_FALSE(m.ambiguous);
     const double centre_err = (m.center_mm - f.truth.center_mm).norm();
     const double normal_err = AngleDeg(m.normal, f.truth.normal);
@@ -91,8 +91,8 @@ TEST(DefaultData, ASphereTargetFrameIsNoGear) {
   cv::circle(image, cv::Point(1590, 900), 56, cv::Scalar(230), cv::FILLED, cv::LINE_AA);
   cv::GaussianBlur(image, image, cv::Size(0, 0), 0.7);
   const GearMeasurement m = MeasureGear(image, camera, gear);
-  ASSERT_FALSE(m.ok);
-  EXPECT_NE(m.error.find("no gear found"), std::string::npos) << m.error;
+  ASSERT_FALSE(m.ok());
+  EXPECT_NE(m.message.find("no gear found"), std::string::npos) << m.message;
 }
 
 }  // namespace

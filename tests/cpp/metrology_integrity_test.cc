@@ -112,7 +112,7 @@ TEST(GearIntegrity, NominalFramePassesEveryCheckAndReportsTheImaging) {
   const QuarterScene sc;
   const synth::GearFrame f = sc.Render(sc.gear);
   const GearMeasurement m = sc.Measure(f, sc.gear);
-  ASSERT_TRUE(m.ok) << m.error;
+  ASSERT_TRUE(m.ok()) << m.message;
   for (const IntegrityCheck& c : m.integrity.checks)
     EXPECT_TRUE(c.passed) << c.name << ": " << c.detail;
   // The rendered PSF is σ 0.5 px; the edge model measures it (the pixel footprint is separate).
@@ -130,9 +130,9 @@ TEST(GearIntegrity, SpecOneToothOffIsRefusedByTheToothCount) {
     GearSpec wrong = sc.gear;
     wrong.teeth += dz;
     const GearMeasurement m = sc.Measure(f, wrong);
-    EXPECT_FALSE(m.ok) << "teeth " << wrong.teeth;
-    EXPECT_EQ(m.refused_by, "teeth_count") << m.error;
-    EXPECT_NE(m.error.find("does not match"), std::string::npos) << m.error;
+    EXPECT_FALSE(m.ok()) << "teeth " << wrong.teeth;
+    EXPECT_EQ(m.refused_by, "teeth_count") << m.message;
+    EXPECT_NE(m.message.find("does not match"), std::string::npos) << m.message;
   }
 }
 
@@ -143,7 +143,7 @@ TEST(GearIntegrity, HeavyBlurIsMeasuredByTheWholeTipModelAndBeyondTheEnvelopeRef
   sc.render.imaging.blur_sigma_px = 2.5;
   const synth::GearFrame f = sc.Render(sc.gear);
   const GearMeasurement m = sc.Measure(f, sc.gear);
-  ASSERT_TRUE(m.ok) << m.error;
+  ASSERT_TRUE(m.ok()) << m.message;
   EXPECT_TRUE(m.whole_tooth_tip_model);
   EXPECT_NEAR(m.blur_px, 2.5, 0.15);
   EXPECT_LT(CentreError(m, f), std::max(3 * CentreSigma(m), 0.003));
@@ -152,8 +152,8 @@ TEST(GearIntegrity, HeavyBlurIsMeasuredByTheWholeTipModelAndBeyondTheEnvelopeRef
   sc.render.imaging.blur_sigma_px = 5.0;
   const synth::GearFrame f5 = sc.Render(sc.gear);
   const GearMeasurement m5 = sc.Measure(f5, sc.gear);
-  EXPECT_FALSE(m5.ok);
-  EXPECT_FALSE(m5.error.empty());
+  EXPECT_FALSE(m5.ok());
+  EXPECT_FALSE(m5.message.empty());
 }
 
 // A 10 px linear smear (inside the envelope): the isotropic whole-tip model's σ swung by ~30 %
@@ -167,7 +167,7 @@ TEST(GearIntegrity, TenPixelMotionIsMeasuredWithTheAnisotropicPsf) {
   sc.render.imaging.motion_angle_deg = 125.0;
   const synth::GearFrame f = sc.Render(sc.gear);
   const GearMeasurement m = sc.Measure(f, sc.gear);
-  ASSERT_TRUE(m.ok) << m.error;
+  ASSERT_TRUE(m.ok()) << m.message;
   EXPECT_TRUE(m.whole_tooth_tip_model);
   ASSERT_TRUE(m.blur_anisotropic);
   EXPECT_NEAR(m.blur_direction_deg, 125.0, 3.0);
@@ -187,7 +187,7 @@ TEST(GearIntegrity, TwelveBitDataGiveTheEightBitResultWithinSigma) {
   QuarterScene sc;
   const synth::GearFrame f8 = sc.Render(sc.gear);
   const GearMeasurement m8 = sc.Measure(f8, sc.gear);
-  ASSERT_TRUE(m8.ok) << m8.error;
+  ASSERT_TRUE(m8.ok()) << m8.message;
   for (const synth::BitAlign align : {synth::BitAlign::kRight, synth::BitAlign::kLeft}) {
     QuarterScene s12 = sc;
     s12.render.imaging.bit_depth = 12;
@@ -197,7 +197,7 @@ TEST(GearIntegrity, TwelveBitDataGiveTheEightBitResultWithinSigma) {
     const synth::GearFrame f12 = s12.Render(sc.gear);
     ASSERT_EQ(f12.image.type(), CV_16UC1);
     const GearMeasurement m12 = s12.Measure(f12, sc.gear);
-    ASSERT_TRUE(m12.ok) << m12.error;
+    ASSERT_TRUE(m12.ok()) << m12.message;
     EXPECT_EQ(m12.detection.coarse.levels.data_bits, align == synth::BitAlign::kRight ? 12 : 16);
     EXPECT_LT((m12.center_mm - m8.center_mm).norm(),
               3 * std::hypot(CentreSigma(m8), CentreSigma(m12)));
@@ -210,7 +210,7 @@ TEST(GearIntegrity, ADarkSurroundDoesNotDecideThePolarity) {
   sc.render.fixtures = synth::FrameSurround(sc.camera.width(), sc.camera.height(), 40, 0.03);
   const synth::GearFrame f = sc.Render(sc.gear);
   const GearMeasurement m = sc.Measure(f, sc.gear);
-  ASSERT_TRUE(m.ok) << m.error;
+  ASSERT_TRUE(m.ok()) << m.message;
   EXPECT_TRUE(m.detection.coarse.dark_gear);
   EXPECT_LT(CentreError(m, f), std::max(3 * CentreSigma(m), 0.003));
 }
@@ -227,7 +227,7 @@ TEST(GearIntegrity, AnOccluderJoiningTheGearToADarkSurroundIsCutOff) {
   occ.outer_margin_mm = 400.0;  // the plate runs out of the frame
   const synth::GearFrame f = sc.Render(sc.gear, occ);
   const GearMeasurement m = sc.Measure(f, sc.gear);
-  ASSERT_TRUE(m.ok) << m.error;
+  ASSERT_TRUE(m.ok()) << m.message;
   EXPECT_GT(m.corners_used, 60);
   EXPECT_LT(CentreError(m, f), std::max(3 * CentreSigma(m), 0.003));
   EXPECT_LT(CentreError(m, f), 0.05);
@@ -243,7 +243,7 @@ TEST(GearIntegrity, ChamferedAndRoundedTipsYieldTheSharpCornersOnTheAddendumCirc
     (chamfer ? part.tip_chamfer_mm : part.tip_round_mm) = 0.2;
     const synth::GearFrame f = sc.Render(part);
     const GearMeasurement m = sc.Measure(f, part);
-    ASSERT_TRUE(m.ok) << (chamfer ? "chamfer: " : "round: ") << m.error;
+    ASSERT_TRUE(m.ok()) << (chamfer ? "chamfer: " : "round: ") << m.message;
     EXPECT_GT(m.corners_used, 40) << chamfer;
     EXPECT_LT(CentreError(m, f), std::max(3 * CentreSigma(m), 0.003)) << chamfer;
     EXPECT_LT(CentreError(m, f), 0.03) << chamfer;
@@ -265,7 +265,7 @@ TEST(GearIntegrity, FineTeethAreMeasuredOnAResampledCropInFramePixels) {
   fine.teeth = 340;
   const synth::GearFrame f = sc.Render(fine);
   const GearMeasurement m = sc.Measure(f, fine);
-  ASSERT_TRUE(m.ok) << m.error;
+  ASSERT_TRUE(m.ok()) << m.message;
   EXPECT_EQ(m.resampling, 3);
   EXPECT_GT(m.corners_used, 400);
   EXPECT_LT(CentreError(m, f), std::max(3 * CentreSigma(m), 0.003));
@@ -293,10 +293,10 @@ TEST(GearIntegrity, AGearMostlyOutsideTheFrameIsRefusedOrWithinSigma) {
   sc.pose.t += Eigen::Vector3d(-150, 0, 0);
   const synth::GearFrame f = sc.Render(sc.gear);
   const GearMeasurement m = sc.Measure(f, sc.gear);
-  if (m.ok) {
+  if (m.ok()) {
     EXPECT_LT(CentreError(m, f), std::max(3 * CentreSigma(m), 0.003));
   } else {
-    EXPECT_FALSE(m.error.empty());
+    EXPECT_FALSE(m.message.empty());
   }
 }
 
@@ -306,7 +306,8 @@ TEST(GearIntegrity, AnUnspecifiedPressureAngleIsMeasuredFromTheCornerPairs) {
   part.pressure_angle_deg = 25.0;  // the spec keeps 20°
   const synth::GearFrame f = sc.Render(part);
   const GearMeasurement m = sc.Measure(f, sc.gear);
-  if (!m.ok) GTEST_SKIP() << "refused: " << m.error;  // refusing is allowed, a wrong pose is not
+  if (!m.ok())
+    GTEST_SKIP() << "refused: " << m.message;  // refusing is allowed, a wrong pose is not
   EXPECT_NEAR(m.integrity.tip_half_angle_rad / part.TipHalfAngle(), 1.0, 0.1);
   EXPECT_LT(CentreError(m, f), std::max(3 * CentreSigma(m), 0.003));
   bool warned = false;

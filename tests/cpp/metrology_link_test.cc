@@ -6,6 +6,7 @@
 #include <Eigen/Dense>
 #include <cmath>
 #include <cstdlib>
+#include <functional>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -69,7 +70,7 @@ TEST(SphereTarget, CentreFromExactConeIsExact) {
     const double tolerance = std::max(1e-9, 10.0 * 2.2e-16 / tan2 * C.norm());
     const Conic Q = (u(rng) < 0.5 ? -1.0 : 1.0) * SphereConeInPixels(K, C, R);
     const SphereCenterResult s = SphereCenterFromConic(Q, K, R);
-    ASSERT_TRUE(s.ok) << s.reason;
+    ASSERT_TRUE(s.ok()) << s.message;
     EXPECT_LT((s.center_mm - C).norm(), tolerance) << "trial " << trial;
     worst_ratio = std::max(worst_ratio, (s.center_mm - C).norm() / tolerance);
     if (C.norm() < 1000.0 && R > 12.0) {
@@ -97,7 +98,7 @@ TEST(SphereTarget, EllipseCentreIsEccentric) {
   const Eigen::Vector3d e = Q.inverse() * Eigen::Vector3d::UnitZ();
   const Eigen::Vector2d ellipse_center = e.head<2>() / e.z();
   const SphereCenterResult s = SphereCenterFromConic(Q, K, R);
-  ASSERT_TRUE(s.ok);
+  ASSERT_TRUE(s.ok());
   const double shift = ellipse_center.x() - s.center_px.x();
   const double predicted =
       2000.0 * (R / D) * (R / D) * std::tan(alpha) / std::pow(std::cos(alpha), 2);
@@ -109,12 +110,42 @@ TEST(SphereTarget, BadInputs) {
   const Eigen::Matrix3d K = TestK();
   Conic hyperbola = Conic::Zero();
   hyperbola.diagonal() << 1.0, -1.0, -100.0;
-  EXPECT_FALSE(SphereCenterFromConic(hyperbola, K, 10).ok);
-  EXPECT_FALSE(SphereCenterFromConic(Conic::Identity(), K, 10).ok);
-  EXPECT_FALSE(SphereCenterFromConic(Conic::Zero(), K, 10).reason.empty());
+  EXPECT_FALSE(SphereCenterFromConic(hyperbola, K, 10).ok());
+  EXPECT_FALSE(SphereCenterFromConic(Conic::Identity(), K, 10).ok());
+  EXPECT_FALSE(SphereCenterFromConic(Conic::Zero(), K, 10).message.empty());
   EXPECT_THROW(SphereCenterFromConic(SphereConeInPixels(K, {0, 0, 500}, 10), K, 0.0), InputError);
   EXPECT_THROW(ImageOfSphere(K, {0, 0, 5}, 10), InputError);
   EXPECT_THROW(EstimateSphereCenter({{0, 0}, {1, 1}}, K, 10), InputError);
+  // Each failure has its own status.
+  EXPECT_EQ(SphereCenterFromConic(Conic::Zero(), K, 10).status, SphereCenterStatus::kBadConic);
+  EXPECT_EQ(SphereCenterFromConic(hyperbola, K, 10).status, SphereCenterStatus::kNotAnEllipse);
+}
+
+TEST(TrackerLink, OptionsAreValidatedBeforeAnyWork) {
+  const Eigen::Matrix3d K = TestK();
+  const std::vector<TrackerTarget> targets = {
+      {"a", 19.05, {0, 0, 0}}, {"b", 19.05, {100, 0, 0}}, {"c", 19.05, {0, 100, 0}}};
+  auto message = [&](const std::function<void(LinkTrackerOptions&)>& set) -> std::string {
+    LinkTrackerOptions o;
+    set(o);
+    try {
+      LinkTrackerFromSilhouettes({}, K, targets, o);
+    } catch (const InputError& e) {
+      return e.what();
+    }
+    return "no error";
+  };
+  EXPECT_EQ(message([](LinkTrackerOptions& o) { o.detector.min_radius_px = -1; }),
+            "sphere detector options: min_radius_px must be a positive number, got -1");
+  EXPECT_EQ(message([](LinkTrackerOptions& o) { o.matching.min_rms_ratio = 0.5; }),
+            "point match options: min_rms_ratio must be in [1, 1e+09], got 0.5");
+  EXPECT_EQ(message([](LinkTrackerOptions& o) { o.tracker_sigma_mm = std::nan(""); }),
+            "tracker link options: tracker_sigma_mm must be a number ≥ 0, got nan");
+  // Valid options reach the data: no silhouettes is a status, not an exception.
+  LinkTrackerOptions valid;
+  const LinkTrackerResult r = LinkTrackerFromSilhouettes({}, K, targets, valid);
+  EXPECT_EQ(r.status, LinkTrackerStatus::kTooFewSpheres) << r.message;
+  EXPECT_FALSE(r.ok());
 }
 
 TEST(AbsoluteOrientation, ThreeSpheresGiveTheUniqueExactTransform) {
@@ -374,7 +405,7 @@ TEST(SphereDetection, FindsRenderedSpheresAndRecoversCentres) {
         EXPECT_NEAR(d.blur_sigma_px, std::sqrt(0.8 * 0.8 + 1.0 / 12.0), 0.15);
       }
       const SphereCenterEstimate e = EstimateSphereCenter(d.edge_ideal_px, camera.K(), 12.7);
-      EXPECT_TRUE(e.ok()) << e.center.reason;
+      EXPECT_TRUE(e.ok()) << e.center.message;
       const Sphere* nearest = &spheres[0];
       for (const Sphere& s : spheres) {
         if ((e.center.center_mm - s.center).norm() <
@@ -420,7 +451,7 @@ TEST(TrackerLinkAcceptance, GearPoseInTrackerFrameFromRenderedSpheres) {
   }
   const cv::Mat img = RenderSpheres(camera, spheres, 0.8);
   const LinkTrackerResult r = LinkTrackerFromImage(img, camera, targets);
-  ASSERT_TRUE(r.ok) << r.message;
+  ASSERT_TRUE(r.ok()) << r.message;
   EXPECT_EQ(r.link.targets.size(), 3u);
   for (size_t i = 0; i < r.link.targets.size(); ++i) {
     const auto& t = r.link.targets[i];

@@ -96,7 +96,7 @@ TEST(CirclePose, GearSizedEllipseAtFullScale) {
     const Eigen::Vector3d C(3.0, -2.0, 800.0), n = TiltedNormal(tilt_deg * kDeg, 0.4);
     const Conic Q = ImageOfCircle3d(K, C, n, r);
     const EllipseFromConicResult e = EllipseFromConic(Q);
-    ASSERT_TRUE(e.ellipse.has_value()) << e.reason;
+    ASSERT_TRUE(e.ellipse.has_value()) << e.message;
     EXPECT_GT(e.ellipse->a, 3200.0);
     // The size of the problem: relative to the Frobenius-normalised conic, the 2×2 determinant.
     const Conic Qp = Q / Q.norm();

@@ -63,7 +63,7 @@ void ExpectResolvedWithoutPrior(double hide_fraction, const std::vector<double>&
           synth::RenderGearFrame(camera, gear, pose, occ, QuarterScaleRender(21 + f), f);
       ++f;
       const GearMeasurement m = MeasureGear(fr.image, camera, gear);
-      ASSERT_TRUE(m.ok) << m.error;
+      ASSERT_TRUE(m.ok()) << m.message;
       EXPECT_FALSE(m.ambiguous) << m.disambiguation;
       EXPECT_EQ(m.chosen, TrueCandidate(m.pose, fr.truth.normal)) << m.disambiguation;
       EXPECT_LT(AngleDeg(m.normal, fr.truth.normal), max_normal_deg);
@@ -90,7 +90,7 @@ void ExpectResolvedWithoutPrior(double hide_fraction, const std::vector<double>&
       GearMeasurementOptions off;
       off.use_root_circle = false;
       const GearMeasurement before = MeasureGear(fr.image, camera, gear, off);
-      ASSERT_TRUE(before.ok) << before.error;
+      ASSERT_TRUE(before.ok()) << before.message;
       if (tilt < 5.5) {
         EXPECT_TRUE(before.ambiguous) << before.disambiguation;
       } else if (!before.ambiguous) {
@@ -130,8 +130,8 @@ TEST(RootCircle, SectorSubsetFallsBackToTheWholeRing) {
   whole.root_max_sectors = 0;
   const GearMeasurement a = MeasureGear(fr.image, camera, gear, subset);
   const GearMeasurement b = MeasureGear(fr.image, camera, gear, whole);
-  ASSERT_TRUE(a.ok) << a.error;
-  ASSERT_TRUE(b.ok) << b.error;
+  ASSERT_TRUE(a.ok()) << a.message;
+  ASSERT_TRUE(b.ok()) << b.message;
   ASSERT_GT(b.root_corners_px.size(), 50u);
   auto sorted = [](std::vector<Eigen::Vector2d> v) {
     std::sort(v.begin(), v.end(), [](const Eigen::Vector2d& p, const Eigen::Vector2d& q) {

@@ -42,7 +42,7 @@ TEST(TiltedGear, TenDegreesWithFortyPercentHiddenAtQuarterScale) {
     o.prior_normal =
         Eigen::AngleAxisd(3.0 * kDeg, fr.truth.normal.unitOrthogonal()) * fr.truth.normal;
     const GearMeasurement m = MeasureGear(fr.image, camera, gear, o);
-    ASSERT_TRUE(m.ok) << "frame " << f << ": " << m.error;
+    ASSERT_TRUE(m.ok()) << "frame " << f << ": " << m.message;
     const double err = (m.center_mm - fr.truth.center_mm).norm();
     const double sigma = std::sqrt(m.covariance.center_cov_mm2.trace());
     // Measured 0.003–0.021 mm with σ 0.008–0.016 mm; the fit is one face, not a mixture.
@@ -79,7 +79,7 @@ TEST(TiltedGear, RoundedTipsMeasureTheVirtualSharpCorners) {
     o.prior_normal =
         Eigen::AngleAxisd(3.0 * kDeg, fr.truth.normal.unitOrthogonal()) * fr.truth.normal;
     const GearMeasurement m = MeasureGear(fr.image, camera, gear, o);
-    ASSERT_TRUE(m.ok) << "frame " << f << ": " << m.error;
+    ASSERT_TRUE(m.ok()) << "frame " << f << ": " << m.message;
     const double err = (m.center_mm - fr.truth.center_mm).norm();
     EXPECT_LT(err, 0.04) << "frame " << f;
     EXPECT_LT(std::acos(std::min(1.0, m.normal.dot(fr.truth.normal))) / kDeg, 0.05);

@@ -96,7 +96,7 @@ TEST(ToothTip, RecoversTheSharpCornersOfABlurredTipItWasNotToldAbout) {
   const TipScene sc;
   const cv::Mat img = sc.Render(GaussianKernel(Eigen::Matrix2d::Identity() * 4.0, TipScene::S));
   const ToothTipFit fit = sc.Fit(img);
-  ASSERT_TRUE(fit.ok) << fit.reason;
+  ASSERT_TRUE(fit.ok()) << fit.message;
   EXPECT_NEAR(fit.sigma_px, 2.0, 0.1);
   EXPECT_LT((fit.low_corner - sc.cl).norm(), 0.05) << fit.low_corner.transpose();
   EXPECT_LT((fit.high_corner - sc.cr).norm(), 0.05) << fit.high_corner.transpose();
@@ -138,11 +138,11 @@ TEST(ToothTip, AnisotropicPsfGivesTheSharpCornersWhereTheIsotropicModelIsOff) {
   const Eigen::Matrix2d cov = Covariance(2.6, 0.6, 30 * kPi / 180);
   const cv::Mat img = sc.Render(GaussianKernel(cov, TipScene::S));
   const ToothTipFit aniso = sc.Fit(img, Excess(cov), 1.5);
-  ASSERT_TRUE(aniso.ok) << aniso.reason;
+  ASSERT_TRUE(aniso.ok()) << aniso.message;
   EXPECT_NEAR(aniso.sigma_px, std::sqrt(0.5 * cov.trace()), 0.05);
   EXPECT_LT(sc.CornerError(aniso), 0.03);
   const ToothTipFit iso = sc.Fit(img, Eigen::Vector2d::Zero(), 1.5);
-  ASSERT_TRUE(iso.ok) << iso.reason;
+  ASSERT_TRUE(iso.ok()) << iso.message;
   EXPECT_GT(sc.CornerError(iso), 0.15);
   std::printf(
       "anisotropic Gaussian PSF: corners off by %.3f px (anisotropic model), %.3f px "
@@ -171,8 +171,8 @@ TEST(ToothTip, BoxSmearAgainstItsMatchedGaussianBiasesCornersLittle) {
     const Eigen::Matrix2d cov = Covariance(L / std::sqrt(12.0), 0.0, a);
     const ToothTipFit iso = sc.Fit(img, Eigen::Vector2d::Zero(), 1.5);
     const ToothTipFit fit = sc.Fit(img, Excess(cov), 1.5);
-    ASSERT_TRUE(fit.ok) << fit.reason;
-    ASSERT_TRUE(iso.ok) << iso.reason;
+    ASSERT_TRUE(fit.ok()) << fit.message;
+    ASSERT_TRUE(iso.ok()) << iso.message;
     std::printf(
         "box smear %.0f px at %.0f deg: corners off by %.3f px with the matched Gaussian "
         "(σ %.2f px), %.3f px with the isotropic model\n",
@@ -199,7 +199,7 @@ TEST(ToothTip, RefinementOfARenderedGearIsBitIdenticalForAnyThreadCount) {
   AddendumDetectorOptions det_options;
   det_options.threads = 1;
   const AddendumDetection det = DetectAddendumCorners(frame.image, gear, det_options);
-  ASSERT_TRUE(det.ok) << det.reason;
+  ASSERT_TRUE(det.ok()) << det.message;
   ASSERT_GT(det.corners.size(), 20u);
   ToothTipFitOptions options;
   options.min_contrast = det_options.edge.min_contrast / det.coarse.levels.to8();
@@ -231,7 +231,7 @@ TEST(ToothTip, RefinementOfARenderedGearIsBitIdenticalForAnyThreadCount) {
     return MeasureGear(frame.image, camera, gear, o);
   };
   const GearMeasurement m1 = measure(1), m3 = measure(3);
-  ASSERT_TRUE(m1.ok) << m1.error;
+  ASSERT_TRUE(m1.ok()) << m1.message;
   EXPECT_TRUE(m1.whole_tooth_tip_model);
   EXPECT_EQ(m1.center_mm, m3.center_mm);
   EXPECT_EQ(m1.normal, m3.normal);

@@ -843,7 +843,7 @@ TEST(SynthGearEnvelope, IlluminationAndGlintsRenderWhereTheySayAndAreRecorded) {
   EXPECT_DOUBLE_EQ(j["gear"]["profile_shift"].get<double>(), 0.0);
   // JPEG needs 8-bit output.
   o.file_format = "jpeg";
-  EXPECT_THROW(ValidateGearRenderOptions(o), InputError);
+  EXPECT_THROW(o.Validate(), InputError);
 }
 
 }  // namespace

@@ -74,7 +74,7 @@ TEST(SynthRender, FrontoParallelDiscCentroidAndEllipseCentreWithin2mpx) {
   guess.cy = truth.y() - 0.6;
   guess.a = guess.b = 6972.5 * 4.0 / 400.0 + 0.5;
   const CircleEdgeResult edge = RefineCircleEdge(img, guess);
-  ASSERT_TRUE(edge.ok) << edge.reason;
+  ASSERT_TRUE(edge.ok()) << edge.message;
   EXPECT_LT((edge.fit.ellipse.center() - truth).norm(), 0.002)
       << edge.fit.ellipse.center().transpose() << " vs " << truth.transpose();
   // The area is right too: π r² to the rasteriser's accuracy (not just a symmetric blob).
@@ -349,19 +349,19 @@ TEST(SynthOutput, BitDepthContainersHoldTheValuesTheyShould) {
   bad.bit_depth = 12;
   bad.container_bits = 8;
   try {
-    ValidateImagingOptions(bad);
+    bad.Validate();
     ADD_FAILURE() << "a 12-bit depth in an 8-bit container was accepted";
   } catch (const std::invalid_argument& e) {
     EXPECT_NE(std::string(e.what()).find("container_bits"), std::string::npos) << e.what();
   }
   bad = ImagingOptions{};
   bad.bit_depth = 11;
-  EXPECT_THROW(ValidateImagingOptions(bad), std::invalid_argument);
+  EXPECT_THROW(bad.Validate(), std::invalid_argument);
   bad = ImagingOptions{};
   bad.psf = PsfKind::kDisc;
   bad.disc_radius_px = 0.0;
   try {
-    ValidateImagingOptions(bad);
+    bad.Validate();
     ADD_FAILURE() << "a zero disc radius was accepted";
   } catch (const std::invalid_argument& e) {
     EXPECT_NE(std::string(e.what()).find("disc_radius_px"), std::string::npos) << e.what();

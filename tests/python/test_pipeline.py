@@ -64,7 +64,7 @@ def test_calibration_uncertainty_and_saving(quarter_camera: cm.Camera, tmp_path:
         views.append(cm.ViewObservations(v.indices, noisy, v.image_size, v.source))
     calib = cm.calibrate(views, BOARD, "exact")
     u = calib.uncertainty
-    assert u.ok, u.reason
+    assert u.ok, u.message
     assert u.sigma_px == pytest.approx(0.02, rel=0.15)
     assert u.intrinsics_covariance.shape == (9, 9) and u.intrinsics_stddev[0] > 0
     assert {p.where for p in u.projection} >= {"center"}

@@ -31,7 +31,7 @@ def synthetic_calibration() -> tuple[cm.CalibrationResult, cm.BoardSpec, list[cm
         views.append(cm.ViewObservations(np.arange(len(centers)), q, cam.image_size, f"view{k}"))
     result = cm.calibrate_views(views, board, cam.image_size, method="mrcal")
     assert result.ok, result.message
-    assert result.uncertainty.ok, result.uncertainty.reason
+    assert result.uncertainty.ok, result.uncertainty.message
     return result, board, views
 
 
@@ -119,6 +119,6 @@ def test_projection_uncertainty_over_pixels_matches_the_stored_rows() -> None:
     np.testing.assert_allclose(full[:n, :n], result.uncertainty.intrinsics_covariance)
     assert np.all(np.linalg.eigvalsh(full) > 0)
     far = result.projection_uncertainty([[-1e6, -1e6]], depth_mm=500.0)[0]
-    assert not far.ok and far.reason
+    assert not far.ok and far.status == "no_ray" and far.message
     with pytest.raises(ValueError, match="depth_mm"):
         result.projection_uncertainty([[10.0, 10.0]], depth_mm=-1.0)

@@ -27,6 +27,9 @@ struct BlobCandidateOptions {
   double min_ellipse_area_ratio = 0.80;
   double max_ellipse_area_ratio = 1.15;
   double max_axis_ratio = 6.0;  // a/b of the moment ellipse
+
+  // Throws InputError naming the first field out of range.
+  void Validate() const;
 };
 
 struct BlobCandidate {

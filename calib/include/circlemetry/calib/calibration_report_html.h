@@ -44,6 +44,9 @@ struct HtmlReportOptions {
   CalibrationWarningOptions warnings;
   std::string title = "Calibration report";
   std::string command_line;  // shown under the title when not empty
+
+  // Throws InputError naming the first field out of range.
+  void Validate() const;
 };
 
 // Projection uncertainty (uncertainty.h: ProjectionUncertaintyAtPixels, both rules) on a

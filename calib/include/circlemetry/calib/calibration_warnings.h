@@ -88,6 +88,9 @@ struct CalibrationWarningOptions {
   // from calling a view 10 % worse an outlier.
   double outlier_mad_factor = 5.0;
   double outlier_min_ratio = 1.5;
+
+  // Throws InputError naming the first field out of range.
+  void Validate() const;
 };
 
 // Observed circle centres of the used views counted on a grid of image cells. The grid spans the

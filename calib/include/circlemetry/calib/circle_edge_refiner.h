@@ -15,6 +15,7 @@
 
 #include "circlemetry/core/conic.h"
 #include "circlemetry/core/ellipse_fit.h"
+#include "circlemetry/core/enum_names.h"
 #include "circlemetry/core/gray_levels.h"
 
 namespace circlemetry {
@@ -54,16 +55,43 @@ struct CircleEdgeOptions {
   double max_fit_rms_px = 0.6;     // after outlier removal; larger means "not an ellipse"
   double max_fit_rms_rel = 0.02;   //   … or above this fraction of the semi-minor axis
   double min_inlier_fraction = 0.6;
+
+  // Throws InputError naming the first field out of range.
+  void Validate() const;
+};
+
+enum class CircleEdgeStatus {
+  kOk,
+  kDiverged,              // the contour left the candidate or lost its shape
+  kTooFewProfiles,        // too few edge profiles inside the image
+  kLowContrast,           // the edge is below the contrast floor
+  kInconsistentProfiles,  // the profiles disagree (contrast varies, too many outliers)
+  kFitFailed,             // the ellipse fit on the edge points failed
+  kNotElliptic,           // the contour is not an ellipse within the RMS limit
+};
+template <>
+struct EnumNameTable<CircleEdgeStatus> {
+  static constexpr std::string_view kWhat = "circle edge status";
+  static constexpr std::array<std::pair<CircleEdgeStatus, std::string_view>, 7> kNames = {{
+      {CircleEdgeStatus::kOk, "ok"},
+      {CircleEdgeStatus::kDiverged, "diverged"},
+      {CircleEdgeStatus::kTooFewProfiles, "too_few_profiles"},
+      {CircleEdgeStatus::kLowContrast, "low_contrast"},
+      {CircleEdgeStatus::kInconsistentProfiles, "inconsistent_profiles"},
+      {CircleEdgeStatus::kFitFailed, "fit_failed"},
+      {CircleEdgeStatus::kNotElliptic, "not_elliptic"},
+  }};
 };
 
 struct CircleEdgeResult {
-  bool ok = false;
-  std::string reason;                        // why not, when !ok
+  CircleEdgeStatus status = CircleEdgeStatus::kDiverged;
+  std::string message;                       // why not, when !ok()
   EllipseFitResult fit;                      // final HyperLS fit on the inlier points
   std::vector<Eigen::Vector2d> edge_points;  // inliers, full-resolution px
   int num_rays = 0;
   double contrast = 0.0;        // |object − background| level, image DN
   double edge_spread_px = 0.0;  // median RMS width of the edge profiles (≈ blur σ)
+  bool ok() const { return status == CircleEdgeStatus::kOk; }
 };
 
 // `image` is CV_8UC1 or CV_16UC1 at full resolution; `initial` must be within a few pixels of the

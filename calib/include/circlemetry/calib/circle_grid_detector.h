@@ -69,6 +69,9 @@ struct DetectorOptions {
   // larger difference refuses the view; DetectionStats::circle_size_ratio reports it always.
   double max_circle_size_mismatch = 0.25;
   bool parallel = true;  // refine circles on the thread pool (core/parallel.h); false: serially
+
+  // Throws InputError naming the first field out of range.
+  void Validate() const;
 };
 
 struct DetectionStats {

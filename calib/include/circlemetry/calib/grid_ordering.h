@@ -53,6 +53,9 @@ struct GridOrderingOptions {
   double prediction_tolerance = 0.3;  // of the predicted step length
   double max_radius_ratio = 2.5;  // neighbours' sizes may differ by this factor (big origin dots)
   int max_seeds = 6;              // seeds tried before giving up
+
+  // Throws InputError naming the first field out of range.
+  void Validate() const;
 };
 
 struct GridOrderingResult {

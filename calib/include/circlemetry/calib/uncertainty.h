@@ -43,7 +43,7 @@ struct CalibrationResult;  // calibrate.h, which includes this header
 
 // Projection uncertainty of `result` at each of `pixels` (any pixels, e.g. a grid for a heat map),
 // for the point at `depth_mm` on the pixel's ray, by both rules above; one entry per pixel, in
-// order, with ok = false where the ray cannot be found. Cost per pixel: O(views · params).
+// order, with status kNoRay where the ray cannot be found. Cost per pixel: O(views · params).
 // Throws InputError when `result` carries no uncertainty or depth_mm is not positive.
 std::vector<ProjectionUncertainty> ProjectionUncertaintyAtPixels(
     const CalibrationResult& result, const std::vector<Eigen::Vector2d>& pixels, double depth_mm);

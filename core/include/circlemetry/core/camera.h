@@ -11,16 +11,35 @@
 #include <vector>
 
 #include "circlemetry/core/camera_models.h"
+#include "circlemetry/core/enum_names.h"
 
 namespace circlemetry {
 
+enum class UnprojectStatus {
+  kOk,
+  kNonFinite,      // the pixel is not finite
+  kNotInvertible,  // the distortion's Jacobian is singular on the way
+  kNotConverged,   // Newton did not reach the tolerance
+};
+template <>
+struct EnumNameTable<UnprojectStatus> {
+  static constexpr std::string_view kWhat = "unprojection status";
+  static constexpr std::array<std::pair<UnprojectStatus, std::string_view>, 4> kNames = {{
+      {UnprojectStatus::kOk, "ok"},
+      {UnprojectStatus::kNonFinite, "non_finite"},
+      {UnprojectStatus::kNotInvertible, "not_invertible"},
+      {UnprojectStatus::kNotConverged, "not_converged"},
+  }};
+};
+
 // Why an unprojection failed, so callers can report it instead of using a wrong point.
 struct UnprojectResult {
-  bool ok = false;
-  Eigen::Vector2d normalized = Eigen::Vector2d::Zero();  // (x/z, y/z) of the ray, valid when ok
+  UnprojectStatus status = UnprojectStatus::kNotConverged;
+  std::string message;                                   // why not, when !ok()
+  Eigen::Vector2d normalized = Eigen::Vector2d::Zero();  // (x/z, y/z) of the ray, valid when ok()
   double residual_px = 0.0;  // |Project(ray) - pixel| after the last iteration
   int iterations = 0;
-  std::string reason;  // empty when ok
+  bool ok() const { return status == UnprojectStatus::kOk; }
 };
 
 class Camera {

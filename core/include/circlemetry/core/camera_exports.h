@@ -136,6 +136,9 @@ struct CameraExportOptions {
   long long colmap_camera_id = 1;  // COLMAP CAMERA_ID
   std::string kalibr_rostopic;     // Kalibr rostopic; empty: "/<camera name>/image_raw"
   bool opencv_xml = false;         // OpenCV FileStorage as XML instead of YAML
+
+  // Throws InputError naming the first field out of range.
+  void Validate() const;
 };
 
 // The file's text in `format`; InputError when the format cannot hold the camera exactly.

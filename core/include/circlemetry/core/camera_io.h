@@ -68,7 +68,7 @@ struct CameraFile {
   std::optional<int> views_used;
   std::vector<RejectedView> views_rejected;
 
-  // Optional blocks. uncertainty.ok == false means "absent" (not written).
+  // Optional blocks. !uncertainty.ok() means "absent" (not written).
   CalibrationUncertainty uncertainty;
   std::vector<ViewRecord> views;
   std::optional<Provenance> provenance;

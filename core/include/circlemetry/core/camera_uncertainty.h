@@ -8,11 +8,29 @@
 #include <string>
 #include <vector>
 
+#include "circlemetry/core/enum_names.h"
+
 namespace circlemetry {
 
+enum class ProjectionUncertaintyStatus {
+  kOk,
+  kNoRay,         // the pixel's ray cannot be found (Unproject failed)
+  kBehindCamera,  // the point on the ray at the depth is not in front of the camera
+};
+template <>
+struct EnumNameTable<ProjectionUncertaintyStatus> {
+  static constexpr std::string_view kWhat = "projection uncertainty status";
+  static constexpr std::array<std::pair<ProjectionUncertaintyStatus, std::string_view>, 3> kNames =
+      {{
+          {ProjectionUncertaintyStatus::kOk, "ok"},
+          {ProjectionUncertaintyStatus::kNoRay, "no_ray"},
+          {ProjectionUncertaintyStatus::kBehindCamera, "behind_camera"},
+      }};
+};
+
 struct ProjectionUncertainty {
-  bool ok = true;      // false when the pixel's ray cannot be found (Unproject failed)
-  std::string reason;  // why not, when !ok
+  ProjectionUncertaintyStatus status = ProjectionUncertaintyStatus::kOk;
+  std::string message;  // why not, when !ok()
   // "center", "top_left", "top_right", "bottom_left", "bottom_right"; empty for arbitrary pixels
   std::string where;
   Eigen::Vector2d pixel{0, 0};  // where it was evaluated
@@ -27,6 +45,7 @@ struct ProjectionUncertainty {
   Eigen::Matrix2d intrinsics_only_covariance = Eigen::Matrix2d::Zero();
   double intrinsics_only_worst_direction_stddev_px = 0.0;
   double intrinsics_only_rms_stddev_px = 0.0;
+  bool ok() const { return status == ProjectionUncertaintyStatus::kOk; }
 };
 
 // One used view's share of the parameter covariance (definitions above).
@@ -38,9 +57,29 @@ struct ViewPoseCovariance {
   Eigen::Matrix<double, 6, 6> conditional_covariance = Eigen::Matrix<double, 6, 6>::Zero();
 };
 
+enum class CalibrationUncertaintyStatus {
+  kOk,
+  kNotComputed,     // not asked for, or not written in the file read back
+  kNoRedundancy,    // no more residuals than free parameters
+  kJacobianFailed,  // the Jacobian could not be evaluated at the solution
+  kNotDetermined,   // a parameter or a pose is not determined by the data (JᵀJ singular)
+};
+template <>
+struct EnumNameTable<CalibrationUncertaintyStatus> {
+  static constexpr std::string_view kWhat = "calibration uncertainty status";
+  static constexpr std::array<std::pair<CalibrationUncertaintyStatus, std::string_view>, 5> kNames =
+      {{
+          {CalibrationUncertaintyStatus::kOk, "ok"},
+          {CalibrationUncertaintyStatus::kNotComputed, "not_computed"},
+          {CalibrationUncertaintyStatus::kNoRedundancy, "no_redundancy"},
+          {CalibrationUncertaintyStatus::kJacobianFailed, "jacobian_failed"},
+          {CalibrationUncertaintyStatus::kNotDetermined, "not_determined"},
+      }};
+};
+
 struct CalibrationUncertainty {
-  bool ok = false;
-  std::string reason;                     // why not, when !ok (e.g. singular JᵀJ, no redundancy)
+  CalibrationUncertaintyStatus status = CalibrationUncertaintyStatus::kNotComputed;
+  std::string message;                    // why not, when !ok() (e.g. singular JᵀJ)
   double sigma_px = 0.0;                  // per-coordinate residual σ estimated from the residuals
   int num_residuals = 0;                  // m (coordinates)
   int num_free_parameters = 0;            // n
@@ -50,6 +89,7 @@ struct CalibrationUncertainty {
   // camera.json, so empty for a file read back: the projection rows then stay as written.
   std::vector<ViewPoseCovariance> views;
   std::vector<ProjectionUncertainty> projection;  // centre and the four corners
+  bool ok() const { return status == CalibrationUncertaintyStatus::kOk; }
 };
 
 }  // namespace circlemetry

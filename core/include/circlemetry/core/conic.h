@@ -10,6 +10,8 @@
 #include <optional>
 #include <string>
 
+#include "circlemetry/core/enum_names.h"
+
 namespace circlemetry {
 
 using Conic = Eigen::Matrix3d;
@@ -30,11 +32,34 @@ Conic ConicFromEllipse(const EllipseParams& e);
 // The same normalisation applied to any conic: ‖Q‖_F = 1 and Q(0,0) + Q(1,1) ≥ 0. Returns Q
 // unchanged when it is zero or not finite.
 Conic NormalizeConic(const Conic& Q);
-// Ellipse parameters of a conic; nullopt (with reason) when Q is not a real, non-degenerate
-// ellipse.
+// Why a conic is not a real, non-degenerate ellipse.
+enum class EllipseFromConicStatus {
+  kOk,
+  kNonFinite,     // an entry is NaN or infinite
+  kZero,          // every entry is zero
+  kNotAnEllipse,  // a hyperbola or a parabola (AC − B² ≤ 0)
+  kImaginary,     // an ellipse with no real points
+  kDegenerate,    // a single point, or axes that are not finite
+};
+template <>
+struct EnumNameTable<EllipseFromConicStatus> {
+  static constexpr std::string_view kWhat = "conic-to-ellipse status";
+  static constexpr std::array<std::pair<EllipseFromConicStatus, std::string_view>, 6> kNames = {{
+      {EllipseFromConicStatus::kOk, "ok"},
+      {EllipseFromConicStatus::kNonFinite, "non_finite"},
+      {EllipseFromConicStatus::kZero, "zero"},
+      {EllipseFromConicStatus::kNotAnEllipse, "not_an_ellipse"},
+      {EllipseFromConicStatus::kImaginary, "imaginary"},
+      {EllipseFromConicStatus::kDegenerate, "degenerate"},
+  }};
+};
+
+// Ellipse parameters of a conic; `ellipse` is empty (and `message` says why) unless ok().
 struct EllipseFromConicResult {
+  EllipseFromConicStatus status = EllipseFromConicStatus::kNonFinite;
+  std::string message;  // why not, when !ok()
   std::optional<EllipseParams> ellipse;
-  std::string reason;  // why not, when ellipse is empty
+  bool ok() const { return status == EllipseFromConicStatus::kOk; }
 };
 EllipseFromConicResult EllipseFromConic(const Conic& Q);
 // True when Q is a real non-degenerate ellipse.

@@ -75,6 +75,9 @@ struct EllipseFitOptions {
   // image. > 0: Kanatani's convention, the points' own origin with this f0 (e.g. 600), used to
   // reproduce published tables; LS and Fitzgibbon depend on the choice, HyperLS and Taubin barely.
   double f0 = 0.0;
+
+  // Throws InputError naming the first field out of range.
+  void Validate() const;
 };
 
 struct EllipseFitResult {

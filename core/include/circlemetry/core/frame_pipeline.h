@@ -49,6 +49,9 @@ struct FramePipelineOptions {
   // kAuto: every this many steps the mode that lost is timed again (the machine's load and the
   // frames change during a long batch). >= 2.
   int retry_every = 16;
+
+  // Throws InputError naming the first field out of range.
+  void Validate() const;
 };
 
 struct FramePipelineStats {

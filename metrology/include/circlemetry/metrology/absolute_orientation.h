@@ -37,6 +37,9 @@ struct AbsoluteOrientationOptions {
   std::vector<Eigen::Matrix3d> from_covariance;
   std::vector<Eigen::Matrix3d> to_covariance;
   int max_iterations = 50;
+
+  // Throws InputError naming the first field out of range.
+  void Validate() const;
 };
 
 struct AbsoluteOrientationSummary {
@@ -73,6 +76,9 @@ struct PointMatchOptions {
   double min_rms_ratio = 5.0;     // the runner-up must be at least this much worse...
   double min_rms_gap_mm = 0.05;   // ...and worse by at least this
   long max_assignments = 500000;  // refuse larger searches
+
+  // Throws InputError naming the first field out of range.
+  void Validate() const;
 };
 
 // Assigns each detected point (camera frame, ≥ 3) to a distinct target (tracker frame) by trying

@@ -140,10 +140,29 @@ struct ToothScalePx {
 };
 ToothScalePx ToothScaleAt(const GearSpec& gear, double tip_semi_major_px);
 
+enum class CoarseGearStatus {
+  kOk,
+  kFrameTooSmall,  // the decimated frame is too small to search
+  kNoContrast,     // the frame's grey-level range is too small
+  kNoBlob,         // no blob of a gear's size in the frame
+  kNotGearShaped,  // the largest blob's outline is too short, not elliptical or not a gear's
+};
+template <>
+struct EnumNameTable<CoarseGearStatus> {
+  static constexpr std::string_view kWhat = "coarse gear status";
+  static constexpr std::array<std::pair<CoarseGearStatus, std::string_view>, 5> kNames = {{
+      {CoarseGearStatus::kOk, "ok"},
+      {CoarseGearStatus::kFrameTooSmall, "frame_too_small"},
+      {CoarseGearStatus::kNoContrast, "no_contrast"},
+      {CoarseGearStatus::kNoBlob, "no_blob"},
+      {CoarseGearStatus::kNotGearShaped, "not_gear_shaped"},
+  }};
+};
+
 // The rough gear found on the decimated frame (full-resolution distorted pixels).
 struct CoarseGearLocation {
-  bool ok = false;
-  std::string reason;
+  CoarseGearStatus status = CoarseGearStatus::kNoBlob;
+  std::string message;          // why not, when !ok()
   EllipseParams outline;        // cv::fitEllipse of the outer contour
   EllipseParams tip;            // rough tip ellipse (outline scaled)
   double root_ratio = 0.0;      // measured rough root / tip radius
@@ -151,6 +170,7 @@ struct CoarseGearLocation {
   int blob_area_px = 0;         // on the decimated image
   bool touches_border = false;  // the tip ellipse leaves the frame
   GrayLevels levels;            // the data's real range; every grey-level threshold follows it
+  bool ok() const { return status == CoarseGearStatus::kOk; }
 };
 
 // A tip corner, or a root corner with GearCornerKind::kRoot (the tip land is then the root land).
@@ -180,9 +200,28 @@ struct AddendumTimings {
   double sobel_cpu_ms = 0, canny_cpu_ms = 0, chains_cpu_ms = 0, css_cpu_ms = 0, subpixel_cpu_ms = 0;
 };
 
+enum class AddendumDetectionStatus {
+  kOk,
+  kNoGear,            // no gear found (`coarse` says why), or a blob without teeth
+  kSpecMismatch,      // the gear spec does not match the image (tooth depth)
+  kRingOutsideFrame,  // the ring around the gear lies outside the frame
+  kTooFewCorners,     // fewer than 6 corners found
+};
+template <>
+struct EnumNameTable<AddendumDetectionStatus> {
+  static constexpr std::string_view kWhat = "addendum detection status";
+  static constexpr std::array<std::pair<AddendumDetectionStatus, std::string_view>, 5> kNames = {{
+      {AddendumDetectionStatus::kOk, "ok"},
+      {AddendumDetectionStatus::kNoGear, "no_gear"},
+      {AddendumDetectionStatus::kSpecMismatch, "spec_mismatch"},
+      {AddendumDetectionStatus::kRingOutsideFrame, "ring_outside_frame"},
+      {AddendumDetectionStatus::kTooFewCorners, "too_few_corners"},
+  }};
+};
+
 struct AddendumDetection {
-  bool ok = false;
-  std::string reason;
+  AddendumDetectionStatus status = AddendumDetectionStatus::kNoGear;
+  std::string message;  // why not, when !ok()
   CoarseGearLocation coarse;
   std::vector<TipCorner> corners;
   std::vector<Eigen::Vector2d> other_css_corners;  // CSS corners that are not tip corners
@@ -193,10 +232,11 @@ struct AddendumDetection {
   int sectors_processed = 0;  // fewer with max_sectors
   long long ring_pixels = 0;
   AddendumTimings timings;
+  bool ok() const { return status == AddendumDetectionStatus::kOk; }
 };
 
 // Throws InputError for an empty image or one that is not CV_8UC1 / CV_16UC1. Expected failures
-// (no gear, gear cut by the frame, spec that does not fit) return ok = false with a reason.
+// (no gear, gear cut by the frame, spec that does not fit) return a status and a message.
 CoarseGearLocation LocateGearCoarse(const cv::Mat& image, const GearSpec& gear,
                                     const AddendumDetectorOptions& options = {});
 AddendumDetection DetectAddendumCorners(const cv::Mat& image, const GearSpec& gear,

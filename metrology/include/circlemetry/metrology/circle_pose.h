@@ -52,6 +52,9 @@ struct CirclePoseOptions {
   // The two candidate normals count as one (fronto-parallel,
   // docs/algorithms.md#near-fronto-parallel-views) when they are closer than this.
   double merged_separation_deg = 1e-3;
+
+  // Throws InputError naming the first field out of range.
+  void Validate() const;
 };
 
 struct CirclePoseResult {
@@ -115,6 +118,9 @@ struct ConcentricCircleCue {
 struct ConcentricChoiceOptions {
   double min_cost_ratio = 3.0;    // the worse candidate must be this many times worse...
   double min_cost_gap_px = 0.02;  // ...and worse by at least this much
+
+  // Throws InputError naming the first field out of range.
+  void Validate() const;
 };
 CandidateChoice ChooseByConcentricCircle(const CirclePoseResult& pose, const Eigen::Matrix3d& K,
                                          const ConcentricCircleCue& cue,

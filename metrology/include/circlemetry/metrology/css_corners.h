@@ -32,6 +32,9 @@ struct CssOptions {
   int max_arm_samples = 20;      // arm length used for the angle test
   double t1_px = 2.0;            // max displacement between σ_high and σ_low localisation
   double t2_px = 3.0;            // min distance to a gap-filling connection point
+
+  // Throws InputError naming the first field out of range.
+  void Validate() const;
 };
 
 struct CssCorner {

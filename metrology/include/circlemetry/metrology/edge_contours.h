@@ -53,6 +53,9 @@ struct EdgeChains {
 struct EdgeTraceOptions {
   double max_gap_px = 2.5;  // chain ends closer than this are joined
   int min_length = 20;      // shorter chains (after joining) are dropped
+
+  // Throws InputError naming the first field out of range.
+  void Validate() const;
 };
 
 // Traces a binary edge map (CV_8UC1, nonzero = edge pixel) into 8-connected chains, then joins

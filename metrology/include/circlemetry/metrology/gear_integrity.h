@@ -71,6 +71,9 @@ struct GearIntegrityOptions {
   // teeth show it, anisotropic) with a σ per tooth: a spread of the teeth's σ beyond this fraction
   // of their median is a blur the model does not describe, and is refused.
   double max_relative_anisotropy = 0.15;
+
+  // Throws InputError naming the first field out of range.
+  void Validate() const;
 };
 
 struct IntegrityCheck {

@@ -99,9 +99,34 @@ struct GearMeasurementTimings {
   AddendumTimings root_detection;  // the root pass's detector stages, when it ran
 };
 
+enum class GearMeasurementStatus {
+  kOk,
+  kNoGear,            // no gear in the frame (or a blob without teeth)
+  kGearOutsideFrame,  // the ring around the gear lies outside the frame
+  kSpecMismatch,      // the gear spec does not match the image (depth, corner count, radius)
+  kTooFewCorners,     // too few tooth-tip corners found, usable or agreeing on one ellipse
+  kEllipseFitFailed,  // the robust addendum ellipse fit failed
+  kPoseFailed,        // no circle pose from the fitted conic
+  kRefused,           // an integrity check refused the frame (`refused_by` names it)
+};
+template <>
+struct EnumNameTable<GearMeasurementStatus> {
+  static constexpr std::string_view kWhat = "gear measurement status";
+  static constexpr std::array<std::pair<GearMeasurementStatus, std::string_view>, 8> kNames = {{
+      {GearMeasurementStatus::kOk, "ok"},
+      {GearMeasurementStatus::kNoGear, "no_gear"},
+      {GearMeasurementStatus::kGearOutsideFrame, "gear_outside_frame"},
+      {GearMeasurementStatus::kSpecMismatch, "spec_mismatch"},
+      {GearMeasurementStatus::kTooFewCorners, "too_few_corners"},
+      {GearMeasurementStatus::kEllipseFitFailed, "ellipse_fit_failed"},
+      {GearMeasurementStatus::kPoseFailed, "pose_failed"},
+      {GearMeasurementStatus::kRefused, "refused"},
+  }};
+};
+
 struct GearMeasurement {
-  bool ok = false;
-  std::string error;  // why not, when !ok
+  GearMeasurementStatus status = GearMeasurementStatus::kNoGear;
+  std::string message;  // why not, when !ok()
   // The chosen solution (camera frame, mm; n_z > 0) and the image of the true centre in the
   // distorted pixels of the frame.
   Eigen::Vector3d center_mm = Eigen::Vector3d::Zero();
@@ -133,7 +158,7 @@ struct GearMeasurement {
   double root_diameter_mm = 0.0;  // fitted by the cue for the chosen candidate (0 if not run)
   double teeth_coherence = 0.0;   // at the spec's tooth count (worst candidate in play)
   int strongest_teeth = 0;        // strongest corner periodicity among teeth − 2 … teeth + 2
-  // The integrity checks (gear_integrity.h); `refused_by` names the one that made ok = false.
+  // The integrity checks (gear_integrity.h); `refused_by` names the one that refused the frame.
   GearIntegrity integrity;
   std::string refused_by;
   double blur_px = 0.0;   // measured edge spread σ of the used corners (median)
@@ -157,11 +182,12 @@ struct GearMeasurement {
   // GearMeasurementOptions::min_tooth_pitch_px); every pixel field is in the frame's pixels.
   int resampling = 1;
   GearMeasurementTimings timings;
+  bool ok() const { return status == GearMeasurementStatus::kOk; }
 };
 
 // Throws InputError when the image does not match the camera (size) or the gear spec is invalid;
-// every other failure (no gear, spec mismatch, too few corners, fit failure) is ok = false with
-// `error` set.
+// every other failure (no gear, spec mismatch, too few corners, fit failure, a refusal) is a
+// status with a message.
 GearMeasurement MeasureGear(const cv::Mat& image, const Camera& camera, const GearSpec& gear,
                             const GearMeasurementOptions& options = {});
 

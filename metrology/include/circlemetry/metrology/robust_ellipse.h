@@ -33,17 +33,40 @@ struct RobustEllipseOptions {
   double max_leverage = 0.6;
   int max_rounds = 10;
   uint64_t seed = 1;  // subsets are drawn deterministically
+
+  // Throws InputError naming the first field out of range.
+  void Validate() const;
+};
+
+enum class RobustEllipseStatus {
+  kOk,
+  kTooFewPoints,   // fewer than 6 points given
+  kNoEllipse,      // no 5-point subset gave an ellipse (degenerate or not elliptical points)
+  kTooFewInliers,  // fewer than 6 points survived the outlier and leverage rejection
+  kFitFailed,      // the final HyperLS fit on the inliers failed
+};
+template <>
+struct EnumNameTable<RobustEllipseStatus> {
+  static constexpr std::string_view kWhat = "robust ellipse status";
+  static constexpr std::array<std::pair<RobustEllipseStatus, std::string_view>, 5> kNames = {{
+      {RobustEllipseStatus::kOk, "ok"},
+      {RobustEllipseStatus::kTooFewPoints, "too_few_points"},
+      {RobustEllipseStatus::kNoEllipse, "no_ellipse"},
+      {RobustEllipseStatus::kTooFewInliers, "too_few_inliers"},
+      {RobustEllipseStatus::kFitFailed, "fit_failed"},
+  }};
 };
 
 struct RobustEllipseResult {
-  bool ok = false;
-  std::string reason;
+  RobustEllipseStatus status = RobustEllipseStatus::kTooFewPoints;
+  std::string message;  // why not, when !ok()
   Conic conic = Conic::Zero();
   EllipseParams ellipse;
   std::vector<bool> inlier;  // per input point
   int num_inliers = 0;
   double rms_px = 0.0;  // Sampson RMS of the inliers
   double robust_sigma_px = 0.0;
+  bool ok() const { return status == RobustEllipseStatus::kOk; }
 };
 // Leverage h_i of each point in a geometric fit of the ellipse `e` to `points`: the diagonal of
 // J (JᵀJ)⁺ Jᵀ, J the distances' Jacobian in (centre, axes, orientation). Near 1 for a point that

@@ -47,6 +47,9 @@ struct RootCircleCueOptions {
   double max_cost_floor_px = 0.05;
   double max_radius_error_depth = 0.3;  // |fitted − spec root radius| / tooth depth
   RobustEllipseOptions robust;          // outlier rejection among the root corners
+
+  // Throws InputError naming the first field out of range.
+  void Validate() const;
 };
 
 struct RootCircleChoice {

@@ -19,15 +19,37 @@
 
 namespace circlemetry {
 
+enum class SphereCenterStatus {
+  kOk,
+  kBadConic,          // the conic is zero or not finite
+  kNotAnEllipse,      // not the image of a sphere in front of the camera
+  kBehindCamera,      // the centre direction is not in front of the camera
+  kFitFailed,         // the ellipse fit on the silhouette failed
+  kCovarianceFailed,  // the fit failed under a tiny perturbation of the points
+};
+template <>
+struct EnumNameTable<SphereCenterStatus> {
+  static constexpr std::string_view kWhat = "sphere centre status";
+  static constexpr std::array<std::pair<SphereCenterStatus, std::string_view>, 6> kNames = {{
+      {SphereCenterStatus::kOk, "ok"},
+      {SphereCenterStatus::kBadConic, "bad_conic"},
+      {SphereCenterStatus::kNotAnEllipse, "not_an_ellipse"},
+      {SphereCenterStatus::kBehindCamera, "behind_camera"},
+      {SphereCenterStatus::kFitFailed, "fit_failed"},
+      {SphereCenterStatus::kCovarianceFailed, "covariance_failed"},
+  }};
+};
+
 struct SphereCenterResult {
-  bool ok = false;
-  std::string reason;                                   // why not, when !ok
+  SphereCenterStatus status = SphereCenterStatus::kBadConic;
+  std::string message;                                  // why not, when !ok()
   Eigen::Vector3d center_mm = Eigen::Vector3d::Zero();  // camera frame
   Eigen::Vector2d center_px = Eigen::Vector2d::Zero();  // image of the centre, ideal pixels
   double half_angle_rad = 0.0;                          // of the tangent cone: sin = R / D
   // |λ₁ − λ₂| / |λ₁ + λ₂| of the two eigenvalues that are equal for an exact sphere image: how far
   // the conic is from a right circular cone (noise, a wrong K, or not a sphere).
   double cone_asymmetry = 0.0;
+  bool ok() const { return status == SphereCenterStatus::kOk; }
 };
 
 // Exact centre from the sphere's image conic in ideal (undistorted) pixels and its radius. The
@@ -49,7 +71,7 @@ struct SphereCenterEstimate {
   double sigma_px = 0.0;
   double fit_rms_px = 0.0;
   int num_points = 0;
-  bool ok() const { return center.ok; }
+  bool ok() const { return center.ok(); }
 };
 SphereCenterEstimate EstimateSphereCenter(const std::vector<Eigen::Vector2d>& edge_ideal_px,
                                           const Eigen::Matrix3d& K, double radius_mm,
@@ -86,6 +108,9 @@ struct SphereDetectorOptions {
   // and σ = 1 px that is 0.01 px, i.e. a 2·10⁻⁴ relative error of the sphere's distance.
   bool correct_blur_curvature = true;
   int max_targets = 32;
+
+  // Throws InputError naming the first field out of range.
+  void Validate() const;
 };
 
 struct DetectedSphere {

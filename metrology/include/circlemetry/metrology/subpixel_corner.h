@@ -21,23 +21,58 @@
 #include <opencv2/core.hpp>
 #include <string>
 
+#include "circlemetry/core/enum_names.h"
+
 namespace circlemetry {
+
+enum class QuadraticPeakStatus {
+  kOk,
+  kNotAMaximum,     // the quadratic has no maximum (a saddle or a minimum)
+  kOffsetTooLarge,  // its maximum lies farther than max_offset from the centre
+};
+template <>
+struct EnumNameTable<QuadraticPeakStatus> {
+  static constexpr std::string_view kWhat = "quadratic peak status";
+  static constexpr std::array<std::pair<QuadraticPeakStatus, std::string_view>, 3> kNames = {{
+      {QuadraticPeakStatus::kOk, "ok"},
+      {QuadraticPeakStatus::kNotAMaximum, "not_a_maximum"},
+      {QuadraticPeakStatus::kOffsetTooLarge, "offset_too_large"},
+  }};
+};
 
 // The stationary point of the quadratic fitted to a 3×3 patch r[row][col] (offsets −1, 0, 1).
 struct QuadraticPeak {
-  bool ok = false;  // false unless it is a maximum within max_offset of the centre
+  QuadraticPeakStatus status = QuadraticPeakStatus::kNotAMaximum;
   Eigen::Vector2d offset = Eigen::Vector2d::Zero();  // (x, y) relative to the centre pixel
+  bool ok() const { return status == QuadraticPeakStatus::kOk; }
 };
 QuadraticPeak FitQuadraticPeak3x3(const double r[3][3], double max_offset = 1.0);
 
 struct QuadraticRefineOptions {
   int block_size = 5;     // Shi–Tomasi integration window
   int search_radius = 2;  // the response peak is searched this far from the pixel corner
+
+  // Throws InputError naming the first field out of range.
+  void Validate() const;
 };
+enum class QuadraticRefineStatus {
+  kOk,
+  kNearBorder,  // the response window does not fit inside the image
+};
+template <>
+struct EnumNameTable<QuadraticRefineStatus> {
+  static constexpr std::string_view kWhat = "quadratic refinement status";
+  static constexpr std::array<std::pair<QuadraticRefineStatus, std::string_view>, 2> kNames = {{
+      {QuadraticRefineStatus::kOk, "ok"},
+      {QuadraticRefineStatus::kNearBorder, "near_border"},
+  }};
+};
+
 struct QuadraticRefineResult {
-  bool ok = false;
+  QuadraticRefineStatus status = QuadraticRefineStatus::kNearBorder;
+  std::string message;  // why not, when !ok()
   Eigen::Vector2d position = Eigen::Vector2d::Zero();
-  std::string reason;
+  bool ok() const { return status == QuadraticRefineStatus::kOk; }
 };
 // `image`: CV_8UC1 or CV_16UC1. `corner_px` is rounded to the nearest pixel first.
 QuadraticRefineResult RefineCornerQuadratic(const cv::Mat& image, const Eigen::Vector2d& corner_px,
@@ -74,21 +109,66 @@ struct EdgeIntersectionOptions {
   double min_arm_length_px = 3.0;  // usable arm (length_px − start) shorter than this: no fit
   double min_known_direction_arm_px = 1.5;  // the same for an arm of known direction
   double max_shift_px = 4.0;  // a vertex that moves farther from the start is rejected
+
+  // Throws InputError naming the first field out of range.
+  void Validate() const;
+};
+
+enum class EdgeFitStatus {
+  kOk,
+  kNotFitted,    // not run, or its normal equations had no finite solution
+  kNonFinite,    // the fitted edge is not finite
+  kLowContrast,  // |hi − lo| below min_contrast
+};
+template <>
+struct EnumNameTable<EdgeFitStatus> {
+  static constexpr std::string_view kWhat = "edge fit status";
+  static constexpr std::array<std::pair<EdgeFitStatus, std::string_view>, 4> kNames = {{
+      {EdgeFitStatus::kOk, "ok"},
+      {EdgeFitStatus::kNotFitted, "not_fitted"},
+      {EdgeFitStatus::kNonFinite, "non_finite"},
+      {EdgeFitStatus::kLowContrast, "low_contrast"},
+  }};
 };
 
 struct EdgeFit {
-  bool ok = false;
+  EdgeFitStatus status = EdgeFitStatus::kNotFitted;
   double c0 = 0, c1 = 0, c2 = 0;  // u(s) in the arm frame
   double lo = 0, hi = 0, width = 0;
   double rms = 0;  // grey-level residual
   int pixels = 0;
+  bool ok() const { return status == EdgeFitStatus::kOk; }
+};
+
+enum class EdgeIntersectionStatus {
+  kOk,
+  kBadImageType,    // not CV_8UC1 or CV_16UC1
+  kParallelArms,    // the arms are nearly parallel: no well-defined vertex
+  kArmTooShort,     // an arm leaves too little length for an edge fit
+  kEdgeFitFailed,   // an arm's edge fit failed
+  kNoIntersection,  // the fitted edges do not intersect
+  kMovedTooFar,     // the vertex moved more than max_shift_px from the start
+};
+template <>
+struct EnumNameTable<EdgeIntersectionStatus> {
+  static constexpr std::string_view kWhat = "edge intersection status";
+  static constexpr std::array<std::pair<EdgeIntersectionStatus, std::string_view>, 7> kNames = {{
+      {EdgeIntersectionStatus::kOk, "ok"},
+      {EdgeIntersectionStatus::kBadImageType, "bad_image_type"},
+      {EdgeIntersectionStatus::kParallelArms, "parallel_arms"},
+      {EdgeIntersectionStatus::kArmTooShort, "arm_too_short"},
+      {EdgeIntersectionStatus::kEdgeFitFailed, "edge_fit_failed"},
+      {EdgeIntersectionStatus::kNoIntersection, "no_intersection"},
+      {EdgeIntersectionStatus::kMovedTooFar, "moved_too_far"},
+  }};
 };
 
 struct EdgeIntersectionResult {
-  bool ok = false;
+  EdgeIntersectionStatus status = EdgeIntersectionStatus::kBadImageType;
+  std::string message;  // why not, when !ok()
   Eigen::Vector2d position = Eigen::Vector2d::Zero();
   EdgeFit arm_a, arm_b;
-  std::string reason;
+  bool ok() const { return status == EdgeIntersectionStatus::kOk; }
 };
 // Where along each arm the fitted band starts for arms leaving the vertex in the unit directions
 // dir_a and dir_b (the corner's interior angle φ between them): band pixels on the interior side

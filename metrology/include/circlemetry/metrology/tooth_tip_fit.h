@@ -79,11 +79,33 @@ struct ToothTipFitOptions {
   int anisotropy_rounds = 6;
   double min_anisotropy_chi2 = 25.0;
   double min_relative_anisotropy = 0.05;
+
+  // Throws InputError naming the first field out of range.
+  void Validate() const;
+};
+
+enum class ToothTipFitStatus {
+  kOk,
+  kNotFitted,      // not run
+  kPatchUnusable,  // too few pixels, no clear part and background levels, or too little contrast
+  kMovedTooFar,    // the model moved a corner farther than max_corner_shift_px
+  kNoLandWidth,    // the fitted tip land has no width
+};
+template <>
+struct EnumNameTable<ToothTipFitStatus> {
+  static constexpr std::string_view kWhat = "tooth-tip fit status";
+  static constexpr std::array<std::pair<ToothTipFitStatus, std::string_view>, 5> kNames = {{
+      {ToothTipFitStatus::kOk, "ok"},
+      {ToothTipFitStatus::kNotFitted, "not_fitted"},
+      {ToothTipFitStatus::kPatchUnusable, "patch_unusable"},
+      {ToothTipFitStatus::kMovedTooFar, "moved_too_far"},
+      {ToothTipFitStatus::kNoLandWidth, "no_land_width"},
+  }};
 };
 
 struct ToothTipFit {
-  bool ok = false;
-  std::string reason;
+  ToothTipFitStatus status = ToothTipFitStatus::kNotFitted;
+  std::string message;                                   // why not, when !ok()
   Eigen::Vector2d low_corner = Eigen::Vector2d::Zero();  // the corner the start called `low`
   Eigen::Vector2d high_corner = Eigen::Vector2d::Zero();
   double sigma_px = 0.0;  // fitted PSF σ (its isotropic part with an anisotropic W; no footprint)
@@ -93,6 +115,7 @@ struct ToothTipFit {
   // precision the two corners should show on the fitted conic.
   double radial_sigma_px = 0.0;
   int pixels = 0;
+  bool ok() const { return status == ToothTipFitStatus::kOk; }
 };
 
 // `low` and `high`: rough positions of the tooth's two tip corners (e.g. the edge-intersection

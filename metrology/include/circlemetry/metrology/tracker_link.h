@@ -75,14 +75,37 @@ struct LinkTrackerOptions {
   bool weight_by_covariance = true;
   double min_edge_sigma_px = 0.01;
   double tracker_sigma_mm = 0.0;  // isotropic uncertainty of the tracker coordinates (0 = exact)
+
+  // Throws InputError naming the first field out of range.
+  void Validate() const;
+};
+
+enum class LinkTrackerStatus {
+  kOk,
+  kTooFewSpheres,   // fewer than 3 spheres found
+  kTooManySpheres,  // more spheres found than the targets list
+  kSphereFailed,    // a sphere's centre could not be found from its silhouette
+  kAmbiguousMatch,  // the spheres do not match the targets one way only
+};
+template <>
+struct EnumNameTable<LinkTrackerStatus> {
+  static constexpr std::string_view kWhat = "tracker link status";
+  static constexpr std::array<std::pair<LinkTrackerStatus, std::string_view>, 5> kNames = {{
+      {LinkTrackerStatus::kOk, "ok"},
+      {LinkTrackerStatus::kTooFewSpheres, "too_few_spheres"},
+      {LinkTrackerStatus::kTooManySpheres, "too_many_spheres"},
+      {LinkTrackerStatus::kSphereFailed, "sphere_failed"},
+      {LinkTrackerStatus::kAmbiguousMatch, "ambiguous_match"},
+  }};
 };
 
 struct LinkTrackerResult {
-  bool ok = false;
-  std::string message;  // why not, or a summary when ok
+  LinkTrackerStatus status = LinkTrackerStatus::kTooFewSpheres;
+  std::string message;  // why not, or a summary when ok()
   TrackerLink link;
   std::vector<DetectedSphere> detections;
   PointMatch match;
+  bool ok() const { return status == LinkTrackerStatus::kOk; }
 };
 
 // Sphere silhouettes in undistorted pixels (one point set per sphere) → 3-D centres → matching →
@@ -93,7 +116,8 @@ LinkTrackerResult LinkTrackerFromSilhouettes(
     const std::vector<TrackerTarget>& targets, const LinkTrackerOptions& options = {});
 
 // The whole link from one image of the targets (DetectSpheres with the camera's distortion).
-// Returns ok = false with a reason when fewer than 3 spheres are found or the match is ambiguous.
+// Returns a failed status and a message when fewer than 3 spheres are found or the match is
+// ambiguous.
 LinkTrackerResult LinkTrackerFromImage(const cv::Mat& image, const Camera& camera,
                                        const std::vector<TrackerTarget>& targets,
                                        const LinkTrackerOptions& options = {});

@@ -38,6 +38,9 @@ struct BoardRenderOptions {
   CurveSamplingOptions sampling;
   RasterOptions raster;
   ImagingOptions imaging;  // blur, noise, bit depth, seed
+
+  // std::invalid_argument naming the first field out of range (levels, sampling, raster, imaging).
+  void Validate() const;
 };
 
 // Per-circle and per-view truth.
@@ -86,6 +89,9 @@ struct BoardPoseSamplingOptions {
   double max_distance_factor = 1.3;
   double margin_px = 8.0;  // every circle at least this far inside the image
   int max_attempts_per_view = 2000;
+
+  // std::invalid_argument naming the first field out of range.
+  void Validate() const;
 };
 
 // N well-spread poses: tilts spread over [min, max] with azimuths on a golden-angle sequence and

@@ -173,9 +173,10 @@ struct GearRenderOptions {
   // How the writer (e.g. synth_gear) stores the frames; only recorded in the truth here.
   std::string file_format = "png";  // "png" or "jpeg"
   int jpeg_quality = 95;
+
+  // InputError naming the option for values outside their ranges (imaging included).
+  void Validate() const;
 };
-// InputError naming the option for values outside their ranges.
-void ValidateGearRenderOptions(const GearRenderOptions& options);
 
 struct GearFrameTruth {
   RigidPose camera_from_gear;
@@ -233,6 +234,9 @@ struct GearPoseSamplingOptions {
   double tilt_deg = 0.0;
   double tilt_jitter_deg = 0.0;
   double margin_px = 10.0;
+
+  // std::invalid_argument naming the first field out of range.
+  void Validate() const;
 };
 std::vector<RigidPose> SampleGearPoses(const Camera& camera, const GearSpec& spec, int n,
                                        uint64_t seed, const GearPoseSamplingOptions& options = {});

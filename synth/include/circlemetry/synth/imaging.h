@@ -76,6 +76,10 @@ struct ImagingOptions {
   int tile_size = 32;  // granularity of the flat/non-flat decision for the blur
   int threads = 0;     // noise rows on this many threads (0 = DefaultThreadCount());
                        // results do not depend on it
+
+  // Checks every option (PSF parameters, noise, depth, container); std::invalid_argument naming
+  // the offending field.
+  void Validate() const;
 };
 
 // Full scale of a depth: 2^bits − 1 (255, 1023, 4095, 16383, 65535). Throws std::invalid_argument
@@ -84,9 +88,6 @@ double FullScaleDn(int bit_depth);
 // The container actually used (resolves container_bits = 0). Throws std::invalid_argument, naming
 // the option, for a container other than 8/16 or narrower than the bit depth.
 int ContainerBits(const ImagingOptions& options);
-// Checks every option of `options` (PSF parameters, noise, depth, container); std::invalid_argument
-// naming the offending field.
-void ValidateImagingOptions(const ImagingOptions& options);
 
 // Names used on command lines and in truth files: "gaussian", "disc", "motion"; "left", "right".
 std::string PsfKindName(PsfKind kind);

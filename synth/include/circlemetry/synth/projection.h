@@ -32,6 +32,9 @@ struct CurveSamplingOptions {
   double max_chord_error_px = 2e-5;  // the bound is 1e-4 px
   int min_segments = 8;              // per smooth piece, before refinement
   int max_depth = 30;                // bisection limit per initial segment
+
+  // std::invalid_argument naming the first field out of range.
+  void Validate() const;
 };
 
 // A smooth curve, parameter in [0, 1]; image curves return pixels, space curves camera-frame mm.

@@ -30,6 +30,9 @@ struct CoverageLayer {
 
 struct RasterOptions {
   int subrows_per_pixel = 16;  // y samples per pixel row (midpoint rule); x is exact
+
+  // std::invalid_argument unless subrows_per_pixel >= 1.
+  void Validate() const;
 };
 
 // The image base + Σ weight·coverage (CV_32F, width × height). Throws std::invalid_argument for a

@@ -57,6 +57,9 @@ struct TargetRenderOptions {
   CurveSamplingOptions sampling;
   RasterOptions raster;
   ImagingOptions imaging;
+
+  // std::invalid_argument naming the first field out of range (levels, sampling, raster, imaging).
+  void Validate() const;
 };
 
 struct TargetFrame {
