@@ -100,8 +100,15 @@ PreparedViews PrepareViews(const CalibrationOptions& options, const BoardSpec& b
       if (!c.center_px.allFinite()) {
         throw InputError(name + ": circle " + std::to_string(c.index) + " has a non-finite centre");
       }
+      if (!(c.weight > 0.0) || !std::isfinite(c.weight)) {
+        std::ostringstream msg;
+        msg << name << ": circle " << c.index << " has weight " << c.weight
+            << " (weights must be finite and > 0; leave outliers and missing circles out)";
+        throw InputError(msg.str());
+      }
       bundle.indices.push_back(c.index);
       bundle.observed.push_back(c.center_px);
+      bundle.weights.push_back(c.weight);
     }
     if (static_cast<int>(bundle.indices.size()) < options.min_circles_per_view) {
       prepared.rejection[v] = "only " + std::to_string(bundle.indices.size()) + " circles (need " +
@@ -302,6 +309,7 @@ void FillResiduals(const CalibrationOptions& options, const BoardSpec& board,
       CircleResidual& c = out.circles[k];
       c.index = view.indices[k];
       c.observed_px = view.observed[k];
+      c.weight = view.weight(k);
       Eigen::Vector2d projected, predicted;
       const bool ok = internal::PredictMeasurement(MeasurementModel::kProjectedCenter,
                                                    result->camera, board, c.index, view.pose, warp,
@@ -412,6 +420,20 @@ CalibrationResult Calibrate(const CalibrationOptions& options, const BoardSpec& 
 
   Progress(options, "calibrating " + std::to_string(prepared.bundle.size()) + " views (" +
                         ToString(options.method) + ")");
+  if (options.method == CalibrationMethod::kZhang) {
+    // cv::calibrateCamera cannot weight, so kZhang is unweighted throughout (its start, residuals
+    // and uncertainty too): the weights it ignores are dropped here.
+    bool weighted = false;
+    for (BundleView& v : prepared.bundle) {
+      weighted = weighted ||
+                 std::any_of(v.weights.begin(), v.weights.end(), [](double w) { return w != 1.0; });
+      v.weights.clear();
+    }
+    if (weighted) {
+      Progress(options,
+               "zhang: cv::calibrateCamera cannot weight observations; their weights are ignored");
+    }
+  }
   if (options.method != CalibrationMethod::kMrcal) {
     const LensModelInfo& info = GetLensModelInfo(model);
     std::vector<double> seed;

@@ -21,12 +21,13 @@ constexpr int kPoseSize = 6;
 constexpr int kWarpSize = 2;
 
 // Distorted projection of a board point: the measurement model of kZhang-style fits. With a third
-// parameter block the point moves along the board's z by warp · basis (BoardWarpBasis).
+// parameter block the point moves along the board's z by warp · basis (BoardWarpBasis). The
+// residual is multiplied by the observation's weight (CircleObservation::weight).
 template <typename Model>
 struct PointCost {
-  PointCost(const Eigen::Vector3d& board_point, const Eigen::Vector2d& observed,
+  PointCost(const Eigen::Vector3d& board_point, const Eigen::Vector2d& observed, double weight,
             const Eigen::Vector2d& warp_basis = Eigen::Vector2d::Zero())
-      : X(board_point), obs(observed), basis(warp_basis) {}
+      : X(board_point), obs(observed), w(weight), basis(warp_basis) {}
 
   template <typename T>
   bool operator()(const T* intrinsics, const T* pose, T* residual) const {
@@ -49,13 +50,14 @@ struct PointCost {
     p_cam[2] += pose[5];
     T px[2];
     if (!Model::Project(intrinsics, p_cam, px)) return false;
-    residual[0] = px[0] - T(obs.x());
-    residual[1] = px[1] - T(obs.y());
+    residual[0] = (px[0] - T(obs.x())) * w;
+    residual[1] = (px[1] - T(obs.y())) * w;
     return true;
   }
 
   Eigen::Vector3d X;
   Eigen::Vector2d obs;
+  double w;
   Eigen::Vector2d basis;
 };
 
@@ -140,23 +142,25 @@ bool EccentricityJacobian(LensModelId model, int width, int height, const double
 // projection's; leaving it out changes only the Newton direction, so the solution still makes
 // the exact residuals vanish on noise-free data, and on noisy data moves by ~1e-3 σ (tested).
 // kWarp: a third parameter block, the board warp; its Jacobian is that of the projected centre.
+// Residual and Jacobian are multiplied by the observation's weight.
 template <typename Model, bool kWarp>
 class ExactCost : public std::conditional_t<
                       kWarp, ceres::SizedCostFunction<2, Model::kNumParams, kPoseSize, kWarpSize>,
                       ceres::SizedCostFunction<2, Model::kNumParams, kPoseSize>> {
  public:
-  ExactCost(const BoardSpec* board, int index, const Eigen::Vector2d& observed, int width,
-            int height, int samples, const OffsetJacobian* offset_jacobian)
+  ExactCost(const BoardSpec* board, int index, const Eigen::Vector2d& observed, double weight,
+            int width, int height, int samples, const OffsetJacobian* offset_jacobian)
       : board_(board),
         index_(index),
         obs_(observed),
+        weight_(weight),
         width_(width),
         height_(height),
         samples_(samples),
         offset_jacobian_(offset_jacobian),
         point_cost_(
             new PointCost<Model>(board->CircleCenter(index / board->cols, index % board->cols),
-                                 observed, BoardWarpBasis(*board, index))) {}
+                                 observed, weight, BoardWarpBasis(*board, index))) {}
 
   bool Evaluate(double const* const* parameters, double* residuals,
                 double** jacobians) const override {
@@ -171,8 +175,8 @@ class ExactCost : public std::conditional_t<
       return false;
     }
     if (!center.allFinite()) return false;
-    residuals[0] = center.x() - obs_.x();
-    residuals[1] = center.y() - obs_.y();
+    residuals[0] = (center.x() - obs_.x()) * weight_;
+    residuals[1] = (center.y() - obs_.y()) * weight_;
     if (jacobians == nullptr) return true;
     double projected[2];
     if (!point_cost_.Evaluate(parameters, projected, jacobians)) return false;
@@ -181,12 +185,12 @@ class ExactCost : public std::conditional_t<
     for (int r = 0; r < 2; ++r) {
       if (jacobians[0] != nullptr) {
         for (int c = 0; c < Model::kNumParams; ++c) {
-          jacobians[0][r * Model::kNumParams + c] += J(r, c);
+          jacobians[0][r * Model::kNumParams + c] += weight_ * J(r, c);
         }
       }
       if (jacobians[1] != nullptr) {
         for (int c = 0; c < kPoseSize; ++c) {
-          jacobians[1][r * kPoseSize + c] += J(r, Model::kNumParams + c);
+          jacobians[1][r * kPoseSize + c] += weight_ * J(r, Model::kNumParams + c);
         }
       }
     }
@@ -197,6 +201,7 @@ class ExactCost : public std::conditional_t<
   const BoardSpec* board_;
   int index_;
   Eigen::Vector2d obs_;
+  double weight_;
   int width_, height_, samples_;
   const OffsetJacobian* offset_jacobian_;
   std::conditional_t<
@@ -252,6 +257,7 @@ void AddResiduals(const BundleOptions& options, const BoardSpec& board, int widt
     BundleView& view = (*views)[terms[i].view];
     const int index = view.indices[terms[i].k];
     const Eigen::Vector2d& obs = view.observed[terms[i].k];
+    const double weight = view.weight(terms[i].k);
     const Eigen::Vector3d X = board.CircleCenter(index / board.cols, index % board.cols);
     const OffsetJacobian* offset = options.offset_jacobian ? &offset_jacobians[i] : nullptr;
     const bool projected = options.model == MeasurementModel::kProjectedCenter;
@@ -259,9 +265,9 @@ void AddResiduals(const BundleOptions& options, const BoardSpec& board, int widt
       ceres::CostFunction* cost;
       if (projected) {
         cost = new ceres::AutoDiffCostFunction<PointCost<Model>, 2, kN, kPoseSize>(
-            new PointCost<Model>(X, obs));
+            new PointCost<Model>(X, obs, weight));
       } else {
-        cost = new ExactCost<Model, false>(&board, index, obs, width, height,
+        cost = new ExactCost<Model, false>(&board, index, obs, weight, width, height,
                                            options.samples_per_circle, offset);
       }
       problem->AddResidualBlock(cost, nullptr, intrinsics, view.pose);
@@ -269,9 +275,9 @@ void AddResiduals(const BundleOptions& options, const BoardSpec& board, int widt
       ceres::CostFunction* cost;
       if (projected) {
         cost = new ceres::AutoDiffCostFunction<PointCost<Model>, 2, kN, kPoseSize, kWarpSize>(
-            new PointCost<Model>(X, obs, BoardWarpBasis(board, index)));
+            new PointCost<Model>(X, obs, weight, BoardWarpBasis(board, index)));
       } else {
-        cost = new ExactCost<Model, true>(&board, index, obs, width, height,
+        cost = new ExactCost<Model, true>(&board, index, obs, weight, width, height,
                                           options.samples_per_circle, offset);
       }
       problem->AddResidualBlock(cost, nullptr, intrinsics, view.pose, warp);

@@ -22,7 +22,11 @@ enum class MeasurementModel {
 struct BundleView {
   std::vector<int> indices;               // board circle indices
   std::vector<Eigen::Vector2d> observed;  // measurement per circle (px)
-  double pose[6] = {0, 0, 0, 0, 0, 0};    // rvec, tvec (camera_from_board)
+  // Per circle, CircleObservation::weight (the residual is multiplied by it); empty = all 1.
+  std::vector<double> weights;
+  double pose[6] = {0, 0, 0, 0, 0, 0};  // rvec, tvec (camera_from_board)
+
+  double weight(size_t k) const { return weights.empty() ? 1.0 : weights[k]; }
 };
 
 struct BundleOptions {
@@ -57,7 +61,7 @@ struct BundleSummary {
   bool converged = false;
   std::string message;
   int iterations = 0;
-  double final_cost = 0.0;  // ½ Σ r²
+  double final_cost = 0.0;  // ½ Σ (weight · r)²
 };
 
 // Solves in place: `params` (intrinsics), each view's pose and, when options.estimate_board_warp,
@@ -80,8 +84,9 @@ bool EccentricityJacobianAt(const Camera& camera, const BoardSpec& board, int in
                             Eigen::Matrix<double, 2, Eigen::Dynamic, Eigen::RowMajor>* jacobian);
 
 // The parameter covariance (intrinsics and every pose, from the block structure of JᵀJ of the
-// same problem at the given solution; σ estimated from the residuals) and the projection
-// uncertainty at the centre and corners by both rules of uncertainty.h. With
+// same weighted problem at the given solution: residuals and Jacobian rows multiplied by the
+// views' weights; σ, that of a weight-1 observation, estimated from the weighted residuals) and the
+// projection uncertainty at the centre and corners by both rules of uncertainty.h. With
 // options.estimate_board_warp the warp `board_warp` joins the intrinsics in the global block and
 // its 2×2 covariance goes to *warp_covariance (when given). In full_covariance.cc.
 CalibrationUncertainty EstimateUncertainty(const BundleOptions& options, const BoardSpec& board,

@@ -10,6 +10,9 @@
 // That costs O(V) 6×6 inversions and one params×params one, against (params + 6V)³ for the dense
 // inverse, and memory O(V) instead of O(V²).
 //
+// With observation weights w_i (CircleObservation::weight, σ_i = σ / w_i) J and the residuals are
+// those of the weighted problem (rows times w_i), so σ is that of a weight-1 observation.
+//
 // With the board warp solved, its two parameters w join θ in the global block g = (θ, w), so S is
 // (params + 2)², and Σ_θθ is the intrinsics' block of σ² S⁻¹: their σ include the warp's. The
 // result's structure (uncertainty.h) holds poses as responses to θ alone, so the warp is
@@ -69,8 +72,9 @@ bool ProjectedPointJacobian(const std::vector<double>& params, const double* pos
   return true;
 }
 
-// JᵀJ blocks and the residuals' square sum of one view (definitions at the top); the global
-// block is the intrinsics, then the warp when it is solved.
+// JᵀJ blocks and the residuals' square sum of one view (definitions at the top), each residual
+// and its Jacobian rows multiplied by the observation's weight; the global block is the
+// intrinsics, then the warp when it is solved.
 struct ViewBlocks {
   bool ok = false;
   Eigen::MatrixXd A;                           // global × global
@@ -118,9 +122,12 @@ ViewBlocks AccumulateView(const BundleOptions& options, const BoardSpec& board,
         J_pose += J_offset.rightCols(kPoseSize);
       }
     }
-    J_global.leftCols(n) = J_intr;
-    if (warp != nullptr) J_global.rightCols(kWarpSize) = J_warp;
-    out.sum_sq += (view.observed[k] - predicted).squaredNorm();
+    // The weighted problem the solvers minimise: residual and Jacobian rows times the weight.
+    const double weight = view.weight(k);
+    J_global.leftCols(n) = weight * J_intr;
+    if (warp != nullptr) J_global.rightCols(kWarpSize) = weight * J_warp;
+    J_pose *= weight;
+    out.sum_sq += (weight * (view.observed[k] - predicted)).squaredNorm();
     out.A.noalias() += J_global.transpose() * J_global;
     out.B.noalias() += J_global.transpose() * J_pose;
     out.C.noalias() += J_pose.transpose() * J_pose;

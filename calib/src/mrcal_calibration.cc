@@ -3,11 +3,13 @@
 //
 // The board maps onto mrcal's single-spacing W×H grid directly: symmetric (i, j) → (row i, col j);
 // asymmetric (i, j) at ((2j + i mod 2)·s, i·s) → dense (2·cols)×rows grid, col 2j + i mod 2, with
-// the other half of the grid missing. Missing points get weight −1 and x = y = NaN, which both the
-// C optimiser and mrcal 2.2's (buggy) seeding respect; we seed poses with our own solvePnP on the
-// valid points anyway, so that the seeding cannot matter. A hexagonal board (rows s·√3/2 apart,
-// columns s/2) is no single-spacing grid: mrcal cannot model it, and the run says so (kFailed with
-// that reason, so a comparison table shows mrcal as not applicable).
+// the other half of the grid missing. Each observation's weight (CircleObservation::weight) is the
+// .z of its triple, which mrcal uses exactly as we define it (the residual times the weight).
+// Missing points get weight −1 and x = y = NaN, which both the C optimiser and mrcal 2.2's (buggy)
+// seeding respect; we seed poses with our own solvePnP on the valid points anyway, so that the
+// seeding cannot matter. A hexagonal board (rows s·√3/2 apart, columns s/2) is no single-spacing
+// grid: mrcal cannot model it, and the run says so (kFailed with that reason, so a comparison
+// table shows mrcal as not applicable).
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -80,7 +82,7 @@ MrcalRunSummary RunMrcal(const CalibrationOptions& options, const BoardSpec& boa
       mrcal_point3_t& p = pool[(static_cast<size_t>(f) * H + i) * W + col];
       p.x = view.observed[k].x();
       p.y = view.observed[k].y();
-      p.z = 1.0;
+      p.z = view.weight(k);
       --num_missing;
     }
   }
@@ -149,7 +151,8 @@ MrcalRunSummary RunMrcal(const CalibrationOptions& options, const BoardSpec& boa
     selections.do_optimize_extrinsics = false;
     selections.do_optimize_frames = true;
     selections.do_optimize_calobject_warp = stage == 2;
-    selections.do_apply_regularization = false;  // apples to apples with OpenCV's objective
+    // Off: apples to apples with OpenCV's objective; on: mrcal-calibrate-cameras' problem.
+    selections.do_apply_regularization = options.mrcal_regularization;
     selections.do_apply_outlier_rejection = stage >= 1 && options.mrcal_outlier_rejection;
     if (stage == 1 && !selections.do_optimize_intrinsics_distortions) continue;
     if (stage == 2 && !with_warp) continue;

@@ -228,7 +228,7 @@ std::string MrcalOptimizationInputsNpz(const CalibrationResult& result, const Bo
       double* p = &observations[first + 3 * (i * W + col)];
       p[0] = c.observed_px.x();
       p[1] = c.observed_px.y();
-      p[2] = 1.0;
+      p[2] = c.weight;
     }
     indices.insert(indices.end(), {frame++, 0, -1});  // the one camera sits at the reference
   }
@@ -261,7 +261,7 @@ std::string MrcalOptimizationInputsNpz(const CalibrationResult& result, const Bo
       {"do_optimize_calobject_warp", Bool(result.board_warp_estimated)},
       {"calibration_object_spacing", Double(board.spacing_mm)},
       {"do_apply_outlier_rejection", Bool(options.mrcal_outlier_rejection)},
-      {"do_apply_regularization", Bool(false)},
+      {"do_apply_regularization", Bool(options.mrcal_regularization)},
       {"verbose", Bool(false)},
   };
   std::vector<std::pair<std::string, std::string>> files;

@@ -131,6 +131,7 @@ CalibrationResult MrcalResult(const BoardSpec& board) {
       CircleResidual c;
       c.index = idx;
       c.observed_px = {100.0 + idx + v, 50.0 + 2 * idx};
+      if (idx == 4 && v == 2) c.weight = 0.25;  // mrcal's convention too: written as it is
       view.circles.push_back(c);
     }
   }
@@ -171,6 +172,7 @@ TEST(MrcalInterop, OptimizationInputsHoldTheProblem) {
   EXPECT_EQ(at(0, 1, 1)[1], 58.0);
   EXPECT_EQ(at(0, 1, 1)[2], 1.0);
   EXPECT_EQ(at(1, 2, 6)[0], 113.0);
+  EXPECT_EQ(at(1, 1, 1)[2], 0.25);  // the third input view's circle 4, its weight
   EXPECT_EQ(at(1, 0, 2)[2], -1.0);  // missing: ignored by mrcal
   int valid = 0;
   for (size_t i = 2; i < o.size(); i += 3) valid += o[i] > 0;
@@ -187,6 +189,11 @@ TEST(MrcalInterop, OptimizationInputsHoldTheProblem) {
   EXPECT_EQ(ParseNpy(files.at("do_apply_regularization.npy")).data, std::string(1, 0));
   EXPECT_EQ(DoublesOf(ParseNpy(files.at("calibration_object_spacing.npy")).data),
             std::vector<double>{7.5});
+  options.mrcal_regularization = true;  // the mrcal method's regularisation, as it solved
+  EXPECT_EQ(ParseNpy(ReadStoredZip(MrcalOptimizationInputsNpz(result, board, options))
+                         .at("do_apply_regularization.npy"))
+                .data,
+            std::string(1, 1));
   const Npy none = ParseNpy(files.at("calobject_warp.npy"));  // None is '' for mrcal
   EXPECT_NE(none.header.find("'<U1'"), std::string::npos);
   EXPECT_EQ(none.data, std::string(4, '\0'));

@@ -4,15 +4,13 @@
 
 #include <chrono>
 #include <filesystem>
-#include <fstream>
 #include <iostream>
-#include <map>
-#include <sstream>
 #include <string>
 #include <vector>
 
 #include "../../calib/src/calibration_start.h"
 #include "circlemetry/calib/calibrate.h"
+#include "figueroa_corners.h"
 #include "test_support.h"
 
 namespace circlemetry {
@@ -20,53 +18,12 @@ namespace {
 
 namespace fs = std::filesystem;
 
-// mrcal's figueroa cam0 corners as point observations: a 10×10 chessboard of 77 mm squares. The
-// corners have no extent, so the "circles" get a 1 µm diameter (eccentricity nil). Corners
-// mrgingham marked missing or outliers (weight ≤ 0) are left out; the others count with unit
-// weight, since ViewObservations has no per-observation weights.
-struct Figueroa {
-  BoardSpec board;
-  Eigen::Vector2i size{6016, 4016};
-  std::vector<internal::BundleView> views;
-  std::vector<ViewObservations> observations;
-  int points = 0;
-};
-
-bool ReadFigueroa(const std::string& path, Figueroa* out) {
-  std::ifstream in(path);
-  if (!in) return false;
-  out->board.rows = 10;
-  out->board.cols = 10;
-  out->board.spacing_mm = 77.0;
-  out->board.diameter_mm = 0.001;
-  std::map<int, internal::BundleView> by_frame;
-  std::string line;
-  while (std::getline(in, line)) {
-    if (line.empty() || line[0] == '#') continue;
-    std::istringstream s(line);
-    int frame, row, col;
-    double x, y, weight;
-    if (!(s >> frame >> row >> col >> x >> y >> weight)) return false;
-    if (weight <= 0) continue;
-    by_frame[frame].indices.push_back(row * 10 + col);
-    by_frame[frame].observed.emplace_back(x, y);
-  }
-  for (auto& [frame, view] : by_frame) {
-    ViewObservations obs;
-    obs.source = "frame" + std::to_string(frame);
-    obs.image_width = out->size.x();
-    obs.image_height = out->size.y();
-    for (size_t k = 0; k < view.indices.size(); ++k) {
-      obs.circles.push_back({});
-      obs.circles.back().index = view.indices[k];
-      obs.circles.back().center_px = view.observed[k];
-    }
-    out->points += static_cast<int>(view.indices.size());
-    out->observations.push_back(std::move(obs));
-    out->views.push_back(std::move(view));
-  }
-  return true;
+// Unit weights: the flat minimum below is that of the unweighted problem (calib_figueroa_test.cc
+// solves the weighted one).
+bool ReadFigueroa(const std::string& path, FigueroaCorners* out) {
+  return ReadFigueroa(path, FigueroaWeights::kUnit, out);
 }
+using Figueroa = FigueroaCorners;
 
 // The minimum of this problem (unit weights, flat board, opencv8), from the dataset's README and
 // reproduced by our mrcal method (docs/calibration.md "mrcal's figueroa corners"):
@@ -79,8 +36,7 @@ constexpr double kMinimumCy = 1995.9425;
 
 TEST(CalibrationStart, ConvergesOnMrcalsFigueroaCorners) {
   CIRCLEMETRY_REQUIRE_DATASETS(data);
-  const std::string path =
-      data + "/mrcal_doc_figueroa_overpass_board_observations/extracted/cam0_corners.txt";
+  const std::string path = FigueroaCornersPath(data);
   if (!fs::exists(path)) GTEST_SKIP() << path << " absent";
   Figueroa f;
   ASSERT_TRUE(ReadFigueroa(path, &f)) << path;
@@ -113,8 +69,7 @@ TEST(CalibrationStart, ConvergesOnMrcalsFigueroaCorners) {
 // both fit OpenCV's objective): each reaches the minimum within seconds.
 TEST(CalibrationStart, IterateAndExactReachTheMinimumOnFigueroa) {
   CIRCLEMETRY_REQUIRE_DATASETS(data);
-  const std::string path =
-      data + "/mrcal_doc_figueroa_overpass_board_observations/extracted/cam0_corners.txt";
+  const std::string path = FigueroaCornersPath(data);
   if (!fs::exists(path)) GTEST_SKIP() << path << " absent";
   Figueroa f;
   ASSERT_TRUE(ReadFigueroa(path, &f)) << path;

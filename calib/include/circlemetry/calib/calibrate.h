@@ -14,6 +14,10 @@
 //   kMrcal    libmrcal's mrcal_optimize on the same observations and lens model (regularisation,
 //             board warp and outlier rejection off by default, so the objective equals OpenCV's).
 //
+// Observation weights (CircleObservation::weight, mrcal's convention): kIterate, kExact and kMrcal
+// multiply each residual by its weight; kZhang (cv::calibrateCamera) cannot weight, ignores them
+// and says so in the progress lines when they are not all 1.
+//
 // The start of kZhang, kIterate and kExact is not cv::calibrateCamera (which stops far from the
 // minimum on wide, strongly distorted lenses) but a closed-form pinhole plus a bundle adjustment on
 // the measured centres that frees the focal, then the principal point, then the distortion.
@@ -103,8 +107,13 @@ struct CalibrationOptions {
   // solution can change in the last digits.
   int num_threads = 0;
 
-  // kMrcal only.
+  // kMrcal only. mrcal_regularization: mrcal's own regularisation terms (its
+  // do_apply_regularization: the distortion coefficients and the principal point's offset from the
+  // image centre pulled lightly towards 0), as mrcal-calibrate-cameras solves; off, the objective
+  // is the weighted sum of squared reprojection errors alone, as for the other methods. Our
+  // uncertainty leaves these terms out of the Jacobian.
   bool mrcal_outlier_rejection = false;
+  bool mrcal_regularization = false;
 
   // kIterate / kExact / kMrcal: the board is not assumed flat but bent by mrcal's two-parameter
   // warp (its calobject_warp): circle centre (x, y) moves along the board's z by
@@ -144,7 +153,8 @@ struct CircleResidual {
   int index = -1;
   Eigen::Vector2d observed_px{0, 0};
   Eigen::Vector2d predicted_px{0, 0};
-  Eigen::Vector2d residual_px{0, 0};
+  Eigen::Vector2d residual_px{0, 0};  // unweighted
+  double weight = 1.0;                // the observation's CircleObservation::weight
   // kIterate / kExact: δ = centre of distorted image − projection of the true centre (the
   // eccentricity the method accounts for); zero for the others.
   Eigen::Vector2d eccentricity_px{0, 0};
@@ -164,7 +174,7 @@ struct ViewResult {
 struct IterationRecord {
   int iteration = 0;
   std::vector<double> params;       // camera params after this iteration
-  double rms_px = 0.0;              // of observed − predicted measurement
+  double rms_px = 0.0;              // of observed − predicted measurement, each times its weight
   double max_offset_change_px = 0;  // max |δ_k − δ_{k−1}| (iteration 0: 0)
   double mean_offset_px = 0.0;      // mean |δ_k|
 };
@@ -176,7 +186,7 @@ struct CalibrationResult {
 
   Camera camera;
   std::vector<ViewResult> views;  // one per input view, in input order
-  double rms_px = 0.0;            // OpenCV's definition: √(mean over points of |residual|²)
+  double rms_px = 0.0;            // OpenCV's: √(mean over points of |residual|²), unweighted
   int num_observations = 0;       // circles used
   int solver_iterations = 0;      // Ceres / OpenCV / mrcal inner iterations where known
   std::vector<IterationRecord> history;
@@ -185,8 +195,8 @@ struct CalibrationResult {
 
   // kZhang / kIterate / kExact: where the solve began (docs/calibration.md "The start": a closed
   // form, then a bundle adjustment on the measured centres grown from pinhole to the full lens
-  // model), its RMS against the projected centres and its share of solve_time_s. Empty / 0 for
-  // kMrcal, which seeds itself.
+  // model), its RMS against the projected centres (each residual times its weight) and its share
+  // of solve_time_s. Empty / 0 for kMrcal, which seeds itself.
   std::vector<double> start_params;
   double start_rms_px = 0.0;
   double start_time_s = 0.0;

@@ -10,10 +10,10 @@
 // deflate, only CRC-32.
 //
 // Only the kMrcal method's result has such inputs: they describe mrcal's problem (the projected
-// circle centre fitted to the measured centre, regularisation off), whose optimum is exactly that
-// method's solution. kIterate and kExact fit another measurement (the centre of the circle's
-// distorted image), so mrcal re-solving "their" inputs would move to a different, biased camera and
-// its uncertainties would describe that one, not ours.
+// circle centre fitted to the measured centre, with the method's weights and regularisation),
+// whose optimum is exactly that method's solution. kIterate and kExact fit another measurement (the
+// centre of the circle's distorted image), so mrcal re-solving "their" inputs would move to a
+// different, biased camera and its uncertainties would describe that one, not ours.
 //
 // Usage:
 //   std::string model = MrcalCameraModelWithOptimizationInputs(file, result, board, options);
@@ -54,14 +54,14 @@ std::string Base85Encode(const std::string& bytes);
 
 // The .npz of the optimization_inputs dict of a kMrcal `result` of `board`: intrinsics,
 // frames_rt_toref (the views' camera_from_board), observations_board (mrcal's W×H grid, as
-// mrcal_calibration.cc maps the board; missing circles (-1, -1, weight -1) as mrcal's own tools
-// write them), indices_frame_camintrinsics_camextrinsics (the camera at the reference),
-// imagersizes, calibration_object_spacing (mm, so mrcal's distances are in mm), lensmodel,
-// calobject_warp (result.board_warp_mm, solved, when the board warp was estimated; else None, a
-// flat board), the do_optimize_* flags of `options`
-// (fixed groups), do_apply_regularization False and do_apply_outlier_rejection as
-// options.mrcal_outlier_rejection. do_optimize_extrinsics is True although there are no
-// extrinsics: mrcal's uncertainty refuses inputs without it.
+// mrcal_calibration.cc maps the board, each circle with its weight; missing circles (-1, -1,
+// weight -1) as mrcal's own tools write them), indices_frame_camintrinsics_camextrinsics (the
+// camera at the reference), imagersizes, calibration_object_spacing (mm, so mrcal's distances are
+// in mm), lensmodel, calobject_warp (result.board_warp_mm, solved, when the board warp was
+// estimated; else None, a flat board), the do_optimize_* flags of `options` (fixed groups),
+// do_apply_regularization as options.mrcal_regularization and do_apply_outlier_rejection as
+// options.mrcal_outlier_rejection. do_optimize_extrinsics is True although there are no extrinsics:
+// mrcal's uncertainty refuses inputs without it.
 //
 // Throws InputError when `result` is not a usable kMrcal result or the board is hexagonal (no
 // mrcal grid), naming what is wrong. With mrcal_outlier_rejection on, the circles mrcal rejected

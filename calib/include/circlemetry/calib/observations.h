@@ -16,6 +16,13 @@ struct CircleObservation {
   EllipseParams ellipse;            // fitted ellipse, for diagnostics and overlays
   double fit_rms_px = 0.0;          // RMS distance of the contour points to the fitted ellipse
   int num_edge_points = 0;
+  // Relative precision of center_px, mrcal's convention (the .z of its observation triple): the
+  // centre's noise σ is the nominal σ / weight, so every solver multiplies this observation's
+  // residual by weight (its inverse variance scales by weight²). 1 = nominal; mrgingham's corners
+  // at decimation level d have 2^−d. Must be finite and > 0: drop an outlier or missing
+  // observation instead of giving it weight ≤ 0 (Calibrate() throws InputError naming the view).
+  // kZhang (cv::calibrateCamera) cannot weight and ignores it.
+  double weight = 1.0;
 };
 
 struct ViewObservations {

@@ -2,8 +2,10 @@
 // (docs/calibration.md#uncertainty; the formulas and their source in docs/algorithms.md).
 //
 // Definitions:
-// * σ (px per coordinate) is estimated from the residuals: σ² = Σ r² / (m − n), m residual
-//   coordinates, n free parameters (intrinsics not held fixed + 6 per view).
+// * σ (px per coordinate) is estimated from the residuals: σ² = Σ (w r)² / (m − n), m residual
+//   coordinates, n free parameters (intrinsics not held fixed + 6 per view), w the observation's
+//   weight (CircleObservation::weight; J's rows are weighted alike), so σ is that of a weight-1
+//   observation and an observation of weight w has σ / w.
 // * The parameter vector b is θ (the intrinsics, in params order) followed by each used view's pose
 //   (rvec, tvec of camera_from_board). Its covariance is Σ_b = σ² (JᵀJ)⁻¹ over all free parameters,
 //   J the Jacobian of the method's own measurement model at its solution. Fixed parameters have
