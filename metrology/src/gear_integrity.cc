@@ -38,9 +38,10 @@ double ModelSigma(const GearIntegrityInput& in, const GearIntegrityOptions& o,
   const double psf_anisotropy = in.anisotropic_blur_model && with_psf_shape
                                     ? std::max(0.0, in.blur_major_px - in.blur_minor_px)
                                     : 0.0;
+  const double per_anisotropy = in.edge_bands_from_blur ? o.model_sigma_per_anisotropy_sized_bands
+                                                        : o.model_sigma_per_anisotropy;
   return o.model_sigma_px + o.model_sigma_per_blur_px * in.blur_px +
-         o.model_sigma_per_anisotropy * in.blur_anisotropy_px +
-         o.model_sigma_per_psf_anisotropy * psf_anisotropy;
+         per_anisotropy * in.blur_anisotropy_px + o.model_sigma_per_psf_anisotropy * psf_anisotropy;
 }
 
 }  // namespace

@@ -192,6 +192,26 @@ GearMeasurement MeasureGearAtSampling(const cv::Mat& image, const Camera& camera
       m.detection = DetectAddendumCorners(image, gear, det_options);
     }
   }
+  // Edges wider than the default band (a smear across them, a wide defocus): the erf edge model
+  // needs the band to hold both plateaus of a profile it does not describe exactly, and the start
+  // to clear the other arm's reach, so each arm's band and start are sized from the widths the
+  // fits measure (EdgeIntersectionOptions::blur_sigmas) and the frame detected again — where the
+  // tip land is long enough for starts sized from the typical edge. A 7 px smear at full scale:
+  // corners 0.25 px RMS against the true conic and 0.012–0.018 mm on two frames with the 2.5 px
+  // band, 0.015 px and ≤ 0.002 mm with it. A 1/4-scale land (11 px) is too short for the
+  // starts of any blur that needs it; its wide blurs go to the whole-tooth-tip model below.
+  if (m.detection.ok && det_options.subpixel == SubpixelMethod::kEdgeIntersection &&
+      options.edge_band_blur_sigmas > 0 && det_options.edge.blur_sigmas == 0) {
+    // The widest edges decide whether the bands are too narrow; the median, whether the land has
+    // room for the starts (the first pass's widest fits, inside a ramp, run wide themselves).
+    const double k = options.edge_band_blur_sigmas;
+    const double typical = k * MedianEdgeWidth(m.detection.corners) + 0.5;
+    if (WideEdgeWidth(m.detection.corners) > options.min_wide_edge_width_px &&
+        m.detection.scale.tip_land >= options.min_land_per_band_start * typical) {
+      det_options.edge.blur_sigmas = k;
+      m.detection = DetectAddendumCorners(image, gear, det_options);
+    }
+  }
   // Blur too wide for the per-corner edge fits (they need the tip land clear of both corners'
   // blur): refine each tooth's corner pair with the model of the whole blurred tooth tip.
   if (m.detection.ok && det_options.subpixel == SubpixelMethod::kEdgeIntersection) {
@@ -544,6 +564,7 @@ GearMeasurement MeasureGearAtSampling(const cv::Mat& image, const Camera& camera
     in.blur_anisotropy_px =
         widths.size() >= 10 ? Quantile(widths, 0.9) - Quantile(widths, 0.1) : 0.0;
     m.blur_anisotropy_px = in.blur_anisotropy_px;
+    in.edge_bands_from_blur = !m.whole_tooth_tip_model && det_options.edge.blur_sigmas > 0;
     in.isotropic_blur_model = m.whole_tooth_tip_model;
     in.anisotropic_blur_model = m.blur_anisotropic;
     if (!m.blur_anisotropic) m.blur_major_px = m.blur_minor_px = in.blur_px;
@@ -711,6 +732,9 @@ void GearMeasurementOptions::Validate() const {
   within(min_tooth_pitch_px, 0.0, 1e4, "min_tooth_pitch_px");
   within(max_resampling, 1.0, 16.0, "max_resampling");
   within(min_blur_support_px, 0.0, 100.0, "min_blur_support_px");
+  within(edge_band_blur_sigmas, 0.0, 10.0, "edge_band_blur_sigmas");
+  within(min_land_per_band_start, 0.0, 1000.0, "min_land_per_band_start");
+  within(min_wide_edge_width_px, 0.0, 100.0, "min_wide_edge_width_px");
   within(remeasure_tip_land_mismatch, 0.0, 10.0, "remeasure_tip_land_mismatch");
 }
 

@@ -350,9 +350,27 @@ EdgeIntersectionResult RefineCornerByEdgeIntersection(const cv::Mat& image,
     }
   }
   Eigen::Vector2d vertex = corner_px;
+  double half_width[2] = {options.band_half_width_px, options.band_half_width_px};
+  // Re-centres each arm frame on the vertex along its fitted tangent, so that the next band
+  // follows the fitted edge and s is measured from the vertex again.
+  auto recentre = [&]() {
+    for (int k = 0; k < 2; ++k) {
+      ArmModel& m = arms[k];
+      const Eigen::Vector2d d = vertex - m.origin;
+      const double sv = d.dot(m.t);
+      const Eigen::Vector2d t_new = m.Tangent(sv).normalized();
+      const double curvature = 2 * m.fit.c2 / std::pow(1 + m.Slope(sv) * m.Slope(sv), 1.5);
+      m.origin = vertex;
+      m.t = t_new;
+      m.n = Perp(t_new);
+      m.fit.c0 = 0;
+      m.fit.c1 = 0;
+      m.fit.c2 = m.fixed_c2 ? 0.5 * specs[k]->curvature : 0.5 * curvature;
+    }
+  };
   for (int round = 0; round <= options.refits; ++round) {
     for (int k = 0; k < 2; ++k) {
-      const std::vector<Sample> band = CollectBand(image, arms[k], options.band_half_width_px);
+      const std::vector<Sample> band = CollectBand(image, arms[k], half_width[k]);
       if (!FitArm(band, &arms[k], options)) {
         result.reason = "edge fit failed on arm " + std::string(k == 0 ? "a" : "b") + " (" +
                         std::to_string(band.size()) + " pixels)";
@@ -368,20 +386,52 @@ EdgeIntersectionResult RefineCornerByEdgeIntersection(const cv::Mat& image,
       return result;
     }
     if (round == options.refits) break;
-    // Re-centre each arm frame on the vertex along the fitted tangent so the band follows the
-    // fitted edge and s is measured from the vertex again.
+    recentre();
+  }
+  // The blur each arm measured sizes its own band and the other arm's start: a band narrower
+  // than the edge's spread (a smear's ramp across it is L·|cos| wide) holds no plateau, and the
+  // fit then follows the band's start instead of the edge; a start inside the other edge's
+  // reach pulls the line towards the rounded vertex.
+  for (int round = 0; options.blur_sigmas > 0 && round < options.max_blur_refits; ++round) {
+    double need_half[2], need_start[2];
+    bool grow = false;
     for (int k = 0; k < 2; ++k) {
-      ArmModel& m = arms[k];
-      const Eigen::Vector2d d = vertex - m.origin;
-      const double sv = d.dot(m.t);
-      const Eigen::Vector2d t_new = m.Tangent(sv).normalized();
-      const double curvature = 2 * m.fit.c2 / std::pow(1 + m.Slope(sv) * m.Slope(sv), 1.5);
-      m.origin = vertex;
-      m.t = t_new;
-      m.n = Perp(t_new);
-      m.fit.c0 = 0;
-      m.fit.c1 = 0;
-      m.fit.c2 = m.fixed_c2 ? 0.5 * specs[k]->curvature : 0.5 * curvature;
+      need_half[k] =
+          std::max(options.band_half_width_px, options.blur_sigmas * arms[k].fit.width + 0.5);
+      grow |= std::abs(need_half[k] - half_width[k]) > options.blur_refit_margin_px;
+    }
+    for (int k = 0; k < 2; ++k) {
+      EdgeIntersectionOptions o = options;
+      o.band_half_width_px = need_half[k];
+      o.blur_support_px =
+          std::max(options.blur_support_px, options.blur_sigmas * arms[1 - k].fit.width + 0.5);
+      const double start = EdgeFitArmStart(o, arms[k].t, arms[1 - k].t);
+      // A start that leaves the arm less than half its usable length is not taken (a short tip
+      // land under blur wide for it keeps its pixels; the median blur decides elsewhere).
+      const double usable = specs[k]->length_px - s0;
+      need_start[k] = start - s0 <= 0.5 * usable ? std::max(s0, start) : s0;
+      grow |= std::abs(need_start[k] - arms[k].s0) > options.blur_refit_margin_px;
+    }
+    if (!grow) break;
+    recentre();
+    for (int k = 0; k < 2; ++k) {
+      half_width[k] = need_half[k];
+      arms[k].s0 = need_start[k];
+      const std::vector<Sample> band = CollectBand(image, arms[k], half_width[k]);
+      if (!FitArm(band, &arms[k], options)) {
+        result.reason = "edge fit failed on arm " + std::string(k == 0 ? "a" : "b") +
+                        " with the band sized from its blur (" + std::to_string(band.size()) +
+                        " pixels)";
+        return result;
+      }
+    }
+    if (!Intersect(arms[0], arms[1], &vertex)) {
+      result.reason = "fitted arms do not intersect";
+      return result;
+    }
+    if ((vertex - corner_px).norm() > options.max_shift_px) {
+      result.reason = "vertex moved too far from the pixel corner";
+      return result;
     }
   }
   result.ok = true;

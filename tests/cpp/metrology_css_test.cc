@@ -2,7 +2,10 @@
 // rendered shapes (synth raster: exact area coverage, Gaussian blur, noise).
 #include <gtest/gtest.h>
 
+#include <Eigen/Geometry>
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <opencv2/imgproc.hpp>
 
 #include "circlemetry/metrology/css_corners.h"
@@ -226,6 +229,72 @@ TEST(SubpixelCorner, EdgeIntersectionUsesAKnownArmCurvature) {
       RefineCornerByEdgeIntersection(img, vertex + Eigen::Vector2d(0.5, 0.5), tip, flank);
   ASSERT_TRUE(e.ok) << e.reason;
   EXPECT_LT((e.position - vertex).norm(), 0.01);
+}
+
+// A straight-flanked tooth tip with a 50 px land under a 7 px linear smear, rendered on an 8×
+// grid (the smear a segment sampled densely there) and averaged down to pixels. Across an edge
+// the smear is a ramp up to 7 px wide, wider than the default ±2.5 px band: fitted inside the
+// ramp, the erf model has no plateau to place it and stays near where its band was started
+// (here 1 px inside the corner, the arms 1° off). With bands and starts sized from each arm's
+// fitted width (blur_sigmas) the vertex comes back, for every direction of the smear.
+TEST(SubpixelCorner, EdgeIntersectionSizesItsBandsFromTheBlurOfASmear) {
+  const int W = 112, S = 8;
+  const double L = 7.0, lean = 0.3;
+  const Eigen::Vector2d cl(30.3, 40.6), cr(80.1, 41.9);
+  const Eigen::Vector2d t = (cr - cl).normalized(), n(-t.y(), t.x());  // n points into the part
+  const Eigen::Vector2d fl = Eigen::Rotation2Dd(lean) * n, fr = Eigen::Rotation2Dd(-lean) * n;
+  cv::Mat fine(W * S, W * S, CV_32F);
+  for (int y = 0; y < W * S; ++y)
+    for (int x = 0; x < W * S; ++x) {
+      const Eigen::Vector2d q((x + 0.5) / S - 0.5, (y + 0.5) / S - 0.5);
+      const bool below = (q - cl).dot(n) > 0;
+      const bool in_l = (q - cl).x() * fl.y() - (q - cl).y() * fl.x() > 0;
+      const bool in_r = (q - cr).x() * fr.y() - (q - cr).y() * fr.x() < 0;
+      fine.at<float>(y, x) = below && in_l && in_r ? 20.f : 220.f;
+    }
+  double worst_fixed = 0, worst_sized = 0;
+  for (double angle_deg = 0; angle_deg < 180; angle_deg += 15) {
+    const double a = angle_deg * kPi / 180;
+    const int r = static_cast<int>(std::ceil(0.5 * L * S)) + 1;
+    cv::Mat segment = cv::Mat::zeros(2 * r + 1, 2 * r + 1, CV_32F);
+    for (int i = 0; i <= 400; ++i) {
+      const double u = (i / 400.0 - 0.5) * L * S;
+      segment.at<float>(static_cast<int>(std::lround(r + u * std::sin(a))),
+                        static_cast<int>(std::lround(r + u * std::cos(a)))) += 1.f;
+    }
+    cv::Mat blurred, img;
+    cv::filter2D(fine, blurred, CV_32F, segment / cv::sum(segment)[0], cv::Point(-1, -1), 0,
+                 cv::BORDER_REPLICATE);
+    cv::resize(blurred, img, cv::Size(W, W), 0, 0, cv::INTER_AREA);
+    img.convertTo(img, CV_8U);
+    for (double sigmas : {0.0, 3.0}) {
+      EdgeIntersectionOptions options;
+      options.blur_sigmas = sigmas;
+      for (int c = 0; c < 2; ++c) {
+        const Eigen::Vector2d vertex = c == 0 ? cl : cr;
+        CornerArm land, flank;
+        land.direction = c == 0 ? t : Eigen::Vector2d(-t);
+        land.length_px = 30;
+        land.curvature = 0;
+        flank.direction = c == 0 ? fl : fr;
+        flank.length_px = 30;
+        const Eigen::Vector2d start = vertex + 0.8 * n + 0.6 * land.direction;
+        land.direction = Eigen::Rotation2Dd(0.017) * land.direction;
+        flank.direction = Eigen::Rotation2Dd(-0.017) * flank.direction;
+        const EdgeIntersectionResult e =
+            RefineCornerByEdgeIntersection(img, start, land, flank, options);
+        ASSERT_TRUE(e.ok) << e.reason << " at " << angle_deg << " deg";
+        double& worst = sigmas > 0 ? worst_sized : worst_fixed;
+        worst = std::max(worst, (e.position - vertex).norm());
+      }
+    }
+  }
+  std::printf(
+      "7 px smear, 12 directions: vertex within %.3f px (bands sized from the blur), "
+      "%.3f px (the fixed ±2.5 px band)\n",
+      worst_sized, worst_fixed);
+  EXPECT_LT(worst_sized, 0.06);
+  EXPECT_GT(worst_fixed, 0.3);
 }
 
 }  // namespace

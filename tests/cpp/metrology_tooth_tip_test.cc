@@ -10,6 +10,7 @@
 #include <cstdio>
 #include <opencv2/imgproc.hpp>
 
+#include "circlemetry/core/ellipse_fit.h"
 #include "circlemetry/metrology/gear_measurement.h"
 #include "circlemetry/metrology/tooth_tip_fit.h"
 #include "circlemetry/synth/gear_scene.h"
@@ -179,6 +180,56 @@ TEST(ToothTip, BoxSmearAgainstItsMatchedGaussianBiasesCornersLittle) {
         L, angle_deg, sc.CornerError(fit), fit.sigma_px, sc.CornerError(iso));
     EXPECT_LT(sc.CornerError(fit), 0.15) << angle_deg;
   }
+}
+
+// A linear smear across an edge is a ramp L·|cos| wide. The edge fits' default band (±2.5 px)
+// then holds no plateau, and the erf fit stays where the band was started: on a coarse-pitch
+// gear at 1/4 scale (30 teeth, a 38 px tip land, as long as the full-scale frames'), smeared
+// 7 px at 20° to the rows, the corners were 0.15–0.55 px RMS off the true conic and the centre
+// about 0.1 mm off. With each arm's band and start sized from the width it measures, the corners
+// are within a few hundredths of a pixel of it and the centre within 0.01 mm.
+TEST(ToothTip, SmearedLongLandsAreFittedWithBandsSizedFromTheBlur) {
+  const Camera camera = synth::PresetCamera(synth::CameraPreset::kPaperMildQuarter);
+  GearSpec gear;
+  gear.teeth = 30;
+  gear.boss_diameter_mm = 150.0;
+  gear.boss_height_mm = 15.0;
+  synth::GearRenderOptions render;
+  render.imaging.psf = synth::PsfKind::kMotion;
+  render.imaging.motion_length_px = 7.0;
+  render.imaging.motion_angle_deg = 20.0;
+  render.imaging.read_noise_dn = 2.0;
+  synth::GearPoseSamplingOptions ps;
+  ps.tilt_deg = 4.0;
+  ps.margin_px = -1e9;
+  const synth::RigidPose pose = synth::SampleGearPoses(camera, gear, 1, 7040, ps)[0];
+  const synth::GearFrame frame = synth::RenderGearFrame(camera, gear, pose, {}, render, 0);
+  auto measure = [&](double band_blur_sigmas, double* rms, double* err) {
+    GearMeasurementOptions options;
+    options.prior_normal = frame.truth.normal;
+    options.edge_band_blur_sigmas = band_blur_sigmas;
+    const GearMeasurement m = MeasureGear(frame.image, camera, gear, options);
+    ASSERT_TRUE(m.ok) << m.error;
+    EXPECT_FALSE(m.whole_tooth_tip_model);  // the land is long enough for the edge fits
+    ASSERT_GE(m.used_corners_px.size(), 24u);
+    double sum = 0;
+    for (const Eigen::Vector2d& p : m.used_corners_px) {
+      const double d = SampsonDistance(frame.truth.addendum_conic_ideal, camera.UndistortPixel(p));
+      sum += d * d;
+    }
+    *rms = std::sqrt(sum / m.used_corners_px.size());
+    *err = (m.center_mm - frame.truth.center_mm).norm();
+  };
+  double rms = 0, err = 0, rms_fixed = 0, err_fixed = 0;
+  measure(GearMeasurementOptions().edge_band_blur_sigmas, &rms, &err);
+  measure(0.0, &rms_fixed, &err_fixed);  // the ±2.5 px band on every edge
+  std::printf(
+      "7 px smear on 38 px lands: corners %.3f px RMS off the true conic, centre %.4f mm "
+      "(fixed band: %.3f px, %.4f mm)\n",
+      rms, err, rms_fixed, err_fixed);
+  EXPECT_LT(rms, 0.03);
+  EXPECT_LT(err, 0.01);
+  EXPECT_GT(rms_fixed, 0.1);  // what the sized bands are for
 }
 
 // The per-tooth fits run on the thread pool; each tooth writes its own slot, so the refined

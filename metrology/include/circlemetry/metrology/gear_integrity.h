@@ -62,6 +62,11 @@ struct GearIntegrityOptions {
   // A direction-dependent blur (motion, astigmatism) biases corners differently around the turn:
   // the spread of the flanks' fitted widths (10th to 90th percentile, px) times this.
   double model_sigma_per_anisotropy = 0.06;
+  // The same where the edge fits' bands were sized from the blur: the bands then hold both
+  // plateaus of every edge and the corners no longer follow the edges' direction (a 7 px smear
+  // at full scale: 0.015 px RMS against the true conic, a once-per-half-turn pattern of
+  // < 0.005 px, against 0.25 px with the fixed band).
+  double model_sigma_per_anisotropy_sized_bands = 0.01;
   // With the anisotropic whole-tooth-tip model: its Gaussian stands for a PSF of any shape (a
   // smear is a line segment, not a Gaussian), and the shapes' difference biases corners by their
   // edges' direction relative to the smear — a pattern around the turn, not noise. Per px of
@@ -123,7 +128,10 @@ struct GearIntegrityInput {
   double blur_px = 0.0;                // median measured edge spread of the used corners
   double tip_land_px = 0.0;            // the tip land the detector used, in pixels
   double blur_anisotropy_px = 0.0;     // 90th − 10th percentile of the fitted edge widths
-  bool isotropic_blur_model = false;   // corners from the whole-tooth-tip model
+  // The edge fits' bands and starts were sized from each arm's measured blur
+  // (EdgeIntersectionOptions::blur_sigmas > 0).
+  bool edge_bands_from_blur = false;
+  bool isotropic_blur_model = false;  // corners from the whole-tooth-tip model
   // ... fitted with the frame's anisotropic PSF (a motion smear); blur_px and the widths' spread
   // are then the teeth's isotropic parts, what the anisotropic PSF leaves unexplained.
   bool anisotropic_blur_model = false;

@@ -78,6 +78,15 @@ struct GearMeasurementOptions {
   // Floor of the edge fits' blur support (detector.edge.blur_support_px) when it is sized from
   // the frame's measured blur (3σ + 0.5 px): the pixel footprint alone needs about this much.
   double min_blur_support_px = 1.2;
+  // Edges wider than the edge fits' band: where the widest edges (90th percentile of the fitted
+  // widths) are wider than min_wide_edge_width_px (a 0.7 px lens blur fits 0.7 px; a rounded or
+  // chamfered tip at 1/4 scale reaches 0.85 px) and the tip land is at least
+  // min_land_per_band_start times k·(median width) + 0.5 px, the frame is detected again with
+  // each arm's band and start sized from its measured blur (detector.edge.blur_sigmas = k).
+  // 0 = never.
+  double edge_band_blur_sigmas = 3.0;
+  double min_wide_edge_width_px = 1.0;
+  double min_land_per_band_start = 4.0;
   // The whole-tooth-tip model (tooth_tip_fit.h), used where the measured blur exceeds tip land /
   // integrity.min_land_per_blur. Its `threads` left at 0 takes detector.threads.
   ToothTipFitOptions tooth_tip;

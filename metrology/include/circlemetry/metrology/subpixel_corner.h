@@ -66,6 +66,19 @@ struct EdgeIntersectionOptions {
   double band_half_width_px = 2.5;  // pixels within this distance of the edge are fitted
   int max_iterations = 8;
   int refits = 0;  // re-select the band around the fitted edge and fit again
+  // Bands and starts sized from the blur each arm measured: after the fits, each arm's band
+  // half width becomes blur_sigmas × its fitted width + 0.5 px (at least band_half_width_px) and
+  // its start clears blur_sigmas × the other arm's width + 0.5 px (at least blur_support_px, and
+  // only while the arm keeps half its usable length); the bands are re-centred on the fitted
+  // edges and both arms fitted again, when a band or a start moves by more than
+  // blur_refit_margin_px, at most max_blur_refits times. The erf edge model is exact for a
+  // Gaussian blur, where the band needs no plateau; a smear's edge is a ramp L·|cos| wide, and a
+  // band inside the ramp holds no plateau to place the fit by, which then stays where the band
+  // was started (0.5–0.9 px off for a 7 px smear). 0 = off (the default; measure_gear turns it
+  // on where the frame's widest edges need it and the tip land is long enough).
+  double blur_sigmas = 0.0;
+  double blur_refit_margin_px = 0.5;
+  int max_blur_refits = 2;
   // |hi − lo| in grey levels of the image given (the addendum detector scales its 8-bit working
   // threshold to the frame's data range, gray_levels.h).
   double min_contrast = 10.0;
