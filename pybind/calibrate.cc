@@ -162,6 +162,15 @@ why); ``camera``; OpenCV's ``rms_px``; ``views`` (one CalibrationView per input 
       .def_readonly("history", &CalibrationResult::history)
       .def_readonly("uncertainty", &CalibrationResult::uncertainty)
       .def_readonly("solve_time_s", &CalibrationResult::solve_time_s)
+      .def_readonly("board_warp_estimated", &CalibrationResult::board_warp_estimated,
+                    "The board warp was fitted (calibrate_views(board_warp=True)).")
+      .def_property_readonly(
+          "board_warp_mm", [](const CalibrationResult& r) { return ToArray(r.board_warp_mm); },
+          "mrcal's calobject_warp (k_x, k_y), mm along the board's z; zero when not fitted.")
+      .def_property_readonly(
+          "board_warp_stddev_mm",
+          [](const CalibrationResult& r) { return ToArray(r.board_warp_stddev_mm); },
+          "σ of board_warp_mm (mm).")
       .def_property_readonly("start_params",
                              [](const CalibrationResult& r) {
                                return py::array_t<double>(
@@ -209,7 +218,7 @@ why); ``camera``; OpenCV's ``rms_px``; ``views`` (one CalibrationView per input 
          const std::vector<std::string>& fixed, py::object initial_params, int max_iterations,
          double tolerance_px, int samples_per_circle, int min_circles_per_view, int min_views,
          bool compute_uncertainty, int threads, bool mrcal_outlier_rejection,
-         py::object num_threads) {
+         py::object num_threads, bool board_warp, bool mrcal_regularization) {
         CalibrationOptions o;
         o.method = CalibrationMethodFromString(method);
         o.lens_model = LensModelFromName(lens_model);
@@ -234,6 +243,8 @@ why); ``camera``; OpenCV's ``rms_px``; ``views`` (one CalibrationView per input 
         o.compute_uncertainty = compute_uncertainty;
         o.num_threads = ToThreads(threads);
         o.mrcal_outlier_rejection = mrcal_outlier_rejection;
+        o.estimate_board_warp = board_warp;
+        o.mrcal_regularization = mrcal_regularization;
         board.Validate("board");
         py::gil_scoped_release release;
         return Calibrate(o, board, views, Eigen::Vector2i(image_size.first, image_size.second));
@@ -245,11 +256,15 @@ why); ``camera``; OpenCV's ``rms_px``; ``views`` (one CalibrationView per input 
       py::arg("min_circles_per_view") = 8, py::arg("min_views") = 3,
       py::arg("compute_uncertainty") = true, py::arg("threads") = 0,
       py::arg("mrcal_outlier_rejection") = false, py::arg("num_threads") = py::none(),
+      py::arg("board_warp") = false, py::arg("mrcal_regularization") = false,
       R"doc(Calibrate from detections (list of ViewObservations) with one method:
 "zhang" (OpenCV on the measured centres, biased), "iterate" (the paper's eccentricity
 compensation), "exact" (conic-aware bundle adjustment) or "mrcal". ``fixed`` lists parameter
 groups held fixed ("focal", "principal_point", "distortion"). ``threads`` bounds the threads of
-the eccentricities, Jacobians and Ceres (0 = get_threads(); see set_threads). Bad input (too few
+the eccentricities, Jacobians and Ceres (0 = get_threads(); see set_threads). ``board_warp``
+fits mrcal's two-parameter board deformation (iterate, exact, mrcal; result.board_warp_mm);
+``mrcal_regularization`` adds mrcal's own regularisation terms (mrcal method). The views'
+``weights`` scale their residuals (zhang ignores them). Bad input (too few
 views, wrong sizes) raises ValueError naming the view; numerical failure is ``status``.
 
 See circlemetry.calibrate for images in, several methods compared.

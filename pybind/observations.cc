@@ -11,25 +11,29 @@ namespace circlemetry::python {
 void BindObservations(py::module_& m) {
   py::class_<CircleObservation> circle(m, "CircleObservation",
                                        "One detected circle: board index (row·cols + col), "
-                                       "measured centre px, fitted ellipse, fit RMS.");
+                                       "measured centre px, fitted ellipse, fit RMS, and its "
+                                       "weight (mrcal's convention: σ = σ_unit / weight).");
   circle.def_readonly("index", &CircleObservation::index)
       .def_property_readonly("center_px",
                              [](const CircleObservation& c) { return ToArray(c.center_px); })
       .def_readonly("ellipse", &CircleObservation::ellipse)
       .def_readonly("fit_rms_px", &CircleObservation::fit_rms_px)
-      .def_readonly("num_edge_points", &CircleObservation::num_edge_points);
-  SetFields(circle, {"index", "center_px", "ellipse", "fit_rms_px", "num_edge_points"});
+      .def_readonly("num_edge_points", &CircleObservation::num_edge_points)
+      .def_readonly("weight", &CircleObservation::weight);
+  SetFields(circle, {"index", "center_px", "ellipse", "fit_rms_px", "num_edge_points", "weight"});
 
   py::class_<ViewObservations> view(m, "ViewObservations", R"doc(
 The circles found in one view: board indices (N,) and measured centres (N, 2) px, sorted by index.
-Build one from any detector's output to calibrate with it.
+Build one from any detector's output to calibrate with it. ``weights`` (N,), optional, scale each
+observation's residual as mrcal does (σ_i = σ / w_i; e.g. 0.5 per decimation level of a corner
+detector); finite and > 0. The zhang method ignores them.
 
 >>> v = ViewObservations([0, 1, 2], [[10.0, 20.0], [30.0, 20.0], [50.0, 20.0]], (640, 480), "a.png")
 >>> v.indices, v.centers_px.shape
 (array([0, 1, 2]), (3, 2))
 )doc");
   view.def(py::init([](py::object indices, py::object centers, std::pair<int, int> image_size,
-                       const std::string& source) {
+                       const std::string& source, py::object weights) {
              const auto pts = ToPoints2(centers, "centers_px");
              const auto idx =
                  py::array_t<int, py::array::c_style | py::array::forcecast>::ensure(indices);
@@ -40,6 +44,20 @@ Build one from any detector's output to calibrate with it.
              }
              if (image_size.first <= 0 || image_size.second <= 0) {
                ThrowValueError("image_size: must be positive (width, height)");
+             }
+             std::vector<double> w;
+             if (!weights.is_none()) {
+               w = ToDoubleVector(weights, "weights");
+               if (w.size() != pts.size()) {
+                 ThrowValueError("weights: " + std::to_string(w.size()) + " weights for " +
+                                 std::to_string(pts.size()) + " centers_px");
+               }
+               for (size_t i = 0; i < w.size(); ++i) {
+                 if (!(w[i] > 0.0) || !std::isfinite(w[i])) {
+                   ThrowValueError("weights: weight " + std::to_string(i) +
+                                   " must be finite and > 0 (leave an outlier out instead)");
+                 }
+               }
              }
              ViewObservations v;
              v.source = source;
@@ -54,12 +72,13 @@ Build one from any detector's output to calibrate with it.
                  ThrowValueError("indices: must be strictly increasing");
                }
                c.center_px = pts[i];
+               if (!w.empty()) c.weight = w[i];
                v.circles.push_back(c);
              }
              return v;
            }),
            py::arg("indices"), py::arg("centers_px"), py::arg("image_size"),
-           py::arg("source") = "view");
+           py::arg("source") = "view", py::arg("weights") = py::none());
   view.def_readonly("source", &ViewObservations::source)
       .def_property_readonly(
           "image_size",
@@ -72,13 +91,19 @@ Build one from any detector's output to calibrate with it.
                                  out.mutable_data()[i] = v.circles[i].index;
                                return out;
                              })
-      .def_property_readonly("centers_px", [](const ViewObservations& v) {
-        std::vector<Eigen::Vector2d> pts;
-        for (const auto& c : v.circles) pts.push_back(c.center_px);
-        return FromPoints2(pts);
+      .def_property_readonly("centers_px",
+                             [](const ViewObservations& v) {
+                               std::vector<Eigen::Vector2d> pts;
+                               for (const auto& c : v.circles) pts.push_back(c.center_px);
+                               return FromPoints2(pts);
+                             })
+      .def_property_readonly("weights", [](const ViewObservations& v) {
+        py::array_t<double> out(static_cast<py::ssize_t>(v.circles.size()));
+        for (size_t i = 0; i < v.circles.size(); ++i) out.mutable_data()[i] = v.circles[i].weight;
+        return out;
       });
   view.def("__len__", [](const ViewObservations& v) { return v.circles.size(); });
-  SetFields(view, {"source", "image_size", "indices", "centers_px"});
+  SetFields(view, {"source", "image_size", "indices", "centers_px", "weights"});
 
   py::class_<DetectionResult> det(m, "Detection", R"doc(
 Result of detect_circle_grid. ``status``: "ok", "not_found", "partial", "ambiguous_ordering" or

@@ -34,13 +34,9 @@ int Main(int argc, char** argv) {
       "FULL_OPENCV (principal point + 0.5 px: COLMAP's pixel convention), Kalibr pinhole-radtan\n"
       "only when k3..k6 are 0. Anything else is refused with exit 2 and OUT left untouched.\n"
       "See docs/calibration.md#exports.");
-  std::vector<std::string> formats;
-  for (auto f :
-       {CameraFileFormat::kRosCameraInfo, CameraFileFormat::kColmap, CameraFileFormat::kKalibr,
-        CameraFileFormat::kJson, CameraFileFormat::kOpenCV, CameraFileFormat::kMrcal}) {
-    formats.push_back(CameraFileFormatName(f));
-  }
-  parser.AddOption("to", "FORMAT", "format of OUT").Required().Choices(formats);
+  parser.AddOption("to", "FORMAT", "format of OUT")
+      .Required()
+      .Choices(EnumNames<CameraFileFormat>());
   parser.AddOption("name", "NAME",
                    "ROS camera_name, Kalibr rostopic /NAME/image_raw (default: IN's, else camera)");
   parser.AddOption("select", "ID",

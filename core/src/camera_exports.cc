@@ -219,15 +219,6 @@ std::vector<double> YamlReader::Numbers(const YAML::Node& v, const std::string& 
 
 namespace {
 
-struct FormatName {
-  CameraFileFormat format;
-  const char* name;
-};
-constexpr FormatName kFormatNames[] = {
-    {CameraFileFormat::kJson, "json"},     {CameraFileFormat::kOpenCV, "opencv"},
-    {CameraFileFormat::kMrcal, "mrcal"},   {CameraFileFormat::kRosCameraInfo, "ros"},
-    {CameraFileFormat::kColmap, "colmap"}, {CameraFileFormat::kKalibr, "kalibr"}};
-
 bool IsKalibrCameraKey(const std::string& key) {
   return key.size() > 3 && key.compare(0, 3, "cam") == 0 &&
          std::all_of(key.begin() + 3, key.end(),
@@ -236,19 +227,10 @@ bool IsKalibrCameraKey(const std::string& key) {
 
 }  // namespace
 
-const char* CameraFileFormatName(CameraFileFormat format) {
-  for (const auto& f : kFormatNames)
-    if (f.format == format) return f.name;
-  return "?";
-}
+std::string CameraFileFormatName(CameraFileFormat format) { return EnumName(format); }
 
 CameraFileFormat CameraFileFormatFromName(std::string_view name) {
-  std::string known;
-  for (const auto& f : kFormatNames) {
-    if (name == f.name) return f.format;
-    known += std::string(known.empty() ? "" : ", ") + f.name;
-  }
-  throw InputError("camera file format '" + std::string(name) + "' is not one of " + known);
+  return EnumFromName<CameraFileFormat>(std::string(name));
 }
 
 CameraFileFormat DetectCameraFileFormat(const std::string& path, const std::string& text) {

@@ -387,6 +387,8 @@ void GearIntegrityOptions::Validate() const {
   check.NonNegative(model_sigma_per_blur_px, "model_sigma_per_blur_px");
   check.NonNegative(model_sigma_per_anisotropy, "model_sigma_per_anisotropy");
   check.NonNegative(model_sigma_per_psf_anisotropy, "model_sigma_per_psf_anisotropy");
+  check.NonNegative(model_sigma_per_anisotropy_sized_bands,
+                    "model_sigma_per_anisotropy_sized_bands");
   check.Positive(max_relative_anisotropy, "max_relative_anisotropy");
 }
 

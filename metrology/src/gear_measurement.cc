@@ -220,7 +220,7 @@ GearMeasurement MeasureGearAtSampling(const cv::Mat& image, const Camera& camera
   // corners 0.25 px RMS against the true conic and 0.012–0.018 mm on two frames with the 2.5 px
   // band, 0.015 px and ≤ 0.002 mm with it. A 1/4-scale land (11 px) is too short for the
   // starts of any blur that needs it; its wide blurs go to the whole-tooth-tip model below.
-  if (m.detection.ok && det_options.subpixel == SubpixelMethod::kEdgeIntersection &&
+  if (m.detection.ok() && det_options.subpixel == SubpixelMethod::kEdgeIntersection &&
       options.edge_band_blur_sigmas > 0 && det_options.edge.blur_sigmas == 0) {
     // The widest edges decide whether the bands are too narrow; the median, whether the land has
     // room for the starts (the first pass's widest fits, inside a ramp, run wide themselves).
@@ -768,6 +768,9 @@ void GearMeasurementOptions::Validate() const {
   within(min_land_per_band_start, 0.0, 1000.0, "min_land_per_band_start");
   within(min_wide_edge_width_px, 0.0, 100.0, "min_wide_edge_width_px");
   within(remeasure_tip_land_mismatch, 0.0, 10.0, "remeasure_tip_land_mismatch");
+  within(edge_band_blur_sigmas, 0.0, 10.0, "edge_band_blur_sigmas");
+  within(min_wide_edge_width_px, 0.0, 100.0, "min_wide_edge_width_px");
+  within(min_land_per_band_start, 0.0, 100.0, "min_land_per_band_start");
 }
 
 GearMeasurement MeasureGear(const cv::Mat& image, const Camera& camera, const GearSpec& gear,

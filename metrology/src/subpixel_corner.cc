@@ -382,6 +382,21 @@ EdgeIntersectionResult RefineCornerByEdgeIntersection(const cv::Mat& image,
       m.fit.c2 = m.fixed_c2 ? 0.5 * specs[k]->curvature : 0.5 * curvature;
     }
   };
+  // Intersects the fitted arms into `vertex`; false (with the result's status) when they do not
+  // meet or the vertex left the pixel corner.
+  auto place_vertex = [&]() {
+    if (!Intersect(arms[0], arms[1], &vertex)) {
+      result.status = EdgeIntersectionStatus::kNoIntersection;
+      result.message = "fitted arms do not intersect";
+      return false;
+    }
+    if ((vertex - corner_px).norm() > options.max_shift_px) {
+      result.status = EdgeIntersectionStatus::kMovedTooFar;
+      result.message = "vertex moved too far from the pixel corner";
+      return false;
+    }
+    return true;
+  };
   for (int round = 0; round <= options.refits; ++round) {
     for (int k = 0; k < 2; ++k) {
       const std::vector<Sample> band = CollectBand(image, arms[k], half_width[k]);
@@ -392,16 +407,7 @@ EdgeIntersectionResult RefineCornerByEdgeIntersection(const cv::Mat& image,
         return result;
       }
     }
-    if (!Intersect(arms[0], arms[1], &vertex)) {
-      result.status = EdgeIntersectionStatus::kNoIntersection;
-      result.message = "fitted arms do not intersect";
-      return result;
-    }
-    if ((vertex - corner_px).norm() > options.max_shift_px) {
-      result.status = EdgeIntersectionStatus::kMovedTooFar;
-      result.message = "vertex moved too far from the pixel corner";
-      return result;
-    }
+    if (!place_vertex()) return result;
     if (round == options.refits) break;
     recentre();
   }
@@ -436,20 +442,14 @@ EdgeIntersectionResult RefineCornerByEdgeIntersection(const cv::Mat& image,
       arms[k].s0 = need_start[k];
       const std::vector<Sample> band = CollectBand(image, arms[k], half_width[k]);
       if (!FitArm(band, &arms[k], options)) {
-        result.reason = "edge fit failed on arm " + std::string(k == 0 ? "a" : "b") +
-                        " with the band sized from its blur (" + std::to_string(band.size()) +
-                        " pixels)";
+        result.status = EdgeIntersectionStatus::kEdgeFitFailed;
+        result.message = "edge fit failed on arm " + std::string(k == 0 ? "a" : "b") +
+                         " with the band sized from its blur (" + std::to_string(band.size()) +
+                         " pixels)";
         return result;
       }
     }
-    if (!Intersect(arms[0], arms[1], &vertex)) {
-      result.reason = "fitted arms do not intersect";
-      return result;
-    }
-    if ((vertex - corner_px).norm() > options.max_shift_px) {
-      result.reason = "vertex moved too far from the pixel corner";
-      return result;
-    }
+    if (!place_vertex()) return result;
   }
   result.status = EdgeIntersectionStatus::kOk;
   result.position = vertex;
@@ -477,6 +477,9 @@ void EdgeIntersectionOptions::Validate() const {
   check.NonNegative(min_arm_length_px, "min_arm_length_px");
   check.NonNegative(min_known_direction_arm_px, "min_known_direction_arm_px");
   check.Positive(max_shift_px, "max_shift_px");
+  check.NonNegative(blur_sigmas, "blur_sigmas (0 = fixed bands)");
+  check.NonNegative(blur_refit_margin_px, "blur_refit_margin_px");
+  check.AtLeast(max_blur_refits, 0, "max_blur_refits");
 }
 
 }  // namespace circlemetry

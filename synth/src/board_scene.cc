@@ -287,9 +287,8 @@ void BoardPoseSamplingOptions::Validate() const {
     throw std::invalid_argument(what +
                                 "need 0 < min_distance_factor <= max_distance_factor (finite)");
   }
-  if (!(margin_px >= 0.0 && std::isfinite(margin_px))) {
-    throw std::invalid_argument(what + "margin_px must be finite and >= 0");
-  }
+  // A negative margin lets circles leave the frame (partial views).
+  if (std::isnan(margin_px)) throw std::invalid_argument(what + "margin_px must be a number");
   if (max_attempts_per_view < 1) {
     throw std::invalid_argument(what + "max_attempts_per_view must be >= 1");
   }

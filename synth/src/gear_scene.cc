@@ -816,11 +816,12 @@ void GearPoseSamplingOptions::Validate() const {
   if (!(distance_mm > 0.0 && std::isfinite(distance_mm))) {
     throw std::invalid_argument(what + "distance_mm must be a positive number");
   }
-  if (!(depth_jitter_mm >= 0.0 && lateral_jitter_mm >= 0.0 && margin_px >= 0.0 &&
-        std::isfinite(depth_jitter_mm + lateral_jitter_mm + margin_px))) {
-    throw std::invalid_argument(what +
-                                "depth_jitter_mm, lateral_jitter_mm and margin_px must be >= 0");
+  if (!(depth_jitter_mm >= 0.0 && lateral_jitter_mm >= 0.0 &&
+        std::isfinite(depth_jitter_mm + lateral_jitter_mm))) {
+    throw std::invalid_argument(what + "depth_jitter_mm and lateral_jitter_mm must be >= 0");
   }
+  // A negative margin lets the gear leave the frame (frames cut by the border).
+  if (std::isnan(margin_px)) throw std::invalid_argument(what + "margin_px must be a number");
   if (!(tilt_deg >= 0.0 && tilt_jitter_deg >= 0.0 && tilt_deg + tilt_jitter_deg < 60.0)) {
     throw std::invalid_argument(what + "tilt_deg + tilt_jitter_deg must be in [0, 60) deg");
   }

@@ -100,7 +100,7 @@ TEST(CalibrationWeights, IterateExactAndMrcalSolveOneWeightedProblem) {
   const std::vector<ViewObservations> views = Observe(s, 1.0, 2);
   const CalibrationResult mrcal = Solve(CalibrationMethod::kMrcal, s, views, true);
   ASSERT_TRUE(mrcal.ok()) << mrcal.message;
-  ASSERT_TRUE(mrcal.uncertainty.ok) << mrcal.uncertainty.reason;
+  ASSERT_TRUE(mrcal.uncertainty.ok()) << mrcal.uncertainty.message;
   const std::vector<double>& sigma = mrcal.uncertainty.intrinsics_stddev;
   const CalibrationResult flat = Solve(CalibrationMethod::kIterate, s, Unweighted(views));
   ASSERT_TRUE(flat.ok()) << flat.message;
@@ -135,8 +135,8 @@ TEST(CalibrationWeights, ScaleOnlyTheUnitSigma) {
   const CalibrationResult four = Solve(CalibrationMethod::kExact, s, Observe(s, 4.0, 3), true);
   ASSERT_TRUE(one.ok()) << one.message;
   ASSERT_TRUE(four.ok()) << four.message;
-  ASSERT_TRUE(one.uncertainty.ok) << one.uncertainty.reason;
-  ASSERT_TRUE(four.uncertainty.ok) << four.uncertainty.reason;
+  ASSERT_TRUE(one.uncertainty.ok()) << one.uncertainty.message;
+  ASSERT_TRUE(four.uncertainty.ok()) << four.uncertainty.message;
   EXPECT_NEAR(one.uncertainty.sigma_px, kNoisePx, 0.05 * kNoisePx);
   EXPECT_NEAR(four.uncertainty.sigma_px, 4 * one.uncertainty.sigma_px,
               1e-6 * one.uncertainty.sigma_px);

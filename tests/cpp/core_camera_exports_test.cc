@@ -547,7 +547,7 @@ TEST(CameraExports, FormatNamesRoundTrip) {
     EXPECT_EQ(CameraFileFormatFromName(CameraFileFormatName(f)), f);
   }
   EXPECT_EQ(ErrorOf([] { CameraFileFormatFromName("rviz"); }),
-            "camera file format 'rviz' is not one of json, opencv, mrcal, ros, colmap, kalibr");
+            "camera file format 'rviz': expected ros, colmap, kalibr, json, opencv or mrcal");
 }
 
 TEST(CameraExports, CommentsCarryTheCalibrationAndNeverTheParser) {

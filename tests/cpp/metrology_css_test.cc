@@ -283,7 +283,7 @@ TEST(SubpixelCorner, EdgeIntersectionSizesItsBandsFromTheBlurOfASmear) {
         flank.direction = Eigen::Rotation2Dd(-0.017) * flank.direction;
         const EdgeIntersectionResult e =
             RefineCornerByEdgeIntersection(img, start, land, flank, options);
-        ASSERT_TRUE(e.ok) << e.reason << " at " << angle_deg << " deg";
+        ASSERT_TRUE(e.ok()) << e.message << " at " << angle_deg << " deg";
         double& worst = sigmas > 0 ? worst_sized : worst_fixed;
         worst = std::max(worst, (e.position - vertex).norm());
       }

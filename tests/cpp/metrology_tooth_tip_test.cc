@@ -209,7 +209,7 @@ TEST(ToothTip, SmearedLongLandsAreFittedWithBandsSizedFromTheBlur) {
     options.prior_normal = frame.truth.normal;
     options.edge_band_blur_sigmas = band_blur_sigmas;
     const GearMeasurement m = MeasureGear(frame.image, camera, gear, options);
-    ASSERT_TRUE(m.ok) << m.error;
+    ASSERT_TRUE(m.ok()) << m.message;
     EXPECT_FALSE(m.whole_tooth_tip_model);  // the land is long enough for the edge fits
     ASSERT_GE(m.used_corners_px.size(), 24u);
     double sum = 0;

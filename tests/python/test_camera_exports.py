@@ -194,7 +194,7 @@ def test_camera_load_reads_every_export(tmp_path: pathlib.Path) -> None:
                       ("opencv", "camera.xml")]:
         camera.export(str(tmp_path / name), fmt)
         assert cm.Camera.load(str(tmp_path / name)) == camera, name
-    with pytest.raises(ValueError, match="'rviz' is not one of json, opencv, mrcal, ros"):
+    with pytest.raises(ValueError, match="'rviz': expected ros, colmap, kalibr, json, opencv or mrcal"):
         camera.export(str(tmp_path / "x.yaml"), "rviz")
 
 

@@ -44,6 +44,7 @@
 #include <string_view>
 
 #include "circlemetry/core/camera_io.h"
+#include "circlemetry/core/enum_names.h"
 #include "circlemetry/core/errors.h"
 
 namespace circlemetry {
@@ -116,10 +117,22 @@ CameraFile ReadKalibrCamchain(const std::string& path, const std::string& select
 // Every format, for tools that convert between them ---------------------------------------------
 
 enum class CameraFileFormat { kJson, kOpenCV, kMrcal, kRosCameraInfo, kColmap, kKalibr };
+// The names convert_camera --to takes; the exports first, as its --help lists them.
+template <>
+struct EnumNameTable<CameraFileFormat> {
+  static constexpr std::string_view kWhat = "camera file format";
+  static constexpr std::array<std::pair<CameraFileFormat, std::string_view>, 6> kNames = {{
+      {CameraFileFormat::kRosCameraInfo, "ros"},
+      {CameraFileFormat::kColmap, "colmap"},
+      {CameraFileFormat::kKalibr, "kalibr"},
+      {CameraFileFormat::kJson, "json"},
+      {CameraFileFormat::kOpenCV, "opencv"},
+      {CameraFileFormat::kMrcal, "mrcal"},
+  }};
+};
 
-// "json", "opencv", "mrcal", "ros", "colmap", "kalibr" (what convert_camera --to takes).
-const char* CameraFileFormatName(CameraFileFormat format);
-// The inverse; InputError naming `name` and listing the names.
+// EnumName / EnumFromName of the table above (InputError naming `name` and listing the names).
+std::string CameraFileFormatName(CameraFileFormat format);
 CameraFileFormat CameraFileFormatFromName(std::string_view name);
 
 // What a file holds. By extension: .json camera.json, .cameramodel mrcal, .xml OpenCV, .txt COLMAP
