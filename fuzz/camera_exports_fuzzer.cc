@@ -102,7 +102,7 @@ void Try(const std::string& text, CameraFileFormat format, const char* source,
     return;
   }
   if (fuzz::Verbose()) {
-    std::fprintf(stderr, "accepted as %s%s%s: %s\n", CameraFileFormatName(format),
+    std::fprintf(stderr, "accepted as %s%s%s: %s\n", CameraFileFormatName(format).c_str(),
                  select.empty() ? "" : " ", select.c_str(), file.camera.ToString().c_str());
   }
   CheckExports(file, format);

@@ -34,10 +34,10 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     const GearMeasurement m = MeasureGear(image, camera, gear, options);
     if (fuzz::Verbose()) {
       std::fprintf(stderr, "%dx%d type %d: ok %d, %d/%d corners, %s%s\n", image.cols, image.rows,
-                   image.type(), m.ok, m.corners_used, m.corners_detected, m.error.c_str(),
+                   image.type(), m.ok(), m.corners_used, m.corners_detected, m.message.c_str(),
                    m.refused_by.c_str());
     }
-    if (m.ok) {
+    if (m.ok()) {
       fuzz::CheckOrDie(m.center_mm.allFinite() && m.normal.allFinite() && m.center_px.allFinite(),
                        "MeasureGear: ok with a non-finite centre or normal");
       fuzz::CheckOrDie(std::abs(m.normal.norm() - 1.0) < 1e-6 && m.normal.z() > 0,

@@ -25,9 +25,9 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     const LinkTrackerResult r = LinkTrackerFromImage(image, camera, targets, options);
     if (fuzz::Verbose()) {
       std::fprintf(stderr, "%dx%d type %d: ok %d, %zu spheres: %s\n", image.cols, image.rows,
-                   image.type(), r.ok, r.detections.size(), r.message.c_str());
+                   image.type(), r.ok(), r.detections.size(), r.message.c_str());
     }
-    if (r.ok) {
+    if (r.ok()) {
       const Eigen::Matrix3d& R = r.link.tracker_from_camera.R;
       fuzz::CheckOrDie(R.allFinite() && r.link.tracker_from_camera.t.allFinite() &&
                            (R.transpose() * R - Eigen::Matrix3d::Identity()).norm() < 1e-6,
