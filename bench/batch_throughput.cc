@@ -323,6 +323,11 @@ int main(int argc, char** argv) {
               measured / frame_mb, probe_ok ? "" : "  [measurement failed]");
   std::printf("%-34s %10.1f  (%.2f x the frame)\n", "  of it above the libraries MB",
               measured - baseline, (measured - baseline) / frame_mb);
+  // Where the peak goes: the process before any frame (its libraries), the frame, what the first
+  // decode adds beyond the frame's pixels (OpenCV's codec registry; Debian's registers GDAL's
+  // drivers then) and what the measurement adds on top.
+  std::printf("%-34s %10.1f libraries + %.1f frame + %.1f decode + %.1f measurement\n",
+              "  split MB", baseline, frame_mb, decoded - baseline - frame_mb, measured - decoded);
   std::printf("%-34s %10.1f / %.1f\n", "peak RSS batch off / on MB", batch_off, batch_on);
   const bool busy = bench::Busy(std::max(load_before, load_after));
   std::printf("\nmachine: %d cores, load average %.2f before, %.2f after%s\n", bench::Cores(),

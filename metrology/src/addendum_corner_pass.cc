@@ -165,9 +165,10 @@ CornerPassSettings PlanCornerPass(const cv::Mat& image, const GearSpec& gear,
   return s;
 }
 
-void FindSectorCorners(const cv::Mat& image, const EllipseParams& tip,
-                       const CornerPassSettings& settings, const CannyThresholds& canny,
-                       const AddendumDetectorOptions& options, Sector* sector) {
+void FindSectorCorners(const cv::Mat& image, const EllipseParams& tip, const Ring& ring,
+                       const GrayLevels& levels, const CornerPassSettings& settings,
+                       const CannyThresholds& canny, const AddendumDetectorOptions& options,
+                       Sector* sector) {
   Sector& s = *sector;
   const bool root = settings.root;
   const double tip_land_px = settings.tip_land_px;
@@ -180,11 +181,17 @@ void FindSectorCorners(const cv::Mat& image, const EllipseParams& tip,
   const EdgeIntersectionOptions& edge_options = settings.edge;
   const bool known_land_beyond_cut = settings.known_land_beyond_cut;
   const double rho_lo = settings.rho_lo, rho_hi = settings.rho_hi;
-  if (s.mask.empty()) return;
   auto t_stage = std::chrono::steady_clock::now();
   cv::Mat edges;
-  cv::Canny(s.dx, s.dy, edges, canny.low, canny.high, false);
-  edges &= s.mask;
+  {
+    // Pass 1's gradients and mask again, alive only for the Canny.
+    SectorImages images;
+    if (!ComputeSectorImages(image, tip, ring, levels, s.rect, true, &images)) return;
+    s.sobel_ms += MsSince(t_stage);
+    t_stage = std::chrono::steady_clock::now();
+    cv::Canny(images.dx, images.dy, edges, canny.low, canny.high, false);
+    edges &= images.mask;
+  }
   s.canny_ms = MsSince(t_stage);
   t_stage = std::chrono::steady_clock::now();
   const EdgeChains chains = TraceEdgeChains(edges, trace, Eigen::Vector2d(s.rect.x, s.rect.y));
@@ -309,10 +316,6 @@ void FindSectorCorners(const cv::Mat& image, const EllipseParams& tip,
     }
   }
   s.css_ms = MsSince(t_stage) - s.subpixel_ms;
-  s.gray8.release();
-  s.dx.release();
-  s.dy.release();
-  s.mask.release();
 }
 
 }  // namespace circlemetry::addendum

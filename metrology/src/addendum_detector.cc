@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <mutex>
 #include <opencv2/imgproc.hpp>
 
 #include "addendum_stages.h"
@@ -192,20 +193,26 @@ AddendumDetection DetectAddendumCorners(const cv::Mat& image, const GearSpec& ge
   det.sectors = n_sectors;
   for (const Sector& s : sectors) det.sectors_processed += !s.rect.empty();
 
-  // Pass 1: gradients and the ring's gradient histogram.
+  // Pass 1: gradients and the ring's gradient histogram. Each sector's histogram (32 KB) is
+  // added to the ring's as soon as it is done rather than kept until all are: bin counts are
+  // integers, so the sum is the same in any order.
   const auto t_grad = std::chrono::steady_clock::now();
+  GradientHistogram histogram;
+  std::mutex histogram_mutex;
   ParallelFor(
       0, n_sectors,
       [&](int k) {
-        ComputeSectorGradients(image, tip, ring, coarse.levels, !options.canny_thresholds,
-                               &sectors[k]);
+        if (options.canny_thresholds) {
+          ComputeSectorGradients(image, tip, ring, coarse.levels, nullptr, &sectors[k]);
+          return;
+        }
+        GradientHistogram sector_histogram;
+        ComputeSectorGradients(image, tip, ring, coarse.levels, &sector_histogram, &sectors[k]);
+        const std::lock_guard<std::mutex> lock(histogram_mutex);
+        histogram.Merge(sector_histogram);
       },
       options.threads);
-  GradientHistogram histogram;
-  for (auto& s : sectors) {
-    histogram.Merge(s.histogram);
-    det.ring_pixels += s.ring_pixels;
-  }
+  for (const Sector& s : sectors) det.ring_pixels += s.ring_pixels;
   det.canny = options.canny_thresholds ? *options.canny_thresholds
                                        : histogram.OtsuThresholds(options.canny_low_ratio);
   det.timings.gradient_ms = MsSince(t_grad);
@@ -221,7 +228,10 @@ AddendumDetection DetectAddendumCorners(const cv::Mat& image, const GearSpec& ge
       PlanCornerPass(image, gear, tip, scale, coarse.levels, options);
   ParallelFor(
       0, n_sectors,
-      [&](int k) { FindSectorCorners(image, tip, settings, det.canny, options, &sectors[k]); },
+      [&](int k) {
+        FindSectorCorners(image, tip, ring, coarse.levels, settings, det.canny, options,
+                          &sectors[k]);
+      },
       options.threads);
   for (auto& s : sectors) {
     det.corners.insert(det.corners.end(), s.corners.begin(), s.corners.end());

@@ -54,40 +54,42 @@ std::vector<Sector> PlanSectors(const EllipseParams& tip, const Ring& ring, cons
   return sectors;
 }
 
-void ComputeSectorGradients(const cv::Mat& image, const EllipseParams& tip, const Ring& ring,
-                            const GrayLevels& levels, bool histogram, Sector* sector) {
+bool ComputeSectorImages(const cv::Mat& image, const EllipseParams& tip, const Ring& ring,
+                         const GrayLevels& levels, const cv::Rect& rect, bool gradients,
+                         SectorImages* images) {
+  if (rect.width < 8 || rect.height < 8) return false;
   const double ca = std::cos(tip.angle_rad), sa = std::sin(tip.angle_rad);
   // Quadratic form of ρ²: (x', y') = rotation(p − c); ρ² = x'²/a² + y'²/b².
   const double qa = ca * ca / (tip.a * tip.a) + sa * sa / (tip.b * tip.b);
   const double qb = ca * sa * (1 / (tip.a * tip.a) - 1 / (tip.b * tip.b));
   const double qc = sa * sa / (tip.a * tip.a) + ca * ca / (tip.b * tip.b);
   const double rin2 = ring.rho_in * ring.rho_in, rout2 = ring.rho_out * ring.rho_out;
-  Sector& s = *sector;
-  if (s.rect.width < 8 || s.rect.height < 8) return;
-  const auto t_sector = std::chrono::steady_clock::now();
-  const cv::Mat roi = image(s.rect);
-  s.gray8 = ToWorking8(roi, levels);
-  // Both 3×3 Sobel derivatives in one pass (what cv::Canny would compute itself).
-  cv::spatialGradient(s.gray8, s.dx, s.dy, 3, cv::BORDER_REPLICATE);
+  if (gradients) {
+    // The working 8-bit grey levels (a view of an 8-bit frame) and both 3×3 Sobel derivatives
+    // in one pass (what cv::Canny would compute itself).
+    const cv::Mat gray8 = ToWorking8(image(rect), levels);
+    cv::spatialGradient(gray8, images->dx, images->dy, 3, cv::BORDER_REPLICATE);
+  }
   // Ring mask row by row: ρ²(x) is a quadratic in x, so each row is at most two spans.
-  s.mask = cv::Mat::zeros(s.rect.size(), CV_8UC1);
-  for (int y = 0; y < s.rect.height; ++y) {
-    uchar* m = s.mask.ptr<uchar>(y);
-    const double dy = s.rect.y + y - tip.cy;
+  cv::Mat& mask = images->mask;
+  mask = cv::Mat::zeros(rect.size(), CV_8UC1);
+  for (int y = 0; y < rect.height; ++y) {
+    uchar* m = mask.ptr<uchar>(y);
+    const double dy = rect.y + y - tip.cy;
     // qa·dx² + 2·qb·dy·dx + qc·dy² = r²  →  dx = (−qb·dy ± √((qb·dy)² − qa(qc·dy² − r²)))/qa
     auto span = [&](double r2, double* lo, double* hi) {
       const double disc = (qb * dy) * (qb * dy) - qa * (qc * dy * dy - r2);
       if (disc < 0) return false;
       const double sq = std::sqrt(disc);
-      *lo = (-qb * dy - sq) / qa + tip.cx - s.rect.x;
-      *hi = (-qb * dy + sq) / qa + tip.cx - s.rect.x;
+      *lo = (-qb * dy - sq) / qa + tip.cx - rect.x;
+      *hi = (-qb * dy + sq) / qa + tip.cx - rect.x;
       return true;
     };
     double olo, ohi, ilo, ihi;
     if (!span(rout2, &olo, &ohi)) continue;
     auto fill = [&](double a, double b) {
       const int x0 = std::max(0, static_cast<int>(std::ceil(a)));
-      const int x1 = std::min(s.rect.width - 1, static_cast<int>(std::floor(b)));
+      const int x1 = std::min(rect.width - 1, static_cast<int>(std::floor(b)));
       if (x1 >= x0) std::memset(m + x0, 255, x1 - x0 + 1);
     };
     if (span(rin2, &ilo, &ihi)) {
@@ -97,8 +99,18 @@ void ComputeSectorGradients(const cv::Mat& image, const EllipseParams& tip, cons
       fill(olo, ohi);
     }
   }
-  s.ring_pixels = cv::countNonZero(s.mask);
-  if (histogram) s.histogram.Add(s.dx, s.dy, s.mask);
+  return true;
+}
+
+void ComputeSectorGradients(const cv::Mat& image, const EllipseParams& tip, const Ring& ring,
+                            const GrayLevels& levels, GradientHistogram* histogram,
+                            Sector* sector) {
+  Sector& s = *sector;
+  const auto t_sector = std::chrono::steady_clock::now();
+  SectorImages images;
+  if (!ComputeSectorImages(image, tip, ring, levels, s.rect, histogram != nullptr, &images)) return;
+  s.ring_pixels = cv::countNonZero(images.mask);
+  if (histogram) histogram->Add(images.dx, images.dy, images.mask);
   s.sobel_ms = MsSince(t_sector);
 }
 

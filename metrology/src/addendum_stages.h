@@ -1,7 +1,8 @@
 // The stages of DetectAddendumCorners (addendum_detector.h), one source file each:
 //   coarse_gear_locator.cc   the decimated frame, Otsu, the polarity, the blob's outline;
 //   addendum_sectors.cc      the annulus cut into overlapping sectors, pass 1 on each (Sobel,
-//                            ring mask, gradient histogram for the Canny thresholds);
+//                            ring mask, gradient histogram for the Canny thresholds), and the
+//                            sector images both passes compute;
 //   addendum_corner_pass.cc  the sizes taken from the tooth scale, pass 2 on each sector (Canny,
 //                            chains, CSS, tip-corner selection, sub-pixel refinement);
 //   addendum_detector.cc     runs them in order, merges the sectors and drops duplicate corners.
@@ -30,12 +31,13 @@ struct Ring {
 
 // One angular sector of the ring: its own θ range (corners are kept only there, though its
 // pixels overlap the neighbours'), the pixels it reads and what the two passes leave in it. Each
-// sector is worked on by one thread and written by it alone.
+// sector is worked on by one thread and written by it alone. No image outlives a pass: pass 2
+// computes the gradients and the mask again rather than holding every sector's between the
+// passes (5 bytes a pixel of the sector's box, ~25 MB at full size), and pass 1 adds each
+// sector's histogram to the ring's as it goes.
 struct Sector {
   double theta_begin = 0, theta_end = 0;  // own range
   cv::Rect rect;                          // empty: not processed
-  cv::Mat gray8, dx, dy, mask;
-  GradientHistogram histogram;
   std::vector<TipCorner> corners;
   std::vector<Eigen::Vector2d> others;
   int refine_failures = 0;
@@ -49,10 +51,20 @@ struct Sector {
 std::vector<Sector> PlanSectors(const EllipseParams& tip, const Ring& ring, const cv::Size& frame,
                                 const AddendumDetectorOptions& options);
 
-// Pass 1 on one sector: the working 8-bit grey levels, both Sobel derivatives, the ring mask and
-// (with `histogram`) the ring's gradient histogram. Sectors smaller than 8 px are left empty.
+// A sector's images: the ring mask (255 inside the ring) and, with dx and dy, both 3×3 Sobel
+// derivatives of the working 8-bit grey levels. The same inputs give the same images in both
+// passes. A sector smaller than 8 px has none (false).
+struct SectorImages {
+  cv::Mat dx, dy, mask;
+};
+bool ComputeSectorImages(const cv::Mat& image, const EllipseParams& tip, const Ring& ring,
+                         const GrayLevels& levels, const cv::Rect& rect, bool gradients,
+                         SectorImages* images);
+
+// Pass 1 on one sector: its ring pixels and (with `histogram`, else no gradients at all) the
+// ring's gradient histogram added to *histogram; the images are dropped when it returns.
 void ComputeSectorGradients(const cv::Mat& image, const EllipseParams& tip, const Ring& ring,
-                            const GrayLevels& levels, bool histogram, Sector* sector);
+                            const GrayLevels& levels, GradientHistogram* histogram, Sector* sector);
 
 // Everything pass 2 sizes from the tooth scale in pixels and the spec (arms, CSS scales, chain
 // probes, the edge fit's options and the radial window that keeps a corner).
@@ -74,11 +86,12 @@ CornerPassSettings PlanCornerPass(const cv::Mat& image, const GearSpec& gear,
                                   const EllipseParams& tip, const ToothScalePx& scale,
                                   const GrayLevels& levels, const AddendumDetectorOptions& options);
 
-// Pass 2 on one sector: Canny inside its ring mask, chains, CSS corners, the tests that keep tip
-// (or root) corners, and their sub-pixel refinement; fills sector->corners and ->others and
-// releases the pass-1 images.
-void FindSectorCorners(const cv::Mat& image, const EllipseParams& tip,
-                       const CornerPassSettings& settings, const CannyThresholds& canny,
-                       const AddendumDetectorOptions& options, Sector* sector);
+// Pass 2 on one sector: its gradients and ring mask again (ComputeSectorImages), Canny inside the
+// mask, chains, CSS corners, the tests that keep tip (or root) corners, and their sub-pixel
+// refinement; fills sector->corners and ->others.
+void FindSectorCorners(const cv::Mat& image, const EllipseParams& tip, const Ring& ring,
+                       const GrayLevels& levels, const CornerPassSettings& settings,
+                       const CannyThresholds& canny, const AddendumDetectorOptions& options,
+                       Sector* sector);
 
 }  // namespace circlemetry::addendum
