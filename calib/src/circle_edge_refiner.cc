@@ -202,6 +202,21 @@ CircleEdgeResult Refine(const cv::Mat& img, const EllipseParams& initial,
       res.message = "too few edge profiles inside the image";
       return res;
     }
+    // Small circles: the circle-wide plateau levels (docs/detection.md "Small circles").
+    if (truncated.empty() && e.b < opt.shared_levels_below_px) {
+      std::vector<double> ins, outs;
+      for (const auto& s : samples) {
+        ins.push_back(s.outer_level - s.contrast);
+        outs.push_back(s.outer_level);
+      }
+      const double lin = Median(ins), lout = Median(outs);
+      if (lout != lin) {
+        for (auto& s : samples) {
+          const double ed = s.s_end - (s.raw_integral - lin * (s.s_end - s.s_begin)) / (lout - lin);
+          if (ed > s.s_begin && ed < s.s_end) s.point = s.start + ed * s.normal;
+        }
+      }
+    }
     std::vector<double> contrasts, spreads;
     for (const auto& s : samples) contrasts.push_back(s.contrast);
     const double contrast = Median(contrasts);
@@ -300,6 +315,7 @@ void CircleEdgeOptions::Validate() const {
   check.Positive(initial_step_px, "initial_step_px");
   check.Within(recentre_ray_fraction, 1e-3, 1.0, "recentre_ray_fraction");
   check.Positive(min_half_window_px, "min_half_window_px");
+  check.NonNegative(shared_levels_below_px, "shared_levels_below_px");
   check.Positive(window_per_edge_width, "window_per_edge_width");
   check.Require(std::isfinite(outer_clearance_px), "outer_clearance_px must be finite");
   check.NonNegative(min_contrast, "min_contrast");

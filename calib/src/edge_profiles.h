@@ -53,6 +53,10 @@ struct EdgeSample {
   double contrast;     // outer plateau − inner plateau
   double spread;       // RMS width of the profile's step
   double outer_level;  // outer plateau
+  // MeasureProfile only: the profile's normal, window [s_begin, s_end] about the predicted edge
+  // point and ∫ v ds over it, so that the edge can be placed again with other plateau levels.
+  Eigen::Vector2d start{0, 0}, normal{0, 0};
+  double s_begin = 0, s_end = 0, raw_integral = 0;
 };
 
 // One profile along the outward normal `n` through the predicted edge point `p`, from −inner to
@@ -99,6 +103,11 @@ bool MeasureProfile(const Patch<Pixel>& img, const Eigen::Vector2d& p, const Eig
   out->contrast = contrast;
   out->spread = std::sqrt(std::max(0.0, var));
   out->outer_level = lout;
+  out->start = p;
+  out->normal = n;
+  out->s_begin = s_begin;
+  out->s_end = s_end;
+  out->raw_integral = integral * contrast + lin * (s_end - s_begin);
   return true;
 }
 

@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <opencv2/calib3d.hpp>
@@ -62,6 +63,13 @@ inline std::vector<RealCircleSet> RealCircleSets() {
   const auto S = BoardPattern::kSymmetricCircles, A = BoardPattern::kAsymmetricCircles;
   const auto H = BoardPattern::kHexagonalCircles;
   const std::string ocv = "opencv_extra_cameracalibration_2013/";
+  const std::string boofcv2016 = "boofcv_2016_circle_asym_and_regular_movie/";
+  std::vector<std::string> movie_frames;
+  for (int f = 0; f <= 615; f += 15) {
+    char name[32];
+    std::snprintf(name, sizeof name, "frame_%04d.png", f);
+    movie_frames.push_back(name);
+  }
   std::vector<RealCircleSet> sets = {
       {"opencv circles 7x7", ocv + "circles", Numbered("circles", 1, 14, ".png"),
        MakeBoard(S, 7, 7, 10, 5)},
@@ -80,12 +88,27 @@ inline std::vector<RealCircleSet> RealCircleSets() {
       {"industrial 10x10",
        "industrial_calibration_modified_circle_grid_10x10/test_set_10x10/images",
        Numbered("", 0, 14, ".png"), MakeBoard(S, 10, 10, 25.4, 12)},
+      // BoofCV's 2016 Sony DSC-HX5V sets (640x480). The stills' asymmetric board is BoofCV's
+      // 8 rows x 5 columns with 60 mm between the circles of a printed row: OpenCV's (4, 5) at a
+      // 30 mm squareSize, 20 mm circles (docs/calibration.md "Boards").
+      {"boofcv 2016 asym stills", boofcv2016 + "asymmetric_stills",
+       Numbered("image0", 1, 9, ".jpg"), MakeBoard(A, 5, 4, 30, 20)},
+      // Every 15th frame of the hand-held movie of the regular 8x10 board above (motion blur,
+      // partial views).
+      {"boofcv 2016 movie 8x10", boofcv2016 + "regular_movie_frames", movie_frames,
+       MakeBoard(S, 8, 10, 25, 15)},
   };
   return sets;
 }
 
-// cv::findCirclesGrid at its best: default blob detector, then with the area cap lifted to 2% of
-// the image (the "tuned" baseline), each plain and then with CALIB_CB_CLUSTERING.
+// cv::findCirclesGrid at its best, tuned as a user would: the board's pattern flag
+// (CALIB_CB_SYMMETRIC_GRID or CALIB_CB_ASYMMETRIC_GRID, pattern size (cols, rows)), the blob
+// detector set to the board's polarity (blobColor 0 for dark circles, 255 for light ones); first
+// the default detector, then with the area cap lifted from 5000 px² to 2% of the image (near
+// views of 640x480 boards have larger circles), each plain and then with CALIB_CB_CLUSTERING; the
+// first that finds the grid counts. Tuning further (minArea 10, thresholds 10-240 in steps of 5,
+// minDistBetweenBlobs 5) finds fewer views on these sets, not more (docs/calibration.md "Real
+// sets"). Its points are in OpenCV's row-major order, which is board.h's index order.
 inline bool OpenCvFindGrid(const cv::Mat& gray, const BoardSpec& board,
                            std::vector<cv::Point2f>* out) {
   // OpenCV has no hexagonal (triangular-lattice) pattern: its asymmetric grid is a square lattice

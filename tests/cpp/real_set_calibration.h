@@ -6,6 +6,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <stdexcept>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "circlemetry/calib/calibrate.h"
@@ -24,7 +25,40 @@ struct SetCalibration {
   Eigen::Vector2i image_size{0, 0};            // of the calibrated views
   std::vector<ViewObservations> observations;  // what every method calibrated
   std::vector<CalibrationResult> results;      // in the order of `methods`
+  // With count_opencv: per view of the main image size that both detectors find complete (ours
+  // kOk, OpenCV's findCirclesGrid true), our centres and OpenCV's, each labelled with the board
+  // index in OpenCV's row-major order (that of board.h), for CompareOnCommonViews.
+  std::vector<ViewObservations> common_ours, common_opencv;
+  // With count_opencv: our message for every view OpenCV finds complete and we do not.
+  std::vector<std::string> missed;
 };
+
+// Zhang (cv::calibrateCamera, CalibrationMethod::kZhang) on the views both detectors find, once
+// from our centres and once from OpenCV's: the acceptance of issue 14 (ours must fit no worse).
+struct CommonViewsComparison {
+  int views = 0;             // views both find complete
+  CalibrationResult ours;    // kZhang on our centres
+  CalibrationResult opencv;  // kZhang on OpenCV's
+};
+
+// Calibrate() with `method` (opencv5 lens model, no uncertainty); a method that refuses the views
+// (InputError: too few, too alike) gives a kFailed result carrying the message.
+inline CalibrationResult CalibrateOrFail(CalibrationMethod method, const BoardSpec& board,
+                                         const std::vector<ViewObservations>& views,
+                                         const Eigen::Vector2i& image_size) {
+  CalibrationOptions o;
+  o.method = method;
+  o.compute_uncertainty = false;
+  try {
+    return Calibrate(o, board, views, image_size);
+  } catch (const InputError& e) {  // e.g. too few views, or views too alike
+    CalibrationResult failed;
+    failed.method = method;
+    failed.status = CalibrationStatus::kFailed;
+    failed.message = e.what();
+    return failed;
+  }
+}
 
 // Detects every view of `set` (complete and partial views are kept), optionally runs OpenCV's
 // detector for the count, and calibrates the same observations with each method (opencv5 lens
@@ -40,6 +74,7 @@ inline SetCalibration CalibrateRealSet(const std::string& datasets_dir, const Re
   // Views of another size come from another camera (OpenCV's circles12.png): only the most
   // common size is calibrated.
   std::map<std::pair<int, int>, std::vector<ViewObservations>> by_size;
+  std::map<std::pair<int, int>, std::vector<std::pair<ViewObservations, ViewObservations>>> common;
   for (const std::string& f : set.files) {
     const std::string path = datasets_dir + "/" + set.folder + "/" + f;
     const cv::Mat gray = cv::imread(path, cv::IMREAD_GRAYSCALE);
@@ -52,7 +87,22 @@ inline SetCalibration CalibrateRealSet(const std::string& datasets_dir, const Re
     }
     if (count_opencv) {
       std::vector<cv::Point2f> pts;
-      sc.opencv_found += OpenCvFindGrid(gray, set.board, &pts);
+      const bool found = OpenCvFindGrid(gray, set.board, &pts);
+      sc.opencv_found += found;
+      if (found && r.status != DetectionStatus::kOk) sc.missed.push_back(r.message);
+      if (found && r.status == DetectionStatus::kOk) {
+        ViewObservations cv_view;
+        cv_view.source = path + " (opencv)";
+        cv_view.image_width = gray.cols;
+        cv_view.image_height = gray.rows;
+        for (size_t k = 0; k < pts.size(); ++k) {
+          CircleObservation c;
+          c.index = int(k);
+          c.center_px = Eigen::Vector2d(pts[k].x, pts[k].y);
+          cv_view.circles.push_back(c);
+        }
+        common[{gray.cols, gray.rows}].emplace_back(r.observations, cv_view);
+      }
     }
   }
   for (const auto& [size, views] : by_size) {
@@ -66,21 +116,25 @@ inline SetCalibration CalibrateRealSet(const std::string& datasets_dir, const Re
       sc.views_other_size += views.size();
     }
   }
+  for (const auto& [ours, opencv] : common[{sc.image_size.x(), sc.image_size.y()}]) {
+    sc.common_ours.push_back(ours);
+    sc.common_opencv.push_back(opencv);
+  }
   for (CalibrationMethod m : methods) {
-    CalibrationOptions o;
-    o.method = m;
-    o.compute_uncertainty = false;
-    try {
-      sc.results.push_back(Calibrate(o, set.board, sc.observations, sc.image_size));
-    } catch (const InputError& e) {  // e.g. too few views, or views too alike
-      CalibrationResult failed;
-      failed.method = m;
-      failed.status = CalibrationStatus::kFailed;
-      failed.message = e.what();
-      sc.results.push_back(failed);
-    }
+    sc.results.push_back(CalibrateOrFail(m, set.board, sc.observations, sc.image_size));
   }
   return sc;
+}
+
+// kZhang on the views of `sc` that both detectors find complete (CalibrateRealSet with
+// count_opencv), from our centres and from OpenCV's.
+inline CommonViewsComparison CompareOnCommonViews(const SetCalibration& sc) {
+  CommonViewsComparison c;
+  c.views = sc.common_ours.size();
+  c.ours = CalibrateOrFail(CalibrationMethod::kZhang, sc.set.board, sc.common_ours, sc.image_size);
+  c.opencv =
+      CalibrateOrFail(CalibrationMethod::kZhang, sc.set.board, sc.common_opencv, sc.image_size);
+  return c;
 }
 
 }  // namespace circlemetry::testing

@@ -37,6 +37,12 @@ struct CircleEdgeOptions {
   // the final edge points at a few % of itself), so they use this share of the rays.
   double recentre_ray_fraction = 0.25;
   double min_half_window_px = 2.5;
+  // Circles whose semi-minor axis is below this (px) place every edge with the circle's median
+  // inner and outer plateau levels instead of each profile's own: their windows' ends, a few
+  // samples each, crowd into a small core and ring where JPEG blocks and noise shift them
+  // together, while the light cannot vary much across so small a circle (docs/detection.md
+  // "Small circles"). 0: every profile its own levels.
+  double shared_levels_below_px = 8.0;
   // Later passes use max(min_half_window_px, window_per_edge_width · measured edge spread).
   double window_per_edge_width = 4.0;
   // Room outside the circle that is known to be free (e.g. half the gap to the nearest
