@@ -13,6 +13,7 @@
 #include "circlemetry/core/errors.h"
 #include "circlemetry/core/gray_levels.h"
 #include "circlemetry/core/math_constants.h"
+#include "circlemetry/core/option_checks.h"
 #include "circlemetry/core/parallel.h"
 #include "circlemetry/core/robust_statistics.h"
 #include "circlemetry/core/timing.h"
@@ -109,30 +110,21 @@ void AddendumDetectorOptions::Validate() const {
   trace.Validate();
   quadratic.Validate();
   edge.Validate();
-  const std::string what = "addendum detector options: ";
-  auto positive = [&](double v, const char* name) {
-    if (!(v > 0.0) || !std::isfinite(v))
-      throw InputError(what + name + " must be a positive number");
-  };
-  auto within = [&](double v, double lo, double hi, const char* name) {
-    if (!(v >= lo && v <= hi)) {
-      throw InputError(what + name + " must be in [" + std::to_string(lo) + ", " +
-                       std::to_string(hi) + "]");
-    }
-  };
-  if (decimation < 0 || decimation > 16) throw InputError(what + "decimation must be in [0, 16]");
-  within(ring_inner_depth, 0.0, 1.0, "ring_inner_depth");
-  within(ring_margin_pitch, 0.0, 1.0, "ring_margin_pitch");
-  positive(sector_length_px, "sector_length_px");
-  within(sector_overlap_px, 0.0, 1e4, "sector_overlap_px");
-  within(canny_low_ratio, 0.0, 1.0, "canny_low_ratio");
-  within(tip_window_below, 0.0, 1.0, "tip_window_below");
-  within(tip_window_above, 0.0, 1.0, "tip_window_above");
-  within(max_tip_land_dot, 0.0, 1.0, "max_tip_land_dot");
-  within(min_flank_dot, 0.0, 1.0, "min_flank_dot");
-  positive(max_arm_px, "max_arm_px");
-  if (threads < 0 || threads > 1024) throw InputError(what + "threads must be in [0, 1024]");
-  if (max_sectors < 0) throw InputError(what + "max_sectors must be >= 0 (0 = all)");
+  const OptionChecks check("addendum detector options");
+  check.Require(decimation >= 0 && decimation <= 16, "decimation must be in [0, 16]");
+  check.Within(ring_inner_depth, 0.0, 1.0, "ring_inner_depth");
+  check.Within(ring_margin_pitch, 0.0, 1.0, "ring_margin_pitch");
+  check.Require(sector_length_px > 0.0 && std::isfinite(sector_length_px),
+                "sector_length_px must be a positive number");
+  check.Within(sector_overlap_px, 0.0, 1e4, "sector_overlap_px");
+  check.Within(canny_low_ratio, 0.0, 1.0, "canny_low_ratio");
+  check.Within(tip_window_below, 0.0, 1.0, "tip_window_below");
+  check.Within(tip_window_above, 0.0, 1.0, "tip_window_above");
+  check.Within(max_tip_land_dot, 0.0, 1.0, "max_tip_land_dot");
+  check.Within(min_flank_dot, 0.0, 1.0, "min_flank_dot");
+  check.Positive(max_arm_px, "max_arm_px");
+  check.Require(threads >= 0 && threads <= 1024, "threads must be in [0, 1024]");
+  check.Require(max_sectors >= 0, "max_sectors must be >= 0 (0 = all)");
 }
 
 AddendumDetection DetectAddendumCorners(const cv::Mat& image, const GearSpec& gear,

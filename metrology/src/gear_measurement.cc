@@ -10,6 +10,7 @@
 #include "circlemetry/core/ellipse_fit.h"
 #include "circlemetry/core/errors.h"
 #include "circlemetry/core/math_constants.h"
+#include "circlemetry/core/option_checks.h"
 #include "circlemetry/core/robust_statistics.h"
 #include "circlemetry/core/timing.h"
 #include "circlemetry/metrology/gear_integrity.h"
@@ -737,40 +738,25 @@ void GearMeasurementOptions::Validate() const {
   root_circle.Validate();
   integrity.Validate();
   tooth_tip.Validate();
-  const std::string what = "gear measurement options: ";
-  auto within = [&](double v, double lo, double hi, const char* name) {
-    if (!(v >= lo && v <= hi)) {
-      throw InputError(what + name + " must be in [" + std::to_string(lo) + ", " +
-                       std::to_string(hi) + "]");
-    }
-  };
-  if (min_corners < 6) throw InputError(what + "min_corners must be at least 6 (a conic needs 5)");
-  within(min_inlier_fraction, 0.0, 1.0, "min_inlier_fraction");
-  if (!(min_distance_mm > 0.0) || !(max_distance_mm > min_distance_mm) ||
-      !std::isfinite(max_distance_mm)) {
-    throw InputError(what +
-                     "min_distance_mm .. max_distance_mm must be a range of positive "
-                     "distances");
-  }
-  within(min_teeth_coherence_ratio, 0.0, 1.0, "min_teeth_coherence_ratio");
-  within(min_teeth_coherence, 0.0, 1.0, "min_teeth_coherence");
-  if (prior_normal && (!prior_normal->allFinite() || !(prior_normal->norm() > 0.0))) {
-    throw InputError(what + "prior_normal must be a finite, non-zero vector");
-  }
-  if (root_max_sectors < 0) throw InputError(what + "root_max_sectors must be >= 0 (0 = all)");
-  if (!(root_max_arm_px > 0.0) || !std::isfinite(root_max_arm_px)) {
-    throw InputError(what + "root_max_arm_px must be a positive number");
-  }
-  within(min_tooth_pitch_px, 0.0, 1e4, "min_tooth_pitch_px");
-  within(max_resampling, 1.0, 16.0, "max_resampling");
-  within(min_blur_support_px, 0.0, 100.0, "min_blur_support_px");
-  within(edge_band_blur_sigmas, 0.0, 10.0, "edge_band_blur_sigmas");
-  within(min_land_per_band_start, 0.0, 1000.0, "min_land_per_band_start");
-  within(min_wide_edge_width_px, 0.0, 100.0, "min_wide_edge_width_px");
-  within(remeasure_tip_land_mismatch, 0.0, 10.0, "remeasure_tip_land_mismatch");
-  within(edge_band_blur_sigmas, 0.0, 10.0, "edge_band_blur_sigmas");
-  within(min_wide_edge_width_px, 0.0, 100.0, "min_wide_edge_width_px");
-  within(min_land_per_band_start, 0.0, 100.0, "min_land_per_band_start");
+  const OptionChecks check("gear measurement options");
+  check.Require(min_corners >= 6, "min_corners must be at least 6 (a conic needs 5)");
+  check.Within(min_inlier_fraction, 0.0, 1.0, "min_inlier_fraction");
+  check.Require(
+      min_distance_mm > 0.0 && max_distance_mm > min_distance_mm && std::isfinite(max_distance_mm),
+      "min_distance_mm .. max_distance_mm must be a range of positive distances");
+  check.Within(min_teeth_coherence_ratio, 0.0, 1.0, "min_teeth_coherence_ratio");
+  check.Within(min_teeth_coherence, 0.0, 1.0, "min_teeth_coherence");
+  check.Require(!prior_normal || (prior_normal->allFinite() && prior_normal->norm() > 0.0),
+                "prior_normal must be a finite, non-zero vector");
+  check.Require(root_max_sectors >= 0, "root_max_sectors must be >= 0 (0 = all)");
+  check.Positive(root_max_arm_px, "root_max_arm_px");
+  check.Within(min_tooth_pitch_px, 0.0, 1e4, "min_tooth_pitch_px");
+  check.Within(max_resampling, 1.0, 16.0, "max_resampling");
+  check.Within(min_blur_support_px, 0.0, 100.0, "min_blur_support_px");
+  check.Within(edge_band_blur_sigmas, 0.0, 10.0, "edge_band_blur_sigmas");
+  check.Within(min_land_per_band_start, 0.0, 100.0, "min_land_per_band_start");
+  check.Within(min_wide_edge_width_px, 0.0, 100.0, "min_wide_edge_width_px");
+  check.Within(remeasure_tip_land_mismatch, 0.0, 10.0, "remeasure_tip_land_mismatch");
 }
 
 GearMeasurement MeasureGear(const cv::Mat& image, const Camera& camera, const GearSpec& gear,
