@@ -30,6 +30,8 @@ find_package(Ceres 2 REQUIRED)
 find_package(yaml-cpp REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(Threads REQUIRED)
+find_package(PNG REQUIRED)   # core/src/direct_image_readers.cc: gray frames without imgcodecs' registry
+find_package(TIFF 4.5 REQUIRED)
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_SOURCE_DIR}/cmake)
 include(DependencyRules)  # no dependency cycles between targets
 find_package(Mrcal REQUIRED)  # cmake/FindMrcal.cmake: mrcal ships no pkg-config or CMake config
@@ -64,7 +66,8 @@ endfunction()
 # on core alone. Ceres is private (camera.cc's Newton uses ceres::Jet), and so is libmrcal.
 circlemetry_add_library(circlemetry_core core
   PUBLIC_LINK Eigen3::Eigen opencv_core Threads::Threads
-  PRIVATE_LINK Ceres::ceres opencv_imgcodecs mrcal::mrcal yaml-cpp nlohmann_json::nlohmann_json)
+  PRIVATE_LINK Ceres::ceres opencv_imgcodecs PNG::PNG TIFF::TIFF mrcal::mrcal yaml-cpp
+    nlohmann_json::nlohmann_json)
 circlemetry_add_library(circlemetry_calib calib
   PUBLIC_LINK circlemetry_core Eigen3::Eigen ${OpenCV_LIBS}
   PRIVATE_LINK Ceres::ceres mrcal::mrcal yaml-cpp nlohmann_json::nlohmann_json)
@@ -113,10 +116,10 @@ if(CIRCLEMETRY_BUILD_TESTS)
   include(GoogleTest)
   # One test binary per library, linking that library and what its tests need as fixtures:
   # core's tests link core alone (and libmrcal and OpenCV's projectPoints, their references for the
-  # lens models); calib's and
+  # lens models, and libpng/libtiff, which write the layouts cv::imwrite cannot); calib's and
   # metrology's link the renderer (synth) for their synthetic frames; cli's the tools' common code.
   #   tests/cpp/<library>_*_test.cc -> <library>_tests, ctest names "<library>/Suite.Test"
-  set(test_libs_core circlemetry_core mrcal::mrcal opencv_calib3d)
+  set(test_libs_core circlemetry_core mrcal::mrcal opencv_calib3d PNG::PNG TIFF::TIFF)
   set(test_libs_calib circlemetry_calib circlemetry_synth mrcal::mrcal)
   set(test_libs_metrology circlemetry_metrology circlemetry_synth)
   set(test_libs_synth circlemetry_synth)

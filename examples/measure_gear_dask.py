@@ -70,14 +70,8 @@ def measure_frame(path: str, frame: str, camera_path: str, gear_path: str, threa
         # Reloaded per task: < 1 ms against the frame's decode, and the worker keeps no state.
         camera = cm.Camera.load(camera_path)
         gear = cm.GearSpec.load(gear_path)
-        if not os.path.isfile(path):
-            raise ValueError(f"{frame}: no such file")
-        image = cv2.imread(path, cv2.IMREAD_UNCHANGED)
-        if image is None:
-            raise ValueError(f"{frame}: cannot read the image (corrupt or not an image)")
-        if image.ndim == 3:  # measure_gear takes grayscale; the CLI converts colour the same way
-            code = cv2.COLOR_BGRA2GRAY if image.shape[2] == 4 else cv2.COLOR_BGR2GRAY
-            image = cv2.cvtColor(image, code)
+        # The CLI's loader: gray, the file's bit depth, an InputError naming the file.
+        image = cm.load_image(path)
         result = cm.measure_gear(image, camera, gear, frame=frame, threads=threads,
                                  compute_covariance=compute_covariance)
         return result.to_dict()

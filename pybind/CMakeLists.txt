@@ -26,6 +26,7 @@ pybind11_add_module(_core MODULE
   presets.cc
   synth.cc
   parallel.cc
+  image_io.cc
 )
 target_include_directories(_core PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(_core PRIVATE circlemetry_synth circlemetry_flags)

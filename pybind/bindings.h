@@ -20,5 +20,6 @@ void BindGearMeasurement(pybind11::module_& m);  // metrology/gear_measurement.h
 void BindPresets(pybind11::module_& m);          // synth/presets.h
 void BindSynth(pybind11::module_& m);            // synth/board_scene.h, gear_scene.h
 void BindParallel(pybind11::module_& m);         // core/parallel.h
+void BindImageIo(pybind11::module_& m);          // core/image_io.h
 
 }  // namespace circlemetry::python

@@ -195,6 +195,19 @@ ImageView ImageAsMat(py::handle image, const char* name) {
   return view;
 }
 
+py::array AdoptMatAsArray(cv::Mat&& mat) {
+  if (mat.channels() != 1 || (mat.depth() != CV_8U && mat.depth() != CV_16U)) {
+    throw std::invalid_argument("AdoptMatAsArray: one 8- or 16-bit channel expected");
+  }
+  auto* owner = new cv::Mat(mat.isContinuous() ? std::move(mat) : mat.clone());
+  py::capsule base(owner, [](void* p) { delete static_cast<cv::Mat*>(p); });
+  const py::dtype dtype =
+      owner->depth() == CV_8U ? py::dtype::of<uint8_t>() : py::dtype::of<uint16_t>();
+  const auto elem = static_cast<py::ssize_t>(owner->elemSize());
+  return py::array(dtype, {py::ssize_t{owner->rows}, py::ssize_t{owner->cols}},
+                   {elem * owner->cols, elem}, owner->data, base);
+}
+
 py::array MatToArray(const cv::Mat& mat) {
   if (mat.channels() != 1) throw std::invalid_argument("MatToArray: one channel expected");
   cv::Mat m = mat.isContinuous() ? mat : mat.clone();

@@ -48,6 +48,9 @@ struct ImageView {
 ImageView ImageAsMat(py::handle image, const char* name);
 // A cv::Mat (CV_8U/CV_16U/CV_64F, one channel) as a numpy array that owns a copy.
 py::array MatToArray(const cv::Mat& mat);
+// The same without the copy: the array keeps `mat`'s pixels alive and is their only user from then
+// on (for a frame just decoded, where a copy would be a second 64 MB).
+py::array AdoptMatAsArray(cv::Mat&& mat);
 
 // Adds every value of the enum's name table (core/enum_names.h) to a py::enum_, its Python name
 // the table's name in upper case ("dark_on_light" -> DARK_ON_LIGHT): one spelling in C++, the

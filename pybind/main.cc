@@ -30,4 +30,5 @@ PYBIND11_MODULE(_core, m) {
   BindPresets(m);
   BindSynth(m);
   BindParallel(m);
+  BindImageIo(m);
 }

@@ -11,6 +11,7 @@ PACKAGES=(
   build-essential cmake ninja-build pkg-config
   libeigen3-dev libopencv-dev libceres-dev libyaml-cpp-dev nlohmann-json3-dev
   libmrcal-dev mrcal python3-mrcal
+  libpng-dev libtiff-dev  # core/src/direct_image_readers.cc (OpenCV links them too)
   libgtest-dev googletest pybind11-dev python3-dev
   python3-numpy python3-opencv python3-pytest python3-yaml python3-venv python3-pip mypy chromium
   clang-format  # scripts/format.sh --check, the ctest build/sources_are_clang_formatted

@@ -193,6 +193,12 @@ bool IsFixed(const CalibrationOptions& options, ParamGroup g) {
          options.fixed_groups.end();
 }
 
+// OpenCV's stopping rule for kZhang: the relative change of its parameter vector. On mrcal's
+// figueroa views (186 poses, so the vector's norm is ~10⁴) stopping at 1e-8 instead of 1e-10
+// moves fx by 6e-6 px and the RMS by < 1e-9 px, and takes 1.2 s of OpenCV instead of 7.5 s; see
+// RunOpenCV.
+constexpr double kZhangRelativeStep = 1e-8;
+
 struct ZhangOutput {
   std::vector<double> params;
   double opencv_rms = 0.0;
@@ -240,9 +246,13 @@ ZhangOutput RunOpenCV(const CalibrationOptions& options, const BoardSpec& board,
   for (int k = 0; k < info.num_distortion; ++k) dist.at<double>(0, k) = seed[4 + k];
   std::vector<cv::Mat> rvecs, tvecs;
   ZhangOutput out;
+  // OpenCV stops when a step changes its parameter vector (intrinsics and every pose) by less
+  // than kZhangRelativeStep of its norm. DBL_EPSILON there never stops before the iteration cap,
+  // and each of OpenCV's iterations solves the dense normal equations of all views by SVD (~0.4 s
+  // on 186 views: 36 s for the 100), while from the start the steps shrink below 1e-8 in a few.
   out.opencv_rms = cv::calibrateCamera(
       object_points, image_points, size, K, dist, rvecs, tvecs, flags,
-      cv::TermCriteria(cv::TermCriteria::COUNT + cv::TermCriteria::EPS, 100, DBL_EPSILON));
+      cv::TermCriteria(cv::TermCriteria::COUNT + cv::TermCriteria::EPS, 100, kZhangRelativeStep));
   out.params = {K.at<double>(0, 0), K.at<double>(1, 1), K.at<double>(0, 2), K.at<double>(1, 2)};
   for (int k = 0; k < info.num_distortion; ++k) out.params.push_back(dist.at<double>(0, k));
   for (size_t v = 0; v < prepared->bundle.size(); ++v) {

@@ -9,6 +9,7 @@
 
 #include "circlemetry/core/errors.h"
 #include "circlemetry/core/file_util.h"
+#include "direct_image_readers.h"
 
 namespace circlemetry {
 namespace {
@@ -22,10 +23,12 @@ cv::Mat LoadImageGray(const std::string& path, bool allow_16bit) {
   if (!fs::exists(path, ec)) throw InputError(path + ": no such image file");
   if (fs::is_directory(path, ec)) throw InputError(path + ": is a directory, not an image");
   cv::Mat img;
-  try {
-    img = cv::imread(path, cv::IMREAD_ANYDEPTH | cv::IMREAD_GRAYSCALE);
-  } catch (const cv::Exception& e) {
-    throw InputError(path + ": cannot decode image (" + e.what() + ")");
+  if (internal::ReadGrayFrameDirect(path, &img) == internal::DirectRead::kNotHandled) {
+    try {
+      img = cv::imread(path, cv::IMREAD_ANYDEPTH | cv::IMREAD_GRAYSCALE);
+    } catch (const cv::Exception& e) {
+      throw InputError(path + ": cannot decode image (" + e.what() + ")");
+    }
   }
   if (img.empty()) {
     throw InputError(path + ": cannot read image (corrupt, truncated or unsupported format)");

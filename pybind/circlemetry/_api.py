@@ -147,14 +147,8 @@ def calibrate(images_or_detections: Iterable[ImageOrDetection], board: _core.Boa
 
 
 def _read_image(path: str) -> Any:
-    try:
-        import cv2  # OpenCV's Python module reads the same formats as the C++ CLIs
-    except ImportError as e:  # pragma: no cover - depends on the environment
-        raise ValueError(f"{path}: reading image files needs cv2; pass numpy arrays instead") from e
-    image = cv2.imread(path, cv2.IMREAD_ANYDEPTH | cv2.IMREAD_GRAYSCALE)
-    if image is None:
-        raise ValueError(f"{path}: cannot read the image")
-    return image
+    # The CLIs' loader (core/image_io.h): same pixels, same InputError naming the file.
+    return _core.load_image(path)
 
 
 @dataclass

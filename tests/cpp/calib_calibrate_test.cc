@@ -226,8 +226,9 @@ TEST(CalibrateTest, FixedGroupsStayFixed) {
 }
 
 // cv::calibrateCamera from its own closed form, 100 iterations, float32 inputs: the start every
-// method had before it got its own (calibration_start.cc).
-std::vector<double> OldZhangStart(const Scene& s, const std::vector<ViewObservations>& views) {
+// method had before it got its own (calibration_start.cc). *rms: OpenCV's RMS there.
+std::vector<double> OldZhangStart(const Scene& s, const std::vector<ViewObservations>& views,
+                                  double* rms) {
   std::vector<std::vector<cv::Point3f>> object;
   std::vector<std::vector<cv::Point2f>> image;
   for (const ViewObservations& v : views) {
@@ -243,7 +244,7 @@ std::vector<double> OldZhangStart(const Scene& s, const std::vector<ViewObservat
   }
   cv::Mat K, dist;
   std::vector<cv::Mat> rvecs, tvecs;
-  cv::calibrateCamera(
+  *rms = cv::calibrateCamera(
       object, image, cv::Size(s.camera.width(), s.camera.height()), K, dist, rvecs, tvecs, 0,
       cv::TermCriteria(cv::TermCriteria::COUNT + cv::TermCriteria::EPS, 100, DBL_EPSILON));
   std::vector<double> p = {K.at<double>(0, 0), K.at<double>(1, 1), K.at<double>(0, 2),
@@ -257,6 +258,7 @@ std::vector<double> OldZhangStart(const Scene& s, const std::vector<ViewObservat
 // ended from the old start: the final parameters below were printed by the code before the change
 // (same scenes; %.15g). Final tolerances: 1e-5 px on fx..cy, 1e-7 on k1..p2; k3 is weakly
 // determined at these fields of view (it moved by 2e-7 between iterate and exact before), so 1e-5.
+// zhang is held to the objective's value instead (see kZhangFinal).
 TEST(CalibrateTest, StartMatchesTheOldZhangStart) {
   struct Case {
     synth::CameraPreset preset;
@@ -284,6 +286,14 @@ TEST(CalibrateTest, StartMatchesTheOldZhangStart) {
   // Tolerances on fx..cy (px), k1..p2, k3.
   using Tolerances = std::array<double, 3>;
   const Tolerances kFinal = {1e-5, 1e-7, 1e-5};
+  // zhang is cv::calibrateCamera from the start, stopped when a step changes OpenCV's parameters
+  // by less than 1e-8 of their norm (calibrate.cc; the old start ran all 100 iterations). These
+  // noise-free renders leave residuals of 3e-5 px, an objective so flat that OpenCV's last
+  // iterations still crawl along it: it stops up to 1.4e-3 px (cx, severe lens) from where 100
+  // iterations ended, at an RMS no higher (checked below). Against Zhang's bias here (−0.25
+  // to −0.85 px in fx) that is nothing; on real, noisy data the objective is not flat (mrcal's
+  // figueroa views: 6e-6 px from the 100-iteration end, calib_start_test.cc).
+  const Tolerances kZhangFinal = {2e-3, 1e-5, 1e-4};
   auto expect_params = [](const std::vector<double>& got, const std::vector<double>& want,
                           const Tolerances& tol, const std::string& what) {
     ASSERT_EQ(got.size(), want.size()) << what;
@@ -305,15 +315,17 @@ TEST(CalibrateTest, StartMatchesTheOldZhangStart) {
     }
     const CalibrationResult zhang32 = RunMethod(CalibrationMethod::kZhang, s, views32);
     ASSERT_TRUE(zhang32.ok()) << zhang32.message;
-    const std::vector<double> old_start = OldZhangStart(s, views32);
+    double old_rms = 0.0;
+    const std::vector<double> old_start = OldZhangStart(s, views32, &old_rms);
     // The objective is so flat here (residuals ~5e-5 px) that OpenCV's solver stops ~3e-4 px from
     // the start in fx with a slightly higher RMS: the start is the better minimum of the two, and
-    // zhang, seeded there, ends where OpenCV alone ended (to 3e-8 px).
+    // zhang, seeded there, ends where OpenCV alone ended (to kZhangFinal).
     EXPECT_LE(zhang32.start_rms_px, zhang32.rms_px * (1 + 1e-9)) << name;
     expect_params(zhang32.start_params, old_start, {1e-3, 2e-4, 5e-3},
                   name + " start vs old start");
-    expect_params(zhang32.camera.params(), old_start, {1e-6, 1e-9, 1e-7},
-                  name + " zhang vs old start");
+    expect_params(zhang32.camera.params(), old_start, kZhangFinal, name + " zhang vs old start");
+    // In double precision (ours) it is no higher than where OpenCV's 100 iterations ended.
+    EXPECT_LE(zhang32.rms_px, old_rms) << name;
     const CalibrationResult exact = RunMethod(CalibrationMethod::kExact, s, views);
     ASSERT_TRUE(exact.ok()) << exact.message;
     EXPECT_GT(exact.start_time_s, 0.0);
@@ -326,7 +338,7 @@ TEST(CalibrateTest, StartMatchesTheOldZhangStart) {
     EXPECT_EQ(iterate.history[0].params, iterate.start_params);
     const CalibrationResult zhang = RunMethod(CalibrationMethod::kZhang, s, views);
     ASSERT_TRUE(zhang.ok()) << zhang.message;
-    expect_params(zhang.camera.params(), c.zhang, kFinal, name + " zhang");
+    expect_params(zhang.camera.params(), c.zhang, kZhangFinal, name + " zhang");
   }
 }
 

@@ -4,6 +4,7 @@
 
 #include <chrono>
 #include <filesystem>
+#include <iomanip>
 #include <iostream>
 #include <string>
 #include <vector>
@@ -65,28 +66,33 @@ TEST(CalibrationStart, ConvergesOnMrcalsFigueroaCorners) {
   EXPECT_LT(seconds, 30.0);
 }
 
-// iterate and exact end to end on the same corners (the 1 µm "circles" have no eccentricity, so
-// both fit OpenCV's objective): each reaches the minimum within seconds.
-TEST(CalibrationStart, IterateAndExactReachTheMinimumOnFigueroa) {
+// zhang, iterate and exact end to end on the same corners (the 1 µm "circles" have no
+// eccentricity, so all three fit OpenCV's objective): each reaches the minimum within seconds —
+// zhang is cv::calibrateCamera itself, seeded from the start.
+TEST(CalibrationStart, EveryMethodReachesTheMinimumOnFigueroa) {
   CIRCLEMETRY_REQUIRE_DATASETS(data);
   const std::string path = FigueroaCornersPath(data);
   if (!fs::exists(path)) GTEST_SKIP() << path << " absent";
   Figueroa f;
   ASSERT_TRUE(ReadFigueroa(path, &f)) << path;
-  for (auto m : {CalibrationMethod::kIterate, CalibrationMethod::kExact}) {
+  for (auto m :
+       {CalibrationMethod::kZhang, CalibrationMethod::kIterate, CalibrationMethod::kExact}) {
     CalibrationOptions o;
     o.method = m;
     o.lens_model = LensModelId::kOpenCV8;
     o.compute_uncertainty = false;
     const CalibrationResult r = Calibrate(o, f.board, f.observations, f.size);
     ASSERT_TRUE(r.ok()) << ToString(m) << ": " << r.message;
-    std::cout << ToString(m) << ": rms " << r.rms_px << " px, fx " << r.camera.fx() << ", start "
-              << r.start_time_s << " s of " << r.solve_time_s << " s\n";
+    std::cout << std::setprecision(10) << ToString(m) << ": rms " << r.rms_px << " px, fx "
+              << r.camera.fx() << ", start " << r.start_time_s << " s of " << r.solve_time_s
+              << " s\n";
     EXPECT_EQ(r.num_observations, 18597);
     EXPECT_NEAR(r.rms_px, kMinimumRms, 1e-3 * kMinimumRms) << ToString(m);
     EXPECT_NEAR(r.camera.fx(), kMinimumFx, 0.01) << ToString(m);
     EXPECT_NEAR(r.camera.fy(), kMinimumFy, 0.01) << ToString(m);
     EXPECT_NEAR(r.start_rms_px, kMinimumRms, 1e-3 * kMinimumRms) << ToString(m);
+    // Issue 13 asks for under 10 s each on a quiet machine; the bound is generous because this
+    // one is shared (the printed times are the measurement).
     EXPECT_LT(r.solve_time_s, 30.0) << ToString(m);
   }
 }
