@@ -135,9 +135,8 @@ struct PngHeader {
 // (the message is in the error state).
 bool ReadPngHeader(png_structp png, png_infop info, std::FILE* f, PngHeader* h) {
   if (setjmp(png_jmpbuf(png))) return false;
-  // A 64 Mpx frame's compressed stream is far beyond libpng's default chunk cap; the pixel limit
-  // is what bounds memory.
-  png_set_chunk_malloc_max(png, 0);
+  // libpng's own cap on ancillary chunks (8 MB) stays: a crafted compressed text or ICC chunk
+  // cannot ask for more. The pixels stream past it row by row.
   png_set_user_limits(png, limits::kMaxImageSide, limits::kMaxImageSide);
   png_init_io(png, f);
   png_read_info(png, info);
