@@ -280,17 +280,20 @@ int main(int argc, char** argv) {
           if (verbose)
             std::fprintf(stderr,
                          "  %s tilt %.0f hide %.0f%% frame %d: %s err %.4f mm σ %.4f "
-                         "normal %.4f° blur %.2f px (spread %.2f; PSF %.2f × %.2f px at %.0f°), "
+                         "normal %.4f° blur %.2f px (spread %.2f; PSF %.2f × %.2f px at %.1f°, "
+                         "smear %.2f px), "
                          "corners %d/%d, fit rms %.3f px, gap %.0f°, "
                          "lag1 %.2f, excess %.1f, tip land %.3f°, refine failures %d, other CSS "
-                         "corners %zu  %s\n",
+                         "corners %zu, corner σ %.3f px (model %.3f), %.0f ms  %s\n",
                          variant.name.c_str(), tilt, 100 * hide, f, m.ok() ? "ok" : "refused",
                          o.center_err, o.sigma, o.normal_err, m.blur_px, m.blur_anisotropy_px,
-                         m.blur_major_px, m.blur_minor_px, m.blur_direction_deg, m.corners_used,
-                         m.corners_detected, m.fit_rms_px, m.integrity.largest_gap_deg,
-                         m.integrity.residual_lag1, m.integrity.residual_excess,
-                         2 * m.integrity.tip_half_angle_rad / kDeg, m.detection.refine_failures,
-                         m.detection.other_css_corners.size(), m.message.c_str());
+                         m.blur_major_px, m.blur_minor_px, m.blur_direction_deg,
+                         m.blur_motion_length_px, m.corners_used, m.corners_detected, m.fit_rms_px,
+                         m.integrity.largest_gap_deg, m.integrity.residual_lag1,
+                         m.integrity.residual_excess, 2 * m.integrity.tip_half_angle_rad / kDeg,
+                         m.detection.refine_failures, m.detection.other_css_corners.size(),
+                         m.sigma_px, m.integrity.model_sigma_px, m.timings.total_ms,
+                         m.message.c_str());
           outcomes.push_back(o);
         }
       }

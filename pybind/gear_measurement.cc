@@ -72,6 +72,9 @@ GearResult whose to_dict() is measure_gear's JSON line. ``status`` is "ok" or wh
                     "motion smear's direction.")
       .def_readonly("blur_anisotropic", &GearMeasurement::blur_anisotropic,
                     "The frame's PSF was found anisotropic and the corners fitted with it.")
+      .def_readonly("blur_motion_length_px", &GearMeasurement::blur_motion_length_px,
+                    "Length of the linear smear the PSF was fitted as (px, along "
+                    "blur_direction_deg); 0 unless it was fitted as a segment.")
       .def_readonly("noise_dn", &GearMeasurement::noise_dn,
                     "Grey-level noise σ of the frame (raw values).")
       .def_readonly("resampling", &GearMeasurement::resampling,
@@ -103,6 +106,7 @@ GearResult whose to_dict() is measure_gear's JSON line. ``status`` is "ok" or wh
                  "blur_minor_px",
                  "blur_direction_deg",
                  "blur_anisotropic",
+                 "blur_motion_length_px",
                  "noise_dn",
                  "resampling"});
 

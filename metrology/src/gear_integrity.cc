@@ -41,8 +41,10 @@ double ModelSigma(const GearIntegrityInput& in, const GearIntegrityOptions& o,
                                     : 0.0;
   const double per_anisotropy = in.edge_bands_from_blur ? o.model_sigma_per_anisotropy_sized_bands
                                                         : o.model_sigma_per_anisotropy;
+  const double per_psf_anisotropy =
+      in.smear_blur_model ? o.model_sigma_per_smear_anisotropy : o.model_sigma_per_psf_anisotropy;
   return o.model_sigma_px + o.model_sigma_per_blur_px * in.blur_px +
-         per_anisotropy * in.blur_anisotropy_px + o.model_sigma_per_psf_anisotropy * psf_anisotropy;
+         per_anisotropy * in.blur_anisotropy_px + per_psf_anisotropy * psf_anisotropy;
 }
 
 }  // namespace
@@ -387,6 +389,7 @@ void GearIntegrityOptions::Validate() const {
   check.NonNegative(model_sigma_per_blur_px, "model_sigma_per_blur_px");
   check.NonNegative(model_sigma_per_anisotropy, "model_sigma_per_anisotropy");
   check.NonNegative(model_sigma_per_psf_anisotropy, "model_sigma_per_psf_anisotropy");
+  check.NonNegative(model_sigma_per_smear_anisotropy, "model_sigma_per_smear_anisotropy");
   check.NonNegative(model_sigma_per_anisotropy_sized_bands,
                     "model_sigma_per_anisotropy_sized_bands");
   check.Positive(max_relative_anisotropy, "max_relative_anisotropy");

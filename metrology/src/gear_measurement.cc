@@ -261,6 +261,7 @@ GearMeasurement MeasureGearAtSampling(const cv::Mat& image, const Camera& camera
         m.blur_major_px = psf.major_px;
         m.blur_minor_px = psf.minor_px;
         m.blur_direction_deg = psf.direction_deg;
+        if (psf.smear) m.blur_motion_length_px = psf.motion_length_px;
       }
     }
   }
@@ -595,6 +596,7 @@ GearMeasurement MeasureGearAtSampling(const cv::Mat& image, const Camera& camera
     in.edge_bands_from_blur = !m.whole_tooth_tip_model && det_options.edge.blur_sigmas > 0;
     in.isotropic_blur_model = m.whole_tooth_tip_model;
     in.anisotropic_blur_model = m.blur_anisotropic;
+    in.smear_blur_model = m.blur_motion_length_px > 0;
     if (!m.blur_anisotropic) m.blur_major_px = m.blur_minor_px = in.blur_px;
     in.blur_major_px = m.blur_major_px;
     in.blur_minor_px = m.blur_minor_px;
@@ -708,6 +710,7 @@ void MapMeasurementToFrame(const Resampling& r, GearMeasurement* m) {
   m->blur_anisotropy_px /= r.s;
   m->blur_major_px /= r.s;
   m->blur_minor_px /= r.s;
+  m->blur_motion_length_px /= r.s;
   m->integrity.model_sigma_px /= r.s;
   for (IntegrityCheck& c : m->integrity.checks) {
     if (c.name == "blur") {

@@ -57,6 +57,9 @@ void AddIntegrity(const GearMeasurement& m, nlohmann::json* j) {
   // A direction only means something where the frame's PSF showed one.
   (*j)["blur_direction_deg"] =
       m.blur_anisotropic ? nlohmann::json(m.blur_direction_deg) : nlohmann::json(nullptr);
+  (*j)["blur_motion_length_px"] = m.blur_motion_length_px > 0
+                                      ? nlohmann::json(m.blur_motion_length_px)
+                                      : nlohmann::json(nullptr);
   (*j)["tip_land_deg"] = 2 * g.tip_half_angle_rad * 180.0 / kPi;
   (*j)["largest_uncovered_arc_deg"] = g.largest_gap_deg;
   nlohmann::json arcs = nlohmann::json::array();

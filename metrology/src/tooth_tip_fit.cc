@@ -7,6 +7,7 @@
 #include <cmath>
 #include <vector>
 
+#include "circlemetry/core/errors.h"
 #include "circlemetry/core/math_constants.h"
 #include "circlemetry/core/option_checks.h"
 #include "circlemetry/core/parallel.h"
@@ -129,10 +130,205 @@ double Model(const Params& p, const Eigen::Vector2d& qr, const Patch& patch, con
   return a + b * P;
 }
 
-double Cost(const Params& p, const Eigen::Vector2d& qr, const Patch& patch) {
+// Gauss–Legendre nodes on [−1, 1] and weights normalised to sum 1, for n ≤ kMaxNodes points.
+constexpr int kMaxNodes = 64;
+struct Nodes {
+  std::vector<double> x, w;
+};
+const Nodes& GaussLegendre(int n) {
+  static const std::vector<Nodes> table = [] {
+    std::vector<Nodes> t(kMaxNodes + 1);
+    for (int m = 1; m <= kMaxNodes; ++m) {
+      for (int i = 1; i <= m; ++i) {
+        double x = std::cos(kPi * (i - 0.25) / (m + 0.5)), dp = 1;
+        for (int iter = 0; iter < 100; ++iter) {
+          double p0 = 1, p1 = x;
+          for (int k = 2; k <= m; ++k) {
+            const double p2 = ((2 * k - 1) * x * p1 - (k - 1) * p0) / k;
+            p0 = p1;
+            p1 = p2;
+          }
+          dp = m * (x * p1 - p0) / (x * x - 1);
+          const double dx = p1 / dp;
+          x -= dx;
+          if (std::abs(dx) < 1e-15) break;
+        }
+        t[m].x.push_back(x);
+        t[m].w.push_back(1 / ((1 - x * x) * dp * dp));  // 2/((1−x²)p'²), halved: mean, not sum
+      }
+    }
+    return t;
+  }();
+  return table[std::clamp(n, 1, kMaxNodes)];
+}
+
+// Nodes along a smear of length L for a Gaussian part of σe (footprint included). The worst
+// integrand is a step whose normal lies along the smear, a Φ of width σe across the L-long
+// interval; the n-point rule reaches 1e-4 of the contrast on it from n = 0.75·L/σe + 2 (checked
+// for L/σe = 2–40, as the mean of Φ((t − c)/σe) against its closed form, worst over c).
+int SmearNodeCount(double length_px, double sigma_e) {
+  return std::clamp(static_cast<int>(std::ceil(0.75 * length_px / sigma_e)) + 2, 2, kMaxNodes);
+}
+
+// The PSF the teeth are seen through besides their own isotropic σ: the frame's traceless
+// Gaussian excess W, or a linear smear — a segment of `length` along `theta` (rad, image axes)
+// — whose convolution is the mean of the Gaussian model over `nodes` points along it.
+struct Psf {
+  Eigen::Vector2d qr = Eigen::Vector2d::Zero();
+  bool smear = false;
+  double length = 0.0, theta = 0.0;
+  int nodes = 0;
+};
+
+// Φ₂(h, k; ρ) and its derivatives for one ρ (|ρ| ≤ 0.95) at many (h, k): the smear model
+// evaluates a wedge at every node of every pixel with the correlation fixed by the tooth's
+// leans, so the quadrature's angles are computed once. Where h or k is beyond ±8 the wedge is
+// 0, Φ(h) or Φ(k) to 1e-15, which spares most nodes of a patch (its part and background).
+class FixedRhoBvn {
+ public:
+  explicit FixedRhoBvn(double rho)
+      : rho_(rho), q_(std::sqrt(1 - rho * rho)), direct_(std::abs(rho) > 0.95) {
+    static const double x[5] = {0.1488743389816312, 0.4333953941292472, 0.6794095682990244,
+                                0.8650633666889845, 0.9739065285171717};
+    static const double w[5] = {0.2955242247147529, 0.2692667193099963, 0.2190863625159820,
+                                0.1494513491505806, 0.0666713443086881};
+    const double top = std::asin(rho);
+    int j = 0;
+    for (int i = 0; i < 5; ++i)
+      for (int sign : {-1, 1}) {
+        const double t = 0.5 * top * (1 + sign * x[i]);
+        const double st = std::sin(t);
+        st_[j] = st;
+        inv2c_[j] = 1 / (2 * (1 - st * st));
+        wt_[j] = w[i] * 0.5 * top / (2 * kPi);
+        ++j;
+      }
+  }
+  // Value; with `d` also ∂/∂h, ∂/∂k, ∂/∂ρ.
+  double operator()(double h, double k, double phi_h, double cdf_h, double phi_k, double cdf_k,
+                    Eigen::Vector3d* d) const {
+    if (h < -kFar || k < -kFar) {
+      if (d) d->setZero();
+      return 0.0;
+    }
+    if (k > kFar) {
+      if (d) *d = Eigen::Vector3d(phi_h, 0, 0);
+      return cdf_h;
+    }
+    if (h > kFar) {
+      if (d) *d = Eigen::Vector3d(0, phi_k, 0);
+      return cdf_k;
+    }
+    if (direct_) {  // a lean beyond the fit's clamps (a caller's start): the general Φ₂
+      if (d)
+        *d = Eigen::Vector3d(phi_h * Cdf((k - rho_ * h) / q_), phi_k * Cdf((h - rho_ * k) / q_),
+                             Density2(h, k, rho_));
+      return BivariateNormalCdf(h, k, rho_);
+    }
+    const double hh = h * h + k * k, hk = 2 * h * k;
+    double sum = 0;
+    for (int j = 0; j < 10; ++j) sum += wt_[j] * std::exp(-(hh - hk * st_[j]) * inv2c_[j]);
+    if (d)
+      *d = Eigen::Vector3d(phi_h * Cdf((k - rho_ * h) / q_), phi_k * Cdf((h - rho_ * k) / q_),
+                           std::exp(-(hh - rho_ * hk) / (2 * q_ * q_)) / (2 * kPi * q_));
+    return cdf_h * cdf_k + sum;
+  }
+
+ private:
+  static constexpr double kFar = 8.0;
+  double rho_, q_;
+  bool direct_;
+  double st_[10], inv2c_[10], wt_[10];
+};
+
+// One tooth's model at fixed parameters, pixel by pixel: the Gaussian-W model as Model() has it,
+// or the smear model, P_smear(x) = mean over t ∈ [−L/2, L/2] of P(x − t·u) under the tooth's
+// isotropic Gaussian (σ² + 1/12: its ρ are −sin β and every edge is blurred alike), with what
+// does not depend on the pixel computed once. The gradient is over Grad's slots, with (L, θ) in
+// those of (q, r).
+class ToothModel {
+ public:
+  ToothModel(const Params& p, const Psf& psf, const Patch& patch)
+      : p_(p),
+        psf_(psf),
+        patch_(patch),
+        b1_(psf.smear ? -std::sin(p(3)) : 0.0),
+        b2_(psf.smear ? -std::sin(p(4)) : 0.0) {
+    if (!psf.smear) return;
+    const double kappa = patch.kappa;
+    cl_ = std::cos(p(3));
+    sl_ = std::sin(p(3));
+    cr_ = std::cos(p(4));
+    sr_ = std::sin(p(4));
+    ycl_ = p(0) - 0.5 * kappa * p(1) * p(1);
+    ycr_ = p(0) - 0.5 * kappa * p(2) * p(2);
+    ve_ = p(7) * p(7) + kFootprintVar;
+    inv_ = 1 / std::sqrt(ve_);
+    const Eigen::Vector2d u(std::cos(psf.theta), std::sin(psf.theta));
+    const Eigen::Vector2d du(-u.y(), u.x());
+    u_ = Eigen::Vector2d(u.dot(patch.ex), u.dot(patch.ey));
+    du_ = Eigen::Vector2d(du.dot(patch.ex), du.dot(patch.ey));
+    nodes_ = &GaussLegendre(psf.nodes);
+  }
+
+  double operator()(const Sample& smp, Grad* grad) const {
+    if (!psf_.smear) return Model(p_, psf_.qr, patch_, smp, grad);
+    const double kappa = patch_.kappa, xl = p_(1), xr = p_(2), s = p_(7);
+    const double half = 0.5 * psf_.length;
+    double P = 0;
+    // ∂P/∂ of h, x_L, x_R, β_L, β_R, s, L, θ.
+    Eigen::Matrix<double, 8, 1> dP = Eigen::Matrix<double, 8, 1>::Zero();
+    for (size_t i = 0; i < nodes_->x.size(); ++i) {
+      const double xi = nodes_->x[i], w = nodes_->w[i], tau = half * xi;
+      const double x = smp.x - tau * u_.x(), y = smp.y - tau * u_.y();
+      const double d0 = p_(0) - 0.5 * kappa * x * x - y;
+      const double d1 = cl_ * (x - xl) - sl_ * (y - ycl_);
+      const double d2 = -cr_ * (x - xr) - sr_ * (y - ycr_);
+      const double u0 = d0 * inv_, u1 = -d1 * inv_, u2 = -d2 * inv_;
+      const double c0 = Cdf(u0), c1 = Cdf(u1), c2 = Cdf(u2);
+      if (!grad) {
+        P += w * (c0 - b1_(u0, u1, 0, c0, 0, c1, nullptr) - b2_(u0, u2, 0, c0, 0, c2, nullptr));
+        continue;
+      }
+      const double f0 = Pdf(u0), f1 = Pdf(u1), f2 = Pdf(u2);
+      Eigen::Vector3d e1, e2;
+      P += w * (c0 - b1_(u0, u1, f0, c0, f1, c1, &e1) - b2_(u0, u2, f0, c0, f2, c2, &e2));
+      const double P_u0 = f0 - e1(0) - e2(0), P_u1 = -e1(1), P_u2 = -e2(1);
+      const double P_r1 = -e1(2), P_r2 = -e2(2);
+      // The pixel's shifted position enters through all three distances.
+      const double gx = (-P_u0 * kappa * x - P_u1 * cl_ + P_u2 * cr_) * inv_;
+      const double gy = (-P_u0 + P_u1 * sl_ + P_u2 * sr_) * inv_;
+      dP(0) += w * (P_u0 - P_u1 * sl_ - P_u2 * sr_) * inv_;
+      dP(1) += w * P_u1 * (cl_ + sl_ * kappa * xl) * inv_;
+      dP(2) += w * -P_u2 * (cr_ - sr_ * kappa * xr) * inv_;
+      dP(3) += w * (P_u1 * (sl_ * (x - xl) + cl_ * (y - ycl_)) * inv_ - P_r1 * cl_);
+      dP(4) += w * (-P_u2 * (sr_ * (x - xr) - cr_ * (y - ycr_)) * inv_ - P_r2 * cr_);
+      dP(5) += w * -(s / ve_) * (P_u0 * u0 + P_u1 * u1 + P_u2 * u2);
+      dP(6) += w * -0.5 * xi * (gx * u_.x() + gy * u_.y());
+      dP(7) += w * -tau * (gx * du_.x() + gy * du_.y());
+    }
+    const double b = p_(6);
+    if (grad) {
+      *grad << b * dP.head<5>(), 1.0, P, b * dP.tail<3>();
+    }
+    return p_(5) + b * P;
+  }
+
+ private:
+  const Params& p_;
+  const Psf& psf_;
+  const Patch& patch_;
+  FixedRhoBvn b1_, b2_;
+  double cl_ = 0, sl_ = 0, cr_ = 0, sr_ = 0, ycl_ = 0, ycr_ = 0, ve_ = 0, inv_ = 0;
+  Eigen::Vector2d u_, du_;
+  const Nodes* nodes_ = nullptr;
+};
+
+double Cost(const Params& p, const Psf& psf, const Patch& patch) {
+  const ToothModel model(p, psf, patch);
   double c = 0;
   for (const Sample& smp : patch.samples) {
-    const double r = smp.value - Model(p, qr, patch, smp, nullptr);
+    const double r = smp.value - model(smp, nullptr);
     c += r * r;
   }
   return c;
@@ -144,18 +340,18 @@ double MinSigma(const Eigen::Vector2d& qr) {
 }
 
 // Levenberg–Marquardt over a tooth's eight parameters with W fixed, from `p`. Returns the cost.
-double FitPatch(const Patch& patch, const Eigen::Vector2d& qr, const ToothTipFitOptions& options,
-                Params* pp) {
+double FitPatch(const Patch& patch, const Psf& psf, const ToothTipFitOptions& options, Params* pp) {
   Params& p = *pp;
-  const double s_min = MinSigma(qr);
+  const double s_min = MinSigma(psf.qr);
   p(7) = std::clamp(p(7), s_min, 10.0);
-  double cost = Cost(p, qr, patch), lambda = 1e-3;
+  double cost = Cost(p, psf, patch), lambda = 1e-3;
   for (int it = 0; it < options.max_iterations; ++it) {
     Eigen::Matrix<double, 8, 8> JtJ = Eigen::Matrix<double, 8, 8>::Zero();
     Eigen::Matrix<double, 8, 1> Jtr = Eigen::Matrix<double, 8, 1>::Zero();
+    const ToothModel model(p, psf, patch);
     for (const Sample& smp : patch.samples) {
       Grad g10;
-      const double r = smp.value - Model(p, qr, patch, smp, &g10);
+      const double r = smp.value - model(smp, &g10);
       const Eigen::Matrix<double, 8, 1> g = g10.head<8>();
       JtJ.noalias() += g * g.transpose();
       Jtr.noalias() += g * r;
@@ -170,7 +366,7 @@ double FitPatch(const Patch& patch, const Eigen::Vector2d& qr, const ToothTipFit
       next(3) = std::clamp(next(3), -0.6, 1.2);
       next(4) = std::clamp(next(4), -0.6, 1.2);
       next(7) = std::clamp(next(7), s_min, 10.0);
-      const double c = Cost(next, qr, patch);
+      const double c = Cost(next, psf, patch);
       if (c < cost) {
         const double step = std::max({std::abs(delta(0)), std::abs(delta(1)), std::abs(delta(2))});
         p = next;
@@ -189,13 +385,14 @@ double FitPatch(const Patch& patch, const Eigen::Vector2d& qr, const ToothTipFit
 
 // W's normal equations from one tooth at its fitted parameters, the tooth's own eight
 // eliminated: S = C − BᵀA⁻¹B, t = g_W − BᵀA⁻¹g_θ (A, B, C the blocks of JᵀJ, g = Jᵀr).
-void ReducedNormalEquations(const Patch& patch, const Params& p, const Eigen::Vector2d& qr,
-                            Eigen::Matrix2d* S, Eigen::Vector2d* t) {
+void ReducedNormalEquations(const Patch& patch, const Params& p, const Psf& psf, Eigen::Matrix2d* S,
+                            Eigen::Vector2d* t) {
   Eigen::Matrix<double, 10, 10> JtJ = Eigen::Matrix<double, 10, 10>::Zero();
   Grad Jtr = Grad::Zero();
+  const ToothModel model(p, psf, patch);
   for (const Sample& smp : patch.samples) {
     Grad g;
-    const double r = smp.value - Model(p, qr, patch, smp, &g);
+    const double r = smp.value - model(smp, &g);
     JtJ.noalias() += g * g.transpose();
     Jtr.noalias() += g * r;
   }
@@ -278,15 +475,16 @@ std::string BuildPatch(const cv::Mat& image, const Eigen::Vector2d& low,
 
 // The result of a fitted patch: corners, σ, the predicted radial σ from rms²·(JᵀJ)⁻¹ (W fixed:
 // its error is common to all teeth and moves the conic, not one corner against the others).
-ToothTipFit Finish(const Patch& patch, const Params& p, const Eigen::Vector2d& qr, double cost,
+ToothTipFit Finish(const Patch& patch, const Params& p, const Psf& psf, double cost,
                    const Eigen::Vector2d& low, const Eigen::Vector2d& high,
                    const ToothTipFitOptions& options) {
   ToothTipFit fit;
   {
     Eigen::Matrix<double, 8, 8> JtJ = Eigen::Matrix<double, 8, 8>::Zero();
+    const ToothModel model(p, psf, patch);
     for (const Sample& smp : patch.samples) {
       Grad g10;
-      Model(p, qr, patch, smp, &g10);
+      model(smp, &g10);
       const Eigen::Matrix<double, 8, 1> g = g10.head<8>();
       JtJ.noalias() += g * g.transpose();
     }
@@ -319,6 +517,124 @@ ToothTipFit Finish(const Patch& patch, const Params& p, const Eigen::Vector2d& q
   }
   fit.status = ToothTipFitStatus::kOk;
   return fit;
+}
+
+// Levenberg–Marquardt over the smear's length and direction and the listed teeth's own eight
+// parameters together, teeth weighted by 1/var. The normal equations are an arrowhead (each tooth
+// couples only to the smear), so a step solves the smear's 2×2 system with every tooth
+// eliminated (Schur complement, as for W) and back-substitutes each tooth's step: one gradient
+// pass per step, where refitting every tooth after each step of the smear (W's way) costs a whole
+// LM fit of each, and the smear model costs `nodes` Gaussian models per pixel. Returns the
+// weighted cost at the end; `costs` are the teeth's own.
+double FitSmear(const std::vector<Patch>& patches, const std::vector<int>& used,
+                const std::vector<double>& var, const ToothTipFitOptions& options, Psf* psf_io,
+                std::vector<Params>* params_io, std::vector<double>* costs) {
+  Psf& psf = *psf_io;
+  std::vector<Params>& params = *params_io;
+  const int m = static_cast<int>(used.size());
+  const double s_floor = MinSigma(Eigen::Vector2d::Zero());
+  // Enough nodes for the narrowest tooth's Gaussian; only ever more, so that the cost the steps
+  // are judged by does not drop with a coarser rule.
+  auto grow_nodes = [&]() {
+    double s_min = 10.0;
+    for (int k : used) s_min = std::min(s_min, params[k](7));
+    const int n = SmearNodeCount(psf.length, std::sqrt(s_min * s_min + kFootprintVar));
+    if (n <= psf.nodes) return false;
+    psf.nodes = n;
+    return true;
+  };
+  auto total_cost = [&](const Psf& f, const std::vector<Params>& ps, std::vector<double>* c) {
+    ParallelFor(
+        0, m, [&](int i) { (*c)[used[i]] = Cost(ps[used[i]], f, patches[used[i]]); },
+        options.threads);
+    double t = 0;
+    for (int k : used) t += (*c)[k] / var[k];
+    return t;
+  };
+  grow_nodes();
+  double total = total_cost(psf, params, costs);
+  const size_t n = patches.size();
+  std::vector<Eigen::Matrix<double, 10, 10>> H(n);
+  std::vector<Grad> g(n);
+  std::vector<Eigen::Matrix<double, 8, 2>> AiB(n);
+  std::vector<Params> Aig(n), next = params;
+  std::vector<double> next_costs = *costs;
+  double lambda = 1e-3;
+  for (int it = 0; it < options.smear_iterations; ++it) {
+    ParallelFor(
+        0, m,
+        [&](int i) {
+          const int k = used[i];
+          H[k].setZero();
+          g[k].setZero();
+          const ToothModel model(params[k], psf, patches[k]);
+          for (const Sample& smp : patches[k].samples) {
+            Grad j;
+            const double r = smp.value - model(smp, &j);
+            H[k].noalias() += j * j.transpose();
+            g[k].noalias() += j * r;
+          }
+        },
+        options.threads);
+    bool improved = false, converged = false;
+    for (int attempt = 0; attempt < 8 && !improved; ++attempt) {
+      Eigen::Matrix2d S = Eigen::Matrix2d::Zero();
+      Eigen::Vector2d t = Eigen::Vector2d::Zero();
+      for (int k : used) {
+        Eigen::Matrix<double, 8, 8> A = H[k].topLeftCorner<8, 8>();
+        for (int i = 0; i < 8; ++i) A(i, i) *= 1 + lambda;
+        Eigen::Matrix2d C = H[k].bottomRightCorner<2, 2>();
+        for (int i = 0; i < 2; ++i) C(i, i) *= 1 + lambda;
+        const Eigen::Matrix<double, 8, 2> B = H[k].topRightCorner<8, 2>();
+        const Eigen::LDLT<Eigen::Matrix<double, 8, 8>> ldlt(A);
+        AiB[k] = ldlt.solve(B);
+        Aig[k] = ldlt.solve(g[k].head<8>());
+        S += (C - B.transpose() * AiB[k]) / var[k];
+        t += (g[k].tail<2>() - AiB[k].transpose() * g[k].head<8>()) / var[k];
+      }
+      const Eigen::Vector2d d = S.ldlt().solve(t);
+      if (!d.allFinite()) break;
+      Psf trial = psf;
+      trial.length = std::max(0.5, psf.length + d(0));
+      trial.theta = psf.theta + d(1);
+      // The step in pixels: the length's, the segment ends' turn, the teeth's land and corners.
+      double step = std::max(std::abs(d(0)), 0.5 * psf.length * std::abs(d(1)));
+      for (int k : used) {
+        const Params delta = Aig[k] - AiB[k] * d;
+        next[k] = params[k] + delta;
+        next[k](3) = std::clamp(next[k](3), -0.6, 1.2);
+        next[k](4) = std::clamp(next[k](4), -0.6, 1.2);
+        next[k](7) = std::clamp(next[k](7), s_floor, 10.0);
+        step = std::max({step, std::abs(delta(0)), std::abs(delta(1)), std::abs(delta(2))});
+      }
+      const double c = total_cost(trial, next, &next_costs);
+      if (c < total) {
+        psf = trial;
+        for (int k : used) {
+          params[k] = next[k];
+          (*costs)[k] = next_costs[k];
+        }
+        total = c;
+        lambda = std::max(1e-7, lambda / 10);
+        improved = true;
+        converged = step < 1e-4;
+      } else {
+        lambda *= 10;
+      }
+    }
+    if (!improved) converged = true;  // no step lowers the cost: the minimum at this precision
+    if (converged) {
+      if (!grow_nodes()) break;
+      total = total_cost(psf, params, costs);
+    }
+  }
+  return total;
+}
+
+double WrapDegrees180(double rad) {
+  double deg = std::fmod(rad * 180.0 / kPi, 180.0);
+  if (deg < 0) deg += 180.0;
+  return deg;
 }
 
 // Φ₂ for ρ > 0.95 from the other end of Plackett's integral: Φ₂(h, k; ρ) = Φ(min(h, k)) −
@@ -396,8 +712,48 @@ ToothTipFit FitToothTip(const cv::Mat& image, const Eigen::Vector2d& low,
     fit.message = why;
     return fit;
   }
-  const double cost = FitPatch(patch, excess_qr, options, &p);
-  return Finish(patch, p, excess_qr, cost, low, high, options);
+  Psf psf;
+  psf.qr = excess_qr;
+  const double cost = FitPatch(patch, psf, options, &p);
+  return Finish(patch, p, psf, cost, low, high, options);
+}
+
+ToothTipFit FitToothTipUnderSmear(const cv::Mat& image, const Eigen::Vector2d& low,
+                                  const Eigen::Vector2d& high, const Eigen::Vector2d& outward,
+                                  double curvature, double initial_sigma_px,
+                                  const ToothTipSmear& smear, const ToothTipFitOptions& options,
+                                  ToothTipSmear* fitted_smear) {
+  options.Validate();
+  if (!(smear.length_px > 0) || !std::isfinite(smear.length_px) ||
+      !std::isfinite(smear.direction_deg))
+    throw InputError("smear: length_px must be positive and finite, direction_deg finite");
+  std::vector<Patch> patch(1);
+  std::vector<Params> p(1);
+  // The patch must hold the smear's reach (its half length) besides the Gaussian's.
+  const double L = smear.length_px;
+  const double reach_sigma = std::sqrt(initial_sigma_px * initial_sigma_px + L * L / 12.0);
+  const std::string why = BuildPatch(image, low, high, outward, curvature, initial_sigma_px,
+                                     reach_sigma, options, &patch[0], &p[0]);
+  if (!why.empty()) {
+    ToothTipFit fit;
+    fit.status = ToothTipFitStatus::kPatchUnusable;
+    fit.message = why;
+    return fit;
+  }
+  Psf psf;
+  psf.smear = true;
+  psf.length = L;
+  psf.theta = smear.direction_deg * kPi / 180.0;
+  // The tooth's σ is not known before the fit: nodes for the narrowest it may take.
+  const double s_floor = MinSigma(Eigen::Vector2d::Zero());
+  psf.nodes = SmearNodeCount(L, std::sqrt(s_floor * s_floor + kFootprintVar));
+  std::vector<double> cost{FitPatch(patch[0], psf, options, &p[0])};
+  if (fitted_smear) {
+    FitSmear(patch, {0}, {1.0}, options, &psf, &p, &cost);
+    fitted_smear->length_px = psf.length;
+    fitted_smear->direction_deg = WrapDegrees180(psf.theta);
+  }
+  return Finish(patch[0], p[0], psf, cost[0], low, high, options);
 }
 
 std::vector<TipCorner> RefineTipCornersByToothModel(const cv::Mat& image,
@@ -457,9 +813,8 @@ std::vector<TipCorner> RefineTipCornersByToothModel(const cv::Mat& image,
           fits[k].message = why;
           return;
         }
-        costs[k] = FitPatch(patches[k], Eigen::Vector2d::Zero(), options, &params[k]);
-        fits[k] = Finish(patches[k], params[k], Eigen::Vector2d::Zero(), costs[k], lows[k],
-                         highs[k], options);
+        costs[k] = FitPatch(patches[k], Psf(), options, &params[k]);
+        fits[k] = Finish(patches[k], params[k], Psf(), costs[k], lows[k], highs[k], options);
       },
       options.threads);
 
@@ -468,6 +823,7 @@ std::vector<TipCorner> RefineTipCornersByToothModel(const cv::Mat& image,
   // out, since W is shared and one of them would bend it for all.
   ToothTipBlur blur;
   Eigen::Vector2d qr = Eigen::Vector2d::Zero();
+  Psf smear;
   std::vector<double> var(n, 0.0);
   std::vector<int> used;
   {
@@ -496,7 +852,9 @@ std::vector<TipCorner> RefineTipCornersByToothModel(const cv::Mat& image,
           0, static_cast<int>(used.size()),
           [&](int i) {
             const int k = used[i];
-            ReducedNormalEquations(patches[k], params[k], qr, &Sk[k], &tk[k]);
+            Psf psf;
+            psf.qr = qr;
+            ReducedNormalEquations(patches[k], params[k], psf, &Sk[k], &tk[k]);
           },
           options.threads);
       S.setZero();
@@ -535,7 +893,9 @@ std::vector<TipCorner> RefineTipCornersByToothModel(const cv::Mat& image,
           0, static_cast<int>(used.size()),
           [&](int i) {
             const int k = used[i];
-            costs[k] = FitPatch(patches[k], qr, options, &params[k]);
+            Psf psf;
+            psf.qr = qr;
+            costs[k] = FitPatch(patches[k], psf, options, &params[k]);
           },
           options.threads);
       if (step.norm() < 1e-3 * v) {
@@ -551,16 +911,52 @@ std::vector<TipCorner> RefineTipCornersByToothModel(const cv::Mat& image,
                        qr.norm() > options.min_relative_anisotropy * v;
     if (blur.anisotropic) {
       // Every tooth again with W, the teeth left out of W's estimate included.
+      Psf w_psf;
+      w_psf.qr = qr;
       ParallelFor(
           0, n,
           [&](int k) {
             if (patches[k].samples.empty() || !iso_fits[k].ok()) return;
             if (std::find(used.begin(), used.end(), k) == used.end())
-              costs[k] = FitPatch(patches[k], qr, options, &params[k]);
-            fits[k] = Finish(patches[k], params[k], qr, costs[k], lows[k], highs[k], options);
+              costs[k] = FitPatch(patches[k], w_psf, options, &params[k]);
+            fits[k] = Finish(patches[k], params[k], w_psf, costs[k], lows[k], highs[k], options);
           },
           options.threads);
-    } else {
+    }
+    // A smear is a segment, and the Gaussian W leaves its corners a few hundredths of a pixel off
+    // in a pattern that follows the teeth's direction against it. From W's reading (its length
+    // ~15 % long, its direction) the segment ⊗ Gaussian model is fitted, and kept where it
+    // describes the teeth better than W (an astigmatic lens's PSF is Gaussian: W stays).
+    if (blur.anisotropic && options.fit_smear) {
+      const double w = qr.norm();
+      smear.smear = true;
+      smear.length = std::sqrt(24.0 * w);
+      smear.theta = 0.5 * std::atan2(qr(1), qr(0));
+      // W's minor variance is the Gaussian part's: σ² + 1/12 − |W|.
+      std::vector<Params> ps = params;
+      const double s_floor = MinSigma(Eigen::Vector2d::Zero());
+      for (Params& p : ps) p(7) = std::sqrt(std::max(s_floor * s_floor, p(7) * p(7) - w));
+      std::vector<double> smear_costs = costs;
+      double w_total = 0;
+      for (int k : used) w_total += costs[k] / var[k];
+      const double s_total = FitSmear(patches, used, var, options, &smear, &ps, &smear_costs);
+      blur.smear_cost_ratio = s_total / w_total;
+      if (s_total < w_total) {
+        blur.smear = true;
+        params = ps;
+        costs = smear_costs;
+        ParallelFor(
+            0, n,
+            [&](int k) {
+              if (patches[k].samples.empty() || !iso_fits[k].ok()) return;
+              if (std::find(used.begin(), used.end(), k) == used.end())
+                costs[k] = FitPatch(patches[k], smear, options, &params[k]);
+              fits[k] = Finish(patches[k], params[k], smear, costs[k], lows[k], highs[k], options);
+            },
+            options.threads);
+      }
+    }
+    if (!blur.anisotropic) {
       qr.setZero();
       params = p_iso;
       fits = iso_fits;
@@ -578,16 +974,28 @@ std::vector<TipCorner> RefineTipCornersByToothModel(const cv::Mat& image,
     const double w = qr.norm();
     blur.q = qr(0);
     blur.r = qr(1);
-    blur.major_px = std::sqrt(sigma * sigma + w);
-    blur.minor_px = std::sqrt(std::max(0.0, sigma * sigma - w));
-    // W = |W|·[[cos 2θ, sin 2θ], [sin 2θ, −cos 2θ]]: its major axis is at θ.
-    double dir = w > 0 ? 0.5 * std::atan2(qr(1), qr(0)) * 180.0 / kPi : 0.0;
-    if (dir < 0) dir += 180.0;
-    blur.direction_deg = dir;
-    blur.motion_length_px = std::sqrt(24.0 * w);
+    if (blur.smear) {
+      // σ is the Gaussian part's; the segment adds L²/12 along its direction.
+      blur.major_px = std::sqrt(sigma * sigma + smear.length * smear.length / 12.0);
+      blur.minor_px = sigma;
+      blur.direction_deg = WrapDegrees180(smear.theta);
+      blur.motion_length_px = smear.length;
+    } else {
+      blur.major_px = std::sqrt(sigma * sigma + w);
+      blur.minor_px = std::sqrt(std::max(0.0, sigma * sigma - w));
+      // W = |W|·[[cos 2θ, sin 2θ], [sin 2θ, −cos 2θ]]: its major axis is at θ.
+      double dir = w > 0 ? 0.5 * std::atan2(qr(1), qr(0)) * 180.0 / kPi : 0.0;
+      if (dir < 0) dir += 180.0;
+      blur.direction_deg = dir;
+      blur.motion_length_px = std::sqrt(24.0 * w);
+    }
   }
   if (blur_out) *blur_out = blur;
 
+  // Under the smear model a tooth's σ is its Gaussian part alone; the corners carry, as with W,
+  // the PSF's mean variance less the footprint (trace/2 − 1/12), so that the teeth's widths and
+  // their spread keep one meaning for the integrity checks.
+  const double smear_var = blur.smear ? smear.length * smear.length / 24.0 : 0.0;
   std::vector<TipCorner> out;
   for (int k = 0; k < n; ++k) {
     const ToothTipFit& fit = fits[k];
@@ -600,7 +1008,8 @@ std::vector<TipCorner> RefineTipCornersByToothModel(const cv::Mat& image,
       double r, th;
       EllipticalCoordinates(tip, pos, &r, &th);
       c.theta = th;
-      c.edge_width_px = fit.sigma_px;
+      c.edge_width_px =
+          blur.smear ? std::sqrt(fit.sigma_px * fit.sigma_px + smear_var) : fit.sigma_px;
       c.edge_contrast = std::abs(fit.contrast);
       c.predicted_sigma_px = fit.radial_sigma_px;
       out.push_back(c);
@@ -620,6 +1029,7 @@ void ToothTipFitOptions::Validate() const {
   check.AtLeast(anisotropy_rounds, 0, "anisotropy_rounds");
   check.NonNegative(min_anisotropy_chi2, "min_anisotropy_chi2");
   check.NonNegative(min_relative_anisotropy, "min_relative_anisotropy");
+  check.AtLeast(smear_iterations, 0, "smear_iterations");
 }
 
 }  // namespace circlemetry

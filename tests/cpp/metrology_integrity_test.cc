@@ -158,8 +158,9 @@ TEST(GearIntegrity, HeavyBlurIsMeasuredByTheWholeTipModelAndBeyondTheEnvelopeRef
 
 // A 10 px linear smear (inside the envelope): the isotropic whole-tip model's σ swung by ~30 %
 // between teeth and blur_isotropy refused every such frame. With the frame's anisotropic PSF
-// fitted the frame is measured within its σ, the smear's direction and length are reported, and
-// what is left of the teeth's σ spread is small. The smear runs at 125° here, not the bench's 20°.
+// fitted — as W, then as the segment it is — the frame is measured within its σ, the smear's
+// length and direction are reported, and what is left of the teeth's σ spread is small. The smear
+// runs at 125° here, not the bench's 20°.
 TEST(GearIntegrity, TenPixelMotionIsMeasuredWithTheAnisotropicPsf) {
   QuarterScene sc;
   sc.render.imaging.psf = synth::PsfKind::kMotion;
@@ -170,17 +171,18 @@ TEST(GearIntegrity, TenPixelMotionIsMeasuredWithTheAnisotropicPsf) {
   ASSERT_TRUE(m.ok()) << m.message;
   EXPECT_TRUE(m.whole_tooth_tip_model);
   ASSERT_TRUE(m.blur_anisotropic);
-  EXPECT_NEAR(m.blur_direction_deg, 125.0, 3.0);
-  // The Gaussian that fits a box profile best is wider than the box's variance: 10 px reads as
-  // ~11.5 px of smear (major σ ~3.3 px against the box's 2.9).
+  // Fitted as a segment (W, the Gaussian that fits a box profile best, read it as ~11.5 px).
+  EXPECT_NEAR(m.blur_motion_length_px, 10.0, 0.5);
+  EXPECT_NEAR(m.blur_direction_deg, 125.0, 2.0);
   const double length =
       std::sqrt(12 * (m.blur_major_px * m.blur_major_px - m.blur_minor_px * m.blur_minor_px));
-  EXPECT_NEAR(length, 10.0, 2.0);
+  EXPECT_NEAR(length, m.blur_motion_length_px, 1e-6);
   EXPECT_LT(m.blur_minor_px, 1.0);
   EXPECT_LT(m.blur_anisotropy_px / m.blur_px, 0.1);  // was 0.3 with the isotropic model
   EXPECT_LT(CentreError(m, f), std::max(3 * CentreSigma(m), 0.003));
-  // The bench's 4° frames of this smear: 0.02–0.06 mm (the isotropic model's bias: 0.2–0.5 mm).
-  EXPECT_LT(CentreError(m, f), 0.08);
+  // 0.004 mm here; the bench's 4° frames of a 20° smear: 0.003–0.009 mm, 0.017–0.046 mm with W's
+  // Gaussian alone, 0.2–0.5 mm with the isotropic model.
+  EXPECT_LT(CentreError(m, f), 0.015);
 }
 
 TEST(GearIntegrity, TwelveBitDataGiveTheEightBitResultWithinSigma) {

@@ -151,24 +151,28 @@ TEST(ToothTip, AnisotropicPsfGivesTheSharpCornersWhereTheIsotropicModelIsOff) {
       sc.CornerError(aniso), sc.CornerError(iso));
 }
 
+// A linear smear of L px along `angle_rad`: the segment, sampled densely on the S× grid.
+cv::Mat BoxKernel(double L, double angle_rad, int S) {
+  const int r = static_cast<int>(std::ceil(0.5 * L * S)) + 1;
+  cv::Mat box = cv::Mat::zeros(2 * r + 1, 2 * r + 1, CV_32F);
+  for (int i = 0; i <= 400; ++i) {
+    const double u = (i / 400.0 - 0.5) * L * S;
+    const int x = static_cast<int>(std::lround(r + u * std::cos(angle_rad)));
+    const int y = static_cast<int>(std::lround(r + u * std::sin(angle_rad)));
+    box.at<float>(y, x) += 1.f;
+  }
+  return box;
+}
+
 // A 10 px linear smear is a line segment, not a Gaussian. With a Gaussian of the segment's
 // variance (L²/12 along it) the corners carry the shapes' difference — measured here, for three
-// directions of the smear against the tooth; the bound is what the bench's model-error term
-// for an anisotropic PSF covers.
+// directions of the smear against the tooth. (The frame-wide fit replaces that Gaussian by the
+// segment where it fits better: next test.)
 TEST(ToothTip, BoxSmearAgainstItsMatchedGaussianBiasesCornersLittle) {
   const TipScene sc;
-  const int S = TipScene::S;
   for (double angle_deg : {0.0, 20.0, 70.0}) {
     const double a = angle_deg * kPi / 180, L = 10.0;
-    const int r = static_cast<int>(std::ceil(0.5 * L * S)) + 1;
-    cv::Mat box = cv::Mat::zeros(2 * r + 1, 2 * r + 1, CV_32F);
-    for (int i = 0; i <= 400; ++i) {  // the segment, sampled densely on the S× grid
-      const double u = (i / 400.0 - 0.5) * L * S;
-      const int x = static_cast<int>(std::lround(r + u * std::cos(a)));
-      const int y = static_cast<int>(std::lround(r + u * std::sin(a)));
-      box.at<float>(y, x) += 1.f;
-    }
-    const cv::Mat img = sc.Render(box);
+    const cv::Mat img = sc.Render(BoxKernel(L, a, TipScene::S));
     const Eigen::Matrix2d cov = Covariance(L / std::sqrt(12.0), 0.0, a);
     const ToothTipFit iso = sc.Fit(img, Eigen::Vector2d::Zero(), 1.5);
     const ToothTipFit fit = sc.Fit(img, Excess(cov), 1.5);
@@ -179,6 +183,43 @@ TEST(ToothTip, BoxSmearAgainstItsMatchedGaussianBiasesCornersLittle) {
         "(σ %.2f px), %.3f px with the isotropic model\n",
         L, angle_deg, sc.CornerError(fit), fit.sigma_px, sc.CornerError(iso));
     EXPECT_LT(sc.CornerError(fit), 0.15) << angle_deg;
+  }
+}
+
+// A 10 px box smear through a lens of σ 0.3 px (the PSF the model assumes: segment ⊗ Gaussian),
+// its length and direction fitted with the tooth from where the frame's W reads them (15 % long)
+// and 3° off: the corners within 0.01 px, where the matched Gaussian leaves 0.04–0.06 px, and the
+// smear and the lens recovered. (Without the lens, a smear along the land leaves that edge
+// blurred by the pixel's box footprint alone, which the model's 1/12 px² Gaussian stands for:
+// 0.037 px at 0°, 0.002–0.007 px in the other directions here.)
+TEST(ToothTip, BoxSmearFittedAsASegmentGivesTheSharpCornersAndTheSmear) {
+  const TipScene sc;
+  const Eigen::Vector2d t = (sc.cr - sc.cl).normalized();
+  const Eigen::Vector2d outward = -Eigen::Vector2d(-t.y(), t.x());
+  const double L = 10.0, lens = 0.3;
+  const cv::Mat g = GaussianKernel(Eigen::Matrix2d::Identity() * lens * lens, TipScene::S);
+  for (double angle_deg : {0.0, 20.0, 45.0, 70.0, 110.0, 135.0}) {
+    const cv::Mat box = BoxKernel(L, angle_deg * kPi / 180, TipScene::S);
+    cv::Mat padded, psf;
+    const int r = g.rows / 2;
+    cv::copyMakeBorder(box, padded, r, r, r, r, cv::BORDER_CONSTANT, 0);
+    cv::filter2D(padded, psf, CV_32F, g / cv::sum(g)[0], cv::Point(-1, -1), 0, cv::BORDER_CONSTANT);
+    const cv::Mat img = sc.Render(psf);
+    const ToothTipSmear start{1.15 * L, angle_deg + 3.0};
+    ToothTipSmear fitted;
+    const ToothTipFit fit = FitToothTipUnderSmear(img, sc.cl + Eigen::Vector2d(1.2, 1.5),
+                                                  sc.cr + Eigen::Vector2d(-1.0, 1.4), outward, 0.0,
+                                                  1.5, start, {}, &fitted);
+    ASSERT_TRUE(fit.ok()) << fit.message;
+    const double turn = std::remainder(fitted.direction_deg - angle_deg, 180.0);
+    std::printf(
+        "box smear %.0f px at %.0f deg ⊗ σ %.1f px, fitted as a segment: corners off by %.4f px, "
+        "length %.3f px, direction %+.2f deg, σ %.3f px\n",
+        L, angle_deg, lens, sc.CornerError(fit), fitted.length_px, turn, fit.sigma_px);
+    EXPECT_LT(sc.CornerError(fit), 0.012) << angle_deg;
+    EXPECT_NEAR(fitted.length_px, L, 0.05 * L) << angle_deg;
+    EXPECT_LT(std::abs(turn), 2.0) << angle_deg;
+    EXPECT_NEAR(fit.sigma_px, lens, 0.05) << angle_deg;
   }
 }
 

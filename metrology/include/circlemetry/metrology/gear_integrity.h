@@ -72,6 +72,11 @@ struct GearIntegrityOptions {
   // edges' direction relative to the smear — a pattern around the turn, not noise. Per px of
   // major − minor σ, calibrated on bench_gear_trust's 10 px motion row (error/σ ≤ 2 there).
   double model_sigma_per_psf_anisotropy = 0.04;
+  // The same where that PSF was fitted as the segment a linear smear is (smear_blur_model): the
+  // shapes then agree, and what is left is the pixel footprint's and the lens's stand-in (corners
+  // within ~0.01 px of the truth on the unit test's tip against W's 0.04–0.06 px); calibrated on
+  // the same row (err/σ RMS 0.97, at most 2.75 there; 0.04 gave 0.56 and 1.76).
+  double model_sigma_per_smear_anisotropy = 0.01;
   // The whole-tooth-tip model fits one Gaussian PSF shape for the frame (isotropic or, where the
   // teeth show it, anisotropic) with a σ per tooth: a spread of the teeth's σ beyond this fraction
   // of their median is a blur the model does not describe, and is refused.
@@ -138,6 +143,8 @@ struct GearIntegrityInput {
   // ... fitted with the frame's anisotropic PSF (a motion smear); blur_px and the widths' spread
   // are then the teeth's isotropic parts, what the anisotropic PSF leaves unexplained.
   bool anisotropic_blur_model = false;
+  // ... and that PSF is a linear smear (segment ⊗ Gaussian), not W's Gaussian.
+  bool smear_blur_model = false;
   double blur_major_px = 0.0;  // the PSF's widest σ (0: blur_px is all there is)
   double blur_minor_px = 0.0;  // and its narrowest (with anisotropic_blur_model)
   double contrast_to_noise = 0.0;

@@ -186,6 +186,10 @@ struct GearMeasurement {
   double blur_minor_px = 0.0;
   double blur_direction_deg = 0.0;
   bool blur_anisotropic = false;
+  // The anisotropic PSF was fitted as a linear smear (a segment ⊗ a Gaussian): its length (px,
+  // along blur_direction_deg; blur_minor_px is the Gaussian's σ). 0 when W (a Gaussian) fitted
+  // the teeth better, or no anisotropic PSF was fitted.
+  double blur_motion_length_px = 0.0;
   AddendumDetection detection;
   // The gear was measured on its crop resampled this many times (teeth finer than
   // GearMeasurementOptions::min_tooth_pitch_px); every pixel field is in the frame's pixels.

@@ -19,8 +19,10 @@
 //    "teeth_off_circle", "corner_residuals_px", "noise_dn", "blur_anisotropy_px",
 //    "whole_tooth_tip_model", "blur_major_px" / "blur_minor_px" / "blur_direction_deg" (the frame's
 //    blur as an ellipse: σ along and across its major axis, the axis from +x towards +y) and
-//    "blur_anisotropic" (whether the whole-tooth-tip model used the directional part), and with a
-//    link "tracker" {"center_mm", "normal", "center_sigma_mm"}}.
+//    "blur_anisotropic" (whether the whole-tooth-tip model used the directional part),
+//    "blur_motion_length_px" (the fitted linear smear's length along blur_direction_deg, null
+//    unless the PSF was fitted as a segment), and with a link "tracker" {"center_mm", "normal",
+//    "center_sigma_mm"}}.
 #pragma once
 
 #include <opencv2/core.hpp>

@@ -31,6 +31,22 @@
 // not derived from L (the least-squares Gaussian of a 10 px segment is ~15 % wider in σ than its
 // variance says). A segment is symmetric, so straight edges stay unbiased; the corners' bias
 // from its shape is measured in tests/cpp/metrology_tooth_tip_test.cc (0.04–0.06 px at 10 px).
+//
+// Linear smear. Where W is significant the frame's PSF is fitted again as what a linear smear
+// is: a segment of length L along a direction θ (u = (cos θ, sin θ)), convolved with each
+// tooth's isotropic Gaussian (σ_k² + 1/12),
+//
+//   P_smear(x) = (1/L) ∫_{−L/2}^{L/2} P(x − t·u) dt,
+//
+// P the formula above for the Gaussian alone (ρ = −sin β then, every edge blurred alike). The
+// integral is an n-point Gauss–Legendre rule: the Gaussian keeps the integrand smooth on the
+// scale of σe = √(σ_k² + 1/12), and n = 0.75·L/σe + 2 nodes put it within 1e-4 of the contrast
+// (21 nodes for a 10 px smear through the pixel footprint and a 0.3 px lens). L and θ are the
+// frame's, fitted jointly with every tooth's own parameters from W's reading (Levenberg–Marquardt
+// on the arrowhead normal equations: each step eliminates the teeth, solves for (L, θ) and
+// back-substitutes the teeth's steps). The segment model is kept where its weighted residual is
+// below W's, which a smear's is and a Gaussian (astigmatic) PSF's is not; the corners are then
+// within ~0.01 px of the truth on the unit test's tip where W left 0.04–0.06 px.
 #pragma once
 
 #include <Eigen/Core>
@@ -58,9 +74,22 @@ struct ToothTipBlur {
   // axis' direction (deg from +x towards +y, [0, 180)); major = minor and direction 0 when
   // isotropic.
   double major_px = 0.0, minor_px = 0.0, direction_deg = 0.0;
-  // √(12·(major² − minor²)): the length of a linear smear that would add this anisotropy.
+  // √(12·(major² − minor²)): the length of a linear smear that would add this anisotropy; with
+  // `smear`, the fitted segment's length (major² = minor² + L²/12, direction_deg its direction).
   double motion_length_px = 0.0;
   int teeth = 0;  // teeth the estimate used
+  // The returned corners were fitted with the PSF as a segment ⊗ Gaussian (minor_px the
+  // Gaussian part's σ for the median tooth), which fitted the teeth better than W.
+  bool smear = false;
+  // The segment model's weighted squared residual over W's, where it was tried (0 otherwise):
+  // below 1 where the frame's PSF is a smear rather than a Gaussian.
+  double smear_cost_ratio = 0.0;
+};
+
+// A linear motion smear: a segment of `length_px` along `direction_deg` (from +x towards +y).
+struct ToothTipSmear {
+  double length_px = 0.0;
+  double direction_deg = 0.0;
 };
 
 struct ToothTipFitOptions {
@@ -79,6 +108,10 @@ struct ToothTipFitOptions {
   int anisotropy_rounds = 6;
   double min_anisotropy_chi2 = 25.0;
   double min_relative_anisotropy = 0.05;
+  // Where W is used, fit the PSF again as a linear smear (see above) and keep it where it fits
+  // better, in at most smear_iterations joint steps from W's reading.
+  bool fit_smear = true;
+  int smear_iterations = 15;
 
   // Throws InputError naming the first field out of range.
   void Validate() const;
@@ -108,7 +141,9 @@ struct ToothTipFit {
   std::string message;                                   // why not, when !ok()
   Eigen::Vector2d low_corner = Eigen::Vector2d::Zero();  // the corner the start called `low`
   Eigen::Vector2d high_corner = Eigen::Vector2d::Zero();
-  double sigma_px = 0.0;  // fitted PSF σ (its isotropic part with an anisotropic W; no footprint)
+  // Fitted PSF σ (no footprint): its isotropic part with an anisotropic W, the Gaussian's under a
+  // smear.
+  double sigma_px = 0.0;
   double rms = 0.0;       // grey-level residual RMS
   double contrast = 0.0;  // b: part minus background level (raw grey levels)
   // Predicted σ of the land's radial position (px) from the fit's covariance, rms²·(JᵀJ)⁻¹: the
@@ -129,6 +164,17 @@ ToothTipFit FitToothTip(const cv::Mat& image, const Eigen::Vector2d& low,
                         const ToothTipFitOptions& options = {},
                         const Eigen::Vector2d& excess_qr = Eigen::Vector2d::Zero());
 
+// FitToothTip with the PSF a linear smear ⊗ an isotropic Gaussian of fitted σ. With
+// `fitted_smear` the smear's length and direction are fitted with the tooth (from `smear`) and
+// returned there — one tooth's three edges, blurred by a segment, pin them down; otherwise
+// `smear` is taken as it is. Throws InputError unless smear.length_px > 0.
+ToothTipFit FitToothTipUnderSmear(const cv::Mat& image, const Eigen::Vector2d& low,
+                                  const Eigen::Vector2d& high, const Eigen::Vector2d& outward,
+                                  double curvature, double initial_sigma_px,
+                                  const ToothTipSmear& smear,
+                                  const ToothTipFitOptions& options = {},
+                                  ToothTipSmear* fitted_smear = nullptr);
+
 // Both tip corners of every tooth that shows at least one detected corner, refined by FitToothTip.
 // Each corner guesses its tooth's centre half a land (`tip_land_px`) along the land from it (its
 // side says which way); corners whose guesses agree are one tooth, so a tooth counts once whether
@@ -138,7 +184,8 @@ ToothTipFit FitToothTip(const cv::Mat& image, const Eigen::Vector2d& low,
 // measured. The corners get side +1 (low angle) and −1, their angle, the model's σ as
 // edge_width_px and its |b| as edge_contrast. With options.fit_anisotropy the frame's PSF is
 // estimated as well (see above) and returned in `blur` when given; edge_width_px is then each
-// tooth's isotropic part σ_k, whose spread is what W does not explain.
+// tooth's isotropic part σ_k, whose spread is what W does not explain (under a fitted smear
+// √(σ_k² + L²/24), the PSF's mean variance less the footprint, as σ_k² is with W).
 std::vector<TipCorner> RefineTipCornersByToothModel(const cv::Mat& image,
                                                     const std::vector<TipCorner>& corners,
                                                     const EllipseParams& tip, double tip_land_px,
