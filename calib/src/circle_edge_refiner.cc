@@ -1,5 +1,6 @@
 #include "circlemetry/calib/circle_edge_refiner.h"
 
+#include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -35,6 +36,65 @@ EllipseFitResult RobustFit(std::vector<Eigen::Vector2d>* pts, const CircleEdgeOp
   return fit;
 }
 
+// Small circles (docs/detection.md "Small circles"): the first moment of the contrast c(x) over
+// the ellipse grown by `margin` (a pixel's weight falls from 1 to 0 across the last pixel, so that
+// the window has no pixel-phase steps), with the background B(x) a plane fitted to the ring of
+// width `ring` beyond it; c = 1 − v/B for a dark circle (multiplicative light: linear light moves
+// nothing), c = B − v for a light one (its dark background carries no light to divide by). False
+// when the window leaves the image or the ring is degenerate.
+template <typename Pixel>
+bool MomentCentre(const cv::Mat& img, const EllipseParams& e, double margin, double ring,
+                  double sigma, bool dark, Eigen::Vector2d* out) {
+  const Neighbour shape(e);
+  const int reach = int(std::ceil(e.a + margin + 0.5 + ring)) + 1;
+  const int x0 = int(std::floor(e.cx)) - reach, y0 = int(std::floor(e.cy)) - reach;
+  const int x1 = int(std::floor(e.cx)) + reach, y1 = int(std::floor(e.cy)) + reach;
+  if (x0 < 0 || y0 < 0 || x1 >= img.cols || y1 >= img.rows) return false;
+  // Coordinates relative to the ellipse's centre keep the normal equations well conditioned.
+  Eigen::Matrix3d ata = Eigen::Matrix3d::Zero();
+  Eigen::Vector3d atb = Eigen::Vector3d::Zero();
+  int count = 0;
+  for (int y = y0; y <= y1; ++y) {
+    const Pixel* row = img.ptr<Pixel>(y);
+    for (int x = x0; x <= x1; ++x) {
+      const double d = shape.Distance(Eigen::Vector2d(x, y));
+      if (d <= margin + 0.5 || d > margin + 0.5 + ring) continue;
+      const Eigen::Vector3d f(1, x - e.cx, y - e.cy);
+      ata += f * f.transpose();
+      atb += f * double(row[x]);
+      ++count;
+    }
+  }
+  if (count < 12) return false;
+  const Eigen::Vector3d plane = ata.ldlt().solve(atb);
+  if (!plane.allFinite()) return false;
+  // The same moment of the fitted ellipse's own image (a Gaussian edge of the measured width)
+  // is what the window and the pixel grid make of a centre exactly at e's: subtracted, so that
+  // only the image's departure from the fitted contour moves the centre.
+  double sw = 0, sx = 0, sy = 0, mw = 0, mx = 0, my = 0;
+  for (int y = y0; y <= y1; ++y) {
+    const Pixel* row = img.ptr<Pixel>(y);
+    for (int x = x0; x <= x1; ++x) {
+      const double d = shape.Distance(Eigen::Vector2d(x, y));
+      const double cover = std::clamp(margin + 0.5 - d, 0.0, 1.0);
+      if (cover <= 0) continue;
+      const double b = plane.dot(Eigen::Vector3d(1, x - e.cx, y - e.cy));
+      if (dark && !(b > 0)) return false;
+      const double c = dark ? 1 - row[x] / b : b - row[x];
+      sw += cover * c;
+      sx += cover * c * (x - e.cx);
+      sy += cover * c * (y - e.cy);
+      const double model = cover * 0.5 * std::erfc(d / (M_SQRT2 * sigma));
+      mw += model;
+      mx += model * (x - e.cx);
+      my += model * (y - e.cy);
+    }
+  }
+  if (!(std::abs(sw) > 0) || !(mw > 0)) return false;
+  *out = e.center() + Eigen::Vector2d(sx / sw - mx / mw, sy / sw - my / mw);
+  return out->allFinite();
+}
+
 template <typename Pixel>
 CircleEdgeResult Refine(const cv::Mat& img, const EllipseParams& initial,
                         const CircleEdgeOptions& opt, double contrast_scale,
@@ -50,6 +110,7 @@ CircleEdgeResult Refine(const cv::Mat& img, const EllipseParams& initial,
   double half_window = opt.initial_half_window_px > 0 ? opt.initial_half_window_px
                                                       : std::max(opt.min_half_window_px, 0.2 * e.b);
   std::vector<double> buf;
+  bool dark_circle = true;
   double model_sigma = 0;  // edge width of the neighbour model; none before the first pass
   const int passes = std::max(1, opt.passes);
   for (int pass = 0; pass < passes; ++pass) {
@@ -263,6 +324,7 @@ CircleEdgeResult Refine(const cv::Mat& img, const EllipseParams& initial,
     res.fit = fit;
     res.edge_points = std::move(pts);
     res.contrast = std::abs(contrast);
+    dark_circle = contrast > 0;  // outer level above the inner one
     // A truncated profile misses its tail: its spread only counts when few profiles are free.
     res.edge_spread_px =
         free_spreads.size() >= 8 && !truncated.empty() ? Median(free_spreads) : Median(spreads);
@@ -280,6 +342,26 @@ CircleEdgeResult Refine(const cv::Mat& img, const EllipseParams& initial,
     res.status = CircleEdgeStatus::kNotElliptic;
     res.message = os.str();
     return res;
+  }
+  res.center_px = res.fit.ellipse.center();
+  // Window and ring end at least a pixel (the blur) short of the nearest other blob, whose
+  // boundary is twice the clearance (half the gap) away.
+  const double room = opt.moment_margin_px + 0.5 + opt.moment_ring_px;
+  if (!per_ray && res.fit.ellipse.b < opt.moment_center_below_px &&
+      (opt.outer_clearance_px <= 0 || 2 * opt.outer_clearance_px - 1 >= room)) {
+    Eigen::Vector2d m;
+    // The model is sampled at pixel centres like the image: narrower than 0.6 px it would alias
+    // (its sampled moment errs by ~exp(−2π²σ²): 0.17 at σ = 0.3 px, 8e-4 at 0.6 px) and feed
+    // that error into the correction; JPEG halos measure edges narrower than they are.
+    const double sigma = std::max(res.edge_spread_px, 0.6);
+    const bool ok = MomentCentre<Pixel>(img, res.fit.ellipse, opt.moment_margin_px,
+                                        opt.moment_ring_px, sigma, dark_circle, &m);
+    // Whatever else the window holds (a blob the clearance missed) moves the moment far; the
+    // ellipse's centre stays then.
+    if (ok && (m - res.center_px).norm() < 0.1 * res.fit.ellipse.b + 0.1) {
+      res.center_px = m;
+      res.moment_center = true;
+    }
   }
   res.status = CircleEdgeStatus::kOk;
   return res;
@@ -316,6 +398,9 @@ void CircleEdgeOptions::Validate() const {
   check.Within(recentre_ray_fraction, 1e-3, 1.0, "recentre_ray_fraction");
   check.Positive(min_half_window_px, "min_half_window_px");
   check.NonNegative(shared_levels_below_px, "shared_levels_below_px");
+  check.NonNegative(moment_center_below_px, "moment_center_below_px");
+  check.Positive(moment_margin_px, "moment_margin_px");
+  check.Positive(moment_ring_px, "moment_ring_px");
   check.Positive(window_per_edge_width, "window_per_edge_width");
   check.Require(std::isfinite(outer_clearance_px), "outer_clearance_px must be finite");
   check.NonNegative(min_contrast, "min_contrast");

@@ -244,7 +244,7 @@ Attempt DetectOnce(const cv::Mat& gray, const BoardSpec& board, const DetectorOp
       const CircleEdgeResult& f = fits[kept[k]];
       CircleObservation c;
       c.index = ord.board_index[k];
-      c.center_px = f.fit.ellipse.center();
+      c.center_px = f.center_px;
       c.ellipse = f.fit.ellipse;
       c.fit_rms_px = f.fit.rms_residual_px;
       c.num_edge_points = f.edge_points.size();

@@ -189,6 +189,39 @@ TEST(CircleGridDetection, SmallLightCirclesIn8BitWithNoise) {
   EXPECT_FALSE(DetectCircleGrid(img, board).ok());
 }
 
+// Circles ≈ 8 px across (semi-minor < CircleEdgeOptions::moment_center_below_px) take the moment
+// centre (docs/detection.md "Small circles"): under noise it errs less than the contour's centre,
+// whose profiles share the same few pixels, and it carries no bias of its own.
+TEST(CircleGridDetection, SmallCirclesTakeTheLessNoisyMomentCentre) {
+  const Camera cam = SmallPinhole();
+  const BoardSpec board = Symmetric(6, 8, 8.0, 3.2);
+  DetectorOptions contour_only;
+  contour_only.edges.moment_center_below_px = 0;
+  double sum_moment = 0, sum_contour = 0;
+  int n = 0;
+  for (unsigned seed = 1; seed <= 3; ++seed) {
+    const BoardPose pose = CenteredPose(board, 20.0 * seed - 30, 10, 3, 560);
+    DiscRenderSettings rs;
+    rs.noise_sigma = 2.0;
+    rs.seed = seed;
+    const cv::Mat img = RenderDiscBoard(cam, board, pose, rs);
+    const DetectionResult moment = DetectCircleGrid(img, board);
+    const DetectionResult contour = DetectCircleGrid(img, board, contour_only);
+    ASSERT_TRUE(moment.ok()) << moment.message;
+    ASSERT_TRUE(contour.ok()) << contour.message;
+    const std::vector<Eigen::Vector2d> truth = TrueEllipseCenters(cam, board, pose);
+    const ErrorStats em = Compare(moment, truth), ec = Compare(contour, truth);
+    EXPECT_LT(em.mean.norm(), 0.004);
+    sum_moment += em.rms * em.rms;
+    sum_contour += ec.rms * ec.rms;
+    ++n;
+  }
+  const double rms_moment = std::sqrt(sum_moment / n), rms_contour = std::sqrt(sum_contour / n);
+  std::printf("8 px circles, noise 2 DN: centre rms moment %.4f contour %.4f px\n", rms_moment,
+              rms_contour);
+  EXPECT_LT(rms_moment, 0.95 * rms_contour);
+}
+
 TEST(CircleGridDetection, AsymmetricGridIsLabelledLikeOpenCv) {
   const Camera cam = SmallPinhole();
   BoardSpec board;

@@ -229,13 +229,11 @@ TEST(RealSetsCalibration, OurRmsIsNotAboveZhangsOnTheSameDetections) {
 // with a message.
 TEST(RealSetsCalibration, OurCentresFitNoWorseThanOpenCvsOnTheViewsBothFind) {
   CIRCLEMETRY_REQUIRE_DATASETS(dir);
-  // NOT MET YET on these sets (docs/calibration.md "Real sets"): our RMS / OpenCV's as measured,
-  // rounded up in the fourth digit, so that they cannot get worse unnoticed while the detector
-  // is fixed; remove an entry once its set meets the bound.
-  const std::map<std::string, double> not_met_yet = {
-      {"opencv acircles 7x13", 1.0054},
-      {"boofcv 2016 movie 8x10", 1.0088},
-  };
+  // Sets that do not meet the bound yet, with our RMS / OpenCV's as measured, rounded up in the
+  // fourth digit, so that they cannot get worse unnoticed while the detector is fixed; remove an
+  // entry once its set meets the bound. None since the small circles' moment centres
+  // (docs/calibration.md "Real sets"; OpenCV's 7x13 set was 1.0054, the 2016 movie 1.0088).
+  const std::map<std::string, double> not_met_yet = {};
   int sets = 0;
   for (const auto& set : testing::RealCircleSets()) {
     SCOPED_TRACE(set.name);

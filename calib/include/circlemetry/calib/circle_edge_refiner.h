@@ -43,6 +43,19 @@ struct CircleEdgeOptions {
   // together, while the light cannot vary much across so small a circle (docs/detection.md
   // "Small circles"). 0: every profile its own levels.
   double shared_levels_below_px = 8.0;
+  // Circles whose semi-minor axis is below this (px) take as their centre the first moment of the
+  // image's contrast against the background over the fitted ellipse grown by moment_margin_px
+  // (docs/detection.md "Small circles"): the moment holds for any blur kernel and averages every
+  // pixel of the circle once, where the profiles of so small a circle share the same few pixels
+  // and reach neither plateau under motion blur. The background is a plane fitted to a ring of
+  // moment_ring_px beyond the window, by which a dark circle's contrast is divided (light that
+  // varies linearly across the circle then moves nothing); the same moment of the fitted
+  // ellipse's own model image is subtracted, so that window and pixel grid move nothing either.
+  // Only for circles measured without neighbours whose free room (outer_clearance_px) holds
+  // window and ring. 0: the ellipse's centre always.
+  double moment_center_below_px = 8.0;
+  double moment_margin_px = 1.0;  // the moment's window: the fitted ellipse grown by this (px)
+  double moment_ring_px = 1.5;    // width of the background ring beyond that window (px)
   // Later passes use max(min_half_window_px, window_per_edge_width · measured edge spread).
   double window_per_edge_width = 4.0;
   // Room outside the circle that is known to be free (e.g. half the gap to the nearest
@@ -95,6 +108,10 @@ struct CircleEdgeResult {
   EllipseFitResult fit;                      // final HyperLS fit on the inlier points
   std::vector<Eigen::Vector2d> edge_points;  // inliers, full-resolution px
   int num_rays = 0;
+  // The circle's centre: the fitted ellipse's, or for small circles the moment of the image
+  // (CircleEdgeOptions::moment_center_below_px; then moment_center is true).
+  Eigen::Vector2d center_px{0, 0};
+  bool moment_center = false;
   double contrast = 0.0;        // |object − background| level, image DN
   double edge_spread_px = 0.0;  // median RMS width of the edge profiles (≈ blur σ)
   bool ok() const { return status == CircleEdgeStatus::kOk; }
