@@ -10,11 +10,12 @@
 //    row.
 // The verdict is the ratio to the lean sketch (no prior with covariance ≤ 0.5×, fixture prior
 // ≤ 0.4×). The machine's load is printed before and after; on a busy machine (load average above
-// half the cores) no verdict is given rather than one that depends on the neighbours. Image
-// decoding is timed separately per format (PGM, PNG, TIFF). The gear is tilted 5°, where only the
-// root-circle cue resolves the two-fold normal without a prior: rows without a prior, with a
-// fixture prior (the true axis off by 30 % of the tilt; decides alone), with the cue off and with
-// the root pass on the whole ring, plus the root pass's stages.
+// half the cores) no verdict is given rather than one that depends on the neighbours; the CPU time
+// of each call (the process's, all threads) is printed beside it as a comparison that load
+// stretches far less. Image decoding is timed separately per format (PGM, PNG, TIFF). The gear is
+// tilted 5°, where only the root-circle cue resolves the two-fold normal without a prior: rows
+// without a prior, with a fixture prior (the true axis off by 30 % of the tilt; decides alone),
+// with the cue off and with the root pass on the whole ring, plus the root pass's stages.
 //
 //   bench_gear_speed [--runs N] [--threads N]
 #include <Eigen/Geometry>
@@ -44,6 +45,15 @@ double TimeMs(const std::function<void()>& f) {
   const auto t0 = std::chrono::steady_clock::now();
   f();
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+// Wall time of f (returned) and the CPU time the process spent in it (added to *cpu_ms: every
+// thread's, ours and OpenCV's).
+double TimeMs(const std::function<void()>& f, std::vector<double>* cpu_ms) {
+  const double cpu0 = bench::ProcessCpuMs();
+  const double wall = TimeMs(f);
+  cpu_ms->push_back(bench::ProcessCpuMs() - cpu0);
+  return wall;
 }
 
 // The fastest run: on a machine shared with other jobs it is the least disturbed one.
@@ -193,7 +203,7 @@ int main(int argc, char** argv) {
   struct Variant {
     const char* name = "";
     GearMeasurementOptions options;
-    std::vector<double> total, coarse, gradient, corners, fit, pose_ms, root_ms, root_gradient,
+    std::vector<double> total, cpu, coarse, gradient, corners, fit, pose_ms, root_ms, root_gradient,
         root_corners, root_cue;
     AddendumTimings root_cpu;  // summed over the runs
     GearMeasurement m;
@@ -220,29 +230,31 @@ int main(int argc, char** argv) {
   whole.root_max_arm_px = whole.detector.max_arm_px;
   // Baseline: full-frame OpenCV, timed in the same loop as ours (one run of each per round), so a
   // load change on a shared machine hits both alike.
-  std::vector<double> base;
+  std::vector<double> base, base_cpu;
   cv::RotatedRect base_ellipse;
   auto run_baseline = [&] {
-    base.push_back(TimeMs([&] {
-      cv::Mat edges;
-      cv::Canny(image, edges, 50, 150);
-      std::vector<std::vector<cv::Point>> contours;
-      cv::findContours(edges, contours, cv::RETR_LIST, cv::CHAIN_APPROX_NONE);
-      size_t best = 0;
-      for (size_t k = 1; k < contours.size(); ++k)
-        if (contours[k].size() > contours[best].size()) best = k;
-      if (!contours.empty() && contours[best].size() >= 5)
-        base_ellipse = cv::fitEllipse(contours[best]);
-    }));
+    base.push_back(TimeMs(
+        [&] {
+          cv::Mat edges;
+          cv::Canny(image, edges, 50, 150);
+          std::vector<std::vector<cv::Point>> contours;
+          cv::findContours(edges, contours, cv::RETR_LIST, cv::CHAIN_APPROX_NONE);
+          size_t best = 0;
+          for (size_t k = 1; k < contours.size(); ++k)
+            if (contours[k].size() > contours[best].size()) best = k;
+          if (!contours.empty() && contours[best].size() >= 5)
+            base_ellipse = cv::fitEllipse(contours[best]);
+        },
+        &base_cpu));
   };
-  std::vector<double> sketch_ms;
+  std::vector<double> sketch_ms, sketch_cpu;
   SketchResult sketch;
   const double load_before = bench::LoadAverage();
   for (int r = 0; r < runs; ++r) {
     run_baseline();
-    sketch_ms.push_back(TimeMs([&] { sketch = LeanOpenCvSketch(image, gear.teeth); }));
+    sketch_ms.push_back(TimeMs([&] { sketch = LeanOpenCvSketch(image, gear.teeth); }, &sketch_cpu));
     for (Variant& v : variants) {
-      v.total.push_back(TimeMs([&] { v.m = MeasureGear(image, camera, gear, v.options); }));
+      v.total.push_back(TimeMs([&] { v.m = MeasureGear(image, camera, gear, v.options); }, &v.cpu));
       const GearMeasurement& m = v.m;
       v.coarse.push_back(m.detection.timings.coarse_ms);
       v.gradient.push_back(m.detection.timings.gradient_ms);
@@ -292,10 +304,12 @@ int main(int argc, char** argv) {
   const bool busy = bench::Busy(std::max(load_before, load_after));
   std::printf("\nmachine: %d cores, load average %.2f before, %.2f after%s\n", cores, load_before,
               load_after, busy ? " -- busy: no verdict (rerun on a quiet machine)" : "");
-  std::printf("\n%-44s %9s %9s %9s %9s %8s %s\n", "pipeline", "median ms", "/ sketch", "min ms",
-              "/ sketch", "root ms", "verdict");
-  auto row = [&](const char* name, const std::vector<double>& t, const std::vector<double>* root,
-                 double target) {
+  // CPU ms: the process's CPU time in the call (all threads), median and ratio to the sketch's;
+  // it does not wait for a quiet machine as the wall clock does.
+  std::printf("\n%-44s %9s %9s %9s %9s %8s %8s %8s %s\n", "pipeline", "median ms", "/ sketch",
+              "min ms", "/ sketch", "cpu ms", "/ sketch", "root ms", "verdict");
+  auto row = [&](const char* name, const std::vector<double>& t, const std::vector<double>& cpu,
+                 const std::vector<double>* root, double target) {
     const double ratio = Median(t) / Median(sketch_ms);
     std::string verdict;
     if (target > 0) {
@@ -307,15 +321,16 @@ int main(int argc, char** argv) {
                     target);
       verdict = buf;
     }
-    std::printf("%-44s %9.1f %9.2f %9.1f %9.2f %8.1f %s\n", name, Median(t), ratio, Min(t),
-                Min(t) / Min(sketch_ms), root ? Median(*root) : 0.0, verdict.c_str());
+    std::printf("%-44s %9.1f %9.2f %9.1f %9.2f %8.1f %8.2f %8.1f %s\n", name, Median(t), ratio,
+                Min(t), Min(t) / Min(sketch_ms), Median(cpu), Median(cpu) / Median(sketch_cpu),
+                root ? Median(*root) : 0.0, verdict.c_str());
   };
   const double targets[] = {0.5, 0.0, 0.4, 0.0, 0.0};  // per variant, in the order added
   for (size_t k = 0; k < variants.size(); ++k) {
-    row(variants[k].name, variants[k].total, &variants[k].root_ms, targets[k]);
+    row(variants[k].name, variants[k].total, variants[k].cpu, &variants[k].root_ms, targets[k]);
   }
-  row("lean OpenCV sketch (reference)", sketch_ms, nullptr, 0.0);
-  row("OpenCV full frame (Canny+contours+fit)", base, nullptr, 0.0);
+  row("lean OpenCV sketch (reference)", sketch_ms, sketch_cpu, nullptr, 0.0);
+  row("OpenCV full frame (Canny+contours+fit)", base, base_cpu, nullptr, 0.0);
   for (const Variant& v : variants) {
     std::printf(
         "\n%s: %s, %d corners used, centre error %.4f mm, normal error %.4f deg", v.name,

@@ -184,9 +184,9 @@ void FindSectorCorners(const cv::Mat& image, const EllipseParams& tip, const Rin
   auto t_stage = std::chrono::steady_clock::now();
   cv::Mat edges;
   {
-    // Pass 1's gradients and mask again, alive only for the Canny.
+    // The gradients pass 1 counted, and the ring mask, alive only for the Canny.
     SectorImages images;
-    if (!ComputeSectorImages(image, tip, ring, levels, s.rect, true, &images)) return;
+    if (!ComputeSectorImages(image, tip, ring, levels, s.rect, &images)) return;
     s.sobel_ms += MsSince(t_stage);
     t_stage = std::chrono::steady_clock::now();
     cv::Canny(images.dx, images.dy, edges, canny.low, canny.high, false);

@@ -1,5 +1,5 @@
 // Stage 2 of the addendum detector (addendum_stages.h): the ring cut into sectors that threads
-// work on independently, and the gradients of each.
+// work on independently, the ring's pixels in each, and their gradients.
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -54,27 +54,17 @@ std::vector<Sector> PlanSectors(const EllipseParams& tip, const Ring& ring, cons
   return sectors;
 }
 
-bool ComputeSectorImages(const cv::Mat& image, const EllipseParams& tip, const Ring& ring,
-                         const GrayLevels& levels, const cv::Rect& rect, bool gradients,
-                         SectorImages* images) {
-  if (rect.width < 8 || rect.height < 8) return false;
+std::vector<PixelSpan> RingSpans(const EllipseParams& tip, const Ring& ring, const cv::Rect& rect) {
   const double ca = std::cos(tip.angle_rad), sa = std::sin(tip.angle_rad);
   // Quadratic form of ρ²: (x', y') = rotation(p − c); ρ² = x'²/a² + y'²/b².
   const double qa = ca * ca / (tip.a * tip.a) + sa * sa / (tip.b * tip.b);
   const double qb = ca * sa * (1 / (tip.a * tip.a) - 1 / (tip.b * tip.b));
   const double qc = sa * sa / (tip.a * tip.a) + ca * ca / (tip.b * tip.b);
   const double rin2 = ring.rho_in * ring.rho_in, rout2 = ring.rho_out * ring.rho_out;
-  if (gradients) {
-    // The working 8-bit grey levels (a view of an 8-bit frame) and both 3×3 Sobel derivatives
-    // in one pass (what cv::Canny would compute itself).
-    const cv::Mat gray8 = ToWorking8(image(rect), levels);
-    cv::spatialGradient(gray8, images->dx, images->dy, 3, cv::BORDER_REPLICATE);
-  }
-  // Ring mask row by row: ρ²(x) is a quadratic in x, so each row is at most two spans.
-  cv::Mat& mask = images->mask;
-  mask = cv::Mat::zeros(rect.size(), CV_8UC1);
+  std::vector<PixelSpan> spans;
+  spans.reserve(2 * rect.height);
+  // Row by row: ρ²(x) is a quadratic in x, so each row is at most two spans.
   for (int y = 0; y < rect.height; ++y) {
-    uchar* m = mask.ptr<uchar>(y);
     const double dy = rect.y + y - tip.cy;
     // qa·dx² + 2·qb·dy·dx + qc·dy² = r²  →  dx = (−qb·dy ± √((qb·dy)² − qa(qc·dy² − r²)))/qa
     auto span = [&](double r2, double* lo, double* hi) {
@@ -87,18 +77,37 @@ bool ComputeSectorImages(const cv::Mat& image, const EllipseParams& tip, const R
     };
     double olo, ohi, ilo, ihi;
     if (!span(rout2, &olo, &ohi)) continue;
-    auto fill = [&](double a, double b) {
-      const int x0 = std::max(0, static_cast<int>(std::ceil(a)));
+    // Pixel centres in [a, b], clipped to the box; a second span starts after the first (the two
+    // touch where the inner ellipse grazes the row).
+    int after = 0;
+    auto add = [&](double a, double b) {
+      const int x0 = std::max(after, static_cast<int>(std::ceil(a)));
       const int x1 = std::min(rect.width - 1, static_cast<int>(std::floor(b)));
-      if (x1 >= x0) std::memset(m + x0, 255, x1 - x0 + 1);
+      if (x1 < x0) return;
+      spans.push_back({y, x0, x1 + 1});
+      after = x1 + 1;
     };
     if (span(rin2, &ilo, &ihi)) {
-      fill(olo, ilo);
-      fill(ihi, ohi);
+      add(olo, ilo);
+      add(ihi, ohi);
     } else {
-      fill(olo, ohi);
+      add(olo, ohi);
     }
   }
+  return spans;
+}
+
+bool ComputeSectorImages(const cv::Mat& image, const EllipseParams& tip, const Ring& ring,
+                         const GrayLevels& levels, const cv::Rect& rect, SectorImages* images) {
+  if (rect.width < 8 || rect.height < 8) return false;
+  // The working 8-bit grey levels (a view of an 8-bit frame) and both 3×3 Sobel derivatives in
+  // one pass (what cv::Canny would compute itself).
+  const cv::Mat gray8 = ToWorking8(image(rect), levels);
+  cv::spatialGradient(gray8, images->dx, images->dy, 3, cv::BORDER_REPLICATE);
+  cv::Mat& mask = images->mask;
+  mask = cv::Mat::zeros(rect.size(), CV_8UC1);
+  for (const PixelSpan& span : RingSpans(tip, ring, rect))
+    std::memset(mask.ptr<uchar>(span.y) + span.x_begin, 255, span.x_end - span.x_begin);
   return true;
 }
 
@@ -107,10 +116,13 @@ void ComputeSectorGradients(const cv::Mat& image, const EllipseParams& tip, cons
                             Sector* sector) {
   Sector& s = *sector;
   const auto t_sector = std::chrono::steady_clock::now();
-  SectorImages images;
-  if (!ComputeSectorImages(image, tip, ring, levels, s.rect, histogram != nullptr, &images)) return;
-  s.ring_pixels = cv::countNonZero(images.mask);
-  if (histogram) histogram->Add(images.dx, images.dy, images.mask);
+  const cv::Rect& rect = s.rect;
+  if (rect.width < 8 || rect.height < 8) return;
+  // Only the ring's pixels and their gradient magnitudes: no gradient images, no mask.
+  const std::vector<PixelSpan> spans = RingSpans(tip, ring, rect);
+  s.ring_pixels = 0;
+  for (const PixelSpan& span : spans) s.ring_pixels += span.x_end - span.x_begin;
+  if (histogram) histogram->AddSobel(ToWorking8(image(rect), levels), spans);
   s.sobel_ms = MsSince(t_sector);
 }
 

@@ -1,8 +1,8 @@
 // The stages of DetectAddendumCorners (addendum_detector.h), one source file each:
 //   coarse_gear_locator.cc   the decimated frame, Otsu, the polarity, the blob's outline;
-//   addendum_sectors.cc      the annulus cut into overlapping sectors, pass 1 on each (Sobel,
-//                            ring mask, gradient histogram for the Canny thresholds), and the
-//                            sector images both passes compute;
+//   addendum_sectors.cc      the annulus cut into overlapping sectors, the ring's pixel spans
+//                            in each, pass 1 on each (the gradient histogram of its ring pixels
+//                            for the Canny thresholds), and the sector images pass 2 computes;
 //   addendum_corner_pass.cc  the sizes taken from the tooth scale, pass 2 on each sector (Canny,
 //                            chains, CSS, tip-corner selection, sub-pixel refinement);
 //   addendum_detector.cc     runs them in order, merges the sectors and drops duplicate corners.
@@ -31,10 +31,11 @@ struct Ring {
 
 // One angular sector of the ring: its own θ range (corners are kept only there, though its
 // pixels overlap the neighbours'), the pixels it reads and what the two passes leave in it. Each
-// sector is worked on by one thread and written by it alone. No image outlives a pass: pass 2
-// computes the gradients and the mask again rather than holding every sector's between the
-// passes (5 bytes a pixel of the sector's box, ~25 MB at full size), and pass 1 adds each
-// sector's histogram to the ring's as it goes.
+// sector is worked on by one thread and written by it alone. No image outlives a pass, and pass 1
+// draws none: it counts the gradient magnitudes of the ring's pixels as it computes them and adds
+// each sector's histogram to the ring's as it goes; pass 2 computes the sector's gradient images
+// and mask for its Canny (holding them between the passes would take 5 bytes a pixel of every
+// sector's box, ~25 MB at full size).
 struct Sector {
   double theta_begin = 0, theta_end = 0;  // own range
   cv::Rect rect;                          // empty: not processed
@@ -51,18 +52,22 @@ struct Sector {
 std::vector<Sector> PlanSectors(const EllipseParams& tip, const Ring& ring, const cv::Size& frame,
                                 const AddendumDetectorOptions& options);
 
-// A sector's images: the ring mask (255 inside the ring) and, with dx and dy, both 3×3 Sobel
-// derivatives of the working 8-bit grey levels. The same inputs give the same images in both
-// passes. A sector smaller than 8 px has none (false).
+// The ring's pixels in the box `rect` (coordinates relative to it), at most two spans a row: the
+// pixel centres with ρ in [rho_in, rho_out].
+std::vector<PixelSpan> RingSpans(const EllipseParams& tip, const Ring& ring, const cv::Rect& rect);
+
+// A sector's images for pass 2: the ring mask (255 on RingSpans) and both 3×3 Sobel derivatives
+// of the working 8-bit grey levels (replicated border), the gradients pass 1 counted. A sector
+// smaller than 8 px has none (false).
 struct SectorImages {
   cv::Mat dx, dy, mask;
 };
 bool ComputeSectorImages(const cv::Mat& image, const EllipseParams& tip, const Ring& ring,
-                         const GrayLevels& levels, const cv::Rect& rect, bool gradients,
-                         SectorImages* images);
+                         const GrayLevels& levels, const cv::Rect& rect, SectorImages* images);
 
-// Pass 1 on one sector: its ring pixels and (with `histogram`, else no gradients at all) the
-// ring's gradient histogram added to *histogram; the images are dropped when it returns.
+// Pass 1 on one sector: its ring pixels and (with `histogram`) the ring's gradient histogram
+// added to *histogram, from the ring's spans alone: the gradients of its pixels are computed and
+// counted, never stored (GradientHistogram::AddSobel), and the mask is never drawn.
 void ComputeSectorGradients(const cv::Mat& image, const EllipseParams& tip, const Ring& ring,
                             const GrayLevels& levels, GradientHistogram* histogram, Sector* sector);
 
@@ -86,7 +91,7 @@ CornerPassSettings PlanCornerPass(const cv::Mat& image, const GearSpec& gear,
                                   const EllipseParams& tip, const ToothScalePx& scale,
                                   const GrayLevels& levels, const AddendumDetectorOptions& options);
 
-// Pass 2 on one sector: its gradients and ring mask again (ComputeSectorImages), Canny inside the
+// Pass 2 on one sector: its gradient images and ring mask (ComputeSectorImages), Canny inside the
 // mask, chains, CSS corners, the tests that keep tip (or root) corners, and their sub-pixel
 // refinement; fills sector->corners and ->others.
 void FindSectorCorners(const cv::Mat& image, const EllipseParams& tip, const Ring& ring,

@@ -87,26 +87,45 @@ double AngleDeg(const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
 
 }  // namespace
 
+namespace {
+
+// Curvature of the curve smoothed by the kernels' Gaussian, at sample i.
+double CurvatureAt(const std::vector<Eigen::Vector2d>& curve, bool closed,
+                   const DerivativeKernels& k, int i) {
+  const int n = static_cast<int>(curve.size());
+  const int w = k.half_width;
+  Eigen::Vector2d d1 = Eigen::Vector2d::Zero(), d2 = Eigen::Vector2d::Zero();
+  // Relative to the sample itself, so large pixel coordinates lose no precision.
+  const Eigen::Vector2d origin = curve[i];
+  if (i - w >= 0 && i + w < n) {
+    // Inside the curve (most samples): the same sums without the extension's tests.
+    const Eigen::Vector2d* c = curve.data() + i;
+    for (int j = -w; j <= w; ++j) {
+      const Eigen::Vector2d p = c[j] - origin;
+      d1 += k.d1[j + w] * p;
+      d2 += k.d2[j + w] * p;
+    }
+  } else {
+    for (int j = -w; j <= w; ++j) {
+      const Eigen::Vector2d p = Extended(curve, closed, i + j) - origin;
+      d1 += k.d1[j + w] * p;
+      d2 += k.d2[j + w] * p;
+    }
+  }
+  const double speed2 = d1.squaredNorm();
+  return speed2 > 1e-20 ? (d1.x() * d2.y() - d2.x() * d1.y()) / std::pow(speed2, 1.5) : 0.0;
+}
+
+}  // namespace
+
 std::vector<double> CurveCurvature(const std::vector<Eigen::Vector2d>& curve, bool closed,
                                    double sigma) {
   if (!(sigma > 0.0)) throw std::invalid_argument("CurveCurvature: sigma must be positive");
   const int n = static_cast<int>(curve.size());
   if (n < 3) return {};
   const DerivativeKernels k = MakeKernels(sigma);
-  const int w = k.half_width;
   std::vector<double> kappa(n);
-  for (int i = 0; i < n; ++i) {
-    Eigen::Vector2d d1 = Eigen::Vector2d::Zero(), d2 = Eigen::Vector2d::Zero();
-    // Relative to the sample itself, so large pixel coordinates lose no precision.
-    const Eigen::Vector2d origin = curve[i];
-    for (int j = -w; j <= w; ++j) {
-      const Eigen::Vector2d p = Extended(curve, closed, i + j) - origin;
-      d1 += k.d1[j + w] * p;
-      d2 += k.d2[j + w] * p;
-    }
-    const double speed2 = d1.squaredNorm();
-    kappa[i] = speed2 > 1e-20 ? (d1.x() * d2.y() - d2.x() * d1.y()) / std::pow(speed2, 1.5) : 0.0;
-  }
+  for (int i = 0; i < n; ++i) kappa[i] = CurvatureAt(curve, closed, k, i);
   return kappa;
 }
 
@@ -189,21 +208,24 @@ std::vector<CssCorner> DetectCssCorners(const std::vector<Eigen::Vector2d>& curv
     angles.swap(kept_angles);
   }
 
-  // Localisation at σ_low, then the t1 and t2 rules.
-  const std::vector<double> kl = CurveCurvature(curve, closed, options.sigma_low);
+  // Localisation at σ_low, then the t1 and t2 rules. The fine curvature is needed only near the
+  // candidates, a few samples of a chain of hundreds: it is computed there alone.
+  const DerivativeKernels low = MakeKernels(options.sigma_low);
   const int window = std::max(1, static_cast<int>(std::lround(options.sigma_high)));
   std::vector<CssCorner> corners;
   for (size_t c = 0; c < candidates.size(); ++c) {
     const int i = candidates[c];
     int best = i;
-    double best_v = -1.0;
+    double best_v = -1.0, best_k = 0.0;
     for (int j = i - window; j <= i + window; ++j) {
       if (!closed && (j < 0 || j >= n)) continue;
       const int jj = ((j % n) + n) % n;
+      const double kl = CurvatureAt(curve, closed, low, jj);
       // Same turning direction as at the coarse scale only.
-      if (kl[jj] * kh[i] <= 0.0) continue;
-      if (std::abs(kl[jj]) > best_v) {
-        best_v = std::abs(kl[jj]);
+      if (kl * kh[i] <= 0.0) continue;
+      if (std::abs(kl) > best_v) {
+        best_v = std::abs(kl);
+        best_k = kl;
         best = jj;
       }
     }
@@ -220,7 +242,7 @@ std::vector<CssCorner> DetectCssCorners(const std::vector<Eigen::Vector2d>& curv
     CssCorner corner;
     corner.index = best;
     corner.position = curve[best];
-    corner.curvature = kl[best];
+    corner.curvature = best_k;
     corner.curvature_high = kh[i];
     corner.angle_deg = angles[c];
     corners.push_back(corner);

@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <stdexcept>
 
 #include "circlemetry/core/option_checks.h"
@@ -14,6 +16,18 @@ constexpr int kBins = 4096;  // 3×3 Sobel L1 on 8 bit stays below 2·1020
 // 4-neighbours first, so a staircase is walked pixel by pixel instead of being cut diagonally.
 constexpr int kDx[8] = {1, 0, -1, 0, 1, -1, -1, 1};
 constexpr int kDy[8] = {0, 1, 0, -1, 1, 1, -1, -1};
+
+// The first column ≥ x of the row that is nonzero, else w. An edge map is mostly zeros: they are
+// skipped eight at a time.
+int NextNonZero(const uchar* row, int x, int w) {
+  for (; x + 8 <= w; x += 8) {
+    uint64_t word;
+    std::memcpy(&word, row + x, sizeof word);
+    if (word) break;
+  }
+  while (x < w && !row[x]) ++x;
+  return x;
+}
 
 }  // namespace
 
@@ -34,6 +48,42 @@ void GradientHistogram::Add(const cv::Mat& dx, const cv::Mat& dy, const cv::Mat&
       ++bins_[m];
       ++count_;
     }
+  }
+}
+
+void GradientHistogram::AddSobel(const cv::Mat& gray, const std::vector<PixelSpan>& spans) {
+  if (gray.type() != CV_8UC1)
+    throw std::invalid_argument("GradientHistogram::AddSobel: gray must be CV_8UC1");
+  const int w = gray.cols, h = gray.rows;
+  std::vector<uint16_t> magnitude;
+  for (const PixelSpan& span : spans) {
+    if (span.y < 0 || span.y >= h || span.x_begin < 0 || span.x_end > w)
+      throw std::invalid_argument("GradientHistogram::AddSobel: span outside the image");
+    if (span.x_end <= span.x_begin) continue;
+    // Rows above and below, replicated at the border as cv::spatialGradient does.
+    const uchar* t = gray.ptr<uchar>(std::max(span.y - 1, 0));
+    const uchar* c = gray.ptr<uchar>(span.y);
+    const uchar* b = gray.ptr<uchar>(std::min(span.y + 1, h - 1));
+    // In 16 bits: |dx| + |dy| ≤ 2040 on 8-bit data.
+    auto l1 = [&](int xm, int x, int xp) {
+      const int16_t gx =
+          static_cast<int16_t>((t[xp] - t[xm]) + 2 * (c[xp] - c[xm]) + (b[xp] - b[xm]));
+      const int16_t gy =
+          static_cast<int16_t>((b[xm] + 2 * b[x] + b[xp]) - (t[xm] + 2 * t[x] + t[xp]));
+      return static_cast<uint16_t>(std::abs(gx) + std::abs(gy));
+    };
+    magnitude.resize(span.x_end - span.x_begin);
+    uint16_t* m = magnitude.data() - span.x_begin;
+    // The columns with both neighbours inside in one branch-free loop the compiler vectorises;
+    // the border columns (replicated) apart. Only the histogram's increments stay scalar.
+    const int inner_begin = std::max(span.x_begin, 1), inner_end = std::min(span.x_end, w - 1);
+    for (int x = span.x_begin; x < std::min(inner_begin, span.x_end); ++x)
+      m[x] = l1(std::max(x - 1, 0), x, std::min(x + 1, w - 1));
+    for (int x = inner_begin; x < inner_end; ++x) m[x] = l1(x - 1, x, x + 1);
+    for (int x = std::max(inner_end, inner_begin); x < span.x_end; ++x)
+      m[x] = l1(std::max(x - 1, 0), x, std::min(x + 1, w - 1));
+    for (const uint16_t v : magnitude) ++bins_[std::min(kBins - 1, static_cast<int>(v))];
+    count_ += span.x_end - span.x_begin;
   }
 }
 
@@ -99,7 +149,10 @@ EdgeChains TraceEdgeChains(const cv::Mat& edges, const EdgeTraceOptions& options
   for (int y = 0; y < h; ++y) {
     const uchar* row = todo.ptr<uchar>(y);
     for (int x = 0; x < w; ++x) {
-      if (!row[x]) continue;
+      if (!row[x]) {
+        x = NextNonZero(row, x, w) - 1;
+        continue;
+      }
       std::vector<Eigen::Vector2i> forward{{x, y}}, backward;
       todo.at<uchar>(y, x) = 0;
       int cx = x, cy = y, nx, ny;

@@ -29,6 +29,36 @@ double Coherence(const std::vector<double>& phi, const std::vector<int>& side, i
   return phi.empty() ? 0.0 : std::abs(sum) / phi.size();
 }
 
+// Coherence for the coarse grid, from the corners' phases summed once per side s: the sum is
+// Σ_s exp(i z o s ψ) · Σ_{corners of side s} exp(i z φ), so a ψ costs one complex exponential per
+// side instead of one per corner (~200). Equal to Coherence up to rounding, which is enough to
+// pick the grid's best cell; the refinement compares values closer than that and keeps the
+// per-corner sum, so the fitted half angle stays what it was (it sizes the edge fits' arms when
+// the frame is measured again with it).
+class GridCoherence {
+ public:
+  GridCoherence(const std::vector<double>& phi, const std::vector<int>& side, int z) : z_(z) {
+    n_ = phi.size();
+    for (size_t i = 0; i < phi.size(); ++i) {
+      auto it = std::find_if(by_side_.begin(), by_side_.end(),
+                             [&](const auto& e) { return e.first == side[i]; });
+      if (it == by_side_.end()) it = by_side_.insert(by_side_.end(), {side[i], 0.0});
+      it->second += std::polar(1.0, z * phi[i]);
+    }
+  }
+  double operator()(double psi, int orientation) const {
+    std::complex<double> sum = 0;
+    for (const auto& [s, phases] : by_side_)
+      sum += std::polar(1.0, z_ * orientation * s * psi) * phases;
+    return n_ == 0 ? 0.0 : std::abs(sum) / n_;
+  }
+
+ private:
+  int z_ = 0;
+  size_t n_ = 0;
+  std::vector<std::pair<int, std::complex<double>>> by_side_;
+};
+
 // The corners' systematic error floor (px), GearIntegrityOptions. `with_psf_shape`: with the
 // term for an anisotropic PSF's shape. That term is sized to cover what a smooth pattern of a few
 // hundredths of a pixel does to the conic, not the pattern's own size, so it must not hide a
@@ -54,16 +84,19 @@ ToothPhaseFit FitToothPhase(const std::vector<double>& phi, const std::vector<in
   if (phi.empty() || teeth < 1) return best;
   // A coarse grid over ψ, then golden-section refinement of the best cell: the coherence is
   // smooth in ψ with one maximum per orientation near the true half angle.
+  const GridCoherence grid(phi, side, teeth);
   const double psi_max = kPi / teeth;
   const int steps = 48;
   for (int o : {+1, -1}) {
     if (o != orientation) continue;
     for (int k = 0; k < steps; ++k) {
       const double psi = psi_max * k / steps;
-      const double c = Coherence(phi, side, teeth, psi, o);
+      const double c = grid(psi, o);
       if (c > best.coherence) best = {c, psi, o};
     }
   }
+  if (best.coherence > 0.0)
+    best.coherence = Coherence(phi, side, teeth, best.half_angle_rad, best.orientation);
   double lo = std::max(0.0, best.half_angle_rad - psi_max / steps);
   double hi = std::min(psi_max, best.half_angle_rad + psi_max / steps);
   const double g = 0.5 * (std::sqrt(5.0) - 1.0);

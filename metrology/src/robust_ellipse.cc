@@ -96,6 +96,8 @@ RobustEllipseResult FitEllipseRobust(const std::vector<Eigen::Vector2d>& points,
   // corners on the side the axis leans to and its near face's elsewhere), subsets spread all
   // around always mix them, and the best mixed conic can outrank both.
   const int window = std::max(5, n / 2);
+  const int rank_index =
+      std::min(n - 1, static_cast<int>(options.rank_quantile * static_cast<double>(n)));
   for (int trial = 0; trial < options.lmeds_trials; ++trial) {
     std::vector<Eigen::Vector2d> subset;
     const bool windowed = trial % 2 == 1;
@@ -108,12 +110,16 @@ RobustEllipseResult FitEllipseRobust(const std::vector<Eigen::Vector2d>& points,
     }
     const EllipseFitResult fit = FitEllipse(subset, fit_options);
     if (!fit.ok()) continue;
-    for (int i = 0; i < n; ++i) residual[i] = SampsonDistance(fit.conic, points[i]);
-    const double med = Quantile(residual, options.rank_quantile);
-    if (med < best_median) {
-      best_median = med;
-      best_conic = fit.conic;
+    // Its rank statistic (Quantile's k-th smallest residual) beats the best so far only if more
+    // than k residuals do: most subsets are decided by that count, without selecting.
+    int below = 0;
+    for (int i = 0; i < n; ++i) {
+      residual[i] = SampsonDistance(fit.conic, points[i]);
+      below += residual[i] < best_median;
     }
+    if (below <= rank_index) continue;
+    best_median = Quantile(residual, options.rank_quantile);
+    best_conic = fit.conic;
   }
   if (!std::isfinite(best_median)) {
     res.status = RobustEllipseStatus::kNoEllipse;

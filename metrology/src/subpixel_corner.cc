@@ -86,40 +86,55 @@ const NormalTable& Normal() {
 // of σ = w, integrated over the pixel's footprint, which projects onto the edge normal as the
 // convolution of two boxes of widths |n_x| and |n_y|. Without the footprint the model would be
 // wrong by a phase-dependent amount, which for an axis-aligned edge (every pixel at the same
-// phase) becomes a location bias of a few hundredths of a pixel. Returns the value in [0, 1] and
-// its derivative with respect to d.
-void PixelEsf(double d, double w, double c, double s, double* value, double* d_dd, double* d_dw) {
-  if (c < s) std::swap(c, s);  // c ≥ s, c ≥ 1/√2
-  if (s < 0.02) {
-    // One box (width c): (w/c)[Ψ1((d + c/2)/w) − Ψ1((d − c/2)/w)].
-    const double zp = (d + 0.5 * c) / w, zm = (d - 0.5 * c) / w;
-    double Pp, Pm, pp, pm;
-    Normal().Eval(zp, &Pp, &pp);
-    Normal().Eval(zm, &Pm, &pm);
-    const double S1 = (zp * Pp + pp) - (zm * Pm + pm);
-    *value = w / c * S1;
-    *d_dd = (Pp - Pm) / c;
-    *d_dw = (S1 - (zp * Pp - zm * Pm)) / c;  // ∂/∂w of (w/c)·S1(z(w)), using Ψ1' = Φ
-    return;
+// phase) becomes a location bias of a few hundredths of a pixel. The footprint depends on the
+// arm's normal alone, so what does not depend on d and w is computed once per arm rather than
+// per pixel and iteration.
+class PixelEsf {
+ public:
+  PixelEsf(double c, double s) : table_(Normal()) {
+    if (c < s) std::swap(c, s);  // c ≥ s, c ≥ 1/√2
+    c_ = c;
+    one_box_ = s < 0.02;
+    a_ = 0.5 * (c + s);
+    b_ = 0.5 * (c - s);
+    k2_ = 1.0 / (c * s);
   }
-  const double a = 0.5 * (c + s), b = 0.5 * (c - s);
-  const double z[4] = {(d + a) / w, (d + b) / w, (d - b) / w, (d - a) / w};
-  const double sign[4] = {1, -1, -1, 1};
-  double S2 = 0, S1 = 0, Z1 = 0;
-  for (int k = 0; k < 4; ++k) {
-    double P, p;
-    Normal().Eval(z[k], &P, &p);
-    const double psi1 = z[k] * P + p;
-    const double psi2 = 0.5 * (z[k] * z[k] + 1) * P + 0.5 * z[k] * p;
-    S2 += sign[k] * psi2;
-    S1 += sign[k] * psi1;
-    Z1 += sign[k] * z[k] * psi1;
+  // The value in [0, 1] at distance d from the edge and its derivatives with respect to d and w.
+  void Eval(double d, double w, double* value, double* d_dd, double* d_dw) const {
+    if (one_box_) {
+      // One box (width c): (w/c)[Ψ1((d + c/2)/w) − Ψ1((d − c/2)/w)].
+      const double zp = (d + 0.5 * c_) / w, zm = (d - 0.5 * c_) / w;
+      double Pp, Pm, pp, pm;
+      table_.Eval(zp, &Pp, &pp);
+      table_.Eval(zm, &Pm, &pm);
+      const double S1 = (zp * Pp + pp) - (zm * Pm + pm);
+      *value = w / c_ * S1;
+      *d_dd = (Pp - Pm) / c_;
+      *d_dw = (S1 - (zp * Pp - zm * Pm)) / c_;  // ∂/∂w of (w/c)·S1(z(w)), using Ψ1' = Φ
+      return;
+    }
+    const double z[4] = {(d + a_) / w, (d + b_) / w, (d - b_) / w, (d - a_) / w};
+    const double sign[4] = {1, -1, -1, 1};
+    double S2 = 0, S1 = 0, Z1 = 0;
+    for (int k = 0; k < 4; ++k) {
+      double P, p;
+      table_.Eval(z[k], &P, &p);
+      const double psi1 = z[k] * P + p;
+      const double psi2 = 0.5 * (z[k] * z[k] + 1) * P + 0.5 * z[k] * p;
+      S2 += sign[k] * psi2;
+      S1 += sign[k] * psi1;
+      Z1 += sign[k] * z[k] * psi1;
+    }
+    *value = w * w * k2_ * S2;
+    *d_dd = w * k2_ * S1;
+    *d_dw = k2_ * (2 * w * S2 - w * Z1);  // d/dw of w²·S2(z), dz/dw = −z/w
   }
-  const double k2 = 1.0 / (c * s);
-  *value = w * w * k2 * S2;
-  *d_dd = w * k2 * S1;
-  *d_dw = k2 * (2 * w * S2 - w * Z1);  // d/dw of w²·S2(z), dz/dw = −z/w
-}
+
+ private:
+  const NormalTable& table_;
+  double c_ = 1, a_ = 0, b_ = 0, k2_ = 0;
+  bool one_box_ = true;
+};
 
 std::vector<Sample> CollectBand(const cv::Mat& image, const ArmModel& arm, double half_width) {
   std::vector<Sample> samples;
@@ -135,6 +150,9 @@ std::vector<Sample> CollectBand(const cv::Mat& image, const ArmModel& arm, doubl
   const int y0 = std::max(0, static_cast<int>(std::floor(lo_corner.y())));
   const int x1 = std::min(image.cols - 1, static_cast<int>(std::ceil(hi_corner.x())));
   const int y1 = std::min(image.rows - 1, static_cast<int>(std::ceil(hi_corner.y())));
+  // The band covers about (2·half_width + 1) px of each column or row the arm crosses.
+  samples.reserve(
+      static_cast<size_t>((2 * half_width + 3) * (std::max({x1 - x0, y1 - y0, 0}) + 1)));
   for (int y = y0; y <= y1; ++y) {
     for (int x = x0; x <= x1; ++x) {
       const Eigen::Vector2d d = Eigen::Vector2d(x, y) - arm.origin;
@@ -172,39 +190,48 @@ bool FitArm(const std::vector<Sample>& samples, ArmModel* arm, const EdgeInterse
     if (!(k == 1 && arm->fixed_c1) && !(k == 5 && arm->fixed_c2)) active[np++] = k;
   double lambda = 1e-3;
   double prev_cost = std::numeric_limits<double>::infinity();
-  const double nx = std::abs(arm->n.x()), ny = std::abs(arm->n.y());
+  const PixelEsf esf(std::abs(arm->n.x()), std::abs(arm->n.y()));
+  // The normal equations in fixed arrays, one triangle accumulated (the products are the same
+  // either way round); the solver's storage is reused across iterations.
+  Eigen::MatrixXd A(np, np);
+  Eigen::VectorXd b(np), solved(np);
+  Eigen::LDLT<Eigen::MatrixXd> ldlt(np);
   for (int it = 0; it < opt.max_iterations; ++it) {
-    Eigen::MatrixXd JtJ = Eigen::MatrixXd::Zero(np, np);
-    Eigen::VectorXd Jtr = Eigen::VectorXd::Zero(np);
+    double JtJ[6][6] = {}, Jtr[6] = {};
     double cost = 0;
-    Eigen::VectorXd Jv(np);
     for (const auto& q : samples) {
       const double slope = arm->Slope(q.s);
       const double g = std::sqrt(1 + slope * slope);
       const double e = q.u - arm->U(q.s);
       const double d = e / g;
       double F, dF_dd, dF_dw;
-      PixelEsf(d, f.width, nx, ny, &F, &dF_dd, &dF_dw);
+      esf.Eval(d, f.width, &F, &dF_dd, &dF_dw);
       const double amp = f.hi - f.lo;
       const double r = q.value - (f.lo + amp * F);
       cost += r * r;
       const double dm_dd = amp * dF_dd;
-      Eigen::Matrix<double, 6, 1> J;
-      J(0) = dm_dd * (-1 / g);
-      J(1) = dm_dd * (-q.s / g - e * slope / (g * g * g));
-      J(2) = 1 - F;
-      J(3) = F;
-      J(4) = amp * dF_dw;
-      J(5) = dm_dd * (-q.s * q.s / g - e * slope * 2 * q.s / (g * g * g));
-      for (int k = 0; k < np; ++k) Jv(k) = J(active[k]);
-      JtJ.noalias() += Jv * Jv.transpose();
-      Jtr.noalias() += Jv * r;
+      double J[6];
+      J[0] = dm_dd * (-1 / g);
+      J[1] = dm_dd * (-q.s / g - e * slope / (g * g * g));
+      J[2] = 1 - F;
+      J[3] = F;
+      J[4] = amp * dF_dw;
+      J[5] = dm_dd * (-q.s * q.s / g - e * slope * 2 * q.s / (g * g * g));
+      double Jv[6];
+      for (int k = 0; k < np; ++k) Jv[k] = J[active[k]];
+      for (int i = 0; i < np; ++i) {
+        for (int j = 0; j <= i; ++j) JtJ[i][j] += Jv[i] * Jv[j];
+        Jtr[i] += Jv[i] * r;
+      }
     }
     if (cost > prev_cost) lambda *= 10;
     prev_cost = cost;
-    Eigen::MatrixXd A = JtJ;
-    for (int i = 0; i < np; ++i) A(i, i) *= 1 + lambda;
-    const Eigen::VectorXd solved = A.ldlt().solve(Jtr);
+    for (int i = 0; i < np; ++i) {
+      for (int j = 0; j <= i; ++j) A(i, j) = A(j, i) = JtJ[i][j];
+      A(i, i) *= 1 + lambda;
+      b(i) = Jtr[i];
+    }
+    solved = ldlt.compute(A).solve(b);
     if (!solved.allFinite()) return false;
     double delta[6] = {0, 0, 0, 0, 0, 0};
     for (int k = 0; k < np; ++k) delta[active[k]] = solved(k);

@@ -148,6 +148,39 @@ TEST(EdgeContours, OtsuThresholdsSeparateNoiseFromEdges) {
   EXPECT_EQ(DetectCssCorners(chains.chains[0].points, true).size(), 4u);
 }
 
+TEST(EdgeContours, SobelOnSpansCountsWhatTheGradientImagesDo) {
+  // Noise and a blurred edge, spans touching every border: the same bins as the two gradient
+  // images (replicated border) and a mask of the spans.
+  cv::Mat img = RenderPolygon(61, 37, {{10, 5}, {50, 12}, {40, 33}, {3, 30}}, 0.7, 20.0);
+  std::vector<PixelSpan> spans;
+  cv::Mat mask = cv::Mat::zeros(img.size(), CV_8UC1);
+  for (int y = 0; y < img.rows; ++y) {
+    const int spans_in_row[][2] = {{0, 1}, {0, 7}, {3 + y % 5, 20 + y}, {41, 61}, {60, 61}};
+    for (int k = (y % 3 == 0 ? 0 : 1); k < 5; k += 2) {
+      const int b = spans_in_row[k][0], e = std::min(spans_in_row[k][1], img.cols);
+      spans.push_back({y, b, e});
+      mask(cv::Rect(b, y, e - b, 1)).setTo(255);
+    }
+  }
+  cv::Mat dx, dy;
+  cv::spatialGradient(img, dx, dy, 3, cv::BORDER_REPLICATE);
+  GradientHistogram from_images, from_spans;
+  from_images.Add(dx, dy, mask);
+  from_spans.AddSobel(img, spans);
+  EXPECT_EQ(from_spans.count(), from_images.count());
+  EXPECT_GT(from_spans.count(), 800);
+  EXPECT_TRUE(from_spans.bins() == from_images.bins());
+  // One-pixel-wide images replicate on both sides.
+  const cv::Mat column = img.col(5).clone();
+  cv::spatialGradient(column, dx, dy, 3, cv::BORDER_REPLICATE);
+  GradientHistogram a, b;
+  a.Add(dx, dy, cv::Mat());
+  std::vector<PixelSpan> all;
+  for (int y = 0; y < column.rows; ++y) all.push_back({y, 0, 1});
+  b.AddSobel(column, all);
+  EXPECT_TRUE(a.bins() == b.bins());
+}
+
 TEST(SubpixelCorner, QuadraticPeakOfAnExactQuadraticIsItsMaximum) {
   // R = −(x − 0.3)² − 2(y + 0.2)² + 0.5(x − 0.3)(y + 0.2): maximum at (0.3, −0.2).
   double r[3][3];

@@ -20,6 +20,11 @@ struct CannyThresholds {
   double high = 0.0;
 };
 
+// A run of pixels of one image row: columns [x_begin, x_end) of row y.
+struct PixelSpan {
+  int y = 0, x_begin = 0, x_end = 0;
+};
+
 // Histogram of L1 gradient magnitudes |dx| + |dy| (3×3 Sobel, CV_16S), accumulated over several
 // tiles (one per thread) and merged.
 class GradientHistogram {
@@ -27,8 +32,14 @@ class GradientHistogram {
   GradientHistogram();
   // dx, dy: CV_16SC1 of the same size; mask: CV_8UC1 (nonzero = counted) or empty for all pixels.
   void Add(const cv::Mat& dx, const cv::Mat& dy, const cv::Mat& mask);
+  // The same counts as Add on cv::spatialGradient(gray, dx, dy, 3, BORDER_REPLICATE) with a mask
+  // of `spans` (CV_8UC1 gray; spans inside it, no two overlapping), but the derivatives are
+  // computed at the spans' pixels only and never stored: a ring's histogram needs neither image,
+  // and a ring sector's box holds two to three times the ring's pixels.
+  void AddSobel(const cv::Mat& gray, const std::vector<PixelSpan>& spans);
   void Merge(const GradientHistogram& other);
   long long count() const { return count_; }
+  const std::vector<long long>& bins() const { return bins_; }  // bin i: magnitude i
   // Otsu's split of the magnitude histogram (flat background vs edge ramps), used as the high
   // threshold and low = low_ratio · high. Floored at `noise_factor` × the median magnitude, so a
   // region without edges does not turn its noise into edges.
