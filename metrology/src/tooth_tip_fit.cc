@@ -909,19 +909,22 @@ std::vector<TipCorner> RefineTipCornersByToothModel(const cv::Mat& image,
     const double v = median_v();
     blur.anisotropic = converged && blur.chi2 > options.min_anisotropy_chi2 &&
                        qr.norm() > options.min_relative_anisotropy * v;
-    if (blur.anisotropic) {
-      // Every tooth again with W, the teeth left out of W's estimate included.
-      Psf w_psf;
-      w_psf.qr = qr;
+    // Every tooth again under `psf`, the teeth left out of its frame-wide estimate included.
+    auto refit_every_tooth = [&](const Psf& psf) {
       ParallelFor(
           0, n,
           [&](int k) {
             if (patches[k].samples.empty() || !iso_fits[k].ok()) return;
             if (std::find(used.begin(), used.end(), k) == used.end())
-              costs[k] = FitPatch(patches[k], w_psf, options, &params[k]);
-            fits[k] = Finish(patches[k], params[k], w_psf, costs[k], lows[k], highs[k], options);
+              costs[k] = FitPatch(patches[k], psf, options, &params[k]);
+            fits[k] = Finish(patches[k], params[k], psf, costs[k], lows[k], highs[k], options);
           },
           options.threads);
+    };
+    if (blur.anisotropic) {
+      Psf w_psf;
+      w_psf.qr = qr;
+      refit_every_tooth(w_psf);
     }
     // A smear is a segment, and the Gaussian W leaves its corners a few hundredths of a pixel off
     // in a pattern that follows the teeth's direction against it. From W's reading (its length
@@ -945,15 +948,7 @@ std::vector<TipCorner> RefineTipCornersByToothModel(const cv::Mat& image,
         blur.smear = true;
         params = ps;
         costs = smear_costs;
-        ParallelFor(
-            0, n,
-            [&](int k) {
-              if (patches[k].samples.empty() || !iso_fits[k].ok()) return;
-              if (std::find(used.begin(), used.end(), k) == used.end())
-                costs[k] = FitPatch(patches[k], smear, options, &params[k]);
-              fits[k] = Finish(patches[k], params[k], smear, costs[k], lows[k], highs[k], options);
-            },
-            options.threads);
+        refit_every_tooth(smear);
       }
     }
     if (!blur.anisotropic) {
