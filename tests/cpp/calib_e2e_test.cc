@@ -5,7 +5,6 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
-#include <map>
 #include <string>
 #include <vector>
 
@@ -229,11 +228,8 @@ TEST(RealSetsCalibration, OurRmsIsNotAboveZhangsOnTheSameDetections) {
 // with a message.
 TEST(RealSetsCalibration, OurCentresFitNoWorseThanOpenCvsOnTheViewsBothFind) {
   CIRCLEMETRY_REQUIRE_DATASETS(dir);
-  // Sets that do not meet the bound yet, with our RMS / OpenCV's as measured, rounded up in the
-  // fourth digit, so that they cannot get worse unnoticed while the detector is fixed; remove an
-  // entry once its set meets the bound. None since the small circles' moment centres
-  // (docs/calibration.md "Real sets"; OpenCV's 7x13 set was 1.0054, the 2016 movie 1.0088).
-  const std::map<std::string, double> not_met_yet = {};
+  // Every set meets the bound since the small circles' moment centres (docs/calibration.md "Real
+  // sets"; before, OpenCV's 7x13 set was at 1.0053 and the 2016 movie at 1.0087).
   int sets = 0;
   for (const auto& set : testing::RealCircleSets()) {
     SCOPED_TRACE(set.name);
@@ -257,14 +253,7 @@ TEST(RealSetsCalibration, OurCentresFitNoWorseThanOpenCvsOnTheViewsBothFind) {
     ASSERT_TRUE(c.ours.ok()) << c.ours.message;
     ASSERT_TRUE(c.opencv.ok()) << c.opencv.message;
     EXPECT_EQ(c.ours.views_used(), c.opencv.views_used());
-    const auto gap = not_met_yet.find(set.name);
-    if (gap == not_met_yet.end()) {
-      EXPECT_LE(c.ours.rms_px, c.opencv.rms_px);
-    } else {
-      std::printf("    acceptance not met yet: ours / OpenCV's %.4f (bound %.4f)\n",
-                  c.ours.rms_px / c.opencv.rms_px, gap->second);
-      EXPECT_LE(c.ours.rms_px, c.opencv.rms_px * gap->second);
-    }
+    EXPECT_LE(c.ours.rms_px, c.opencv.rms_px) << set.name;
   }
   if (sets == 0) GTEST_SKIP() << "none of the real circle-grid sets is in " << dir;
 }
