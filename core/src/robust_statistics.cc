@@ -13,4 +13,17 @@ double Quantile(std::vector<double> values, double q) {
 
 double Median(std::vector<double> values) { return Quantile(std::move(values), 0.5); }
 
+int QuantileOfCounts(const std::vector<long long>& counts, double q) {
+  long long n = 0;
+  for (const long long c : counts) n += c;
+  if (n == 0) return 0;
+  const long long k = std::min(n - 1, static_cast<long long>(q * static_cast<double>(n)));
+  long long below = 0;
+  for (size_t v = 0; v < counts.size(); ++v) {
+    below += counts[v];
+    if (below > k) return static_cast<int>(v);
+  }
+  return static_cast<int>(counts.size()) - 1;
+}
+
 }  // namespace circlemetry

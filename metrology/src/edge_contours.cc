@@ -73,15 +73,16 @@ void GradientHistogram::AddSobel(const cv::Mat& gray, const std::vector<PixelSpa
       return static_cast<uint16_t>(std::abs(gx) + std::abs(gy));
     };
     magnitude.resize(span.x_end - span.x_begin);
-    uint16_t* m = magnitude.data() - span.x_begin;
+    uint16_t* m = magnitude.data();  // m[x − x_begin] for column x
+    const int x0 = span.x_begin;
     // The columns with both neighbours inside in one branch-free loop the compiler vectorises;
     // the border columns (replicated) apart. Only the histogram's increments stay scalar.
     const int inner_begin = std::max(span.x_begin, 1), inner_end = std::min(span.x_end, w - 1);
     for (int x = span.x_begin; x < std::min(inner_begin, span.x_end); ++x)
-      m[x] = l1(std::max(x - 1, 0), x, std::min(x + 1, w - 1));
-    for (int x = inner_begin; x < inner_end; ++x) m[x] = l1(x - 1, x, x + 1);
+      m[x - x0] = l1(std::max(x - 1, 0), x, std::min(x + 1, w - 1));
+    for (int x = inner_begin; x < inner_end; ++x) m[x - x0] = l1(x - 1, x, x + 1);
     for (int x = std::max(inner_end, inner_begin); x < span.x_end; ++x)
-      m[x] = l1(std::max(x - 1, 0), x, std::min(x + 1, w - 1));
+      m[x - x0] = l1(std::max(x - 1, 0), x, std::min(x + 1, w - 1));
     for (const uint16_t v : magnitude) ++bins_[std::min(kBins - 1, static_cast<int>(v))];
     count_ += span.x_end - span.x_begin;
   }

@@ -66,30 +66,22 @@ double EstimateNoiseRaw(const cv::Mat& image, const EllipseParams& e) {
   const int y1 = std::clamp(static_cast<int>(e.cy + e.a), y0, image.rows - 1);
   const int rows = 48;
   const int step = std::max(1, (x1 - x0) / 2000);
-  // The differences are integers: their median (Median's k-th smallest, k = ⌊n/2⌋) is read from
-  // their counts, without sorting ~100k values on the frame's serial path.
+  // The differences are integers: their median is read from their counts, without selecting
+  // among ~100k values on the frame's serial path.
   std::vector<long long> counts(image.depth() == CV_16U ? 65536 : 256, 0);
-  long long n = 0;
   auto collect = [&](auto pixel_type) {
     using T = decltype(pixel_type);
     for (int k = 0; k < rows; ++k) {
       const T* row = image.ptr<T>(y0 + (y1 - y0) * k / (rows - 1));
-      for (int x = x0; x < x1; x += step) {
+      for (int x = x0; x < x1; x += step)
         ++counts[std::abs(static_cast<int>(row[x]) - static_cast<int>(row[x + 1]))];
-        ++n;
-      }
     }
   };
   if (image.depth() == CV_16U)
     collect(uint16_t{});
   else
     collect(uchar{});
-  const long long k = std::min(n - 1, static_cast<long long>(0.5 * n));
-  int median = 0;
-  for (long long below = 0; n > 0; ++median) {
-    below += counts[median];
-    if (below > k) break;
-  }
+  const int median = QuantileOfCounts(counts, 0.5);
   // A quantised noise-free frame has MAD 0: one quantisation step /√12 is the floor.
   return std::max(1.4826 * median / std::sqrt(2.0), 1.0 / std::sqrt(12.0));
 }

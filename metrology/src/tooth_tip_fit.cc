@@ -18,6 +18,13 @@ namespace {
 constexpr double kInvSqrt2 = 0.70710678118654752440;
 constexpr double kInvSqrt2Pi = 0.39894228040143267794;
 
+// The 10-point Gauss–Legendre rule on [−1, 1], by its five positive nodes (±x) and their weights:
+// the quadrature of every Φ₂ integral below.
+constexpr double kGl10X[5] = {0.1488743389816312, 0.4333953941292472, 0.6794095682990244,
+                              0.8650633666889845, 0.9739065285171717};
+constexpr double kGl10W[5] = {0.2955242247147529, 0.2692667193099963, 0.2190863625159820,
+                              0.1494513491505806, 0.0666713443086881};
+
 double Cdf(double z) { return 0.5 * std::erfc(-z * kInvSqrt2); }
 double Pdf(double z) { return kInvSqrt2Pi * std::exp(-0.5 * z * z); }
 
@@ -188,19 +195,15 @@ class FixedRhoBvn {
  public:
   explicit FixedRhoBvn(double rho)
       : rho_(rho), q_(std::sqrt(1 - rho * rho)), direct_(std::abs(rho) > 0.95) {
-    static const double x[5] = {0.1488743389816312, 0.4333953941292472, 0.6794095682990244,
-                                0.8650633666889845, 0.9739065285171717};
-    static const double w[5] = {0.2955242247147529, 0.2692667193099963, 0.2190863625159820,
-                                0.1494513491505806, 0.0666713443086881};
     const double top = std::asin(rho);
     int j = 0;
     for (int i = 0; i < 5; ++i)
       for (int sign : {-1, 1}) {
-        const double t = 0.5 * top * (1 + sign * x[i]);
+        const double t = 0.5 * top * (1 + sign * kGl10X[i]);
         const double st = std::sin(t);
         st_[j] = st;
         inv2c_[j] = 1 / (2 * (1 - st * st));
-        wt_[j] = w[i] * 0.5 * top / (2 * kPi);
+        wt_[j] = kGl10W[i] * 0.5 * top / (2 * kPi);
         ++j;
       }
   }
@@ -339,6 +342,14 @@ double MinSigma(const Eigen::Vector2d& qr) {
   return std::sqrt(std::max(0.05 * 0.05, qr.norm() - kFootprintVar + kMinVar));
 }
 
+// The range a step may take a tooth into: flank leans the fit can follow, σ from `s_min` (the
+// PSF's floor) to 10 px.
+void ClampToFittedRange(double s_min, Params* p) {
+  (*p)(3) = std::clamp((*p)(3), -0.6, 1.2);
+  (*p)(4) = std::clamp((*p)(4), -0.6, 1.2);
+  (*p)(7) = std::clamp((*p)(7), s_min, 10.0);
+}
+
 // Levenberg–Marquardt over a tooth's eight parameters with W fixed, from `p`. Returns the cost.
 double FitPatch(const Patch& patch, const Psf& psf, const ToothTipFitOptions& options, Params* pp) {
   Params& p = *pp;
@@ -363,9 +374,7 @@ double FitPatch(const Patch& patch, const Psf& psf, const ToothTipFitOptions& op
       const Params delta = A.ldlt().solve(Jtr);
       if (!delta.allFinite()) break;
       Params next = p + delta;
-      next(3) = std::clamp(next(3), -0.6, 1.2);
-      next(4) = std::clamp(next(4), -0.6, 1.2);
-      next(7) = std::clamp(next(7), s_min, 10.0);
+      ClampToFittedRange(s_min, &next);
       const double c = Cost(next, psf, patch);
       if (c < cost) {
         const double step = std::max({std::abs(delta(0)), std::abs(delta(1)), std::abs(delta(2))});
@@ -471,6 +480,13 @@ std::string BuildPatch(const cv::Mat& image, const Eigen::Vector2d& low,
   p(6) = part / npart - p(5);
   if (std::abs(p(6)) < options.min_contrast) return "too little contrast at the tooth tip";
   return "";
+}
+
+ToothTipFit PatchUnusable(const std::string& why) {
+  ToothTipFit fit;
+  fit.status = ToothTipFitStatus::kPatchUnusable;
+  fit.message = why;
+  return fit;
 }
 
 // The result of a fitted patch: corners, σ, the predicted radial σ from rms²·(JᵀJ)⁻¹ (W fixed:
@@ -602,9 +618,7 @@ double FitSmear(const std::vector<Patch>& patches, const std::vector<int>& used,
       for (int k : used) {
         const Params delta = Aig[k] - AiB[k] * d;
         next[k] = params[k] + delta;
-        next[k](3) = std::clamp(next[k](3), -0.6, 1.2);
-        next[k](4) = std::clamp(next[k](4), -0.6, 1.2);
-        next[k](7) = std::clamp(next[k](7), s_floor, 10.0);
+        ClampToFittedRange(s_floor, &next[k]);
         step = std::max({step, std::abs(delta(0)), std::abs(delta(1)), std::abs(delta(2))});
       }
       const double c = total_cost(trial, next, &next_costs);
@@ -643,10 +657,6 @@ double WrapDegrees180(double rad) {
 // misses when a ≪ √(1 − ρ²). Its G(0) part has a closed form, ∫₀^{c0} exp(−a²/2c²) dc =
 // c0·exp(−a²/2c0²) − a√(2π)Φ(−a/c0); the remainder vanishes like c² at the layer and is smooth.
 double BivariateNormalCdfNearOne(double h, double k, double rho) {
-  static const double x[5] = {0.1488743389816312, 0.4333953941292472, 0.6794095682990244,
-                              0.8650633666889845, 0.9739065285171717};
-  static const double w[5] = {0.2955242247147529, 0.2692667193099963, 0.2190863625159820,
-                              0.1494513491505806, 0.0666713443086881};
   const double c0 = std::sqrt((1 - rho) * (1 + rho));
   const double a = std::abs(h - k), W = a / c0, hk = h * k;
   // Φ(−W)/φ(W), by its asymptotic series where erfc would underflow.
@@ -663,9 +673,9 @@ double BivariateNormalCdfNearOne(double h, double k, double rho) {
   double rest = 0;
   for (int i = 0; i < 5; ++i) {
     for (int sign : {-1, 1}) {
-      const double c = 0.5 * c0 * (1 + sign * x[i]);
+      const double c = 0.5 * c0 * (1 + sign * kGl10X[i]);
       const double sq = std::sqrt(1 - c * c), e = -0.5 * a * a / (c * c);
-      rest += w[i] * (std::exp(e - hk / (1 + sq)) / sq - std::exp(e - 0.5 * hk));
+      rest += kGl10W[i] * (std::exp(e - hk / (1 + sq)) / sq - std::exp(e - 0.5 * hk));
     }
   }
   rest *= 0.5 * c0;
@@ -677,19 +687,15 @@ double BivariateNormalCdfNearOne(double h, double k, double rho) {
 double BivariateNormalCdf(double h, double k, double rho) {
   // Φ₂ = Φ(h)Φ(k) + (1/2π) ∫₀^{asin ρ} exp(−(h² + k² − 2hk sin θ) / (2 cos² θ)) dθ, by 10-point
   // Gauss–Legendre (|ρ| ≤ 0.95 keeps the integrand smooth: error < 1e-8); beyond, from ρ = 1.
-  static const double x[5] = {0.1488743389816312, 0.4333953941292472, 0.6794095682990244,
-                              0.8650633666889845, 0.9739065285171717};
-  static const double w[5] = {0.2955242247147529, 0.2692667193099963, 0.2190863625159820,
-                              0.1494513491505806, 0.0666713443086881};
   if (rho > 0.95) return BivariateNormalCdfNearOne(h, k, std::min(rho, kMaxRho));
   if (rho < -0.95) return Cdf(h) - BivariateNormalCdfNearOne(h, -k, std::min(-rho, kMaxRho));
   const double top = std::asin(rho);
   double sum = 0;
   for (int i = 0; i < 5; ++i) {
     for (int sign : {-1, 1}) {
-      const double t = 0.5 * top * (1 + sign * x[i]);
+      const double t = 0.5 * top * (1 + sign * kGl10X[i]);
       const double st = std::sin(t), ct2 = 1 - st * st;
-      sum += w[i] * std::exp(-(h * h + k * k - 2 * h * k * st) / (2 * ct2));
+      sum += kGl10W[i] * std::exp(-(h * h + k * k - 2 * h * k * st) / (2 * ct2));
     }
   }
   return Cdf(h) * Cdf(k) + 0.5 * top * sum / (2 * kPi);
@@ -706,12 +712,7 @@ ToothTipFit FitToothTip(const cv::Mat& image, const Eigen::Vector2d& low,
   const double reach_sigma = std::sqrt(initial_sigma_px * initial_sigma_px + excess_qr.norm());
   const std::string why = BuildPatch(image, low, high, outward, curvature, initial_sigma_px,
                                      reach_sigma, options, &patch, &p);
-  if (!why.empty()) {
-    ToothTipFit fit;
-    fit.status = ToothTipFitStatus::kPatchUnusable;
-    fit.message = why;
-    return fit;
-  }
+  if (!why.empty()) return PatchUnusable(why);
   Psf psf;
   psf.qr = excess_qr;
   const double cost = FitPatch(patch, psf, options, &p);
@@ -734,12 +735,7 @@ ToothTipFit FitToothTipUnderSmear(const cv::Mat& image, const Eigen::Vector2d& l
   const double reach_sigma = std::sqrt(initial_sigma_px * initial_sigma_px + L * L / 12.0);
   const std::string why = BuildPatch(image, low, high, outward, curvature, initial_sigma_px,
                                      reach_sigma, options, &patch[0], &p[0]);
-  if (!why.empty()) {
-    ToothTipFit fit;
-    fit.status = ToothTipFitStatus::kPatchUnusable;
-    fit.message = why;
-    return fit;
-  }
+  if (!why.empty()) return PatchUnusable(why);
   Psf psf;
   psf.smear = true;
   psf.length = L;
