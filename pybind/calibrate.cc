@@ -144,6 +144,23 @@ predicted_px, residual_px (observed − predicted) and eccentricity_px (what ite
       .def_readonly("mean_offset_px", &IterationRecord::mean_offset_px);
   SetFields(iter, {"iteration", "params", "rms_px", "max_offset_change_px", "mean_offset_px"});
 
+  py::class_<UnseededOpenCvRun> unseeded(m, "UnseededOpenCvRun", R"doc(
+What cv::calibrateCamera alone (its own start, its default 30 iterations) gives on the same
+observations, against the minimum the zhang method reports (calibrate_views(check_unseeded_opencv=True)).
+``run`` is False when it was not tried (``note`` says why).
+)doc");
+  unseeded.def_readonly("run", &UnseededOpenCvRun::run)
+      .def_readonly("reached_minimum", &UnseededOpenCvRun::reached_minimum)
+      .def_readonly("rms_px", &UnseededOpenCvRun::rms_px)
+      .def_property_readonly("params",
+                             [](const UnseededOpenCvRun& r) {
+                               return py::array_t<double>(static_cast<py::ssize_t>(r.params.size()),
+                                                          r.params.data());
+                             })
+      .def_readonly("time_s", &UnseededOpenCvRun::time_s)
+      .def_readonly("note", &UnseededOpenCvRun::note);
+  SetFields(unseeded, {"run", "reached_minimum", "rms_px", "params", "time_s", "note"});
+
   py::class_<CalibrationResult> res(m, "CalibrationResult", R"doc(
 Result of one calibration method. ``status``: "ok", "not_converged" or "failed" (``message`` says
 why); ``camera``; OpenCV's ``rms_px``; ``views`` (one CalibrationView per input view);
@@ -179,6 +196,8 @@ why); ``camera``; OpenCV's ``rms_px``; ``views`` (one CalibrationView per input 
                              })
       .def_readonly("start_rms_px", &CalibrationResult::start_rms_px)
       .def_readonly("start_time_s", &CalibrationResult::start_time_s)
+      .def_readonly("unseeded_opencv", &CalibrationResult::unseeded_opencv,
+                    "zhang with check_unseeded_opencv: what OpenCV alone would have given.")
       .def_property_readonly("views_used", &CalibrationResult::views_used)
       .def_property_readonly("mean_board_distance_mm", &CalibrationResult::mean_board_distance_mm)
       .def_property_readonly("ok", &CalibrationResult::ok);
@@ -208,8 +227,9 @@ why); ``camera``; OpenCV's ``rms_px``; ``views`` (one CalibrationView per input 
       "to_json", [](const CalibrationResult& r) { return CameraJsonString(ToCameraFile(r)); },
       "camera.json text of this calibration, as save() writes it.\n\n"
       ">>> Camera.from_json(result.to_json()) == result.camera  # doctest: +SKIP");
-  SetFields(res, {"method", "status", "message", "camera", "rms_px", "num_observations",
-                  "views_used", "uncertainty", "views", "history", "solve_time_s"});
+  SetFields(res,
+            {"method", "status", "message", "camera", "rms_px", "num_observations", "views_used",
+             "uncertainty", "views", "history", "solve_time_s", "unseeded_opencv"});
 
   m.def(
       "calibrate_views",
@@ -218,7 +238,8 @@ why); ``camera``; OpenCV's ``rms_px``; ``views`` (one CalibrationView per input 
          const std::vector<std::string>& fixed, py::object initial_params, int max_iterations,
          double tolerance_px, int samples_per_circle, int min_circles_per_view, int min_views,
          bool compute_uncertainty, int threads, bool mrcal_outlier_rejection,
-         py::object num_threads, bool board_warp, bool mrcal_regularization) {
+         py::object num_threads, bool board_warp, bool mrcal_regularization,
+         bool check_unseeded_opencv) {
         CalibrationOptions o;
         o.method = CalibrationMethodFromString(method);
         o.lens_model = LensModelFromName(lens_model);
@@ -245,6 +266,7 @@ why); ``camera``; OpenCV's ``rms_px``; ``views`` (one CalibrationView per input 
         o.mrcal_outlier_rejection = mrcal_outlier_rejection;
         o.estimate_board_warp = board_warp;
         o.mrcal_regularization = mrcal_regularization;
+        o.check_unseeded_opencv = check_unseeded_opencv;
         board.Validate("board");
         py::gil_scoped_release release;
         return Calibrate(o, board, views, Eigen::Vector2i(image_size.first, image_size.second));
@@ -257,13 +279,16 @@ why); ``camera``; OpenCV's ``rms_px``; ``views`` (one CalibrationView per input 
       py::arg("compute_uncertainty") = true, py::arg("threads") = 0,
       py::arg("mrcal_outlier_rejection") = false, py::arg("num_threads") = py::none(),
       py::arg("board_warp") = false, py::arg("mrcal_regularization") = false,
+      py::arg("check_unseeded_opencv") = false,
       R"doc(Calibrate from detections (list of ViewObservations) with one method:
 "zhang" (OpenCV on the measured centres, biased), "iterate" (the paper's eccentricity
 compensation), "exact" (conic-aware bundle adjustment) or "mrcal". ``fixed`` lists parameter
 groups held fixed ("focal", "principal_point", "distortion"). ``threads`` bounds the threads of
 the eccentricities, Jacobians and Ceres (0 = get_threads(); see set_threads). ``board_warp``
 fits mrcal's two-parameter board deformation (iterate, exact, mrcal; result.board_warp_mm);
-``mrcal_regularization`` adds mrcal's own regularisation terms (mrcal method). The views'
+``mrcal_regularization`` adds mrcal's own regularisation terms (mrcal method);
+``check_unseeded_opencv`` (zhang) also runs cv::calibrateCamera from its own start and says in
+``result.unseeded_opencv`` whether it would have reached the same minimum. The views'
 ``weights`` scale their residuals (zhang ignores them). Bad input (too few
 views, wrong sizes) raises ValueError naming the view; numerical failure is ``status``.
 

@@ -200,6 +200,9 @@ int Main(int argc, char** argv) {
   for (CalibrationMethod m : methods) {
     CalibrationOptions o = options;
     o.method = m;
+    // The zhang column is solved to its minimum from our start; say whether OpenCV alone gets
+    // there.
+    o.check_unseeded_opencv = m == CalibrationMethod::kZhang;
     try {
       results.push_back(Calibrate(o, board, views, image_size));
     } catch (const InputError& e) {

@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <opencv2/calib3d.hpp>
 #include <set>
 #include <sstream>
@@ -207,13 +208,14 @@ struct ZhangOutput {
 // kZhang: cv::calibrateCamera on the measured centres, seeded with `seed` (the start) so that
 // OpenCV's own solver only has to finish what it cannot reliably begin on wide lenses; poses go
 // into prepared->bundle.
-ZhangOutput RunOpenCV(const CalibrationOptions& options, const BoardSpec& board,
-                      const Eigen::Vector2i& image_size, const std::vector<double>& seed,
-                      PreparedViews* prepared) {
-  const LensModelInfo& info = GetLensModelInfo(options.lens_model);
-  std::vector<std::vector<cv::Point3f>> object_points;
-  std::vector<std::vector<cv::Point2f>> image_points;
-  for (const BundleView& view : prepared->bundle) {
+// The measured centres of the prepared views as cv::calibrateCamera's point lists.
+struct OpenCvPoints {
+  std::vector<std::vector<cv::Point3f>> object;
+  std::vector<std::vector<cv::Point2f>> image;
+};
+OpenCvPoints ToOpenCvPoints(const BoardSpec& board, const PreparedViews& prepared) {
+  OpenCvPoints out;
+  for (const BundleView& view : prepared.bundle) {
     std::vector<cv::Point3f> obj;
     std::vector<cv::Point2f> img;
     for (size_t k = 0; k < view.indices.size(); ++k) {
@@ -223,11 +225,16 @@ ZhangOutput RunOpenCV(const CalibrationOptions& options, const BoardSpec& board,
       img.emplace_back(static_cast<float>(view.observed[k].x()),
                        static_cast<float>(view.observed[k].y()));
     }
-    object_points.push_back(std::move(obj));
-    image_points.push_back(std::move(img));
+    out.object.push_back(std::move(obj));
+    out.image.push_back(std::move(img));
   }
-  const cv::Size size(image_size.x(), image_size.y());
-  int flags = cv::CALIB_USE_INTRINSIC_GUESS;
+  return out;
+}
+
+// cv::calibrateCamera's flags for the lens model and the fixed groups (no initial guess).
+int OpenCvModelFlags(const CalibrationOptions& options) {
+  const LensModelInfo& info = GetLensModelInfo(options.lens_model);
+  int flags = 0;
   if (options.lens_model == LensModelId::kOpenCV8) flags |= cv::CALIB_RATIONAL_MODEL;
   const bool no_distortion = info.num_distortion == 0 || IsFixed(options, ParamGroup::kDistortion);
   if (no_distortion) {
@@ -236,6 +243,23 @@ ZhangOutput RunOpenCV(const CalibrationOptions& options, const BoardSpec& board,
   }
   if (IsFixed(options, ParamGroup::kFocal)) flags |= cv::CALIB_FIX_FOCAL_LENGTH;
   if (IsFixed(options, ParamGroup::kPrincipalPoint)) flags |= cv::CALIB_FIX_PRINCIPAL_POINT;
+  return flags;
+}
+
+std::vector<double> OpenCvParams(const cv::Mat& K, const cv::Mat& dist, int num_distortion) {
+  std::vector<double> p = {K.at<double>(0, 0), K.at<double>(1, 1), K.at<double>(0, 2),
+                           K.at<double>(1, 2)};
+  for (int k = 0; k < num_distortion; ++k) p.push_back(dist.at<double>(0, k));
+  return p;
+}
+
+ZhangOutput RunOpenCV(const CalibrationOptions& options, const BoardSpec& board,
+                      const Eigen::Vector2i& image_size, const std::vector<double>& seed,
+                      PreparedViews* prepared) {
+  const LensModelInfo& info = GetLensModelInfo(options.lens_model);
+  const OpenCvPoints points = ToOpenCvPoints(board, *prepared);
+  const cv::Size size(image_size.x(), image_size.y());
+  const int flags = cv::CALIB_USE_INTRINSIC_GUESS | OpenCvModelFlags(options);
 
   cv::Mat K = cv::Mat::eye(3, 3, CV_64F);
   cv::Mat dist = cv::Mat::zeros(1, std::max(5, info.num_distortion), CV_64F);
@@ -251,10 +275,9 @@ ZhangOutput RunOpenCV(const CalibrationOptions& options, const BoardSpec& board,
   // and each of OpenCV's iterations solves the dense normal equations of all views by SVD (~0.4 s
   // on 186 views: 36 s for the 100), while from the start the steps shrink below 1e-8 in a few.
   out.opencv_rms = cv::calibrateCamera(
-      object_points, image_points, size, K, dist, rvecs, tvecs, flags,
+      points.object, points.image, size, K, dist, rvecs, tvecs, flags,
       cv::TermCriteria(cv::TermCriteria::COUNT + cv::TermCriteria::EPS, 100, kZhangRelativeStep));
-  out.params = {K.at<double>(0, 0), K.at<double>(1, 1), K.at<double>(0, 2), K.at<double>(1, 2)};
-  for (int k = 0; k < info.num_distortion; ++k) out.params.push_back(dist.at<double>(0, k));
+  out.params = OpenCvParams(K, dist, info.num_distortion);
   for (size_t v = 0; v < prepared->bundle.size(); ++v) {
     for (int k = 0; k < 3; ++k) {
       prepared->bundle[v].pose[k] = rvecs[v].at<double>(k);
@@ -262,6 +285,100 @@ ZhangOutput RunOpenCV(const CalibrationOptions& options, const BoardSpec& board,
     }
   }
   return out;
+}
+
+// CalibrationOptions::check_unseeded_opencv: cv::calibrateCamera as a user calls it, from its own
+// initialisation with its default stopping rule. `minimum` is the seeded solve's result, which the
+// run is judged against.
+UnseededOpenCvRun RunUnseededOpenCV(const CalibrationOptions& options, const BoardSpec& board,
+                                    const Eigen::Vector2i& image_size,
+                                    const PreparedViews& prepared,
+                                    const CalibrationResult& minimum) {
+  UnseededOpenCvRun run;
+  const int views = static_cast<int>(prepared.bundle.size());
+  if (views > options.unseeded_opencv_max_views) {
+    run.note = "OpenCV alone was not tried: " + std::to_string(views) +
+               " views is more than unseeded_opencv_max_views (" +
+               std::to_string(options.unseeded_opencv_max_views) +
+               "; its dense solver grows with the cube of the views)";
+    return run;
+  }
+  if (IsFixed(options, ParamGroup::kFocal) || IsFixed(options, ParamGroup::kPrincipalPoint)) {
+    run.note =
+        "OpenCV alone was not tried: holding the focal length or the principal point needs "
+        "the initial guess it is meant to do without";
+    return run;
+  }
+  const LensModelInfo& info = GetLensModelInfo(options.lens_model);
+  const OpenCvPoints points = ToOpenCvPoints(board, prepared);
+  cv::Mat K, dist;
+  std::vector<cv::Mat> rvecs, tvecs;
+  const auto t0 = std::chrono::steady_clock::now();
+  try {
+    run.rms_px =
+        cv::calibrateCamera(points.object, points.image, cv::Size(image_size.x(), image_size.y()),
+                            K, dist, rvecs, tvecs, OpenCvModelFlags(options));
+  } catch (const cv::Exception& e) {
+    run.run = true;
+    run.note = std::string("OpenCV alone failed: ") + e.what();
+    return run;
+  }
+  run.time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  run.run = true;
+  if (dist.cols < info.num_distortion) {
+    cv::Mat padded = cv::Mat::zeros(1, info.num_distortion, CV_64F);
+    dist.reshape(1, 1).copyTo(padded(cv::Rect(0, 0, dist.total(), 1)));
+    dist = padded;
+  }
+  run.params = OpenCvParams(K, dist.reshape(1, 1), info.num_distortion);
+
+  // The minimum is flat along some directions, so parameters are compared in units of their σ;
+  // without an uncertainty, to 1e-4 of the focal length.
+  const std::vector<std::string> names = ParamNames(options.lens_model);
+  const bool with_sigma =
+      minimum.uncertainty.ok() && minimum.uncertainty.intrinsics_stddev.size() >= 4;
+  std::string worst;
+  double worst_ratio = 0.0, worst_px = 0.0;
+  for (int i = 0; i < 4; ++i) {
+    const double sigma = with_sigma ? minimum.uncertainty.intrinsics_stddev[i] : 0.0;
+    const double scale = sigma > 0 ? sigma : 1e-4 * minimum.camera.params()[0];
+    const double px = std::abs(run.params[i] - minimum.camera.params()[i]);
+    if (px / std::max(scale, 1e-12) > worst_ratio) {
+      worst_ratio = px / std::max(scale, 1e-12);
+      worst_px = px;
+      worst = names[i];
+    }
+  }
+  // 1e-4 px: on noise-free residuals (~5e-5 px) a relative RMS comparison would be noise itself.
+  const bool rms_reached = run.rms_px <= 1.001 * minimum.rms_px + 1e-4;
+  run.reached_minimum = std::isfinite(run.rms_px) && rms_reached && worst_ratio <= 1.0;
+  char away[96];
+  if (with_sigma) {
+    std::snprintf(away, sizeof away, "%s %.3g px (%.2gσ) away", worst.c_str(), worst_px,
+                  worst_ratio);
+  } else {
+    std::snprintf(away, sizeof away, "%s %.3g px away", worst.c_str(), worst_px);
+  }
+  char buf[320];
+  if (run.reached_minimum) {
+    std::snprintf(buf, sizeof buf,
+                  "OpenCV alone (its own start, 30 iterations) reaches the same minimum: RMS "
+                  "%.4g px, the farthest of fx, fy, cx, cy %s",
+                  run.rms_px, away);
+  } else if (run.rms_px < minimum.rms_px) {
+    // The seeded solve stopped in another, worse basin: the start failed, not OpenCV.
+    std::snprintf(buf, sizeof buf,
+                  "OpenCV alone (its own start, 30 iterations) finds a lower RMS, %.4g px against "
+                  "%.4g px: this solve did not reach the minimum (%s)",
+                  run.rms_px, minimum.rms_px, away);
+  } else {
+    std::snprintf(buf, sizeof buf,
+                  "OpenCV alone (its own start, 30 iterations) would not have converged: it "
+                  "stops at RMS %.4g px (the minimum is %.4g px), fx %.2f instead of %.2f, %s",
+                  run.rms_px, minimum.rms_px, run.params[0], minimum.camera.params()[0], away);
+  }
+  run.note = buf;
+  return run;
 }
 
 // δ per circle at the current camera, poses and board warp (nullptr = flat); false when a circle
@@ -373,6 +490,9 @@ void CalibrationOptions::Validate() const {
     throw InputError(what + "min_circles_per_view must be at least 4 (a homography needs them)");
   }
   if (min_views < 1) throw InputError(what + "min_views must be at least 1");
+  if (unseeded_opencv_max_views < 0) {
+    throw InputError(what + "unseeded_opencv_max_views must not be negative");
+  }
   if (!(min_pose_diversity >= 0.0) || !std::isfinite(min_pose_diversity)) {
     throw InputError(what + "min_pose_diversity must be a non-negative number");
   }
@@ -659,6 +779,12 @@ CalibrationResult Calibrate(const CalibrationOptions& options, const BoardSpec& 
   }
   result.solve_time_s =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  // After the solve time: the check is about OpenCV, not part of the zhang solve.
+  if (options.method == CalibrationMethod::kZhang && options.check_unseeded_opencv &&
+      result.status != CalibrationStatus::kFailed) {
+    result.unseeded_opencv = RunUnseededOpenCV(options, board, image_size, prepared, result);
+    Progress(options, "zhang: " + result.unseeded_opencv.note);
+  }
   return result;
 }
 

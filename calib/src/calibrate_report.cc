@@ -75,6 +75,14 @@ json ResultJson(const CalibrationResult& r) {
     j["start"] = {
         {"params", r.start_params}, {"rms_px", r.start_rms_px}, {"time_s", r.start_time_s}};
   }
+  if (!r.unseeded_opencv.note.empty()) {
+    // CalibrationOptions::check_unseeded_opencv: whether OpenCV alone would have found this
+    // minimum.
+    const UnseededOpenCvRun& u = r.unseeded_opencv;
+    j["unseeded_opencv"] = {{"run", u.run},       {"reached_minimum", u.reached_minimum},
+                            {"rms_px", u.rms_px}, {"params", u.params},
+                            {"time_s", u.time_s}, {"note", u.note}};
+  }
   if (r.board_warp_estimated) {
     // (k_x, k_y) of CalibrationOptions::estimate_board_warp: sags at the board's centre lines.
     j["board_warp_mm"] = json::array({r.board_warp_mm.x(), r.board_warp_mm.y()});
@@ -207,6 +215,10 @@ std::string FormatCalibrationComparison(const std::vector<CalibrationResult>& re
       out << buf;
     }
     out << "\n";
+  }
+  for (const auto& r : results) {
+    if (!r.unseeded_opencv.note.empty())
+      out << ToString(r.method) << ": " << r.unseeded_opencv.note << "\n";
   }
   return out.str();
 }

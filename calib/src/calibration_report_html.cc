@@ -650,8 +650,17 @@ std::string CalibrationReportHtml(const std::vector<CalibrationResult>& results,
   h << "<section id=\"comparison-section\">\n<h2>5. Methods compared</h2>\n"
     << ComparisonTable(results, options.warnings) << "<p>Value, σ and the difference from "
     << Escape(ToString(r.method))
-    << " of every parameter. Red cells are not determined by the data (see the warnings).</p>\n"
-       "</section>\n";
+    << " of every parameter. Red cells are not determined by the data (see the warnings).</p>\n";
+  for (const CalibrationResult& other : results) {
+    if (other.unseeded_opencv.note.empty()) continue;
+    // The zhang column is OpenCV's model solved to its minimum from our start; whether a user's
+    // plain cv::calibrateCamera call would have got there is a separate question.
+    h << "<p id=\"unseeded-opencv\" class=\""
+      << (other.unseeded_opencv.run && !other.unseeded_opencv.reached_minimum ? "missing" : "note")
+      << "\">" << Escape(ToString(other.method)) << ": " << Escape(other.unseeded_opencv.note)
+      << ".</p>\n";
+  }
+  h << "</section>\n";
 
   h << "<section id=\"views-section\">\n<h2>6. Views</h2>\n"
     << ViewTable(r, detection, outlier_limit, options.warnings.min_tilt_deg)

@@ -134,7 +134,15 @@ StartSummary SolveStart(const CalibrationOptions& options, const BoardSpec& boar
     for (const auto* g : groups) s.insert(g->begin(), g->end());
     return s;
   };
-  for (const std::set<int>& fixed : {with({&centre, &distortion}), with({&distortion}), with({})}) {
+  // Poses on the closed-form pinhole first, then the focal lengths with the distortion, the
+  // principal point last. On a wide lens the pinhole fits the centres to 60-90 px, and a pinhole
+  // stage that frees the focal lengths or the principal point then explains the distortion with
+  // them: on 10 of mrcal's figueroa views it walked to fx 5 px, cx 4019 px, from where the full
+  // model never came back (CalibrationStart.ConvergesOnFewViewsOfAWideLens). The distortion about
+  // the image centre explains most of it; the principal point then only refines.
+  const std::vector<int> focal = {0, 1};
+  for (const std::set<int>& fixed :
+       {with({&focal, &centre, &distortion}), with({&centre}), with({})}) {
     // A stage that frees nothing new (a pinhole model, fixed groups) is left out.
     if (stage_fixed.empty() || stage_fixed.back() != fixed) stage_fixed.push_back(fixed);
   }

@@ -1,7 +1,8 @@
 // Private to circlemetry_calib: the start of kZhang, kIterate and kExact (docs/calibration.md
 // "The start"). A closed-form pinhole estimate, one pose per view from it, then the plain bundle
 // adjustment of calibrate_bundle.h on the measured centres (projected-centre model, flat board),
-// with the model grown in stages: focal and poses, then + principal point, then + distortion.
+// with the model grown in stages: the poses alone, then + focal lengths and distortion, then
+// + principal point.
 // cv::calibrateCamera frees everything at once from a distortion-free guess and on wide,
 // strongly distorted lenses stops far from the minimum; growing the model keeps each stage's
 // start inside its basin.

@@ -83,7 +83,8 @@ def calibrate(images_or_detections: Iterable[ImageOrDetection], board: _core.Boa
     Images are detected in C++ without the GIL (detect_circle_grids). Views where the grid is not
     found are passed on, so the result reports them as rejected with the detector's reason.
     Further keyword ``options`` go to calibrate_views (fixed, initial_params, max_iterations,
-    threads, ...).
+    threads, ...). A "zhang" result also says whether cv::calibrateCamera alone would have reached
+    its minimum (``result.unseeded_opencv``; ``check_unseeded_opencv=False`` skips that run).
 
     >>> cam = preset_camera("paper_mild_quarter")
     >>> board = BoardSpec(rows=6, cols=8, spacing_mm=10.0, diameter_mm=5.0)
@@ -139,8 +140,11 @@ def calibrate(images_or_detections: Iterable[ImageOrDetection], board: _core.Boa
             v = _core.ViewObservations([], np.zeros((0, 2)), image_size, name)
         usable.append(v)
     methods = [method] + [m for m in compare if m != method]
+    check_unseeded = bool(options.pop("check_unseeded_opencv", True))
     comparison = {m: _core.calibrate_views(usable, board, image_size, method=m,
-                                           lens_model=lens_model, **options) for m in methods}
+                                           lens_model=lens_model,
+                                           check_unseeded_opencv=check_unseeded and m == "zhang",
+                                           **options) for m in methods}
     chosen = comparison[method]
     return Calibration(camera=chosen.camera, uncertainty=chosen.uncertainty, result=chosen,
                        comparison=comparison, detections=detections)

@@ -97,5 +97,78 @@ TEST(CalibrationStart, EveryMethodReachesTheMinimumOnFigueroa) {
   }
 }
 
+// OpenCV alone on subsets of the same corners: from its own start (no guess, its default 30
+// iterations) the first ten views stop far from the minimum that zhang, seeded from ours, reaches,
+// and the result says so; fifteen later views get there. The 186-view run is not tried past the
+// view limit, and says why.
+TEST(UnseededOpenCv, SaysWhetherOpenCvAloneReachesZhangsMinimum) {
+  CIRCLEMETRY_REQUIRE_DATASETS(data);
+  const std::string path = FigueroaCornersPath(data);
+  if (!fs::exists(path)) GTEST_SKIP() << path << " absent";
+  Figueroa f;
+  ASSERT_TRUE(ReadFigueroa(path, &f)) << path;
+  CalibrationOptions o;
+  o.method = CalibrationMethod::kZhang;
+  o.lens_model = LensModelId::kOpenCV8;
+  o.check_unseeded_opencv = true;
+  for (const auto& [first, count] : std::vector<std::pair<int, int>>{{0, 10}, {100, 15}}) {
+    const std::vector<ViewObservations> views(f.observations.begin() + first,
+                                              f.observations.begin() + first + count);
+    const CalibrationResult r = Calibrate(o, f.board, views, f.size);
+    ASSERT_TRUE(r.ok()) << count << " views from " << first << ": " << r.message;
+    const UnseededOpenCvRun& u = r.unseeded_opencv;
+    std::cout << count << " views from " << first << ": zhang rms " << r.rms_px << " px, fx "
+              << r.camera.fx() << "; " << u.note << "\n";
+    ASSERT_TRUE(u.run) << u.note;
+    ASSERT_EQ(u.params.size(), r.camera.params().size());
+    if (first == 0) {
+      EXPECT_FALSE(u.reached_minimum);
+      EXPECT_GT(u.rms_px, 5 * r.rms_px);  // 8.24 px against 0.94
+      EXPECT_GT(std::abs(u.params[0] - r.camera.fx()), 100.0);
+      EXPECT_NE(u.note.find("would not have converged"), std::string::npos) << u.note;
+    } else {
+      EXPECT_TRUE(u.reached_minimum) << u.note;
+      EXPECT_NEAR(u.rms_px, r.rms_px, 1e-3 * r.rms_px);
+    }
+  }
+  o.unseeded_opencv_max_views = 15;
+  o.compute_uncertainty = false;
+  const CalibrationResult all = Calibrate(o, f.board, f.observations, f.size);
+  EXPECT_FALSE(all.unseeded_opencv.run);
+  EXPECT_NE(all.unseeded_opencv.note.find("not tried"), std::string::npos);
+  // Off by default: nothing runs, nothing is reported.
+  o.check_unseeded_opencv = false;
+  EXPECT_TRUE(Calibrate(o, f.board, f.observations, f.size).unseeded_opencv.note.empty());
+}
+
+// The start's stages on few views of a strongly distorted wide lens (the first 10 and 20 of the
+// same corners): the pinhole alone fits them to 60-90 px, so a stage that frees the focal lengths
+// or the principal point before the distortion walks them off (fx 5 px, cx 4019 px before the
+// stages began with the poses alone). Each subset reaches a minimum no OpenCV run does better on.
+TEST(CalibrationStart, ConvergesOnFewViewsOfAWideLens) {
+  CIRCLEMETRY_REQUIRE_DATASETS(data);
+  const std::string path = FigueroaCornersPath(data);
+  if (!fs::exists(path)) GTEST_SKIP() << path << " absent";
+  Figueroa f;
+  ASSERT_TRUE(ReadFigueroa(path, &f)) << path;
+  for (int count : {10, 12, 20}) {
+    const std::vector<ViewObservations> views(f.observations.begin(),
+                                              f.observations.begin() + count);
+    CalibrationOptions o;
+    o.method = CalibrationMethod::kZhang;
+    o.lens_model = LensModelId::kOpenCV8;
+    o.check_unseeded_opencv = true;
+    o.compute_uncertainty = false;
+    const CalibrationResult r = Calibrate(o, f.board, views, f.size);
+    ASSERT_TRUE(r.ok()) << count << " views: " << r.message;
+    std::cout << count << " views: start rms " << r.start_rms_px << ", zhang rms " << r.rms_px
+              << " px, fx " << r.camera.fx() << "; " << r.unseeded_opencv.note << "\n";
+    EXPECT_LT(r.rms_px, 1.2) << count;  // the corners fit to ~1 px, as on all 186 views
+    EXPECT_NEAR(r.camera.fx(), kMinimumFx, 30.0) << count;
+    EXPECT_NEAR(r.start_rms_px, r.rms_px, 1e-3 * r.rms_px) << count;
+    EXPECT_LE(r.rms_px, r.unseeded_opencv.rms_px * (1 + 1e-6)) << count;
+  }
+}
+
 }  // namespace
 }  // namespace circlemetry

@@ -45,7 +45,8 @@ def test_every_public_function_and_class_has_an_example() -> None:
                      "LensModel", "BoardViewTruth", "Calibration", "CalibrationIteration",
                      "CalibrationResult", "CalibrationUncertainty", "CalibrationView",
                      "CircleObservation", "Detection", "GearFrameTruth", "GearMeasurement",
-                     "GearResult", "LinkTrackerResult", "LinkedTarget", "ProjectionUncertainty"}
+                     "GearResult", "LinkTrackerResult", "LinkedTarget", "ProjectionUncertainty",
+                     "UnseededOpenCvRun"}
     missing = [m for m in missing if m not in returned_only]
     assert not missing, f"no example in the docstring of: {missing}"
 

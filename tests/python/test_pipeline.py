@@ -48,12 +48,20 @@ def test_exact_and_iterate_remove_the_eccentricity_bias(quarter_camera: cm.Camer
     # methods.
     assert np.max(np.abs(zhang.camera.params[:4] - truth[:4])) > 10 * np.max(
         np.abs(calib.camera.params[:4] - truth[:4]))
+    # calibrate() also asks whether OpenCV alone (its own start) reaches zhang's minimum: on this
+    # mild lens it does; the other methods carry no such run.
+    alone = zhang.unseeded_opencv
+    assert alone.run and alone.reached_minimum, alone.note
+    assert alone.rms_px == pytest.approx(zhang.rms_px, rel=1e-3, abs=1e-4)
+    assert alone.params.shape == truth.shape and "reaches the same minimum" in alone.note
+    assert not calib.result.unseeded_opencv.run and calib.result.unseeded_opencv.note == ""
     assert calib.camera == calib.result.camera and calib.result.method == "exact"
     assert len(calib.result.views) == 12 and all(v.used for v in calib.result.views)
     assert calib.result.views[0].residual_px.shape == (BOARD.num_circles, 2)
     d = calib.to_dict()
     json.dumps(d)
     assert d["comparison"]["zhang"]["method"] == "zhang"
+    assert d["comparison"]["zhang"]["unseeded_opencv"]["reached_minimum"] is True
 
 
 def test_calibration_uncertainty_and_saving(quarter_camera: cm.Camera, tmp_path: pathlib.Path,

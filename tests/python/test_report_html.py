@@ -101,6 +101,10 @@ def test_the_page_names_its_numbers(report: pathlib.Path) -> None:
     cells = re.findall(r"<td[^>]*>([^<]*)</td>", fx_row.group(1))
     assert float(cells[0]) == pytest.approx(camera["K"][0][0], abs=1e-4)
     assert "<th>zhang</th>" in table.group(0)
+    # ... and says whether OpenCV alone (its own start) would have reached Zhang's minimum.
+    alone = re.search(r'<p id="unseeded-opencv"[^>]*>(.*?)</p>', page, re.S)
+    assert alone is not None and alone.group(1).startswith("zhang: OpenCV alone"), page[-3000:]
+    assert "reaches the same minimum" in alone.group(1) or "would not have" in alone.group(1)
     # Every warning says why and what to do.
     warnings = re.findall(r'<li class="warning" data-kind="([^"]+)"[^>]*>(.*?)</li>', page, re.S)
     assert warnings or 'id="no-warnings"' in page

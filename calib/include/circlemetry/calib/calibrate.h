@@ -123,6 +123,14 @@ struct CalibrationOptions {
   // (cv::calibrateCamera) has no such model and ignores it.
   bool estimate_board_warp = false;
 
+  // kZhang: also run cv::calibrateCamera as a user would without our start (its own closed-form
+  // initialisation and its default stopping rule, 30 iterations), and say whether it reaches the
+  // minimum the seeded solve finds (CalibrationResult::unseeded_opencv). On wide, strongly
+  // distorted lenses it can stop far from it. OpenCV's solver is dense over all poses, so views
+  // beyond `unseeded_opencv_max_views` are not tried (the note says so).
+  bool check_unseeded_opencv = false;
+  int unseeded_opencv_max_views = 60;
+
   // Called with one line of progress per stage/iteration (e.g. to print on stderr); may be empty.
   std::function<void(const std::string&)> progress;
 
@@ -170,6 +178,19 @@ struct ViewResult {
   std::vector<CircleResidual> circles;
 };
 
+// CalibrationOptions::check_unseeded_opencv: what cv::calibrateCamera alone gives on the same
+// observations, against the minimum of its objective that kZhang reports.
+struct UnseededOpenCvRun {
+  bool run = false;  // false: not asked for, or not tried (`note` says why)
+  bool reached_minimum =
+      false;            // RMS within 0.1 % (+1e-4 px) and fx, fy, cx, cy within 1σ of the minimum
+  double rms_px = 0.0;  // OpenCV's RMS where it stopped
+  std::vector<double> params;  // where it stopped, in the lens model's params order
+  double time_s = 0.0;
+  // One sentence for a report: how far from the minimum it stopped, or why it was not tried.
+  std::string note;
+};
+
 // kIterate: one record per outer iteration (0 = the start, docs/calibration.md "The start").
 struct IterationRecord {
   int iteration = 0;
@@ -206,6 +227,8 @@ struct CalibrationResult {
   bool board_warp_estimated = false;
   Eigen::Vector2d board_warp_mm{0, 0};
   Eigen::Vector2d board_warp_stddev_mm{0, 0};
+
+  UnseededOpenCvRun unseeded_opencv;  // kZhang with CalibrationOptions::check_unseeded_opencv
 
   bool ok() const { return status == CalibrationStatus::kOk; }
   int views_used() const;

@@ -29,7 +29,9 @@ std::string FormatCalibrationComparison(const std::vector<CalibrationResult>& re
 
 // report.json: {"format": "circlemetry.calibration_report/1", "results": [per method: camera,
 // params by name, stddev, rms_px, status, history, uncertainty incl. projection, views with
-// per-circle observed/predicted/residual/eccentricity], "differences_from_first": {...},
+// per-circle observed/predicted/residual/eccentricity, and for a zhang result run with
+// check_unseeded_opencv its "unseeded_opencv" {run, reached_minimum, rms_px, params, time_s,
+// note}], "differences_from_first": {...},
 // "detection": [per view]}.
 std::string CalibrationReportJson(const std::vector<CalibrationResult>& results,
                                   const std::vector<ViewDetectionRecord>& detection);
