@@ -40,7 +40,9 @@ int Main(int argc, char** argv) {
       "calibrates with --method: zhang (cv::calibrateCamera on the centres; biased by the circles' "
       "eccentricity), iterate (the paper's compensation loop), exact (one bundle adjustment whose "
       "measurement is the centre of each circle's distorted image) or mrcal (libmrcal). Prints a "
-      "side-by-side table with every --compare method, writes camera.json atomically (never a "
+      "side-by-side table with every --compare method (zhang is solved to its minimum from our "
+      "start, and the table says whether cv::calibrateCamera alone would have got there), writes "
+      "camera.json atomically (never a "
       "partial file), and beside it OpenCV YAML (<out>.yml) and mrcal (<out>.cameramodel) exports "
       "unless --no-export. --report-html DIR adds a self-contained DIR/report.html (figures and "
       "warnings for judging the calibration). See docs/calibration.md.");

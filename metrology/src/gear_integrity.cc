@@ -273,8 +273,14 @@ GearIntegrity AssessGearIntegrity(const GearIntegrityInput& in, const GearIntegr
   // About a wrong centre the angles carry a once-per-turn modulation of amplitude A ≈ z·d/r that
   // spreads the coherence over z ± n as |J_n(A)|; that spread is symmetric, so a count one off
   // never wins there by the margin, while on the right plane it drifts a full pitch per turn.
+  // On a short arc even the right count cannot beat its neighbours by much: with the tooth centres
+  // θ_k exactly z-periodic, C(z + n) ≈ |mean exp(i n θ_k)| =: Ā_n (0 over a whole turn, 0.7–0.8
+  // over 160°), so the best ratio the arc can show is 1/Ā_n. The margin asked against z + n is then
+  // half of that excess, up to teeth_neighbour_margin: a count one off (then C(z) ≈ Ā·C(true))
+  // still loses outright, and over a whole turn the margin is the full one.
   {
     double best_score = -1, worst_ratio = 0, worst_at_z = 0, worst_neighbour = 0;
+    double worst_margin = o.teeth_neighbour_margin;
     int worst_neighbour_z = z;
     double psi_measured = 0.0;
     for (size_t k = 0; k < in.candidates.size(); ++k) {
@@ -282,22 +288,35 @@ GearIntegrity AssessGearIntegrity(const GearIntegrityInput& in, const GearIntegr
           k == 0 ? phi : AnglesOnPlane(in.candidates[k], in.K, in.used_ideal);
       const int sense = PlaneOrientation(f, in.used_ideal, in.ellipse_ideal.center());
       const ToothPhaseFit at_z = FitToothPhase(f, in.used_side, z, sense);
-      double neighbour = 0.0;
+      std::complex<double> arc1 = 0, arc2 = 0;
+      for (size_t i = 0; i < f.size(); ++i) {
+        const double theta = f[i] + sense * in.used_side[i] * at_z.half_angle_rad;
+        arc1 += std::polar(1.0, theta);
+        arc2 += std::polar(1.0, 2 * theta);
+      }
+      const double n = std::max<double>(1, f.size());
+      const double arc[3] = {0.0, std::abs(arc1) / n, std::abs(arc2) / n};
+      // The neighbour that comes closest to its margin decides.
+      double neighbour = 0.0, margin = o.teeth_neighbour_margin, ratio = 1e9;
       int neighbour_z = z;
       for (int dz : {-2, -1, 1, 2}) {
         if (z + dz < 6) continue;
         const double c = FitToothPhase(f, in.used_side, z + dz, sense).coherence;
-        if (c > neighbour) {
+        const double a = std::max(arc[std::abs(dz)], 1e-9);
+        const double m = std::min(o.teeth_neighbour_margin, 1.0 + 0.5 * (1.0 / a - 1.0));
+        const double r = c > 0 ? at_z.coherence / c : 1e9;
+        if (r / m < ratio / margin) {
+          ratio = r;
+          margin = m;
           neighbour = c;
           neighbour_z = z + dz;
         }
       }
-      const double ratio = neighbour > 0 ? at_z.coherence / neighbour : 1e9;
-      const double score =
-          std::min(ratio / o.teeth_neighbour_margin, at_z.coherence / o.min_teeth_coherence);
+      const double score = std::min(ratio / margin, at_z.coherence / o.min_teeth_coherence);
       if (score > best_score) {
         best_score = score;
         worst_ratio = ratio;
+        worst_margin = margin;
         worst_at_z = at_z.coherence;
         worst_neighbour = neighbour;
         worst_neighbour_z = neighbour_z;
@@ -309,7 +328,7 @@ GearIntegrity AssessGearIntegrity(const GearIntegrityInput& in, const GearIntegr
     out.neighbour_coherence = worst_neighbour;
     out.tip_half_angle_rad = psi_measured;
     IntegrityCheck c{"teeth_count",
-                     worst_at_z >= o.min_teeth_coherence && worst_ratio >= o.teeth_neighbour_margin,
+                     worst_at_z >= o.min_teeth_coherence && worst_ratio >= worst_margin,
                      true,
                      worst_at_z,
                      o.min_teeth_coherence,
@@ -317,9 +336,9 @@ GearIntegrity AssessGearIntegrity(const GearIntegrityInput& in, const GearIntegr
     c.detail = "gear spec does not match the image: the tip corners repeat with coherence " +
                Fmt("%.2f", worst_at_z) + " at the spec's " + std::to_string(z) + " teeth and " +
                Fmt("%.2f", worst_neighbour) + " at " + std::to_string(worst_neighbour_z) +
-               " (need >= " +
-               Fmt("%.2f and %.2fx the best neighbouring count)", o.min_teeth_coherence,
-                   o.teeth_neighbour_margin);
+               " (need >= " + Fmt("%.2f", o.min_teeth_coherence) + " and " +
+               Fmt("%.2fx", worst_margin) + " that count, what the corners' arc allows of " +
+               Fmt("%.2fx)", o.teeth_neighbour_margin);
     add(c);
   }
   {

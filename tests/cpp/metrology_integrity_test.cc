@@ -72,6 +72,61 @@ TEST(GearIntegrity, CoverageAndResidualStructure) {
   EXPECT_GT(Lag1Autocorrelation(smooth), 0.95);
 }
 
+// The teeth_count check alone on exact corners of a fronto-parallel 116-tooth gear, seen over a
+// whole turn and over one 120° arc. Over the arc even the right count cannot beat z ± 1 by the full
+// margin (C(z ± 1) ≈ |sinc 60°| = 0.83, so at best 1.21×): the margin asked follows the arc, and a
+// spec one tooth off still loses outright (its coherence is the arc's 0.83 against 1).
+TEST(GearIntegrity, TheToothCountMarginFollowsTheArcTheCornersCover) {
+  GearSpec gear;
+  const Eigen::Matrix3d K = (Eigen::Matrix3d() << 7000, 0, 1152, 0, 7000, 875, 0, 0, 1).finished();
+  CirclePose pose;
+  pose.center_mm = Eigen::Vector3d(0, 0, 800);
+  pose.normal = Eigen::Vector3d::UnitZ();
+  const Eigen::Vector3d e1 = pose.normal.unitOrthogonal(), e2 = pose.normal.cross(e1);
+  auto assess = [&](double from, double to, int spec_teeth) {
+    std::vector<double> phi;
+    std::vector<int> side;
+    ToothCorners(116, gear.TipHalfAngle(), 0.3, from, to, &phi, &side);
+    GearSpec spec = gear;
+    spec.teeth = spec_teeth;
+    GearIntegrityInput in;
+    in.gear = &spec;
+    in.K = K;
+    in.candidates = {pose};
+    for (double f : phi) {
+      const Eigen::Vector3d X =
+          pose.center_mm + gear.addendum_radius_mm() * (std::cos(f) * e1 + std::sin(f) * e2);
+      in.used_ideal.push_back((K * X).hnormalized());
+    }
+    in.used_side = side;
+    in.used_residual_px.assign(phi.size(), 0.0);
+    in.ellipse_ideal.cx = K(0, 2);
+    in.ellipse_ideal.cy = K(1, 2);
+    in.ellipse_ideal.a = in.ellipse_ideal.b = 7000 * gear.addendum_radius_mm() / 800;
+    in.blur_px = 0.5;
+    in.contrast_to_noise = 100;
+    const GearIntegrity g = AssessGearIntegrity(in, GearIntegrityOptions{});
+    for (const IntegrityCheck& c : g.checks)
+      if (c.name == "teeth_count") return c;
+    ADD_FAILURE() << "no teeth_count check";
+    return IntegrityCheck{};
+  };
+  // A whole turn: the full margin, and both neighbours refused.
+  EXPECT_TRUE(assess(-kPi, kPi, 116).passed) << assess(-kPi, kPi, 116).detail;
+  for (int wrong : {115, 117}) {
+    const IntegrityCheck c = assess(-kPi, kPi, wrong);
+    EXPECT_FALSE(c.passed) << wrong;
+    EXPECT_NE(c.detail.find("1.25x that count"), std::string::npos) << c.detail;
+  }
+  // 120°: the right count passes (the old fixed 1.25 refused it), one off is still refused.
+  const IntegrityCheck right = assess(-60 * kDeg, 60 * kDeg, 116);
+  EXPECT_TRUE(right.passed) << right.detail;
+  for (int wrong : {114, 115, 117, 118}) {
+    const IntegrityCheck c = assess(-60 * kDeg, 60 * kDeg, wrong);
+    EXPECT_FALSE(c.passed) << wrong << ": " << c.detail;
+  }
+}
+
 // 1/4-scale frames of the paper's gear (a 44 px tooth pitch), 4° tilt, with a fixture prior.
 struct QuarterScene {
   Camera camera = synth::PresetCamera(synth::CameraPreset::kPaperMildQuarter);

@@ -45,9 +45,12 @@ namespace circlemetry {
 struct GearIntegrityOptions {
   double max_uncovered_arc_deg = 215.0;  // used corners spanning less than 145° are not enough
   double min_teeth_coherence = 0.5;
-  double teeth_neighbour_margin = 1.25;  // C(z) ≥ margin · max C(z ± 1, z ± 2)
-  double max_tip_land_mismatch = 0.15;   // |measured / spec − 1| of the tip land, reported beyond
-  double max_blur_px = 3.5;              // measured Gaussian edge spread σ
+  // C(z) ≥ margin · C(z ± n), n = 1, 2; on a short arc, where even the right count cannot show
+  // that, half of what the arc allows (1 + (1/Ā_n − 1)/2, Ā_n = |mean exp(i n θ)| of the tooth
+  // centres θ).
+  double teeth_neighbour_margin = 1.25;
+  double max_tip_land_mismatch = 0.15;  // |measured / spec − 1| of the tip land, reported beyond
+  double max_blur_px = 3.5;             // measured Gaussian edge spread σ
   // The edge fits need the tip land clear of both corners' blur: σ ≤ tip land (px) / this.
   double min_land_per_blur = 7.0;
   double min_contrast_to_noise = 8.0;  // edge contrast / grey-level residual RMS of the edge fits
