@@ -19,12 +19,22 @@ namespace {
 
 namespace fs = std::filesystem;
 
-// Unit weights: the flat minimum below is that of the unweighted problem (calib_figueroa_test.cc
-// solves the weighted one).
-bool ReadFigueroa(const std::string& path, FigueroaCorners* out) {
-  return ReadFigueroa(path, FigueroaWeights::kUnit, out);
-}
-using Figueroa = FigueroaCorners;
+// The corners with unit weights: the flat minimum below is that of the unweighted problem
+// (calib_figueroa_test.cc solves the weighted one). Skips when the dataset is absent.
+class CalibrationStart : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    CIRCLEMETRY_REQUIRE_DATASETS(data);
+    const std::string path = FigueroaCornersPath(data);
+    if (!fs::exists(path)) GTEST_SKIP() << path << " absent";
+    ASSERT_TRUE(ReadFigueroa(path, FigueroaWeights::kUnit, &f)) << path;
+  }
+  // The views [first, first + count) as the input of Calibrate.
+  std::vector<ViewObservations> Views(int first, int count) const {
+    return {f.observations.begin() + first, f.observations.begin() + first + count};
+  }
+  FigueroaCorners f;
+};
 
 // The minimum of this problem (unit weights, flat board, opencv8), from the dataset's README and
 // reproduced by our mrcal method (docs/calibration.md "mrcal's figueroa corners"):
@@ -35,12 +45,7 @@ constexpr double kMinimumFy = 2075.2434;
 constexpr double kMinimumCx = 3002.9229;
 constexpr double kMinimumCy = 1995.9425;
 
-TEST(CalibrationStart, ConvergesOnMrcalsFigueroaCorners) {
-  CIRCLEMETRY_REQUIRE_DATASETS(data);
-  const std::string path = FigueroaCornersPath(data);
-  if (!fs::exists(path)) GTEST_SKIP() << path << " absent";
-  Figueroa f;
-  ASSERT_TRUE(ReadFigueroa(path, &f)) << path;
+TEST_F(CalibrationStart, ConvergesOnMrcalsFigueroaCorners) {
   ASSERT_EQ(f.views.size(), 186u);
   ASSERT_EQ(f.points, 18597);
 
@@ -69,12 +74,7 @@ TEST(CalibrationStart, ConvergesOnMrcalsFigueroaCorners) {
 // zhang, iterate and exact end to end on the same corners (the 1 µm "circles" have no
 // eccentricity, so all three fit OpenCV's objective): each reaches the minimum within seconds —
 // zhang is cv::calibrateCamera itself, seeded from the start.
-TEST(CalibrationStart, EveryMethodReachesTheMinimumOnFigueroa) {
-  CIRCLEMETRY_REQUIRE_DATASETS(data);
-  const std::string path = FigueroaCornersPath(data);
-  if (!fs::exists(path)) GTEST_SKIP() << path << " absent";
-  Figueroa f;
-  ASSERT_TRUE(ReadFigueroa(path, &f)) << path;
+TEST_F(CalibrationStart, EveryMethodReachesTheMinimumOnFigueroa) {
   for (auto m :
        {CalibrationMethod::kZhang, CalibrationMethod::kIterate, CalibrationMethod::kExact}) {
     CalibrationOptions o;
@@ -99,21 +99,15 @@ TEST(CalibrationStart, EveryMethodReachesTheMinimumOnFigueroa) {
 
 // OpenCV alone on subsets of the same corners: from its own start (no guess, its default 30
 // iterations) the first ten views stop far from the minimum that zhang, seeded from ours, reaches,
-// and the result says so; fifteen later views get there. The 186-view run is not tried past the
-// view limit, and says why.
-TEST(UnseededOpenCv, SaysWhetherOpenCvAloneReachesZhangsMinimum) {
-  CIRCLEMETRY_REQUIRE_DATASETS(data);
-  const std::string path = FigueroaCornersPath(data);
-  if (!fs::exists(path)) GTEST_SKIP() << path << " absent";
-  Figueroa f;
-  ASSERT_TRUE(ReadFigueroa(path, &f)) << path;
+// and the result says so; fifteen later views get there. Past the view limit it is not tried,
+// and the note says why.
+TEST_F(CalibrationStart, UnseededOpenCvSaysWhetherItReachesZhangsMinimum) {
   CalibrationOptions o;
   o.method = CalibrationMethod::kZhang;
   o.lens_model = LensModelId::kOpenCV8;
   o.check_unseeded_opencv = true;
   for (const auto& [first, count] : std::vector<std::pair<int, int>>{{0, 10}, {100, 15}}) {
-    const std::vector<ViewObservations> views(f.observations.begin() + first,
-                                              f.observations.begin() + first + count);
+    const std::vector<ViewObservations> views = Views(first, count);
     const CalibrationResult r = Calibrate(o, f.board, views, f.size);
     ASSERT_TRUE(r.ok()) << count << " views from " << first << ": " << r.message;
     const UnseededOpenCvRun& u = r.unseeded_opencv;
@@ -133,27 +127,22 @@ TEST(UnseededOpenCv, SaysWhetherOpenCvAloneReachesZhangsMinimum) {
   }
   o.unseeded_opencv_max_views = 15;
   o.compute_uncertainty = false;
-  const CalibrationResult all = Calibrate(o, f.board, f.observations, f.size);
-  EXPECT_FALSE(all.unseeded_opencv.run);
-  EXPECT_NE(all.unseeded_opencv.note.find("not tried"), std::string::npos);
+  const CalibrationResult more = Calibrate(o, f.board, Views(0, 20), f.size);
+  EXPECT_FALSE(more.unseeded_opencv.run);
+  EXPECT_NE(more.unseeded_opencv.note.find("not tried: 20 views"), std::string::npos)
+      << more.unseeded_opencv.note;
   // Off by default: nothing runs, nothing is reported.
   o.check_unseeded_opencv = false;
-  EXPECT_TRUE(Calibrate(o, f.board, f.observations, f.size).unseeded_opencv.note.empty());
+  EXPECT_TRUE(Calibrate(o, f.board, Views(100, 15), f.size).unseeded_opencv.note.empty());
 }
 
 // The start's stages on few views of a strongly distorted wide lens (the first 10 and 20 of the
 // same corners): the pinhole alone fits them to 60-90 px, so a stage that frees the focal lengths
 // or the principal point before the distortion walks them off (fx 5 px, cx 4019 px before the
 // stages began with the poses alone). Each subset reaches a minimum no OpenCV run does better on.
-TEST(CalibrationStart, ConvergesOnFewViewsOfAWideLens) {
-  CIRCLEMETRY_REQUIRE_DATASETS(data);
-  const std::string path = FigueroaCornersPath(data);
-  if (!fs::exists(path)) GTEST_SKIP() << path << " absent";
-  Figueroa f;
-  ASSERT_TRUE(ReadFigueroa(path, &f)) << path;
+TEST_F(CalibrationStart, ConvergesOnFewViewsOfAWideLens) {
   for (int count : {10, 12, 20}) {
-    const std::vector<ViewObservations> views(f.observations.begin(),
-                                              f.observations.begin() + count);
+    const std::vector<ViewObservations> views = Views(0, count);
     CalibrationOptions o;
     o.method = CalibrationMethod::kZhang;
     o.lens_model = LensModelId::kOpenCV8;
