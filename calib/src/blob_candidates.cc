@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstdint>
 #include <opencv2/imgproc.hpp>
 
 #include "circlemetry/core/option_checks.h"
@@ -26,9 +27,9 @@ struct BlobGroup {
 
 // Offsets inside a block of `factor` source pixels that are averaged into one reduced pixel. Their
 // mean is exactly (factor − 1)/2, so that the reduced pixel sits at u_full = (u_s + 0.5)·f − 0.5 as
-// for a full box average. Beyond 4 only 3–4 evenly spread taps are read: the reduction reads a
-// third of the rows of a 64-Mpx frame instead of all of them (the image is memory-bound there), and
-// the candidates only need blobs, not the noise reduction of a full box.
+// for a full box average. Beyond 4 only 3–4 evenly spread columns of a block are read, in two of
+// its rows (RowTaps): the image is memory-bound there, and the candidates only need blobs, not the
+// noise reduction of a full box.
 std::vector<int> BlockTaps(int factor) {
   if (factor <= 4) {
     std::vector<int> all(factor);
@@ -46,30 +47,52 @@ std::vector<int> BlockTaps(int factor) {
           (mid2 + (2 * outer - 1)) / 2};
 }
 
+// The rows read of each block: beyond 4, two of BlockTaps' offsets, symmetric about the centre like
+// all of them. A row read costs a whole row of cache lines while the column taps within it are
+// nearly free, so this halves what the reduction reads (one row in 9 of a 64-Mpx frame at 1/18);
+// the 6–8 taps left per block still average the noise far below the blobs' contrast. On the
+// 9216×7000 view of bench_calib_speed (4 rows before) the refined centres moved by < 2e-6 px.
+std::vector<int> RowTaps(int factor) {
+  const std::vector<int> t = BlockTaps(factor);
+  if (factor <= 4) return t;
+  if (t.size() == 4) return {t[1], t[2]};
+  return {t[0], t[2]};
+}
+
 template <typename Pixel>
 void SparseBoxReduce(const cv::Mat& gray, int factor, cv::Mat* out) {
   const std::vector<int> taps = BlockTaps(factor);
+  const std::vector<int> row_taps = RowTaps(factor);
   const int n = taps.size();
   const int rows = gray.rows / factor, cols = gray.cols / factor;
   out->create(rows, cols, CV_32F);
-  const float inv = 1.0f / (n * n);
+  const float inv = 1.0f / (n * row_taps.size());
   // Rows in bands of 16: one pool index per band keeps the hand-out cost below the work.
   constexpr int kBand = 16;
+  // Integer sums (at most 16 taps of 16 bits) are exact and need no conversion per tap.
   ParallelFor(0, (rows + kBand - 1) / kBand, [&](int band) {
-    std::vector<float> acc(cols);
+    std::vector<int32_t> acc(cols);
     for (int y = band * kBand; y < std::min(rows, (band + 1) * kBand); ++y) {
-      std::fill(acc.begin(), acc.end(), 0.0f);
-      for (int ty : taps) {
+      std::fill(acc.begin(), acc.end(), 0);
+      for (int ty : row_taps) {
         const Pixel* src = gray.ptr<Pixel>(y * factor + ty);
+        if (n == 4) {  // the usual case (even factors, and 4): taps held in registers
+          const int t0 = taps[0], t1 = taps[1], t2 = taps[2], t3 = taps[3];
+          for (int x = 0; x < cols; ++x) {
+            const Pixel* block = src + x * factor;
+            acc[x] += int32_t(block[t0]) + block[t1] + block[t2] + block[t3];
+          }
+          continue;
+        }
         for (int x = 0; x < cols; ++x) {
           const Pixel* block = src + x * factor;
-          float sum = 0;
+          int32_t sum = 0;
           for (int tx : taps) sum += block[tx];
           acc[x] += sum;
         }
       }
       float* dst = out->ptr<float>(y);
-      for (int x = 0; x < cols; ++x) dst[x] = acc[x] * inv;
+      for (int x = 0; x < cols; ++x) dst[x] = float(acc[x]) * inv;
     }
   });
 }

@@ -110,6 +110,7 @@ CircleEdgeResult Refine(const cv::Mat& img, const EllipseParams& initial,
   double half_window = opt.initial_half_window_px > 0 ? opt.initial_half_window_px
                                                       : std::max(opt.min_half_window_px, 0.2 * e.b);
   std::vector<double> buf;
+  Patch<Pixel> patch;
   bool dark_circle = true;
   double model_sigma = 0;  // edge width of the neighbour model; none before the first pass
   const int passes = std::max(1, opt.passes);
@@ -146,9 +147,14 @@ CircleEdgeResult Refine(const cv::Mat& img, const EllipseParams& initial,
     // Every sample lies within a + max(w_in, w_out) of the centre (+1 for the bilinear neighbour);
     // with neighbours, the background is also read as far out as `outer`.
     const int reach = int(std::ceil(e.a + std::max(w_in, per_ray ? outer : w_out))) + 2;
-    const Patch<Pixel> patch(
-        img, cv::Rect(int(std::floor(e.cx)) - reach, int(std::floor(e.cy)) - reach, 2 * reach + 1,
-                      2 * reach + 1));
+    // The first pass's wide window usually holds the later ones: its copy is reused (every
+    // sample lies within `reach` either way, so the values and the failures are the same), which
+    // saves copying the same pixels again.
+    const cv::Rect square = cv::Rect(int(std::floor(e.cx)) - reach, int(std::floor(e.cy)) - reach,
+                                     2 * reach + 1, 2 * reach + 1) &
+                            cv::Rect(0, 0, img.cols, img.rows);
+    const cv::Rect held(patch.x0, patch.y0, patch.pixels.cols, patch.pixels.rows);
+    if (pass == 0 || (square & held) != square) patch = Patch<Pixel>(img, square);
     std::vector<EdgeSample> samples;
     samples.reserve(rays);
     // Per ray: index into `samples` of a free profile, or into `truncated` (as −1 − index).

@@ -8,9 +8,14 @@
 #include <Eigen/Core>
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <limits>
 #include <opencv2/core.hpp>
 #include <vector>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 #include "circlemetry/core/conic.h"
 #include "circlemetry/core/robust_statistics.h"
@@ -26,6 +31,7 @@ struct Patch {
   cv::Mat pixels;
   int x0 = 0, y0 = 0;  // image coordinates of pixels(0, 0)
 
+  Patch() = default;
   Patch(const cv::Mat& img, const cv::Rect& want) {
     const cv::Rect r = want & cv::Rect(0, 0, img.cols, img.rows);
     x0 = r.x;
@@ -44,6 +50,104 @@ struct Patch {
     const double top = r0[0] + tx * (double(r0[1]) - r0[0]);
     const double bottom = r1[0] + tx * (double(r1[1]) - r1[0]);
     *value = top + ty * (bottom - top);
+    return true;
+  }
+  // v[j] = Sample(p + (j − j0)·step·n) for j < m, bit for bit, or false if any sample would fail.
+  // This is the hot loop of the whole detector (one call per profile): the rounded positions are
+  // monotonic in j, so the two ends bound all of them and the per-sample bounds checks go; in patch
+  // coordinates every position is ≥ 0, so truncation is the floor (which SSE2 has no instruction
+  // for), and x − x0 is exact, so the weights are the same as Sample()'s. Two samples at a time
+  // in SSE2 lanes: the same IEEE operations in the same order, so still bit for bit. Also returns
+  // Σ v[j] and Σ (j − j0)·v[j], all MeasureProfile needs beyond the plateaus, while they are in
+  // registers.
+  bool SampleLine(const Eigen::Vector2d& p, const Eigen::Vector2d& n, int j0, double step, int m,
+                  double* v, double* sum, double* sum_j) const {
+    const double px = p.x(), py = p.y(), nx = n.x(), ny = n.y();
+    const double fx0 = x0, fy0 = y0;
+    const auto inside = [&](int j) {
+      const double s = (j - j0) * step;
+      const double xl = px + s * nx - fx0, yl = py + s * ny - fy0;
+      return xl >= 0 && yl >= 0 && xl < pixels.cols - 1 && yl < pixels.rows - 1;
+    };
+    if (m <= 0 || !inside(0) || !inside(m - 1)) return false;
+    const Pixel* base = pixels.ptr<Pixel>(0);
+    const size_t stride = pixels.step1();
+    int j = 0;
+    double s0 = 0, s1 = 0;
+#if defined(__SSE2__)
+    const __m128d vpx = _mm_set1_pd(px), vpy = _mm_set1_pd(py), vnx = _mm_set1_pd(nx),
+                  vny = _mm_set1_pd(ny), vstep = _mm_set1_pd(step), vx0 = _mm_set1_pd(fx0),
+                  vy0 = _mm_set1_pd(fy0), vstride = _mm_set1_pd(double(stride));
+    const __m128i zero = _mm_setzero_si128();
+    __m128d jj = _mm_set_pd(1 - j0, -j0);
+    const __m128d two = _mm_set1_pd(2.0);
+    __m128d acc0 = _mm_setzero_pd(), acc1 = _mm_setzero_pd();
+    for (; j + 1 < m; j += 2, jj = _mm_add_pd(jj, two)) {
+      const __m128d s = _mm_mul_pd(jj, vstep);
+      const __m128d xl = _mm_sub_pd(_mm_add_pd(vpx, _mm_mul_pd(s, vnx)), vx0);
+      const __m128d yl = _mm_sub_pd(_mm_add_pd(vpy, _mm_mul_pd(s, vny)), vy0);
+      const __m128d fx = _mm_cvtepi32_pd(_mm_cvttpd_epi32(xl));
+      const __m128d fy = _mm_cvtepi32_pd(_mm_cvttpd_epi32(yl));
+      const __m128d tx = _mm_sub_pd(xl, fx), ty = _mm_sub_pd(yl, fy);
+      // Offsets of the two neighbourhoods, exact in doubles (integers far below 2^31).
+      const __m128i at = _mm_cvttpd_epi32(_mm_add_pd(_mm_mul_pd(fy, vstride), fx));
+      const Pixel* a = base + _mm_cvtsi128_si32(at);
+      const Pixel* b = base + _mm_cvtsi128_si32(_mm_srli_si128(at, 4));
+      // 16-bit lanes: a00 a01 a10 a11 b00 b01 b10 b11 (row, column of the 2 × 2 neighbourhood).
+      __m128i w16;
+      if constexpr (sizeof(Pixel) == 1) {
+        uint16_t a0, a1, b0, b1;
+        std::memcpy(&a0, a, 2);
+        std::memcpy(&a1, a + stride, 2);
+        std::memcpy(&b0, b, 2);
+        std::memcpy(&b1, b + stride, 2);
+        __m128i bytes = _mm_cvtsi32_si128(a0);
+        bytes = _mm_insert_epi16(bytes, a1, 1);
+        bytes = _mm_insert_epi16(bytes, b0, 2);
+        bytes = _mm_insert_epi16(bytes, b1, 3);
+        w16 = _mm_unpacklo_epi8(bytes, zero);
+      } else {
+        int a0, a1, b0, b1;
+        std::memcpy(&a0, a, 4);
+        std::memcpy(&a1, a + stride, 4);
+        std::memcpy(&b0, b, 4);
+        std::memcpy(&b1, b + stride, 4);
+        w16 = _mm_unpacklo_epi64(_mm_unpacklo_epi32(_mm_cvtsi32_si128(a0), _mm_cvtsi32_si128(a1)),
+                                 _mm_unpacklo_epi32(_mm_cvtsi32_si128(b0), _mm_cvtsi32_si128(b1)));
+      }
+      const __m128i lo = _mm_unpacklo_epi16(w16, zero), hi = _mm_unpackhi_epi16(w16, zero);
+      const __m128i c0 = _mm_unpacklo_epi32(lo, hi);  // a00 b00 a01 b01
+      const __m128i c1 = _mm_unpackhi_epi32(lo, hi);  // a10 b10 a11 b11
+      const __m128d r00 = _mm_cvtepi32_pd(c0), r01 = _mm_cvtepi32_pd(_mm_srli_si128(c0, 8));
+      const __m128d r10 = _mm_cvtepi32_pd(c1), r11 = _mm_cvtepi32_pd(_mm_srli_si128(c1, 8));
+      const __m128d top = _mm_add_pd(r00, _mm_mul_pd(tx, _mm_sub_pd(r01, r00)));
+      const __m128d bottom = _mm_add_pd(r10, _mm_mul_pd(tx, _mm_sub_pd(r11, r10)));
+      const __m128d value = _mm_add_pd(top, _mm_mul_pd(ty, _mm_sub_pd(bottom, top)));
+      _mm_storeu_pd(v + j, value);
+      acc0 = _mm_add_pd(acc0, value);
+      acc1 = _mm_add_pd(acc1, _mm_mul_pd(jj, value));
+    }
+    double lanes[2];
+    _mm_storeu_pd(lanes, acc0);
+    s0 = lanes[0] + lanes[1];
+    _mm_storeu_pd(lanes, acc1);
+    s1 = lanes[0] + lanes[1];
+#endif
+    for (; j < m; ++j) {
+      const double s = (j - j0) * step;
+      const double xl = px + s * nx - fx0, yl = py + s * ny - fy0;
+      const int ix = int(xl), iy = int(yl);
+      const double tx = xl - ix, ty = yl - iy;
+      const Pixel* r0 = base + iy * stride + ix;
+      const Pixel* r1 = r0 + stride;
+      const double top = r0[0] + tx * (double(r0[1]) - r0[0]);
+      const double bottom = r1[0] + tx * (double(r1[1]) - r1[0]);
+      v[j] = top + ty * (bottom - top);
+      s0 += v[j];
+      s1 += (j - j0) * v[j];
+    }
+    *sum = s0;
+    *sum_j = s1;
     return true;
   }
 };
@@ -71,10 +175,8 @@ bool MeasureProfile(const Patch<Pixel>& img, const Eigen::Vector2d& p, const Eig
   const int m = m0 + m1 + 1;
   if (m < 8) return false;
   buf->resize(m);
-  for (int j = 0; j < m; ++j) {
-    const double s = (j - m0) * step;
-    if (!img.Sample(p.x() + s * n.x(), p.y() + s * n.y(), &(*buf)[j])) return false;
-  }
+  double sum_v, sum_jv;  // Σ v[j], Σ (j − m0)·v[j]
+  if (!img.SampleLine(p, n, m0, step, m, buf->data(), &sum_v, &sum_jv)) return false;
   const std::vector<double>& v = *buf;
   const int plateau = std::max(2, m / 8);
   double lin = 0, lout = 0;
@@ -87,18 +189,21 @@ bool MeasureProfile(const Patch<Pixel>& img, const Eigen::Vector2d& p, const Eig
   const double contrast = lout - lin;
   if (contrast == 0) return false;
   const double inv = 1.0 / contrast;
-  double integral = 0;
-  for (int j = 0; j < m; ++j) integral += (v[j] - lin) * inv;
-  integral -= 0.5 * ((v[0] - lin) * inv + (v[m - 1] - lin) * inv);
-  integral *= step;
+  // Trapezoid rule over the window for ∫ q ds, q = (v − lin) / contrast.
+  const double integral = ((sum_v - 0.5 * (v[0] + v[m - 1])) - (m - 1) * lin) * inv * step;
   const double s_begin = -m0 * step, s_end = m1 * step;
   const double e = s_end - integral;
   if (!(e > s_begin + step && e < s_end - step)) return false;
-  double var = 0;
-  for (int j = 0; j + 1 < m; ++j) {
-    const double s_mid = (j - m0 + 0.5) * step - e;
-    var += s_mid * s_mid * (v[j + 1] - v[j]) * inv;
-  }
+  // The step's width, Σ (u_j − e)²·D_j over the steps D_j = v[j+1] − v[j] at their midpoints
+  // u_j = w_j·step, w_j = j − m0 + ½, from the two sums the sampling loop kept (a second pass over
+  // the samples cost as much as the sampling): summed by parts, Σ w·D and Σ w²·D are end terms
+  // minus Σ v and 2 Σ (j − m0)·v over the interior samples.
+  const double v0 = v[0], vl = v[m - 1];
+  const double w0 = 0.5 - m0, wl = m - 1.5 - m0;
+  const double inner_v = sum_v - v0 - vl, inner_jv = sum_jv + m0 * v0 - (m - 1 - m0) * vl;
+  const double sum_wd = wl * vl - w0 * v0 - inner_v;
+  const double sum_wwd = wl * wl * vl - w0 * w0 * v0 - 2 * inner_jv;
+  const double var = (step * step * sum_wwd - 2 * e * step * sum_wd + e * e * (vl - v0)) * inv;
   out->point = p + e * n;
   out->contrast = contrast;
   out->spread = std::sqrt(std::max(0.0, var));

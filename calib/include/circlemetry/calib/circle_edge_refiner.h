@@ -31,11 +31,15 @@ struct CircleEdgeOptions {
   // The first of several passes only has to bring the edge into the later, narrow windows: it uses
   // this share of the rays and, where its window is wide (≥ 64 samples across, i.e. large coarse
   // reductions), up to this sample spacing. On full-size views that window is most of the cost.
-  double initial_ray_fraction = 0.125;
+  // (Circles below ≈ 240 px across get min_rays' 48 either way; on the 230-px circles of
+  // bench_calib_speed, 1/8 instead of 1/16 moved no centre by more than 2e-6 px.)
+  double initial_ray_fraction = 0.0625;
   double initial_step_px = 1.0;
   // Passes between the first and the last only re-centre the windows (their centring error enters
-  // the final edge points at a few % of itself), so they use this share of the rays.
-  double recentre_ray_fraction = 0.25;
+  // the final edge points at a few % of itself), so they use this share of the rays (below
+  // ≈ 240 px across min_rays' 48; on the 230-px circles of bench_calib_speed 1/4 instead of 1/16,
+  // 180 instead of 48 rays, moved the centres by 9e-6 px RMS, 3e-5 px at most).
+  double recentre_ray_fraction = 0.0625;
   double min_half_window_px = 2.5;
   // Circles whose semi-minor axis is below this (px) place every edge with the circle's median
   // inner and outer plateau levels instead of each profile's own: their windows' ends, a few
