@@ -11,8 +11,9 @@
 //           images + 0.02 px noise: every method, with mrcal's solve of the same observations as
 //           the reference (ratios), and cv::calibrateCamera alone (unseeded, 100 iterations: the
 //           start zhang / iterate / exact had before they got their own) timed beside the start
-//           they have now. Acceptance: exact ≤ 2× cv::calibrateCamera alone; issue 13's target
-//           (exact ≤ 1×, iterate ≤ 1.5× mrcal) is printed, not enforced.
+//           they have now. Wall and CPU time (all threads) per method, each as a ratio to mrcal's.
+//           Acceptance: exact ≤ 2× cv::calibrateCamera alone; issue 13's target (exact ≤ 1×,
+//           iterate ≤ 1.5× mrcal) is printed, not enforced.
 //
 //   bench_calib_speed [--part detect|solve|all] [--repeats 5] [--views 20]
 #include <algorithm>
@@ -221,18 +222,21 @@ bool SolveSpeed(int num_views, int repeats) {
   struct Row {
     std::string name;
     std::vector<double> times;
+    std::vector<double> cpu;  // process CPU time, all threads (steadier than wall under load)
     CalibrationResult last;
   };
   std::vector<Row> rows;
   for (auto m : {CalibrationMethod::kZhang, CalibrationMethod::kIterate, CalibrationMethod::kExact,
                  CalibrationMethod::kMrcal}) {
-    Row row{ToString(m), {}, {}};
+    Row row{ToString(m), {}, {}, {}};
     for (int r = 0; r < repeats; ++r) {
       CalibrationOptions o;
       o.method = m;
       o.compute_uncertainty = false;
       const auto t0 = Clock::now();
+      const double c0 = CpuMs();
       row.last = Calibrate(o, board, views, {truth.width(), truth.height()});
+      row.cpu.push_back(CpuMs() - c0);
       row.times.push_back(Ms(t0, Clock::now()));
     }
     rows.push_back(row);
@@ -273,12 +277,14 @@ bool SolveSpeed(int num_views, int repeats) {
 
   std::printf("== solve: %d views x %d circles, paper camera (mild), median of %d runs\n",
               num_views, board.NumCircles(), repeats);
-  std::printf("%-34s %10s %10s %12s %10s %10s\n", "method", "time_ms", "vs_mrcal", "fx_err_px",
-              "rms_px", "solver_it");
+  std::printf("%-34s %10s %10s %12s %10s %10s %10s %10s\n", "method", "time_ms", "vs_mrcal",
+              "fx_err_px", "rms_px", "solver_it", "cpu_ms", "cpu_vs");
+  const double mrcal_cpu = Median(rows[3].cpu);
   for (const auto& row : rows) {
-    const double t = Median(row.times);
-    std::printf("%-34s %10.1f %10.2f %12.4f %10.5f %10d\n", row.name.c_str(), t, t / mrcal,
-                row.last.camera.fx() - truth.fx(), row.last.rms_px, row.last.solver_iterations);
+    const double t = Median(row.times), c = Median(row.cpu);
+    std::printf("%-34s %10.1f %10.2f %12.4f %10.5f %10d %10.1f %10.2f\n", row.name.c_str(), t,
+                t / mrcal, row.last.camera.fx() - truth.fx(), row.last.rms_px,
+                row.last.solver_iterations, c, c / mrcal_cpu);
   }
   std::printf("%-34s %10.1f %10.2f %12.4f\n", "start, old: cv::calibrateCamera", old_start,
               old_start / mrcal, old_start_fx - truth.fx());

@@ -261,7 +261,8 @@ why); ``camera``; OpenCV's ``rms_px``; ``views`` (one CalibrationView per input 
 "zhang" (OpenCV on the measured centres, biased), "iterate" (the paper's eccentricity
 compensation), "exact" (conic-aware bundle adjustment) or "mrcal". ``fixed`` lists parameter
 groups held fixed ("focal", "principal_point", "distortion"). ``threads`` bounds the threads of
-the eccentricities, Jacobians and Ceres (0 = get_threads(); see set_threads). ``board_warp``
+the eccentricities and Jacobians (0 = get_threads(); see set_threads; Ceres solves on one).
+``board_warp``
 fits mrcal's two-parameter board deformation (iterate, exact, mrcal; result.board_warp_mm);
 ``mrcal_regularization`` adds mrcal's own regularisation terms (mrcal method). The views'
 ``weights`` scale their residuals (zhang ignores them). Bad input (too few

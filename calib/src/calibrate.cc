@@ -296,17 +296,48 @@ bool ComputeEccentricities(const Camera& camera, const BoardSpec& board,
 }
 
 // Fills views, rms and residuals of `result` from the solution in `prepared` (board warp `warp`,
-// nullptr = flat).
+// nullptr = flat). `at_solution`: the solver's own predictions there (BundleSummary::predicted),
+// used instead of evaluating `model` again when given and complete.
 void FillResiduals(const CalibrationOptions& options, const BoardSpec& board,
                    const std::vector<ViewObservations>& input, const PreparedViews& prepared,
-                   MeasurementModel model, const double* warp, CalibrationResult* result) {
+                   MeasurementModel model, const double* warp,
+                   const std::vector<Eigen::Vector2d>& at_solution, CalibrationResult* result) {
   result->views.assign(input.size(), {});
   for (size_t v = 0; v < input.size(); ++v) {
     result->views[v].source = input[v].source;
     result->views[v].rejection_reason = prepared.rejection[v];
   }
+  // The predictions (for kDistortedImageCenter the costly part) one circle per index, each into
+  // its own slot; the sums follow in view and circle order, so they do not depend on the threads.
+  std::vector<std::pair<int, int>> terms;  // (view, position in the view)
+  for (int b = 0; b < static_cast<int>(prepared.bundle.size()); ++b) {
+    for (int k = 0; k < static_cast<int>(prepared.bundle[b].indices.size()); ++k) {
+      terms.emplace_back(b, k);
+    }
+  }
+  std::vector<Eigen::Vector2d> projected(terms.size()), predicted(terms.size());
+  std::vector<char> ok(terms.size(), 0);
+  const bool reuse = at_solution.size() == terms.size();
+  ParallelFor(
+      0, static_cast<int>(terms.size()),
+      [&](int i) {
+        const BundleView& view = prepared.bundle[terms[i].first];
+        const int index = view.indices[terms[i].second];
+        ok[i] = internal::PredictMeasurement(MeasurementModel::kProjectedCenter, result->camera,
+                                             board, index, view.pose, warp,
+                                             options.samples_per_circle, &projected[i]);
+        if (reuse) {
+          predicted[i] = at_solution[i];
+        } else {
+          ok[i] = ok[i] &&
+                  internal::PredictMeasurement(model, result->camera, board, index, view.pose, warp,
+                                               options.samples_per_circle, &predicted[i]);
+        }
+      },
+      options.num_threads);
   double sum_sq = 0.0;
   int count = 0;
+  size_t i = 0;
   for (size_t b = 0; b < prepared.bundle.size(); ++b) {
     const BundleView& view = prepared.bundle[b];
     ViewResult& out = result->views[prepared.input_index[b]];
@@ -315,26 +346,20 @@ void FillResiduals(const CalibrationOptions& options, const BoardSpec& board,
     out.tvec = Eigen::Vector3d(view.pose[3], view.pose[4], view.pose[5]);
     out.circles.resize(view.indices.size());
     double view_sq = 0.0;
-    for (size_t k = 0; k < view.indices.size(); ++k) {
+    for (size_t k = 0; k < view.indices.size(); ++k, ++i) {
       CircleResidual& c = out.circles[k];
       c.index = view.indices[k];
       c.observed_px = view.observed[k];
       c.weight = view.weight(k);
-      Eigen::Vector2d projected, predicted;
-      const bool ok = internal::PredictMeasurement(MeasurementModel::kProjectedCenter,
-                                                   result->camera, board, c.index, view.pose, warp,
-                                                   options.samples_per_circle, &projected) &&
-                      internal::PredictMeasurement(model, result->camera, board, c.index, view.pose,
-                                                   warp, options.samples_per_circle, &predicted);
-      if (!ok) {
+      if (!ok[i]) {
         result->status = CalibrationStatus::kFailed;
         result->message = "circle " + std::to_string(c.index) + " of '" + out.source +
                           "' projects behind the camera at the solution";
         return;
       }
-      c.predicted_px = predicted;
-      c.residual_px = c.observed_px - predicted;
-      c.eccentricity_px = predicted - projected;
+      c.predicted_px = predicted[i];
+      c.residual_px = c.observed_px - predicted[i];
+      c.eccentricity_px = predicted[i] - projected[i];
       view_sq += c.residual_px.squaredNorm();
     }
     out.rms_px = std::sqrt(view_sq / std::max<size_t>(1, view.indices.size()));
@@ -427,6 +452,7 @@ CalibrationResult Calibrate(const CalibrationOptions& options, const BoardSpec& 
 
   std::vector<double> params;
   MeasurementModel final_model = MeasurementModel::kProjectedCenter;
+  std::vector<Eigen::Vector2d> predicted_at_solution;  // exact: its solver's last centres
 
   Progress(options, "calibrating " + std::to_string(prepared.bundle.size()) + " views (" +
                         ToString(options.method) + ")");
@@ -582,6 +608,7 @@ CalibrationResult Calibrate(const CalibrationOptions& options, const BoardSpec& 
       const internal::BundleSummary s = internal::SolveBundle(exact, board, model, width, height,
                                                               &params, &prepared.bundle, warp);
       result.solver_iterations = s.iterations;
+      predicted_at_solution = s.predicted;
       if (!s.converged) {
         result.status = CalibrationStatus::kFailed;
         result.message = "exact: " + s.message;
@@ -637,7 +664,8 @@ CalibrationResult Calibrate(const CalibrationOptions& options, const BoardSpec& 
   }
   const CalibrationStatus status_before = result.status;
   const std::string message_before = result.message;
-  FillResiduals(options, board, views, prepared, final_model, warp_or_flat, &result);
+  FillResiduals(options, board, views, prepared, final_model, warp_or_flat, predicted_at_solution,
+                &result);
   if (with_warp) {
     result.board_warp_estimated = true;
     result.board_warp_mm = Eigen::Vector2d(warp[0], warp[1]);

@@ -6,7 +6,9 @@
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <memory>
+#include <optional>
 #include <stdexcept>
 #include <type_traits>
 
@@ -59,6 +61,89 @@ struct PointCost {
   Eigen::Vector2d obs;
   double w;
   Eigen::Vector2d basis;
+};
+
+Eigen::Matrix3d Skew(const Eigen::Vector3d& v) {
+  Eigen::Matrix3d m;
+  m << 0.0, -v.z(), v.y(), v.z(), 0.0, -v.x(), -v.y(), v.x(), 0.0;
+  return m;
+}
+
+// PointCost with its Jacobians derived by hand: the lens model's ProjectWithJacobians, chained
+// with the derivative of the angle-axis rotation ([Gallego 2015], docs/algorithms.md#exact):
+//   ∂(R X)/∂ω = −R [X]× (ω ωᵀ + (Rᵀ − I) [ω]×) / θ²,
+// and −[X]× where ceres::AngleAxisRotatePoint uses its first-order branch (θ² ≤ ε). Autodiff of
+// PointCost evaluated 15–18 Jet components through every operation and was most of a solve; it
+// stays as the test oracle (MakePointCost).
+template <typename Model, bool kWarp>
+class AnalyticPointCost
+    : public std::conditional_t<
+          kWarp, ceres::SizedCostFunction<2, Model::kNumParams, kPoseSize, kWarpSize>,
+          ceres::SizedCostFunction<2, Model::kNumParams, kPoseSize>> {
+ public:
+  AnalyticPointCost(const Eigen::Vector3d& board_point, const Eigen::Vector2d& observed,
+                    double weight, const Eigen::Vector2d& warp_basis = Eigen::Vector2d::Zero())
+      : X_(board_point), obs_(observed), w_(weight), basis_(warp_basis) {}
+
+  bool Evaluate(double const* const* parameters, double* residuals,
+                double** jacobians) const override {
+    constexpr int kN = Model::kNumParams;
+    const double* intrinsics = parameters[0];
+    const double* pose = parameters[1];
+    Eigen::Vector3d X = X_;
+    if constexpr (kWarp) X.z() += parameters[2][0] * basis_.x() + parameters[2][1] * basis_.y();
+    Eigen::Vector3d p;
+    ceres::AngleAxisRotatePoint(pose, X.data(), p.data());
+    p += Eigen::Vector3d(pose[3], pose[4], pose[5]);
+    double px[2];
+    const bool want_jacobians = jacobians != nullptr;
+    Eigen::Matrix<double, 2, 3, Eigen::RowMajor> dpx_dp;
+    double* dpx_dparams = want_jacobians ? jacobians[0] : nullptr;
+    if (!Model::ProjectWithJacobians(intrinsics, p.data(), px, dpx_dparams,
+                                     want_jacobians ? dpx_dp.data() : nullptr)) {
+      return false;
+    }
+    residuals[0] = (px[0] - obs_.x()) * w_;
+    residuals[1] = (px[1] - obs_.y()) * w_;
+    if (!want_jacobians) return true;
+    if (jacobians[0] != nullptr) {
+      for (int k = 0; k < 2 * kN; ++k) jacobians[0][k] *= w_;
+    }
+    const bool want_warp = kWarp && jacobians[2] != nullptr;
+    if (jacobians[1] == nullptr && !want_warp) return true;
+    const Eigen::Vector3d omega(pose[0], pose[1], pose[2]);
+    const double theta2 = omega.squaredNorm();
+    Eigen::Matrix3d R;
+    ceres::AngleAxisToRotationMatrix(pose, R.data());  // column-major, as Eigen stores it
+    const Eigen::Matrix<double, 2, 3> A = w_ * dpx_dp;
+    if (jacobians[1] != nullptr) {
+      Eigen::Matrix3d dRX_domega;
+      if (theta2 > std::numeric_limits<double>::epsilon()) {
+        dRX_domega = -R * Skew(X) *
+                     (omega * omega.transpose() +
+                      (R.transpose() - Eigen::Matrix3d::Identity()) * Skew(omega)) /
+                     theta2;
+      } else {
+        dRX_domega = -Skew(X);
+      }
+      Eigen::Map<Eigen::Matrix<double, 2, kPoseSize, Eigen::RowMajor>> J_pose(jacobians[1]);
+      J_pose.template leftCols<3>() = A * dRX_domega;
+      J_pose.template rightCols<3>() = A;
+    }
+    if constexpr (kWarp) {
+      if (want_warp) {
+        Eigen::Map<Eigen::Matrix<double, 2, kWarpSize, Eigen::RowMajor>> J_warp(jacobians[2]);
+        J_warp = (A * R.col(2)) * basis_.transpose();
+      }
+    }
+    return true;
+  }
+
+ private:
+  Eigen::Vector3d X_;
+  Eigen::Vector2d obs_;
+  double w_;
+  Eigen::Vector2d basis_;
 };
 
 // The disc on a warped board lies on the warped surface's tangent plane at its centre: shifted
@@ -135,11 +220,120 @@ bool EccentricityJacobian(LensModelId model, int width, int height, const double
   return true;
 }
 
+struct TermRef {
+  int view;
+  int k;  // position within the view
+};
+
+std::vector<TermRef> AllTerms(const std::vector<BundleView>& views) {
+  std::vector<TermRef> terms;
+  for (int v = 0; v < static_cast<int>(views.size()); ++v) {
+    for (int k = 0; k < static_cast<int>(views[v].indices.size()); ++k) terms.push_back({v, k});
+  }
+  return terms;
+}
+
+// The exact model's predicted measurements (DistortedImageCenter) of every term at the point
+// Ceres is about to evaluate, computed once per point for all residual blocks. Ceres evaluates
+// the Jacobian at the point whose cost it has just accepted, so half of the evaluations reuse
+// the last point's centres; and the centres, most of an exact solve, are spread over the cores by
+// ParallelFor, each written to its own slot, while Ceres itself runs on one thread (SolveBundle).
+// The point before the last is kept too: a solve that stops on the parameter tolerance has just
+// evaluated a step it does not take, and its solution's centres are the previous point's.
+class ExactCenters : public ceres::EvaluationCallback {
+ public:
+  ExactCenters(const BoardSpec& board, LensModelId model, int width, int height, int samples,
+               int num_threads, const std::vector<TermRef>& terms,
+               const std::vector<BundleView>& views, const std::vector<double>& params,
+               const double* warp)
+      : board_(board),
+        model_(model),
+        width_(width),
+        height_(height),
+        samples_(samples),
+        num_threads_(num_threads),
+        terms_(terms),
+        views_(views),
+        params_(params),
+        warp_(warp) {}
+
+  void PrepareForEvaluation(bool /*evaluate_jacobians*/, bool /*new_evaluation_point*/) override {
+    // Ceres has copied the point into the user's parameter blocks; compare it with the points of
+    // the cached centres rather than trust new_evaluation_point, so a cache hit is exact.
+    std::vector<double> state = State();
+    if (state == current_.state) return;
+    std::swap(current_, previous_);
+    if (state == current_.state) return;
+    current_.state = std::move(state);
+    current_.centers.resize(terms_.size());
+    current_.ok.assign(terms_.size(), 0);
+    std::optional<Camera> camera;
+    try {
+      camera.emplace(model_, width_, height_, params_);
+    } catch (const std::exception&) {
+      return;  // not a camera (e.g. fx ≤ 0 at a trial step): no term can be evaluated
+    }
+    Point& point = current_;
+    ParallelFor(
+        0, static_cast<int>(terms_.size()),
+        [&](int i) {
+          const BundleView& view = views_[terms_[i].view];
+          point.ok[i] = PredictMeasurement(MeasurementModel::kDistortedImageCenter, *camera, board_,
+                                           view.indices[terms_[i].k], view.pose, warp_, samples_,
+                                           &point.centers[i]);
+        },
+        num_threads_);
+  }
+
+  // Every term's centre when a cached point is the user's current one (after Solve: the
+  // solution) and all of them could be evaluated there.
+  bool AllAtCurrentPoint(std::vector<Eigen::Vector2d>* centers) const {
+    const std::vector<double> state = State();
+    for (const Point* p : {&current_, &previous_}) {
+      if (p->state.empty() || p->state != state) continue;
+      if (std::any_of(p->ok.begin(), p->ok.end(), [](char c) { return c == 0; })) return false;
+      *centers = p->centers;
+      return true;
+    }
+    return false;
+  }
+
+  // The centre of term i at the current point; false when it cannot be evaluated there.
+  bool Center(int i, Eigen::Vector2d* center) const {
+    if (!current_.ok[i]) return false;
+    *center = current_.centers[i];
+    return true;
+  }
+
+ private:
+  struct Point {
+    std::vector<double> state;  // intrinsics, every pose, the warp
+    std::vector<Eigen::Vector2d> centers;
+    std::vector<char> ok;
+  };
+
+  std::vector<double> State() const {
+    std::vector<double> state = params_;
+    for (const BundleView& v : views_) state.insert(state.end(), v.pose, v.pose + kPoseSize);
+    if (warp_ != nullptr) state.insert(state.end(), warp_, warp_ + kWarpSize);
+    return state;
+  }
+
+  const BoardSpec& board_;
+  LensModelId model_;
+  int width_, height_, samples_, num_threads_;
+  const std::vector<TermRef>& terms_;
+  const std::vector<BundleView>& views_;
+  const std::vector<double>& params_;
+  const double* warp_;
+  Point current_, previous_;
+};
+
 // The exact measurement: the estimator's centre of the circle's distorted image. The residual is
 // evaluated exactly at every step, so the solution explains the measurements with the estimator's
-// own model. The Jacobian is the autodiff Jacobian of the projected centre, optionally plus ∂δ/∂θ
-// (central differences, cached at the start of each refresh round). δ's Jacobian is ~1e-3 of the
-// projection's; leaving it out changes only the Newton direction, so the solution still makes
+// own model. The Jacobian is that of the projected centre (AnalyticPointCost), optionally plus
+// ∂δ/∂θ (central differences, cached at the start of each refresh round). δ's Jacobian is ~1e-3 of
+// the projection's; leaving it out changes only the Newton direction, so the solution still makes
 // the exact residuals vanish on noise-free data, and on noisy data moves by ~1e-3 σ (tested).
 // kWarp: a third parameter block, the board warp; its Jacobian is that of the projected centre.
 // Residual and Jacobian are multiplied by the observation's weight.
@@ -148,33 +342,20 @@ class ExactCost : public std::conditional_t<
                       kWarp, ceres::SizedCostFunction<2, Model::kNumParams, kPoseSize, kWarpSize>,
                       ceres::SizedCostFunction<2, Model::kNumParams, kPoseSize>> {
  public:
-  ExactCost(const BoardSpec* board, int index, const Eigen::Vector2d& observed, double weight,
-            int width, int height, int samples, const OffsetJacobian* offset_jacobian)
-      : board_(board),
-        index_(index),
-        obs_(observed),
+  ExactCost(const BoardSpec& board, int index, const Eigen::Vector2d& observed, double weight,
+            const ExactCenters* centers, int term, const OffsetJacobian* offset_jacobian)
+      : obs_(observed),
         weight_(weight),
-        width_(width),
-        height_(height),
-        samples_(samples),
+        centers_(centers),
+        term_(term),
         offset_jacobian_(offset_jacobian),
-        point_cost_(
-            new PointCost<Model>(board->CircleCenter(index / board->cols, index % board->cols),
-                                 observed, weight, BoardWarpBasis(*board, index))) {}
+        point_cost_(board.CircleCenter(index / board.cols, index % board.cols), observed, weight,
+                    BoardWarpBasis(board, index)) {}
 
   bool Evaluate(double const* const* parameters, double* residuals,
                 double** jacobians) const override {
     Eigen::Vector2d center;
-    try {
-      const Camera camera(Model::kId, width_, height_,
-                          std::vector<double>(parameters[0], parameters[0] + Model::kNumParams));
-      const double* warp = kWarp ? parameters[2] : nullptr;
-      const Circle3d circle = BoardCircleInCamera(*board_, index_, parameters[1], warp);
-      center = DistortedImageCenter(camera, circle, samples_);
-    } catch (const std::exception&) {
-      return false;
-    }
-    if (!center.allFinite()) return false;
+    if (!centers_->Center(term_, &center)) return false;
     residuals[0] = (center.x() - obs_.x()) * weight_;
     residuals[1] = (center.y() - obs_.y()) * weight_;
     if (jacobians == nullptr) return true;
@@ -198,31 +379,13 @@ class ExactCost : public std::conditional_t<
   }
 
  private:
-  const BoardSpec* board_;
-  int index_;
   Eigen::Vector2d obs_;
   double weight_;
-  int width_, height_, samples_;
+  const ExactCenters* centers_;
+  int term_;
   const OffsetJacobian* offset_jacobian_;
-  std::conditional_t<
-      kWarp,
-      ceres::AutoDiffCostFunction<PointCost<Model>, 2, Model::kNumParams, kPoseSize, kWarpSize>,
-      ceres::AutoDiffCostFunction<PointCost<Model>, 2, Model::kNumParams, kPoseSize>>
-      point_cost_;
+  AnalyticPointCost<Model, kWarp> point_cost_;
 };
-
-struct TermRef {
-  int view;
-  int k;  // position within the view
-};
-
-std::vector<TermRef> AllTerms(const std::vector<BundleView>& views) {
-  std::vector<TermRef> terms;
-  for (int v = 0; v < static_cast<int>(views.size()); ++v) {
-    for (int k = 0; k < static_cast<int>(views[v].indices.size()); ++k) terms.push_back({v, k});
-  }
-  return terms;
-}
 
 // ∂δ/∂θ for every term at the current parameters; false if any circle cannot be evaluated.
 bool ComputeOffsetJacobians(const BundleOptions& options, const BoardSpec& board, LensModelId model,
@@ -248,11 +411,10 @@ bool ComputeOffsetJacobians(const BundleOptions& options, const BoardSpec& board
 // Builds the residual blocks; for the exact model the cost functions point into `offset_jacobians`.
 // `warp` non-null: every residual also depends on the warp block.
 template <typename Model>
-void AddResiduals(const BundleOptions& options, const BoardSpec& board, int width, int height,
+void AddResiduals(const BundleOptions& options, const BoardSpec& board,
                   std::vector<BundleView>* views, const std::vector<TermRef>& terms,
-                  const std::vector<OffsetJacobian>& offset_jacobians, double* intrinsics,
-                  double* warp, ceres::Problem* problem) {
-  constexpr int kN = Model::kNumParams;
+                  const std::vector<OffsetJacobian>& offset_jacobians, const ExactCenters* centers,
+                  double* intrinsics, double* warp, ceres::Problem* problem) {
   for (size_t i = 0; i < terms.size(); ++i) {
     BundleView& view = (*views)[terms[i].view];
     const int index = view.indices[terms[i].k];
@@ -264,21 +426,19 @@ void AddResiduals(const BundleOptions& options, const BoardSpec& board, int widt
     if (warp == nullptr) {
       ceres::CostFunction* cost;
       if (projected) {
-        cost = new ceres::AutoDiffCostFunction<PointCost<Model>, 2, kN, kPoseSize>(
-            new PointCost<Model>(X, obs, weight));
+        cost = new AnalyticPointCost<Model, false>(X, obs, weight);
       } else {
-        cost = new ExactCost<Model, false>(&board, index, obs, weight, width, height,
-                                           options.samples_per_circle, offset);
+        cost = new ExactCost<Model, false>(board, index, obs, weight, centers, static_cast<int>(i),
+                                           offset);
       }
       problem->AddResidualBlock(cost, nullptr, intrinsics, view.pose);
     } else {
       ceres::CostFunction* cost;
       if (projected) {
-        cost = new ceres::AutoDiffCostFunction<PointCost<Model>, 2, kN, kPoseSize, kWarpSize>(
-            new PointCost<Model>(X, obs, weight, BoardWarpBasis(board, index)));
+        cost = new AnalyticPointCost<Model, true>(X, obs, weight, BoardWarpBasis(board, index));
       } else {
-        cost = new ExactCost<Model, true>(&board, index, obs, weight, width, height,
-                                          options.samples_per_circle, offset);
+        cost = new ExactCost<Model, true>(board, index, obs, weight, centers, static_cast<int>(i),
+                                          offset);
       }
       problem->AddResidualBlock(cost, nullptr, intrinsics, view.pose, warp);
     }
@@ -352,10 +512,18 @@ BundleSummary SolveBundle(const BundleOptions& options, const BoardSpec& board, 
       return summary;
     }
     const std::vector<double> start = *params;
-    ceres::Problem problem;
+    std::unique_ptr<ExactCenters> centers;
+    ceres::Problem::Options problem_options;
+    if (options.model == MeasurementModel::kDistortedImageCenter) {
+      centers =
+          std::make_unique<ExactCenters>(board, model, width, height, options.samples_per_circle,
+                                         options.num_threads, terms, *views, *params, warp);
+      problem_options.evaluation_callback = centers.get();
+    }
+    ceres::Problem problem(problem_options);
     DispatchLensModel(model, [&](auto m) {
       using Model = decltype(m);
-      AddResiduals<Model>(options, board, width, height, views, terms, offset_jacobians,
+      AddResiduals<Model>(options, board, views, terms, offset_jacobians, centers.get(),
                           params->data(), warp, &problem);
     });
     if (!options.fixed_param_indices.empty()) {
@@ -368,9 +536,13 @@ BundleSummary SolveBundle(const BundleOptions& options, const BoardSpec& board, 
     }
     ceres::Solver::Options solver_options;
     solver_options.linear_solver_type = ceres::DENSE_SCHUR;
-    // Ceres' own threads, at most the cores (it caps them there itself, warning at every solve).
-    solver_options.num_threads =
-        std::min(EffectiveThreadCount(options.num_threads), HardwareThreads());
+    // One thread: with the Jacobians derived by hand a residual block costs less than handing it
+    // to a thread (on 2 busy cores threaded Ceres took 3-4× the wall time of one thread), and
+    // Ceres' threads combine the cost, gradient and Schur complement in whatever order they
+    // finish, so repeated solves differed in the 11th digit and, through the stopping tests, in
+    // their iteration counts. The exact model's centres, the costly part, are still spread over
+    // the cores by ExactCenters.
+    solver_options.num_threads = 1;
     solver_options.max_num_iterations = options.max_iterations;
     solver_options.function_tolerance = options.function_tolerance;
     solver_options.gradient_tolerance = 1e-12;
@@ -381,6 +553,8 @@ BundleSummary SolveBundle(const BundleOptions& options, const BoardSpec& board, 
     summary.iterations += static_cast<int>(ceres_summary.iterations.size());
     summary.final_cost = ceres_summary.final_cost;
     summary.converged = ceres_summary.termination_type == ceres::CONVERGENCE;
+    summary.predicted.clear();
+    if (centers != nullptr) centers->AllAtCurrentPoint(&summary.predicted);
     if (!summary.converged) {
       summary.message = "Ceres did not converge: " + ceres_summary.message;
       return summary;
@@ -388,6 +562,31 @@ BundleSummary SolveBundle(const BundleOptions& options, const BoardSpec& board, 
     if (MaxRelativeChange(start, *params) < 1e-6) break;
   }
   return summary;
+}
+
+std::unique_ptr<ceres::CostFunction> MakePointCost(LensModelId model,
+                                                   const Eigen::Vector3d& board_point,
+                                                   const Eigen::Vector2d& observed, double weight,
+                                                   const Eigen::Vector2d* warp_basis,
+                                                   bool autodiff) {
+  return DispatchLensModel(model, [&](auto m) -> std::unique_ptr<ceres::CostFunction> {
+    using Model = decltype(m);
+    constexpr int kN = Model::kNumParams;
+    if (warp_basis == nullptr) {
+      if (autodiff) {
+        return std::make_unique<ceres::AutoDiffCostFunction<PointCost<Model>, 2, kN, kPoseSize>>(
+            new PointCost<Model>(board_point, observed, weight));
+      }
+      return std::make_unique<AnalyticPointCost<Model, false>>(board_point, observed, weight);
+    }
+    if (autodiff) {
+      return std::make_unique<
+          ceres::AutoDiffCostFunction<PointCost<Model>, 2, kN, kPoseSize, kWarpSize>>(
+          new PointCost<Model>(board_point, observed, weight, *warp_basis));
+    }
+    return std::make_unique<AnalyticPointCost<Model, true>>(board_point, observed, weight,
+                                                            *warp_basis);
+  });
 }
 
 bool EccentricityJacobianAt(const Camera& camera, const BoardSpec& board, int index,

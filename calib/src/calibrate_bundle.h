@@ -5,12 +5,17 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <memory>
 #include <string>
 #include <vector>
 
 #include "circlemetry/calib/board.h"
 #include "circlemetry/calib/uncertainty.h"
 #include "circlemetry/core/camera.h"
+
+namespace ceres {
+class CostFunction;
+}
 
 namespace circlemetry::internal {
 
@@ -62,6 +67,9 @@ struct BundleSummary {
   std::string message;
   int iterations = 0;
   double final_cost = 0.0;  // ½ Σ (weight · r)²
+  // kDistortedImageCenter: every observation's predicted measurement at the solution (views in
+  // order, each view's circles in order), when the last evaluation was there; else empty.
+  std::vector<Eigen::Vector2d> predicted;
 };
 
 // Solves in place: `params` (intrinsics), each view's pose and, when options.estimate_board_warp,
@@ -75,6 +83,15 @@ BundleSummary SolveBundle(const BundleOptions& options, const BoardSpec& board, 
 bool PredictMeasurement(MeasurementModel model, const Camera& camera, const BoardSpec& board,
                         int index, const double* pose, const double* board_warp,
                         int samples_per_circle, Eigen::Vector2d* predicted);
+
+// The projected-centre residual of one circle as the bundle adds it (parameter blocks: the
+// intrinsics, the pose and, with a warp basis, the board warp), with the Jacobians derived by
+// hand or, with `autodiff`, by Ceres' AutoDiff of the same residual (the test oracle).
+std::unique_ptr<ceres::CostFunction> MakePointCost(LensModelId model,
+                                                   const Eigen::Vector3d& board_point,
+                                                   const Eigen::Vector2d& observed, double weight,
+                                                   const Eigen::Vector2d* warp_basis,
+                                                   bool autodiff);
 
 // ∂δ/∂(intrinsics, pose) of one circle's eccentricity (2 × (params + 6)), by the same central
 // differences as the bundle's; false when the circle cannot be evaluated. δ's dependence on the

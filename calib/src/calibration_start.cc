@@ -7,6 +7,7 @@
 #include <sstream>
 
 #include "circlemetry/core/camera_models.h"
+#include "circlemetry/core/parallel.h"
 
 namespace circlemetry::internal {
 namespace {
@@ -63,7 +64,7 @@ std::vector<double> ClosedFormSeed(const LensModelInfo& info, const BoardSpec& b
 // Each view's pose from the seed camera. The seed's distortion (zero for the closed form) is
 // OpenCV's own coefficient vector, so solvePnP models it exactly.
 bool SeedPoses(const std::vector<double>& params, const LensModelInfo& info, const BoardSpec& board,
-               std::vector<BundleView>* views, std::string* message) {
+               int num_threads, std::vector<BundleView>* views, std::string* message) {
   cv::Mat K = cv::Mat::eye(3, 3, CV_64F);
   K.at<double>(0, 0) = params[0];
   K.at<double>(1, 1) = params[1];
@@ -71,27 +72,37 @@ bool SeedPoses(const std::vector<double>& params, const LensModelInfo& info, con
   K.at<double>(1, 2) = params[3];
   cv::Mat dist = cv::Mat::zeros(1, std::max(5, info.num_distortion), CV_64F);
   for (int k = 0; k < info.num_distortion; ++k) dist.at<double>(0, k) = params[4 + k];
-  std::vector<cv::Point3d> object;
-  std::vector<cv::Point2d> image;
+  // One pose per index, each into its own view: the same poses on any number of threads.
+  std::vector<char> ok(views->size(), 0);
+  ParallelFor(
+      0, static_cast<int>(views->size()),
+      [&](int v) {
+        BundleView& view = (*views)[v];
+        std::vector<cv::Point3d> object;
+        std::vector<cv::Point2d> image;
+        BoardAndImagePoints(board, view, &object, &image);
+        cv::Mat rvec, tvec;
+        try {
+          ok[v] = cv::solvePnP(object, image, K, dist, rvec, tvec, false, cv::SOLVEPNP_ITERATIVE);
+        } catch (const cv::Exception&) {
+          ok[v] = 0;
+        }
+        if (!ok[v] || rvec.total() != 3 || tvec.total() != 3) {
+          ok[v] = 0;
+          return;
+        }
+        rvec.convertTo(rvec, CV_64F);
+        tvec.convertTo(tvec, CV_64F);
+        for (int k = 0; k < 3; ++k) {
+          view.pose[k] = rvec.at<double>(k);
+          view.pose[3 + k] = tvec.at<double>(k);
+        }
+      },
+      num_threads);
   for (size_t v = 0; v < views->size(); ++v) {
-    BundleView& view = (*views)[v];
-    BoardAndImagePoints(board, view, &object, &image);
-    cv::Mat rvec, tvec;
-    bool ok = false;
-    try {
-      ok = cv::solvePnP(object, image, K, dist, rvec, tvec, false, cv::SOLVEPNP_ITERATIVE);
-    } catch (const cv::Exception&) {
-      ok = false;
-    }
-    if (!ok || rvec.total() != 3 || tvec.total() != 3) {
+    if (!ok[v]) {
       *message = "no pose for view " + std::to_string(v) + " from the seed camera";
       return false;
-    }
-    rvec.convertTo(rvec, CV_64F);
-    tvec.convertTo(tvec, CV_64F);
-    for (int k = 0; k < 3; ++k) {
-      view.pose[k] = rvec.at<double>(k);
-      view.pose[3 + k] = tvec.at<double>(k);
     }
   }
   return true;
@@ -121,7 +132,9 @@ StartSummary SolveStart(const CalibrationOptions& options, const BoardSpec& boar
                       info.name + " needs " + std::to_string(info.num_params);
     return summary;
   }
-  if (!SeedPoses(*params, info, board, views, &summary.message)) return summary;
+  if (!SeedPoses(*params, info, board, options.num_threads, views, &summary.message)) {
+    return summary;
+  }
 
   // The stages' free parameters grow; the user's fixed parameters are fixed in all of them.
   const std::set<int> user_fixed(fixed_param_indices.begin(), fixed_param_indices.end());

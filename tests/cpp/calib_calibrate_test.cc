@@ -209,6 +209,33 @@ TEST(CalibrateTest, OffsetJacobianMovesTheNoisySolutionNegligibly) {
   }
 }
 
+// Ceres solves on one thread and the exact model's centres are computed one circle per slot, so
+// the methods that only use our solvers give the same bits on any thread count (Ceres' own
+// threads summed in arbitrary order: reruns differed in the 11th digit and in iteration counts).
+TEST(CalibrateTest, SameBitsOnAnyThreadCount) {
+  const Scene s = MakeScene(synth::CameraPreset::kPaperMildQuarter, 12, 23);
+  const auto views = Observe(s, Measure::kImageCenter, 0.05, 4);
+  const Eigen::Vector2i size(s.camera.width(), s.camera.height());
+  for (CalibrationMethod m : {CalibrationMethod::kIterate, CalibrationMethod::kExact}) {
+    std::vector<CalibrationResult> runs;
+    for (int threads : {1, 2, 3, 2}) {
+      CalibrationOptions o;
+      o.method = m;
+      o.num_threads = threads;
+      runs.push_back(Calibrate(o, s.board, views, size));
+      ASSERT_TRUE(runs.back().ok()) << runs.back().message;
+    }
+    for (size_t r = 1; r < runs.size(); ++r) {
+      EXPECT_EQ(runs[r].camera.params(), runs[0].camera.params()) << ToString(m) << " run " << r;
+      EXPECT_EQ(runs[r].start_params, runs[0].start_params) << ToString(m) << " run " << r;
+      EXPECT_EQ(runs[r].rms_px, runs[0].rms_px) << ToString(m) << " run " << r;
+      EXPECT_EQ(runs[r].solver_iterations, runs[0].solver_iterations) << ToString(m);
+      EXPECT_EQ(runs[r].uncertainty.intrinsics_stddev, runs[0].uncertainty.intrinsics_stddev)
+          << ToString(m);
+    }
+  }
+}
+
 TEST(CalibrateTest, FixedGroupsStayFixed) {
   const Scene s = MakeScene(synth::CameraPreset::kPaperMildQuarter, 12, 4);
   const auto views = Observe(s, Measure::kImageCenter);

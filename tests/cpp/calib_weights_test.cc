@@ -160,8 +160,17 @@ TEST(CalibrationWeights, ZhangIgnoresThem) {
   const CalibrationResult unit = Solve(CalibrationMethod::kZhang, s, Unweighted(views), true);
   ASSERT_TRUE(weighted.ok()) << weighted.message;
   ASSERT_TRUE(unit.ok()) << unit.message;
-  EXPECT_EQ(weighted.camera.params(), unit.camera.params());
-  EXPECT_EQ(weighted.uncertainty.sigma_px, unit.uncertainty.sigma_px);
+  // To 1e-6 σ, not bit for bit: two cv::calibrateCamera calls on bit-identical input (the start
+  // is) can differ in the last digits (with ATLAS as LAPACK; no uninitialised reads, so presumably
+  // where its buffers land), which its 1e-8 stopping step turns into up to ~1e-7 σ.
+  ASSERT_TRUE(unit.uncertainty.ok()) << unit.uncertainty.message;
+  for (size_t k = 0; k < unit.camera.params().size(); ++k) {
+    EXPECT_NEAR(weighted.camera.params()[k], unit.camera.params()[k],
+                1e-6 * unit.uncertainty.intrinsics_stddev[k])
+        << "param " << k;
+  }
+  EXPECT_NEAR(weighted.uncertainty.sigma_px, unit.uncertainty.sigma_px,
+              1e-6 * unit.uncertainty.sigma_px);
   EXPECT_EQ(weighted.views[0].circles[1].weight, 1.0);  // what it used
 }
 

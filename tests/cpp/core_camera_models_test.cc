@@ -136,6 +136,41 @@ TYPED_TEST(LensModelTest, AutodiffJacobianMatchesFiniteDifferences) {
   }
 }
 
+// The hand-derived derivatives against forward-mode autodiff of Project, at points across and
+// beyond the image (where the distortion terms are largest).
+TYPED_TEST(LensModelTest, AnalyticJacobianMatchesAutodiff) {
+  using M = TypeParam;
+  constexpr int kN = M::kNumParams;
+  const Camera cam = MakeCamera(M::kId);
+  using Jet = ceres::Jet<double, kN + 3>;
+  std::vector<Jet> params(kN);
+  for (int i = 0; i < kN; ++i) params[i] = Jet(cam.params()[i], i);
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  double worst = 0.0;
+  for (int n = 0; n < 200; ++n) {
+    const double p0[3] = {90 * u(rng), 70 * u(rng), 800 + 200 * u(rng)};
+    Jet p[3];
+    for (int i = 0; i < 3; ++i) p[i] = Jet(p0[i], kN + i);
+    Jet px_ad[2];
+    ASSERT_TRUE(M::Project(params.data(), p, px_ad));
+    double px[2], dparams[2 * kN], dp[6];
+    ASSERT_TRUE(M::ProjectWithJacobians(cam.params().data(), p0, px, dparams, dp));
+    for (int r = 0; r < 2; ++r) {
+      EXPECT_NEAR(px[r], px_ad[r].a, 1e-9);  // Jet division rounds differently
+      const double scale = px_ad[r].v.norm();
+      for (int k = 0; k < kN + 3; ++k) {
+        const double analytic = k < kN ? dparams[r * kN + k] : dp[r * 3 + k - kN];
+        worst = std::max(worst, std::abs(analytic - px_ad[r].v[k]) / scale);
+      }
+    }
+  }
+  EXPECT_LE(worst, 1e-12);
+  const double behind[3] = {1.0, 2.0, -5.0};
+  double px[2];
+  EXPECT_FALSE(M::ProjectWithJacobians(cam.params().data(), behind, px, nullptr, nullptr));
+}
+
 TEST(Camera, RejectsBadParameters) {
   EXPECT_THROW(Camera(LensModelId::kOpenCV5, 100, 100, {1, 1, 0, 0}), std::invalid_argument);
   EXPECT_THROW(Camera(LensModelId::kPinhole, 100, 100, {NAN, 1, 0, 0}), std::invalid_argument);

@@ -102,9 +102,9 @@ struct CalibrationOptions {
   // CalibrationResult::uncertainty (uncertainty.h), for every method; for kMrcal from our own
   // Jacobian of its objective, as its C API has no covariance.
   bool compute_uncertainty = true;
-  // Threads for the eccentricities, the Jacobians and Ceres (0 = DefaultThreadCount(),
-  // core/parallel.h). Ours give the same numbers for any count; Ceres sums in parallel, so its
-  // solution can change in the last digits.
+  // Threads for the eccentricities, the exact model's centres, the start's poses and the
+  // Jacobians (0 = DefaultThreadCount(), core/parallel.h); Ceres itself solves on one thread, so
+  // kIterate and kExact give the same numbers for any count.
   int num_threads = 0;
 
   // kMrcal only. mrcal_regularization: mrcal's own regularisation terms (its

@@ -7,8 +7,10 @@
 // vector is exactly mrcal's LENSMODEL_OPENCV5/8 intrinsics.
 //
 // `Project` is templated on the scalar so Ceres autodiff differentiates the very code that the rest
-// of the toolkit uses. Adding a model means one struct here and one line in the registry and in the
-// typed model test (tests/cpp/core_camera_models_test.cc).
+// of the toolkit uses. `ProjectWithJacobians` gives the same value with hand-derived derivatives,
+// for the bundle adjustment's hot loop; the typed model test holds them to the autodiff of
+// `Project`. Adding a model means one struct here (both functions) and one line in the registry and
+// in the typed model test (tests/cpp/core_camera_models_test.cc).
 #pragma once
 
 #include <array>
@@ -49,6 +51,53 @@ struct OpenCVDistortion {
       *yd = y * radial + d[2] * (r2 + T(2.0) * y2) + T(2.0) * d[3] * xy;
     }
   }
+
+  // The derivatives of Distort at (x, y): d_dxy = ∂(xd, yd)/∂(x, y) and d_dd = ∂(xd, yd)/∂d
+  // (2 × kNumDist), both row-major.
+  static void Jacobians(const double* d, double x, double y, double* d_dxy, double* d_dd) {
+    if constexpr (kNumDist == 0) {
+      d_dxy[0] = 1.0;
+      d_dxy[1] = 0.0;
+      d_dxy[2] = 0.0;
+      d_dxy[3] = 1.0;
+    } else {
+      const double x2 = x * x, y2 = y * y, xy = x * y;
+      const double r2 = x2 + y2;
+      const double r4 = r2 * r2;
+      const double r6 = r4 * r2;
+      const double num = 1.0 + d[0] * r2 + d[1] * r4 + d[4] * r6;
+      const double dnum = d[0] + 2.0 * d[1] * r2 + 3.0 * d[4] * r4;  // ∂/∂r2
+      double den = 1.0, dden = 0.0;
+      if constexpr (kNumDist == 8) {
+        den = 1.0 + d[5] * r2 + d[6] * r4 + d[7] * r6;
+        dden = d[5] + 2.0 * d[6] * r2 + 3.0 * d[7] * r4;
+      }
+      const double radial = num / den;
+      const double dradial = (dnum - radial * dden) / den;  // ∂radial/∂r2
+      d_dxy[0] = radial + 2.0 * x2 * dradial + 2.0 * d[2] * y + 6.0 * d[3] * x;
+      d_dxy[1] = 2.0 * xy * dradial + 2.0 * d[2] * x + 2.0 * d[3] * y;
+      d_dxy[2] = 2.0 * xy * dradial + 2.0 * d[2] * x + 2.0 * d[3] * y;
+      d_dxy[3] = radial + 2.0 * y2 * dradial + 6.0 * d[2] * y + 2.0 * d[3] * x;
+      double* gx = d_dd;
+      double* gy = d_dd + kNumDist;
+      const double r[3] = {r2, r4, r6};
+      const int numerator[3] = {0, 1, 4};  // k1, k2, k3
+      for (int i = 0; i < 3; ++i) {
+        gx[numerator[i]] = x * r[i] / den;
+        gy[numerator[i]] = y * r[i] / den;
+      }
+      gx[2] = 2.0 * xy;
+      gy[2] = r2 + 2.0 * y2;
+      gx[3] = r2 + 2.0 * x2;
+      gy[3] = 2.0 * xy;
+      if constexpr (kNumDist == 8) {
+        for (int i = 0; i < 3; ++i) {  // k4, k5, k6
+          gx[5 + i] = -x * radial * r[i] / den;
+          gy[5 + i] = -y * radial * r[i] / den;
+        }
+      }
+    }
+  }
 };
 
 // Common shape of the perspective models: params = fx, fy, cx, cy, distortion...
@@ -68,6 +117,50 @@ struct PerspectiveModel {
     OpenCVDistortion<kNumDist>::Distort(params + 4, x, y, &xd, &yd);
     px[0] = params[0] * xd + params[2];
     px[1] = params[1] * yd + params[3];
+    return true;
+  }
+
+  // Project with its derivatives, derived by hand: the bundle adjustment evaluates them for every
+  // circle at every step, where forward-mode autodiff of Project was most of a solve's time.
+  // dpx_dparams is 2 × kNumParams and dpx_dp 2 × 3, both row-major; either may be nullptr. px is
+  // Project's own value; the autodiff of Project is the test oracle of the derivatives.
+  static bool ProjectWithJacobians(const double* params, const double* p_cam, double* px,
+                                   double* dpx_dparams, double* dpx_dp) {
+    if (!Project(params, p_cam, px)) return false;
+    if (dpx_dparams == nullptr && dpx_dp == nullptr) return true;
+    const double iz = 1.0 / p_cam[2];
+    const double x = p_cam[0] * iz;
+    const double y = p_cam[1] * iz;
+    double d_dxy[4], d_dd[2 * (kNumDist > 0 ? kNumDist : 1)];
+    OpenCVDistortion<kNumDist>::Jacobians(params + 4, x, y, d_dxy, d_dd);
+    const double fx = params[0], fy = params[1];
+    if (dpx_dparams != nullptr) {
+      double xd, yd;
+      OpenCVDistortion<kNumDist>::Distort(params + 4, x, y, &xd, &yd);
+      double* gx = dpx_dparams;
+      double* gy = dpx_dparams + kNumParams;
+      gx[0] = xd;
+      gx[1] = 0.0;
+      gx[2] = 1.0;
+      gx[3] = 0.0;
+      gy[0] = 0.0;
+      gy[1] = yd;
+      gy[2] = 0.0;
+      gy[3] = 1.0;
+      for (int k = 0; k < kNumDist; ++k) {
+        gx[4 + k] = fx * d_dd[k];
+        gy[4 + k] = fy * d_dd[kNumDist + k];
+      }
+    }
+    if (dpx_dp != nullptr) {
+      // (x, y) = (X, Y) / Z: ∂x/∂(X, Y, Z) = (1, 0, −x) / Z, ∂y/∂(X, Y, Z) = (0, 1, −y) / Z.
+      const double a[2][2] = {{fx * d_dxy[0], fx * d_dxy[1]}, {fy * d_dxy[2], fy * d_dxy[3]}};
+      for (int r = 0; r < 2; ++r) {
+        dpx_dp[3 * r + 0] = a[r][0] * iz;
+        dpx_dp[3 * r + 1] = a[r][1] * iz;
+        dpx_dp[3 * r + 2] = -(a[r][0] * x + a[r][1] * y) * iz;
+      }
+    }
     return true;
   }
 
