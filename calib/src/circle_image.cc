@@ -5,6 +5,7 @@
 #include <Eigen/Geometry>
 #include <array>
 #include <cmath>
+#include <optional>
 #include <sstream>
 #include <stdexcept>
 #include <string>
@@ -72,6 +73,27 @@ class UnitCircleWalk {
   throw std::invalid_argument(s.str());
 }
 
+// SampleCircleImage's n samples into out[0..n); false when one is behind the camera.
+bool ProjectCircleSamples(const Camera& camera, const Circle3d& circle, int n,
+                          Eigen::Vector2d* out) {
+  Eigen::Vector3d u, v;
+  InPlaneAxes(circle, &u, &v);
+  const std::vector<double>& params = camera.params();
+  bool ok = true;
+  DispatchLensModel(camera.model(), [&](auto m) {
+    using M = decltype(m);
+    UnitCircleWalk walk(n);
+    for (int k = 0; k < n && ok; ++k) {
+      double c, s;
+      walk.At(k, &c, &s);
+      const Eigen::Vector3d P = circle.center + circle.radius * (c * u + s * v);
+      ok = M::Project(params.data(), P.data(), out[k].data());
+    }
+    return 0;
+  });
+  return ok;
+}
+
 }  // namespace
 
 Circle3d CircleOnPlane(const Eigen::Matrix3d& R_camera_from_plane,
@@ -87,28 +109,31 @@ Circle3d CircleOnPlane(const Eigen::Matrix3d& R_camera_from_plane,
 std::vector<Eigen::Vector2d> SampleCircleImage(const Camera& camera, const Circle3d& circle,
                                                int n) {
   CheckCircle(circle, n, 1, "SampleCircleImage");
-  Eigen::Vector3d u, v;
-  InPlaneAxes(circle, &u, &v);
   std::vector<Eigen::Vector2d> out(static_cast<size_t>(n));
-  const std::vector<double>& params = camera.params();
-  bool ok = true;
-  DispatchLensModel(camera.model(), [&](auto m) {
-    using M = decltype(m);
-    UnitCircleWalk walk(n);
-    for (int k = 0; k < n && ok; ++k) {
-      double c, s;
-      walk.At(k, &c, &s);
-      const Eigen::Vector3d P = circle.center + circle.radius * (c * u + s * v);
-      ok = M::Project(params.data(), P.data(), out[k].data());
-    }
-    return 0;
-  });
-  if (!ok) ThrowBehind("SampleCircleImage", circle);
+  if (!ProjectCircleSamples(camera, circle, n, out.data()))
+    ThrowBehind("SampleCircleImage", circle);
   return out;
 }
 
 Eigen::Vector2d DistortedImageCenter(const Camera& camera, const Circle3d& circle, int n) {
   CheckCircle(circle, n, 5, "DistortedImageCenter");
+  // The fast path: the samples on the stack (for the bundle's 16 per circle) and only the centre
+  // of their fit (HyperLsCenter). Anything it does not vouch for (a sample behind the camera, a
+  // fit FitEllipse would reject) takes the full path below, for its exceptions and messages.
+  {
+    constexpr int kStackSamples = 64;
+    std::array<Eigen::Vector2d, kStackSamples> stack;
+    std::vector<Eigen::Vector2d> heap;
+    Eigen::Vector2d* out = stack.data();
+    if (n > kStackSamples) {
+      heap.resize(static_cast<size_t>(n));
+      out = heap.data();
+    }
+    if (ProjectCircleSamples(camera, circle, n, out)) {
+      if (const std::optional<Eigen::Vector2d> center = HyperLsCenter(out, static_cast<size_t>(n)))
+        return *center;
+    }
+  }
   const std::vector<Eigen::Vector2d> samples = SampleCircleImage(camera, circle, n);
   EllipseFitOptions opt;
   opt.method = EllipseFitMethod::kHyperLS;

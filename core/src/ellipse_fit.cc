@@ -191,6 +191,195 @@ Mat6 HyperN(const Moments& mo, const Mat6& P, double n) {
   return N1 - (A + T + T.transpose()) / n;
 }
 
+// HyperN's matrix, summed in fewer operations for HyperLsCenter (the same terms in another order,
+// so equal to rounding): E[(ξ, P ξ) V0] from the six sums E[(ξ, P ξ) xⁱ yʲ] over V0's monomials
+// instead of one sum over P per entry (T as in HyperN).
+Mat6 HyperNFast(const Moments& mo, const Mat6& P, double n) {
+  const V0Table& V0 = V0Poly();
+  Vec6 mean_xi;
+  for (int k = 0; k < 6; ++k) mean_xi(k) = kXi[k].coef * mo(kXi[k].i, kXi[k].j);
+  const Mat6 N1 = TaubinN(mo) + mean_xi * kE.transpose() + kE * mean_xi.transpose();
+  // S[i][j] = E[(ξ, P ξ) xⁱ yʲ] for the monomials of V0 (i + j ≤ 2).
+  double S[3][3] = {};
+  for (int p = 0; p < 6; ++p) {
+    for (int q = 0; q < 6; ++q) {
+      const double w = P(p, q) * kXi[p].coef * kXi[q].coef;
+      const int i = kXi[p].i + kXi[q].i, j = kXi[p].j + kXi[q].j;
+      S[0][0] += w * mo(i, j);
+      S[1][0] += w * mo(i + 1, j);
+      S[0][1] += w * mo(i, j + 1);
+      S[2][0] += w * mo(i + 2, j);
+      S[1][1] += w * mo(i + 1, j + 1);
+      S[0][2] += w * mo(i, j + 2);
+    }
+  }
+  Mat6 A, T;
+  for (int r = 0; r < 6; ++r) {
+    for (int c = r; c < 6; ++c) {
+      const Poly& v = V0.p[r][c];
+      double a = 0.0;
+      for (int k = 0; k < v.n; ++k) a += v.t[k].coef * S[v.t[k].i][v.t[k].j];
+      A(r, c) = A(c, r) = a;
+    }
+  }
+  // T(r, c) = Σ_m Σ_p E[V0_rm P_mp ξ_p ξ_c].
+  for (int r = 0; r < 6; ++r) {
+    for (int c = 0; c < 6; ++c) {
+      double t = 0.0;
+      for (int m = 0; m < 6; ++m) {
+        const Poly& v = V0.p[r][m];
+        for (int k = 0; k < v.n; ++k) {
+          const int i = kXi[c].i + v.t[k].i, j = kXi[c].j + v.t[k].j;
+          double e = 0.0;
+          for (int p = 0; p < 6; ++p) e += P(m, p) * kXi[p].coef * mo(kXi[p].i + i, kXi[p].j + j);
+          t += v.t[k].coef * e;
+        }
+      }
+      T(r, c) = kXi[c].coef * t;
+    }
+  }
+  return N1 - (A + T + T.transpose()) / n;
+}
+
+// Cholesky factorisation B = L Lᵀ of a symmetric positive definite 6×6 matrix, with fixed loop
+// bounds the compiler unrolls (Eigen's LLT takes its general blocked path for solve(Identity));
+// ok() is false unless B is positive definite.
+class Cholesky6 {
+ public:
+  explicit Cholesky6(const Mat6& B) {
+    for (int j = 0; j < 6; ++j) {
+      double d = B(j, j);
+      for (int k = 0; k < j; ++k) d -= L_[j][k] * L_[j][k];
+      if (!(d > 0.0) || !std::isfinite(d)) return;
+      inv_diag_[j] = 1.0 / std::sqrt(d);
+      for (int i = j + 1; i < 6; ++i) {
+        double s = B(i, j);
+        for (int k = 0; k < j; ++k) s -= L_[i][k] * L_[j][k];
+        L_[i][j] = s * inv_diag_[j];
+      }
+    }
+    ok_ = true;
+  }
+  bool ok() const { return ok_; }
+  Vec6 Solve(const Vec6& b) const {
+    double y[6];
+    for (int i = 0; i < 6; ++i) {
+      double s = b(i);
+      for (int k = 0; k < i; ++k) s -= L_[i][k] * y[k];
+      y[i] = s * inv_diag_[i];
+    }
+    Vec6 x;
+    for (int i = 5; i >= 0; --i) {
+      double s = y[i];
+      for (int k = i + 1; k < 6; ++k) s -= L_[k][i] * x(k);
+      x(i) = s * inv_diag_[i];
+    }
+    return x;
+  }
+  // B⁻¹ = L⁻ᵀ L⁻¹ (independent dot products rather than six dependent substitutions).
+  Mat6 Inverse() const {
+    double Li[6][6] = {};  // L⁻¹, lower triangular
+    for (int j = 0; j < 6; ++j) {
+      Li[j][j] = inv_diag_[j];
+      for (int i = j + 1; i < 6; ++i) {
+        double s = 0.0;
+        for (int k = j; k < i; ++k) s += L_[i][k] * Li[k][j];
+        Li[i][j] = -s * inv_diag_[i];
+      }
+    }
+    Mat6 inv;
+    for (int a = 0; a < 6; ++a) {
+      for (int b = a; b < 6; ++b) {
+        double s = 0.0;
+        for (int k = b; k < 6; ++k) s += Li[k][a] * Li[k][b];
+        inv(a, b) = inv(b, a) = s;
+      }
+    }
+    return inv;
+  }
+
+ private:
+  double L_[6][6] = {};
+  double inv_diag_[6] = {};
+  bool ok_ = false;
+};
+
+// FitEllipse's HyperLS θ (up to sign) for points close to a conic, without an eigensolver: the
+// two 6×6 eigendecompositions were most of the cost of HyperLsCenter's callers. What HyperLS needs
+// of M is its smallest eigenpair (λ₀, u₀), M₅⁻ and M⁻¹: u₀ by inverse iteration on M + εI (the
+// shift keeps the eigenvectors and makes the factorisation safe for exact data; it converges at
+// the rate (λ₀ + ε)/(λ₁ + ε), tiny for such points), then from one Cholesky factorisation of
+// B = M + tr(M) u₀u₀ᵀ (well conditioned: u₀'s eigenvalue moved to λ₀ + tr M)
+//   M₅⁻ = B⁻¹ − u₀u₀ᵀ/(λ₀ + tr M),   M⁻¹ = M₅⁻ + u₀u₀ᵀ/λ₀,
+// and θ, the eigenvector of M⁻¹N_H of largest |μ| (SolveGeneralized's), by power iteration from
+// u₀ (the LS solution), which converges in a few steps when 1/λ_min dwarfs the other μ.
+// FitEllipse's decisions on M are taken from bounds where they are clear (exact data: λ₀ against
+// max ‖M eᵢ‖²/Mᵢᵢ ≤ λ₅ ≤ ‖M‖_F; rank 5: λ₁ ≥ 1/‖B⁻¹‖_F against λ₅ ≤ tr M), else from M's
+// eigenvalues (exact data) or not at all (rank): false then, or if an iteration does not converge
+// (call FitEllipse).
+bool HyperLsThetaNearConic(const Moments& mo, double n, Vec6* theta) {
+  const Mat6 M = MomentMatrix(mo);
+  const double tr = M.trace();
+  if (!(tr > 0.0) || !M.allFinite()) return false;
+  const Cholesky6 shifted(M + (1e-14 * tr) * Mat6::Identity());
+  if (!shifted.ok()) return false;
+  // Start at the unit circle x² + y² − 1 of the normalised points (RMS distance 1).
+  Vec6 u = (Vec6() << 1, 0, 1, 0, 0, -1).finished().normalized();
+  bool converged = false;
+  for (int it = 0; it < 32 && !converged; ++it) {
+    Vec6 next = shifted.Solve(u);
+    const double norm = next.norm();
+    if (!(norm > 0.0) || !std::isfinite(norm)) return false;
+    next /= norm;
+    if (next.dot(u) < 0.0) next = -next;
+    converged = (next - u).lpNorm<Eigen::Infinity>() <= 1e-15;
+    u = next;
+  }
+  if (!converged) return false;
+  const double lambda0 = u.dot(M * u);
+  // FitEllipse's IsExact, λ₀ ≤ 1e-13 λ₅ (data on a conic to rounding: the LS null vector). Samples
+  // of a smooth curve often sit near that threshold, so between the bounds the decision is
+  // FitEllipse's own: the same eigenvalues of the same M (no eigenvectors: several times cheaper).
+  // λ₅ ≤ ‖M‖_F, and λ₅ ≥ ‖M eᵢ‖² / Mᵢᵢ (a Rayleigh quotient of M² over M) for every i.
+  double lambda5_lo = 0.0;
+  for (int i = 0; i < 6; ++i) lambda5_lo = std::max(lambda5_lo, M.col(i).squaredNorm() / M(i, i));
+  const double lambda5_hi = M.norm();
+  bool exact = lambda0 < 0.9e-13 * lambda5_lo;
+  if (!exact && !(lambda0 > 1.1e-13 * lambda5_hi)) {
+    const Eigen::SelfAdjointEigenSolver<Mat6> eig(M, Eigen::EigenvaluesOnly);
+    if (eig.info() != Eigen::Success) return false;
+    exact = IsExact(eig);
+  }
+  const Cholesky6 deflated(M + tr * u * u.transpose());
+  if (!deflated.ok()) return false;
+  const Mat6 Binv = deflated.Inverse();
+  // FitEllipse's rank check λ₁ > 1e-12 λ₅, with λ₁ ≥ 1/‖B⁻¹‖_F and λ₅ ≤ tr M.
+  if (!(Binv.norm() * 1e-11 * tr < 1.0)) return false;
+  if (exact) {
+    *theta = u;
+    return true;
+  }
+  Mat6 P = Binv - u * u.transpose() / (lambda0 + tr);
+  P = 0.5 * (P + P.transpose());
+  const Mat6 Minv = P + u * u.transpose() / lambda0;
+  const Mat6 MinvN = Minv * HyperNFast(mo, P, n);
+  Vec6 th = u;
+  for (int it = 0; it < 64; ++it) {
+    Vec6 next = MinvN * th;
+    const double norm = next.norm();
+    if (!(norm > 0.0) || !std::isfinite(norm)) return false;
+    next /= norm;
+    if (next.dot(th) < 0.0) next = -next;  // a negative dominant μ flips the sign every step
+    const double step = (next - th).lpNorm<Eigen::Infinity>();
+    th = next;
+    if (step <= 1e-15) {
+      *theta = th;
+      return true;
+    }
+  }
+  return false;
+}
+
 // Fitzgibbon's direct fit in Halíř & Flusser's stable form; returns θ in the (A, B, C, D, E, F)
 // convention of ξ (f0 = 1). false when no eigenvector satisfies the ellipse constraint.
 bool FitzgibbonTheta(const Moments& mo, Vec6* theta) {
@@ -254,9 +443,8 @@ std::string Fmt(double v) {
 }
 
 // Validates the points and computes the normalisation; sets status/message on failure.
-bool ValidateAndNormalize(const std::vector<Eigen::Vector2d>& pts, double f0, EllipseFitResult* res,
+bool ValidateAndNormalize(const Eigen::Vector2d* pts, size_t n, double f0, EllipseFitResult* res,
                           Normalization* nz) {
-  const size_t n = pts.size();
   res->num_points = static_cast<int>(n);
   if (n < 5) {
     res->status = EllipseFitStatus::kTooFewPoints;
@@ -291,8 +479,8 @@ bool ValidateAndNormalize(const std::vector<Eigen::Vector2d>& pts, double f0, El
   nz->centroid = sum / static_cast<double>(n);
   const Eigen::Vector2d centroid = nz->centroid;
   Eigen::Matrix2d scatter = Eigen::Matrix2d::Zero();
-  for (const auto& p : pts) {
-    const Eigen::Vector2d d = p - centroid;
+  for (size_t k = 0; k < n; ++k) {
+    const Eigen::Vector2d d = pts[k] - centroid;
     scatter += d * d.transpose();
   }
   scatter /= static_cast<double>(n);
@@ -311,22 +499,27 @@ bool ValidateAndNormalize(const std::vector<Eigen::Vector2d>& pts, double f0, El
   return true;
 }
 
-Moments AccumulateMoments(const std::vector<Eigen::Vector2d>& pts, const Normalization& nz) {
+Moments AccumulateMoments(const Eigen::Vector2d* pts, size_t count, const Normalization& nz) {
   // Accumulate centred (unscaled) moments, then scale: one pass, no allocation.
   double acc[7][7] = {};
-  for (const auto& p : pts) {
+  for (size_t k = 0; k < count; ++k) {
+    const Eigen::Vector2d& p = pts[k];
     const double x = p.x() - nz.centroid.x(), y = p.y() - nz.centroid.y();
     double xp[7], yp[7];
     xp[0] = yp[0] = 1.0;
+#pragma GCC unroll 7
     for (int k = 1; k < 7; ++k) {
       xp[k] = xp[k - 1] * x;
       yp[k] = yp[k - 1] * y;
     }
+    // Unrolled (28 products into registers): the fit of a few points is mostly this loop.
+#pragma GCC unroll 7
     for (int i = 0; i <= 6; ++i)
-      for (int j = 0; i + j <= 6; ++j) acc[i][j] += xp[i] * yp[j];
+#pragma GCC unroll 7
+      for (int j = 0; j <= 6 - i; ++j) acc[i][j] += xp[i] * yp[j];
   }
   Moments mo;
-  const double n = static_cast<double>(pts.size());
+  const double n = static_cast<double>(count);
   double inv_s[7];
   inv_s[0] = 1.0;
   for (int k = 1; k < 7; ++k) inv_s[k] = inv_s[k - 1] / nz.scale;
@@ -416,9 +609,9 @@ EllipseFitResult FitEllipse(const std::vector<Eigen::Vector2d>& points,
   EllipseFitResult res;
   Normalization nz;
   options.Validate();
-  if (!ValidateAndNormalize(points, options.f0, &res, &nz)) return res;
+  if (!ValidateAndNormalize(points.data(), points.size(), options.f0, &res, &nz)) return res;
 
-  const Moments mo = AccumulateMoments(points, nz);
+  const Moments mo = AccumulateMoments(points.data(), points.size(), nz);
   const Mat6 M = MomentMatrix(mo);
   const Eigen::SelfAdjointEigenSolver<Mat6> eig(M);
   if (eig.eigenvalues()(1) <= kRankRelTol * eig.eigenvalues()(5)) {
@@ -484,6 +677,30 @@ EllipseFitResult FitEllipse(const std::vector<Eigen::Vector2d>& points,
   }
   res.ellipse = *ell.ellipse;
   return res;
+}
+
+std::optional<Eigen::Vector2d> HyperLsCenter(const Eigen::Vector2d* points, size_t count) {
+  // FitEllipse's own validation and normalisation, so that M is bit for bit FitEllipse's.
+  EllipseFitResult rejected;
+  Normalization nz;
+  if (!ValidateAndNormalize(points, count, 0.0, &rejected, &nz)) return std::nullopt;
+  Vec6 theta;
+  if (!HyperLsThetaNearConic(AccumulateMoments(points, count, nz), static_cast<double>(count),
+                             &theta)) {
+    return std::nullopt;
+  }
+  // The centre of A x² + 2B xy + C y² + 2D x + 2E y + F (normalised coordinates), with the checks
+  // of EllipseFromConic (which are invariant to the normalisation) and margins on them.
+  if (theta(0) + theta(2) < 0.0) theta = -theta;  // NormalizeConic's sign: inside negative
+  const double a = theta(0), b = theta(1), c = theta(2), d = theta(3), e = theta(4);
+  const double det = a * c - b * b;
+  if (!(det > 1e-12 * (a * a + 2.0 * b * b + c * c))) return std::nullopt;  // 1e-14 there
+  const double xc = (b * e - c * d) / det, yc = (b * d - a * e) / det;
+  const double f_c = d * xc + e * yc + theta(5);            // the conic's value at its centre
+  if (!(f_c < -1e-12 * theta.norm())) return std::nullopt;  // imaginary or a point: not ok there
+  const Eigen::Vector2d center = nz.centroid + nz.scale * Eigen::Vector2d(xc, yc);
+  if (!center.allFinite()) return std::nullopt;
+  return center;
 }
 
 KcrBound ComputeKcrBound(const EllipseParams& truth,

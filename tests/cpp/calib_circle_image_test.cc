@@ -5,6 +5,10 @@
 
 #include <Eigen/Geometry>
 #include <cmath>
+#include <cstdio>
+#include <random>
+#include <stdexcept>
+#include <string>
 
 #include "circlemetry/calib/circle_image.h"
 #include "circlemetry/core/ellipse_fit.h"
@@ -153,6 +157,96 @@ TEST(CircleImage, BadInputThrows) {
   EXPECT_THROW(ProjectedCircleCenter(cam, Circle3d{{0, 0, -5}, {0, 0, 1}, 1}),
                std::invalid_argument);
   EXPECT_THROW(SampleCircleImage(cam, ok, 64), std::invalid_argument);
+}
+
+// Random circles in front of `cam`: centred on a random pixel's ray at 150–3000 mm, 4–600 px
+// in radius (before distortion), normal tilted up to 60° from the optical axis.
+Circle3d RandomCircle(const Camera& cam, std::mt19937* rng) {
+  std::uniform_real_distribution<double> u01(0.0, 1.0);
+  const Eigen::Vector3d ray =
+      cam.K().inverse() * Eigen::Vector3d(u01(*rng) * cam.width(), u01(*rng) * cam.height(), 1.0);
+  Circle3d c;
+  c.center = ray * (150.0 + 2850.0 * u01(*rng));
+  const double tilt = u01(*rng) * 60.0 * kPi / 180.0, azimuth = u01(*rng) * 2.0 * kPi;
+  c.normal = Eigen::Vector3d(std::sin(tilt) * std::cos(azimuth), std::sin(tilt) * std::sin(azimuth),
+                             -std::cos(tilt));
+  c.radius = 4.0 * std::pow(150.0, u01(*rng)) * c.center.z() / cam.K()(0, 0);
+  return c;
+}
+
+// DistortedImageCenter's centre-only path (HyperLsCenter on samples on the stack) against what it
+// computed before: FitEllipse's HyperLS centre of SampleCircleImage's samples, with every lens
+// model, mild to severe distortion, 4–600 px circles tilted up to 60°, 5–256 samples. Where the
+// full fit rejects the image, the same exception with the same message.
+TEST(CircleImage, CentreOnlyPathAgreesWithTheFullFit) {
+  const std::vector<std::pair<std::string, Camera>> cameras = {
+      {"pinhole", QuarterCamera(false)},
+      {"opencv5 severe", QuarterCamera(true)},
+      {"opencv5 mild", Camera(LensModelId::kOpenCV5, 2304, 1750,
+                              {1800, 1805, 1150, 870, -0.05, 0.01, 1e-4, -2e-4, 0.0})},
+      {"opencv5 wide", Camera(LensModelId::kOpenCV5, 2304, 1750,
+                              {900, 900, 1152, 875, -0.28, 0.08, 5e-4, 5e-4, -0.01})},
+      {"opencv8 mild",
+       Camera(LensModelId::kOpenCV8, 2304, 1750,
+              {1800, 1800, 1152, 875, 0.1, -0.05, 1e-4, 1e-4, 0.0, 0.12, -0.04, 0.0})},
+      {"opencv8 fisheye-like",
+       Camera(LensModelId::kOpenCV8, 2304, 1750,
+              {700, 700, 1152, 875, 0.6, 0.1, -1e-3, 1e-3, 0.001, 0.95, 0.25, 0.01})},
+  };
+  std::mt19937 rng(13);
+  double max_diff = 0.0, max_rel = 0.0;
+  int compared = 0, thin = 0, rejected = 0;
+  for (const auto& [name, cam] : cameras) {
+    for (int trial = 0; trial < 400; ++trial) {
+      const Circle3d c = RandomCircle(cam, &rng);
+      for (int n : {5, 16, 64, 256}) {
+        SCOPED_TRACE(name + ", n = " + std::to_string(n) + ", trial " + std::to_string(trial));
+        std::vector<Eigen::Vector2d> samples;
+        EllipseFitResult fit;
+        std::string expected;
+        try {
+          samples = SampleCircleImage(cam, c, n);
+          fit = FitEllipse(samples);
+          if (!fit.ok()) {
+            expected = "DistortedImageCenter: the circle's image is not an ellipse-like curve (" +
+                       fit.message + ")";
+          }
+        } catch (const std::invalid_argument& e) {
+          expected = e.what();  // behind the camera
+        }
+        if (!expected.empty()) {
+          ++rejected;
+          std::string got = "(no exception)";
+          try {
+            DistortedImageCenter(cam, c, n);
+          } catch (const std::exception& e) {
+            got = e.what();
+          }
+          EXPECT_EQ(got, expected);
+          continue;
+        }
+        const double diff = (DistortedImageCenter(cam, c, n) - fit.ellipse.center()).norm();
+        // Nearly edge-on images (the widest lenses squeeze some to b/a ~ 1e-3) have a centre that
+        // is ill-conditioned in the samples themselves: 1e-13 px of noise on them moves it by
+        // ~1e-8 px in either code path. The strict bound is for the others.
+        if (fit.ellipse.b < 0.2 * fit.ellipse.a || fit.ellipse.b < 1.0) {
+          ++thin;
+          EXPECT_LT(diff, 1e-6 * fit.ellipse.a);
+          continue;
+        }
+        max_diff = std::max(max_diff, diff);
+        max_rel = std::max(max_rel, diff / fit.ellipse.a);
+        ++compared;
+        EXPECT_LT(diff, 1e-10) << "a = " << fit.ellipse.a << " px, b = " << fit.ellipse.b
+                               << " px at " << fit.ellipse.center().transpose();
+      }
+    }
+  }
+  std::printf(
+      "centre-only path: %d centres, max difference %.3g px (%.3g of the semi-major axis); %d "
+      "thin images; %d rejected alike\n",
+      compared, max_diff, max_rel, thin, rejected);
+  EXPECT_GT(compared, 8000);
 }
 
 }  // namespace

@@ -5,7 +5,9 @@
 
 #include <Eigen/Dense>
 #include <cmath>
+#include <cstdio>
 #include <opencv2/imgproc.hpp>
+#include <optional>
 #include <random>
 
 #include "circlemetry/core/ellipse_fit.h"
@@ -353,6 +355,65 @@ TEST(EllipseFit, HyperLSStaysAccurateOnAMillionPoints) {
   const auto r = FitEllipse(pts);
   ASSERT_TRUE(r.ok());
   EXPECT_LT((r.ellipse.center() - e.center()).norm(), 2e-3);
+}
+
+// HyperLsCenter is FitEllipse's HyperLS centre: on exact ellipses, on noisy arcs (where its power
+// iterations converge slowly or fall back to the eigensolver) and anywhere in the image; and no
+// centre wherever FitEllipse reports a status other than kOk.
+TEST(EllipseFit, HyperLsCenterIsTheHyperLSFitsCentre) {
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> u01(0.0, 1.0);
+  double max_diff = 0.0, max_diff_noisy = 0.0;
+  for (int trial = 0; trial < 2000; ++trial) {
+    const double a = 3.0 * std::pow(300.0, u01(rng));
+    const EllipseParams e{9000 * u01(rng), 7000 * u01(rng), a, a * (0.3 + 0.7 * u01(rng)),
+                          kPi * u01(rng)};
+    const int n = 5 + static_cast<int>(60 * u01(rng));
+    const double arc = trial % 3 == 0 ? 2.0 * kPi * (n - 1) / n : kPi * (0.6 + 1.2 * u01(rng));
+    std::vector<Eigen::Vector2d> p = Arc(e, n, 0.3, 0.3 + arc);
+    const double sigma = trial % 2 == 0 ? 0.0 : 1e-3 * a * u01(rng);
+    std::normal_distribution<double> noise(0.0, sigma > 0.0 ? sigma : 1.0);
+    if (sigma > 0.0)
+      for (auto& q : p) q += Eigen::Vector2d(noise(rng), noise(rng));
+    const EllipseFitResult fit = Fit(p, EllipseFitMethod::kHyperLS);
+    const std::optional<Eigen::Vector2d> c = HyperLsCenter(p);
+    if (!fit.ok()) {
+      EXPECT_FALSE(c.has_value()) << fit.message;
+      continue;
+    }
+    if (!c) continue;  // allowed: FitEllipse then gives the answer
+    const double diff = (*c - fit.ellipse.center()).norm();
+    // Relative to the size: far from the origin the pixel conic of FitEllipse's own answer
+    // rounds at ~1e-16 (centre/size)² of the size; noisy partial arcs fix the centre less well
+    // (their fit is worse conditioned), so both answers round more there.
+    const bool clean = sigma == 0.0 && trial % 3 == 0;
+    double& worst = clean ? max_diff : max_diff_noisy;
+    worst = std::max(worst, diff / a);
+    const double far = fit.ellipse.center().norm() / a;
+    EXPECT_LT(diff, a * ((clean ? 1e-12 : 1e-11) + 1e-15 * far * far)) << "trial " << trial;
+  }
+  std::printf(
+      "HyperLsCenter: max difference %.3g of the semi-major axis (exact closed ellipses), %.3g "
+      "(noisy or partial arcs)\n",
+      max_diff, max_diff_noisy);
+
+  const EllipseParams e{100, 100, 40, 20, 0.3};
+  EXPECT_FALSE(HyperLsCenter({}).has_value());
+  EXPECT_FALSE(HyperLsCenter(Arc(e, 4, 0, 3)).has_value());
+  auto nan = Arc(e, 10, 0, 6);
+  nan[3].y() = std::nan("");
+  EXPECT_FALSE(HyperLsCenter(nan).has_value());
+  std::vector<Eigen::Vector2d> dup, line, hyp;
+  for (int k = 0; k < 40; ++k) dup.push_back(PointOnEllipse(e, k % 4));
+  EXPECT_FALSE(HyperLsCenter(dup).has_value());
+  for (int k = 0; k < 30; ++k) line.emplace_back(3.0 + 2.0 * k, 7.0 - 0.5 * k);
+  EXPECT_FALSE(HyperLsCenter(line).has_value());
+  auto near_dup = Arc(e, 4, 0, 4);
+  near_dup.push_back(near_dup[1] + Eigen::Vector2d(1e-13, 0));
+  EXPECT_FALSE(HyperLsCenter(near_dup).has_value());
+  for (int k = -10; k <= 10; ++k)
+    hyp.emplace_back(30 * std::cosh(0.1 * k), 20 * std::sinh(0.1 * k));
+  EXPECT_FALSE(HyperLsCenter(hyp).has_value());
 }
 
 }  // namespace

@@ -30,7 +30,9 @@ std::vector<Eigen::Vector2d> SampleCircleImage(const Camera& camera, const Circl
 
 // Centre of the circle's distorted image as the contour-fit estimator measures it: the HyperLS
 // conic fitted to `n` dense boundary samples, its centre. With no distortion this equals the exact
-// ellipse centre (pole of the line at infinity) to machine precision.
+// ellipse centre (pole of the line at infinity) to machine precision. The fit is HyperLsCenter's
+// centre-only path (FitEllipse's answer to its rounding, about half the cost), the samples on the
+// stack for n ≤ 64; FitEllipse itself where that path declines, for its messages.
 Eigen::Vector2d DistortedImageCenter(const Camera& camera, const Circle3d& circle, int n = 256);
 
 // Area centroid of the region bounded by the distorted image — the blob-moment estimator's answer.

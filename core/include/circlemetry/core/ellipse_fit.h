@@ -15,6 +15,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -97,6 +98,23 @@ struct EllipseFitResult {
 // points is reported in the status.
 EllipseFitResult FitEllipse(const std::vector<Eigen::Vector2d>& points,
                             const EllipseFitOptions& options = {});
+
+// The centre of FitEllipse's HyperLS ellipse (default options) of the same points, for callers
+// that need only the centre, many times, of points close to a conic: the exact calibration model
+// fits 16 boundary samples per circle at every point its solver visits, and that fit was half of
+// its time. It skips what the centre does not need (the Sampson residual pass, the pixel conic,
+// the axes) and both 6×6 eigendecompositions: inverse iteration for M's null vector, two Cholesky
+// factorisations for M₅⁻ and M⁻¹, power iteration for the generalized eigenvector, all of which
+// converge in a few steps for such points (≈ 2× faster than FitEllipse on 16 samples). Agrees with
+// FitEllipse's centre to its rounding (≤ 1e-11 px on board circles; tests/cpp
+// calib_circle_image_test.cc, core_ellipse_fit_test.cc). nullopt whenever FitEllipse's status
+// would not be kOk, and wherever this path cannot vouch for the same answer (near FitEllipse's rank
+// threshold, an iteration that does not converge): call FitEllipse then, for the centre or for
+// its status and message.
+std::optional<Eigen::Vector2d> HyperLsCenter(const Eigen::Vector2d* points, size_t count);
+inline std::optional<Eigen::Vector2d> HyperLsCenter(const std::vector<Eigen::Vector2d>& points) {
+  return HyperLsCenter(points.data(), points.size());
+}
 
 // Sampson (first-order geometric) distance |xᵀQx| / ‖∇(xᵀQx)‖ of a point to a conic, in pixels;
 // 0 on the conic, +∞ where the gradient vanishes off the conic (the ellipse centre).
