@@ -21,7 +21,9 @@ namespace circlemetry {
 using internal::BundleOptions;
 using internal::BundleView;
 using internal::MeasurementModel;
+using internal::OpenCvPoints;
 using internal::PreparedViews;
+using internal::ToOpenCvPoints;
 
 std::string ToString(CalibrationMethod m) { return EnumName(m); }
 
@@ -208,29 +210,6 @@ struct ZhangOutput {
 // kZhang: cv::calibrateCamera on the measured centres, seeded with `seed` (the start) so that
 // OpenCV's own solver only has to finish what it cannot reliably begin on wide lenses; poses go
 // into prepared->bundle.
-// The measured centres of the prepared views as cv::calibrateCamera's point lists.
-struct OpenCvPoints {
-  std::vector<std::vector<cv::Point3f>> object;
-  std::vector<std::vector<cv::Point2f>> image;
-};
-OpenCvPoints ToOpenCvPoints(const BoardSpec& board, const PreparedViews& prepared) {
-  OpenCvPoints out;
-  for (const BundleView& view : prepared.bundle) {
-    std::vector<cv::Point3f> obj;
-    std::vector<cv::Point2f> img;
-    for (size_t k = 0; k < view.indices.size(); ++k) {
-      const int idx = view.indices[k];
-      const Eigen::Vector3d X = board.CircleCenter(idx / board.cols, idx % board.cols);
-      obj.emplace_back(static_cast<float>(X.x()), static_cast<float>(X.y()), 0.0f);
-      img.emplace_back(static_cast<float>(view.observed[k].x()),
-                       static_cast<float>(view.observed[k].y()));
-    }
-    out.object.push_back(std::move(obj));
-    out.image.push_back(std::move(img));
-  }
-  return out;
-}
-
 // cv::calibrateCamera's flags for the lens model and the fixed groups (no initial guess).
 int OpenCvModelFlags(const CalibrationOptions& options) {
   const LensModelInfo& info = GetLensModelInfo(options.lens_model);
@@ -257,7 +236,7 @@ ZhangOutput RunOpenCV(const CalibrationOptions& options, const BoardSpec& board,
                       const Eigen::Vector2i& image_size, const std::vector<double>& seed,
                       PreparedViews* prepared) {
   const LensModelInfo& info = GetLensModelInfo(options.lens_model);
-  const OpenCvPoints points = ToOpenCvPoints(board, *prepared);
+  const OpenCvPoints points = ToOpenCvPoints(board, prepared->bundle);
   const cv::Size size(image_size.x(), image_size.y());
   const int flags = cv::CALIB_USE_INTRINSIC_GUESS | OpenCvModelFlags(options);
 
@@ -310,7 +289,7 @@ UnseededOpenCvRun RunUnseededOpenCV(const CalibrationOptions& options, const Boa
     return run;
   }
   const LensModelInfo& info = GetLensModelInfo(options.lens_model);
-  const OpenCvPoints points = ToOpenCvPoints(board, prepared);
+  const OpenCvPoints points = ToOpenCvPoints(board, prepared.bundle);
   cv::Mat K, dist;
   std::vector<cv::Mat> rvecs, tvecs;
   const auto t0 = std::chrono::steady_clock::now();
@@ -325,10 +304,12 @@ UnseededOpenCvRun RunUnseededOpenCV(const CalibrationOptions& options, const Boa
   }
   run.time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   run.run = true;
-  if (dist.cols < info.num_distortion) {
-    cv::Mat padded = cv::Mat::zeros(1, info.num_distortion, CV_64F);
-    dist.reshape(1, 1).copyTo(padded(cv::Rect(0, 0, dist.total(), 1)));
-    dist = padded;
+  // Its coefficient vector has at least 5 entries (8 with CALIB_RATIONAL_MODEL, set for opencv8).
+  if (static_cast<int>(dist.total()) < info.num_distortion) {
+    run.note = "OpenCV alone returned " + std::to_string(dist.total()) +
+               " distortion coefficients, the lens model has " +
+               std::to_string(info.num_distortion);
+    return run;
   }
   run.params = OpenCvParams(K, dist.reshape(1, 1), info.num_distortion);
 
@@ -740,19 +721,9 @@ CalibrationResult Calibrate(const CalibrationOptions& options, const BoardSpec& 
     }
     case CalibrationMethod::kMrcal: {
       // Seed like mrcal-calibrate-cameras' --focal, from Zhang's closed-form initialisation.
-      std::vector<std::vector<cv::Point3f>> obj;
-      std::vector<std::vector<cv::Point2f>> img;
-      for (const auto& v : prepared.bundle) {
-        obj.emplace_back();
-        img.emplace_back();
-        for (size_t k = 0; k < v.indices.size(); ++k) {
-          const Eigen::Vector3d X =
-              board.CircleCenter(v.indices[k] / board.cols, v.indices[k] % board.cols);
-          obj.back().emplace_back(X.x(), X.y(), 0.0f);
-          img.back().emplace_back(v.observed[k].x(), v.observed[k].y());
-        }
-      }
-      const cv::Mat K0 = cv::initCameraMatrix2D(obj, img, cv::Size(width, height), 1.0);
+      const OpenCvPoints points = ToOpenCvPoints(board, prepared.bundle);
+      const cv::Mat K0 =
+          cv::initCameraMatrix2D(points.object, points.image, cv::Size(width, height), 1.0);
       const double focal = 0.5 * (K0.at<double>(0, 0) + K0.at<double>(1, 1));
       params.clear();
       const internal::MrcalRunSummary s =

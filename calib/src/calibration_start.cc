@@ -30,23 +30,11 @@ void BoardAndImagePoints(const BoardSpec& board, const BundleView& view,
 std::vector<double> ClosedFormSeed(const LensModelInfo& info, const BoardSpec& board,
                                    const std::vector<BundleView>& views,
                                    const Eigen::Vector2i& image_size) {
-  std::vector<std::vector<cv::Point3f>> object;
-  std::vector<std::vector<cv::Point2f>> image;
-  for (const BundleView& v : views) {
-    object.emplace_back();
-    image.emplace_back();
-    for (size_t k = 0; k < v.indices.size(); ++k) {
-      const Eigen::Vector3d X =
-          board.CircleCenter(v.indices[k] / board.cols, v.indices[k] % board.cols);
-      object.back().emplace_back(static_cast<float>(X.x()), static_cast<float>(X.y()), 0.0f);
-      image.back().emplace_back(static_cast<float>(v.observed[k].x()),
-                                static_cast<float>(v.observed[k].y()));
-    }
-  }
+  const OpenCvPoints points = ToOpenCvPoints(board, views);
   double focal = 0.0;
   try {
-    const cv::Mat K =
-        cv::initCameraMatrix2D(object, image, cv::Size(image_size.x(), image_size.y()), 1.0);
+    const cv::Mat K = cv::initCameraMatrix2D(points.object, points.image,
+                                             cv::Size(image_size.x(), image_size.y()), 1.0);
     focal = 0.5 * (K.at<double>(0, 0) + K.at<double>(1, 1));
   } catch (const cv::Exception&) {
     focal = 0.0;
@@ -119,6 +107,24 @@ std::string StageString(int stage, const std::vector<double>& p, double rms, int
 }
 
 }  // namespace
+
+OpenCvPoints ToOpenCvPoints(const BoardSpec& board, const std::vector<BundleView>& views) {
+  OpenCvPoints out;
+  for (const BundleView& view : views) {
+    std::vector<cv::Point3f> obj;
+    std::vector<cv::Point2f> img;
+    for (size_t k = 0; k < view.indices.size(); ++k) {
+      const int idx = view.indices[k];
+      const Eigen::Vector3d X = board.CircleCenter(idx / board.cols, idx % board.cols);
+      obj.emplace_back(static_cast<float>(X.x()), static_cast<float>(X.y()), 0.0f);
+      img.emplace_back(static_cast<float>(view.observed[k].x()),
+                       static_cast<float>(view.observed[k].y()));
+    }
+    out.object.push_back(std::move(obj));
+    out.image.push_back(std::move(img));
+  }
+  return out;
+}
 
 StartSummary SolveStart(const CalibrationOptions& options, const BoardSpec& board,
                         const Eigen::Vector2i& image_size,

@@ -9,6 +9,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <opencv2/core/types.hpp>
 #include <string>
 #include <vector>
 
@@ -17,6 +18,14 @@
 #include "circlemetry/calib/calibrate.h"
 
 namespace circlemetry::internal {
+
+// The measured centres of `views` as OpenCV's calibration point lists (float, board z = 0): what
+// cv::initCameraMatrix2D and cv::calibrateCamera take.
+struct OpenCvPoints {
+  std::vector<std::vector<cv::Point3f>> object;
+  std::vector<std::vector<cv::Point2f>> image;
+};
+OpenCvPoints ToOpenCvPoints(const BoardSpec& board, const std::vector<BundleView>& views);
 
 struct StartSummary {
   bool ok = false;

@@ -241,66 +241,19 @@ Mat6 HyperNFast(const Moments& mo, const Mat6& P, double n) {
   return N1 - (A + T + T.transpose()) / n;
 }
 
-// Cholesky factorisation B = L Lᵀ of a symmetric positive definite 6×6 matrix, with fixed loop
-// bounds the compiler unrolls (Eigen's LLT takes its general blocked path for solve(Identity));
-// ok() is false unless B is positive definite.
+// Eigen's Cholesky factorisation of a 6×6 matrix; ok() only when it is positive definite.
 class Cholesky6 {
  public:
-  explicit Cholesky6(const Mat6& B) {
-    for (int j = 0; j < 6; ++j) {
-      double d = B(j, j);
-      for (int k = 0; k < j; ++k) d -= L_[j][k] * L_[j][k];
-      if (!(d > 0.0) || !std::isfinite(d)) return;
-      inv_diag_[j] = 1.0 / std::sqrt(d);
-      for (int i = j + 1; i < 6; ++i) {
-        double s = B(i, j);
-        for (int k = 0; k < j; ++k) s -= L_[i][k] * L_[j][k];
-        L_[i][j] = s * inv_diag_[j];
-      }
-    }
-    ok_ = true;
+  explicit Cholesky6(const Mat6& B) : llt_(B) {
+    ok_ = llt_.info() == Eigen::Success && llt_.matrixLLT().diagonal().allFinite() &&
+          (llt_.matrixLLT().diagonal().array() > 0.0).all();
   }
   bool ok() const { return ok_; }
-  Vec6 Solve(const Vec6& b) const {
-    double y[6];
-    for (int i = 0; i < 6; ++i) {
-      double s = b(i);
-      for (int k = 0; k < i; ++k) s -= L_[i][k] * y[k];
-      y[i] = s * inv_diag_[i];
-    }
-    Vec6 x;
-    for (int i = 5; i >= 0; --i) {
-      double s = y[i];
-      for (int k = i + 1; k < 6; ++k) s -= L_[k][i] * x(k);
-      x(i) = s * inv_diag_[i];
-    }
-    return x;
-  }
-  // B⁻¹ = L⁻ᵀ L⁻¹ (independent dot products rather than six dependent substitutions).
-  Mat6 Inverse() const {
-    double Li[6][6] = {};  // L⁻¹, lower triangular
-    for (int j = 0; j < 6; ++j) {
-      Li[j][j] = inv_diag_[j];
-      for (int i = j + 1; i < 6; ++i) {
-        double s = 0.0;
-        for (int k = j; k < i; ++k) s += L_[i][k] * Li[k][j];
-        Li[i][j] = -s * inv_diag_[i];
-      }
-    }
-    Mat6 inv;
-    for (int a = 0; a < 6; ++a) {
-      for (int b = a; b < 6; ++b) {
-        double s = 0.0;
-        for (int k = b; k < 6; ++k) s += Li[k][a] * Li[k][b];
-        inv(a, b) = inv(b, a) = s;
-      }
-    }
-    return inv;
-  }
+  Vec6 Solve(const Vec6& b) const { return llt_.solve(b); }
+  Mat6 Inverse() const { return llt_.solve(Mat6::Identity()); }
 
  private:
-  double L_[6][6] = {};
-  double inv_diag_[6] = {};
+  Eigen::LLT<Mat6> llt_;
   bool ok_ = false;
 };
 

@@ -126,17 +126,20 @@ struct PerspectiveModel {
   // Project's own value; the autodiff of Project is the test oracle of the derivatives.
   static bool ProjectWithJacobians(const double* params, const double* p_cam, double* px,
                                    double* dpx_dparams, double* dpx_dp) {
-    if (!Project(params, p_cam, px)) return false;
+    // Project's own steps, so that px is its value bit for bit; xd, yd are reused below.
+    if (!(p_cam[2] > 0.0)) return false;
+    const double x = p_cam[0] / p_cam[2];
+    const double y = p_cam[1] / p_cam[2];
+    double xd, yd;
+    OpenCVDistortion<kNumDist>::Distort(params + 4, x, y, &xd, &yd);
+    px[0] = params[0] * xd + params[2];
+    px[1] = params[1] * yd + params[3];
     if (dpx_dparams == nullptr && dpx_dp == nullptr) return true;
     const double iz = 1.0 / p_cam[2];
-    const double x = p_cam[0] * iz;
-    const double y = p_cam[1] * iz;
     double d_dxy[4], d_dd[2 * (kNumDist > 0 ? kNumDist : 1)];
     OpenCVDistortion<kNumDist>::Jacobians(params + 4, x, y, d_dxy, d_dd);
     const double fx = params[0], fy = params[1];
     if (dpx_dparams != nullptr) {
-      double xd, yd;
-      OpenCVDistortion<kNumDist>::Distort(params + 4, x, y, &xd, &yd);
       double* gx = dpx_dparams;
       double* gy = dpx_dparams + kNumParams;
       gx[0] = xd;
