@@ -205,7 +205,7 @@ int main(int argc, char** argv) {
     GearMeasurementOptions options;
     std::vector<double> total, cpu, coarse, gradient, corners, fit, pose_ms, root_ms, root_gradient,
         root_corners, root_cue;
-    AddendumTimings root_cpu;  // summed over the runs
+    AddendumTimings tip_cpu, root_cpu;  // averaged over the runs
     GearMeasurement m;
   };
   GearMeasurementOptions base_options;
@@ -266,6 +266,12 @@ int main(int argc, char** argv) {
       v.root_gradient.push_back(rt.gradient_ms);
       v.root_corners.push_back(rt.corners_ms);
       v.root_cue.push_back(m.timings.root_ms - rt.total_ms);
+      const AddendumTimings& tt = m.detection.timings;
+      v.tip_cpu.sobel_cpu_ms += tt.sobel_cpu_ms / runs;
+      v.tip_cpu.canny_cpu_ms += tt.canny_cpu_ms / runs;
+      v.tip_cpu.chains_cpu_ms += tt.chains_cpu_ms / runs;
+      v.tip_cpu.css_cpu_ms += tt.css_cpu_ms / runs;
+      v.tip_cpu.subpixel_cpu_ms += tt.subpixel_cpu_ms / runs;
       v.root_cpu.sobel_cpu_ms += rt.sobel_cpu_ms / runs;
       v.root_cpu.canny_cpu_ms += rt.canny_cpu_ms / runs;
       v.root_cpu.chains_cpu_ms += rt.chains_cpu_ms / runs;
@@ -282,6 +288,14 @@ int main(int argc, char** argv) {
   std::printf("%-44s %10.1f\n", "coarse: decimate + Otsu + blob + ellipse", Median(nop.coarse));
   std::printf("%-44s %10.1f\n", "ring: Sobel + mask + gradient histogram", Median(nop.gradient));
   std::printf("%-44s %10.1f\n", "ring: Canny + chains + CSS + sub-pixel", Median(nop.corners));
+  std::printf("%-44s %10.1f / %.1f / %.1f / %.1f / %.1f\n",
+              "  thread ms: Sobel/Canny/chains/CSS/sub-px", nop.tip_cpu.sobel_cpu_ms,
+              nop.tip_cpu.canny_cpu_ms, nop.tip_cpu.chains_cpu_ms, nop.tip_cpu.css_cpu_ms,
+              nop.tip_cpu.subpixel_cpu_ms);
+  std::printf(
+      "    %zu tip corners found (%d refinements failed, %zu other CSS corners), %lld ring px\n",
+      nop.m.detection.corners.size(), nop.m.detection.refine_failures,
+      nop.m.detection.other_css_corners.size(), nop.m.detection.ring_pixels);
   std::printf("%-44s %10.1f\n", "undistort + robust HyperLS", Median(nop.fit));
   std::printf("%-44s %10.1f\n", "pose + covariance + cues + checks", Median(nop.pose_ms));
   std::printf("%-44s %10.1f\n", "  of it root pass (root-circle cue)", Median(nop.root_ms));

@@ -165,7 +165,36 @@ std::vector<Sample> CollectBand(const cv::Mat& image, const ArmModel& arm, doubl
   return samples;
 }
 
-// Gauss–Newton (lightly damped) fit of the blurred-step model to the band samples.
+// PixelEsf's edge spread with the pixel footprint taken as a Gaussian of the same variance,
+// σ² = w² + (n_x² + n_y²)/12: one table look-up instead of four, and close to it but for the
+// footprint's flat top. The first steps from a CSS start, which move the edge by up to a pixel,
+// need no more; the exact model then only corrects what this one leaves.
+class GaussianPixelEsf {
+ public:
+  GaussianPixelEsf(double c, double s) : table_(Normal()), footprint_var_((c * c + s * s) / 12) {}
+  void Eval(double d, double w, double* value, double* d_dd, double* d_dw) const {
+    if (w != w_) {
+      w_ = w;
+      inv_sigma_ = 1 / std::sqrt(w * w + footprint_var_);
+    }
+    const double z = d * inv_sigma_;
+    double P, p;
+    table_.Eval(z, &P, &p);
+    *value = P;
+    *d_dd = p * inv_sigma_;
+    *d_dw = -p * z * w * inv_sigma_ * inv_sigma_;  // dz/dw = −z·w/σ²
+  }
+
+ private:
+  const NormalTable& table_;
+  double footprint_var_;
+  mutable double w_ = -1, inv_sigma_ = 0;
+};
+
+// Gauss–Newton (lightly damped) fit of the blurred-step model to the band samples: first with
+// GaussianPixelEsf while the steps are large, then with PixelEsf to convergence. The two stages
+// spare ~30 % of the fit's time (the largest part of the detector's) and converge to the same
+// edge, which only the exact model decides.
 bool FitArm(const std::vector<Sample>& samples, ArmModel* arm, const EdgeIntersectionOptions& opt) {
   EdgeFit& f = arm->fit;
   if (static_cast<int>(samples.size()) < opt.min_pixels) return false;
@@ -190,23 +219,29 @@ bool FitArm(const std::vector<Sample>& samples, ArmModel* arm, const EdgeInterse
     if (!(k == 1 && arm->fixed_c1) && !(k == 5 && arm->fixed_c2)) active[np++] = k;
   double lambda = 1e-3;
   double prev_cost = std::numeric_limits<double>::infinity();
-  const PixelEsf esf(std::abs(arm->n.x()), std::abs(arm->n.y()));
+  const double c = std::abs(arm->n.x()), sn = std::abs(arm->n.y());
+  const PixelEsf exact_esf(c, sn);
+  const GaussianPixelEsf rough_esf(c, sn);
   // The normal equations in fixed arrays, one triangle accumulated (the products are the same
   // either way round); the solver's storage is reused across iterations.
   Eigen::MatrixXd A(np, np);
   Eigen::VectorXd b(np), solved(np);
   Eigen::LDLT<Eigen::MatrixXd> ldlt(np);
-  for (int it = 0; it < opt.max_iterations; ++it) {
+  // One damped Gauss–Newton step with `esf`; false when its normal equations have no finite
+  // solution.
+  double delta[6];
+  double cost = 0;
+  auto step = [&](const auto& esf) {
     double JtJ[6][6] = {}, Jtr[6] = {};
-    double cost = 0;
-    for (const auto& q : samples) {
+    cost = 0;
+    const double amp = f.hi - f.lo;
+    for (const Sample& q : samples) {
       const double slope = arm->Slope(q.s);
       const double g = std::sqrt(1 + slope * slope);
       const double e = q.u - arm->U(q.s);
       const double d = e / g;
       double F, dF_dd, dF_dw;
       esf.Eval(d, f.width, &F, &dF_dd, &dF_dw);
-      const double amp = f.hi - f.lo;
       const double r = q.value - (f.lo + amp * F);
       cost += r * r;
       const double dm_dd = amp * dF_dd;
@@ -233,7 +268,7 @@ bool FitArm(const std::vector<Sample>& samples, ArmModel* arm, const EdgeInterse
     }
     solved = ldlt.compute(A).solve(b);
     if (!solved.allFinite()) return false;
-    double delta[6] = {0, 0, 0, 0, 0, 0};
+    std::fill(delta, delta + 6, 0.0);
     for (int k = 0; k < np; ++k) delta[active[k]] = solved(k);
     f.c0 += delta[0];
     f.c1 += delta[1];
@@ -241,6 +276,24 @@ bool FitArm(const std::vector<Sample>& samples, ArmModel* arm, const EdgeInterse
     f.hi += delta[3];
     f.width = std::clamp(f.width + delta[4], 0.1, 5.0);
     f.c2 += delta[5];
+    return true;
+  };
+  // The rough stage ends once its step no longer moves the edge by a fiftieth of a pixel. It
+  // takes every sample: on every other one, the fixed band of a smear (a ramp without plateaus,
+  // where the fit is barely determined) led the exact stage off to another vertex.
+  bool rough_converged = false;
+  for (int it = 0; it < opt.max_iterations && !rough_converged; ++it) {
+    if (!step(rough_esf)) return false;
+    rough_converged = std::abs(delta[0]) < 0.02 && std::abs(delta[4]) < 0.02;
+  }
+  // Near the solution the damping only slows the steps down: along the direction the band
+  // determines least (the edge's offset at the vertex, extrapolated from a band a few pixels
+  // away, against its slope) a damping of 1e-3 of the diagonal made the exact stage converge
+  // linearly, ~5× per step, instead of in one. It stays where the rough stage did not converge.
+  prev_cost = std::numeric_limits<double>::infinity();  // the exact model's costs from here
+  if (rough_converged) lambda = 1e-9;
+  for (int it = 0; it < opt.max_iterations; ++it) {
+    if (!step(exact_esf)) return false;
     f.rms = std::sqrt(cost / samples.size());
     f.pixels = static_cast<int>(samples.size());
     if (std::abs(delta[0]) < 2e-4 && std::abs(delta[1]) < 2e-5) break;
