@@ -202,6 +202,7 @@ int main(int argc, char** argv) {
   // with the root-circle cue off (ambiguous; what the root pass adds).
   struct Variant {
     const char* name = "";
+    double target = 0.0;  // the ratio to the lean sketch (0: no verdict)
     GearMeasurementOptions options;
     std::vector<double> total, cpu, coarse, gradient, corners, fit, pose_ms, root_ms, root_gradient,
         root_corners, root_cue;
@@ -221,9 +222,18 @@ int main(int argc, char** argv) {
     return variants.back().options;
   };
   add("no prior (root-circle cue), with covariance");
+  variants.back().target = 0.5;
   add("no prior (root-circle cue), no covariance").compute_covariance = false;
   add("fixture prior, with covariance").prior_normal = prior;
+  variants.back().target = 0.4;
   add("no prior, root cue off, with covariance").use_root_circle = false;
+  // The tip corners found from profiles across the teeth instead of the ring's edges and CSS.
+  add("no prior, corner search by profiles").detector.corner_search = CornerSearch::kProfiles;
+  {
+    GearMeasurementOptions& o = add("fixture prior, corner search by profiles");
+    o.prior_normal = prior;
+    o.detector.corner_search = CornerSearch::kProfiles;
+  }
   // The root pass as it was first written, for comparison: the whole ring, 30 px arms.
   GearMeasurementOptions& whole = add("no prior, whole root ring, with covariance");
   whole.root_max_sectors = 0;
@@ -339,10 +349,7 @@ int main(int argc, char** argv) {
                 Min(t), Min(t) / Min(sketch_ms), Median(cpu), Median(cpu) / Median(sketch_cpu),
                 root ? Median(*root) : 0.0, verdict.c_str());
   };
-  const double targets[] = {0.5, 0.0, 0.4, 0.0, 0.0};  // per variant, in the order added
-  for (size_t k = 0; k < variants.size(); ++k) {
-    row(variants[k].name, variants[k].total, variants[k].cpu, &variants[k].root_ms, targets[k]);
-  }
+  for (const Variant& v : variants) row(v.name, v.total, v.cpu, &v.root_ms, v.target);
   row("lean OpenCV sketch (reference)", sketch_ms, sketch_cpu, nullptr, 0.0);
   row("OpenCV full frame (Canny+contours+fit)", base, base_cpu, nullptr, 0.0);
   for (const Variant& v : variants) {

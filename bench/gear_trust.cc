@@ -19,8 +19,10 @@
 // addendum fit, not the choice between the two normals.
 //
 //   bench_gear_trust [--full] [--frames N] [--only NAME] [--verbose] [--dump DIR] [--whole-tip]
+//                    [--corner-search css|profiles]
 //     default: 1/4 scale (2304×1750), the whole envelope;  --full: 9216×7000, nominal, defocus
-//     σ 2 px and motion 7 px (motion smears run at 20° to the rows).
+//     σ 2 px and motion 7 px (motion smears run at 20° to the rows); --corner-search: how the
+//     tip corners are found (AddendumDetectorOptions::corner_search; default css).
 #include <Eigen/Dense>
 #include <algorithm>
 #include <chrono>
@@ -167,6 +169,7 @@ std::vector<Variant> Variants(bool full) {
 
 int main(int argc, char** argv) {
   bool full = false, verbose = false, whole_tip = false;
+  CornerSearch corner_search = CornerSearch::kCss;
   int frames = 2;
   std::string only, dump_dir;
   for (int i = 1; i < argc; ++i) {
@@ -182,10 +185,12 @@ int main(int argc, char** argv) {
       only = argv[++i];
     else if (!std::strcmp(argv[i], "--dump") && i + 1 < argc)
       dump_dir = argv[++i];
+    else if (!std::strcmp(argv[i], "--corner-search") && i + 1 < argc)
+      corner_search = EnumFromName<CornerSearch>(argv[++i]);
     else {
       std::fprintf(stderr,
                    "usage: bench_gear_trust [--full] [--frames N] [--only NAME] [--verbose] "
-                   "[--dump DIR] [--whole-tip]\n");
+                   "[--dump DIR] [--whole-tip] [--corner-search css|profiles]\n");
       return 2;
     }
   }
@@ -233,6 +238,7 @@ int main(int argc, char** argv) {
               synth::RenderGearFrame(camera, sc.part, pose, occ, sc.render, f);
           GearMeasurementOptions options;
           options.prior_normal = FixturePrior(frame.truth.normal, tilt, ++frame_seed);
+          options.detector.corner_search = corner_search;
           // The whole-tooth-tip model on every frame, whatever its blur (to compare it with the
           // edge fits where both apply).
           if (whole_tip) options.integrity.min_land_per_blur = 1e9;

@@ -68,6 +68,12 @@ int main(int argc, char** argv) {
                    "corner refinement: edge (default) or the paper's quadratic")
         .Choices(EnumNames<SubpixelMethod>())
         .Default("edge");
+    parser
+        .AddOption("corner-search", "METHOD",
+                   "how tip corners are found: css (edges, chains and CSS corners, the paper's) "
+                   "or profiles (grey-level profiles across the teeth; faster)")
+        .Choices(EnumNames<CornerSearch>())
+        .Default("css");
     parser.AddOption("prior-normal", "X,Y,Z", "nominal axis (camera frame) to pick the normal")
         .DoubleList();
     parser.AddOption("range-mm", "MIN,MAX", "plausible camera-to-gear distance")
@@ -114,6 +120,7 @@ int main(int argc, char** argv) {
     if (args.Has("link")) link = ReadLinkJson(args.String("link"));
     GearMeasurementOptions options;
     options.detector.subpixel = SubpixelMethodFromString(args.String("subpixel"));
+    options.detector.corner_search = EnumFromName<CornerSearch>(args.String("corner-search"));
     options.compute_covariance = !args.Flag("no-covariance");
     if (args.Has("prior-normal")) {
       const std::vector<double> n = args.DoubleList("prior-normal");

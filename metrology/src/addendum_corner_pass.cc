@@ -165,21 +165,71 @@ CornerPassSettings PlanCornerPass(const cv::Mat& image, const GearSpec& gear,
   return s;
 }
 
+int CornerSide(const EllipseParams& tip, const Eigen::Vector2d& pixel,
+               const Eigen::Vector2d& tip_arm) {
+  double rho, theta;
+  EllipticalCoordinates(tip, pixel, &rho, &theta);
+  // Tangent of increasing theta at the corner.
+  const Eigen::Vector2d t_ccw =
+      EllipsePoint(tip, rho, theta + 1e-3) - EllipsePoint(tip, rho, theta - 1e-3);
+  return tip_arm.dot(t_ccw) > 0 ? +1 : -1;
+}
+
+void RefineTipCorner(const cv::Mat& image, const EllipseParams& tip,
+                     const CornerPassSettings& settings, const AddendumDetectorOptions& options,
+                     const Eigen::Vector2d& start, const Eigen::Vector2d& tip_arm,
+                     const Eigen::Vector2d& flank_arm, TipCorner* corner) {
+  const EdgeIntersectionOptions& edge_options = settings.edge;
+  double rho, theta;
+  EllipticalCoordinates(tip, corner->pixel, &rho, &theta);
+  if (options.subpixel == SubpixelMethod::kQuadratic) {
+    const QuadraticRefineResult q = RefineCornerQuadratic(image, corner->pixel, options.quadratic);
+    corner->refined = q.ok();
+    if (q.ok()) corner->position = q.position;
+  } else if (options.subpixel == SubpixelMethod::kEdgeIntersection) {
+    CornerArm a, b;
+    a.direction = tip_arm;
+    a.length_px =
+        std::min(options.max_arm_px,
+                 settings.tip_land_px - EdgeFitArmStart(edge_options, tip_arm, flank_arm));
+    const Eigen::Vector2d n(-tip_arm.y(), tip_arm.x());
+    const double kappa = EllipseCurvatureAt(tip, corner->pixel);
+    a.curvature = (tip.center() - corner->pixel).dot(n) > 0 ? kappa : -kappa;
+    if (settings.known_land_beyond_cut) {
+      const Eigen::Vector2d tangent =
+          (EllipsePoint(tip, rho, theta + 1e-3) - EllipsePoint(tip, rho, theta - 1e-3))
+              .normalized();
+      a.direction = tangent.dot(tip_arm) > 0 ? tangent : Eigen::Vector2d(-tangent);
+      a.known_direction = true;
+      const Eigen::Vector2d na(-a.direction.y(), a.direction.x());
+      a.curvature = (tip.center() - corner->pixel).dot(na) > 0 ? kappa : -kappa;
+    }
+    b.direction = flank_arm;
+    b.length_px = settings.flank_arm_px;
+    const EdgeIntersectionResult r =
+        RefineCornerByEdgeIntersection(image, start, a, b, edge_options);
+    corner->refined = r.ok();
+    if (r.ok()) {
+      corner->position = r.position;
+      corner->edge_width_px = r.arm_b.width;
+      corner->edge_contrast =
+          0.5 * (std::abs(r.arm_a.hi - r.arm_a.lo) + std::abs(r.arm_b.hi - r.arm_b.lo));
+    }
+  }
+}
+
 void FindSectorCorners(const cv::Mat& image, const EllipseParams& tip, const Ring& ring,
                        const GrayLevels& levels, const CornerPassSettings& settings,
                        const CannyThresholds& canny, const AddendumDetectorOptions& options,
                        Sector* sector) {
   Sector& s = *sector;
   const bool root = settings.root;
-  const double tip_land_px = settings.tip_land_px;
   const double chain_tip_arm_px = settings.chain_tip_arm_px;
   const double flank_arm_px = settings.flank_arm_px;
   const CssOptions& css_options = settings.css;
   const EdgeTraceOptions& trace = settings.trace;
   const int chord_samples = settings.chord_samples;
   const int probe_samples = settings.probe_samples;
-  const EdgeIntersectionOptions& edge_options = settings.edge;
-  const bool known_land_beyond_cut = settings.known_land_beyond_cut;
   const double rho_lo = settings.rho_lo, rho_hi = settings.rho_hi;
   auto t_stage = std::chrono::steady_clock::now();
   cv::Mat edges;
@@ -254,54 +304,15 @@ void FindSectorCorners(const cv::Mat& image, const EllipseParams& tip, const Rin
         continue;
       }
       TipCorner corner;
-      {
-        // Tangent of increasing theta at the corner.
-        const Eigen::Vector2d t_ccw =
-            EllipsePoint(tip, rho, theta + 1e-3) - EllipsePoint(tip, rho, theta - 1e-3);
-        corner.side = tip_arm.dot(t_ccw) > 0 ? +1 : -1;
-      }
+      corner.side = CornerSide(tip, c.position, tip_arm);
       corner.pixel = c.position;
       corner.position = c.position;
       corner.theta = theta;
       corner.angle_deg = c.angle_deg;
-      const auto t_refine = std::chrono::steady_clock::now();
-      struct AddTime {
-        double* sum;
-        std::chrono::steady_clock::time_point t0;
-        ~AddTime() { *sum += MsSince(t0); }
-      } add_time{&s.subpixel_ms, t_refine};
-      if (options.subpixel == SubpixelMethod::kQuadratic) {
-        const QuadraticRefineResult q = RefineCornerQuadratic(image, c.position, options.quadratic);
-        corner.refined = q.ok();
-        if (q.ok()) corner.position = q.position;
-      } else if (options.subpixel == SubpixelMethod::kEdgeIntersection) {
-        CornerArm a, b;
-        a.direction = tip_arm;
-        a.length_px = std::min(options.max_arm_px,
-                               tip_land_px - EdgeFitArmStart(edge_options, tip_arm, flank_arm));
-        const Eigen::Vector2d n(-tip_arm.y(), tip_arm.x());
-        const double kappa = EllipseCurvatureAt(tip, c.position);
-        a.curvature = (tip.center() - c.position).dot(n) > 0 ? kappa : -kappa;
-        if (known_land_beyond_cut) {
-          const Eigen::Vector2d tangent =
-              (EllipsePoint(tip, rho, theta + 1e-3) - EllipsePoint(tip, rho, theta - 1e-3))
-                  .normalized();
-          a.direction = tangent.dot(tip_arm) > 0 ? tangent : Eigen::Vector2d(-tangent);
-          a.known_direction = true;
-          const Eigen::Vector2d na(-a.direction.y(), a.direction.x());
-          a.curvature = (tip.center() - c.position).dot(na) > 0 ? kappa : -kappa;
-        }
-        b.direction = flank_arm;
-        b.length_px = flank_arm_px;
-        const EdgeIntersectionResult r =
-            RefineCornerByEdgeIntersection(image, start, a, b, edge_options);
-        corner.refined = r.ok();
-        if (r.ok()) {
-          corner.position = r.position;
-          corner.edge_width_px = r.arm_b.width;
-          corner.edge_contrast =
-              0.5 * (std::abs(r.arm_a.hi - r.arm_a.lo) + std::abs(r.arm_b.hi - r.arm_b.lo));
-        }
+      {
+        const auto t_refine = std::chrono::steady_clock::now();
+        RefineTipCorner(image, tip, settings, options, start, tip_arm, flank_arm, &corner);
+        s.subpixel_ms += MsSince(t_refine);
       }
       if (options.subpixel != SubpixelMethod::kNone && !corner.refined) {
         // The edge fit fails where the two arms are not a tip land and a flank (a CSS corner

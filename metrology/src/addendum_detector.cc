@@ -94,6 +94,59 @@ std::vector<TipCorner> WithoutDuplicateCorners(const std::vector<TipCorner>& sor
   return unique;
 }
 
+// Which sectors the corners cover: every gap between consecutive corners (by θ, round the
+// turn) that overlaps a sector's own range is shorter than 0.9 of a pitch, the gap between two
+// teeth being a pitch less the tip land. No corners cover nothing.
+std::vector<char> SectorsCoveredByCorners(const std::vector<TipCorner>& sorted,
+                                          const std::vector<addendum::Sector>& sectors,
+                                          double pitch_rad) {
+  std::vector<char> covered(sectors.size(), sorted.size() >= 2);
+  for (size_t i = 0; i < sorted.size(); ++i) {
+    const double a = sorted[i].theta;
+    double gap = sorted[(i + 1) % sorted.size()].theta - a;
+    if (gap <= 0) gap += 2 * kPi;
+    if (gap <= 0.9 * pitch_rad) continue;
+    for (size_t k = 0; k < sectors.size(); ++k) {
+      const double b = sectors[k].theta_begin, e = sectors[k].theta_end;
+      if (addendum::AngleInRange(b, a, a + gap) || addendum::AngleInRange(a, b, e)) covered[k] = 0;
+    }
+  }
+  return covered;
+}
+
+// The detection's status from the corners found: too few of them, and then whether the blob had
+// teeth at all.
+AddendumDetection FinishDetection(const cv::Mat& image, const AddendumDetectorOptions& options,
+                                  const EllipseParams& tip, double depth_px,
+                                  double depth_px_measured,
+                                  std::chrono::steady_clock::time_point t_start,
+                                  AddendumDetection* detection) {
+  AddendumDetection& det = *detection;
+  det.timings.total_ms = MsSince(t_start);
+  if (det.corners.size() < 6) {
+    det.status = AddendumDetectionStatus::kTooFewCorners;
+    det.message =
+        "only " + std::to_string(det.corners.size()) +
+        (options.corner_kind == GearCornerKind::kRoot ? " root corners" : " tooth-tip corners") +
+        " found (need at least 6)";
+    // A blob without teeth (a disc, a sphere target, a round fixture): its outline's radial
+    // spread is at the decimation's resolution, far below the spec's tooth depth.
+    const int D = addendum::DecimationFactor(image, options);
+    if (!options.tip_ellipse_hint && depth_px_measured < std::max(0.5 * depth_px, 1.5 * D)) {
+      char buf[256];
+      std::snprintf(buf, sizeof buf,
+                    "no gear found: the largest blob (%.0f×%.0f px) has a smooth outline, no "
+                    "teeth (radial spread %.1f px; the spec's teeth would be %.1f px deep)",
+                    2 * tip.a, 2 * tip.b, depth_px_measured, depth_px);
+      det.status = AddendumDetectionStatus::kNoGear;
+      det.message = buf;
+    }
+    return det;
+  }
+  det.status = AddendumDetectionStatus::kOk;
+  return det;
+}
+
 }  // namespace
 
 using addendum::ComputeSectorGradients;
@@ -214,13 +267,39 @@ AddendumDetection DetectAddendumCorners(const cv::Mat& image, const GearSpec& ge
     return det;
   }
 
-  // Pass 2: edges, chains, CSS corners, tip-corner selection and sub-pixel refinement.
+  // Pass 2: edges, chains, CSS corners, tip-corner selection and sub-pixel refinement; with
+  // CornerSearch::kProfiles only on the sectors whose teeth the profiles did not all find (an
+  // occluder, a fixture, the far face mixing in), with the thresholds of the whole ring.
   const auto t_corners = std::chrono::steady_clock::now();
   const CornerPassSettings settings =
       PlanCornerPass(image, gear, tip, scale, coarse.levels, options);
+  std::vector<char> by_profiles(n_sectors, 0);
+  if (options.corner_search == CornerSearch::kProfiles && !root) {
+    AddendumDetection found;
+    addendum::FindCornersFromProfiles(image, gear, tip, settings, options, &found);
+    std::sort(found.corners.begin(), found.corners.end(),
+              [](const TipCorner& a, const TipCorner& b) { return a.theta < b.theta; });
+    found.corners = WithoutDuplicateCorners(found.corners);
+    by_profiles = SectorsCoveredByCorners(found.corners, sectors, 2 * kPi / gear.teeth);
+    for (const TipCorner& c : found.corners) {
+      for (int k = 0; k < n_sectors; ++k) {
+        if (by_profiles[k] &&
+            addendum::AngleInRange(c.theta, sectors[k].theta_begin, sectors[k].theta_end)) {
+          det.corners.push_back(c);
+          break;
+        }
+      }
+    }
+    for (int k = 0; k < n_sectors; ++k)
+      det.sectors_processed -= by_profiles[k] && !sectors[k].rect.empty();
+    det.other_css_corners = found.other_css_corners;
+    det.refine_failures = found.refine_failures;
+    det.timings.subpixel_cpu_ms = found.timings.subpixel_cpu_ms;
+  }
   ParallelFor(
       0, n_sectors,
       [&](int k) {
+        if (by_profiles[k]) return;
         FindSectorCorners(image, tip, ring, coarse.levels, settings, det.canny, options,
                           &sectors[k]);
       },
@@ -240,29 +319,7 @@ AddendumDetection DetectAddendumCorners(const cv::Mat& image, const GearSpec& ge
   det.corners = WithoutDuplicateCorners(det.corners);
   det.timings.corners_ms = MsSince(t_corners);
 
-  det.timings.total_ms = MsSince(t_start);
-  if (det.corners.size() < 6) {
-    det.status = AddendumDetectionStatus::kTooFewCorners;
-    det.message =
-        "only " + std::to_string(det.corners.size()) +
-        (options.corner_kind == GearCornerKind::kRoot ? " root corners" : " tooth-tip corners") +
-        " found (need at least 6)";
-    // A blob without teeth (a disc, a sphere target, a round fixture): its outline's radial
-    // spread is at the decimation's resolution, far below the spec's tooth depth.
-    const int D = DecimationFactor(image, options);
-    if (!options.tip_ellipse_hint && depth_px_measured < std::max(0.5 * depth_px, 1.5 * D)) {
-      char buf[256];
-      std::snprintf(buf, sizeof buf,
-                    "no gear found: the largest blob (%.0f×%.0f px) has a smooth outline, no "
-                    "teeth (radial spread %.1f px; the spec's teeth would be %.1f px deep)",
-                    2 * tip.a, 2 * tip.b, depth_px_measured, depth_px);
-      det.status = AddendumDetectionStatus::kNoGear;
-      det.message = buf;
-    }
-    return det;
-  }
-  det.status = AddendumDetectionStatus::kOk;
-  return det;
+  return FinishDetection(image, options, tip, depth_px, depth_px_measured, t_start, &det);
 }
 
 }  // namespace circlemetry

@@ -91,6 +91,20 @@ CornerPassSettings PlanCornerPass(const cv::Mat& image, const GearSpec& gear,
                                   const EllipseParams& tip, const ToothScalePx& scale,
                                   const GrayLevels& levels, const AddendumDetectorOptions& options);
 
+// +1 when a tip land leaving the corner at `pixel` along `tip_arm` runs towards increasing θ of
+// the tip ellipse (TipCorner::side), −1 otherwise.
+int CornerSide(const EllipseParams& tip, const Eigen::Vector2d& pixel,
+               const Eigen::Vector2d& tip_arm);
+
+// The sub-pixel step on one corner (options.subpixel), whichever search found it: corner->pixel
+// holds its pixel position, `start` where the edge fit starts, and the tip land and the flank
+// leave it along the unit vectors tip_arm and flank_arm. Sets corner->refined, and with it the
+// refined position and the edge fit's blur and contrast.
+void RefineTipCorner(const cv::Mat& image, const EllipseParams& tip,
+                     const CornerPassSettings& settings, const AddendumDetectorOptions& options,
+                     const Eigen::Vector2d& start, const Eigen::Vector2d& tip_arm,
+                     const Eigen::Vector2d& flank_arm, TipCorner* corner);
+
 // Pass 2 on one sector: its gradient images and ring mask (ComputeSectorImages), Canny inside the
 // mask, chains, CSS corners, the tests that keep tip (or root) corners, and their sub-pixel
 // refinement; fills sector->corners and ->others.
@@ -98,5 +112,13 @@ void FindSectorCorners(const cv::Mat& image, const EllipseParams& tip, const Rin
                        const GrayLevels& levels, const CornerPassSettings& settings,
                        const CannyThresholds& canny, const AddendumDetectorOptions& options,
                        Sector* sector);
+
+// CornerSearch::kProfiles (tip corners only): the corners predicted from grey-level profiles
+// across the teeth (addendum_profile_search.cc) and refined by RefineTipCorner; appends to
+// det->corners, ->other_css_corners (starts that fail a test or the refinement) and
+// ->refine_failures.
+void FindCornersFromProfiles(const cv::Mat& image, const GearSpec& gear, const EllipseParams& tip,
+                             const CornerPassSettings& settings,
+                             const AddendumDetectorOptions& options, AddendumDetection* det);
 
 }  // namespace circlemetry::addendum

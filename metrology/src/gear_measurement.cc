@@ -248,6 +248,15 @@ GearMeasurement MeasureGearAtSampling(const cv::Mat& image, const Camera& camera
     // there is 0.05 mm against the edge fits' 0.37 mm.
     const double limit = m.detection.scale.tip_land / options.integrity.min_land_per_blur;
     if (blur > limit || WideEdgeWidth(m.detection.corners) > 1.25 * limit) {
+      // Under blur this wide the frame is measured from the CSS search's corners, whatever found
+      // them first: the integrity checks are calibrated on those, and the profiles' corners led
+      // two σ 3 px frames of bench_gear_trust (10° tilt, one with 40 % hidden) to 0.16 and
+      // 6.5 mm at 3 and 50σ, frames that the CSS corners' coverage refuses.
+      if (options.detector.corner_search != CornerSearch::kCss) {
+        GearMeasurementOptions css = options;
+        css.detector.corner_search = CornerSearch::kCss;
+        return MeasureGearAtSampling(image, camera, gear, css);
+      }
       ToothTipFitOptions tip_options = options.tooth_tip;
       tip_options.min_contrast = det_options.edge.min_contrast / m.detection.coarse.levels.to8();
       tip_options.flank_length_px =

@@ -163,6 +163,53 @@ TEST(AddendumDetector, FindsTwoSubpixelCornersPerVisibleTooth) {
   EXPECT_LT(e[e.size() / 2], 0.05);  // median
 }
 
+// The corners found from profiles across the teeth are as many and as close to the truth as the
+// CSS search's, with no more strays; behind an occluder, where the profiles find no teeth, the
+// CSS search runs on those sectors and finds what it finds alone.
+TEST(AddendumDetector, ProfileSearchFindsTheCssCornersAndFallsBackWhereTeethAreHidden) {
+  for (const double hide : {0.0, 0.4}) {
+    const synth::GearFrame f = hide > 0 ? Render(5.0, hide, 2) : Frame5deg();
+    AddendumDetectorOptions css, profiles;
+    profiles.corner_search = CornerSearch::kProfiles;
+    const AddendumDetection a = DetectAddendumCorners(f.image, TestGear(), css);
+    const AddendumDetection b = DetectAddendumCorners(f.image, TestGear(), profiles);
+    ASSERT_TRUE(a.ok()) << a.message;
+    ASSERT_TRUE(b.ok()) << b.message;
+    const int visible = f.truth.visible_corners();
+    std::vector<Eigen::Vector2d> pa, pb;
+    for (const auto& c : a.corners) pa.push_back(c.position);
+    for (const auto& c : b.corners) pb.push_back(c.position);
+    const std::vector<double> ea = CornerErrors(pa, f.truth), eb = CornerErrors(pb, f.truth);
+    const auto near_face = [](const std::vector<double>& e) {
+      return static_cast<int>(std::count_if(e.begin(), e.end(), [](double d) { return d < 1.0; }));
+    };
+    std::printf(
+        "hidden %.0f %%: %d visible corners; CSS %d on the near face of %zu, profiles %d of %zu "
+        "(CSS on %d of %d sectors); median error %.4f / %.4f px\n",
+        100 * hide, visible, near_face(ea), pa.size(), near_face(eb), pb.size(),
+        b.sectors_processed, b.sectors, ea[ea.size() / 2], eb[eb.size() / 2]);
+    EXPECT_GE(near_face(eb), near_face(ea) - 1) << "hidden " << hide;
+    EXPECT_LE(static_cast<int>(pb.size()) - near_face(eb),
+              static_cast<int>(pa.size()) - near_face(ea) + 1)
+        << "hidden " << hide;
+    for (double d : eb) {
+      if (d < 1.0) {
+        EXPECT_LT(d, 0.15) << "hidden " << hide;
+      }
+    }
+    // The CSS search ran only where the profiles left teeth out: on a minority of the sectors
+    // of the whole outline (the 3-D part hides 9 corners at 5°), and behind the occluder.
+    EXPECT_EQ(a.sectors_processed, a.sectors);
+    if (hide == 0.0) {
+      EXPECT_LT(b.sectors_processed, a.sectors / 2);
+    } else {
+      EXPECT_GT(b.sectors_processed, 0);
+    }
+    // The edge fit from another start: as close to the truth (its band follows the start).
+    EXPECT_LT(eb[eb.size() / 2], 1.2 * ea[ea.size() / 2] + 0.005) << "hidden " << hide;
+  }
+}
+
 TEST(AddendumDetector, PaperQuadraticStepIsBiasedIntoTheCorner) {
   const auto& f = Frame5deg();
   AddendumDetectorOptions o;

@@ -106,3 +106,13 @@ def test_measure_gear_cli_equals_measure_gear(tmp_path: pathlib.Path) -> None:
         theirs.pop("timing_ms", None)
         ours.pop("timing_ms", None)
         assert ours == theirs
+    # The tip corners found from profiles across the teeth (--corner-search profiles) instead of
+    # the CSS search: the same measurement within its uncertainty.
+    profiled = tmp_path / "profiles.jsonl"
+    subprocess.run([str(cli("measure_gear")), "--camera", str(tmp_path / "camera.json"), "--gear",
+                    str(tmp_path / "gear_in.yaml"), "--corner-search", "profiles", "--out",
+                    str(profiled), *frames], check=True, capture_output=True)
+    for css, prof in zip(lines, (json.loads(x) for x in profiled.read_text().splitlines())):
+        assert prof["ok"], prof
+        sigma = np.asarray(css["sigma"]["center_mm"])
+        assert np.all(np.abs(np.subtract(prof["center_mm"], css["center_mm"])) < 3 * sigma)

@@ -62,6 +62,26 @@ SubpixelMethod SubpixelMethodFromString(const std::string& s);  // throws InputE
 // depth, best placed by `tip_ellipse_hint` (the measured addendum ellipse).
 enum class GearCornerKind { kTip, kRoot };
 
+// How the tip corners are found before their sub-pixel step.
+enum class CornerSearch {
+  // Canny edges of the whole ring, chains and the improved CSS corners (steps 2–4 above; the
+  // paper's method, and the default).
+  kCss,
+  // No edge images: two grey-level profiles along the ring cross every tooth's flanks, a radial
+  // one its tip land, and each corner starts where the flank's line meets the land's
+  // (addendum_profile_search.cc). A few thousand samples instead of the ring's gradients, edges
+  // and chains; tip corners only (root corners always use kCss).
+  kProfiles,
+};
+template <>
+struct EnumNameTable<CornerSearch> {
+  static constexpr std::string_view kWhat = "corner search";
+  static constexpr std::array<std::pair<CornerSearch, std::string_view>, 2> kNames = {{
+      {CornerSearch::kCss, "css"},
+      {CornerSearch::kProfiles, "profiles"},
+  }};
+};
+
 // Sizes in these options come in two kinds, because a frame can show the gear at any scale (the
 // paper's 9216×7000 frames have a tooth pitch of ~180 px, their 1/4-scale copies ~44 px):
 //  * sizes of the gear's geometry (ring widths, arm lengths, smoothing scales that must not merge
@@ -98,6 +118,7 @@ struct AddendumDetectorOptions {
   double tip_window_above = 0.3;
   double max_tip_land_dot = 0.55;  // |cos| between tip-land arm and radial direction
   double min_flank_dot = 0.35;     // the flank arm points inwards: −cos ≥ this
+  CornerSearch corner_search = CornerSearch::kCss;
   SubpixelMethod subpixel = SubpixelMethod::kEdgeIntersection;
   QuadraticRefineOptions quadratic;
   EdgeIntersectionOptions edge;
@@ -227,9 +248,11 @@ struct AddendumDetection {
   std::vector<Eigen::Vector2d> other_css_corners;  // CSS corners that are not tip corners
   int refine_failures = 0;
   CannyThresholds canny;
-  ToothScalePx scale;         // of this frame
-  int sectors = 0;            // of the whole ring
-  int sectors_processed = 0;  // fewer with max_sectors
+  ToothScalePx scale;  // of this frame
+  int sectors = 0;     // of the whole ring
+  // By the CSS search: fewer with max_sectors, and with CornerSearch::kProfiles only those
+  // whose teeth the profiles did not all find.
+  int sectors_processed = 0;
   long long ring_pixels = 0;
   AddendumTimings timings;
   bool ok() const { return status == AddendumDetectionStatus::kOk; }
