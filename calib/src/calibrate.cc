@@ -153,20 +153,14 @@ double PoseDiversity(const BoardSpec& board, const PreparedViews& prepared,
     return v;
   };
   for (const BundleView& view : prepared.bundle) {
-    std::vector<cv::Point2d> src, dst;
+    std::vector<Eigen::Vector2d> src, dst;
     for (size_t k = 0; k < view.indices.size(); ++k) {
       const int idx = view.indices[k];
-      const Eigen::Vector3d X = board.CircleCenter(idx / board.cols, idx % board.cols);
-      src.emplace_back(X.x() / board_scale, X.y() / board_scale);
-      const Eigen::Vector2d u = (view.observed[k] - c) / s;
-      dst.emplace_back(u.x(), u.y());
+      src.push_back(board.CircleCenter(idx / board.cols, idx % board.cols).head<2>() / board_scale);
+      dst.push_back((view.observed[k] - c) / s);
     }
-    const cv::Mat Hcv = cv::findHomography(src, dst, 0);
-    if (Hcv.empty()) continue;
-    Eigen::Matrix3d H;
-    for (int r = 0; r < 3; ++r)
-      for (int q = 0; q < 3; ++q) H(r, q) = Hcv.at<double>(r, q);
-    H /= H.norm();
+    const Eigen::Matrix3d H = internal::PlaneHomography(src, dst);
+    if (!H.allFinite()) continue;
     Eigen::Matrix<double, 1, 6> a = v_ij(H, 0, 1), b = v_ij(H, 0, 0) - v_ij(H, 1, 1);
     rows.push_back(a / std::max(a.norm(), 1e-300));
     rows.push_back(b / std::max(b.norm(), 1e-300));
@@ -546,6 +540,9 @@ CalibrationResult Calibrate(const CalibrationOptions& options, const BoardSpec& 
   bundle_options.offset_jacobian = options.offset_jacobian;
   bundle_options.num_threads = options.num_threads;
   bundle_options.estimate_board_warp = options.estimate_board_warp;
+  // Every method's solve starts from the start's minimum (or, for iterate's later rounds, the last
+  // round's) and the model's bias moves it by a fraction of a pixel.
+  bundle_options.near_minimum = true;
   // The board warp (BoardWarpBasis), seeded flat; solved by every method but kZhang.
   double warp[2] = {0.0, 0.0};
   const bool with_warp = options.estimate_board_warp && options.method != CalibrationMethod::kZhang;
@@ -682,28 +679,10 @@ CalibrationResult Calibrate(const CalibrationOptions& options, const BoardSpec& 
       break;
     }
     case CalibrationMethod::kExact: {
-      // The start, moved by one eccentricity correction (δ at the start subtracted and the cheap
-      // projected-centre bundle re-solved). That removes most of the bias for the cost of one
-      // evaluation of the exact model, so the exact solve needs only a few iterations.
-      std::vector<std::vector<Eigen::Vector2d>> delta;
-      if (ComputeEccentricities(Camera(model, width, height, params), board, prepared.bundle,
-                                nullptr, options.samples_per_circle, options.num_threads, &delta)) {
-        std::vector<double> start = params;
-        double start_warp[2] = {0.0, 0.0};
-        std::vector<BundleView> corrected = prepared.bundle;
-        for (size_t v = 0; v < corrected.size(); ++v) {
-          for (size_t k = 0; k < delta[v].size(); ++k) corrected[v].observed[k] -= delta[v][k];
-        }
-        if (internal::SolveBundle(bundle_options, board, model, width, height, &start, &corrected,
-                                  start_warp)
-                .converged) {
-          params = start;
-          std::copy(start_warp, start_warp + 2, warp);
-          for (size_t v = 0; v < corrected.size(); ++v) {
-            std::copy(corrected[v].pose, corrected[v].pose + 6, prepared.bundle[v].pose);
-          }
-        }
-      }
+      // Straight from the start: its Gauss-Newton steps (near_minimum) take the exact model's
+      // bias out in the first, so a correction of the start by one eccentricity evaluation and a
+      // projected-centre bundle (which the damped steps once needed) would only add to the
+      // exact model's evaluations.
       BundleOptions exact = bundle_options;
       exact.model = MeasurementModel::kDistortedImageCenter;
       const internal::BundleSummary s = internal::SolveBundle(exact, board, model, width, height,

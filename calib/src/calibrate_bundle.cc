@@ -10,7 +10,6 @@
 #include <memory>
 #include <optional>
 #include <stdexcept>
-#include <type_traits>
 
 #include "circlemetry/calib/circle_image.h"
 #include "circlemetry/core/parallel.h"
@@ -69,81 +68,131 @@ Eigen::Matrix3d Skew(const Eigen::Vector3d& v) {
   return m;
 }
 
-// PointCost with its Jacobians derived by hand: the lens model's ProjectWithJacobians, chained
-// with the derivative of the angle-axis rotation ([Gallego 2015], docs/algorithms.md#exact):
-//   ∂(R X)/∂ω = −R [X]× (ω ωᵀ + (Rᵀ − I) [ω]×) / θ²,
-// and −[X]× where ceres::AngleAxisRotatePoint uses its first-order branch (θ² ≤ ε). Autodiff of
-// PointCost evaluated 15–18 Jet components through every operation and was most of a solve; it
-// stays as the test oracle (MakePointCost).
+// The rotation of a pose and the factors of the derivative of the angle-axis rotation
+// ([Gallego 2015], docs/algorithms.md#exact), ∂(R X)/∂ω = −L [X]× M with
+//   L = R,  M = (ω ωᵀ + (Rᵀ − I) [ω]×) / θ²,
+// and L = M = I where ceres::AngleAxisRotatePoint uses its first-order branch (θ² ≤ ε). Computed
+// once per view: its circles share the sine, the cosine and the matrices.
+struct PoseRotation {
+  explicit PoseRotation(const double* pose) {
+    ceres::AngleAxisToRotationMatrix(pose, R.data());  // column-major, as Eigen stores it
+    const Eigen::Vector3d omega(pose[0], pose[1], pose[2]);
+    const double theta2 = omega.squaredNorm();
+    if (theta2 > std::numeric_limits<double>::epsilon()) {
+      L = R;
+      M = (omega * omega.transpose() +
+           (R.transpose() - Eigen::Matrix3d::Identity()) * Skew(omega)) /
+          theta2;
+    } else {
+      L.setIdentity();
+      M.setIdentity();
+    }
+  }
+  Eigen::Matrix3d R, L, M;
+};
+
+// One circle of the projected-centre model: its flat board point, measurement, weight and
+// BoardWarpBasis (read only with the warp block).
+struct PointTerm {
+  Eigen::Vector3d X;
+  Eigen::Vector2d observed;
+  double weight = 1.0;
+  Eigen::Vector2d basis = Eigen::Vector2d::Zero();
+};
+
+// PointCost's residual with its Jacobians derived by hand: the lens model's ProjectWithJacobians
+// chained with PoseRotation's derivative. Each non-null Jacobian receives the term's two rows
+// (row-major, ∂/∂intrinsics 2 × kN, ∂/∂pose 2 × 6, ∂/∂warp 2 × 2), times the weight like the
+// residual. Autodiff of PointCost evaluated 15–18 Jet components through every operation and was
+// most of a solve; it stays as the test oracle (MakePointCost).
 template <typename Model, bool kWarp>
-class AnalyticPointCost
-    : public std::conditional_t<
-          kWarp, ceres::SizedCostFunction<2, Model::kNumParams, kPoseSize, kWarpSize>,
-          ceres::SizedCostFunction<2, Model::kNumParams, kPoseSize>> {
+bool ProjectedResidual(const PointTerm& term, const double* intrinsics, const double* pose,
+                       const double* warp, const PoseRotation& rotation, double* residual,
+                       double* J_intrinsics, double* J_pose, double* J_warp) {
+  Eigen::Vector3d X = term.X;
+  if constexpr (kWarp) X.z() += warp[0] * term.basis.x() + warp[1] * term.basis.y();
+  const Eigen::Vector3d p = rotation.R * X + Eigen::Vector3d(pose[3], pose[4], pose[5]);
+  double px[2];
+  Eigen::Matrix<double, 2, 3, Eigen::RowMajor> dpx_dp;
+  const bool want_point = J_pose != nullptr || J_warp != nullptr;
+  if (!Model::ProjectWithJacobians(intrinsics, p.data(), px, J_intrinsics,
+                                   want_point ? dpx_dp.data() : nullptr)) {
+    return false;
+  }
+  const double w = term.weight;
+  residual[0] = (px[0] - term.observed.x()) * w;
+  residual[1] = (px[1] - term.observed.y()) * w;
+  if (J_intrinsics != nullptr) {
+    for (int k = 0; k < 2 * Model::kNumParams; ++k) J_intrinsics[k] *= w;
+  }
+  if (!want_point) return true;
+  const Eigen::Matrix<double, 2, 3> A = w * dpx_dp;
+  if (J_pose != nullptr) {
+    Eigen::Map<Eigen::Matrix<double, 2, kPoseSize, Eigen::RowMajor>> J(J_pose);
+    J.template leftCols<3>() = -(A * rotation.L) * Skew(X) * rotation.M;
+    J.template rightCols<3>() = A;
+  }
+  if constexpr (kWarp) {
+    if (J_warp != nullptr) {
+      Eigen::Map<Eigen::Matrix<double, 2, kWarpSize, Eigen::RowMajor>> J(J_warp);
+      J = (A * rotation.R.col(2)) * term.basis.transpose();
+    }
+  }
+  return true;
+}
+
+// Every term's ProjectedResidual at one pose into consecutive pairs of residuals and Jacobian
+// rows; parameters as Ceres passes them (intrinsics, pose and, with kWarp, the warp).
+template <typename Model, bool kWarp>
+bool ProjectedResiduals(const std::vector<PointTerm>& terms, double const* const* parameters,
+                        double* residuals, double** jacobians) {
+  const double* warp = kWarp ? parameters[2] : nullptr;
+  const PoseRotation rotation(parameters[1]);
+  auto rows = [&](int block, size_t k, int block_size) -> double* {
+    if (jacobians == nullptr || jacobians[block] == nullptr) return nullptr;
+    return jacobians[block] + 2 * k * block_size;
+  };
+  for (size_t k = 0; k < terms.size(); ++k) {
+    if (!ProjectedResidual<Model, kWarp>(terms[k], parameters[0], parameters[1], warp, rotation,
+                                         residuals + 2 * k, rows(0, k, Model::kNumParams),
+                                         rows(1, k, kPoseSize),
+                                         kWarp ? rows(2, k, kWarpSize) : nullptr)) {
+      return false;
+    }
+  }
+  return true;
+}
+
+// One residual block per view (2 residuals per circle, in the view's order) rather than per
+// circle: Ceres' work per residual block (its evaluation bookkeeping, the Schur elimination of
+// 2-row blocks) was more than the residuals' own; per view it is paid 100 times less often.
+// Parameter blocks: the intrinsics, the pose and, with kWarp, the board warp.
+template <typename Model, bool kWarp>
+class ViewCostFunction : public ceres::CostFunction {
  public:
-  AnalyticPointCost(const Eigen::Vector3d& board_point, const Eigen::Vector2d& observed,
-                    double weight, const Eigen::Vector2d& warp_basis = Eigen::Vector2d::Zero())
-      : X_(board_point), obs_(observed), w_(weight), basis_(warp_basis) {}
+  explicit ViewCostFunction(std::vector<PointTerm> terms) : terms_(std::move(terms)) {
+    set_num_residuals(2 * static_cast<int>(terms_.size()));
+    mutable_parameter_block_sizes()->push_back(Model::kNumParams);
+    mutable_parameter_block_sizes()->push_back(kPoseSize);
+    if (kWarp) mutable_parameter_block_sizes()->push_back(kWarpSize);
+  }
+
+ protected:
+  const std::vector<PointTerm>& terms() const { return terms_; }
+
+ private:
+  std::vector<PointTerm> terms_;
+};
+
+template <typename Model, bool kWarp>
+class ProjectedViewCost : public ViewCostFunction<Model, kWarp> {
+ public:
+  using ViewCostFunction<Model, kWarp>::ViewCostFunction;
 
   bool Evaluate(double const* const* parameters, double* residuals,
                 double** jacobians) const override {
-    constexpr int kN = Model::kNumParams;
-    const double* intrinsics = parameters[0];
-    const double* pose = parameters[1];
-    Eigen::Vector3d X = X_;
-    if constexpr (kWarp) X.z() += parameters[2][0] * basis_.x() + parameters[2][1] * basis_.y();
-    Eigen::Vector3d p;
-    ceres::AngleAxisRotatePoint(pose, X.data(), p.data());
-    p += Eigen::Vector3d(pose[3], pose[4], pose[5]);
-    double px[2];
-    const bool want_jacobians = jacobians != nullptr;
-    Eigen::Matrix<double, 2, 3, Eigen::RowMajor> dpx_dp;
-    double* dpx_dparams = want_jacobians ? jacobians[0] : nullptr;
-    if (!Model::ProjectWithJacobians(intrinsics, p.data(), px, dpx_dparams,
-                                     want_jacobians ? dpx_dp.data() : nullptr)) {
-      return false;
-    }
-    residuals[0] = (px[0] - obs_.x()) * w_;
-    residuals[1] = (px[1] - obs_.y()) * w_;
-    if (!want_jacobians) return true;
-    if (jacobians[0] != nullptr) {
-      for (int k = 0; k < 2 * kN; ++k) jacobians[0][k] *= w_;
-    }
-    const bool want_warp = kWarp && jacobians[2] != nullptr;
-    if (jacobians[1] == nullptr && !want_warp) return true;
-    const Eigen::Vector3d omega(pose[0], pose[1], pose[2]);
-    const double theta2 = omega.squaredNorm();
-    Eigen::Matrix3d R;
-    ceres::AngleAxisToRotationMatrix(pose, R.data());  // column-major, as Eigen stores it
-    const Eigen::Matrix<double, 2, 3> A = w_ * dpx_dp;
-    if (jacobians[1] != nullptr) {
-      Eigen::Matrix3d dRX_domega;
-      if (theta2 > std::numeric_limits<double>::epsilon()) {
-        dRX_domega = -R * Skew(X) *
-                     (omega * omega.transpose() +
-                      (R.transpose() - Eigen::Matrix3d::Identity()) * Skew(omega)) /
-                     theta2;
-      } else {
-        dRX_domega = -Skew(X);
-      }
-      Eigen::Map<Eigen::Matrix<double, 2, kPoseSize, Eigen::RowMajor>> J_pose(jacobians[1]);
-      J_pose.template leftCols<3>() = A * dRX_domega;
-      J_pose.template rightCols<3>() = A;
-    }
-    if constexpr (kWarp) {
-      if (want_warp) {
-        Eigen::Map<Eigen::Matrix<double, 2, kWarpSize, Eigen::RowMajor>> J_warp(jacobians[2]);
-        J_warp = (A * R.col(2)) * basis_.transpose();
-      }
-    }
-    return true;
+    return ProjectedResiduals<Model, kWarp>(this->terms(), parameters, residuals, jacobians);
   }
-
- private:
-  Eigen::Vector3d X_;
-  Eigen::Vector2d obs_;
-  double w_;
-  Eigen::Vector2d basis_;
 };
 
 // The disc on a warped board lies on the warped surface's tangent plane at its centre: shifted
@@ -233,6 +282,15 @@ std::vector<TermRef> AllTerms(const std::vector<BundleView>& views) {
   return terms;
 }
 
+// Every value the bundle solves for: the intrinsics, every pose and the warp (nullptr: none).
+std::vector<double> SolverState(const std::vector<double>& params,
+                                const std::vector<BundleView>& views, const double* warp) {
+  std::vector<double> state = params;
+  for (const BundleView& v : views) state.insert(state.end(), v.pose, v.pose + kPoseSize);
+  if (warp != nullptr) state.insert(state.end(), warp, warp + kWarpSize);
+  return state;
+}
+
 // The exact model's predicted measurements (DistortedImageCenter) of every term at the point
 // Ceres is about to evaluate, computed once per point for all residual blocks. Ceres evaluates
 // the Jacobian at the point whose cost it has just accepted, so half of the evaluations reuse
@@ -312,12 +370,7 @@ class ExactCenters : public ceres::EvaluationCallback {
     std::vector<char> ok;
   };
 
-  std::vector<double> State() const {
-    std::vector<double> state = params_;
-    for (const BundleView& v : views_) state.insert(state.end(), v.pose, v.pose + kPoseSize);
-    if (warp_ != nullptr) state.insert(state.end(), warp_, warp_ + kWarpSize);
-    return state;
-  }
+  std::vector<double> State() const { return SolverState(params_, views_, warp_); }
 
   const BoardSpec& board_;
   LensModelId model_;
@@ -329,62 +382,98 @@ class ExactCenters : public ceres::EvaluationCallback {
   Point current_, previous_;
 };
 
-// The exact measurement: the estimator's centre of the circle's distorted image. The residual is
-// evaluated exactly at every step, so the solution explains the measurements with the estimator's
-// own model. The Jacobian is that of the projected centre (AnalyticPointCost), optionally plus
-// ∂δ/∂θ (central differences, cached at the start of each refresh round). δ's Jacobian is ~1e-3 of
-// the projection's; leaving it out changes only the Newton direction, so the solution still makes
-// the exact residuals vanish on noise-free data, and on noisy data moves by ~1e-3 σ (tested).
-// kWarp: a third parameter block, the board warp; its Jacobian is that of the projected centre.
-// Residual and Jacobian are multiplied by the observation's weight.
+// The exact measurement: the estimator's centre of the circle's distorted image, one residual
+// block per view like ProjectedViewCost. The residual is evaluated exactly at every step, so the
+// solution explains the measurements with the estimator's own model. The Jacobian is that of the
+// projected centre (ProjectedResidual), optionally plus ∂δ/∂θ (central differences, cached at the
+// start of each refresh round). δ's Jacobian is ~1e-3 of the projection's; leaving it out changes
+// only the Newton direction, so the solution still makes the exact residuals vanish on noise-free
+// data, and on noisy data moves by ~1e-3 σ (tested). kWarp: a third parameter block, the board
+// warp; its Jacobian is that of the projected centre. Residual and Jacobian are multiplied by the
+// observation's weight.
 template <typename Model, bool kWarp>
-class ExactCost : public std::conditional_t<
-                      kWarp, ceres::SizedCostFunction<2, Model::kNumParams, kPoseSize, kWarpSize>,
-                      ceres::SizedCostFunction<2, Model::kNumParams, kPoseSize>> {
+class ExactViewCost : public ViewCostFunction<Model, kWarp> {
  public:
-  ExactCost(const BoardSpec& board, int index, const Eigen::Vector2d& observed, double weight,
-            const ExactCenters* centers, int term, const OffsetJacobian* offset_jacobian)
-      : obs_(observed),
-        weight_(weight),
+  // The view's circles are the terms first_term, first_term + 1, ... of `centers`;
+  // `offset_jacobians` (per term; nullptr = left out) likewise.
+  ExactViewCost(std::vector<PointTerm> terms, const ExactCenters* centers, int first_term,
+                const std::vector<OffsetJacobian>* offset_jacobians)
+      : ViewCostFunction<Model, kWarp>(std::move(terms)),
         centers_(centers),
-        term_(term),
-        offset_jacobian_(offset_jacobian),
-        point_cost_(board.CircleCenter(index / board.cols, index % board.cols), observed, weight,
-                    BoardWarpBasis(board, index)) {}
+        first_term_(first_term),
+        offset_jacobians_(offset_jacobians) {}
 
   bool Evaluate(double const* const* parameters, double* residuals,
                 double** jacobians) const override {
-    Eigen::Vector2d center;
-    if (!centers_->Center(term_, &center)) return false;
-    residuals[0] = (center.x() - obs_.x()) * weight_;
-    residuals[1] = (center.y() - obs_.y()) * weight_;
-    if (jacobians == nullptr) return true;
-    double projected[2];
-    if (!point_cost_.Evaluate(parameters, projected, jacobians)) return false;
-    if (offset_jacobian_ == nullptr) return true;
-    const OffsetJacobian& J = *offset_jacobian_;
-    for (int r = 0; r < 2; ++r) {
-      if (jacobians[0] != nullptr) {
-        for (int c = 0; c < Model::kNumParams; ++c) {
-          jacobians[0][r * Model::kNumParams + c] += weight_ * J(r, c);
-        }
-      }
-      if (jacobians[1] != nullptr) {
-        for (int c = 0; c < kPoseSize; ++c) {
-          jacobians[1][r * kPoseSize + c] += weight_ * J(r, Model::kNumParams + c);
-        }
-      }
+    const std::vector<PointTerm>& terms = this->terms();
+    for (size_t k = 0; k < terms.size(); ++k) {
+      Eigen::Vector2d center;
+      if (!centers_->Center(first_term_ + static_cast<int>(k), &center)) return false;
+      residuals[2 * k] = (center.x() - terms[k].observed.x()) * terms[k].weight;
+      residuals[2 * k + 1] = (center.y() - terms[k].observed.y()) * terms[k].weight;
     }
+    if (jacobians == nullptr) return true;
+    std::vector<double> projected(2 * terms.size());
+    if (!ProjectedResiduals<Model, kWarp>(terms, parameters, projected.data(), jacobians)) {
+      return false;
+    }
+    if (offset_jacobians_ != nullptr) AddOffsetJacobians(jacobians);
     return true;
   }
 
  private:
-  Eigen::Vector2d obs_;
-  double weight_;
+  void AddOffsetJacobians(double** jacobians) const {
+    constexpr int kN = Model::kNumParams;
+    const std::vector<PointTerm>& terms = this->terms();
+    for (size_t k = 0; k < terms.size(); ++k) {
+      const OffsetJacobian& J = (*offset_jacobians_)[first_term_ + k];
+      const double w = terms[k].weight;
+      for (int r = 0; r < 2; ++r) {
+        const size_t row = 2 * k + r;
+        if (jacobians[0] != nullptr) {
+          for (int c = 0; c < kN; ++c) jacobians[0][row * kN + c] += w * J(r, c);
+        }
+        if (jacobians[1] != nullptr) {
+          for (int c = 0; c < kPoseSize; ++c) jacobians[1][row * kPoseSize + c] += w * J(r, kN + c);
+        }
+      }
+    }
+  }
+
   const ExactCenters* centers_;
-  int term_;
-  const OffsetJacobian* offset_jacobian_;
-  AnalyticPointCost<Model, kWarp> point_cost_;
+  int first_term_;
+  const std::vector<OffsetJacobian>* offset_jacobians_;
+};
+
+// Ends an exact-model solve after the last step that matters. Its Jacobian leaves out δ's, so near
+// the solution each step is the previous one times about the ratio of δ's Jacobian to the
+// projection's (3e-3 to 5e-3 on bench_calib_speed's lens): after a step below 100× Ceres'
+// parameter tolerance, the next is below the tolerance itself while that ratio is under 1e-2 (and
+// a larger ratio would leave the solution short by about ratio / (1 − ratio) of that step). Ceres
+// would only find out after evaluating the next candidate: a full set of centres that the
+// solution then does not use.
+class StopAfterLastExactStep : public ceres::IterationCallback {
+ public:
+  StopAfterLastExactStep(double parameter_tolerance, const std::vector<double>& params,
+                         const std::vector<BundleView>& views, const double* warp)
+      : tolerance_(parameter_tolerance), params_(params), views_(views), warp_(warp) {}
+
+  ceres::CallbackReturnType operator()(const ceres::IterationSummary& s) override {
+    if (s.iteration == 0 || !s.step_is_successful) return ceres::SOLVER_CONTINUE;
+    // The evaluation callback has Ceres copy each point it evaluates into the user's blocks; after
+    // a successful step that is the new solution.
+    const std::vector<double> x = SolverState(params_, views_, warp_);
+    const double x_norm =
+        Eigen::Map<const Eigen::VectorXd>(x.data(), static_cast<Eigen::Index>(x.size())).norm();
+    const bool last = s.step_norm <= 100.0 * tolerance_ * (x_norm + tolerance_);
+    return last ? ceres::SOLVER_TERMINATE_SUCCESSFULLY : ceres::SOLVER_CONTINUE;
+  }
+
+ private:
+  double tolerance_;
+  const std::vector<double>& params_;
+  const std::vector<BundleView>& views_;
+  const double* warp_;
 };
 
 // ∂δ/∂θ for every term at the current parameters; false if any circle cannot be evaluated.
@@ -408,40 +497,60 @@ bool ComputeOffsetJacobians(const BundleOptions& options, const BoardSpec& board
   return std::all_of(ok.begin(), ok.end(), [](char c) { return c != 0; });
 }
 
-// Builds the residual blocks; for the exact model the cost functions point into `offset_jacobians`.
+// BoardWarpBasis at board point X, given the board's Extent() (which visits every circle: once
+// per view, not per circle).
+Eigen::Vector2d WarpBasisAt(const Eigen::Vector3d& X, const Eigen::Vector2d& extent) {
+  const double xr = X.x() / extent.x(), yr = X.y() / extent.y();
+  return {4.0 * xr * (1.0 - xr), 4.0 * yr * (1.0 - yr)};
+}
+
+// The view's circles as PointTerms; their warp basis only `with_warp`.
+std::vector<PointTerm> ViewTerms(const BoardSpec& board, const BundleView& view, bool with_warp) {
+  std::vector<PointTerm> terms(view.indices.size());
+  const Eigen::Vector2d extent = with_warp ? board.Extent() : Eigen::Vector2d::Ones();
+  for (size_t k = 0; k < terms.size(); ++k) {
+    const int index = view.indices[k];
+    terms[k].X = board.CircleCenter(index / board.cols, index % board.cols);
+    terms[k].observed = view.observed[k];
+    terms[k].weight = view.weight(k);
+    if (with_warp) terms[k].basis = WarpBasisAt(terms[k].X, extent);
+  }
+  return terms;
+}
+
+template <typename Model, bool kWarp>
+ceres::CostFunction* NewViewCost(const BundleOptions& options, std::vector<PointTerm> terms,
+                                 const ExactCenters* centers, int first_term,
+                                 const std::vector<OffsetJacobian>& offset_jacobians) {
+  if (options.model == MeasurementModel::kProjectedCenter) {
+    return new ProjectedViewCost<Model, kWarp>(std::move(terms));
+  }
+  return new ExactViewCost<Model, kWarp>(std::move(terms), centers, first_term,
+                                         options.offset_jacobian ? &offset_jacobians : nullptr);
+}
+
+// One residual block per view (a view without circles has none); for the exact model the cost
+// functions point into `centers` and `offset_jacobians`, whose terms are AllTerms(*views).
 // `warp` non-null: every residual also depends on the warp block.
 template <typename Model>
 void AddResiduals(const BundleOptions& options, const BoardSpec& board,
-                  std::vector<BundleView>* views, const std::vector<TermRef>& terms,
+                  std::vector<BundleView>* views,
                   const std::vector<OffsetJacobian>& offset_jacobians, const ExactCenters* centers,
                   double* intrinsics, double* warp, ceres::Problem* problem) {
-  for (size_t i = 0; i < terms.size(); ++i) {
-    BundleView& view = (*views)[terms[i].view];
-    const int index = view.indices[terms[i].k];
-    const Eigen::Vector2d& obs = view.observed[terms[i].k];
-    const double weight = view.weight(terms[i].k);
-    const Eigen::Vector3d X = board.CircleCenter(index / board.cols, index % board.cols);
-    const OffsetJacobian* offset = options.offset_jacobian ? &offset_jacobians[i] : nullptr;
-    const bool projected = options.model == MeasurementModel::kProjectedCenter;
-    if (warp == nullptr) {
-      ceres::CostFunction* cost;
-      if (projected) {
-        cost = new AnalyticPointCost<Model, false>(X, obs, weight);
-      } else {
-        cost = new ExactCost<Model, false>(board, index, obs, weight, centers, static_cast<int>(i),
-                                           offset);
-      }
-      problem->AddResidualBlock(cost, nullptr, intrinsics, view.pose);
-    } else {
-      ceres::CostFunction* cost;
-      if (projected) {
-        cost = new AnalyticPointCost<Model, true>(X, obs, weight, BoardWarpBasis(board, index));
-      } else {
-        cost = new ExactCost<Model, true>(board, index, obs, weight, centers, static_cast<int>(i),
-                                          offset);
-      }
-      problem->AddResidualBlock(cost, nullptr, intrinsics, view.pose, warp);
+  int first_term = 0;
+  for (BundleView& view : *views) {
+    std::vector<PointTerm> terms = ViewTerms(board, view, warp != nullptr);
+    const int n = static_cast<int>(terms.size());
+    if (n > 0 && warp == nullptr) {
+      problem->AddResidualBlock(NewViewCost<Model, false>(options, std::move(terms), centers,
+                                                          first_term, offset_jacobians),
+                                nullptr, intrinsics, view.pose);
+    } else if (n > 0) {
+      problem->AddResidualBlock(NewViewCost<Model, true>(options, std::move(terms), centers,
+                                                         first_term, offset_jacobians),
+                                nullptr, intrinsics, view.pose, warp);
     }
+    first_term += n;
   }
 }
 
@@ -457,10 +566,7 @@ double MaxRelativeChange(const std::vector<double>& a, const std::vector<double>
 }  // namespace
 
 Eigen::Vector2d BoardWarpBasis(const BoardSpec& board, int index) {
-  const Eigen::Vector3d X = board.CircleCenter(index / board.cols, index % board.cols);
-  const Eigen::Vector2d extent = board.Extent();
-  const double xr = X.x() / extent.x(), yr = X.y() / extent.y();
-  return {4.0 * xr * (1.0 - xr), 4.0 * yr * (1.0 - yr)};
+  return WarpBasisAt(board.CircleCenter(index / board.cols, index % board.cols), board.Extent());
 }
 
 Eigen::Vector3d WarpedBoardPoint(const BoardSpec& board, int index, const double* warp) {
@@ -523,8 +629,8 @@ BundleSummary SolveBundle(const BundleOptions& options, const BoardSpec& board, 
     ceres::Problem problem(problem_options);
     DispatchLensModel(model, [&](auto m) {
       using Model = decltype(m);
-      AddResiduals<Model>(options, board, views, terms, offset_jacobians, centers.get(),
-                          params->data(), warp, &problem);
+      AddResiduals<Model>(options, board, views, offset_jacobians, centers.get(), params->data(),
+                          warp, &problem);
     });
     if (!options.fixed_param_indices.empty()) {
       if (static_cast<int>(options.fixed_param_indices.size()) >= num_params) {
@@ -548,11 +654,19 @@ BundleSummary SolveBundle(const BundleOptions& options, const BoardSpec& board, 
     solver_options.gradient_tolerance = 1e-12;
     solver_options.parameter_tolerance = options.parameter_tolerance;
     solver_options.logging_type = ceres::SILENT;
+    if (options.near_minimum) solver_options.initial_trust_region_radius = 1e16;
+    std::unique_ptr<StopAfterLastExactStep> stop;
+    if (centers != nullptr) {
+      stop = std::make_unique<StopAfterLastExactStep>(options.parameter_tolerance, *params, *views,
+                                                      warp);
+      solver_options.callbacks.push_back(stop.get());
+    }
     ceres::Solver::Summary ceres_summary;
     ceres::Solve(solver_options, &problem, &ceres_summary);
     summary.iterations += static_cast<int>(ceres_summary.iterations.size());
     summary.final_cost = ceres_summary.final_cost;
-    summary.converged = ceres_summary.termination_type == ceres::CONVERGENCE;
+    summary.converged = ceres_summary.termination_type == ceres::CONVERGENCE ||
+                        ceres_summary.termination_type == ceres::USER_SUCCESS;
     summary.predicted.clear();
     if (centers != nullptr) centers->AllAtCurrentPoint(&summary.predicted);
     if (!summary.converged) {
@@ -572,20 +686,24 @@ std::unique_ptr<ceres::CostFunction> MakePointCost(LensModelId model,
   return DispatchLensModel(model, [&](auto m) -> std::unique_ptr<ceres::CostFunction> {
     using Model = decltype(m);
     constexpr int kN = Model::kNumParams;
+    PointTerm term;
+    term.X = board_point;
+    term.observed = observed;
+    term.weight = weight;
     if (warp_basis == nullptr) {
       if (autodiff) {
         return std::make_unique<ceres::AutoDiffCostFunction<PointCost<Model>, 2, kN, kPoseSize>>(
             new PointCost<Model>(board_point, observed, weight));
       }
-      return std::make_unique<AnalyticPointCost<Model, false>>(board_point, observed, weight);
+      return std::make_unique<ProjectedViewCost<Model, false>>(std::vector<PointTerm>{term});
     }
     if (autodiff) {
       return std::make_unique<
           ceres::AutoDiffCostFunction<PointCost<Model>, 2, kN, kPoseSize, kWarpSize>>(
           new PointCost<Model>(board_point, observed, weight, *warp_basis));
     }
-    return std::make_unique<AnalyticPointCost<Model, true>>(board_point, observed, weight,
-                                                            *warp_basis);
+    term.basis = *warp_basis;
+    return std::make_unique<ProjectedViewCost<Model, true>>(std::vector<PointTerm>{term});
   });
 }
 

@@ -47,6 +47,12 @@ struct BundleOptions {
   // answers are read to 1e-6 px. A stage that only seeds a later one can stop far sooner.
   double function_tolerance = 1e-12;
   double parameter_tolerance = 1e-10;
+  // The seed is near the minimum: Gauss-Newton steps from the first (Ceres' trust region starts
+  // unbounded and shrinks only when a step fails). Ceres' default start, LM damping 1e-4 of the
+  // Jacobi-scaled diagonal, suits a seed far from the minimum, but from near it holds back the
+  // weakly determined directions (the principal point against the poses) for step after step:
+  // 13 steps where Gauss-Newton's take 4.
+  bool near_minimum = false;
   // Solve the board warp (BoardWarpBasis) as two more global parameters; SolveBundle then needs
   // `board_warp`, and EstimateUncertainty puts them in the global block with the intrinsics.
   bool estimate_board_warp = false;
@@ -84,9 +90,10 @@ bool PredictMeasurement(MeasurementModel model, const Camera& camera, const Boar
                         int index, const double* pose, const double* board_warp,
                         int samples_per_circle, Eigen::Vector2d* predicted);
 
-// The projected-centre residual of one circle as the bundle adds it (parameter blocks: the
-// intrinsics, the pose and, with a warp basis, the board warp), with the Jacobians derived by
-// hand or, with `autodiff`, by Ceres' AutoDiff of the same residual (the test oracle).
+// The projected-centre residual of one circle as the bundle computes it (in a view's residual
+// block; parameter blocks: the intrinsics, the pose and, with a warp basis, the board warp), with
+// the Jacobians derived by hand or, with `autodiff`, by Ceres' AutoDiff of the same residual (the
+// test oracle).
 std::unique_ptr<ceres::CostFunction> MakePointCost(LensModelId model,
                                                    const Eigen::Vector3d& board_point,
                                                    const Eigen::Vector2d& observed, double weight,

@@ -1,92 +1,148 @@
 #include "calibration_start.h"
 
+#include <ceres/rotation.h>
+
+#include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
-#include <opencv2/calib3d.hpp>
+#include <optional>
 #include <set>
 #include <sstream>
 
+#include "circlemetry/core/camera.h"
 #include "circlemetry/core/camera_models.h"
 #include "circlemetry/core/parallel.h"
 
 namespace circlemetry::internal {
 namespace {
 
-void BoardAndImagePoints(const BoardSpec& board, const BundleView& view,
-                         std::vector<cv::Point3d>* object, std::vector<cv::Point2d>* image) {
-  object->clear();
-  image->clear();
-  for (size_t k = 0; k < view.indices.size(); ++k) {
-    const int idx = view.indices[k];
-    const Eigen::Vector3d X = board.CircleCenter(idx / board.cols, idx % board.cols);
-    object->emplace_back(X.x(), X.y(), 0.0);
-    image->emplace_back(view.observed[k].x(), view.observed[k].y());
-  }
+// Hartley's normalisation: the similarity moving the points' centroid to the origin and their
+// mean distance from it to √2 (the identity's scale for coincident points).
+Eigen::Matrix3d HartleyNormalization(const std::vector<Eigen::Vector2d>& points) {
+  Eigen::Vector2d centroid = Eigen::Vector2d::Zero();
+  for (const Eigen::Vector2d& p : points) centroid += p;
+  centroid /= static_cast<double>(std::max<size_t>(1, points.size()));
+  double mean_distance = 0.0;
+  for (const Eigen::Vector2d& p : points) mean_distance += (p - centroid).norm();
+  mean_distance /= static_cast<double>(std::max<size_t>(1, points.size()));
+  const double scale = mean_distance > 0.0 ? std::sqrt(2.0) / mean_distance : 1.0;
+  Eigen::Matrix3d T = Eigen::Matrix3d::Identity();
+  T(0, 0) = T(1, 1) = scale;
+  T.topRightCorner<2, 1>() = -scale * centroid;
+  return T;
 }
 
-// fx = fy from the views' homographies (Zhang's closed form with the principal point held at the
-// image centre, as cv::initCameraMatrix2D solves it). One focal rather than two: on a distorted
-// lens the two closed-form values scatter by more than any real aspect ratio.
+// The board-to-image homography of a view: its circles' board points to their measurements.
+Eigen::Matrix3d ViewHomography(const BoardSpec& board, const BundleView& view) {
+  std::vector<Eigen::Vector2d> from(view.indices.size());
+  for (size_t k = 0; k < from.size(); ++k) {
+    const int idx = view.indices[k];
+    from[k] = board.CircleCenter(idx / board.cols, idx % board.cols).head<2>();
+  }
+  return PlaneHomography(from, view.observed);
+}
+
+// cv::initCameraMatrix2D's estimate with aspect ratio 1, on our homographies: Zhang's closed form
+// with the principal point held at `centre` and no skew. Each view's homography, moved to the
+// principal point, maps the board's axes and their diagonals to pairs of directions orthogonal
+// under ω = diag(1/fx², 1/fy², 1); with the directions normalised, least squares over all views
+// for (1/fx², 1/fy²). NaN or ∞ when that is degenerate.
+double ClosedFormFocal(const std::vector<Eigen::Matrix3d>& homographies,
+                       const Eigen::Vector2d& centre) {
+  Eigen::Matrix2d AtA = Eigen::Matrix2d::Zero();
+  Eigen::Vector2d Atb = Eigen::Vector2d::Zero();
+  for (const Eigen::Matrix3d& H : homographies) {
+    Eigen::Matrix3d G = H;
+    G.row(0) -= centre.x() * H.row(2);
+    G.row(1) -= centre.y() * H.row(2);
+    const Eigen::Vector3d pairs[2][2] = {
+        {G.col(0).normalized(), G.col(1).normalized()},
+        {(G.col(0) + G.col(1)).normalized(), (G.col(0) - G.col(1)).normalized()}};
+    for (const auto& [p, q] : pairs) {
+      const Eigen::Vector2d row(p.x() * q.x(), p.y() * q.y());
+      AtA += row * row.transpose();
+      Atb -= row * (p.z() * q.z());
+    }
+  }
+  const Eigen::Vector2d inverse_squares = AtA.inverse() * Atb;
+  return 0.5 * (std::sqrt(std::abs(1.0 / inverse_squares.x())) +
+                std::sqrt(std::abs(1.0 / inverse_squares.y())));
+}
+
+// fx = fy from the views' homographies with the principal point at the image centre. One focal
+// rather than two: on a distorted lens the two closed-form values scatter by more than any real
+// aspect ratio.
 std::vector<double> ClosedFormSeed(const LensModelInfo& info, const BoardSpec& board,
                                    const std::vector<BundleView>& views,
                                    const Eigen::Vector2i& image_size) {
-  const OpenCvPoints points = ToOpenCvPoints(board, views);
-  double focal = 0.0;
-  try {
-    const cv::Mat K = cv::initCameraMatrix2D(points.object, points.image,
-                                             cv::Size(image_size.x(), image_size.y()), 1.0);
-    focal = 0.5 * (K.at<double>(0, 0) + K.at<double>(1, 1));
-  } catch (const cv::Exception&) {
-    focal = 0.0;
-  }
+  const Eigen::Vector2d centre(0.5 * (image_size.x() - 1), 0.5 * (image_size.y() - 1));
+  std::vector<Eigen::Matrix3d> homographies;
+  for (const BundleView& view : views) homographies.push_back(ViewHomography(board, view));
+  double focal = ClosedFormFocal(homographies, centre);
   // A degenerate closed form (it can come out imaginary, i.e. NaN, or negative) still needs a
   // pinhole to start from; a 53° field of view is as good a guess as any.
   if (!(std::isfinite(focal) && focal > 0.0)) focal = std::max(image_size.x(), image_size.y());
   std::vector<double> p(info.num_params, 0.0);
   p[0] = p[1] = focal;
-  p[2] = 0.5 * (image_size.x() - 1);
-  p[3] = 0.5 * (image_size.y() - 1);
+  p[2] = centre.x();
+  p[3] = centre.y();
   return p;
 }
 
-// Each view's pose from the seed camera. The seed's distortion (zero for the closed form) is
-// OpenCV's own coefficient vector, so solvePnP models it exactly.
-bool SeedPoses(const std::vector<double>& params, const LensModelInfo& info, const BoardSpec& board,
-               int num_threads, std::vector<BundleView>* views, std::string* message) {
-  cv::Mat K = cv::Mat::eye(3, 3, CV_64F);
-  K.at<double>(0, 0) = params[0];
-  K.at<double>(1, 1) = params[1];
-  K.at<double>(0, 2) = params[2];
-  K.at<double>(1, 2) = params[3];
-  cv::Mat dist = cv::Mat::zeros(1, std::max(5, info.num_distortion), CV_64F);
-  for (int k = 0; k < info.num_distortion; ++k) dist.at<double>(0, k) = params[4 + k];
+// The pose (angle-axis, translation) of a board whose points map to normalised image coordinates
+// (x/z, y/z) by H ∝ [r₁ r₂ t] (Zhang's decomposition): the scale from the first two columns, its
+// sign putting the board's origin in front of the camera, and the rotation nearest to
+// [r₁ r₂ r₁ × r₂] (its polar factor: that matrix has a positive determinant). False when H is
+// degenerate.
+bool PoseFromHomography(const Eigen::Matrix3d& H, double* pose) {
+  double scale = 2.0 / (H.col(0).norm() + H.col(1).norm());
+  if (H(2, 2) * scale < 0.0) scale = -scale;
+  Eigen::Matrix3d Q;
+  Q.col(0) = scale * H.col(0);
+  Q.col(1) = scale * H.col(1);
+  Q.col(2) = Q.col(0).cross(Q.col(1));
+  if (!Q.allFinite()) return false;
+  const Eigen::JacobiSVD<Eigen::Matrix3d> svd(Q, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  const Eigen::Matrix3d R = svd.matrixU() * svd.matrixV().transpose();
+  ceres::RotationMatrixToAngleAxis(R.data(), pose);  // column-major, as Eigen stores it
+  for (int k = 0; k < 3; ++k) pose[3 + k] = scale * H(k, 2);
+  return std::all_of(pose, pose + 6, [](double x) { return std::isfinite(x); });
+}
+
+// One view's pose from the seed camera: its measurements unprojected by the seed (whose
+// distortion is zero for the closed form) and the pose of their homography from the board. The
+// start's first stage then fits the poses to the reprojection error, which solvePnP's own
+// iterative refinement did before, at most of the seed's time. False when fewer than 4
+// measurements unproject or the homography is degenerate.
+bool SeedPose(const Camera& camera, const BoardSpec& board, BundleView* view) {
+  std::vector<Eigen::Vector2d> board_points, normalised;
+  for (size_t k = 0; k < view->indices.size(); ++k) {
+    const UnprojectResult ray = camera.Unproject(view->observed[k]);
+    if (!ray.ok()) continue;
+    const int idx = view->indices[k];
+    board_points.push_back(board.CircleCenter(idx / board.cols, idx % board.cols).head<2>());
+    normalised.push_back(ray.normalized);
+  }
+  return board_points.size() >= 4 &&
+         PoseFromHomography(PlaneHomography(board_points, normalised), view->pose);
+}
+
+// Every view's pose from the seed camera (seed in the lens model's order).
+bool SeedPoses(const std::vector<double>& params, LensModelId model,
+               const Eigen::Vector2i& image_size, const BoardSpec& board, int num_threads,
+               std::vector<BundleView>* views, std::string* message) {
+  std::optional<Camera> camera;
+  try {
+    camera.emplace(model, image_size.x(), image_size.y(), params);
+  } catch (const std::invalid_argument& e) {
+    *message = std::string("the seed is not a camera: ") + e.what();
+    return false;
+  }
   // One pose per index, each into its own view: the same poses on any number of threads.
   std::vector<char> ok(views->size(), 0);
   ParallelFor(
       0, static_cast<int>(views->size()),
-      [&](int v) {
-        BundleView& view = (*views)[v];
-        std::vector<cv::Point3d> object;
-        std::vector<cv::Point2d> image;
-        BoardAndImagePoints(board, view, &object, &image);
-        cv::Mat rvec, tvec;
-        try {
-          ok[v] = cv::solvePnP(object, image, K, dist, rvec, tvec, false, cv::SOLVEPNP_ITERATIVE);
-        } catch (const cv::Exception&) {
-          ok[v] = 0;
-        }
-        if (!ok[v] || rvec.total() != 3 || tvec.total() != 3) {
-          ok[v] = 0;
-          return;
-        }
-        rvec.convertTo(rvec, CV_64F);
-        tvec.convertTo(tvec, CV_64F);
-        for (int k = 0; k < 3; ++k) {
-          view.pose[k] = rvec.at<double>(k);
-          view.pose[3 + k] = tvec.at<double>(k);
-        }
-      },
-      num_threads);
+      [&](int v) { ok[v] = SeedPose(*camera, board, &(*views)[v]); }, num_threads);
   for (size_t v = 0; v < views->size(); ++v) {
     if (!ok[v]) {
       *message = "no pose for view " + std::to_string(v) + " from the seed camera";
@@ -107,6 +163,28 @@ std::string StageString(int stage, const std::vector<double>& p, double rms, int
 }
 
 }  // namespace
+
+Eigen::Matrix3d PlaneHomography(const std::vector<Eigen::Vector2d>& from,
+                                const std::vector<Eigen::Vector2d>& to) {
+  const Eigen::Matrix3d T_from = HartleyNormalization(from), T_to = HartleyNormalization(to);
+  Eigen::Matrix<double, 9, 9> AtA = Eigen::Matrix<double, 9, 9>::Zero();
+  for (size_t k = 0; k < from.size(); ++k) {
+    const Eigen::Vector3d p = T_from * from[k].homogeneous();
+    const Eigen::Vector3d q = T_to * to[k].homogeneous();
+    Eigen::Matrix<double, 9, 1> r;
+    r << p.x(), p.y(), 1.0, 0.0, 0.0, 0.0, -q.x() * p.x(), -q.x() * p.y(), -q.x();
+    AtA.selfadjointView<Eigen::Lower>().rankUpdate(r);
+    r << 0.0, 0.0, 0.0, p.x(), p.y(), 1.0, -q.y() * p.x(), -q.y() * p.y(), -q.y();
+    AtA.selfadjointView<Eigen::Lower>().rankUpdate(r);
+  }
+  // The solver reads the lower triangle, which rankUpdate filled.
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 9, 9>> eig(AtA);
+  const Eigen::Matrix<double, 9, 1> h = eig.eigenvectors().col(0);
+  const Eigen::Matrix3d H_normalised =
+      Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(h.data());
+  const Eigen::Matrix3d H = T_to.inverse() * H_normalised * T_from;
+  return H / H.norm();
+}
 
 OpenCvPoints ToOpenCvPoints(const BoardSpec& board, const std::vector<BundleView>& views) {
   OpenCvPoints out;
@@ -138,7 +216,8 @@ StartSummary SolveStart(const CalibrationOptions& options, const BoardSpec& boar
                       info.name + " needs " + std::to_string(info.num_params);
     return summary;
   }
-  if (!SeedPoses(*params, info, board, options.num_threads, views, &summary.message)) {
+  if (!SeedPoses(*params, options.lens_model, image_size, board, options.num_threads, views,
+                 &summary.message)) {
     return summary;
   }
 
@@ -179,11 +258,16 @@ StartSummary SolveStart(const CalibrationOptions& options, const BoardSpec& boar
   BundleSummary last;
   for (size_t s = 0; s < stage_fixed.size(); ++s) {
     bundle.fixed_param_indices.assign(stage_fixed[s].begin(), stage_fixed[s].end());
-    // The pinhole stages only seed the next: their minimum is biased by the distortion they
-    // leave out, so resolving it to 1e-12 buys nothing.
+    // The earlier stages only seed the next: their minimum is biased by the parameters they hold,
+    // so resolving it buys nothing. 1e-4 rather than 1e-6 saves their last steps (figueroa: the
+    // poses stage 14 steps instead of 20) and the next stage needs no more.
     const bool last_stage = s + 1 == stage_fixed.size();
-    bundle.function_tolerance = last_stage ? 1e-12 : 1e-6;
-    bundle.parameter_tolerance = last_stage ? 1e-10 : 1e-6;
+    bundle.function_tolerance = last_stage ? 1e-12 : 1e-4;
+    bundle.parameter_tolerance = last_stage ? 1e-10 : 1e-4;
+    // The last stage starts from the previous one's minimum, close to its own (the principal point
+    // moves by tens of pixels, against the poses): Gauss-Newton's steps. The earlier stages start
+    // far off on wide lenses and keep Ceres' damped start (undamped, stage 2 took more steps).
+    bundle.near_minimum = last_stage;
     // While the distortion is held at zero the lens model is a pinhole: solving it as one
     // differentiates 10 parameters per residual instead of up to 18, most of the stage's cost.
     const bool as_pinhole = !last_stage && info.num_distortion > 0 &&

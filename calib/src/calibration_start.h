@@ -19,6 +19,14 @@
 
 namespace circlemetry::internal {
 
+// The homography H (‖H‖_F = 1) with to[k] ~ H · from[k], from at least 4 pairs: the normalised
+// DLT (Hartley), i.e. the null vector of the normal matrix of the linear constraints on both point
+// sets moved to their centroids and scaled to mean distance √2. cv::findHomography refines that
+// by iterations on the geometric error, most of its time, which the closed-form seed and the
+// pose-diversity check do not need.
+Eigen::Matrix3d PlaneHomography(const std::vector<Eigen::Vector2d>& from,
+                                const std::vector<Eigen::Vector2d>& to);
+
 // The measured centres of `views` as OpenCV's calibration point lists (float, board z = 0): what
 // cv::initCameraMatrix2D and cv::calibrateCamera take.
 struct OpenCvPoints {
@@ -35,7 +43,7 @@ struct StartSummary {
   int stages = 0;       // bundle stages run
 };
 
-// `params` in: empty for the closed-form seed (fx = fy from cv::initCameraMatrix2D, principal
+// `params` in: empty for the closed-form seed (fx = fy from Zhang's closed form, principal
 // point at the image centre, no distortion), or a seed in the lens model's order (the user's
 // initial_params); out: the start. Poses go into `views`; their observations are not changed.
 // `fixed_param_indices` stay at their seed values in every stage. Uses options.lens_model,

@@ -191,26 +191,38 @@ Mat6 HyperN(const Moments& mo, const Mat6& P, double n) {
   return N1 - (A + T + T.transpose()) / n;
 }
 
+// Column of xᵃ yᵇ (a + b ≤ 4) in HyperNFast's table Q: by degree, then by b.
+constexpr int MonomialColumn(int a, int b) { return (a + b) * (a + b + 1) / 2 + b; }
+constexpr int kQuarticMonomials = 15;
+
 // HyperN's matrix, summed in fewer operations for HyperLsCenter (the same terms in another order,
-// so equal to rounding): E[(ξ, P ξ) V0] from the six sums E[(ξ, P ξ) xⁱ yʲ] over V0's monomials
-// instead of one sum over P per entry (T as in HyperN).
+// so equal to rounding). Its two sums over P, E[(ξ, P ξ) V0] and T = E[V0 P ξ ξᵀ], both go through
+// Q(m, xᵃyᵇ) = E[(P ξ)_m xᵃ yᵇ] for the 15 monomials of degree ≤ 4: one 6×6 by 6×15 matrix
+// product in place of a gather of moments per term. With ξ_q = c_q x^i_q y^j_q:
+//   E[(ξ, P ξ) xⁱ yʲ] = Σ_q c_q Q(q, x^(i + i_q) y^(j + j_q)) for V0's monomials (i + j ≤ 2),
+//   T(r, c) = c_c Σ_m Σ_k v_k Q(m, x^(i_c + i_k) y^(j_c + j_k)) over the terms v_k xⁱᵏ yʲᵏ of
+//   V0_rm.
 Mat6 HyperNFast(const Moments& mo, const Mat6& P, double n) {
   const V0Table& V0 = V0Poly();
   Vec6 mean_xi;
   for (int k = 0; k < 6; ++k) mean_xi(k) = kXi[k].coef * mo(kXi[k].i, kXi[k].j);
   const Mat6 N1 = TaubinN(mo) + mean_xi * kE.transpose() + kE * mean_xi.transpose();
-  // S[i][j] = E[(ξ, P ξ) xⁱ yʲ] for the monomials of V0 (i + j ≤ 2).
-  double S[3][3] = {};
+  Eigen::Matrix<double, 6, kQuarticMonomials> X;  // X(p, xᵃyᵇ) = E[ξ_p xᵃ yᵇ]
   for (int p = 0; p < 6; ++p) {
-    for (int q = 0; q < 6; ++q) {
-      const double w = P(p, q) * kXi[p].coef * kXi[q].coef;
-      const int i = kXi[p].i + kXi[q].i, j = kXi[p].j + kXi[q].j;
-      S[0][0] += w * mo(i, j);
-      S[1][0] += w * mo(i + 1, j);
-      S[0][1] += w * mo(i, j + 1);
-      S[2][0] += w * mo(i + 2, j);
-      S[1][1] += w * mo(i + 1, j + 1);
-      S[0][2] += w * mo(i, j + 2);
+    for (int d = 0; d <= 4; ++d) {
+      for (int b = 0; b <= d; ++b) {
+        X(p, MonomialColumn(d - b, b)) = kXi[p].coef * mo(kXi[p].i + d - b, kXi[p].j + b);
+      }
+    }
+  }
+  const Eigen::Matrix<double, 6, kQuarticMonomials> Q = P * X;
+  auto q = [&](int m, const Term& a, const Term& b) {
+    return Q(m, MonomialColumn(a.i + b.i, a.j + b.j));
+  };
+  double S[3][3] = {};
+  for (int i = 0; i <= 2; ++i) {
+    for (int j = 0; i + j <= 2; ++j) {
+      for (int p = 0; p < 6; ++p) S[i][j] += kXi[p].coef * q(p, kXi[p], Term{1, i, j});
     }
   }
   Mat6 A, T;
@@ -222,18 +234,12 @@ Mat6 HyperNFast(const Moments& mo, const Mat6& P, double n) {
       A(r, c) = A(c, r) = a;
     }
   }
-  // T(r, c) = Σ_m Σ_p E[V0_rm P_mp ξ_p ξ_c].
   for (int r = 0; r < 6; ++r) {
     for (int c = 0; c < 6; ++c) {
       double t = 0.0;
       for (int m = 0; m < 6; ++m) {
         const Poly& v = V0.p[r][m];
-        for (int k = 0; k < v.n; ++k) {
-          const int i = kXi[c].i + v.t[k].i, j = kXi[c].j + v.t[k].j;
-          double e = 0.0;
-          for (int p = 0; p < 6; ++p) e += P(m, p) * kXi[p].coef * mo(kXi[p].i + i, kXi[p].j + j);
-          t += v.t[k].coef * e;
-        }
+        for (int k = 0; k < v.n; ++k) t += v.t[k].coef * q(m, kXi[c], v.t[k]);
       }
       T(r, c) = kXi[c].coef * t;
     }

@@ -2,10 +2,12 @@
 // strongly distorted figueroa observations, where cv::calibrateCamera alone does not converge.
 #include <gtest/gtest.h>
 
+#include <Eigen/Geometry>
 #include <chrono>
 #include <filesystem>
 #include <iomanip>
 #include <iostream>
+#include <opencv2/calib3d.hpp>
 #include <string>
 #include <vector>
 
@@ -18,6 +20,58 @@ namespace circlemetry {
 namespace {
 
 namespace fs = std::filesystem;
+
+// The start's own homography (a normalised DLT, without cv::findHomography's refinement) is
+// OpenCV's: on exact points to OpenCV's own convergence, and on noisy ones to a small fraction of
+// the noise, where OpenCV's iterations refine the geometric error the DLT's algebraic one
+// approximates.
+TEST(PlaneHomography, IsOpenCvsHomography) {
+  const Eigen::Matrix3d truth =
+      (Eigen::Matrix3d() << 2100.0, 35.0, 900.0, -20.0, 2050.0, 700.0, 0.04, -0.03, 1.0).finished();
+  std::vector<Eigen::Vector2d> from, exact, noisy;
+  std::vector<cv::Point2d> cv_from, cv_exact, cv_noisy;
+  uint64_t state = 12345;
+  auto noise = [&] {  // uniform in ±0.05 px
+    state = state * 6364136223846793005ULL + 1442695040888963407ULL;
+    return 0.1 * ((state >> 11) * (1.0 / 9007199254740992.0) - 0.5);
+  };
+  for (int i = 0; i < 9; ++i) {
+    for (int j = 0; j < 12; ++j) {
+      const Eigen::Vector2d p(0.1 * j, 0.1 * i);
+      const Eigen::Vector2d q = (truth * p.homogeneous()).hnormalized();
+      const Eigen::Vector2d n(noise(), noise());
+      from.push_back(p);
+      exact.push_back(q);
+      noisy.push_back(q + n);
+      cv_from.emplace_back(p.x(), p.y());
+      cv_exact.emplace_back(q.x(), q.y());
+      cv_noisy.emplace_back(q.x() + n.x(), q.y() + n.y());
+    }
+  }
+  auto max_transfer_px = [&](const Eigen::Matrix3d& a, const cv::Mat& b_cv) {
+    Eigen::Matrix3d b;
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) b(r, c) = b_cv.at<double>(r, c);
+    double worst = 0;
+    for (const Eigen::Vector2d& p : from) {
+      worst = std::max(
+          worst,
+          ((a * p.homogeneous()).hnormalized() - (b * p.homogeneous()).hnormalized()).norm());
+    }
+    return worst;
+  };
+  cv::Mat truth_cv(3, 3, CV_64F);
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) truth_cv.at<double>(r, c) = truth(r, c);
+  // Exact points: ours is exact; OpenCV's iterations stop 3e-5 px short of it.
+  EXPECT_LT(max_transfer_px(internal::PlaneHomography(from, exact), truth_cv), 1e-9);
+  EXPECT_LT(max_transfer_px(internal::PlaneHomography(from, exact),
+                            cv::findHomography(cv_from, cv_exact)),
+            1e-4);
+  EXPECT_LT(max_transfer_px(internal::PlaneHomography(from, noisy),
+                            cv::findHomography(cv_from, cv_noisy)),
+            0.005);
+}
 
 // The corners with unit weights: the flat minimum below is that of the unweighted problem
 // (calib_figueroa_test.cc solves the weighted one). Skips when the dataset is absent.
