@@ -292,11 +292,16 @@ bool FitArm(const std::vector<Sample>& samples, ArmModel* arm, const EdgeInterse
   // linearly, ~5× per step, instead of in one. It stays where the rough stage did not converge.
   prev_cost = std::numeric_limits<double>::infinity();  // the exact model's costs from here
   if (rough_converged) lambda = 1e-9;
+  // Undamped, the steps shrink quadratically: one below a tenth of a pixel's hundredth leaves a
+  // next one far below the tolerance, which is not computed (it was a third of the fit's time).
+  const double tolerance_c0 = 2e-4, tolerance_c1 = 2e-5;
   for (int it = 0; it < opt.max_iterations; ++it) {
     if (!step(exact_esf)) return false;
     f.rms = std::sqrt(cost / samples.size());
     f.pixels = static_cast<int>(samples.size());
-    if (std::abs(delta[0]) < 2e-4 && std::abs(delta[1]) < 2e-5) break;
+    const double shrink = rough_converged ? 10.0 : 1.0;
+    if (std::abs(delta[0]) < shrink * tolerance_c0 && std::abs(delta[1]) < shrink * tolerance_c1)
+      break;
   }
   if (!(std::isfinite(f.c0) && std::isfinite(f.c1) && std::isfinite(f.c2))) {
     f.status = EdgeFitStatus::kNonFinite;
