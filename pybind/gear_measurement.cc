@@ -113,10 +113,11 @@ GearResult whose to_dict() is measure_gear's JSON line. ``status`` is "ok" or wh
   m.def(
       "_measure_gear",
       [](py::object image, const Camera& camera, const GearSpec& gear, py::object prior_normal,
-         bool compute_covariance, int threads) {
+         bool compute_covariance, int threads, const std::string& corner_search) {
         const ImageView view = ImageAsMat(image, "image");
         GearMeasurementOptions options;
         options.compute_covariance = compute_covariance;
+        options.detector.corner_search = EnumFromName<CornerSearch>(corner_search);
         options.detector.threads = ToThreads(threads);  // the tooth-tip model follows it
         if (!prior_normal.is_none()) options.prior_normal = ToVector3(prior_normal, "prior_normal");
         py::gil_scoped_release release;
@@ -124,6 +125,7 @@ GearResult whose to_dict() is measure_gear's JSON line. ``status`` is "ok" or wh
       },
       py::arg("image"), py::arg("camera"), py::arg("gear"), py::arg("prior_normal") = py::none(),
       py::arg("compute_covariance") = true, py::arg("threads") = 0,
+      py::arg("corner_search") = "css",
       "MeasureGear on one frame (GIL released); use circlemetry.measure_gear.");
   m.def(
       "gear_measurement_json",

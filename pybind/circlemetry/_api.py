@@ -182,13 +182,17 @@ class GearResult:
 def measure_gear(image: npt.NDArray[np.uint8] | npt.NDArray[np.uint16], camera: _core.Camera,
                  gear: _core.GearSpec, link: _core.TrackerLink | str | None = None, *,
                  frame: str = "", prior_normal: npt.ArrayLike | None = None,
-                 compute_covariance: bool = True, threads: int = 0) -> GearResult:
+                 compute_covariance: bool = True, threads: int = 0,
+                 corner_search: str = "css") -> GearResult:
     """Measure the addendum circle of a gear in one frame (uint8/uint16 H×W, no copy, GIL
     released): centre (mm) and axis in the camera frame and, with a tracker ``link`` (TrackerLink
     or link.json path), in the tracker frame. ``threads`` bounds the measurement's worker
     threads (0 = get_threads(), see set_threads; 1 when you run frames in parallel Python
-    threads); the result does not depend on it. A frame where the gear cannot be measured gives
-    ok = False with ``error``; bad input raises ValueError.
+    threads); the result does not depend on it. ``corner_search`` is how the tip corners are
+    found: "css" (edges, chains and CSS corners, the paper's) or "profiles" (grey-level profiles
+    across the teeth, falling back to CSS where they miss teeth; faster), as measure_gear's
+    --corner-search. A frame where the gear cannot be measured gives ok = False with ``error``;
+    bad input raises ValueError.
 
     >>> cam = preset_camera("paper_mild_quarter")
     >>> gear = GearSpec(addendum_diameter_mm=120.0, teeth=40)
@@ -206,7 +210,10 @@ def measure_gear(image: npt.NDArray[np.uint8] | npt.NDArray[np.uint16], camera: 
         link = _core.TrackerLink.load(os.fspath(link))
     elif link is not None and not isinstance(link, _core.TrackerLink):
         raise ValueError(f"link: expected a TrackerLink or a link.json path, got {type(link).__name__}")
-    m = _core._measure_gear(image, camera, gear, prior_normal, compute_covariance, threads)
+    if corner_search not in ("css", "profiles"):
+        raise ValueError(f"corner_search: expected 'css' or 'profiles', got {corner_search!r}")
+    m = _core._measure_gear(image, camera, gear, prior_normal, compute_covariance, threads,
+                            corner_search)
     record: dict[str, Any] = json.loads(_core.gear_measurement_json(frame, m, link))
     return GearResult(frame=frame, ok=m.ok, error=record["error"], center_mm=m.center_mm,
                       normal=m.normal, center_px=m.center_px, ellipse=record["ellipse"],

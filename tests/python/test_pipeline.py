@@ -180,6 +180,13 @@ def test_measure_gear_against_truth(quarter_camera: cm.Camera) -> None:
         cm.measure_gear(image, "camera.json", gear)  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="2304x100"):
         cm.measure_gear(image[:100], quarter_camera, gear)
+    # The tip corners from profiles across the teeth: the same gear within the accuracy above.
+    p = cm.measure_gear(image, quarter_camera, gear, corner_search="profiles")
+    assert p.ok, p.error
+    assert np.linalg.norm(p.center_mm - truth.center_mm) < 0.05
+    assert np.degrees(np.arccos(min(1.0, abs(float(p.normal @ truth.normal))))) < 0.1
+    with pytest.raises(ValueError, match="corner_search"):
+        cm.measure_gear(image, quarter_camera, gear, corner_search="edges")
 
 
 def test_heavy_calls_release_the_gil(quarter_camera: cm.Camera) -> None:
