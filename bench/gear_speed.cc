@@ -152,6 +152,20 @@ SketchResult LeanOpenCvSketch(const cv::Mat& image, int teeth) {
   return out;
 }
 
+// A detection's thread times over `runs` runs, added to *mean.
+void AddMeanThreadTimes(const AddendumTimings& t, int runs, AddendumTimings* mean) {
+  mean->sobel_cpu_ms += t.sobel_cpu_ms / runs;
+  mean->canny_cpu_ms += t.canny_cpu_ms / runs;
+  mean->chains_cpu_ms += t.chains_cpu_ms / runs;
+  mean->css_cpu_ms += t.css_cpu_ms / runs;
+  mean->subpixel_cpu_ms += t.subpixel_cpu_ms / runs;
+}
+
+void PrintThreadTimes(const char* label, const AddendumTimings& t) {
+  std::printf("%-44s %10.1f / %.1f / %.1f / %.1f / %.1f\n", label, t.sobel_cpu_ms, t.canny_cpu_ms,
+              t.chains_cpu_ms, t.css_cpu_ms, t.subpixel_cpu_ms);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -276,17 +290,8 @@ int main(int argc, char** argv) {
       v.root_gradient.push_back(rt.gradient_ms);
       v.root_corners.push_back(rt.corners_ms);
       v.root_cue.push_back(m.timings.root_ms - rt.total_ms);
-      const AddendumTimings& tt = m.detection.timings;
-      v.tip_cpu.sobel_cpu_ms += tt.sobel_cpu_ms / runs;
-      v.tip_cpu.canny_cpu_ms += tt.canny_cpu_ms / runs;
-      v.tip_cpu.chains_cpu_ms += tt.chains_cpu_ms / runs;
-      v.tip_cpu.css_cpu_ms += tt.css_cpu_ms / runs;
-      v.tip_cpu.subpixel_cpu_ms += tt.subpixel_cpu_ms / runs;
-      v.root_cpu.sobel_cpu_ms += rt.sobel_cpu_ms / runs;
-      v.root_cpu.canny_cpu_ms += rt.canny_cpu_ms / runs;
-      v.root_cpu.chains_cpu_ms += rt.chains_cpu_ms / runs;
-      v.root_cpu.css_cpu_ms += rt.css_cpu_ms / runs;
-      v.root_cpu.subpixel_cpu_ms += rt.subpixel_cpu_ms / runs;
+      AddMeanThreadTimes(m.detection.timings, runs, &v.tip_cpu);
+      AddMeanThreadTimes(rt, runs, &v.root_cpu);
     }
   }
   for (const Variant& v : variants)
@@ -298,10 +303,7 @@ int main(int argc, char** argv) {
   std::printf("%-44s %10.1f\n", "coarse: decimate + Otsu + blob + ellipse", Median(nop.coarse));
   std::printf("%-44s %10.1f\n", "ring: Sobel + mask + gradient histogram", Median(nop.gradient));
   std::printf("%-44s %10.1f\n", "ring: Canny + chains + CSS + sub-pixel", Median(nop.corners));
-  std::printf("%-44s %10.1f / %.1f / %.1f / %.1f / %.1f\n",
-              "  thread ms: Sobel/Canny/chains/CSS/sub-px", nop.tip_cpu.sobel_cpu_ms,
-              nop.tip_cpu.canny_cpu_ms, nop.tip_cpu.chains_cpu_ms, nop.tip_cpu.css_cpu_ms,
-              nop.tip_cpu.subpixel_cpu_ms);
+  PrintThreadTimes("  thread ms: Sobel/Canny/chains/CSS/sub-px", nop.tip_cpu);
   std::printf(
       "    %zu tip corners found (%d refinements failed, %zu other CSS corners), %lld ring px\n",
       nop.m.detection.corners.size(), nop.m.detection.refine_failures,
@@ -315,10 +317,7 @@ int main(int argc, char** argv) {
               Median(nop.root_corners));
   std::printf("%-44s %10.1f\n", "    cue: undistort + robust ellipse + costs",
               Median(nop.root_cue));
-  std::printf("%-44s %10.1f / %.1f / %.1f / %.1f / %.1f\n",
-              "    thread ms: Sobel/Canny/chains/CSS/sub-px", nop.root_cpu.sobel_cpu_ms,
-              nop.root_cpu.canny_cpu_ms, nop.root_cpu.chains_cpu_ms, nop.root_cpu.css_cpu_ms,
-              nop.root_cpu.subpixel_cpu_ms);
+  PrintThreadTimes("    thread ms: Sobel/Canny/chains/CSS/sub-px", nop.root_cpu);
   std::printf("    %zu root corners found, %d used; %s\n", nop.m.root_corners_px.size(),
               nop.m.root_corners_used, nop.m.disambiguation.c_str());
 

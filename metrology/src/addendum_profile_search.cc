@@ -57,28 +57,23 @@ struct Levels {
   double Part(double v) const { return (part_is_low ? mid - v : v - mid) / half_contrast; }
 };
 
-// Where a sampled profile enters and leaves the part: the state changes only where the profile
+// Where a circular profile enters and leaves the part: the state changes only where the profile
 // goes beyond ±hysteresis (in Levels::Part units), and the crossing is interpolated where it last
 // passed 0 before that. A sample outside the frame (NaN) forgets the state, so no crossing
-// spans the frame border. The profile is circular when `closed` (the angular ones).
+// spans the frame border. Walked once round from a sample well in the background.
 struct Interval {
   double begin = 0.0, end = 0.0;  // in samples
 };
-std::vector<Interval> PartIntervals(const std::vector<double>& part, bool closed,
-                                    double hysteresis) {
+std::vector<Interval> PartIntervals(const std::vector<double>& part, double hysteresis) {
   const int n = static_cast<int>(part.size());
   std::vector<Interval> out;
-  // A closed profile is walked from a sample well in the background, once round.
   int k0 = 0;
-  if (closed) {
-    while (k0 < n && !(part[k0] < -hysteresis)) ++k0;
-    if (k0 == n) return out;
-  }
+  while (k0 < n && !(part[k0] < -hysteresis)) ++k0;
+  if (k0 == n) return out;
   int state = 0;  // −1 background, +1 part, 0 unknown
   double last_zero = kNaN, begin = kNaN;
   for (int s = 0; s < n; ++s) {
-    const int k = closed ? (k0 + s) % n : s;
-    const double v = part[k];
+    const double v = part[(k0 + s) % n];
     const double t = k0 + s;  // unwrapped sample index
     if (!std::isfinite(v)) {
       state = 0;
@@ -86,7 +81,7 @@ std::vector<Interval> PartIntervals(const std::vector<double>& part, bool closed
       continue;
     }
     if (s > 0) {
-      const double prev = part[closed ? (k0 + s - 1) % n : s - 1];
+      const double prev = part[(k0 + s - 1) % n];
       if (std::isfinite(prev) && (prev < 0) != (v < 0)) last_zero = t - 1 + prev / (prev - v);
     }
     if (v > hysteresis && state != +1) {
@@ -101,11 +96,21 @@ std::vector<Interval> PartIntervals(const std::vector<double>& part, bool closed
   return out;
 }
 
-// One tooth as the two angular profiles saw it (elliptical angles, rad).
-struct ToothCrossings {
-  double outer_begin, outer_end;  // at ρ1
-  double inner_begin, inner_end;  // at ρ2
-};
+// Where a profile that starts well inside the part first falls through the halfway level: the
+// fractional index of the crossing among value(0), value(1), ..., value(steps); NaN when it does
+// not start inside, does not fall, or leaves the frame (a NaN sample) first.
+template <typename Value>
+double FirstFall(int steps, double hysteresis, const Value& value) {
+  double prev = value(0);
+  if (!(prev > hysteresis)) return kNaN;
+  for (int k = 1; k <= steps; ++k) {
+    const double v = value(k);
+    if (!std::isfinite(v)) return kNaN;
+    if (v < 0) return k - 1 + prev / (prev - v);
+    prev = v;
+  }
+  return kNaN;
+}
 
 // The line through p along unit d meets the line through q along unit e; false when parallel.
 bool Meet(const Eigen::Vector2d& p, const Eigen::Vector2d& d, const Eigen::Vector2d& q,
@@ -168,11 +173,12 @@ void FindCornersFromProfiles(const cv::Mat& image, const GearSpec& gear, const E
         }
       },
       options.threads);
-  const std::vector<Interval> outer_teeth = PartIntervals(outer, true, hysteresis);
-  const std::vector<Interval> inner_teeth = PartIntervals(inner, true, hysteresis);
+  const std::vector<Interval> outer_teeth = PartIntervals(outer, hysteresis);
+  const std::vector<Interval> inner_teeth = PartIntervals(inner, hysteresis);
   auto angle = [&](double samples) { return -kPi + samples * dtheta; };
   const double pitch_rad = 2 * kPi / gear.teeth;
-  std::vector<ToothCrossings> teeth;
+  // Each tooth's middle (elliptical angle) on the outer profile.
+  std::vector<double> teeth;
   for (const Interval& o : outer_teeth) {
     const double ob = angle(o.begin), oe = angle(o.end), oc = 0.5 * (ob + oe);
     if (!(oe - ob > 0.1 * pitch_rad && oe - ob < 0.9 * pitch_rad)) continue;
@@ -183,7 +189,7 @@ void FindCornersFromProfiles(const cv::Mat& image, const GearSpec& gear, const E
       ib += shift, ie += shift;
       if (!(ib < oc && oc < ie)) continue;
       // Flanks lean outwards: the tooth is wider further in, but by less than a pitch.
-      if (ib < ob && ie > oe && ie - ib < pitch_rad) teeth.push_back({ob, oe, ib, ie});
+      if (ib < ob && ie > oe && ie - ib < pitch_rad) teeth.push_back(oc);
       break;
     }
   }
@@ -195,22 +201,14 @@ void FindCornersFromProfiles(const cv::Mat& image, const GearSpec& gear, const E
   };
   std::vector<Candidate> candidates;
   const double step_rho = 0.25 / tip.a;
-  for (const ToothCrossings& t : teeth) {
-    const double mid = 0.5 * (t.outer_begin + t.outer_end);
-    std::vector<double> radial;
-    const double rho_start = rho1, rho_end = 1.0 + 0.25 * depth_rho;
-    for (double rho = rho_start; rho <= rho_end; rho += step_rho)
-      radial.push_back(levels.Part(SampleRaw(image, EllipsePoint(tip, rho, mid))));
-    // The land is where the profile, started inside the tooth, first falls through the
+  for (const double mid : teeth) {
+    // The land is where the radial profile, started inside the tooth, first falls through the
     // halfway level.
-    double land_samples = kNaN;
-    if (!radial.empty() && radial.front() > hysteresis) {
-      for (size_t k = 1; k < radial.size(); ++k) {
-        if (!(radial[k] < 0)) continue;
-        if (radial[k - 1] >= 0) land_samples = k - 1 + radial[k - 1] / (radial[k - 1] - radial[k]);
-        break;
-      }
-    }
+    const double rho_start = rho1, rho_end = 1.0 + 0.25 * depth_rho;
+    const double land_samples =
+        FirstFall(static_cast<int>((rho_end - rho_start) / step_rho), hysteresis, [&](int k) {
+          return levels.Part(SampleRaw(image, EllipsePoint(tip, rho_start + k * step_rho, mid)));
+        });
     if (!std::isfinite(land_samples)) continue;
     const double rho_land = rho_start + land_samples * step_rho;
     const Eigen::Vector2d land = EllipsePoint(tip, rho_land, mid);
@@ -224,20 +222,12 @@ void FindCornersFromProfiles(const cv::Mat& image, const GearSpec& gear, const E
     auto flank_point = [&](double depth_px, int dir, Eigen::Vector2d* p) {
       const double rho = rho_land - depth_px / px_per_rho;
       const double step = 0.25 / (rho * tip.a);
-      const int steps = static_cast<int>(0.6 * pitch_rad / step);
-      double prev = levels.Part(SampleRaw(image, EllipsePoint(tip, rho, mid)));
-      if (!(prev > hysteresis)) return false;
-      for (int k = 1; k <= steps; ++k) {
-        const double v =
-            levels.Part(SampleRaw(image, EllipsePoint(tip, rho, mid + dir * k * step)));
-        if (!std::isfinite(v)) return false;
-        if (v < 0) {
-          *p = EllipsePoint(tip, rho, mid + dir * (k - 1 + prev / (prev - v)) * step);
-          return true;
-        }
-        prev = v;
-      }
-      return false;
+      const double k = FirstFall(static_cast<int>(0.6 * pitch_rad / step), hysteresis, [&](int i) {
+        return levels.Part(SampleRaw(image, EllipsePoint(tip, rho, mid + dir * i * step)));
+      });
+      if (!std::isfinite(k)) return false;
+      *p = EllipsePoint(tip, rho, mid + dir * k * step);
+      return true;
     };
     for (int end = 0; end < 2; ++end) {
       const int dir = end == 0 ? -1 : +1;

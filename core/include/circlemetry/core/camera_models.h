@@ -110,14 +110,8 @@ struct PerspectiveModel {
   // where the perspective division has no meaning.
   template <typename T>
   static bool Project(const T* params, const T* p_cam, T* px) {
-    if (!(p_cam[2] > T(0.0))) return false;
-    const T x = p_cam[0] / p_cam[2];
-    const T y = p_cam[1] / p_cam[2];
-    T xd, yd;
-    OpenCVDistortion<kNumDist>::Distort(params + 4, x, y, &xd, &yd);
-    px[0] = params[0] * xd + params[2];
-    px[1] = params[1] * yd + params[3];
-    return true;
+    T x, y, xd, yd;
+    return ProjectSteps(params, p_cam, px, &x, &y, &xd, &yd);
   }
 
   // Project with its derivatives, derived by hand: the bundle adjustment evaluates them for every
@@ -126,14 +120,9 @@ struct PerspectiveModel {
   // Project's own value; the autodiff of Project is the test oracle of the derivatives.
   static bool ProjectWithJacobians(const double* params, const double* p_cam, double* px,
                                    double* dpx_dparams, double* dpx_dp) {
-    // Project's own steps, so that px is its value bit for bit; xd, yd are reused below.
-    if (!(p_cam[2] > 0.0)) return false;
-    const double x = p_cam[0] / p_cam[2];
-    const double y = p_cam[1] / p_cam[2];
-    double xd, yd;
-    OpenCVDistortion<kNumDist>::Distort(params + 4, x, y, &xd, &yd);
-    px[0] = params[0] * xd + params[2];
-    px[1] = params[1] * yd + params[3];
+    // Project's own steps, so that px is its value bit for bit; x, y, xd, yd are reused below.
+    double x, y, xd, yd;
+    if (!ProjectSteps(params, p_cam, px, &x, &y, &xd, &yd)) return false;
     if (dpx_dparams == nullptr && dpx_dp == nullptr) return true;
     const double iz = 1.0 / p_cam[2];
     double d_dxy[4], d_dd[2 * (kNumDist > 0 ? kNumDist : 1)];
@@ -171,6 +160,19 @@ struct PerspectiveModel {
   template <typename T>
   static void DistortNormalized(const T* params, const T& x, const T& y, T* xd, T* yd) {
     OpenCVDistortion<kNumDist>::Distort(params + 4, x, y, xd, yd);
+  }
+
+ private:
+  // Project, keeping its intermediate normalised point (x, y) and distorted point (xd, yd).
+  template <typename T>
+  static bool ProjectSteps(const T* params, const T* p_cam, T* px, T* x, T* y, T* xd, T* yd) {
+    if (!(p_cam[2] > T(0.0))) return false;
+    *x = p_cam[0] / p_cam[2];
+    *y = p_cam[1] / p_cam[2];
+    OpenCVDistortion<kNumDist>::Distort(params + 4, *x, *y, xd, yd);
+    px[0] = params[0] * *xd + params[2];
+    px[1] = params[1] * *yd + params[3];
+    return true;
   }
 };
 
