@@ -35,6 +35,13 @@ void CheckXmlComplete(const std::string& text, const std::string& source) {
   auto fail = [&](const std::string& what) {
     throw InputError(source + ": malformed OpenCV FileStorage file: XML: " + what);
   };
+  // A carriage return that does not end a line (CRLF) sends the same reader past the end of its
+  // buffer when it stands inside a tag that nothing follows; elsewhere the reader refuses it.
+  for (size_t cr = text.find('\r'); cr != std::string::npos; cr = text.find('\r', cr + 1)) {
+    if (cr + 1 == text.size() || text[cr + 1] != '\n') {
+      fail("a carriage return not followed by a line feed (only CRLF line ends are read)");
+    }
+  }
   std::vector<std::string> open;
   size_t i = 0;
   while ((i = text.find('<', i)) != std::string::npos) {
@@ -104,7 +111,24 @@ void CheckYamlDocuments(const std::string& text, const std::string& source) {
   }
 }
 
-// mrcal model lifetime.
+// OpenCV 4.6's readers loop forever on base64 data whose header names no element type (and
+// camera files never need it: ours and OpenCV's calibration samples write matrices as text).
+// Refused wherever a reader would take it for base64: a JSON string starting "$base64$", a YAML
+// "!!binary" (or "!^binary") tag, an XML type_id="binary". Throws InputError naming `source`.
+void RefuseBase64(const std::string& text, const std::string& source) {
+  auto fail = [&](const std::string& where) {
+    throw InputError(source + ": malformed OpenCV FileStorage file: base64 data (" + where +
+                     ") is not read; write the matrices' data as lists of numbers");
+  };
+  if (text.find("$base64$") != std::string::npos) fail("$base64$");
+  for (size_t at = text.find("binary"); at != std::string::npos; at = text.find("binary", at + 1)) {
+    const char before = at > 0 ? text[at - 1] : '\0';
+    const char after = at + 6 < text.size() ? text[at + 6] : '\0';
+    if (before == '!' || before == '^') fail("!!binary");
+    if ((before == '"' || before == '\'') && after == before) fail("type_id=\"binary\"");
+  }
+}
+
 }  // namespace
 
 // -----------------------------------------------------------------------------------------------
@@ -120,6 +144,7 @@ CameraFile ParseOpenCVCamera(const std::string& text, const std::string& path) {
   if (text.find('\0') != std::string::npos) {
     throw InputError(path + ": not a text file (it contains a NUL byte)");
   }
+  RefuseBase64(text, path);
   const size_t bom = text.compare(0, 3, "\xEF\xBB\xBF") == 0 ? 3 : 0;
   if (text.compare(bom, 5, "<?xml") == 0) CheckXmlComplete(text, path);
   if (text.compare(bom, 5, "%YAML") == 0) CheckYamlDocuments(text.substr(bom), path);

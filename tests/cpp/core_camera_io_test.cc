@@ -352,6 +352,24 @@ TEST(OpenCVCamera, BadFilesNameFileAndKey) {
                 .find("key 'camera_matrix': expected 3x3, got 2x3"),
             std::string::npos);
   EXPECT_NE(error_of("garbage.yml", "%YAML:1.0\n{[: nope").find("OpenCV"), std::string::npos);
+
+  // Inputs on which OpenCV 4.6's own readers crash or never return: refused before they see them.
+  EXPECT_NE(error_of("lone_cr.xml", "<?xml version=\r\"1.0\"?>\n").find("carriage return"),
+            std::string::npos);
+  const std::string spaces_header = "ICAgICAgICAgICAgICAgICAgICAgICAg";  // 24 spaces: no type
+  for (const auto& [name, text] : std::vector<std::pair<std::string, std::string>>{
+           {"b64.json", "{\"a\": \"$base64$" + spaces_header + "\"}"},
+           {"b64.yml", "%YAML:1.0\n---\na: !!binary |\n   " + spaces_header + "\n"},
+           {"b64.xml", "<?xml version=\"1.0\"?>\n<opencv_storage>\n<a type_id=\"binary\">" +
+                           spaces_header + "</a>\n</opencv_storage>\n"}}) {
+    EXPECT_NE(error_of(name, text).find("base64 data"), std::string::npos) << name;
+  }
+  // CRLF line ends stay readable.
+  EXPECT_NE(error_of("crlf.xml",
+                     "<?xml version=\"1.0\"?>\r\n<opencv_storage>\r\n"
+                     "<image_width>640</image_width>\r\n</opencv_storage>\r\n")
+                .find("missing key 'image_height'"),
+            std::string::npos);
 }
 
 TEST(MrcalCameraModel, MalformedAndIncompleteFiles) {
