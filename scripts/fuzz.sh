@@ -6,10 +6,13 @@
 #   scripts/fuzz.sh --seconds-per-target 12        # the smoke run of scripts/test.sh
 #   scripts/fuzz.sh --targets "board_yaml gear_yaml" --seconds-per-target 600 --jobs 1
 #   scripts/fuzz.sh --build-only
+#   scripts/fuzz.sh --seed 1                       # the same mutations on every run (CI's smoke)
 # Environment: FUZZ_BUILD_DIR (default build-fuzz), JOBS (build jobs, default nproc), FUZZ_WORK
 # (where the corpora grow and findings land, default build-fuzz/run; emptied first; the seeds in
 # fuzz/corpus/ are only read), FUZZ_STRICT=1 (only InputError counts as a rejection).
 # Reproduce a finding: build-fuzz/fuzz/<target>_fuzzer <reproducer>  (FUZZ_VERBOSE=1 says more).
+# A finding prints its reproducer's bytes (base64, up to 4 KiB) and the run's seed, so that a run on
+# another machine (CI) can be replayed from its log alone.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -17,17 +20,20 @@ SECONDS_PER_TARGET=30
 RUN_JOBS=$(nproc)
 TARGETS=""
 BUILD_ONLY=0
-usage() { sed -n '2,12p' "$0" | sed 's/^# \{0,1\}//' >&2; exit 2; }
+SEED=0  # 0: libFuzzer picks one
+usage() { sed -n '2,15p' "$0" | sed 's/^# \{0,1\}//' >&2; exit 2; }
 while (($#)); do
   case "$1" in
     --seconds-per-target) SECONDS_PER_TARGET=${2:?}; shift 2 ;;
     --jobs) RUN_JOBS=${2:?}; shift 2 ;;
     --targets) TARGETS=${2:?}; shift 2 ;;
     --build-only) BUILD_ONLY=1; shift ;;
+    --seed) SEED=${2:?}; shift 2 ;;
     -h|--help) usage ;;
     *) echo "fuzz: unknown argument '$1'" >&2; usage ;;
   esac
 done
+[[ "$SEED" =~ ^[0-9]+$ ]] || { echo "fuzz: seed '$SEED' is not a non-negative integer" >&2; exit 2; }
 for v in "$SECONDS_PER_TARGET" "$RUN_JOBS"; do
   [[ "$v" =~ ^[1-9][0-9]*$ ]] || { echo "fuzz: '$v' is not a positive integer" >&2; exit 2; }
 done
@@ -77,7 +83,7 @@ run_one() {
   if [ -d "fuzz/corpus/$t" ]; then cp -R "fuzz/corpus/$t/." "$dir/corpus/"; fi
   local dict=()
   if [ -f "fuzz/dict/$t.dict" ]; then dict=(-dict="$PWD/fuzz/dict/$t.dict"); fi
-  "$bin" -max_total_time="$SECONDS_PER_TARGET" -timeout=10 -rss_limit_mb=2048 \
+  "$bin" -max_total_time="$SECONDS_PER_TARGET" -timeout=10 -rss_limit_mb=2048 -seed="$SEED" \
     -print_final_stats=1 -close_fd_mask=3 -artifact_prefix="$dir/findings/" "${dict[@]}" \
     "$dir/corpus" >"$dir/log" 2>&1 || rc=$?
   echo "$rc" >"$dir/rc"
@@ -127,7 +133,13 @@ if ((${#findings[@]})); then
   for t in "${findings[@]}"; do
     dir="$WORK/$t"
     echo "fuzz: FINDING in $t (exit $(cat "$dir/rc")); log $dir/log" >&2
-    find "$dir/findings" -type f ! -name 'slow-unit-*' | sed 's|^|fuzz:   reproducer: |' >&2
+    sed -n 's/^INFO: Seed: /fuzz:   seed: /p' "$dir/log" | head -1 >&2
+    find "$dir/findings" -type f ! -name 'slow-unit-*' | while read -r f; do
+      echo "fuzz:   reproducer: $f" >&2
+      if (($(stat -c %s "$f") <= 4096)); then
+        echo "fuzz:   its bytes (base64; base64 -d > file): $(base64 -w0 "$f")" >&2
+      fi
+    done
     grep -m 5 -E 'ERROR: |runtime error:|==fuzz== FINDING|deadly signal' "$dir/log" |
       sed 's/^/fuzz:   /' >&2 || true
     echo "fuzz:   reproduce: $BUILD_DIR/fuzz/${t}_fuzzer <reproducer>" >&2
