@@ -186,9 +186,18 @@ GearMeasurementStatus FromDetection(AddendumDetectionStatus s) {
 
 namespace {
 
+// What a measurement has already tried again, so that each retry below is made once: every one
+// of them measures the whole frame anew, and a retry of a retry would widen, re-centre or
+// re-measure what it was given instead of what the caller asked for.
+struct Retries {
+  bool ring_widened = false;  // the tip ring four times as wide
+  int tip_land_rounds = 0;    // measured again with the corner pairs' tip land
+};
+
 // The whole measurement at the frame's own sampling (MeasureGear decides whether to resample).
 GearMeasurement MeasureGearAtSampling(const cv::Mat& image, const Camera& camera,
-                                      const GearSpec& gear, const GearMeasurementOptions& options) {
+                                      const GearSpec& gear, const GearMeasurementOptions& options,
+                                      const Retries& retries = {}) {
   const auto t_start = std::chrono::steady_clock::now();
   gear.Validate("gear spec");
   if (image.empty()) throw InputError("gear frame: empty image");
@@ -255,7 +264,7 @@ GearMeasurement MeasureGearAtSampling(const cv::Mat& image, const Camera& camera
       if (options.detector.corner_search != CornerSearch::kCss) {
         GearMeasurementOptions css = options;
         css.detector.corner_search = CornerSearch::kCss;
-        return MeasureGearAtSampling(image, camera, gear, css);
+        return MeasureGearAtSampling(image, camera, gear, css, retries);
       }
       ToothTipFitOptions tip_options = options.tooth_tip;
       tip_options.min_contrast = det_options.edge.min_contrast / m.detection.coarse.levels.to8();
@@ -355,7 +364,7 @@ GearMeasurement MeasureGearAtSampling(const cv::Mat& image, const Camera& camera
       GearMeasurementOptions again = options;
       again.detector = det_options;
       again.detector.tip_ellipse_hint = fitted;
-      GearMeasurement m2 = MeasureGearAtSampling(image, camera, gear, again);
+      GearMeasurement m2 = MeasureGearAtSampling(image, camera, gear, again, retries);
       m2.timings.total_ms = MsSince(t_start);
       if (m2.ok() || !m2.message.empty()) return m2;
     }
@@ -375,14 +384,17 @@ GearMeasurement MeasureGearAtSampling(const cv::Mat& image, const Camera& camera
   if (m.corners_used < options.min_inlier_fraction * m.corners_detected) {
     // The coarse ring can sit tens of pixels off when the silhouette mixes the near face, the
     // far face and an occluder: look once more in a ring four times as wide.
-    if (!options.detector.tip_ellipse_hint &&
-        det_options.ring_margin_pitch == options.detector.ring_margin_pitch) {
+    // (Once: the wider ring's own measurement could ask for it again, and 16× the margin is no
+    // ring of the tips; a bench frame with glints and 40 % hidden asked twice.)
+    if (!options.detector.tip_ellipse_hint && !retries.ring_widened) {
       GearMeasurementOptions wider = options;
       wider.detector = det_options;
       wider.detector.ring_margin_pitch *= 4;
       wider.detector.tip_window_above *= 1.5;
       wider.detector.tip_window_below *= 1.5;
-      GearMeasurement m2 = MeasureGearAtSampling(image, camera, gear, wider);
+      Retries widened = retries;
+      widened.ring_widened = true;
+      GearMeasurement m2 = MeasureGearAtSampling(image, camera, gear, wider, widened);
       m2.timings.total_ms = MsSince(t_start);
       if (m2.ok()) return m2;
     }
@@ -627,7 +639,7 @@ GearMeasurement MeasureGearAtSampling(const cv::Mat& image, const Camera& camera
     // The arms follow the land they are given, so the measured land converges in a few rounds.
     const double used_psi =
         options.detector.tip_half_angle_rad ? *options.detector.tip_half_angle_rad : spec_psi;
-    const int round = options.detector.tip_half_angle_rad ? options.tip_land_round : 0;
+    const int round = options.detector.tip_half_angle_rad ? retries.tip_land_rounds : 0;
     const double tolerance = round == 0 ? options.remeasure_tip_land_mismatch : 0.03;
     // Only a land measured at the right tooth count means anything.
     bool count_ok = false;
@@ -636,8 +648,9 @@ GearMeasurement MeasureGearAtSampling(const cv::Mat& image, const Camera& camera
     if (round < 3 && psi > 0 && count_ok && std::abs(psi / used_psi - 1.0) > tolerance) {
       GearMeasurementOptions again = options;
       again.detector.tip_half_angle_rad = psi;
-      again.tip_land_round = round + 1;
-      GearMeasurement m2 = MeasureGearAtSampling(image, camera, gear, again);
+      Retries next = retries;
+      next.tip_land_rounds = round + 1;
+      GearMeasurement m2 = MeasureGearAtSampling(image, camera, gear, again, next);
       m2.timings.total_ms = MsSince(t_start);
       return m2;
     }

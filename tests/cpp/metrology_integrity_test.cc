@@ -345,6 +345,22 @@ TEST(GearIntegrity, FineTeethAreMeasuredOnAResampledCropInFramePixels) {
   EXPECT_LT(std::abs(SampsonDistance(m.conic_ideal, on_truth)), 0.2);
 }
 
+// Corners that agree on no ellipse send the measurement round once more in a ring four times as
+// wide; that measurement must not widen its ring again (16× the margin is an option no detector
+// takes: it threw an InputError about the detector's options, out of MeasureGear). Asking every
+// corner to be an inlier makes both rounds fail.
+TEST(GearIntegrity, TheWiderRingIsTriedOnceAndTheFrameRefusedWithItsReason) {
+  const QuarterScene sc;
+  const synth::GearFrame f = sc.Render(sc.gear);
+  GearMeasurementOptions o;
+  o.prior_normal = f.truth.normal;
+  o.min_inlier_fraction = 1.0;
+  GearMeasurement m;
+  ASSERT_NO_THROW(m = MeasureGear(f.image, sc.camera, sc.gear, o));
+  EXPECT_EQ(m.status, GearMeasurementStatus::kTooFewCorners) << m.message;
+  EXPECT_NE(m.message.find("agree on one ellipse"), std::string::npos) << m.message;
+}
+
 TEST(GearIntegrity, AGearMostlyOutsideTheFrameIsRefusedOrWithinSigma) {
   QuarterScene sc;
   sc.pose.t += Eigen::Vector3d(-150, 0, 0);

@@ -93,7 +93,6 @@ struct GearMeasurementOptions {
   // Measure again with the tip land of the corner pairs when it differs from the spec's by more
   // than this fraction (the arms of the edge fits are sized from it).
   double remeasure_tip_land_mismatch = 0.1;
-  int tip_land_round = 0;  // internal: how many times the land was re-measured
 
   // Throws InputError naming the field ("gear measurement options: <field> ...") for a value no
   // measurement can use (counts, fractions outside [0, 1], a distance range that is empty, a
