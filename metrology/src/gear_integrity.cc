@@ -73,8 +73,10 @@ double ModelSigma(const GearIntegrityInput& in, const GearIntegrityOptions& o,
                                                         : o.model_sigma_per_anisotropy;
   const double per_psf_anisotropy =
       in.smear_blur_model ? o.model_sigma_per_smear_anisotropy : o.model_sigma_per_psf_anisotropy;
-  return o.model_sigma_px + o.model_sigma_per_blur_px * in.blur_px +
-         per_anisotropy * in.blur_anisotropy_px + per_psf_anisotropy * psf_anisotropy;
+  const double per_blur =
+      in.isotropic_blur_model ? o.model_sigma_per_blur_whole_tip_px : o.model_sigma_per_blur_px;
+  return o.model_sigma_px + per_blur * in.blur_px + per_anisotropy * in.blur_anisotropy_px +
+         per_psf_anisotropy * psf_anisotropy;
 }
 
 }  // namespace
@@ -439,6 +441,7 @@ void GearIntegrityOptions::Validate() const {
   check.Within(max_residual_lag1, 0.0, 1.0, "max_residual_lag1");
   check.NonNegative(model_sigma_px, "model_sigma_px");
   check.NonNegative(model_sigma_per_blur_px, "model_sigma_per_blur_px");
+  check.NonNegative(model_sigma_per_blur_whole_tip_px, "model_sigma_per_blur_whole_tip_px");
   check.NonNegative(model_sigma_per_anisotropy, "model_sigma_per_anisotropy");
   check.NonNegative(model_sigma_per_psf_anisotropy, "model_sigma_per_psf_anisotropy");
   check.NonNegative(model_sigma_per_smear_anisotropy, "model_sigma_per_smear_anisotropy");

@@ -62,6 +62,13 @@ struct GearIntegrityOptions {
   // a + b·blur, calibrated on bench_gear_trust so that error/σ stays ≤ 2 over the envelope.
   double model_sigma_px = 0.02;
   double model_sigma_per_blur_px = 0.01;
+  // The same b where the corners come from the whole-tooth-tip model: its straight flanks and
+  // fixed-curvature land leave out the involute's flank curvature over the flank length it fits,
+  // which grows with the blur, and that error repeats on every tooth (a radius, and on a partial
+  // outline a centre, not noise). Calibrated on bench_gear_trust's Gaussian σ 2–3 px rows at
+  // 6 frames per tilt: with b = 0.01 the σ 2 px row's error/σ was 1.57 RMS and one frame
+  // silently wrong at 3.3σ.
+  double model_sigma_per_blur_whole_tip_px = 0.02;
   // A direction-dependent blur (motion, astigmatism) biases corners differently around the turn:
   // the spread of the flanks' fitted widths (10th to 90th percentile, px) times this.
   double model_sigma_per_anisotropy = 0.06;
