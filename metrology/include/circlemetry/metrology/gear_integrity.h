@@ -55,8 +55,9 @@ struct GearIntegrityOptions {
   double min_land_per_blur = 7.0;
   double min_contrast_to_noise = 8.0;  // edge contrast / grey-level residual RMS of the edge fits
   // Residual σ of the conic over the corners' own predicted σ (where they carry one): corners that
-  // agree on no single ellipse beyond their precision (mixed faces) are refused.
-  double max_residual_excess = 5.0;
+  // agree on no single ellipse beyond their precision (mixed faces) are refused. (5 let a 10 px
+  // smear's 10° frame through at 5.0×, 0.23 mm off at 4.9σ, in bench_gear_trust at 6 frames.)
+  double max_residual_excess = 4.5;
   double max_residual_lag1 = 0.35;  // beyond: refused as structured (white noise: ~±2/√N)
   // Per-corner systematic error of the edge model, added in quadrature to the residual σ (px):
   // a + b·blur, calibrated on bench_gear_trust so that error/σ stays ≤ 2 over the envelope.
