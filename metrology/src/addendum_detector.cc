@@ -114,16 +114,6 @@ std::vector<char> SectorsCoveredByCorners(const std::vector<TipCorner>& sorted,
   return covered;
 }
 
-// Whether the ring's outer ellipse lies inside the frame, a pixel clear of its border.
-bool RingInsideFrame(const EllipseParams& tip, const addendum::Ring& ring, const cv::Size& frame) {
-  for (int k = 0; k < 360; ++k) {
-    const Eigen::Vector2d p = EllipsePoint(tip, ring.rho_out, 2 * kPi * k / 360);
-    if (!(p.x() >= 1 && p.y() >= 1 && p.x() <= frame.width - 2 && p.y() <= frame.height - 2))
-      return false;
-  }
-  return true;
-}
-
 // The detection's status from the corners found: too few of them, and then whether the blob had
 // teeth at all.
 AddendumDetection FinishDetection(const cv::Mat& image, const AddendumDetectorOptions& options,
@@ -288,7 +278,8 @@ AddendumDetection DetectAddendumCorners(const cv::Mat& image, const GearSpec& ge
   // corners took one frame of bench_gear_trust's `2/3 outside frame` row to 0.66 mm at 4.5σ,
   // which the CSS corners' checks refuse.
   if (options.corner_search == CornerSearch::kProfiles && !root &&
-      RingInsideFrame(tip, ring, image.size())) {
+      FractionOutsideFrame([&](double t) { return EllipsePoint(tip, ring.rho_out, t); },
+                           image.size(), /*margin_px=*/1) == 0) {
     AddendumDetection found;
     addendum::FindCornersFromProfiles(image, gear, tip, settings, options, &found);
     std::sort(found.corners.begin(), found.corners.end(),

@@ -74,7 +74,7 @@ double ModelSigma(const GearIntegrityInput& in, const GearIntegrityOptions& o,
   const double per_psf_anisotropy =
       in.smear_blur_model ? o.model_sigma_per_smear_anisotropy : o.model_sigma_per_psf_anisotropy;
   const double per_blur =
-      in.isotropic_blur_model ? o.model_sigma_per_blur_whole_tip_px : o.model_sigma_per_blur_px;
+      in.whole_tooth_tip_model ? o.model_sigma_per_blur_whole_tip_px : o.model_sigma_per_blur_px;
   return o.model_sigma_px + per_blur * in.blur_px + per_anisotropy * in.blur_anisotropy_px +
          per_psf_anisotropy * psf_anisotropy;
 }
@@ -212,7 +212,7 @@ GearIntegrity AssessGearIntegrity(const GearIntegrityInput& in, const GearIntegr
                    o.max_blur_px, in.tip_land_px);
     add(c);
   }
-  if (in.isotropic_blur_model) {
+  if (in.whole_tooth_tip_model) {
     const double rel = in.blur_px > 0 ? in.blur_anisotropy_px / in.blur_px : 0.0;
     IntegrityCheck c{"blur_isotropy",
                      rel <= o.max_relative_anisotropy,

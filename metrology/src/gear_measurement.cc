@@ -44,15 +44,9 @@ void IdealCorners(const Camera& camera, const std::vector<TipCorner>& corners,
 
 // Fraction of the ellipse (ideal pixels) whose image in the frame lies outside it.
 double OutsideFrameFraction(const Camera& camera, const EllipseParams& e) {
-  int outside = 0;
-  const int n = 360;
-  for (int k = 0; k < n; ++k) {
-    const double t = 2 * kPi * k / n;
-    const Eigen::Vector2d p = camera.DistortPixel(EllipsePoint(e, 1.0, t));
-    outside +=
-        !(p.x() >= 0 && p.y() >= 0 && p.x() <= camera.width() - 1 && p.y() <= camera.height() - 1);
-  }
-  return static_cast<double>(outside) / n;
+  return FractionOutsideFrame(
+      [&](double t) { return camera.DistortPixel(EllipsePoint(e, 1.0, t)); },
+      cv::Size(camera.width(), camera.height()));
 }
 
 // Grey-level noise σ (raw values) from the differences of horizontal neighbours on rows across
@@ -618,7 +612,7 @@ GearMeasurement MeasureGearAtSampling(const cv::Mat& image, const Camera& camera
         widths.size() >= 10 ? Quantile(widths, 0.9) - Quantile(widths, 0.1) : 0.0;
     m.blur_anisotropy_px = in.blur_anisotropy_px;
     in.edge_bands_from_blur = !m.whole_tooth_tip_model && det_options.edge.blur_sigmas > 0;
-    in.isotropic_blur_model = m.whole_tooth_tip_model;
+    in.whole_tooth_tip_model = m.whole_tooth_tip_model;
     in.anisotropic_blur_model = m.blur_anisotropic;
     in.smear_blur_model = m.blur_motion_length_px > 0;
     if (!m.blur_anisotropic) m.blur_major_px = m.blur_minor_px = in.blur_px;

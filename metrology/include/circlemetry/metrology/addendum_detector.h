@@ -273,5 +273,18 @@ Eigen::Vector2d EllipsePoint(const EllipseParams& e, double rho, double theta);
 Eigen::Vector2d RadialDirection(const EllipseParams& e, const Eigen::Vector2d& p);
 // Curvature (1/px) of the ellipse scaled through p, at p.
 double EllipseCurvatureAt(const EllipseParams& e, const Eigen::Vector2d& p);
+// Share of a closed curve outside the frame shrunk by margin_px: point_at(t) for 360 angles t
+// over a turn, each outside unless margin ≤ x ≤ width − 1 − margin and likewise for y.
+template <typename PointAt>
+double FractionOutsideFrame(const PointAt& point_at, const cv::Size& frame, double margin_px = 0) {
+  constexpr int kPoints = 360;
+  int outside = 0;
+  for (int k = 0; k < kPoints; ++k) {
+    const Eigen::Vector2d p = point_at(2 * 3.14159265358979323846 * k / kPoints);
+    outside += !(p.x() >= margin_px && p.y() >= margin_px && p.x() <= frame.width - 1 - margin_px &&
+                 p.y() <= frame.height - 1 - margin_px);
+  }
+  return static_cast<double>(outside) / kPoints;
+}
 
 }  // namespace circlemetry

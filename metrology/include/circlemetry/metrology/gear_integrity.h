@@ -150,7 +150,7 @@ struct GearIntegrityInput {
   // The edge fits' bands and starts were sized from each arm's measured blur
   // (EdgeIntersectionOptions::blur_sigmas > 0).
   bool edge_bands_from_blur = false;
-  bool isotropic_blur_model = false;  // corners from the whole-tooth-tip model
+  bool whole_tooth_tip_model = false;  // corners from the whole-tooth-tip model
   // ... fitted with the frame's anisotropic PSF (a motion smear); blur_px and the widths' spread
   // are then the teeth's isotropic parts, what the anisotropic PSF leaves unexplained.
   bool anisotropic_blur_model = false;
