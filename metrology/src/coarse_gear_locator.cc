@@ -116,6 +116,30 @@ cv::Mat WithoutThinBridges(const cv::Mat& fg, int radius, double tooth_depth_sma
   cv::dilate(body, near_body, reach_kernel);
   return fg & near_body;
 }
+
+// The fraction of `fg` (small pixels) on an ellipse half a tooth depth inside the root circle
+// less that on one half a tooth depth outside the tips, over the samples inside the frame: about
+// 1 for the part (a bore, an occluder or a fixture of the part's polarity outside the tips lower
+// it), negative for the region around it. `tip` is in full-frame pixels.
+double BodyInsideMinusOutside(const cv::Mat& fg, const EllipseParams& tip, double root_ratio,
+                              int D) {
+  const double half_depth = 0.5 * (1.0 - root_ratio);
+  double fraction[2] = {0, 0};
+  const double rho[2] = {root_ratio - half_depth, 1.0 + half_depth};
+  for (int k = 0; k < 2; ++k) {
+    int inside = 0, part = 0;
+    for (int i = 0; i < 360; ++i) {
+      const Eigen::Vector2d p = EllipsePoint(tip, rho[k], i * kPi / 180.0);
+      const int x = static_cast<int>(std::lround((p.x() + 0.5) / D - 0.5));
+      const int y = static_cast<int>(std::lround((p.y() + 0.5) / D - 0.5));
+      if (x < 0 || y < 0 || x >= fg.cols || y >= fg.rows) continue;
+      ++inside;
+      part += fg.at<uchar>(y, x) != 0;
+    }
+    fraction[k] = inside ? static_cast<double>(part) / inside : 0.0;
+  }
+  return fraction[0] - fraction[1];
+}
 }  // namespace
 
 CoarseGearLocation LocateGearCoarse(const cv::Mat& image, const GearSpec& gear,
@@ -348,6 +372,14 @@ CoarseGearLocation LocateWithPolarity(const cv::Mat& image, const cv::Mat& small
   if (kept.size() < 0.4 * outline_size) {
     loc.status = CoarseGearStatus::kNotGearShaped;
     loc.message = "no gear found: the largest blob is not gear-shaped";
+    return loc;
+  }
+  // The part lies inside its toothed outline. The region around a part joined to a surround of
+  // the part's polarity (through an occluder) has the part's toothed outline too, seen from
+  // outside: its pixels are beyond the tips and the body inside the roots is not among them.
+  if (BodyInsideMinusOutside(fg, loc.tip, loc.root_ratio, D) < 0.3) {
+    loc.status = CoarseGearStatus::kNotGearShaped;
+    loc.message = "no gear found: the toothed outline bounds the other polarity";
     return loc;
   }
   for (double t = 0; t < 2 * kPi; t += kPi / 90) {

@@ -290,6 +290,55 @@ TEST(GearIntegrity, AnOccluderJoiningTheGearToADarkSurroundIsCutOff) {
   EXPECT_LT(CentreError(m, f), 0.05);
 }
 
+TEST(GearIntegrity, TheRegionAroundAGearJoinedToADarkSurroundIsNotTakenForThePart) {
+  // A bench frame (dark surround, 1° tilt, 40 % hidden) whose occluder plate meets the surround
+  // at the top: the bright region around the part is then bounded by the rectangle and by the
+  // part's toothed outline, and was taken for a bright gear whose tooth depth (38 % of the tip
+  // radius against the spec's 3.8 %) refused the frame as a wrong spec.
+  QuarterScene sc;
+  sc.render.fixtures = synth::FrameSurround(sc.camera.width(), sc.camera.height(), 40, 0.03);
+  synth::GearPoseSamplingOptions ps;
+  ps.tilt_deg = 1.0;
+  ps.margin_px = -1e9;
+  sc.pose = synth::SampleGearPoses(sc.camera, sc.gear, 6, 7050, ps)[4];
+  synth::GearOccluder occ;
+  occ.fraction = 0.4;
+  occ.start_deg = 97.0 * 5 + 31;
+  sc.render.imaging.seed = 15;
+  const synth::GearFrame f = synth::RenderGearFrame(sc.camera, sc.gear, sc.pose, occ, sc.render, 4);
+  const CoarseGearLocation loc = LocateGearCoarse(f.image, sc.gear);
+  ASSERT_TRUE(loc.ok()) << loc.message;
+  EXPECT_TRUE(loc.dark_gear);
+  // Rough: the plate's arc pulls the coarse ellipse (~90 px here); the ring search corrects it.
+  EXPECT_LT((loc.tip.center() - f.truth.addendum_ellipse_ideal.center()).norm(), 0.15 * loc.tip.a);
+  const GearMeasurement m = sc.Measure(f, sc.gear);
+  ASSERT_TRUE(m.ok()) << m.message;
+  EXPECT_LT(CentreError(m, f), std::max(3 * CentreSigma(m), 0.003));
+}
+
+TEST(GearIntegrity, ATipLandWiderThanHalfThePitchIsNotUsedToSizeTheArms) {
+  // A bench frame of 232 teeth (22 px pitch, measured on a 2× resampled crop) at 10° with 40 %
+  // hidden: the second round of the tip-land loop read the gap for the land (0.74 of the pitch),
+  // and the arms sized from it lost 211 of 216 corners ("only 5 tooth-tip corners found").
+  QuarterScene sc;
+  GearSpec fine = sc.gear;
+  fine.teeth = 232;
+  synth::GearPoseSamplingOptions ps;
+  ps.tilt_deg = 10.0;
+  ps.margin_px = -1e9;
+  sc.pose = synth::SampleGearPoses(sc.camera, fine, 6, 7140, ps)[3];
+  synth::GearOccluder occ;
+  occ.fraction = 0.4;
+  occ.start_deg = 97.0 * 4 + 310;
+  sc.render.imaging.seed = 14;
+  const synth::GearFrame f = synth::RenderGearFrame(sc.camera, fine, sc.pose, occ, sc.render, 3);
+  const GearMeasurement m = sc.Measure(f, fine);
+  ASSERT_TRUE(m.ok()) << m.message;
+  EXPECT_EQ(m.resampling, 2);
+  EXPECT_GT(m.corners_used, 100);
+  EXPECT_LT(CentreError(m, f), std::max(3 * CentreSigma(m), 0.003));
+}
+
 TEST(GearIntegrity, ChamferedAndRoundedTipsYieldTheSharpCornersOnTheAddendumCircle) {
   // A 0.2 mm chamfer or round takes 1.7 px off both ends of an 11 px tip land: the arms are fitted
   // beyond it (the land by its offset along the tip ellipse's tangent), so the corners are the
