@@ -275,13 +275,32 @@ int main(int argc, char** argv) {
               return Median(d);
             };
             const EllipseParams& te = frame.truth.addendum_ellipse_ideal;
+            // What the frame shows of the near face at all (the tilt's far face, the boss and
+            // the occluder hide the rest): its visible tip corners and their largest gap in image
+            // angle, to tell a refusal the frame forces from one the detector causes.
+            std::vector<double> visible_angles;
+            for (size_t i = 0; i < frame.truth.tip_corners_px.size(); ++i)
+              if (frame.truth.tip_corner_visible[i]) {
+                const Eigen::Vector2d d =
+                    camera.UndistortPixel(frame.truth.tip_corners_px[i]) - te.center();
+                visible_angles.push_back(std::atan2(d.y(), d.x()));
+              }
+            std::sort(visible_angles.begin(), visible_angles.end());
+            double hidden_arc = visible_angles.empty() ? 2 * M_PI : 0.0;
+            for (size_t i = 0; i < visible_angles.size(); ++i) {
+              const double next = i + 1 < visible_angles.size() ? visible_angles[i + 1]
+                                                                : visible_angles[0] + 2 * M_PI;
+              hidden_arc = std::max(hidden_arc, next - visible_angles[i]);
+            }
             std::fprintf(stderr,
                          "    truth conic distance: used %.3f px, rejected %.3f px (%zu); "
-                         "ellipse centre off %.3f px, a %+.3f b %+.3f px\n",
+                         "ellipse centre off %.3f px, a %+.3f b %+.3f px; near-face corners "
+                         "visible %zu of %zu, largest hidden arc %.0f°\n",
                          truth_distance(m.used_corners_px), truth_distance(m.rejected_corners_px),
                          m.rejected_corners_px.size(),
                          (m.ellipse_ideal.center() - te.center()).norm(), m.ellipse_ideal.a - te.a,
-                         m.ellipse_ideal.b - te.b);
+                         m.ellipse_ideal.b - te.b, visible_angles.size(),
+                         frame.truth.tip_corners_px.size(), hidden_arc / kDeg);
           }
           if (verbose)
             std::fprintf(stderr,

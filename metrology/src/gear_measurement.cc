@@ -266,6 +266,7 @@ GearMeasurement MeasureGearAtSampling(const cv::Mat& image, const Camera& camera
           std::min(tip_options.flank_length_px, 0.45 * m.detection.scale.depth);
       if (tip_options.threads == 0)
         tip_options.threads = det_options.threads;  // one bound for both
+      tip_options.teeth = gear.teeth;
       ToothTipBlur psf;
       m.detection.corners =
           RefineTipCornersByToothModel(image, m.detection.corners, m.detection.coarse.tip,
@@ -639,13 +640,7 @@ GearMeasurement MeasureGearAtSampling(const cv::Mat& image, const Camera& camera
     bool count_ok = false;
     for (const IntegrityCheck& c : m.integrity.checks)
       count_ok |= c.name == "teeth_count" && c.passed;
-    // A land wider than half the pitch is no tooth tip but the tooth phase's other reading, the
-    // gap (ψ and π/z − ψ fit alike where the corners' sides are mixed up): on a 10°-tilted
-    // frame of 22 px pitch with 40 % hidden a round measured 0.74 of the pitch, and the arms
-    // sized from it lost 211 of 216 corners.
-    const bool land_plausible = psi < 0.5 * kPi / gear.teeth;
-    if (round < 3 && psi > 0 && count_ok && land_plausible &&
-        std::abs(psi / used_psi - 1.0) > tolerance) {
+    if (round < 3 && psi > 0 && count_ok && std::abs(psi / used_psi - 1.0) > tolerance) {
       GearMeasurementOptions again = options;
       again.detector.tip_half_angle_rad = psi;
       Retries next = retries;

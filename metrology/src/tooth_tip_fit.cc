@@ -752,6 +752,62 @@ ToothTipFit FitToothTipUnderSmear(const cv::Mat& image, const Eigen::Vector2d& l
   return Finish(patch[0], p[0], psf, cost[0], low, high, options);
 }
 
+namespace {
+
+struct ToothSeed {
+  Eigen::Vector2d centre;
+  size_t first;           // the tooth's first corner (for an inferred tooth, its neighbour's)
+  bool inferred = false;  // no corner pointed to it: FillToothGaps placed it
+};
+
+// Seeds for the teeth between two found teeth a few pitches apart, spaced evenly in the tip
+// ellipse's angle. The spacing comes from the found teeth themselves (the gap over the rounded
+// number of pitches in it), so a tooth count one off in the spec does not move the seeds, and the
+// fit then places each tooth where the image has it.
+void FillToothGaps(const EllipseParams& tip, int teeth_count, int max_gap_pitches,
+                   std::vector<ToothSeed>* teeth) {
+  const size_t n = teeth->size();
+  if (n < 2 || max_gap_pitches < 2) return;
+  struct Polar {
+    double rho, theta;
+    size_t index;
+  };
+  std::vector<Polar> polar(n);
+  for (size_t k = 0; k < n; ++k) {
+    EllipticalCoordinates(tip, (*teeth)[k].centre, &polar[k].rho, &polar[k].theta);
+    polar[k].index = k;
+  }
+  std::sort(polar.begin(), polar.end(),
+            [](const Polar& a, const Polar& b) { return a.theta < b.theta; });
+  const double pitch = 2 * kPi / teeth_count;
+  for (size_t k = 0; k < n; ++k) {
+    const Polar& a = polar[k];
+    const Polar& b = polar[(k + 1) % n];
+    const double gap = k + 1 < n ? b.theta - a.theta : b.theta + 2 * kPi - a.theta;
+    const int pitches = static_cast<int>(std::lround(gap / pitch));
+    if (pitches < 2 || pitches > max_gap_pitches || std::abs(gap / pitches - pitch) > 0.15 * pitch)
+      continue;
+    for (int j = 1; j < pitches; ++j) {
+      const double f = static_cast<double>(j) / pitches;
+      teeth->push_back({EllipsePoint(tip, a.rho + f * (b.rho - a.rho), a.theta + f * gap),
+                        (*teeth)[f < 0.5 ? a.index : b.index].first, true});
+    }
+  }
+  if (teeth->size() == n) return;
+  // In angle order, as the corners came: consecutive corners are neighbours downstream.
+  std::vector<std::pair<double, ToothSeed>> sorted;
+  for (const ToothSeed& t : *teeth) {
+    double rho, theta;
+    EllipticalCoordinates(tip, t.centre, &rho, &theta);
+    sorted.emplace_back(theta, t);
+  }
+  std::stable_sort(sorted.begin(), sorted.end(),
+                   [](const auto& a, const auto& b) { return a.first < b.first; });
+  for (size_t k = 0; k < sorted.size(); ++k) (*teeth)[k] = sorted[k].second;
+}
+
+}  // namespace
+
 std::vector<TipCorner> RefineTipCornersByToothModel(const cv::Mat& image,
                                                     const std::vector<TipCorner>& corners,
                                                     const EllipseParams& tip, double tip_land_px,
@@ -771,19 +827,16 @@ std::vector<TipCorner> RefineTipCornersByToothModel(const cv::Mat& image,
   std::vector<Eigen::Vector2d> centres;
   for (const TipCorner& c : corners)
     centres.push_back(c.position + c.side * 0.5 * tip_land_px * tangent_ccw(c.position));
-  struct Tooth {
-    Eigen::Vector2d centre;
-    size_t first;  // the tooth's first corner
-  };
-  std::vector<Tooth> teeth;
+  std::vector<ToothSeed> teeth;
   for (size_t i = 0; i < corners.size();) {
     Eigen::Vector2d sum = centres[i];
     size_t j = i + 1;
     while (j < corners.size() && (centres[j] - centres[i]).norm() < 0.5 * tip_land_px)
       sum += centres[j++];
-    teeth.push_back({sum / static_cast<double>(j - i), i});
+    teeth.push_back({sum / static_cast<double>(j - i), i, false});
     i = j;
   }
+  if (options.teeth > 0) FillToothGaps(tip, options.teeth, options.max_gap_fill_pitches, &teeth);
   // The teeth's fits are independent: each writes its own slot and everything summed over teeth
   // is summed in tooth order below, so the result is the serial loop's, bit for bit, whatever
   // the thread count.
@@ -995,6 +1048,7 @@ std::vector<TipCorner> RefineTipCornersByToothModel(const cv::Mat& image,
          {std::pair<int, Eigen::Vector2d>{+1, fit.low_corner}, {-1, fit.high_corner}}) {
       TipCorner c = corners[teeth[k].first];
       c.position = pos;
+      if (teeth[k].inferred) c.pixel = pos;
       c.side = side;
       double r, th;
       EllipticalCoordinates(tip, pos, &r, &th);
@@ -1017,6 +1071,8 @@ void ToothTipFitOptions::Validate() const {
   check.Positive(max_corner_shift_px, "max_corner_shift_px");
   check.NonNegative(min_contrast, "min_contrast");
   check.IntWithin(threads, 0, 1024, "threads");
+  check.NonNegative(teeth, "teeth");
+  check.NonNegative(max_gap_fill_pitches, "max_gap_fill_pitches");
   check.AtLeast(anisotropy_rounds, 0, "anisotropy_rounds");
   check.NonNegative(min_anisotropy_chi2, "min_anisotropy_chi2");
   check.NonNegative(min_relative_anisotropy, "min_relative_anisotropy");

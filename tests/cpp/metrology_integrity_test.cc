@@ -316,10 +316,11 @@ TEST(GearIntegrity, TheRegionAroundAGearJoinedToADarkSurroundIsNotTakenForThePar
   EXPECT_LT(CentreError(m, f), std::max(3 * CentreSigma(m), 0.003));
 }
 
-TEST(GearIntegrity, ATipLandWiderThanHalfThePitchIsNotUsedToSizeTheArms) {
+TEST(GearIntegrity, TheTipLandIsReadAsTheToothsNotTheGaps) {
   // A bench frame of 232 teeth (22 px pitch, measured on a 2× resampled crop) at 10° with 40 %
   // hidden: the second round of the tip-land loop read the gap for the land (0.74 of the pitch),
   // and the arms sized from it lost 211 of 216 corners ("only 5 tooth-tip corners found").
+  // The tooth phase fits the gap's reading as well as the land's; the land is the narrower.
   QuarterScene sc;
   GearSpec fine = sc.gear;
   fine.teeth = 232;
@@ -335,6 +336,8 @@ TEST(GearIntegrity, ATipLandWiderThanHalfThePitchIsNotUsedToSizeTheArms) {
   const GearMeasurement m = sc.Measure(f, fine);
   ASSERT_TRUE(m.ok()) << m.message;
   EXPECT_EQ(m.resampling, 2);
+  // The land measured is the tooth's, not the gap's.
+  EXPECT_NEAR(m.integrity.tip_half_angle_rad, fine.TipHalfAngle(), 0.15 * fine.TipHalfAngle());
   EXPECT_GT(m.corners_used, 100);
   EXPECT_LT(CentreError(m, f), std::max(3 * CentreSigma(m), 0.003));
 }

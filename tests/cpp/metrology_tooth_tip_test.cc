@@ -331,5 +331,63 @@ TEST(ToothTip, RefinementOfARenderedGearIsBitIdenticalForAnyThreadCount) {
   EXPECT_EQ(m1.sigma_px, m3.sigma_px);
 }
 
+// Under heavy blur CSS misses whole teeth. Given the tooth count, the teeth between found ones a
+// few pitches apart are fitted too: from the corners of every third tooth alone, the model
+// returns the teeth it returns from all of them, at the same places.
+TEST(ToothTip, TeethNoCornerPointsToAreFittedBetweenFoundOnes) {
+  const Camera camera = synth::PresetCamera(synth::CameraPreset::kPaperMildQuarter);
+  GearSpec gear;
+  synth::GearRenderOptions render;
+  render.imaging.blur_sigma_px = 2.5;
+  render.imaging.read_noise_dn = 2.0;
+  synth::GearPoseSamplingOptions ps;
+  ps.tilt_deg = 4.0;
+  const synth::RigidPose pose = synth::SampleGearPoses(camera, gear, 1, 4242, ps)[0];
+  const synth::GearFrame frame = synth::RenderGearFrame(camera, gear, pose, {}, render, 0);
+  const AddendumDetection det = DetectAddendumCorners(frame.image, gear);
+  ASSERT_TRUE(det.ok()) << det.message;
+  ToothTipFitOptions options;
+  options.min_contrast = AddendumDetectorOptions().edge.min_contrast / det.coarse.levels.to8();
+  options.fit_anisotropy = false;  // the teeth alone, not the frame's PSF from a different set
+  auto refine = [&](const std::vector<TipCorner>& corners, int teeth) {
+    options.teeth = teeth;
+    return RefineTipCornersByToothModel(frame.image, corners, det.coarse.tip, det.scale.tip_land,
+                                        2.5, options);
+  };
+  const std::vector<TipCorner> all = refine(det.corners, 0);  // a low and a high corner per tooth
+  ASSERT_GT(all.size(), 100u);
+  std::vector<TipCorner> every_third;
+  for (size_t k = 0; k + 1 < all.size(); k += 6) {
+    every_third.push_back(all[k]);
+    every_third.push_back(all[k + 1]);
+  }
+  EXPECT_EQ(refine(every_third, 0).size(), every_third.size());
+  // No occluder on this frame: with long gaps allowed, the subset and the whole set of corners
+  // lead to the same teeth, which are more than CSS pointed to.
+  options.max_gap_fill_pitches = 12;
+  const std::vector<TipCorner> all_filled = refine(det.corners, gear.teeth);
+  const std::vector<TipCorner> filled = refine(every_third, gear.teeth);
+  EXPECT_GT(all_filled.size(), 1.2 * all.size());
+  EXPECT_GT(filled.size(), 0.85 * all_filled.size());
+  int matched = 0;
+  for (const TipCorner& c : filled) {
+    double nearest = 1e9;
+    for (const TipCorner& a : all_filled)
+      if (a.side == c.side) nearest = std::min(nearest, (a.position - c.position).norm());
+    matched += nearest < 0.05;
+  }
+  EXPECT_GT(matched, 0.95 * filled.size());
+  // The inferred teeth are the gear's: on the true addendum conic like the others.
+  std::vector<double> d;
+  for (const TipCorner& c : filled)
+    d.push_back(std::abs(
+        SampsonDistance(frame.truth.addendum_conic_ideal, camera.UndistortPixel(c.position))));
+  std::nth_element(d.begin(), d.begin() + d.size() / 2, d.end());
+  EXPECT_LT(d[d.size() / 2], 0.05);
+  // A gap longer than max_gap_fill_pitches (an occluder, the far face) stays empty.
+  options.max_gap_fill_pitches = 2;
+  EXPECT_EQ(refine(every_third, gear.teeth).size(), every_third.size());
+}
+
 }  // namespace
 }  // namespace circlemetry

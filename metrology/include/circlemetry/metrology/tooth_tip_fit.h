@@ -99,6 +99,12 @@ struct ToothTipFitOptions {
   double max_corner_shift_px = 6.0;  // from the starting corners
   double min_contrast = 10.0;        // |b| in raw grey levels
   int threads = 0;  // RefineTipCornersByToothModel: teeth on this many (0 = DefaultThreadCount())
+  // RefineTipCornersByToothModel: the gear's tooth count, to fit the teeth that no detected corner
+  // points to as well, where they lie between found teeth at most max_gap_fill_pitches apart
+  // (0 = only the teeth the corners show). Under heavy blur CSS misses whole teeth, about half of
+  // them on a σ 3 px frame; longer gaps are an occluder, the frame border or the far face.
+  int teeth = 0;
+  int max_gap_fill_pitches = 3;
   // RefineTipCornersByToothModel: estimate the frame's anisotropic PSF excess W and refit with
   // it when it is significant (χ² > min_anisotropy_chi2) and not negligible (|W| beyond
   // min_relative_anisotropy of the isotropic variance). The isotropic model's corner bias grows
