@@ -19,10 +19,11 @@
 // addendum fit, not the choice between the two normals.
 //
 //   bench_gear_trust [--full] [--frames N] [--only NAME] [--verbose] [--dump DIR] [--whole-tip]
-//                    [--corner-search css|profiles]
+//                    [--corner-search css|profiles] [--gap-fill N]
 //     default: 1/4 scale (2304×1750), the whole envelope;  --full: 9216×7000, nominal, defocus
 //     σ 2 px and motion 7 px (motion smears run at 20° to the rows); --corner-search: how the
-//     tip corners are found (AddendumDetectorOptions::corner_search; default css).
+//     tip corners are found (AddendumDetectorOptions::corner_search; default css); --gap-fill:
+//     the whole-tooth-tip model's ToothTipFitOptions::max_gap_fill_pitches.
 #include <Eigen/Dense>
 #include <algorithm>
 #include <chrono>
@@ -149,6 +150,10 @@ std::vector<Variant> Variants(bool full) {
   auto pitch = [](int teeth) {
     return [teeth](Scenario* c) { c->part.teeth = c->spec.teeth = teeth; };
   };
+  // Either side of GearMeasurementOptions::min_tooth_pitch_px (32 px): measured at the frame's
+  // sampling with an 8.5 px tip land, and on the crop resampled 2×.
+  v.push_back({"pitch 34 px (z 150)", true, pitch(150)});
+  v.push_back({"pitch 29 px (z 176)", true, pitch(176)});
   v.push_back({"pitch 22 px (z 232)", true, pitch(232)});
   v.push_back({"pitch 15 px (z 340)", true, pitch(340)});
   v.push_back({"noise 6 DN", true, [](Scenario* c) { c->render.imaging.read_noise_dn = 6.0; }});
@@ -171,6 +176,7 @@ int main(int argc, char** argv) {
   bool full = false, verbose = false, whole_tip = false;
   CornerSearch corner_search = CornerSearch::kCss;
   int frames = 2;
+  int gap_fill = -1;  // ToothTipFitOptions::max_gap_fill_pitches; -1: the default
   std::string only, dump_dir;
   for (int i = 1; i < argc; ++i) {
     if (!std::strcmp(argv[i], "--full"))
@@ -187,10 +193,12 @@ int main(int argc, char** argv) {
       dump_dir = argv[++i];
     else if (!std::strcmp(argv[i], "--corner-search") && i + 1 < argc)
       corner_search = EnumFromName<CornerSearch>(argv[++i]);
+    else if (!std::strcmp(argv[i], "--gap-fill") && i + 1 < argc)
+      gap_fill = std::atoi(argv[++i]);
     else {
       std::fprintf(stderr,
                    "usage: bench_gear_trust [--full] [--frames N] [--only NAME] [--verbose] "
-                   "[--dump DIR] [--whole-tip] [--corner-search css|profiles]\n");
+                   "[--dump DIR] [--whole-tip] [--corner-search css|profiles] [--gap-fill N]\n");
       return 2;
     }
   }
@@ -242,6 +250,7 @@ int main(int argc, char** argv) {
           // The whole-tooth-tip model on every frame, whatever its blur (to compare it with the
           // edge fits where both apply).
           if (whole_tip) options.integrity.min_land_per_blur = 1e9;
+          if (gap_fill >= 0) options.tooth_tip.max_gap_fill_pitches = gap_fill;
           Outcome o;
           const GearMeasurement m = MeasureGear(frame.image, camera, sc.spec, options);
           o.ok = m.ok();
@@ -292,6 +301,19 @@ int main(int argc, char** argv) {
                                                                 : visible_angles[0] + 2 * M_PI;
               hidden_arc = std::max(hidden_arc, next - visible_angles[i]);
             }
+            // The far face's tip circle, one face width behind: how many of the rejected
+            // corners are its (information a two-face fit could use).
+            const Conic far_conic = ImageOfCircle3d(
+                camera.K(), frame.truth.center_mm + sc.part.face_width_mm * frame.truth.normal,
+                frame.truth.normal, 0.5 * sc.part.addendum_diameter_mm);
+            auto on_far = [&](const std::vector<Eigen::Vector2d>& px) {
+              int n = 0;
+              for (const auto& p : px)
+                n += std::abs(SampsonDistance(far_conic, camera.UndistortPixel(p))) < 0.3;
+              return n;
+            };
+            std::fprintf(stderr, "    corners on the far face's tip circle: %d rejected, %d used\n",
+                         on_far(m.rejected_corners_px), on_far(m.used_corners_px));
             std::fprintf(stderr,
                          "    truth conic distance: used %.3f px, rejected %.3f px (%zu); "
                          "ellipse centre off %.3f px, a %+.3f b %+.3f px; near-face corners "

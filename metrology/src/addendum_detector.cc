@@ -209,8 +209,12 @@ AddendumDetection DetectAddendumCorners(const cv::Mat& image, const GearSpec& ge
   const double depth_rho = 1.0 - spec_root_ratio;
   const double measured_depth = 1.0 - coarse.root_ratio;
   const double depth_px_measured = measured_depth * tip.a;
+  // The coarse outline is kept within a band of the spec's depth plus a slack of ~1.5 % of the
+  // radius either way, so for fine teeth a measured depth up to that slack says nothing (340
+  // teeth: 1.3 % spec, 3.7 % measured on a frame with an occluder, where the band was full).
+  const bool too_deep = measured_depth > 2.5 * depth_rho && measured_depth > depth_rho + 0.03;
   if (depth_px_measured > 3.0 * DecimationFactor(image, options) &&
-      (measured_depth > 2.5 * depth_rho || measured_depth < 0.4 * depth_rho)) {
+      (too_deep || measured_depth < 0.4 * depth_rho)) {
     det.status = AddendumDetectionStatus::kSpecMismatch;
     det.message = "gear spec does not match the image: tooth depth is " +
                   std::to_string(100 * measured_depth) + " % of the tip radius, the spec implies " +

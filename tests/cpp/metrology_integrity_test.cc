@@ -342,6 +342,27 @@ TEST(GearIntegrity, TheTipLandIsReadAsTheToothsNotTheGaps) {
   EXPECT_LT(CentreError(m, f), std::max(3 * CentreSigma(m), 0.003));
 }
 
+TEST(GearIntegrity, FineTeethBehindAnOccluderAreNotTakenForAWrongSpec) {
+  // A bench frame of 340 teeth (15 px pitch) at 10° with 40 % hidden: the coarse outline's tooth
+  // depth, 3.7 % of the tip radius against the spec's 1.3 %, is the band the outline is kept in,
+  // not a depth; it refused the frame as "gear spec does not match the image".
+  QuarterScene sc;
+  GearSpec fine = sc.gear;
+  fine.teeth = 340;
+  synth::GearPoseSamplingOptions ps;
+  ps.tilt_deg = 10.0;
+  ps.margin_px = -1e9;
+  sc.pose = synth::SampleGearPoses(sc.camera, fine, 6, 7140, ps)[0];
+  synth::GearOccluder occ;
+  occ.fraction = 0.4;
+  occ.start_deg = 97.0 + 310;
+  sc.render.imaging.seed = 11;
+  const synth::GearFrame f = synth::RenderGearFrame(sc.camera, fine, sc.pose, occ, sc.render, 0);
+  const GearMeasurement m = sc.Measure(f, fine);
+  EXPECT_NE(m.status, GearMeasurementStatus::kSpecMismatch) << m.message;
+  if (m.ok()) EXPECT_LT(CentreError(m, f), std::max(3 * CentreSigma(m), 0.003));
+}
+
 TEST(GearIntegrity, ChamferedAndRoundedTipsYieldTheSharpCornersOnTheAddendumCircle) {
   // A 0.2 mm chamfer or round takes 1.7 px off both ends of an 11 px tip land: the arms are fitted
   // beyond it (the land by its offset along the tip ellipse's tangent), so the corners are the
