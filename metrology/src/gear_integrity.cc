@@ -329,10 +329,13 @@ GearIntegrity AssessGearIntegrity(const GearIntegrityInput& in, const GearIntegr
     out.strongest_teeth = worst_neighbour > worst_at_z ? worst_neighbour_z : z;
     out.neighbour_coherence = worst_neighbour;
     // (o, ψ) and (−o, π/z − ψ) fit alike, so a sense read backwards (mixed corners) measures the
-    // gap: a gear's tip land is narrower than half the pitch. On a 10°-tilted bench frame of 22 px
-    // pitch with 40 % hidden a round read 0.74 of the pitch, and the next round's arms, sized from
-    // it, lost 211 of 216 corners; its complement was the spec's land to 1 %.
-    if (psi_measured > 0.5 * kPi / z) psi_measured = kPi / z - psi_measured;
+    // gap: a gear's tip land is narrower than its tip gap (wherever the spec's tooth is). On a
+    // 10°-tilted bench frame of 22 px pitch with 40 % hidden a round read 0.74 of the pitch, and
+    // the next round's arms, sized from it, lost 211 of 216 corners; its complement was the
+    // spec's land to 1 %.
+    const double half_pitch = 0.5 * kPi / z;
+    if (psi_measured > half_pitch && gear.TipHalfAngle() < half_pitch)
+      psi_measured = kPi / z - psi_measured;
     out.tip_half_angle_rad = psi_measured;
     IntegrityCheck c{"teeth_count",
                      worst_at_z >= o.min_teeth_coherence && worst_ratio >= worst_margin,
