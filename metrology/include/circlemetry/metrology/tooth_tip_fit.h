@@ -101,8 +101,10 @@ struct ToothTipFitOptions {
   int threads = 0;  // RefineTipCornersByToothModel: teeth on this many (0 = DefaultThreadCount())
   // RefineTipCornersByToothModel: the gear's tooth count, to fit the teeth that no detected corner
   // points to as well, where they lie between found teeth at most max_gap_fill_pitches apart
-  // (0 = only the teeth the corners show). Under heavy blur CSS misses whole teeth, about half of
-  // them on a σ 3 px frame; longer gaps are an occluder, the frame border or the far face.
+  // (0 = only the teeth the corners show; MeasureGear passes the spec's count). Under heavy blur
+  // CSS misses whole teeth, about half of them on a σ 3 px frame; longer gaps are an occluder,
+  // the frame border or the far face, and filling 6 pitches let the far face's teeth pull a
+  // bench frame's conic 6.3 mm off (docs/measure_gear.md, "Known limits").
   int teeth = 0;
   int max_gap_fill_pitches = 3;
   // RefineTipCornersByToothModel: estimate the frame's anisotropic PSF excess W and refit with
