@@ -36,6 +36,7 @@
 #include <string>
 #include <vector>
 
+#include "circlemetry/metrology/gear_integrity.h"
 #include "circlemetry/metrology/gear_measurement.h"
 #include "circlemetry/metrology/gear_report.h"
 #include "circlemetry/synth/gear_scene.h"
@@ -294,13 +295,7 @@ int main(int argc, char** argv) {
                     camera.UndistortPixel(frame.truth.tip_corners_px[i]) - te.center();
                 visible_angles.push_back(std::atan2(d.y(), d.x()));
               }
-            std::sort(visible_angles.begin(), visible_angles.end());
-            double hidden_arc = visible_angles.empty() ? 2 * M_PI : 0.0;
-            for (size_t i = 0; i < visible_angles.size(); ++i) {
-              const double next = i + 1 < visible_angles.size() ? visible_angles[i + 1]
-                                                                : visible_angles[0] + 2 * M_PI;
-              hidden_arc = std::max(hidden_arc, next - visible_angles[i]);
-            }
+            const double hidden_arc = AngularCoverageOf(visible_angles, 2 * M_PI).largest_gap_rad;
             // The far face's tip circle, one face width behind: how many of the rejected
             // corners are its (information a two-face fit could use).
             const Conic far_conic = ImageOfCircle3d(

@@ -780,6 +780,7 @@ void FillToothGaps(const EllipseParams& tip, int teeth_count, int max_gap_pitche
   std::sort(polar.begin(), polar.end(),
             [](const Polar& a, const Polar& b) { return a.theta < b.theta; });
   const double pitch = 2 * kPi / teeth_count;
+  std::vector<std::pair<double, ToothSeed>> inferred;  // (angle, seed)
   for (size_t k = 0; k < n; ++k) {
     const Polar& a = polar[k];
     const Polar& b = polar[(k + 1) % n];
@@ -789,20 +790,20 @@ void FillToothGaps(const EllipseParams& tip, int teeth_count, int max_gap_pitche
       continue;
     for (int j = 1; j < pitches; ++j) {
       const double f = static_cast<double>(j) / pitches;
-      teeth->push_back({EllipsePoint(tip, a.rho + f * (b.rho - a.rho), a.theta + f * gap),
-                        (*teeth)[f < 0.5 ? a.index : b.index].first, true});
+      const double theta = a.theta + f * gap;
+      inferred.push_back({std::remainder(theta, 2 * kPi),
+                          {EllipsePoint(tip, a.rho + f * (b.rho - a.rho), theta),
+                           (*teeth)[f < 0.5 ? a.index : b.index].first, true}});
     }
   }
-  if (teeth->size() == n) return;
+  if (inferred.empty()) return;
   // In angle order, as the corners came: consecutive corners are neighbours downstream.
   std::vector<std::pair<double, ToothSeed>> sorted;
-  for (const ToothSeed& t : *teeth) {
-    double rho, theta;
-    EllipticalCoordinates(tip, t.centre, &rho, &theta);
-    sorted.emplace_back(theta, t);
-  }
+  for (const Polar& p : polar) sorted.push_back({p.theta, (*teeth)[p.index]});
+  sorted.insert(sorted.end(), inferred.begin(), inferred.end());
   std::stable_sort(sorted.begin(), sorted.end(),
                    [](const auto& a, const auto& b) { return a.first < b.first; });
+  teeth->resize(sorted.size());
   for (size_t k = 0; k < sorted.size(); ++k) (*teeth)[k] = sorted[k].second;
 }
 

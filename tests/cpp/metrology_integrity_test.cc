@@ -290,6 +290,23 @@ TEST(GearIntegrity, AnOccluderJoiningTheGearToADarkSurroundIsCutOff) {
   EXPECT_LT(CentreError(m, f), 0.05);
 }
 
+// Frame `f` of bench_gear_trust's cell (tilt, 40 % hidden) for `part`, with the bench's seeds:
+// poses 7000 + 10·tilt + 100·hide, 6 per tilt; the occluder from 97·(f + 1) + 31·tilt degrees;
+// noise seed 11 + f. Sets sc->pose to the frame's.
+synth::GearFrame BenchFrameWithFortyPercentHidden(QuarterScene* sc, const GearSpec& part,
+                                                  double tilt_deg, int f) {
+  synth::GearPoseSamplingOptions ps;
+  ps.tilt_deg = tilt_deg;
+  ps.margin_px = -1e9;
+  sc->pose = synth::SampleGearPoses(sc->camera, part, 6,
+                                    7000 + static_cast<int>(tilt_deg * 10 + 40), ps)[f];
+  synth::GearOccluder occ;
+  occ.fraction = 0.4;
+  occ.start_deg = 97.0 * (f + 1) + 31 * tilt_deg;
+  sc->render.imaging.seed = 11 + f;
+  return synth::RenderGearFrame(sc->camera, part, sc->pose, occ, sc->render, f);
+}
+
 TEST(GearIntegrity, TheRegionAroundAGearJoinedToADarkSurroundIsNotTakenForThePart) {
   // A bench frame (dark surround, 1° tilt, 40 % hidden) whose occluder plate meets the surround
   // at the top: the bright region around the part is then bounded by the rectangle and by the
@@ -297,15 +314,7 @@ TEST(GearIntegrity, TheRegionAroundAGearJoinedToADarkSurroundIsNotTakenForThePar
   // radius against the spec's 3.8 %) refused the frame as a wrong spec.
   QuarterScene sc;
   sc.render.fixtures = synth::FrameSurround(sc.camera.width(), sc.camera.height(), 40, 0.03);
-  synth::GearPoseSamplingOptions ps;
-  ps.tilt_deg = 1.0;
-  ps.margin_px = -1e9;
-  sc.pose = synth::SampleGearPoses(sc.camera, sc.gear, 6, 7050, ps)[4];
-  synth::GearOccluder occ;
-  occ.fraction = 0.4;
-  occ.start_deg = 97.0 * 5 + 31;
-  sc.render.imaging.seed = 15;
-  const synth::GearFrame f = synth::RenderGearFrame(sc.camera, sc.gear, sc.pose, occ, sc.render, 4);
+  const synth::GearFrame f = BenchFrameWithFortyPercentHidden(&sc, sc.gear, 1.0, 4);
   const CoarseGearLocation loc = LocateGearCoarse(f.image, sc.gear);
   ASSERT_TRUE(loc.ok()) << loc.message;
   EXPECT_TRUE(loc.dark_gear);
@@ -324,15 +333,7 @@ TEST(GearIntegrity, TheTipLandIsReadAsTheToothsNotTheGaps) {
   QuarterScene sc;
   GearSpec fine = sc.gear;
   fine.teeth = 232;
-  synth::GearPoseSamplingOptions ps;
-  ps.tilt_deg = 10.0;
-  ps.margin_px = -1e9;
-  sc.pose = synth::SampleGearPoses(sc.camera, fine, 6, 7140, ps)[3];
-  synth::GearOccluder occ;
-  occ.fraction = 0.4;
-  occ.start_deg = 97.0 * 4 + 310;
-  sc.render.imaging.seed = 14;
-  const synth::GearFrame f = synth::RenderGearFrame(sc.camera, fine, sc.pose, occ, sc.render, 3);
+  const synth::GearFrame f = BenchFrameWithFortyPercentHidden(&sc, fine, 10.0, 3);
   const GearMeasurement m = sc.Measure(f, fine);
   ASSERT_TRUE(m.ok()) << m.message;
   EXPECT_EQ(m.resampling, 2);
@@ -349,15 +350,7 @@ TEST(GearIntegrity, FineTeethBehindAnOccluderAreNotTakenForAWrongSpec) {
   QuarterScene sc;
   GearSpec fine = sc.gear;
   fine.teeth = 340;
-  synth::GearPoseSamplingOptions ps;
-  ps.tilt_deg = 10.0;
-  ps.margin_px = -1e9;
-  sc.pose = synth::SampleGearPoses(sc.camera, fine, 6, 7140, ps)[0];
-  synth::GearOccluder occ;
-  occ.fraction = 0.4;
-  occ.start_deg = 97.0 + 310;
-  sc.render.imaging.seed = 11;
-  const synth::GearFrame f = synth::RenderGearFrame(sc.camera, fine, sc.pose, occ, sc.render, 0);
+  const synth::GearFrame f = BenchFrameWithFortyPercentHidden(&sc, fine, 10.0, 0);
   const GearMeasurement m = sc.Measure(f, fine);
   EXPECT_NE(m.status, GearMeasurementStatus::kSpecMismatch) << m.message;
   if (m.ok()) EXPECT_LT(CentreError(m, f), std::max(3 * CentreSigma(m), 0.003));
